@@ -38,8 +38,10 @@ def joint_steps(action: int) -> tuple[int, int]:
 
 @dataclass(frozen=True)
 class ActionSubsets:
-    """A_ic, A_dc and A_uc of Algorithm 1: the actions that increase, decrease and leave
-    unchanged the ContactRate. Together they partition the 9 actions.
+    """A_ic, A_dc and A_uc of Algorithm 1.
+
+    The actions that increase, decrease and leave unchanged the ContactRate. Together they
+    partition the 9 actions.
 
     Attributes:
         increase: A_ic.

@@ -51,7 +51,8 @@ class ContactConfig:
     def __post_init__(self) -> None:
         for name in ("frame_height", "frame_width", "image_height", "image_width"):
             if getattr(self, name) <= 0:
-                raise ValueError(f"ContactConfig.{name} must be positive, got {getattr(self, name)}")
+                value = getattr(self, name)
+                raise ValueError(f"ContactConfig.{name} must be positive, got {value}")
         if not 0 <= self.threshold < 255:
             raise ValueError(f"ContactConfig.threshold must be in [0, 255), got {self.threshold}")
         if self.scale <= 0:
@@ -85,3 +86,23 @@ class RewardConfig:
                 f"RewardConfig needs cr_min <= cr_max, got cr_min={self.cr_min}, "
                 f"cr_max={self.cr_max}"
             )
+
+
+@dataclass(frozen=True)
+class ThresholdSelection:
+    """How chapter 1 chooses ``ContactConfig.threshold`` from real GelSight presses.
+
+    The paper gives no threshold (Sec. III-A). The rule: the smallest threshold at which the
+    pixels *away from* every real contact count for at most ``max_false_rate`` ContactRate.
+
+    Attributes:
+        max_false_rate: Largest ContactRate (per mille) that noise and illumination drift away
+            from the contact may produce. Assumption: ``cr_min / 10`` = 2, so noise alone can
+            never move a state a tenth of the way into the paper's band (Sec. IV-C).
+        exclusion_factor: Pixels within ``exclusion_factor x touch_radius`` of a press centre
+            count as contact, not noise. Assumption: 1.6, because the real presses light up a
+            ring of shading around the labelled contact radius.
+    """
+
+    max_false_rate: float = 2.0
+    exclusion_factor: float = 1.6

@@ -22,17 +22,20 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from sfdqn.config import ContactConfig
+from sfdqn.config import ContactConfig, ThresholdSelection
 
 __all__ = [
     "Background",
+    "choose_threshold",
     "contact_rate",
     "contact_rate_of_frame",
     "downsample",
+    "off_contact_rate",
     "preprocess",
     "sensitive_zone",
     "subtract_background",
     "threshold_filter",
+    "threshold_sweep",
     "to_grayscale",
 ]
 
@@ -146,7 +149,9 @@ def preprocess(frame: NDArray[np.uint8], cfg: ContactConfig = _DEFAULT) -> NDArr
 
 
 def subtract_background(
-    image: NDArray[np.uint8], background: Background | NDArray[np.uint8], cfg: ContactConfig = _DEFAULT
+    image: NDArray[np.uint8],
+    background: Background | NDArray[np.uint8],
+    cfg: ContactConfig = _DEFAULT,
 ) -> NDArray[np.uint8]:
     """The subtraction image ``|image - background|`` of Sec. III-A.
 
@@ -162,7 +167,9 @@ def subtract_background(
     bg = background.image if isinstance(background, Background) else background
     bg = _check_image(bg, cfg, name="background")
     if bg.ndim != 2:
-        raise ValueError(f"background must be a single image of shape {cfg.image_shape}, got {bg.shape}")
+        raise ValueError(
+            f"background must be a single image of shape {cfg.image_shape}, got {bg.shape}"
+        )
     return np.abs(image.astype(np.int16) - bg.astype(np.int16)).astype(np.uint8)
 
 
@@ -193,7 +200,7 @@ def contact_rate(
     background: Background | NDArray[np.uint8],
     cfg: ContactConfig = _DEFAULT,
 ) -> NDArray[np.float64] | float:
-    """ContactRate of preprocessed image(s), Eq. 1.
+    r"""ContactRate of preprocessed image(s), Eq. 1.
 
     .. math:: ContactRate = \\frac{\\#\\{p : |I_p - B_p| > \\tau\\}}{48 \\cdot 64} \\times 1000
 
@@ -220,8 +227,9 @@ def contact_rate_of_frame(
 
 @dataclass(frozen=True)
 class Background:
-    """The stored no-contact image of Sec. III-A ("we store the non-contact image ... as the
-    image background"), preprocessed once to 64x48.
+    """The stored no-contact image of Sec. III-A, preprocessed once to 64x48.
+
+    "We store the non-contact image ... as the image background" (Sec. III-A).
 
     Build it from the sensor's own no-contact frame with :meth:`from_frame` (or the per-pixel
     median of several with :meth:`from_frames`); every use checks that the frames match it.
@@ -237,7 +245,9 @@ class Background:
     def __post_init__(self) -> None:
         img = _check_image(self.image, self.cfg, name="background image")
         if img.ndim != 2:
-            raise ValueError(f"a Background holds one image of shape {self.cfg.image_shape}, got {img.shape}")
+            raise ValueError(
+                f"a Background holds one image of shape {self.cfg.image_shape}, got {img.shape}"
+            )
         img = img.copy()
         img.setflags(write=False)
         object.__setattr__(self, "image", img)
@@ -247,7 +257,10 @@ class Background:
         """Store a raw BGR no-contact frame, shape (480, 640, 3), as the background."""
         frame = _check_frame(frame, cfg)
         if frame.ndim != 3:
-            raise ValueError(f"from_frame takes one frame of shape {cfg.frame_shape}, got {frame.shape}; use from_frames")
+            raise ValueError(
+                f"from_frame takes one frame of shape {cfg.frame_shape}, got {frame.shape}; "
+                "use from_frames for a stack"
+            )
         return cls(preprocess(frame, cfg), cfg)
 
     @classmethod
@@ -325,3 +338,89 @@ def sensitive_zone(
         count[disc] += 1
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+
+
+def threshold_sweep(
+    images: NDArray[np.uint8],
+    background: Background,
+    thresholds: NDArray[np.integer] | list[int],
+) -> NDArray[np.float64]:
+    """ContactRate (Eq. 1) of each image at each threshold.
+
+    Args:
+        images: Preprocessed images, shape (n, 48, 64), uint8.
+        background: The stored no-contact image.
+        thresholds: Thresholds to try, grey levels.
+
+    Returns:
+        Array of shape (len(thresholds), n).
+    """
+    diff = background.subtract(images)
+    size = float(background.cfg.image_height * background.cfg.image_width)
+    counts = [np.count_nonzero(threshold_filter(diff, int(t)), axis=(-2, -1)) for t in thresholds]
+    return np.stack(counts) / size * background.cfg.scale
+
+
+def _far_from_contact(
+    centers: NDArray[np.floating], radii: NDArray[np.floating], factor: float, cfg: ContactConfig
+) -> NDArray[np.bool_]:
+    """Mask (n, 48, 64) of image pixels whose centre lies outside ``factor x radius`` of press i."""
+    sy = cfg.frame_height / cfg.image_height
+    sx = cfg.frame_width / cfg.image_width
+    rows, cols = np.mgrid[0 : cfg.image_height, 0 : cfg.image_width]
+    y = (rows + 0.5) * sy
+    x = (cols + 0.5) * sx
+    c = np.asarray(centers, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    return (x - c[:, 0, None, None]) ** 2 + (y - c[:, 1, None, None]) ** 2 > (
+        factor * r[:, None, None]
+    ) ** 2
+
+
+def off_contact_rate(
+    images: NDArray[np.uint8],
+    background: Background,
+    centers: NDArray[np.floating],
+    radii: NDArray[np.floating],
+    thresholds: NDArray[np.integer] | list[int],
+    selection: ThresholdSelection = ThresholdSelection(),
+) -> NDArray[np.float64]:
+    """ContactRate that the pixels away from the contact contribute: noise that passes the filter.
+
+    For each threshold, the share (per mille) of pixels farther than
+    ``selection.exclusion_factor x radius`` from their press's centre whose difference to the
+    background exceeds the threshold, pooled over all presses.
+
+    Returns:
+        Array of shape (len(thresholds),).
+    """
+    cfg = background.cfg
+    diff = background.subtract(images)
+    if diff.ndim != 3:
+        raise ValueError(f"images must be a stack (n, 48, 64), got {diff.shape}")
+    far = _far_from_contact(centers, radii, selection.exclusion_factor, cfg)
+    if far.shape != diff.shape:
+        raise ValueError(f"need one centre and radius per image: {far.shape[0]} vs {diff.shape[0]}")
+    n_far = np.count_nonzero(far)
+    counts = [np.count_nonzero((diff > int(t)) & far) for t in thresholds]
+    return np.array(counts, dtype=np.float64) / n_far * cfg.scale
+
+
+def choose_threshold(
+    images: NDArray[np.uint8],
+    background: Background,
+    centers: NDArray[np.floating],
+    radii: NDArray[np.floating],
+    selection: ThresholdSelection = ThresholdSelection(),
+) -> int:
+    """The smallest threshold whose :func:`off_contact_rate` is at most ``max_false_rate``.
+
+    This is how the default ``ContactConfig.threshold`` was chosen from the real presses
+    (chapter 1); a user with their own sensor can call it on their own press frames.
+    """
+    thresholds = np.arange(0, 255)
+    false = off_contact_rate(images, background, centers, radii, thresholds, selection)
+    ok = np.nonzero(false <= selection.max_false_rate)[0]
+    if ok.size == 0:  # pragma: no cover - at 254 no uint8 difference passes
+        raise ValueError("no threshold keeps the off-contact noise below max_false_rate")
+    return int(thresholds[ok[0]])

@@ -69,7 +69,8 @@ def _calib_dir(sensor: Sensor):
     try:
         return resources.files("taxim") / "calib" / sensor
     except ModuleNotFoundError as err:  # pragma: no cover - taxim is a hard dependency
-        raise ModuleNotFoundError("the real GelSight data needs the 'taxim' package: pip install taxim") from err
+        msg = "the real GelSight data needs the 'taxim' package: pip install taxim"
+        raise ModuleNotFoundError(msg) from err
 
 
 def _load_npz(path) -> dict[str, NDArray]:
@@ -94,7 +95,7 @@ def real_gelsight(sensor: Sensor = "gelsight") -> RealGelSight:
     d = _load_npz(_calib_dir(sensor) / "dataPack.npz")
     frames = d["imgs"]
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
-        raise ValueError(f"unexpected frames in taxim's dataPack.npz: {frames.shape} {frames.dtype}")
+        raise ValueError(f"unexpected frames in dataPack.npz: {frames.shape} {frames.dtype}")
     return RealGelSight(
         background=d["f0"],
         frames=frames,

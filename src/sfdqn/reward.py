@@ -1,4 +1,4 @@
-"""The reward of Eq. 2. Chapter 2.
+r"""The reward of Eq. 2. Chapter 2.
 
 .. math:: reward = 10 \\text{ if } ContactRate(s') \\in [cr\\_min, cr\\_max] \\text{, else } 0
 

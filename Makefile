@@ -1,0 +1,48 @@
+# sfdqn: the two commands a newcomer needs are `make book` and `make test`.
+# Both create .venv from environment.lock when it is missing or out of date, then install the
+# package; a second run with an up-to-date .venv skips the install.
+
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.sfdqn-installed
+# The CPU build of torch 2.13.0 is installed from a local wheel directory when one exists.
+WHEELS ?= /opt/wheels
+PIP_LINKS := $(if $(wildcard $(WHEELS)),--find-links $(WHEELS),)
+
+.PHONY: all venv book test lint lock clean help
+all: help
+
+help:
+	@echo "make book  - execute every notebook and render the book to _build/html/"
+	@echo "make test  - ruff, pytest, and every notebook under nbval in the smoke preset"
+	@echo "make lock  - recompile environment.lock from requirements.in"
+
+venv: $(STAMP)
+
+$(STAMP): environment.lock pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes --no-deps \
+		$(PIP_LINKS) -r environment.lock
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	@touch $(STAMP)
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks notebooks
+	$(BIN)/ruff format --check src tests benchmarks
+
+test: lint
+	$(BIN)/pytest
+	SFDQN_PRESET=smoke $(BIN)/pytest --nbval-lax notebooks/
+
+book: $(STAMP)
+	$(BIN)/jupyter-book build . --config book/_config.yml --toc book/_toc.yml -W --keep-going
+	@echo "The book is at _build/html/index.html"
+
+lock:
+	uv pip compile requirements.in --generate-hashes --find-links $(WHEELS) \
+		--python-version 3.11.7 --python-platform x86_64-manylinux_2_28 --upgrade \
+		-o environment.lock
+
+clean:
+	rm -rf _build .pytest_cache .ruff_cache .hypothesis
