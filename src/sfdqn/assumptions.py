@@ -1,0 +1,88 @@
+"""Every value the paper does not give, gathered from the configs' own docstrings. Chapter 8.
+
+Each config dataclass documents its fields in a Google-style ``Attributes:`` section, and every
+field whose value the paper does not give says ``Assumption`` there, with the reason. This module
+reads those sections, so the deviations chapter's table is made from the code and cannot drift
+from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import re
+from dataclasses import dataclass
+
+__all__ = ["Assumption", "assumptions_of", "field_docs"]
+
+_FIELD = re.compile(r"^(\w+):\s*(.*)$")
+
+
+@dataclass(frozen=True)
+class Assumption:
+    """One documented field of a config.
+
+    Attributes:
+        config: Name of the config class.
+        field: Name of the field.
+        value: Its default value, as text.
+        text: The field's documentation.
+    """
+
+    config: str
+    field: str
+    value: str
+    text: str
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The ``Attributes:`` entries of a dataclass's docstring, one joined line per field."""
+    doc = inspect.getdoc(cls) or ""
+    lines = doc.splitlines()
+    try:
+        start = next(i for i, line in enumerate(lines) if line.strip() == "Attributes:")
+    except StopIteration:
+        return {}
+    out: dict[str, list[str]] = {}
+    current: str | None = None
+    indent: int | None = None
+    for line in lines[start + 1 :]:
+        if not line.strip():
+            continue
+        lead = len(line) - len(line.lstrip())
+        if indent is None:
+            indent = lead
+        if lead < indent:
+            break
+        m = _FIELD.match(line.strip())
+        if lead == indent and m:
+            current = m.group(1)
+            out[current] = [m.group(2)]
+        elif current is not None:
+            out[current].append(line.strip())
+    return {k: " ".join(v) for k, v in out.items()}
+
+
+def assumptions_of(*configs: type, only_assumptions: bool = True) -> list[Assumption]:
+    """The documented fields of the given config dataclasses.
+
+    Args:
+        *configs: Dataclass types (not instances).
+        only_assumptions: Keep only fields whose documentation says "Assumption".
+
+    Returns:
+        One :class:`Assumption` per field, in declaration order.
+    """
+    rows = []
+    for cls in configs:
+        if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+            raise TypeError(f"expected a dataclass type, got {cls!r}")
+        docs = field_docs(cls)
+        default = cls()
+        for f in dataclasses.fields(cls):
+            text = docs.get(f.name, "")
+            if only_assumptions and "assumption" not in text.lower():
+                continue
+            value = getattr(default, f.name)
+            rows.append(Assumption(cls.__name__, f.name, repr(value), text))
+    return rows
