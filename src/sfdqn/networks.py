@@ -1,0 +1,214 @@
+"""The SFDQN Q-networks of Fig. 4 (Sec. III-D, IV-C). Chapter 5.
+
+Fig. 4: the preprocessed 64x48 GelSight image goes through convolutional layers (ReLU after
+each), the joint positions and velocities through one dense layer; the two are concatenated and
+followed by 2 dense layers that output one Q value per action (9). Sec. IV-C: the *shallow* model
+has 2 conv layers (8 filters 4x4, then 16 filters 3x3), the *deep* model 10 (five 4x4, then five
+3x3). "The fully connected layers use default settings."
+
+What the paper leaves open, and what we chose (the deviations chapter copies this table):
+
+====================  ==========================  ===================================================
+item                  our value                   reason (assumption)
+====================  ==========================  ===================================================
+conv strides          shallow (4, 2); deep        no stride/padding given. Stride 1 with no pooling
+                      (4, 1, 1, 1, 1, 2, 1, ...)  gives ~40,000 image features and a first dense
+                                                  layer of millions of weights; strided convs, as in
+                                                  the DQN the paper builds on, cut the cost by an
+                                                  order of magnitude. The first 4x4 layer uses
+                                                  stride 4 (non-overlapping patches): the contact
+                                                  blob spans tens of pixels, and 12x16 cells still
+                                                  resolve its area to a few per mille.
+conv padding          4x4 s4: 0; 4x4 s1: 1; 3x3: 1  keeps the deep stack's maps >= 4x6
+deep model channels   8 (4x4 layers), 16 (3x3)     Sec. IV-C gives channels only for the shallow
+                                                  model; the deep one repeats them
+joint branch          Linear(10, 32) + ReLU       "a fully connected layer", width not given
+dense layers          Linear(., 64) + ReLU,       "2 dense layers" after the concatenation, the
+                      Linear(64, 9)               second being the 9 Q values; 64 is a small width
+                                                  that keeps per-step cost low
+image input           uint8 / 255 -> [0, 1]       standard scaling; the network sees the raw 64x48
+                                                  grayscale frame, not the subtraction image
+joint input           as is (rad, rad/s)          values are O(1) already
+literal variants      ``shallow_literal``,         every conv with stride 1 and no padding, for the
+                      ``deep_literal``             ablation against the paper's text
+====================  ==========================  ===================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, get_args
+
+import torch
+from torch import nn
+
+from sfdqn.actions import NUM_ACTIONS
+
+__all__ = [
+    "IMAGE_SHAPE",
+    "MODEL_NAMES",
+    "NUM_JOINT_FEATURES",
+    "ConvSpec",
+    "NetworkConfig",
+    "QNetwork",
+    "build_q_net",
+    "conv_specs",
+    "count_parameters",
+]
+
+IMAGE_SHAPE: tuple[int, int] = (48, 64)
+"""NumPy shape (rows, cols) of the image input: the paper's 64x48 is width x height."""
+
+NUM_JOINT_FEATURES: int = 10
+"""Joint input: 5 positions (rad) then 5 velocities (rad/s) (Sec. III-B)."""
+
+ModelName = Literal["shallow", "deep", "shallow_literal", "deep_literal"]
+MODEL_NAMES: tuple[str, ...] = get_args(ModelName)
+
+
+@dataclass(frozen=True)
+class ConvSpec:
+    """One convolutional layer: ``out_channels`` filters of ``kernel`` x ``kernel``."""
+
+    out_channels: int
+    kernel: int
+    stride: int
+    padding: int
+
+
+# Sec. IV-C filters; strides and paddings are assumptions (module table).
+_SHALLOW = (ConvSpec(8, 4, 4, 0), ConvSpec(16, 3, 2, 1))
+_DEEP = (
+    ConvSpec(8, 4, 4, 0),
+    *(ConvSpec(8, 4, 1, 1) for _ in range(4)),
+    ConvSpec(16, 3, 2, 1),
+    *(ConvSpec(16, 3, 1, 1) for _ in range(4)),
+)
+
+
+def _literal(specs: tuple[ConvSpec, ...]) -> tuple[ConvSpec, ...]:
+    return tuple(ConvSpec(s.out_channels, s.kernel, 1, 0) for s in specs)
+
+
+_CONV_SPECS: dict[str, tuple[ConvSpec, ...]] = {
+    "shallow": _SHALLOW,
+    "deep": _DEEP,
+    "shallow_literal": _literal(_SHALLOW),
+    "deep_literal": _literal(_DEEP),
+}
+
+
+def conv_specs(model: str) -> tuple[ConvSpec, ...]:
+    """The conv layers of ``model`` (one of :data:`MODEL_NAMES`)."""
+    if model not in _CONV_SPECS:
+        raise ValueError(f"unknown model {model!r}: choose one of {', '.join(MODEL_NAMES)}")
+    return _CONV_SPECS[model]
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """The Q-network of Fig. 4. Chapter 5.
+
+    Attributes:
+        model: ``shallow`` (2 conv layers) or ``deep`` (10), Sec. IV-C; ``*_literal`` runs the
+            same layers with stride 1 and no padding (the ablation). Strides are an assumption
+            (module table).
+        joint_units: Width of the joint branch's dense layer. Assumption: not given ("default
+            settings"); 32 is ample for 10 inputs.
+        hidden_units: Width of the first dense layer after the concatenation (the second dense
+            layer outputs the 9 Q values). Assumption: not given; 64 keeps a step cheap.
+        image_scale: Factor from uint8 grey level to network input. Assumption: 1/255, the
+            usual scaling to [0, 1].
+        joint_scale: Factor on joint positions (rad) and velocities (rad/s). Assumption: 1,
+            they are O(1) already.
+    """
+
+    model: ModelName = "shallow"
+    joint_units: int = 32
+    hidden_units: int = 64
+    image_scale: float = 1.0 / 255.0
+    joint_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        conv_specs(self.model)
+        for name in ("joint_units", "hidden_units"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"NetworkConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.image_scale <= 0 or self.joint_scale <= 0:
+            raise ValueError("NetworkConfig.image_scale and joint_scale must be positive")
+
+
+class QNetwork(nn.Module):
+    """Q(s, .; theta): image and joints in, 9 Q values out (Fig. 4).
+
+    ``forward(image, joints)`` takes ``image`` (B, 48, 64) or (B, 1, 48, 64), uint8 grey levels
+    or floats already scaled, and ``joints`` (B, 10) float; it returns (B, 9).
+    """
+
+    def __init__(self, cfg: NetworkConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        layers: list[nn.Module] = []
+        channels = 1
+        for spec in conv_specs(cfg.model):
+            layers += [
+                nn.Conv2d(channels, spec.out_channels, spec.kernel, spec.stride, spec.padding),
+                nn.ReLU(),
+            ]
+            channels = spec.out_channels
+        layers.append(nn.Flatten())
+        self.image_branch = nn.Sequential(*layers)
+        with torch.no_grad():
+            num_image_features = self.image_branch(torch.zeros(1, 1, *IMAGE_SHAPE)).shape[1]
+        if num_image_features < 1:
+            raise ValueError(f"model {cfg.model!r} leaves no image features at {IMAGE_SHAPE}")
+        self.num_image_features = int(num_image_features)
+        self.joint_branch = nn.Sequential(nn.Linear(NUM_JOINT_FEATURES, cfg.joint_units), nn.ReLU())
+        self.head = nn.Sequential(
+            nn.Linear(self.num_image_features + cfg.joint_units, cfg.hidden_units),
+            nn.ReLU(),
+            nn.Linear(cfg.hidden_units, NUM_ACTIONS),
+        )
+
+    def prepare(
+        self, image: torch.Tensor, joints: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Check shapes and scale inputs: (B, 1, 48, 64) float image, (B, 10) float joints."""
+        if image.ndim == 3:
+            image = image.unsqueeze(1)
+        if image.ndim != 4 or tuple(image.shape[1:]) != (1, *IMAGE_SHAPE):
+            raise ValueError(
+                f"image must have shape (B, {IMAGE_SHAPE[0]}, {IMAGE_SHAPE[1]}) or "
+                f"(B, 1, {IMAGE_SHAPE[0]}, {IMAGE_SHAPE[1]}), got {tuple(image.shape)}"
+            )
+        if joints.ndim != 2 or joints.shape[1] != NUM_JOINT_FEATURES or len(joints) != len(image):
+            raise ValueError(
+                f"joints must have shape ({len(image)}, {NUM_JOINT_FEATURES}), got "
+                f"{tuple(joints.shape)}"
+            )
+        if image.dtype == torch.uint8:
+            image = image.float().mul_(self.cfg.image_scale)
+        if self.cfg.joint_scale != 1.0:
+            joints = joints * self.cfg.joint_scale
+        return image, joints
+
+    def q_values(self, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
+        """Q values from inputs already prepared by :meth:`prepare` (no checks: the fast path)."""
+        merged = torch.cat([self.image_branch(image), self.joint_branch(joints)], dim=1)
+        return self.head(merged)
+
+    def forward(self, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
+        """Q(s, a) for every action: (B, 9)."""
+        return self.q_values(*self.prepare(image, joints))
+
+
+def build_q_net(cfg: NetworkConfig | str = "shallow") -> QNetwork:
+    """A Q-network for ``cfg`` (or a model name with the other fields at their defaults)."""
+    if isinstance(cfg, str):
+        cfg = NetworkConfig(model=cfg)  # type: ignore[arg-type]
+    return QNetwork(cfg)
+
+
+def count_parameters(net: nn.Module) -> int:
+    """Trainable parameters of ``net``."""
+    return sum(p.numel() for p in net.parameters() if p.requires_grad)
