@@ -42,6 +42,7 @@ flipped byte, another format version, a missing or extra array, or values out of
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 import tempfile
@@ -388,7 +389,7 @@ class OfflineDataset:
                 np.savez(handle, **payload)
                 handle.flush()
                 os.fsync(handle.fileno())
-            os.replace(tmp_name, path)
+            Path(tmp_name).replace(path)
         except BaseException:
             Path(tmp_name).unlink(missing_ok=True)
             raise
@@ -407,7 +408,7 @@ class OfflineDataset:
         if not path.is_file():
             raise FileNotFoundError(f"no dataset file at {path}")
         try:
-            with np.load(path, allow_pickle=False) as npz:
+            with np.load(io.BytesIO(path.read_bytes()), allow_pickle=False) as npz:
                 stored = {key: npz[key] for key in npz.files}
         except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
             raise ValueError(
@@ -519,8 +520,10 @@ def true_good_actions(
 # ---------------------------------------------------------------------- synthetic data
 @dataclass(frozen=True)
 class SyntheticConfig:
-    """A toy world for tests and notebooks before the simulator: a contact blob whose area is
-    set by the gel's penetration, and joint moves that change the penetration.
+    """A toy world for tests and notebooks before the simulator lands.
+
+    A contact blob whose area is set by the gel's penetration, and joint moves that change the
+    penetration.
 
     Not a model of the youBot or the GelSight; every value is an assumption chosen so that the
     data have the paper's structure (ContactRate from a contact area, actions that increase,
@@ -689,7 +692,8 @@ def synthetic_dataset(
             "reward_config": {f.name: getattr(reward_cfg, f.name) for f in fields(reward_cfg)},
             "format_version": DATASET_FORMAT_VERSION,
             "action_subsets": {
-                name: sorted(getattr(subsets, name)) for name in ("increase", "decrease", "unchanged")
+                name: sorted(getattr(subsets, name))
+                for name in ("increase", "decrease", "unchanged")
             },
         },
     )

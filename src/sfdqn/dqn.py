@@ -23,21 +23,21 @@ and last weights.
 
 What the paper leaves open, and what we chose (the deviations chapter copies this table):
 
-===============  =========================  ==========================================================
+===============  =========================  =======================================================
 item             our value                  reason (assumption)
-===============  =========================  ==========================================================
+===============  =========================  =======================================================
 gamma            0.9                        not given. The paper's precision judges one-step moves,
                                             and rewards arrive every step: a 10-step horizon values
                                             staying in the band without Q values of ~1000
 loss             squared TD error (Eq. 6)   Eq. 6 as written; ``huber`` is available as an option
-optimiser        Adam, lr 1e-4              Sec. V-B gives the "initial learning rate" 1e-4 without an
-                                            optimiser; Adam with torch's betas (0.9, 0.999), eps 1e-8
+optimiser        Adam, lr 1e-4              Sec. V-B gives the "initial learning rate" 1e-4, no
+                                            optimiser; Adam, torch's betas (0.9, 0.999), eps 1e-8
 sampling         with replacement           "randomly sample T units": i.i.d. uniform indices, drawn
                                             for all M steps up front from a seeded torch.Generator
 evaluation       greedy action argmax Q     Sec. V-B; ties go to the lowest action index
 test states      distinct frames of s in    each state counted once
                  D_test
-===============  =========================  ==========================================================
+===============  =========================  =======================================================
 
 Speed (DESIGN.md, "Fast where it counts"): the dataset is preloaded once as contiguous tensors
 (uint8 images, scaled per sampled batch); the sampling plan is drawn up front; Adam is the fused
@@ -54,6 +54,8 @@ import os
 import pickle
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, NamedTuple
@@ -116,6 +118,11 @@ class DQNConfig:
             digits, so it is recorded in the history.
         checkpoint_every: timeSteps between checkpoints when a path is given. Assumption: 1,000.
         eval_chunk: States per forward pass in an evaluation; 0 = the whole test set at once.
+        train_mkldnn: Use oneDNN (mkldnn) convolutions for the training updates. Assumption:
+            off. At batches of 1-10 oneDNN's per-call overhead dominates on this CPU and torch's
+            native convolution made a step 1.4-1.6x faster (``benchmarks/bench_train.py``);
+            evaluations of the whole test set keep oneDNN, which is faster at thousands of
+            states. Changes the low digits of the weights, not the algorithm.
         flush_denormal: ``torch.set_flush_denormal(True)`` for the run (DESIGN.md: denormals in
             Adam's moments slow the CPU 2.6x; the loss is unchanged to 7 digits).
         network: The Q-network (Fig. 4).
@@ -136,6 +143,7 @@ class DQNConfig:
     num_threads: int | None = 1
     checkpoint_every: int = 1_000
     eval_chunk: int = 0
+    train_mkldnn: bool = False
     flush_denormal: bool = True
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
@@ -236,8 +244,9 @@ def td_target(
     not_terminal: torch.Tensor,
     gamma: float,
 ) -> torch.Tensor:
-    """The Q-learning target of Eq. 6: ``r + gamma * max_a' Q^(s', a'; theta^-)``, or ``r`` where
-    s' is terminal. No gradient flows into ``theta^-``.
+    """The Q-learning target of Eq. 6: ``r + gamma * max_a' Q^(s', a'; theta^-)``.
+
+    Where s' is terminal the target is ``r``. No gradient flows into ``theta^-``.
 
     Args:
         target_net: Q^ with weights theta^-.
@@ -371,8 +380,12 @@ class PrecisionEvaluator:
         return torch.cat(out)
 
     def __call__(self, q_net: QNetwork) -> dict[str, Any]:
-        """``precision``, ``true_precision`` (NaN without probes), ``class_precision`` (3,),
-        ``action_counts`` (9,)."""
+        """Evaluate the greedy policy of ``q_net`` on the test states.
+
+        Returns:
+            ``precision``, ``true_precision`` (NaN without probes), ``class_precision`` (3,),
+            ``action_counts`` (9,).
+        """
         actions = self.greedy_actions(q_net)
         rows = torch.arange(self.num_states, device=actions.device)
         hits = self.paper_good[rows, actions].float()
@@ -502,6 +515,10 @@ class OfflineDQN:
 
     def step(self) -> torch.Tensor:
         """One timeStep of Algorithm 2; returns the mean loss of its T units (a 0-d tensor)."""
+        with _mkldnn(self.cfg.train_mkldnn):
+            return self._step()
+
+    def _step(self) -> torch.Tensor:
         k = self.steps_done
         b = self.batch(self.plan[k])  # randomly sample T units from D_train
         # theta^- is fixed within the timeStep, so the targets of all T units are one batch.
@@ -528,12 +545,13 @@ class OfflineDQN:
         return loss.detach()
 
     def _update_per_unit(self, b: Batch, target: torch.Tensor) -> torch.Tensor:
-        """for t = 1..T: one gradient step on unit t, with the weights left by unit t-1."""
+        """For t = 1..T: one gradient step on unit t, with the weights left by unit t-1."""
         total = torch.zeros((), device=self.device)
         for t in range(len(target)):
             unit = slice(t, t + 1)
-            total += self._update(b.obs_image[unit], b.obs_joints[unit], b.action[unit],
-                                  target[unit])  # fmt: skip
+            total += self._update(
+                b.obs_image[unit], b.obs_joints[unit], b.action[unit], target[unit]
+            )
         return total / len(target)
 
     @torch.no_grad()
@@ -563,6 +581,17 @@ class OfflineDQN:
         torch.set_rng_state(state["torch_rng_state"])
 
 
+@contextmanager
+def _mkldnn(enabled: bool) -> Iterator[None]:
+    """Switch oneDNN convolutions on or off, restoring the previous setting."""
+    before = torch.backends.mkldnn.enabled
+    torch.backends.mkldnn.enabled = enabled
+    try:
+        yield
+    finally:
+        torch.backends.mkldnn.enabled = before
+
+
 def _cpu_state(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {k: v.detach().to("cpu", copy=True) for k, v in state.items()}
 
@@ -574,7 +603,7 @@ def _save_atomic(obj: dict[str, Any], path: Path) -> None:
             torch.save(obj, handle)
             handle.flush()
             os.fsync(handle.fileno())
-        os.replace(tmp, path)
+        Path(tmp).replace(path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -688,8 +717,11 @@ def train(
                 )
             learner.load_state(ckpt["learner"])
             curves = {k: v.clone() for k, v in ckpt["curves"].items()}
-            best = {"step": int(ckpt["best_step"]), "precision": float(ckpt["best_precision"]),
-                    "state": ckpt["best_state_dict"]}  # fmt: skip
+            best = {
+                "step": int(ckpt["best_step"]),
+                "precision": float(ckpt["best_precision"]),
+                "state": ckpt["best_state_dict"],
+            }
             resumed_from = learner.steps_done
 
         def checkpoint() -> None:
@@ -726,8 +758,11 @@ def train(
                 curves["class_precision"][row] = torch.tensor(result["class_precision"])
                 curves["action_counts"][row] = torch.from_numpy(result["action_counts"])
                 if result["precision"] > best["precision"]:
-                    best = {"step": k, "precision": result["precision"],
-                            "state": _cpu_state(learner.q_net.state_dict())}  # fmt: skip
+                    best = {
+                        "step": k,
+                        "precision": result["precision"],
+                        "state": _cpu_state(learner.q_net.state_dict()),
+                    }
                 bar.set_postfix(precision=f"{result['precision']:.3f}", refresh=False)
             if k % cfg.checkpoint_every == 0 or k == end:
                 checkpoint()
@@ -756,8 +791,9 @@ def train(
                 "num_test_states": evaluator.num_states,
                 "resumed_from_step": resumed_from,
                 "seconds_this_call": elapsed,
-                "subsets": {k: sorted(getattr(subsets, k)) for k in
-                            ("increase", "decrease", "unchanged")},  # fmt: skip
+                "subsets": {
+                    k: sorted(getattr(subsets, k)) for k in ("increase", "decrease", "unchanged")
+                },
             },
         )
     finally:

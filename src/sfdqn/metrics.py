@@ -1,4 +1,4 @@
-"""Precision of action prediction (Sec. V-B), its floor and its ceiling. Chapter 6.
+r"""Precision of action prediction (Sec. V-B), its floor and its ceiling. Chapter 6.
 
 The paper evaluates a Q-network by "checking if the action given by the SFDQN is in the list of
 good actions, while good action is determined by the ContactRate of input state": below the band
@@ -6,7 +6,7 @@ the actions that increase ContactRate (A_ic), inside it those with trivial effec
 it those that decrease it (A_dc). The *precision* is the share of test states whose greedy action
 is good:
 
-.. math:: precision = \\frac{1}{n} \\sum_{i=1}^{n} [a_i \\in G(s_i)]
+.. math:: precision = \frac{1}{n} \sum_{i=1}^{n} [a_i \in G(s_i)]
 
 With the simulator's ground truth (:func:`sfdqn.dataset.true_good_actions`) in place of the
 subsets, the same formula gives the *true precision*. For context the paper could not give:
@@ -84,7 +84,9 @@ def paper_good_actions(
     Returns:
         (n, 9) bool.
     """
-    table = np.stack([subsets.mask("increase"), subsets.mask("unchanged"), subsets.mask("decrease")])
+    table = np.stack(
+        [subsets.mask("increase"), subsets.mask("unchanged"), subsets.mask("decrease")]
+    )
     return table[band_class(contact_rates, reward_cfg)]
 
 
@@ -152,6 +154,7 @@ def behaviour_precision(dataset: OfflineDataset, good_mask_frames: ArrayLike) ->
     mask = _mask(good_mask_frames)
     if mask.shape[0] != dataset.num_frames:
         raise ValueError(
-            f"good_mask_frames has {mask.shape[0]} rows, the dataset has {dataset.num_frames} frames"
+            f"good_mask_frames has {mask.shape[0]} rows, the dataset has "
+            f"{dataset.num_frames} frames"
         )
     return precision(dataset.action, mask[dataset.obs_index])

@@ -8,9 +8,9 @@ has 2 conv layers (8 filters 4x4, then 16 filters 3x3), the *deep* model 10 (fiv
 
 What the paper leaves open, and what we chose (the deviations chapter copies this table):
 
-====================  ==========================  ===================================================
+====================  ==========================  ==================================================
 item                  our value                   reason (assumption)
-====================  ==========================  ===================================================
+====================  ==========================  ==================================================
 conv strides          shallow (4, 2); deep        no stride/padding given. Stride 1 with no pooling
                       (4, 1, 1, 1, 1, 2, 1, ...)  gives ~40,000 image features and a first dense
                                                   layer of millions of weights; strided convs, as in
@@ -31,7 +31,7 @@ image input           uint8 / 255 -> [0, 1]       standard scaling; the network 
 joint input           as is (rad, rad/s)          values are O(1) already
 literal variants      ``shallow_literal``,         every conv with stride 1 and no padding, for the
                       ``deep_literal``             ablation against the paper's text
-====================  ==========================  ===================================================
+====================  ==========================  ==================================================
 """
 
 from __future__ import annotations

@@ -1,0 +1,301 @@
+import copy
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from sfdqn.actions import ActionSubsets
+from sfdqn.config import RewardConfig
+from sfdqn.dataset import synthetic_action_subsets, synthetic_dataset
+from sfdqn.dqn import (
+    DQNConfig,
+    OfflineDQN,
+    PrecisionEvaluator,
+    _FusedAdam,
+    load_checkpoint,
+    td_loss,
+    td_target,
+    train,
+)
+from sfdqn.metrics import paper_good_actions, precision
+from sfdqn.networks import NetworkConfig, build_q_net
+
+
+@pytest.fixture(scope="module")
+def data():
+    ds = synthetic_dataset(300, np.random.default_rng(0))
+    return ds.split(0.25, np.random.default_rng(1), block_units=25)
+
+
+def constant_net(q_values) -> torch.nn.Module:
+    """A Q-network whose output is ``q_values`` for every input (all weights 0, output bias)."""
+    net = build_q_net("shallow")
+    with torch.no_grad():
+        for p in net.parameters():
+            p.zero_()
+        net.head[-1].bias.copy_(torch.as_tensor(q_values, dtype=torch.float32))
+    return net
+
+
+def one_unit(reward=10.0, terminal=False):
+    image = torch.zeros(1, 1, 48, 64)
+    joints = torch.zeros(1, 10)
+    return image, joints, torch.tensor([reward]), torch.tensor([0.0 if terminal else 1.0])
+
+
+def test_td_target_of_a_hand_built_unit():
+    target_net = constant_net(torch.arange(9.0))  # max_a' Q^(s', a') = 8
+    image, joints, r, not_terminal = one_unit(reward=10.0)
+    y = td_target(target_net, r, image, joints, not_terminal, gamma=0.9)
+    torch.testing.assert_close(y, torch.tensor([10.0 + 0.9 * 8.0]))
+
+
+def test_terminal_unit_does_not_bootstrap():
+    target_net = constant_net(torch.arange(9.0))
+    image, joints, r, not_terminal = one_unit(reward=10.0, terminal=True)
+    y = td_target(target_net, r, image, joints, not_terminal, gamma=0.9)
+    torch.testing.assert_close(y, torch.tensor([10.0]))
+
+
+def test_td_loss_is_eq6_squared_error():
+    q_net = constant_net(torch.arange(9.0))  # Q(s, a) = a
+    image, joints, _, _ = one_unit()
+    cfg = DQNConfig.smoke()
+    loss = td_loss(q_net, image, joints, torch.tensor([3]), torch.tensor([17.2]), cfg)
+    torch.testing.assert_close(loss, torch.tensor((17.2 - 3.0) ** 2))
+    huber = td_loss(
+        q_net, image, joints, torch.tensor([3]), torch.tensor([3.5]), replace(cfg, loss="huber")
+    )
+    torch.testing.assert_close(huber, torch.tensor(0.5 * 0.5**2))
+
+
+def test_terminal_flags_reach_the_batch(data):
+    train_ds, _ = data
+    learner = OfflineDQN(train_ds, DQNConfig.smoke(), seed=0)
+    units = torch.arange(train_ds.num_units)
+    b = learner.batch(units)
+    np.testing.assert_array_equal(b.not_terminal.numpy(), (~train_ds.terminated).astype(np.float32))
+    np.testing.assert_array_equal(b.reward.numpy(), train_ds.reward)
+
+
+def test_fused_adam_matches_torch_adam():
+    torch.manual_seed(0)
+    net_a = build_q_net("shallow")
+    net_b = copy.deepcopy(net_a)
+    cfg = DQNConfig.smoke()
+    fast = _FusedAdam(list(net_a.parameters()), cfg)
+    ref = torch.optim.Adam(net_b.parameters(), lr=cfg.lr, fused=True)
+    image, joints = torch.rand(4, 1, 48, 64), torch.rand(4, 10)
+    for _ in range(5):
+        grads = torch.autograd.grad(net_a(image, joints).square().sum(), list(net_a.parameters()))
+        fast.step(grads)
+        ref.zero_grad()
+        net_b(image, joints).square().sum().backward()
+        ref.step()
+    for pa, pb in zip(net_a.parameters(), net_b.parameters(), strict=True):
+        assert torch.equal(pa, pb)
+
+
+def test_per_unit_with_one_unit_equals_minibatch(data):
+    train_ds, _ = data
+    cfg = DQNConfig.smoke(units_per_step=1, num_steps=10)
+    a = OfflineDQN(train_ds, cfg, seed=3)
+    b = OfflineDQN(train_ds, replace(cfg, update="minibatch"), seed=3)
+    for _ in range(10):
+        a.step()
+        b.step()
+    for pa, pb in zip(a.q_net.parameters(), b.q_net.parameters(), strict=True):
+        assert torch.equal(pa, pb)
+
+
+def test_per_unit_takes_t_gradient_steps(data):
+    train_ds, _ = data
+    cfg = DQNConfig.smoke(units_per_step=4, num_steps=3)
+    per_unit = OfflineDQN(train_ds, cfg, seed=0)
+    minibatch = OfflineDQN(train_ds, replace(cfg, update="minibatch"), seed=0)
+    per_unit.step()
+    minibatch.step()
+    steps = lambda learner: int(learner.adam.steps[0].item())  # noqa: E731
+    assert (steps(per_unit), steps(minibatch)) == (4, 1)
+
+
+def test_target_sync_every_c(data):
+    train_ds, _ = data
+    learner = OfflineDQN(train_ds, DQNConfig.smoke(target_sync_every=3, num_steps=9), seed=0)
+    same = lambda: all(  # noqa: E731
+        torch.equal(p, q) for p, q in zip(learner.params, learner.target_params, strict=True)
+    )
+    assert same(), "theta^- = theta at the start"
+    synced = []
+    for _ in range(9):
+        learner.step()
+        synced.append(same())
+    assert synced == [False, False, True] * 3
+
+
+def test_evaluation_every_e_steps(data):
+    train_ds, test_ds = data
+    cfg = DQNConfig.smoke(num_steps=30, eval_every=10)
+    h = train(train_ds, test_ds, cfg, seed=0, progress=False)
+    np.testing.assert_array_equal(h.eval_steps, [10, 20, 30])
+    assert np.all(np.isfinite(h.precision))
+    assert np.all(np.isfinite(h.true_precision))
+    assert h.loss.shape == (30,)
+    assert h.complete
+    assert h.action_counts.sum(axis=1).tolist() == [h.meta["num_test_states"]] * 3
+    assert h.best_step in (10, 20, 30)
+    assert h.best_precision == pytest.approx(h.precision.max())
+    assert h.meta["num_threads"] == cfg.num_threads
+
+
+def test_precision_evaluator_hand_built():
+    ds = synthetic_dataset(120, np.random.default_rng(5))
+    subsets = synthetic_action_subsets()
+    evaluator = PrecisionEvaluator(ds, subsets, RewardConfig(), "cpu")
+    q = torch.zeros(9)
+    q[8] = 1.0  # always action 8, which increases ContactRate
+    result = evaluator(constant_net(q))
+    frames = np.unique(ds.obs_index)
+    good = paper_good_actions(ds.contact_rates[frames], subsets)
+    assert result["precision"] == pytest.approx(precision(np.full(len(frames), 8), good))
+    assert result["precision"] == pytest.approx(np.mean(ds.contact_rates[frames] < 20))
+    assert result["action_counts"][8] == len(frames)
+
+
+def weights(state):
+    return {k: v.clone() for k, v in state.items()}
+
+
+def assert_same(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+
+
+def test_same_seed_same_weights(data):
+    train_ds, test_ds = data
+    cfg = DQNConfig.smoke()
+    a = train(train_ds, test_ds, cfg, seed=11, progress=False)
+    b = train(train_ds, test_ds, cfg, seed=11, progress=False)
+    c = train(train_ds, test_ds, cfg, seed=12, progress=False)
+    assert_same(a.last_state_dict, b.last_state_dict)
+    np.testing.assert_array_equal(a.loss, b.loss)
+    assert not torch.equal(a.last_state_dict["head.2.bias"], c.last_state_dict["head.2.bias"])
+
+
+@pytest.mark.parametrize("update", ["per_unit", "minibatch"])
+def test_resume_ends_where_an_uninterrupted_run_ends(data, tmp_path, update):
+    train_ds, test_ds = data
+    cfg = DQNConfig.smoke(update=update, num_steps=40, checkpoint_every=15)
+    full = train(train_ds, test_ds, cfg, seed=5, progress=False)
+    path = tmp_path / "run.pt"
+    part = train(
+        train_ds, test_ds, cfg, seed=5, progress=False, checkpoint_path=path, stop_after=23
+    )
+    assert part.steps_done == 23
+    assert not part.complete
+    rest = train(train_ds, test_ds, cfg, seed=5, progress=False, checkpoint_path=path)
+    assert rest.meta["resumed_from_step"] == 23
+    assert rest.complete
+    assert_same(full.last_state_dict, rest.last_state_dict)
+    assert_same(full.best_state_dict, rest.best_state_dict)
+    np.testing.assert_array_equal(full.loss, rest.loss)
+    np.testing.assert_array_equal(full.precision, rest.precision)
+    assert full.best_step == rest.best_step
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_checkpoint_round_trip(data, tmp_path):
+    train_ds, test_ds = data
+    path = tmp_path / "run.pt"
+    h = train(train_ds, test_ds, DQNConfig.smoke(), seed=0, progress=False, checkpoint_path=path)
+    ckpt = load_checkpoint(path)
+    assert ckpt["learner"]["steps_done"] == 40
+    net = build_q_net(NetworkConfig())
+    net.load_state_dict(ckpt["learner"]["q_net"])
+    assert_same(net.state_dict(), h.last_state_dict)
+    assert ckpt["learner"]["optimizer"]["state"]
+
+
+def test_checkpoint_of_another_run_is_refused(data, tmp_path):
+    train_ds, test_ds = data
+    path = tmp_path / "run.pt"
+    train(train_ds, test_ds, DQNConfig.smoke(), seed=0, progress=False, checkpoint_path=path)
+    with pytest.raises(ValueError, match="checkpoint of another run"):
+        train(train_ds, test_ds, DQNConfig.smoke(), seed=1, progress=False, checkpoint_path=path)
+    h = train(train_ds, test_ds, DQNConfig.smoke(), seed=1, progress=False, checkpoint_path=path,
+              resume=False)  # fmt: skip
+    assert h.meta["resumed_from_step"] == 0
+
+
+class Payload:
+    """Any pickled object: loading it with plain pickle would run its code."""
+
+    def __reduce__(self):
+        return (print, ("this code ran while loading a checkpoint",))
+
+
+def test_pickled_object_disguised_as_checkpoint_is_refused(data, tmp_path):
+    path = tmp_path / "evil.pt"
+    torch.save({"format": "sfdqn-dqn-checkpoint-v1", "learner": Payload()}, path)
+    with pytest.raises(ValueError, match="refused: not a plain-data checkpoint"):
+        load_checkpoint(path)
+    train_ds, test_ds = data
+    with pytest.raises(ValueError, match="refused"):
+        train(train_ds, test_ds, DQNConfig.smoke(), seed=0, progress=False, checkpoint_path=path)
+    plain = tmp_path / "plain.pt"
+    torch.save({"format": "something else"}, plain)
+    with pytest.raises(ValueError, match="not an sfdqn checkpoint"):
+        load_checkpoint(plain)
+
+
+def test_bad_inputs(data):
+    train_ds, test_ds = data
+    with pytest.raises(ValueError, match="unknown model 'resnet'"):
+        DQNConfig.paper("resnet")
+    empty = train_ds.subset([])
+    with pytest.raises(ValueError, match="dataset_train is empty"):
+        train(empty, test_ds, DQNConfig.smoke(), seed=0, progress=False)
+    with pytest.raises(ValueError, match="dataset_test is empty"):
+        train(train_ds, empty, DQNConfig.smoke(), seed=0, progress=False)
+    with pytest.raises(ValueError, match="units_per_step must be >= 1"):
+        DQNConfig.smoke(units_per_step=0)
+    with pytest.raises(ValueError, match="unknown update"):
+        DQNConfig.smoke(update="batch")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="CUDA is not available"):
+            train(train_ds, test_ds, DQNConfig.smoke(), seed=0, progress=False, device="cuda")
+
+
+def test_missing_subsets_are_reported(data):
+    train_ds, test_ds = data
+    bare = replace(test_ds, meta={})
+    with pytest.raises(ValueError, match="no action subsets"):
+        train(train_ds, bare, DQNConfig.smoke(), seed=0, progress=False)
+    subsets = ActionSubsets(**{k: set(v) for k, v in test_ds.meta["action_subsets"].items()})
+    h = train(train_ds, bare, DQNConfig.smoke(), seed=0, progress=False, subsets=subsets)
+    assert h.complete
+
+
+def test_paper_preset():
+    cfg = DQNConfig.paper("deep")
+    assert (cfg.num_steps, cfg.units_per_step, cfg.target_sync_every, cfg.eval_every) == (
+        20_000,
+        10,
+        500,
+        100,
+    )
+    assert cfg.lr == 1e-4
+    assert cfg.update == "per_unit"
+    assert cfg.network.model == "deep"
+
+
+def test_seed_streams_are_named_and_independent():
+    from sfdqn.seeding import child_seed, rng
+
+    assert child_seed(1, "a") == child_seed(1, "a")
+    assert len({child_seed(1, "a"), child_seed(1, "b"), child_seed(2, "a")}) == 3
+    assert rng(1, "a").integers(1 << 30) == rng(1, "a").integers(1 << 30)
+    with pytest.raises(ValueError, match="non-negative integer"):
+        child_seed(-1, "a")
