@@ -1,0 +1,507 @@
+"""The surface-following task as a Gymnasium environment. Chapter 3.
+
+Importing this module registers ``"sfdqn/SurfaceFollow-v0"`` (``import sfdqn`` alone does not).
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar
+
+import cv2
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from sfdqn.actions import NUM_ACTIONS, joint_steps
+from sfdqn.config import ContactConfig, RewardConfig
+from sfdqn.contact import preprocess
+from sfdqn.reward import reward as eq2_reward
+from sfdqn.sim.gelsight import (
+    MM_PER_M,
+    Contact,
+    GelSightConfig,
+    draw_camera,
+    fast_image,
+    fast_images,
+    load_optics,
+    render_frame,
+    surface_contacts,
+)
+from sfdqn.sim.surface import SURFACE_KINDS, SurfaceConfig, sample_surface
+from sfdqn.sim.world import WorldState, advance, contact_of, max_intrusion, sensor_pose
+from sfdqn.sim.youbot import NUM_JOINTS, ArmConfig, ArmState, joint_positions
+
+__all__ = ["ENV_ID", "EnvConfig", "EnvSnapshot", "SurfaceFollowEnv"]
+
+ENV_ID = "sfdqn/SurfaceFollow-v0"
+"""The registered id; bump ``-vN`` whenever the environment's behaviour changes."""
+
+MAX_EPISODE_STEPS = 200
+"""Truncation of the registered id. Assumption: 200 steps (20 s at 10 Hz); the paper's behaviour
+policy decides itself when to reset."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Configuration of :class:`SurfaceFollowEnv`. Chapter 3.
+
+    Attributes:
+        arm: youBot geometry, limits and the action step ``delta``.
+        surface: Random surface parameter ranges.
+        gelsight: The simulated sensor.
+        contact: Frame/image geometry and the threshold of Eq. 1.
+        reward: The band of Eq. 2.
+        surface_kind: Surface of an episode unless ``reset(options={"surface": ...})`` says
+            otherwise. Assumption: ``"flat"`` (the paper's training surface is not named).
+        base_speed: Travel of the mobile base between two actions, mm per step. Assumption: 0.2
+            (2 mm/s at 10 Hz, a slow hand-pushed base as in Sec. V-C); the finger surface uses
+            0 unless the option says otherwise.
+        start_penetration: Range of the deepest indentation at reset, mm. Assumption:
+            (0.25, 0.75): ContactRate about 2 to 80 on a flat board, around the band, so random
+            exploration sees every contact state (chapter 3 shows ContactRate against
+            penetration).
+        start_joint_jitter: Half-width of the uniform jitter of joints 3 and 4 around the
+            nominal pose at reset, rad. Assumption: 0.02 (sensor tilt within about 1 deg).
+        return_frame: Put the 640x480 BGR frame of s' in ``info["frame"]``.
+        fast_observation: Compute the 64x48 image with the fast path (no 640x480 frame) unless
+            the frame is asked for. Assumption: off by default, so that the observation is the
+            paper's pipeline applied to the frame; the fast path agrees within rounding.
+    """
+
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    surface: SurfaceConfig = field(default_factory=SurfaceConfig)
+    gelsight: GelSightConfig = field(default_factory=GelSightConfig)
+    contact: ContactConfig = field(default_factory=ContactConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    surface_kind: str = "flat"
+    base_speed: float = 0.2
+    start_penetration: tuple[float, float] = (0.25, 0.75)
+    start_joint_jitter: float = 0.02
+    return_frame: bool = False
+    fast_observation: bool = False
+
+    def __post_init__(self) -> None:
+        if self.surface_kind not in SURFACE_KINDS:
+            raise ValueError(
+                f"unknown surface {self.surface_kind!r}: choose one of {SURFACE_KINDS}"
+            )
+        if not math.isfinite(self.base_speed):
+            raise ValueError(f"EnvConfig.base_speed must be finite, got {self.base_speed}")
+        lo, hi = self.start_penetration
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise ValueError(
+                f"EnvConfig.start_penetration must be a range, got {self.start_penetration}"
+            )
+        if hi >= self.gelsight.unsafe_penetration:
+            raise ValueError("EnvConfig.start_penetration must stay below the unsafe penetration")
+        if not (math.isfinite(self.start_joint_jitter) and self.start_joint_jitter >= 0):
+            raise ValueError("EnvConfig.start_joint_jitter must be >= 0")
+
+    @classmethod
+    def paper(cls) -> EnvConfig:
+        """The paper's values where it gives them: delta = 0.2 rad (Sec. III-B)."""
+        return cls(arm=ArmConfig.paper())
+
+    @classmethod
+    def smoke(cls) -> EnvConfig:
+        """The default world with a smaller camera noise bank, for quick tests."""
+        return cls(gelsight=replace(GelSightConfig(), noise_bank_size=2))
+
+
+@dataclass(frozen=True)
+class EnvSnapshot:
+    """An exact, immutable copy of the environment's state (:meth:`SurfaceFollowEnv.get_state`).
+
+    Attributes:
+        world: The simulator state.
+        rng_state: The episode generator's ``bit_generator.state``.
+        obs: The last observation.
+        info: The last info dict (without the frame).
+    """
+
+    world: WorldState
+    rng_state: dict
+    obs: dict
+    info: dict
+
+
+def _frozen(arr: NDArray) -> NDArray:
+    out = np.array(arr, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+class SurfaceFollowEnv(gym.Env):
+    """A youBot arm with a GelSight sensor following a surface (Lu, Wang, Luo; chapter 3).
+
+    ## Description
+    The mobile base carries the arm along a surface; the arm presses its GelSight sensor against
+    it. The agent moves joints 3 and 4 of the arm to keep the contact in a desired band, judged
+    by the ContactRate of the tactile image (Sec. III-A, III-B). The arm, surfaces and sensor are
+    simulated by :mod:`sfdqn.sim`.
+
+    ## Observation Space
+    ``Dict(tactile=Box(0, 255, (48, 64), uint8), joints=Box((10,), float32))``
+
+    ``tactile``: the grayscale 64x48 image (NumPy shape (48, 64)) of the sensor frame (Sec. III-A).
+
+    ``joints`` (Sec. III-B: "the angular and velocity values of each joint"):
+
+    | Index | Observation            | Min       | Max       | Unit  |
+    |-------|------------------------|-----------|-----------|-------|
+    | 0-4   | position of joints 1-5 | -2.95 ... | 2.95 ...  | rad   |
+    | 5-9   | velocity of joints 1-5 | -pi/2     | pi/2      | rad/s |
+
+    The position bounds are the youBot's joint limits (``ArmConfig.joint_lower/upper``). Joints
+    1, 2 and 5 stay fixed.
+
+    ## Action Space
+    ``Discrete(9)``: action ``a`` moves joint 3 by ``STEPS[a // 3] * delta`` and joint 4 by
+    ``STEPS[a % 3] * delta`` with ``STEPS = (-1, 0, 1)`` (:func:`sfdqn.actions.joint_steps`);
+    action 4 keeps still. Moves past a joint limit are clipped (``info["limit_hit"]``).
+
+    ## Transition Dynamics
+    The joints reach their targets (position control); then the base travels ``base_speed`` mm
+    along the surface and the finger surface moves in time. The new frame is rendered.
+
+    ## Reward
+    Eq. 2: 10 if the ContactRate of s' is in ``[cr_min, cr_max] = [20, 40]``, else 0.
+
+    ## Starting State
+    Joints 3 and 4 near the nominal pose (uniform jitter), the surface placed under the gel so
+    that its deepest indentation is drawn from ``start_penetration``: light contact near the
+    band. The episode's camera (gain, offset, noise) is drawn and its no-contact frame stored as
+    the background of Eq. 1.
+
+    ## Episode End
+    Termination: unsafe contact, an indentation beyond ``GelSightConfig.unsafe_penetration``
+    (the paper fears damage to the membrane). Losing contact does not terminate. Truncation:
+    after ``max_episode_steps`` (200) by the registered ``TimeLimit``.
+
+    ## Arguments
+    ``gymnasium.make("sfdqn/SurfaceFollow-v0", cfg=EnvConfig(...), render_mode="rgb_array")``.
+    ``reset(seed=..., options={"surface": "flat" | "tilted" | "sine" | "plank" | "step" |
+    "finger", "joints": (q3, q4), "base_speed": mm_per_step, "penetration": mm})``.
+
+    ``info``: ``contact_rate`` (Eq. 1), ``reward_band`` (bool), ``penetration`` (mm),
+    ``contact_force`` (N), ``contact_area`` (mm^2), ``limit_hit``, ``unsafe``, ``sensor_pose``
+    (x mm, z mm, tilt rad), ``surface``; with ``return_frame`` also ``frame``.
+
+    ## Version History
+    * v0: first version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, cfg: EnvConfig | None = None, render_mode: str | None = None) -> None:
+        if cfg is None:
+            cfg = EnvConfig()
+        if not isinstance(cfg, EnvConfig):
+            raise TypeError(f"cfg must be an EnvConfig, got {type(cfg).__name__}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.cfg = cfg
+        self.render_mode = render_mode
+        self.optics = load_optics(cfg.gelsight, cfg.contact)
+        arm = cfg.arm
+        vmax = np.full(NUM_JOINTS, arm.velocity_limit)
+        self.observation_space = spaces.Dict(
+            {
+                "tactile": spaces.Box(0, 255, cfg.contact.image_shape, np.uint8),
+                "joints": spaces.Box(
+                    np.concatenate([arm.lower, -vmax]).astype(np.float32),
+                    np.concatenate([arm.upper, vmax]).astype(np.float32),
+                    dtype=np.float32,
+                ),
+            }
+        )
+        self.action_space = spaces.Discrete(NUM_ACTIONS)
+        self._world: WorldState | None = None
+        self._contact: Contact | None = None
+        self._frame: NDArray[np.uint8] | None = None
+        self._obs: dict | None = None
+        self._info: dict | None = None
+
+    # ------------------------------------------------------------------ reset
+    def _parse_options(self, options: dict | None) -> dict:
+        if options is None:
+            return {}
+        if not isinstance(options, dict):
+            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+        known = {"surface", "joints", "base_speed", "penetration"}
+        unknown = set(options) - known
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}: choose from {sorted(known)}"
+            )
+        out: dict[str, Any] = {}
+        if "surface" in options:
+            kind = options["surface"]
+            if not isinstance(kind, str) or kind not in SURFACE_KINDS:
+                raise ValueError(f"unknown surface {kind!r}: choose one of {SURFACE_KINDS}")
+            out["surface"] = kind
+        if "joints" in options:
+            joints = options["joints"]
+            try:
+                q = np.asarray(joints, dtype=np.float64)
+            except (TypeError, ValueError) as err:
+                raise TypeError(
+                    f"options['joints'] must be a pair (q3, q4) of angles in rad, got {joints!r}"
+                ) from err
+            if q.shape != (2,):
+                raise ValueError(f"options['joints'] must be a pair (q3, q4), got shape {q.shape}")
+            if not np.all(np.isfinite(q)):
+                raise ValueError(f"options['joints'] must be finite, got {joints!r}")
+            out["joints"] = (float(q[0]), float(q[1]))
+        for name in ("base_speed", "penetration"):
+            if name in options:
+                value = options[name]
+                if isinstance(value, bool) or not isinstance(
+                    value, int | float | np.integer | np.floating
+                ):
+                    raise TypeError(f"options[{name!r}] must be a number, got {value!r}")
+                if not math.isfinite(float(value)):
+                    raise ValueError(f"options[{name!r}] must be finite, got {value!r}")
+                out[name] = float(value)
+        if (
+            "penetration" in out
+            and not 0 <= out["penetration"] < self.cfg.gelsight.unsafe_penetration
+        ):
+            unsafe = self.cfg.gelsight.unsafe_penetration
+            raise ValueError(
+                f"options['penetration'] must be in [0, {unsafe}) mm, got {out['penetration']}"
+            )
+        return out
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        """Start an episode: draw pose, surface and camera from ``self.np_random``.
+
+        Args:
+            seed: Reseeds the episode generator (an int, or None to continue the stream).
+            options: See the class docstring.
+
+        Returns:
+            ``(obs, info)``.
+        """
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)):
+            raise TypeError(f"seed must be an int or None, got {type(seed).__name__}")
+        opts = self._parse_options(options)
+        super().reset(seed=None if seed is None else int(seed))
+        cfg, rng = self.cfg, self.np_random
+        kind = opts.get("surface", cfg.surface_kind)
+        if "joints" in opts:
+            q3, q4 = opts["joints"]
+        else:
+            jitter = rng.uniform(-cfg.start_joint_jitter, cfg.start_joint_jitter, size=2)
+            q3, q4 = cfg.arm.q3_nominal + jitter[0], cfg.arm.q4_nominal + jitter[1]
+        arm = ArmState.at(q3, q4, cfg.arm)
+        default_speed = 0.0 if kind == "finger" else cfg.base_speed
+        base_speed = opts.get("base_speed", default_speed)
+        camera = draw_camera(rng, self.optics)
+        penetration = opts.get("penetration")
+        if penetration is None:
+            penetration = float(rng.uniform(*cfg.start_penetration))
+        world = WorldState(
+            arm=arm, base_x=0.0, base_speed=base_speed, t=0, surface=None, camera=camera
+        )  # type: ignore[arg-type]
+        pose = sensor_pose(world, cfg.arm)
+        surface = sample_surface(kind, rng, cfg.surface, origin=pose.x * MM_PER_M)
+        gap = max_intrusion(pose, surface, 0, self.optics)
+        surface = surface.with_offset((penetration - gap) / math.cos(pose.tilt))
+        self._world = replace(world, surface=surface)
+        obs, info = self._observe(limit_hit=False)
+        return obs, info
+
+    # ------------------------------------------------------------------- step
+    def _observe(self, limit_hit: bool) -> tuple[dict, dict]:
+        """Render the current world, then build obs and info."""
+        world, cfg = self._world, self.cfg
+        contact = contact_of(world, cfg.arm, self.optics)
+        k = int(self.np_random.integers(cfg.gelsight.noise_bank_size))
+        frame = None
+        if cfg.fast_observation and not cfg.return_frame and self.render_mode is None:
+            image = fast_image(contact, world.camera, k, self.optics)
+        else:
+            frame = render_frame(contact, world.camera, k, self.optics)
+            image = preprocess(frame, cfg.contact)
+        rate = float(world.camera.background.contact_rate(image))
+        pose = sensor_pose(world, cfg.arm)
+        self._contact, self._frame = contact, frame
+        obs = {"tactile": image, "joints": world.arm.as_observation()}
+        info = {
+            "contact_rate": rate,
+            "reward_band": bool(cfg.reward.cr_min <= rate <= cfg.reward.cr_max),
+            "penetration": contact.max_penetration,
+            "contact_force": contact.force,
+            "contact_area": contact.area,
+            "limit_hit": limit_hit,
+            "unsafe": contact.max_penetration > cfg.gelsight.unsafe_penetration,
+            "sensor_pose": (pose.x * MM_PER_M, pose.z * MM_PER_M, pose.tilt),
+            "surface": world.surface.kind,
+            "t": world.t,
+        }
+        self._obs, self._info = obs, dict(info)
+        if cfg.return_frame and frame is not None:
+            info["frame"] = frame
+        return {"tactile": image.copy(), "joints": obs["joints"].copy()}, info
+
+    def step(self, action: int) -> tuple[dict, float, bool, bool, dict]:
+        """Execute ``action`` (0..8); return ``(obs, reward, terminated, truncated, info)``."""
+        if self._world is None:
+            raise RuntimeError("call reset() before step()")
+        if isinstance(action, np.ndarray) and action.shape == ():
+            action = action.item()
+        joint_steps(action)  # validates: TypeError / ValueError with the reason
+        self._world, limit_hit = advance(self._world, int(action), self.cfg.arm)
+        obs, info = self._observe(limit_hit)
+        rew = float(eq2_reward(info["contact_rate"], self.cfg.reward))
+        return obs, rew, bool(info["unsafe"]), False, info
+
+    # ---------------------------------------------------------- ground truth
+    def probe_actions(self) -> NDArray[np.float64]:
+        """The ContactRate each of the 9 actions would give from the current state.
+
+        Uses the fast path and the camera noise the next step would draw (from a copy of the
+        generator): deterministic, consumes no randomness, leaves the state as it was.
+
+        Returns:
+            Array of shape (9,), float64, ContactRate (Eq. 1) of s' for actions 0..8.
+        """
+        if self._world is None:
+            raise RuntimeError("call reset() before probe_actions()")
+        k = int(copy.deepcopy(self.np_random).integers(self.cfg.gelsight.noise_bank_size))
+        world = self._world
+        nexts = [advance(world, a, self.cfg.arm)[0] for a in range(NUM_ACTIONS)]
+        poses = [sensor_pose(nxt, self.cfg.arm) for nxt in nexts]
+        contacts = surface_contacts(poses, world.surface, world.t + 1, self.optics)
+        images = fast_images(contacts, world.camera, k, self.optics)
+        return np.asarray(world.camera.background.contact_rate(images), dtype=np.float64)
+
+    def get_state(self) -> EnvSnapshot:
+        """An immutable snapshot of the exact state, the random generator's included."""
+        if self._world is None:
+            raise RuntimeError("call reset() before get_state()")
+        obs = {"tactile": _frozen(self._obs["tactile"]), "joints": _frozen(self._obs["joints"])}
+        return EnvSnapshot(
+            world=self._world,
+            rng_state=copy.deepcopy(self.np_random.bit_generator.state),
+            obs=obs,
+            info=dict(self._info),
+        )
+
+    def set_state(self, snapshot: EnvSnapshot) -> None:
+        """Restore a snapshot from :meth:`get_state`; the next step is then bit-identical."""
+        if not isinstance(snapshot, EnvSnapshot):
+            raise TypeError(f"set_state takes an EnvSnapshot, got {type(snapshot).__name__}")
+        self._world = snapshot.world
+        self.np_random.bit_generator.state = copy.deepcopy(snapshot.rng_state)
+        self._obs = {k: v.copy() for k, v in snapshot.obs.items()}
+        self._info = dict(snapshot.info)
+        self._contact = contact_of(self._world, self.cfg.arm, self.optics)
+        self._frame = None
+
+    # ----------------------------------------------------------------- render
+    def render(self) -> NDArray[np.uint8] | None:
+        """``rgb_array``: side view of arm, sensor and surface beside the tactile frame."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        if self._world is None:
+            raise RuntimeError("call reset() before render()")
+        if self._frame is None:
+            k = 0
+            self._frame = render_frame(self._contact, self._world.camera, k, self.optics)
+        return _draw_view(self._world, self._frame, self._info, self.cfg)
+
+
+# Layout of the render view: assumption-free drawing constants (pixels, colours)
+_VIEW_H = 480
+_SIDE_W = 480
+_ARM_SCALE = 900.0  # px per m in the whole-arm panel
+_ZOOM_SCALE = 12.0  # px per mm in the close-up of the gel
+_ZOOM_HALF_WIDTH = 18.0  # mm shown each side of the sensor in the close-up
+_SURFACE_BGR = (60, 110, 160)
+_ARM_BGR = (200, 200, 200)
+_GEL_BGR = (80, 200, 80)
+_TEXT_BGR = (255, 255, 255)
+
+
+def _draw_view(
+    world: WorldState, frame: NDArray[np.uint8], info: dict, cfg: EnvConfig
+) -> NDArray[np.uint8]:
+    half = _VIEW_H // 2
+    side = np.zeros((_VIEW_H, _SIDE_W, 3), dtype=np.uint8)
+    q = world.arm.positions
+    pts = joint_positions(q[1], q[2], q[3], cfg.arm)  # m, relative to joint 2
+    pose = sensor_pose(world, cfg.arm)
+    # whole arm: joint 2 at (60, 80), x right, z up
+    org = np.array([60.0, 80.0])
+
+    def to_arm_px(p: NDArray) -> tuple[int, int]:
+        return int(org[0] + p[0] * _ARM_SCALE), int(org[1] - p[1] * _ARM_SCALE)
+
+    xs = np.linspace(-0.05, (_SIDE_W - org[0]) / _ARM_SCALE, 200)
+    zs = world.surface.profile(xs * MM_PER_M + world.base_x, world.t) / MM_PER_M
+    poly = np.array([to_arm_px((x, z)) for x, z in zip(xs, zs, strict=True)], np.int32)
+    cv2.polylines(side, [poly], False, _SURFACE_BGR, 2)
+    for a, b in itertools.pairwise(pts):
+        cv2.line(side, to_arm_px(a), to_arm_px(b), _ARM_BGR, 3)
+    for p in pts[:-1]:
+        cv2.circle(side, to_arm_px(p), 5, _ARM_BGR, -1)
+    cv2.putText(
+        side, "youBot joints 2-5 + GelSight", (10, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, _TEXT_BGR, 1
+    )
+    # close-up of the gel against the surface, centred on the sensor
+    cx, cz = pose.x * MM_PER_M, pose.z * MM_PER_M
+    corg = np.array([_SIDE_W / 2, half + half / 2])
+
+    def to_zoom_px(x: float, z: float) -> tuple[int, int]:
+        return int(corg[0] + (x - cx) * _ZOOM_SCALE), int(corg[1] - (z - cz) * _ZOOM_SCALE)
+
+    xz = np.linspace(cx - _ZOOM_HALF_WIDTH, cx + _ZOOM_HALF_WIDTH, 300)
+    zz = world.surface.height(xz, 0.0, world.t)
+    cv2.polylines(
+        side,
+        [np.array([to_zoom_px(x, z) for x, z in zip(xz, zz, strict=True)], np.int32)],
+        False,
+        _SURFACE_BGR,
+        2,
+    )
+    u = np.linspace(-9.45, 9.45, 2)
+    ends = [to_zoom_px(cx + ui * math.cos(pose.tilt), cz + ui * math.sin(pose.tilt)) for ui in u]
+    cv2.line(side, ends[0], ends[1], _GEL_BGR, 3)
+    cv2.line(side, (0, half), (_SIDE_W, half), _ARM_BGR, 1)
+    lines = [
+        f"surface {world.surface.kind}  t={world.t}",
+        f"penetration {info['penetration']:.3f} mm  force {info['contact_force']:.2f} N",
+        f"tilt {math.degrees(pose.tilt):.2f} deg",
+    ]
+    for i, text in enumerate(lines):
+        cv2.putText(
+            side, text, (10, half + 20 + 18 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, _TEXT_BGR, 1
+        )
+    tactile = frame.copy()
+    band = info["reward_band"]
+    colour = (0, 220, 0) if band else (0, 0, 255)
+    cv2.putText(
+        tactile,
+        f"ContactRate {info['contact_rate']:.1f}",
+        (10, 30),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.8,
+        colour,
+        2,
+    )
+    view = np.concatenate([side, tactile], axis=1)
+    return cv2.cvtColor(view, cv2.COLOR_BGR2RGB)
+
+
+if ENV_ID not in gym.registry:
+    gym.register(
+        id=ENV_ID, entry_point="sfdqn.env:SurfaceFollowEnv", max_episode_steps=MAX_EPISODE_STEPS
+    )

@@ -1,0 +1,82 @@
+"""The combined simulator state: arm, mobile base, surface, camera. Chapter 3.
+
+:class:`WorldState` is immutable, so saving the world is keeping a reference and "what would
+action ``a`` do from here?" is :func:`advance` on the same state. The environment
+(:mod:`sfdqn.env`) adds the random stream and the reward.
+
+World frame: ``x`` along the base's travel, ``z`` up, both in mm for the surface; the arm's
+kinematics (:mod:`sfdqn.sim.youbot`) work in m relative to joint 2, whose axis sits at height 0
+and travel position ``base_x``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from sfdqn.sim.gelsight import MM_PER_M, Contact, EpisodeCamera, Optics, surface_contact
+from sfdqn.sim.surface import Surface
+from sfdqn.sim.youbot import ArmConfig, ArmState, SensorPose, apply_action, forward_kinematics
+
+__all__ = ["WorldState", "advance", "contact_of", "max_intrusion", "sensor_pose"]
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """Everything the simulator needs to continue an episode exactly.
+
+    Attributes:
+        arm: Joint positions and velocities.
+        base_x: Travel position of the arm's joint-2 axis, mm.
+        base_speed: Distance the base moves between two actions, mm per step.
+        t: Control steps since reset.
+        surface: The surface, placed.
+        camera: The episode's camera (noise bank and stored background).
+    """
+
+    arm: ArmState
+    base_x: float
+    base_speed: float
+    t: int
+    surface: Surface
+    camera: EpisodeCamera
+
+
+def sensor_pose(state: WorldState, cfg: ArmConfig) -> SensorPose:
+    """The gel's pose in the world (x, z in m; tilt in rad)."""
+    q = state.arm.positions
+    pose = forward_kinematics(q[1], q[2], q[3], cfg)
+    return SensorPose(x=pose.x + state.base_x / MM_PER_M, z=pose.z, tilt=pose.tilt)
+
+
+def advance(state: WorldState, action: int, cfg: ArmConfig) -> tuple[WorldState, bool]:
+    """Execute ``action``, then move the base by one step of travel (Sec. V-C).
+
+    Returns:
+        The next state and whether a joint limit clipped the action.
+    """
+    arm, limit_hit = apply_action(state.arm, action, cfg)
+    nxt = replace(state, arm=arm, base_x=state.base_x + state.base_speed, t=state.t + 1)
+    return nxt, limit_hit
+
+
+def contact_of(state: WorldState, cfg: ArmConfig, optics: Optics) -> Contact:
+    """The gel's contact in ``state``."""
+    return surface_contact(sensor_pose(state, cfg), state.surface, state.t, optics)
+
+
+def max_intrusion(pose: SensorPose, surface: Surface, t: float, optics: Optics) -> float:
+    """Largest ``(height - z) cos(tilt) + gel`` over the whole gel, mm.
+
+    It is the indentation the deepest gel point would have (negative: the gap to first contact).
+
+    Used to place a surface so that the episode starts at a chosen penetration: indentation
+    grows one-for-one with ``offset * cos(tilt)``.
+    """
+    cos_t, sin_t = math.cos(pose.tilt), math.sin(pose.tilt)
+    x_u = pose.x * MM_PER_M + optics.u * cos_t
+    z_u = pose.z * MM_PER_M + optics.u * sin_t
+    heights = surface.height(x_u[None, :], optics.v[:, None], t)
+    return float(np.max((heights - z_u[None, :]) * cos_t + optics.gel))
