@@ -64,3 +64,56 @@ def test_bad_rng_and_rate():
 def test_subsets_must_partition():
     with pytest.raises(ValueError, match="partition"):
         ActionSubsets(increase={0, 1}, decrease={1, 2}, unchanged={3, 4, 5, 6, 7, 8})
+
+
+# --- the action subsets ----------------------------------------------------------------------
+
+
+def test_classify_actions_hand_built():
+    from sfdqn.behaviour import SubsetConfig, classify_actions
+
+    effects = [-10, -9, -1, 0.5, 0, 2.4, 3, 9, 10]  # tol = 0.25 * 10 = 2.5
+    s = classify_actions(effects, SubsetConfig(relative_tolerance=0.25))
+    assert s.increase == {6, 7, 8}
+    assert s.decrease == {0, 1}
+    assert s.unchanged == {2, 3, 4, 5}
+
+
+def test_classify_actions_bad_input():
+    from sfdqn.behaviour import classify_actions
+
+    with pytest.raises(ValueError, match="9 finite"):
+        classify_actions([1.0] * 8)
+    with pytest.raises(ValueError, match="9 finite"):
+        classify_actions([np.nan] * 9)
+
+
+def test_analytic_subsets_at_nominal_pose():
+    from sfdqn.behaviour import analytic_penetration_change, classify_actions
+    from sfdqn.sim.youbot import ArmConfig
+
+    arm = ArmConfig()
+    eff = analytic_penetration_change(arm.q3_nominal, arm.q4_nominal, 0.0189, arm)
+    assert eff[4] == 0.0  # the still action changes nothing
+    # joint 3 forward lowers the sensor onto the surface in the nominal pose
+    s = classify_actions(eff)
+    assert s.increase == {6, 7, 8}
+    assert s.decrease == {0, 1, 2}
+    assert s.unchanged == {3, 4, 5}
+
+
+def test_analytic_effect_inverts_on_the_other_side():
+    # Sec. V-A: with the arm on the other side of the platform an action's effect inverts.
+    # Mirroring the arm (q2 -> -q2, q3 -> -q3, q4 -> -q4) mirrors the pose, so joint 3's
+    # forward step now lifts the sensor.
+    from dataclasses import replace
+
+    from sfdqn.behaviour import analytic_penetration_change, classify_actions
+    from sfdqn.sim.youbot import ArmConfig
+
+    arm = ArmConfig()
+    mirrored = replace(arm, q2=-arm.q2, q3_nominal=-arm.q3_nominal, q4_nominal=-arm.q4_nominal)
+    eff = analytic_penetration_change(mirrored.q3_nominal, mirrored.q4_nominal, 0.0189, mirrored)
+    s = classify_actions(eff)
+    assert s.increase == {0, 1, 2}
+    assert s.decrease == {6, 7, 8}

@@ -16,14 +16,36 @@ complete one, 10-14 the partial one, and so on. Randomness always comes from a p
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from sfdqn.actions import NUM_ACTIONS, ActionSubsets
+from sfdqn.actions import NUM_ACTIONS, ActionSubsets, joint_steps
 from sfdqn.config import RewardConfig
+from sfdqn.sim.youbot import ArmConfig, forward_kinematics
 
-__all__ = ["BehaviourConfig", "allowed_actions", "select_action", "uses_complete_random_rule"]
+if TYPE_CHECKING:
+    from sfdqn.dataset import OfflineDataset
+    from sfdqn.env import EnvConfig, SurfaceFollowEnv
+
+__all__ = [
+    "BehaviourConfig",
+    "CollectConfig",
+    "SubsetConfig",
+    "action_effects_by_test",
+    "allowed_actions",
+    "analytic_class_map",
+    "analytic_penetration_change",
+    "classify_actions",
+    "collect",
+    "default_subsets",
+    "select_action",
+    "uses_complete_random_rule",
+]
 
 
 @dataclass(frozen=True)
@@ -101,3 +123,305 @@ def select_action(
         raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     choices = allowed_actions(units_num, contact_rate, subsets, reward_cfg, cfg)
     return int(choices[rng.integers(len(choices))])
+
+
+@dataclass(frozen=True)
+class SubsetConfig:
+    """How A_ic, A_dc and A_uc are found "by tests, or even by analysis" (Sec. III-C).
+
+    Attributes:
+        relative_tolerance: An action whose effect is smaller than this share of the largest
+            effect among the 9 actions counts as "unchanged". Assumption: 0.25; the paper gives
+            no rule, and a quarter of the strongest action separates the near-zero effects (the
+            still action, moves that cancel) from the rest in chapter 4's figure.
+    """
+
+    relative_tolerance: float = 0.25
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.relative_tolerance < 1.0:
+            raise ValueError(
+                f"SubsetConfig.relative_tolerance must be in [0, 1), got {self.relative_tolerance}"
+            )
+
+
+def classify_actions(effects: ArrayLike, cfg: SubsetConfig = SubsetConfig()) -> ActionSubsets:
+    """Split the 9 actions by the sign of their effect on ContactRate.
+
+    Args:
+        effects: Effect of each action, shape (9,): a change of ContactRate measured by tests,
+            or a change of penetration worked out by analysis; positive means more contact.
+        cfg: The tolerance below which an effect counts as none.
+
+    Returns:
+        A_ic (effect > tol), A_dc (effect < -tol), A_uc (the rest), with
+        ``tol = relative_tolerance x max |effect|``.
+    """
+    eff = np.asarray(effects, dtype=np.float64)
+    if eff.shape != (NUM_ACTIONS,) or not np.all(np.isfinite(eff)):
+        raise ValueError(f"effects must be 9 finite numbers, got shape {eff.shape}")
+    tol = cfg.relative_tolerance * float(np.max(np.abs(eff)))
+    return ActionSubsets(
+        increase=frozenset(np.flatnonzero(eff > tol).tolist()),
+        decrease=frozenset(np.flatnonzero(eff < -tol).tolist()),
+        unchanged=frozenset(np.flatnonzero(np.abs(eff) <= tol).tolist()),
+    )
+
+
+def analytic_penetration_change(
+    q3: float, q4: float, gel_length: float, arm: ArmConfig = ArmConfig()
+) -> NDArray[np.float64]:
+    """Change of penetration into a flat horizontal surface for each action, by analysis.
+
+    The gel is a flat pad of length ``gel_length`` along the arm's plane; pressed onto a flat
+    surface, its lowest edge goes in first, at height ``z - (gel_length / 2) |sin(tilt)|``.
+    An action increases contact when it lowers that point. The kinematics are
+    :func:`sfdqn.sim.youbot.forward_kinematics`.
+
+    Args:
+        q3: Joint 3 angle, rad.
+        q4: Joint 4 angle, rad.
+        gel_length: Length of the gel pad in the arm's plane, m.
+        arm: Geometry and action step.
+
+    Returns:
+        Shape (9,), m: positive where the action pushes the gel further into the surface.
+    """
+
+    def lowest(q3_: float, q4_: float) -> float:
+        pose = forward_kinematics(arm.q2, q3_, q4_, arm)
+        return pose.z - 0.5 * gel_length * abs(np.sin(pose.tilt))
+
+    base = lowest(q3, q4)
+    out = np.empty(NUM_ACTIONS)
+    for a in range(NUM_ACTIONS):
+        s3, s4 = joint_steps(a)
+        out[a] = base - lowest(q3 + s3 * arm.delta, q4 + s4 * arm.delta)
+    return out
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """How the simulated data collection runs Algorithm 1.
+
+    Attributes:
+        behaviour: The alternation of the two rules (Algorithm 1).
+        subset_cfg: Tolerance of the action classification.
+        episode_units: Units after which an episode is cut and a new one starts, units.
+            Assumption: 200 (20 s at 10 actions per second); the paper collects one stream
+            and never says when it repositioned the arm.
+        lost_contact_patience: Consecutive units at or below ``contact_floor`` after which the
+            episode ends and the arm restarts from a random pose in contact. Assumption: 10;
+            the paper does not say what happens when contact is lost; a robot operator would
+            bring the sensor back after a second of no contact.
+        contact_floor: ContactRate at or below which the sensor has lost contact, per mille.
+            Assumption: 2 = cr_min / 10, the noise level the threshold was chosen to stay under
+            (chapter 1).
+        fast_observation: Render the 64x48 image with the simulator's fast path instead of the
+            full 640x480 frame. Assumption: on for collection (same ContactRate within the
+            tolerance tested in ``tests/test_gelsight.py``), for speed.
+        probe: Record, for every state, the ContactRate each of the 9 actions would produce
+            (the ground truth of good actions, chapter 6).
+    """
+
+    behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
+    subset_cfg: SubsetConfig = field(default_factory=SubsetConfig)
+    episode_units: int = 200
+    lost_contact_patience: int = 10
+    contact_floor: float = 2.0
+    fast_observation: bool = True
+    probe: bool = True
+
+    def __post_init__(self) -> None:
+        if self.episode_units < 1 or self.lost_contact_patience < 1:
+            raise ValueError("CollectConfig: episode_units and lost_contact_patience must be >= 1")
+
+
+def _make_env(env_cfg: EnvConfig | None, fast: bool) -> SurfaceFollowEnv:
+    from dataclasses import replace
+
+    from sfdqn.env import EnvConfig, SurfaceFollowEnv
+
+    cfg = EnvConfig() if env_cfg is None else env_cfg
+    return SurfaceFollowEnv(replace(cfg, fast_observation=fast, return_frame=False))
+
+
+def default_subsets(
+    env_cfg: EnvConfig | None = None, cfg: CollectConfig = CollectConfig()
+) -> ActionSubsets:
+    """A_ic, A_dc, A_uc "by analysis" at the arm's nominal pose (Sec. III-C)."""
+    from sfdqn.env import EnvConfig
+
+    env_cfg = EnvConfig() if env_cfg is None else env_cfg
+    arm = env_cfg.arm
+    # the frame's columns run along the arm's plane: 640 px x 0.0295 mm = 18.9 mm of gel
+    gel_length = env_cfg.gelsight.mm_per_pixel * env_cfg.contact.frame_width / 1000.0
+    effect = analytic_penetration_change(arm.q3_nominal, arm.q4_nominal, gel_length, arm)
+    return classify_actions(effect, cfg.subset_cfg)
+
+
+def action_effects_by_test(
+    num_states: int,
+    *,
+    seed: int,
+    env_cfg: EnvConfig | None = None,
+    options: dict | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The effect of each action on ContactRate, "by tests" (Sec. III-C).
+
+    Starts ``num_states`` episodes from random poses in contact and asks the simulator what each
+    of the 9 actions would do (:meth:`SurfaceFollowEnv.probe_actions`).
+
+    Returns:
+        ``(contact_rates, effects)``: ContactRate of each state, shape (num_states,), and the
+        change of ContactRate each action produces from it, shape (num_states, 9).
+    """
+    from sfdqn.seeding import child_seed
+
+    env = _make_env(env_cfg, fast=True)
+    rates = np.empty(num_states)
+    effects = np.empty((num_states, NUM_ACTIONS))
+    _, info = env.reset(seed=child_seed(seed, "tested-subsets"), options=options)
+    for i in range(num_states):
+        if i:
+            _, info = env.reset(options=options)
+        rates[i] = info["contact_rate"]
+        effects[i] = env.probe_actions() - rates[i]
+    env.close()
+    return rates, effects
+
+
+def collect(
+    num_units: int,
+    *,
+    seed: int,
+    env_cfg: EnvConfig | None = None,
+    subsets: ActionSubsets | None = None,
+    cfg: CollectConfig = CollectConfig(),
+    reward_cfg: RewardConfig | None = None,
+    progress: bool = True,
+) -> OfflineDataset:
+    """Algorithm 1 in the simulated world: collect ``num_units`` units <s, a, r, s'>.
+
+    Each unit: the behaviour policy picks ``a`` from ContactRate of ``s`` (Algorithm 1), the
+    simulator executes it, the reward is Eq. 2 of ContactRate of ``s'``. An episode ends on
+    unsafe contact (terminated), after ``episode_units`` units, or after
+    ``lost_contact_patience`` units without contact (truncated); the next starts from a random
+    pose in contact. Same seed, same dataset, byte for byte.
+
+    Args:
+        num_units: N (Sec. IV-C: 12,000).
+        seed: The run's seed; the policy and the simulator draw from named child streams.
+        env_cfg: The simulated world (default :class:`sfdqn.env.EnvConfig`).
+        subsets: A_ic, A_dc, A_uc; by default :func:`default_subsets` (by analysis).
+        cfg: Episode ends and speed switches.
+        reward_cfg: The band; by default the world's.
+        progress: Show a progress bar.
+
+    Returns:
+        The dataset, its ``meta`` holding the seed, configs, subsets and collection time.
+    """
+    from tqdm.auto import tqdm
+
+    from sfdqn.dataset import OfflineDataset
+    from sfdqn.seeding import child_seed
+    from sfdqn.seeding import rng as child_rng
+
+    if isinstance(num_units, bool) or not isinstance(num_units, int | np.integer) or num_units < 1:
+        raise ValueError(f"num_units must be a positive integer, got {num_units!r}")
+    env = _make_env(env_cfg, cfg.fast_observation)
+    reward_cfg = env.cfg.reward if reward_cfg is None else reward_cfg
+    subsets = default_subsets(env.cfg, cfg) if subsets is None else subsets
+    policy_rng = child_rng(seed, "behaviour-policy")
+    nan_probe = np.full(NUM_ACTIONS, np.nan)
+
+    images, joints, rates, pens, probes = [], [], [], [], []
+    obs_index, next_index, actions, rewards, terms, truncs, episodes = ([] for _ in range(7))
+
+    def add_frame(obs: dict, info: dict, probe: bool) -> int:
+        images.append(obs["tactile"])
+        joints.append(obs["joints"])
+        rates.append(info["contact_rate"])
+        pens.append(info["penetration"])
+        probes.append(env.probe_actions() if (probe and cfg.probe) else nan_probe)
+        return len(images) - 1
+
+    t0 = time.perf_counter()
+    obs, info = env.reset(seed=child_seed(seed, "simulator"))
+    s = add_frame(obs, info, probe=True)
+    episode, in_episode, lost = 0, 0, 0
+    for units_num in tqdm(range(1, num_units + 1), desc="Algorithm 1", disable=not progress):
+        a = select_action(units_num, rates[s], subsets, policy_rng, reward_cfg, cfg.behaviour)
+        obs, r, terminated, truncated, info = env.step(a)
+        s_next = add_frame(obs, info, probe=not terminated)
+        in_episode += 1
+        lost = lost + 1 if info["contact_rate"] <= cfg.contact_floor else 0
+        cut = truncated or in_episode >= cfg.episode_units or lost >= cfg.lost_contact_patience
+        obs_index.append(s)
+        next_index.append(s_next)
+        actions.append(a)
+        rewards.append(r)
+        terms.append(terminated)
+        truncs.append(cut and not terminated)
+        episodes.append(episode)
+        s = s_next
+        if (terminated or cut) and units_num < num_units:
+            obs, info = env.reset()
+            s = add_frame(obs, info, probe=True)
+            episode, in_episode, lost = episode + 1, 0, 0
+    elapsed = time.perf_counter() - t0
+    env.close()
+    meta = {
+        "seed": int(seed),
+        "num_units": int(num_units),
+        "collect_cfg": asdict(cfg),
+        "env_cfg": asdict(env.cfg),
+        "action_subsets": {
+            k: sorted(getattr(subsets, k)) for k in ("increase", "decrease", "unchanged")
+        },
+        "collect_seconds": elapsed,
+        "cpu_count": os.cpu_count(),
+    }
+    return OfflineDataset(
+        images=np.stack(images).astype(np.uint8),
+        joints=np.stack(joints).astype(np.float32),
+        contact_rates=np.asarray(rates, dtype=np.float32),
+        penetration=np.asarray(pens, dtype=np.float32),
+        probe_contact_rates=np.stack(probes).astype(np.float32),
+        obs_index=np.asarray(obs_index, dtype=np.int64),
+        next_obs_index=np.asarray(next_index, dtype=np.int64),
+        action=np.asarray(actions, dtype=np.int64),
+        reward=np.asarray(rewards, dtype=np.float32),
+        terminated=np.asarray(terms, dtype=bool),
+        truncated=np.asarray(truncs, dtype=bool),
+        episode=np.asarray(episodes, dtype=np.int64),
+        meta=meta,
+    )
+
+
+def analytic_class_map(
+    q3: NDArray[np.float64],
+    q4: NDArray[np.float64],
+    gel_length: float,
+    arm: ArmConfig = ArmConfig(),
+    cfg: SubsetConfig = SubsetConfig(),
+) -> NDArray[np.int64]:
+    """The class of every action over a grid of poses, by analysis.
+
+    Args:
+        q3: Joint 3 angles, rad, shape (n3,).
+        q4: Joint 4 angles, rad, shape (n4,).
+        gel_length: Length of the gel pad in the arm's plane, m.
+        arm: Geometry and action step.
+        cfg: Tolerance of the classification.
+
+    Returns:
+        Shape (n4, n3, 9): +1 for A_ic, -1 for A_dc, 0 for A_uc.
+    """
+    out = np.zeros((len(q4), len(q3), NUM_ACTIONS), dtype=np.int64)
+    for j, b in enumerate(q4):
+        for i, a3 in enumerate(q3):
+            s = classify_actions(analytic_penetration_change(a3, b, gel_length, arm), cfg)
+            out[j, i, list(s.increase)] = 1
+            out[j, i, list(s.decrease)] = -1
+    return out

@@ -8,14 +8,33 @@ unsafe-contact flag) after every action; :func:`closed_loop_metrics` turns it in
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
+from sfdqn.actions import NUM_ACTIONS, ActionSubsets, joint_steps
+from sfdqn.behaviour import BehaviourConfig, select_action
 from sfdqn.config import RewardConfig
 
-__all__ = ["ClosedLoopConfig", "ClosedLoopMetrics", "closed_loop_metrics"]
+if TYPE_CHECKING:
+    from sfdqn.env import EnvConfig, SurfaceFollowEnv
+    from sfdqn.policy import SFDQNPolicy
+
+__all__ = [
+    "BehaviourController",
+    "ClosedLoopConfig",
+    "ClosedLoopMetrics",
+    "ClosedLoopRun",
+    "Controller",
+    "OracleController",
+    "ProportionalController",
+    "RandomController",
+    "SFDQNController",
+    "closed_loop_metrics",
+    "run_closed_loop",
+]
 
 
 @dataclass(frozen=True)
@@ -26,9 +45,17 @@ class ClosedLoopConfig:
         contact_floor: ContactRate at or below which the sensor has left the surface, per mille.
             Assumption: 2 = cr_min / 10, the noise level the threshold was chosen to stay under
             (chapter 1), so noise alone never counts as contact.
+        steps: Actions per closed-loop run. Assumption: 200 (20 s at 10 actions per second,
+            40 mm of travel at the default base speed).
+        surfaces: Test surfaces, none of them the flat surface the training data came from
+            (Sec. V-C tested "a real wood surface": the plank).
+        stop_on_unsafe: End a run at the first unsafe contact, as a real operator would.
     """
 
     contact_floor: float = 2.0
+    steps: int = 200
+    surfaces: tuple[str, ...] = ("plank", "sine", "step", "tilted")
+    stop_on_unsafe: bool = True
 
 
 @dataclass(frozen=True)
@@ -64,6 +91,7 @@ def closed_loop_metrics(
     unsafe: ArrayLike | None = None,
     reward_cfg: RewardConfig = RewardConfig(),
     cfg: ClosedLoopConfig = ClosedLoopConfig(),
+    planned_steps: int | None = None,
 ) -> ClosedLoopMetrics:
     """Metrics of a trace of ContactRate after each action.
 
@@ -72,6 +100,8 @@ def closed_loop_metrics(
         unsafe: Unsafe-contact flag of each step, shape (steps,); all False when omitted.
         reward_cfg: The desired band and cr_ideal (Sec. IV-C, Algorithm 1).
         cfg: The contact floor.
+        planned_steps: Length the run was meant to have. A run stopped early (unsafe contact)
+            counts its missing steps as outside the band in ``share_in_band``.
 
     Returns:
         The run's :class:`ClosedLoopMetrics`.
@@ -89,10 +119,232 @@ def closed_loop_metrics(
     losses = int(lost[0]) + int(np.count_nonzero(lost[1:] & ~lost[:-1]))
     return ClosedLoopMetrics(
         steps=int(rates.size),
-        share_in_band=float(in_band.mean()),
+        share_in_band=float(in_band.sum() / max(rates.size, planned_steps or 0)),
         mean_abs_error=float(np.abs(rates - reward_cfg.cr_ideal).mean()),
         contact_losses=losses,
         share_no_contact=float(lost.mean()),
         unsafe_contacts=int(np.count_nonzero(flags)),
         max_contact_rate=float(rates.max()),
+    )
+
+
+# ----------------------------------------------------------------------------- controllers
+class Controller(Protocol):
+    """Anything that picks an action from an observation and its info dict."""
+
+    def reset(self, env: SurfaceFollowEnv) -> None:
+        """Called at the start of a run."""
+
+    def __call__(self, obs: dict[str, NDArray], info: dict[str, Any]) -> int:
+        """The action (0..8) for this step."""
+
+
+@dataclass
+class RandomController:
+    """Uniformly random actions: the floor."""
+
+    rng: np.random.Generator
+    name: str = "random"
+
+    def reset(self, env: SurfaceFollowEnv) -> None:  # noqa: D102
+        pass
+
+    def __call__(self, obs: dict[str, NDArray], info: dict[str, Any]) -> int:  # noqa: D102
+        return int(self.rng.integers(NUM_ACTIONS))
+
+
+@dataclass
+class BehaviourController:
+    """Algorithm 1's behaviour policy, run in closed loop."""
+
+    subsets: ActionSubsets
+    rng: np.random.Generator
+    reward_cfg: RewardConfig = field(default_factory=RewardConfig)
+    cfg: BehaviourConfig = field(default_factory=BehaviourConfig)
+    name: str = "behaviour policy"
+    _units_num: int = 0
+
+    def reset(self, env: SurfaceFollowEnv) -> None:  # noqa: D102
+        self._units_num = 0
+
+    def __call__(self, obs: dict[str, NDArray], info: dict[str, Any]) -> int:  # noqa: D102
+        self._units_num += 1
+        rate = float(info["contact_rate"])
+        return select_action(
+            self._units_num, rate, self.subsets, self.rng, self.reward_cfg, self.cfg
+        )
+
+
+@dataclass
+class ProportionalController:
+    """A proportional controller on ContactRate: the classical baseline.
+
+    The command ``u = gain x (cr_ideal - cr)`` (rad of joint 3) is quantised to the nearest
+    available step, -delta, 0 or +delta, i.e. the action moves joint 3 towards more contact when
+    ``u > delta / 2``, towards less when ``u < -delta / 2``, and stays still otherwise.
+
+    Attributes:
+        increase_action: The action that adds contact (joint 3's move that lowers the sensor).
+        decrease_action: The action that removes contact.
+        gain: rad of command per unit of ContactRate error. Assumption: chosen so that an
+            error of 5 (a quarter of the band's width) commands one full step.
+        delta: The action step, rad.
+    """
+
+    increase_action: int
+    decrease_action: int
+    delta: float
+    gain: float | None = None
+    reward_cfg: RewardConfig = field(default_factory=RewardConfig)
+    name: str = "proportional"
+
+    def __post_init__(self) -> None:
+        if self.gain is None:
+            self.gain = self.delta / 5.0
+
+    def reset(self, env: SurfaceFollowEnv) -> None:  # noqa: D102
+        pass
+
+    def __call__(self, obs: dict[str, NDArray], info: dict[str, Any]) -> int:  # noqa: D102
+        u = self.gain * (self.reward_cfg.cr_ideal - float(info["contact_rate"]))
+        if u > self.delta / 2:
+            return self.increase_action
+        if u < -self.delta / 2:
+            return self.decrease_action
+        return 4  # both joints still
+
+
+@dataclass
+class OracleController:
+    """One-step lookahead with the simulator's exact state: the ceiling.
+
+    Asks the simulator what each action would do (:meth:`SurfaceFollowEnv.probe_actions`) and
+    takes the one whose ContactRate lands closest to ``cr_ideal``. Ties (e.g. out of contact,
+    where every action gives ContactRate 0) go to the action with the largest effect towards
+    the band by analysis (``effects``, the change of penetration per action), and to the still
+    action when the current state is at ``cr_ideal``.
+
+    Attributes:
+        effects: Change of penetration per action (positive: more contact), shape (9,);
+            :func:`sfdqn.behaviour.analytic_penetration_change` at the nominal pose.
+    """
+
+    effects: NDArray[np.float64]
+    reward_cfg: RewardConfig = field(default_factory=RewardConfig)
+    name: str = "one-step oracle"
+    _env: Any = None
+
+    def reset(self, env: SurfaceFollowEnv) -> None:  # noqa: D102
+        self._env = env.unwrapped
+
+    def __call__(self, obs: dict[str, NDArray], info: dict[str, Any]) -> int:  # noqa: D102
+        probe = self._env.probe_actions()
+        err = np.abs(probe - self.reward_cfg.cr_ideal)
+        best = np.flatnonzero(err == err.min())
+        if len(best) == 1:
+            return int(best[0])
+        rate = float(info["contact_rate"])
+        if rate < self.reward_cfg.cr_ideal:
+            return int(best[np.argmax(self.effects[best])])
+        if rate > self.reward_cfg.cr_ideal:
+            return int(best[np.argmin(self.effects[best])])
+        return 4 if 4 in best else int(best[0])
+
+
+@dataclass
+class SFDQNController:
+    """The trained SFDQN, greedy on the observation (the 64x48 image and the joints)."""
+
+    policy: SFDQNPolicy
+    name: str = "SFDQN"
+
+    def reset(self, env: SurfaceFollowEnv) -> None:  # noqa: D102
+        pass
+
+    def __call__(self, obs: dict[str, NDArray], info: dict[str, Any]) -> int:  # noqa: D102
+        return int(self.policy.greedy_actions(obs["tactile"][None], obs["joints"][None])[0])
+
+
+# ------------------------------------------------------------------------------- runs
+@dataclass(frozen=True)
+class ClosedLoopRun:
+    """The trace of one closed-loop run.
+
+    Attributes:
+        surface: Surface kind.
+        contact_rates: ContactRate after each action, shape (steps,).
+        unsafe: Unsafe-contact flag after each action, shape (steps,).
+        actions: The actions, shape (steps,).
+        penetration: Gel penetration after each action, mm, shape (steps,).
+        metrics: :func:`closed_loop_metrics` of the trace.
+    """
+
+    surface: str
+    contact_rates: NDArray[np.float64]
+    unsafe: NDArray[np.bool_]
+    actions: NDArray[np.int64]
+    penetration: NDArray[np.float64]
+    metrics: ClosedLoopMetrics
+
+
+def run_closed_loop(
+    controller: Controller,
+    *,
+    surface: str,
+    seed: int,
+    env_cfg: EnvConfig | None = None,
+    base_speed: float | None = None,
+    cfg: ClosedLoopConfig = ClosedLoopConfig(),
+    frames: list | None = None,
+) -> ClosedLoopRun:
+    """Let ``controller`` drive the simulated arm while the base moves along ``surface``.
+
+    Args:
+        controller: Picks each action.
+        surface: Surface kind (see :mod:`sfdqn.sim.surface`).
+        seed: Seeds the world (surface, start pose, camera noise): the same seed gives every
+            controller the same surface and start.
+        env_cfg: The simulated world.
+        base_speed: Travel per step, mm; the world's default when None.
+        cfg: Run length and the contact floor.
+        frames: If a list is given, the env's ``rgb_array`` view of every step is appended.
+
+    Returns:
+        The run's trace and metrics.
+    """
+    from sfdqn.env import EnvConfig, SurfaceFollowEnv
+
+    env_cfg = EnvConfig() if env_cfg is None else env_cfg
+    env = SurfaceFollowEnv(
+        replace(env_cfg, fast_observation=frames is None),
+        render_mode="rgb_array" if frames is not None else None,
+    )
+    options: dict[str, Any] = {"surface": surface}
+    if base_speed is not None:
+        options["base_speed"] = float(base_speed)
+    obs, info = env.reset(seed=seed, options=options)
+    controller.reset(env)
+    rates, unsafe, actions, pens = [], [], [], []
+    for _ in range(cfg.steps):
+        a = int(controller(obs, info))
+        joint_steps(a)  # refuses an action outside 0..8
+        obs, _, terminated, _, info = env.step(a)
+        rates.append(info["contact_rate"])
+        unsafe.append(bool(info["unsafe"]))
+        actions.append(a)
+        pens.append(info["penetration"])
+        if frames is not None:
+            frames.append(env.render())
+        if terminated and cfg.stop_on_unsafe:
+            break
+    env.close()
+    rates_arr = np.asarray(rates, dtype=np.float64)
+    unsafe_arr = np.asarray(unsafe, dtype=bool)
+    return ClosedLoopRun(
+        surface=surface,
+        contact_rates=rates_arr,
+        unsafe=unsafe_arr,
+        actions=np.asarray(actions, dtype=np.int64),
+        penetration=np.asarray(pens, dtype=np.float64),
+        metrics=closed_loop_metrics(rates_arr, unsafe_arr, env_cfg.reward, cfg, cfg.steps),
     )

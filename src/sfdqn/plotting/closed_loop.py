@@ -1,0 +1,170 @@
+"""Figures of chapters 7 and 8: closed-loop runs, the speed limit, ablations, the animation."""
+
+from __future__ import annotations
+
+import base64
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import cv2
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+
+from sfdqn.config import RewardConfig
+
+__all__ = [
+    "animation_html",
+    "plot_closed_loop_traces",
+    "plot_curves",
+    "plot_speed_limit",
+    "write_animation_gif",
+]
+
+
+def plot_closed_loop_traces(
+    traces: Mapping[str, NDArray[np.float64]],
+    reward_cfg: RewardConfig = RewardConfig(),
+    title: str = "",
+) -> Figure:
+    """ContactRate against time for several controllers on the same surface and seed."""
+    fig, ax = plt.subplots(figsize=(9, 3.4), layout="constrained")
+    for name, rates in traces.items():
+        ax.plot(np.arange(1, len(rates) + 1), rates, lw=1.2, label=name)
+    ax.axhspan(reward_cfg.cr_min, reward_cfg.cr_max, color="tab:green", alpha=0.15, label="band")
+    ax.set_xlabel("step")
+    ax.set_ylabel("ContactRate")
+    ax.set_ylim(bottom=0)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=8, ncol=3)
+    return fig
+
+
+def plot_speed_limit(
+    x: NDArray[np.float64],
+    shares: Mapping[str, NDArray[np.float64]],
+    xlabel: str,
+    spread: Mapping[str, NDArray[np.float64]] | None = None,
+    ax: plt.Axes | None = None,
+) -> Figure:
+    """Share of steps in the band against a speed (base speed, or the finger's frequency)."""
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 3.6), layout="constrained")
+    else:
+        fig = ax.figure
+    for name, y in shares.items():
+        ax.plot(x, y, marker="o", label=name)
+        if spread is not None and name in spread:
+            ax.fill_between(x, y - spread[name], y + spread[name], alpha=0.15)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("share of steps in band")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_curves(
+    x: NDArray[np.float64],
+    curves: Mapping[str, NDArray[np.float64]],
+    ylabel: str,
+    xlabel: str = "timeStep",
+    title: str = "",
+) -> Figure:
+    """Mean curves with a spread band, one per label: ``curves[name]`` has shape (seeds, K)."""
+    fig, ax = plt.subplots(figsize=(7, 3.6), layout="constrained")
+    for name, ys in curves.items():
+        ys = np.atleast_2d(ys)
+        mean = np.nanmean(ys, axis=0)
+        ax.plot(x, mean, label=name)
+        if ys.shape[0] > 1:
+            lo, hi = np.nanmin(ys, axis=0), np.nanmax(ys, axis=0)
+            ax.fill_between(x, lo, hi, alpha=0.15)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _strip(
+    rates: Sequence[float], upto: int, width: int, height: int, cfg: RewardConfig
+) -> NDArray:
+    """A ContactRate-against-time strip drawn with OpenCV (RGB)."""
+    img = np.full((height, width, 3), 255, np.uint8)
+    top = max(2.0 * cfg.cr_max, float(np.max(rates)) * 1.1)
+    n = len(rates)
+
+    def y(v: float) -> int:
+        return round((height - 8) * (1.0 - v / top)) + 4
+
+    def x(i: int) -> int:
+        return round(30 + (width - 40) * i / max(n - 1, 1))
+
+    cv2.rectangle(img, (30, y(cfg.cr_max)), (width - 10, y(cfg.cr_min)), (200, 235, 200), -1)
+    pts = np.array([[x(i), y(v)] for i, v in enumerate(rates[: upto + 1])], np.int32)
+    if len(pts) > 1:
+        cv2.polylines(img, [pts], False, (31, 119, 180), 2, cv2.LINE_AA)
+    cv2.putText(
+        img, "ContactRate", (34, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA
+    )
+    cv2.line(img, (30, 4), (30, height - 4), (0, 0, 0), 1)
+    return img
+
+
+def write_animation_gif(
+    frames: Sequence[NDArray[np.uint8]],
+    contact_rates: Sequence[float],
+    path: str | os.PathLike[str],
+    reward_cfg: RewardConfig = RewardConfig(),
+    fps: float = 10.0,
+    every: int = 1,
+    max_width: int = 720,
+) -> Path:
+    """Write a GIF of a run: the env's view (arm, surface, tactile frame) above a ContactRate strip.
+
+    Args:
+        frames: ``rgb_array`` renders of each step, (H, W, 3) uint8 RGB.
+        contact_rates: ContactRate after each step.
+        path: Where to write the GIF (atomically).
+        reward_cfg: The band drawn on the strip.
+        fps: Frames per second of the animation.
+        every: Keep every ``every``-th step (to keep the file small).
+        max_width: Frames wider than this are scaled down.
+    """
+    from PIL import Image
+
+    if len(frames) != len(contact_rates) or not frames:
+        raise ValueError("need one ContactRate per frame, and at least one frame")
+    h, w = frames[0].shape[:2]
+    scale = min(1.0, max_width / w)
+    size = (int(w * scale), int(h * scale))
+    images = []
+    for i in range(0, len(frames), every):
+        view = cv2.resize(frames[i], size, interpolation=cv2.INTER_AREA)
+        strip = _strip(contact_rates, i, size[0], 110, reward_cfg)
+        images.append(
+            Image.fromarray(np.vstack([view, strip])).convert("P", palette=Image.ADAPTIVE)
+        )
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    images[0].save(
+        tmp,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=int(1000 * every / fps),
+        loop=0,
+    )
+    tmp.replace(path)
+    return path
+
+
+def animation_html(path: str | os.PathLike[str], width: int = 720) -> str:
+    """An ``<img>`` tag embedding a GIF file, for a notebook's HTML output."""
+    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
+    return f'<img src="data:image/gif;base64,{data}" width="{width}" alt="closed-loop run"/>'
