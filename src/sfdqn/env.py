@@ -33,7 +33,14 @@ from sfdqn.sim.gelsight import (
     surface_contacts,
 )
 from sfdqn.sim.surface import SURFACE_KINDS, SurfaceConfig, sample_surface
-from sfdqn.sim.world import WorldState, advance, contact_of, max_intrusion, sensor_pose
+from sfdqn.sim.world import (
+    WorldState,
+    action_poses,
+    advance,
+    contact_of,
+    max_intrusion,
+    sensor_pose,
+)
 from sfdqn.sim.youbot import NUM_JOINTS, ArmConfig, ArmState, joint_positions
 
 __all__ = ["ENV_ID", "EnvConfig", "EnvSnapshot", "SurfaceFollowEnv"]
@@ -376,8 +383,7 @@ class SurfaceFollowEnv(gym.Env):
             raise RuntimeError("call reset() before probe_actions()")
         k = int(copy.deepcopy(self.np_random).integers(self.cfg.gelsight.noise_bank_size))
         world = self._world
-        nexts = [advance(world, a, self.cfg.arm)[0] for a in range(NUM_ACTIONS)]
-        poses = [sensor_pose(nxt, self.cfg.arm) for nxt in nexts]
+        poses = action_poses(world, self.cfg.arm)
         contacts = surface_contacts(poses, world.surface, world.t + 1, self.optics)
         images = fast_images(contacts, world.camera, k, self.optics)
         return np.asarray(world.camera.background.contact_rate(images), dtype=np.float64)

@@ -87,6 +87,9 @@ class GelSightConfig:
             spread level. ``taxim`` params.json ``contact_scale``: 0.4.
         redraw_epsilon: Smallest change of response, grey levels, that the frame redraws.
             Assumption: 0.5 (smaller changes round away).
+        slope_epsilon: Smallest change of gel slope the optics evaluates, rad. Assumption: 0.01,
+            below the 0.0127 rad width of a magnitude bin: a smaller change moves the normal by
+            at most one bin, about one grey level.
         response_gain: Factor on the polynomial response change. Fitted (chapter 3,
             :func:`sfdqn.sim.realism.fit_response_gain`) so that simulated ball presses give the
             ContactRate of the 48 real presses at the same contact radius.
@@ -115,6 +118,7 @@ class GelSightConfig:
     spread_sigmas: tuple[float, ...] = (0.900, 0.457, 0.236, 0.103)
     core_fraction: float = 0.4
     redraw_epsilon: float = 0.5
+    slope_epsilon: float = 0.01
     response_gain: float = 1.55
     young_modulus: float = 0.2
     gel_thickness: float = 3.0
@@ -202,7 +206,9 @@ class Optics:
         """(rows, cols) of the coarse grid."""
         return self.gel.shape
 
-    def response_change(self, slope_rows: NDArray, slope_cols: NDArray) -> NDArray[np.float32]:
+    def response_change(
+        self, slope_rows: NDArray, slope_cols: NDArray, moved: NDArray[np.bool_] | None = None
+    ) -> NDArray[np.float32]:
         """Change of the polynomial response (grey levels, BGR) of gel slopes on the grid.
 
         Taxim's lookup: magnitude bin ``floor(atan(|grad|) / (pi/2 / (bins-1)))``, direction
@@ -213,20 +219,25 @@ class Optics:
         Args:
             slope_rows: Slopes along rows, shape (..., rows, cols).
             slope_cols: Slopes along columns, same shape.
+            moved: Cells to evaluate (default all); the others keep their rest response.
 
         Returns:
             Shape ``slope_rows.shape + (3,)``, float32.
         """
-        index = _bin_index(slope_rows, slope_cols, self.num_bins)
         n_cells = self.rest_index.size
-        flat = index.reshape(-1, n_cells)
-        changed = np.flatnonzero(flat != self.rest_index.reshape(1, n_cells))
-        delta = np.zeros((flat.size, 3), dtype=np.float32)
-        if changed.size:
-            cells = changed % n_cells
-            new = _response(self.poly, self.features[cells], flat.ravel()[changed])
-            delta[changed] = new - self.rest_response[cells]
-        return delta.reshape(*index.shape, 3)
+        shape = slope_rows.shape
+        todo = np.arange(slope_rows.size) if moved is None else np.flatnonzero(moved)
+        delta = np.zeros((slope_rows.size, 3), dtype=np.float32)
+        if todo.size == 0:
+            return delta.reshape(*shape, 3)
+        cells = todo % n_cells
+        index = _bin_index(slope_rows.ravel()[todo], slope_cols.ravel()[todo], self.num_bins)
+        changed = index != self.rest_index.ravel()[cells]
+        todo, cells, index = todo[changed], cells[changed], index[changed]
+        if todo.size:
+            new = _response(self.poly, self.features[cells], index)
+            delta[todo] = new - self.rest_response[cells]
+        return delta.reshape(*shape, 3)
 
 
 def _bin_index(slope_rows: NDArray, slope_cols: NDArray, num_bins: int) -> NDArray[np.intp]:
@@ -380,7 +391,10 @@ def contacts_from_indentation(p: NDArray[np.floating], optics: Optics) -> list[C
         raise ValueError(f"indentation must have shape (B, {optics.grid_shape}), got {p.shape}")
     w = _spread(p, optics)
     dw_rows, dw_cols = np.gradient(w, cfg.cell_mm, axis=(1, 2))
-    delta = optics.response_change(optics.rest_slope[0] + dw_rows, optics.rest_slope[1] + dw_cols)
+    moved = (np.abs(dw_rows) + np.abs(dw_cols)) >= cfg.slope_epsilon
+    delta = optics.response_change(
+        optics.rest_slope[0] + dw_rows, optics.rest_slope[1] + dw_cols, moved
+    )
     if cfg.response_gain != 1.0:
         delta *= cfg.response_gain
     cell_area = cfg.cell_mm**2

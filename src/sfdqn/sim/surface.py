@@ -217,7 +217,8 @@ class Surface:
             arg = 2 * math.pi * (y + wobble) / self.grain_spacing + self.grain_phase
             # grooves: the surface dips by up to grain_depth between the grain lines
             z = z - self.grain_depth * 0.5 * (1.0 - np.cos(arg)) ** 2
-        return np.broadcast_to(z, np.broadcast_shapes(x.shape, y.shape)).astype(np.float64)
+        shape = np.broadcast_shapes(x.shape, y.shape)
+        return z if z.shape == shape else np.broadcast_to(z, shape).astype(np.float64)
 
 
 def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:

@@ -16,11 +16,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from sfdqn.actions import NUM_ACTIONS, joint_steps
 from sfdqn.sim.gelsight import MM_PER_M, Contact, EpisodeCamera, Optics, surface_contact
 from sfdqn.sim.surface import Surface
 from sfdqn.sim.youbot import ArmConfig, ArmState, SensorPose, apply_action, forward_kinematics
 
-__all__ = ["WorldState", "advance", "contact_of", "max_intrusion", "sensor_pose"]
+__all__ = ["WorldState", "action_poses", "advance", "contact_of", "max_intrusion", "sensor_pose"]
 
 
 @dataclass(frozen=True)
@@ -80,3 +81,21 @@ def max_intrusion(pose: SensorPose, surface: Surface, t: float, optics: Optics) 
     z_u = pose.z * MM_PER_M + optics.u * sin_t
     heights = surface.height(x_u[None, :], optics.v[:, None], t)
     return float(np.max((heights - z_u[None, :]) * cos_t + optics.gel))
+
+
+def action_poses(state: WorldState, cfg: ArmConfig) -> list[SensorPose]:
+    """Sensor poses after each of the 9 actions from ``state``, with the base's travel.
+
+    The same as ``sensor_pose(advance(state, a, cfg)[0], cfg)``, without building the states.
+    """
+    q = state.arm.positions
+    lower, upper = cfg.joint_lower, cfg.joint_upper
+    x_base = (state.base_x + state.base_speed) / MM_PER_M
+    poses = []
+    for a in range(NUM_ACTIONS):
+        s3, s4 = joint_steps(a)
+        q3 = min(max(q[2] + s3 * cfg.delta, lower[2]), upper[2])
+        q4 = min(max(q[3] + s4 * cfg.delta, lower[3]), upper[3])
+        pose = forward_kinematics(q[1], q3, q4, cfg)
+        poses.append(SensorPose(pose.x + x_base, pose.z, pose.tilt))
+    return poses
