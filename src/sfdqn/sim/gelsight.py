@@ -91,8 +91,10 @@ class GelSightConfig:
             below the 0.0127 rad width of a magnitude bin: a smaller change moves the normal by
             at most one bin, about one grey level.
         response_gain: Factor on the polynomial response change. Fitted (chapter 3,
-            :func:`sfdqn.sim.realism.fit_response_gain`) so that simulated ball presses give the
-            ContactRate of the 48 real presses at the same contact radius.
+            :func:`sfdqn.sim.realism.fit_response_gain`: 1.566) so that simulated ball presses
+            of the same contact radius give the mean ContactRate of the 48 real presses (33.7);
+            with gain 1 they give 16.2. The real frames show a dark rim and shadows around the
+            contact that the normal-based model lacks.
         young_modulus: Young's modulus of the elastomer, MPa. Assumption: 0.2, a soft silicone
             as in GelSight sensors {cite}`johnson2009gelsight`.
         gel_thickness: Thickness of the elastomer, mm. Assumption: 3.0.
@@ -119,7 +121,7 @@ class GelSightConfig:
     core_fraction: float = 0.4
     redraw_epsilon: float = 0.5
     slope_epsilon: float = 0.01
-    response_gain: float = 1.55
+    response_gain: float = 1.57
     young_modulus: float = 0.2
     gel_thickness: float = 3.0
     unsafe_penetration: float = 1.5

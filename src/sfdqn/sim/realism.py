@@ -1,0 +1,202 @@
+"""The simulated sensor next to the real one. Chapter 3.
+
+``taxim`` ships 48 real frames of a ball pressed into a real GelSight gel, each with its contact
+centre and radius (:func:`sfdqn.data.real_gelsight`). This module renders the same presses with
+:mod:`sfdqn.sim.gelsight` and measures the difference:
+
+* **Fitted.** The ball radius (one for all presses; the data gives only contact radii) by the
+  per-pixel error; the press depth of each frame so that the simulated contact has the real
+  contact radius (bisection on the contact area); the optical ``response_gain`` so that the
+  mean ContactRate of the simulated presses equals that of the real ones.
+* **Measured.** Per-pixel error inside the contact disc (mean absolute BGR difference, grey
+  levels), beside the same error of the no-contact frame (what "no simulation" would score),
+  and ContactRate of sim vs real at the matching radius.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sfdqn.contact import Background, preprocess
+from sfdqn.data import RealGelSight, real_gelsight
+from sfdqn.sim.gelsight import (
+    EpisodeCamera,
+    GelSightConfig,
+    Optics,
+    ball_indentation,
+    contact_from_indentation,
+    load_optics,
+    render_frame,
+)
+
+__all__ = [
+    "RealismConfig",
+    "RealismReport",
+    "compare_presses",
+    "fit_ball_radius",
+    "fit_response_gain",
+    "noiseless_camera",
+    "press_depth_for_radius",
+    "simulate_press",
+]
+
+
+@dataclass(frozen=True)
+class RealismConfig:
+    """Settings of the sim-vs-real comparison. Chapter 3.
+
+    Attributes:
+        ball_radius: Radius of the calibration ball, mm. Fitted by :func:`fit_ball_radius` over
+            ``ball_radius_candidates``: 2.0 (Taxim's calibration used a ball of about 4 mm).
+        ball_radius_candidates: Radii tried by the fit, mm. Assumption: from the largest
+            contact radius in the data (1.98 mm) up to 3 mm.
+        depth_bracket: Range searched for the press depth, mm. Assumption: (0, 3).
+        bisection_steps: Steps of each bisection. Assumption: 30 (well below 1 um).
+        gain_bracket: Range searched for the response gain. Assumption: (0.5, 3).
+        press_stride: Use every n-th real press. 1 in the paper preset; 4 in the smoke preset.
+    """
+
+    ball_radius: float = 2.0
+    ball_radius_candidates: tuple[float, ...] = (2.0, 2.2, 2.5, 3.0)
+    depth_bracket: tuple[float, float] = (0.0, 3.0)
+    bisection_steps: int = 30
+    gain_bracket: tuple[float, float] = (0.5, 3.0)
+    press_stride: int = 1
+
+    @classmethod
+    def smoke(cls) -> RealismConfig:
+        """Every 4th press, fewer bisection steps: for tests and quick notebook runs."""
+        return cls(bisection_steps=16, press_stride=4)
+
+
+class RealismReport(NamedTuple):
+    """Sim vs real for each compared press (arrays of shape (n,)).
+
+    Attributes:
+        index: Index of the real press.
+        radius: Real contact radius, px.
+        depth: Fitted press depth, mm.
+        real_contact_rate: ContactRate of the real frame (Eq. 1).
+        sim_contact_rate: ContactRate of the simulated frame.
+        pixel_error: Mean absolute BGR difference sim vs real inside the contact disc, grey
+            levels.
+        baseline_error: The same for the real no-contact frame instead of the simulation.
+    """
+
+    index: NDArray[np.int64]
+    radius: NDArray[np.float64]
+    depth: NDArray[np.float64]
+    real_contact_rate: NDArray[np.float64]
+    sim_contact_rate: NDArray[np.float64]
+    pixel_error: NDArray[np.float64]
+    baseline_error: NDArray[np.float64]
+
+
+def noiseless_camera(real: RealGelSight, optics: Optics) -> EpisodeCamera:
+    """A camera whose only frame is the real no-contact frame: no gain, offset or noise."""
+    frames = real.background[None].copy()
+    images = preprocess(frames, optics.contact_cfg)
+    background = Background.from_frame(real.background, optics.contact_cfg)
+    gain = np.ones(3, dtype=np.float32)
+    return EpisodeCamera(frames, images, gain, background, real.background)
+
+
+def press_depth_for_radius(
+    center: tuple[float, float],
+    radius_px: float,
+    ball_radius: float,
+    optics: Optics,
+    cfg: RealismConfig,
+) -> float:
+    """Depth (mm) at which the simulated ball's contact area equals a disc of ``radius_px``."""
+    target = np.pi * (radius_px * optics.cfg.mm_per_pixel) ** 2
+    cell_area = optics.cfg.cell_mm**2
+    lo, hi = cfg.depth_bracket
+    for _ in range(cfg.bisection_steps):
+        mid = 0.5 * (lo + hi)
+        area = np.count_nonzero(ball_indentation(center, mid, ball_radius, optics)) * cell_area
+        lo, hi = (mid, hi) if area < target else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def simulate_press(
+    real: RealGelSight,
+    index: int,
+    optics: Optics,
+    cfg: RealismConfig,
+    ball_radius: float | None = None,
+) -> tuple[NDArray[np.uint8], float]:
+    """Render real press ``index`` (same centre, same contact radius) on the real background.
+
+    Returns:
+        The simulated frame (480, 640, 3) uint8 and the fitted depth, mm.
+    """
+    radius = cfg.ball_radius if ball_radius is None else ball_radius
+    center = (float(real.touch_center[index][0]), float(real.touch_center[index][1]))
+    depth = press_depth_for_radius(center, float(real.touch_radius[index]), radius, optics, cfg)
+    contact = contact_from_indentation(ball_indentation(center, depth, radius, optics), optics)
+    return render_frame(contact, noiseless_camera(real, optics), 0, optics), depth
+
+
+def compare_presses(
+    cfg: RealismConfig = RealismConfig(),
+    gelsight: GelSightConfig | None = None,
+    ball_radius: float | None = None,
+) -> RealismReport:
+    """Simulate every ``press_stride``-th real press and measure it against the real frame."""
+    real = real_gelsight()
+    optics = load_optics(gelsight or GelSightConfig())
+    background = Background.from_frame(real.background, optics.contact_cfg)
+    rows, cols = np.mgrid[0 : optics.contact_cfg.frame_height, 0 : optics.contact_cfg.frame_width]
+    out: dict[str, list] = {name: [] for name in RealismReport._fields}
+    for i in range(0, len(real.frames), cfg.press_stride):
+        frame, depth = simulate_press(real, i, optics, cfg, ball_radius)
+        (cx, cy), r = real.touch_center[i], float(real.touch_radius[i])
+        disc = (cols - cx) ** 2 + (rows - cy) ** 2 <= r**2
+        truth = real.frames[i].astype(np.float64)
+        out["index"].append(i)
+        out["radius"].append(r)
+        out["depth"].append(depth)
+        out["real_contact_rate"].append(background.contact_rate_of_frame(real.frames[i]))
+        out["sim_contact_rate"].append(background.contact_rate_of_frame(frame))
+        out["pixel_error"].append(np.abs(frame - truth)[disc].mean())
+        out["baseline_error"].append(np.abs(real.background - truth)[disc].mean())
+    return RealismReport(**{k: np.asarray(v) for k, v in out.items()})
+
+
+def fit_ball_radius(
+    cfg: RealismConfig = RealismConfig(), gelsight: GelSightConfig | None = None
+) -> tuple[float, dict[float, float]]:
+    """The candidate ball radius with the smallest mean per-pixel error (gain fixed at 1).
+
+    Returns:
+        The best radius (mm) and the mean per-pixel error of each candidate.
+    """
+    base = replace(gelsight or GelSightConfig(), response_gain=1.0)
+    errors = {
+        r: float(compare_presses(cfg, base, r).pixel_error.mean())
+        for r in cfg.ball_radius_candidates
+    }
+    return min(errors, key=errors.get), errors
+
+
+def fit_response_gain(
+    cfg: RealismConfig = RealismConfig(), gelsight: GelSightConfig | None = None
+) -> float:
+    """The response gain at which the simulated presses' mean ContactRate equals the real one.
+
+    Bisection: ContactRate grows with the gain.
+    """
+    base = gelsight or GelSightConfig()
+    lo, hi = cfg.gain_bracket
+    real_mean = None
+    for _ in range(max(cfg.bisection_steps // 3, 1)):
+        mid = 0.5 * (lo + hi)
+        report = compare_presses(cfg, replace(base, response_gain=mid))
+        real_mean = report.real_contact_rate.mean() if real_mean is None else real_mean
+        lo, hi = (mid, hi) if report.sim_contact_rate.mean() < real_mean else (lo, mid)
+    return 0.5 * (lo + hi)
