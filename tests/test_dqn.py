@@ -299,3 +299,33 @@ def test_seed_streams_are_named_and_independent():
     assert rng(1, "a").integers(1 << 30) == rng(1, "a").integers(1 << 30)
     with pytest.raises(ValueError, match="non-negative integer"):
         child_seed(-1, "a")
+
+
+def test_learning_figures_render(data):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sfdqn.plotting.learning import (
+        plot_action_counts,
+        plot_class_precision,
+        plot_learning_curves,
+        plot_loss,
+    )
+
+    train_ds, test_ds = data
+    runs = {
+        "2-conv": [
+            train(train_ds, test_ds, DQNConfig.smoke(), seed=s, progress=False) for s in (0, 1)
+        ]
+    }
+    figs = [
+        plot_learning_curves(runs, references={"random": 0.3}),
+        plot_loss(runs, window=5),
+        plot_class_precision(runs["2-conv"][0]),
+        plot_action_counts(runs["2-conv"][0]),
+    ]
+    for fig in figs:
+        fig.canvas.draw()
+        plt.close(fig)

@@ -480,13 +480,14 @@ class OfflineDQN:
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(child_seed(seed, "q_net_init"))
             self.q_net = build_q_net(cfg.network).to(self.device)
+        self.data = DataTensors.from_dataset(dataset_train, self.device)
+        self.q_net.set_image_mean(self.data.images)  # the input centring of NetworkConfig
         self.target_net = build_q_net(cfg.network).to(self.device)
         self.target_net.requires_grad_(False)
+        self.target_net.load_state_dict(self.q_net.state_dict())  # theta^- = theta
         self.params = list(self.q_net.parameters())
         self.target_params = list(self.target_net.parameters())
-        self.sync_target()  # theta^- = theta
         self.adam = _FusedAdam(self.params, cfg)
-        self.data = DataTensors.from_dataset(dataset_train, self.device)
         generator = torch.Generator(device="cpu")
         generator.manual_seed(child_seed(seed, "unit_replay"))
         self.plan = torch.randint(

@@ -26,8 +26,13 @@ joint branch          Linear(10, 32) + ReLU       "a fully connected layer", wid
 dense layers          Linear(., 64) + ReLU,       "2 dense layers" after the concatenation, the
                       Linear(64, 9)               second being the 9 Q values; 64 is a small width
                                                   that keeps per-step cost low
-image input           uint8 / 255 -> [0, 1]       standard scaling; the network sees the raw 64x48
-                                                  grayscale frame, not the subtraction image
+image input           uint8 / 255 -> [0, 1],      standard scaling; the network sees the raw 64x48
+                      minus the mean training     grayscale frame (not the subtraction image),
+                      image                       centred by the mean frame of D_train (a buffer
+                                                  in the state_dict, so a deployed policy carries
+                                                  it): the frame is mostly the gel's static
+                                                  background, and uncentred inputs learned 2-3x
+                                                  slower at lr 1e-4 (chapter 5)
 joint input           as is (rad, rad/s)          values are O(1) already
 literal variants      ``shallow_literal``,         every conv with stride 1 and no padding, for the
                       ``deep_literal``             ablation against the paper's text
@@ -121,6 +126,8 @@ class NetworkConfig:
             usual scaling to [0, 1].
         joint_scale: Factor on joint positions (rad) and velocities (rad/s). Assumption: 1,
             they are O(1) already.
+        center_images: Subtract the mean scaled training image (the ``image_mean`` buffer, set
+            by training from D_train) before the first convolution. Assumption (module table).
     """
 
     model: ModelName = "shallow"
@@ -128,6 +135,7 @@ class NetworkConfig:
     hidden_units: int = 64
     image_scale: float = 1.0 / 255.0
     joint_scale: float = 1.0
+    center_images: bool = True
 
     def __post_init__(self) -> None:
         conv_specs(self.model)
@@ -141,9 +149,13 @@ class NetworkConfig:
 class QNetwork(nn.Module):
     """Q(s, .; theta): image and joints in, 9 Q values out (Fig. 4).
 
+    ``set_image_mean`` stores the mean training image that ``center_images`` subtracts.
+
     ``forward(image, joints)`` takes ``image`` (B, 48, 64) or (B, 1, 48, 64), uint8 grey levels
     or floats already scaled, and ``joints`` (B, 10) float; it returns (B, 9).
     """
+
+    image_mean: torch.Tensor
 
     def __init__(self, cfg: NetworkConfig) -> None:
         super().__init__()
@@ -163,12 +175,22 @@ class QNetwork(nn.Module):
         if num_image_features < 1:
             raise ValueError(f"model {cfg.model!r} leaves no image features at {IMAGE_SHAPE}")
         self.num_image_features = int(num_image_features)
+        # mean scaled training image (zeros until training sets it); part of the state_dict
+        self.register_buffer("image_mean", torch.zeros(1, 1, *IMAGE_SHAPE))
         self.joint_branch = nn.Sequential(nn.Linear(NUM_JOINT_FEATURES, cfg.joint_units), nn.ReLU())
         self.head = nn.Sequential(
             nn.Linear(self.num_image_features + cfg.joint_units, cfg.hidden_units),
             nn.ReLU(),
             nn.Linear(cfg.hidden_units, NUM_ACTIONS),
         )
+
+    @torch.no_grad()
+    def set_image_mean(self, images: torch.Tensor) -> None:
+        """Set ``image_mean`` from uint8 training images (F, 48, 64) or (F, 1, 48, 64)."""
+        if images.ndim == 3:
+            images = images.unsqueeze(1)
+        mean = images.to(torch.float64).mean(dim=0, keepdim=True) * self.cfg.image_scale
+        self.image_mean.copy_(mean.to(self.image_mean.dtype))
 
     def prepare(
         self, image: torch.Tensor, joints: torch.Tensor
@@ -194,6 +216,8 @@ class QNetwork(nn.Module):
 
     def q_values(self, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
         """Q values from inputs already prepared by :meth:`prepare` (no checks: the fast path)."""
+        if self.cfg.center_images:
+            image = image - self.image_mean
         merged = torch.cat([self.image_branch(image), self.joint_branch(joints)], dim=1)
         return self.head(merged)
 
