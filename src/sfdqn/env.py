@@ -408,7 +408,7 @@ class SurfaceFollowEnv(gym.Env):
         self.np_random.bit_generator.state = copy.deepcopy(snapshot.rng_state)
         self._obs = {k: v.copy() for k, v in snapshot.obs.items()}
         self._info = dict(snapshot.info)
-        self._contact = contact_of(self._world, self.cfg.arm, self.optics)
+        self._contact = None
         self._frame = None
 
     # ----------------------------------------------------------------- render
@@ -420,8 +420,9 @@ class SurfaceFollowEnv(gym.Env):
         if self._world is None:
             raise RuntimeError("call reset() before render()")
         if self._frame is None:
-            k = 0
-            self._frame = render_frame(self._contact, self._world.camera, k, self.optics)
+            if self._contact is None:
+                self._contact = contact_of(self._world, self.cfg.arm, self.optics)
+            self._frame = render_frame(self._contact, self._world.camera, 0, self.optics)
         return _draw_view(self._world, self._frame, self._info, self.cfg)
 
 

@@ -82,7 +82,7 @@ class GelSightConfig:
             (chapter 3). Must divide the 10 frame pixels of an image pixel.
         spread_sigmas: Gaussian pyramid of the elastic spread, mm. From ``taxim`` params.json
             (``deform_pyramid_sigma_rel`` x 640 px x 0.0295 mm/px), without the levels finer
-            than half a cell: 0.900, 0.457, 0.236, 0.103.
+            than half a coarse cell (0.103 mm and below): 0.900, 0.457, 0.236.
         core_fraction: Indentation share that marks the contact core re-imposed after each
             spread level. ``taxim`` params.json ``contact_scale``: 0.4.
         redraw_epsilon: Smallest change of response, grey levels, that the frame redraws.
@@ -117,7 +117,7 @@ class GelSightConfig:
 
     mm_per_pixel: float = 0.0295
     cell_px: int = 10
-    spread_sigmas: tuple[float, ...] = (0.900, 0.457, 0.236, 0.103)
+    spread_sigmas: tuple[float, ...] = (0.900, 0.457, 0.236)
     core_fraction: float = 0.4
     redraw_epsilon: float = 0.5
     slope_epsilon: float = 0.01
@@ -173,6 +173,11 @@ class Optics:
         poly: Polynomial table, shape (bins * bins, 3, 6), float32, channels in BGR order,
             row ``mag_bin * bins + dir_bin``.
         features: ``[x^2, y^2, xy, x, y, 1]`` at each cell centre, shape (rows * cols, 6).
+        row_table: The polynomial regrouped per coarse row ``r`` (pixel row ``y_r``), shape
+            (rows * bins * bins, 9): ``A = c1 y^2 + c4 y + c5``, ``B = c3 + c2 y``, ``C = c0`` per
+            channel, so that a cell at pixel column ``x`` responds ``A + x (B + x C)``: one gather
+            of 9 numbers per cell instead of 18, exactly the same values.
+        column_x: Pixel column ``x`` of each cell, shape (rows * cols,).
         gel: Undeformed gel surface, mm, <= 0 with its apex at 0 (outward positive), shape
             (rows, cols) of the coarse grid.
         gel_col_max: Highest gel point in each coarse column, mm, shape (cols,).
@@ -189,6 +194,8 @@ class Optics:
     background: NDArray[np.float32]
     poly: NDArray[np.float32]
     features: NDArray[np.float32]
+    row_table: NDArray[np.float32]
+    column_x: NDArray[np.float32]
     gel: NDArray[np.float32]
     gel_col_max: NDArray[np.float64]
     rest_slope: NDArray[np.float32]
@@ -215,8 +222,8 @@ class Optics:
 
         Taxim's lookup: magnitude bin ``floor(atan(|grad|) / (pi/2 / (bins-1)))``, direction
         bin ``floor((atan2(d/drow, d/dcol) + pi) / (2 pi / (bins-1)))``, then the quadratic in
-        the pixel position with that bin's coefficients, per channel. Only cells whose bin
-        changed are evaluated; the others change by exactly 0.
+        the pixel position with that bin's coefficients, per channel. Cells whose bin did not
+        change, or that did not move, change by exactly 0.
 
         Args:
             slope_rows: Slopes along rows, shape (..., rows, cols).
@@ -226,20 +233,20 @@ class Optics:
         Returns:
             Shape ``slope_rows.shape + (3,)``, float32.
         """
-        n_cells = self.rest_index.size
-        shape = slope_rows.shape
-        todo = np.arange(slope_rows.size) if moved is None else np.flatnonzero(moved)
-        delta = np.zeros((slope_rows.size, 3), dtype=np.float32)
-        if todo.size == 0:
-            return delta.reshape(*shape, 3)
-        cells = todo % n_cells
-        index = _bin_index(slope_rows.ravel()[todo], slope_cols.ravel()[todo], self.num_bins)
-        changed = index != self.rest_index.ravel()[cells]
-        todo, cells, index = todo[changed], cells[changed], index[changed]
-        if todo.size:
-            new = _response(self.poly, self.features[cells], index)
-            delta[todo] = new - self.rest_response[cells]
-        return delta.reshape(*shape, 3)
+        rows, cols = self.grid_shape
+        n_bins = self.num_bins * self.num_bins
+        index = _bin_index(slope_rows, slope_cols, self.num_bins)  # (..., rows, cols)
+        keep = index == self.rest_index
+        if moved is not None:
+            keep |= ~moved
+        # row r of the table block holds the polynomial regrouped for pixel row y_r
+        row_offset = (np.arange(rows, dtype=np.intp) * n_bins)[:, None]
+        abc = np.take(self.row_table, index + row_offset, axis=0)  # (..., rows, cols, 9)
+        x = self.column_x.reshape(rows, cols, 1)
+        new = abc[..., 0:3] + x * (abc[..., 3:6] + x * abc[..., 6:9])
+        delta = new - self.rest_response.reshape(rows, cols, 3)
+        delta[keep] = 0.0
+        return delta
 
 
 def _bin_index(slope_rows: NDArray, slope_cols: NDArray, num_bins: int) -> NDArray[np.intp]:
@@ -302,12 +309,21 @@ def load_optics(
     slope = np.stack(np.gradient(-gel.astype(np.float64), cfg.cell_mm)).astype(np.float32)
     rest_index = _bin_index(slope[0], slope[1], bins)
     rest = _response(poly, features, rest_index.ravel())
+    y = yc[:, None, None].astype(np.float32)  # (rows, 1, 1)
+    coef = poly[None]  # (1, bins^2, 3, 6)
+    table_a = coef[..., 1] * y**2 + coef[..., 4] * y + coef[..., 5]
+    table_b = coef[..., 3] + coef[..., 2] * y
+    table_c = np.broadcast_to(coef[..., 0], table_a.shape)
+    row_table = np.concatenate([table_a, table_b, table_c], axis=2).reshape(-1, 9)
+    column_x = np.tile(xc, rows).astype(np.float32)
     u = (xc - (width - 1) / 2.0) * cfg.mm_per_pixel
     v = (yc - (height - 1) / 2.0) * cfg.mm_per_pixel
     arrays = dict(
         background=calib.background.astype(np.float32),
         poly=poly,
         features=features,
+        row_table=np.ascontiguousarray(row_table, dtype=np.float32),
+        column_x=column_x,
         gel=gel.astype(np.float32),
         gel_col_max=gel.max(axis=0).astype(np.float64),
         rest_slope=slope,

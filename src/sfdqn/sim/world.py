@@ -24,7 +24,7 @@ from sfdqn.sim.youbot import ArmConfig, ArmState, SensorPose, apply_action, forw
 __all__ = ["WorldState", "action_poses", "advance", "contact_of", "max_intrusion", "sensor_pose"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class WorldState:
     """Everything the simulator needs to continue an episode exactly.
 
