@@ -80,9 +80,11 @@ __all__ = [
     "PrecisionEvaluator",
     "TrainHistory",
     "load_checkpoint",
+    "measure_step_seconds",
     "td_loss",
     "td_target",
     "train",
+    "with_model",
 ]
 
 CHECKPOINT_FORMAT: str = "sfdqn-dqn-checkpoint-v1"
@@ -118,6 +120,8 @@ class DQNConfig:
             digits, so it is recorded in the history.
         checkpoint_every: timeSteps between checkpoints when a path is given. Assumption: 1,000.
         eval_chunk: States per forward pass in an evaluation; 0 = the whole test set at once.
+            Assumption: 256. Chunks that fit the cache evaluated ~2x faster than one pass over
+            thousands of states on this CPU (DESIGN.md suggests 64-128); the result is the same.
         train_mkldnn: Use oneDNN (mkldnn) convolutions for the training updates. Assumption:
             off. At batches of 1-10 oneDNN's per-call overhead dominates on this CPU and torch's
             native convolution made a step 1.4-1.6x faster (``benchmarks/bench_train.py``);
@@ -142,7 +146,7 @@ class DQNConfig:
     adam_eps: float = 1e-8
     num_threads: int | None = 1
     checkpoint_every: int = 1_000
-    eval_chunk: int = 0
+    eval_chunk: int = 256
     train_mkldnn: bool = False
     flush_denormal: bool = True
     network: NetworkConfig = field(default_factory=NetworkConfig)
@@ -372,7 +376,7 @@ class PrecisionEvaluator:
     def greedy_actions(self, q_net: QNetwork) -> torch.Tensor:
         """argmax_a Q(s, a) for every test state, (n,)."""
         out = []
-        with torch.inference_mode():
+        with torch.inference_mode(), _mkldnn(True):  # oneDNN is faster on large batches
             for start in range(0, self.num_states, self.chunk):
                 image = self.images[start : start + self.chunk].float().mul_(q_net.cfg.image_scale)
                 joints = self.joints[start : start + self.chunk] * q_net.cfg.joint_scale
@@ -797,6 +801,40 @@ def train(
                 },
             },
         )
+    finally:
+        torch.set_num_threads(previous_threads)
+
+
+def measure_step_seconds(
+    dataset_train: OfflineDataset,
+    cfg: DQNConfig,
+    *,
+    steps: int,
+    warmup: int,
+    seed: int = 0,
+    device: str = "cpu",
+) -> float:
+    """Mean wall time of one timeStep of Algorithm 2 (``cfg.update`` mode), in seconds.
+
+    Runs ``warmup`` untimed steps first. Short runs never reach the point where denormals slow a
+    CPU without ``flush_denormal`` (DESIGN.md); ``benchmarks/bench_train.py`` measures past it.
+    """
+    cfg = replace(cfg, num_steps=warmup + steps)
+    previous_threads = torch.get_num_threads()
+    if cfg.num_threads is not None:
+        torch.set_num_threads(cfg.num_threads)
+    if cfg.flush_denormal:
+        torch.set_flush_denormal(True)
+    try:
+        learner = OfflineDQN(dataset_train, cfg, seed=seed, device=device)
+        for _ in range(warmup):
+            learner.step()
+        start = time.perf_counter()
+        for _ in range(steps):
+            learner.step()
+        if learner.device.type == "cuda":
+            torch.cuda.synchronize()
+        return (time.perf_counter() - start) / steps
     finally:
         torch.set_num_threads(previous_threads)
 
