@@ -15,6 +15,7 @@ centre and radius (:func:`sfdqn.data.real_gelsight`). This module renders the sa
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import NamedTuple
 
@@ -23,6 +24,7 @@ from numpy.typing import NDArray
 
 from sfdqn.contact import Background, preprocess
 from sfdqn.data import RealGelSight, real_gelsight
+from sfdqn.env import EnvConfig, SurfaceFollowEnv
 from sfdqn.sim.gelsight import (
     EpisodeCamera,
     GelSightConfig,
@@ -41,6 +43,7 @@ __all__ = [
     "fit_response_gain",
     "noiseless_camera",
     "press_depth_for_radius",
+    "rate_vs_penetration",
     "simulate_press",
 ]
 
@@ -200,3 +203,32 @@ def fit_response_gain(
         real_mean = report.real_contact_rate.mean() if real_mean is None else real_mean
         lo, hi = (mid, hi) if report.sim_contact_rate.mean() < real_mean else (lo, mid)
     return 0.5 * (lo + hi)
+
+
+def rate_vs_penetration(
+    kind: str,
+    penetration: NDArray[np.float64],
+    seeds: Sequence[int],
+    env_cfg: EnvConfig | None = None,
+) -> NDArray[np.float64]:
+    """ContactRate of the environment's first frame against the reset penetration.
+
+    The arm stands in its nominal pose; the surface is placed so that its deepest indentation is
+    each value of ``penetration`` (mm).
+
+    Returns:
+        Shape (len(seeds), len(penetration)).
+    """
+    env = SurfaceFollowEnv(env_cfg or EnvConfig())
+    arm = env.cfg.arm
+    out = np.empty((len(seeds), len(penetration)))
+    for i, seed in enumerate(seeds):
+        for j, p in enumerate(penetration):
+            options = {
+                "surface": kind,
+                "penetration": float(p),
+                "joints": (arm.q3_nominal, arm.q4_nominal),
+            }
+            _, info = env.reset(seed=int(seed), options=options)
+            out[i, j] = info["contact_rate"]
+    return out

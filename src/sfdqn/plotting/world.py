@@ -1,0 +1,243 @@
+"""Figures of chapter 3: the simulated youBot, surfaces, GelSight sensor and environment."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+
+from sfdqn.config import RewardConfig
+from sfdqn.sim.youbot import ArmConfig, joint_positions, sensor_displacement_per_step
+
+__all__ = [
+    "plot_arm",
+    "plot_benchmark",
+    "plot_contact_model",
+    "plot_rate_vs_penetration",
+    "plot_rollout",
+    "plot_sim_vs_real",
+    "plot_surfaces",
+]
+
+
+def _rgb(frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    return frame[..., ::-1]  # BGR -> RGB for display
+
+
+def _no_ticks(ax) -> None:
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def plot_arm(cfg: ArmConfig = ArmConfig(), paper: ArmConfig | None = None) -> Figure:
+    """The arm in its nominal pose, and what one action step moves at the sensor.
+
+    Args:
+        cfg: The arm (default step ``delta``).
+        paper: The paper's preset, drawn as a second table row.
+    """
+    fig, (ax, tab) = plt.subplots(
+        1, 2, figsize=(11, 4), layout="constrained", width_ratios=(1, 1.3)
+    )
+    q = (cfg.q2, cfg.q3_nominal, cfg.q4_nominal)
+    pts = joint_positions(*q, cfg) * 1000.0
+    ax.plot(pts[:, 0], pts[:, 1], "-o", color="0.3", lw=3)
+    for i, name in enumerate(("joint 2", "joint 3", "joint 4", "joint 5")):
+        ax.annotate(name, pts[i], textcoords="offset points", xytext=(6, 6))
+    ax.plot(
+        pts[-1, 0] + np.array([-9.45, 9.45]),
+        [pts[-1, 1]] * 2,
+        color="tab:green",
+        lw=4,
+        label="gel (18.9 mm)",
+    )
+    for d3, d4, colour, label in (
+        (1, 0, "tab:red", "joint 3 +50 delta"),
+        (0, 1, "tab:blue", "joint 4 +50 delta"),
+    ):
+        moved = (
+            joint_positions(q[0], q[1] + 50 * d3 * cfg.delta, q[2] + 50 * d4 * cfg.delta, cfg)
+            * 1000.0
+        )
+        ax.plot(moved[:, 0], moved[:, 1], "--", color=colour, lw=1, label=label)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x along travel (mm)")
+    ax.set_ylabel("z (mm)")
+    ax.set_title("youBot joints 2-5 and the sensor, nominal pose")
+    ax.legend(loc="upper right", fontsize=8)
+    rows, labels = [], []
+    for name, arm in (("default", cfg), ("paper", paper)):
+        if arm is None:
+            continue
+        moves = sensor_displacement_per_step(arm)
+        for joint, (dx, dz, dtilt) in moves.items():
+            rows.append([f"{arm.delta:g}", joint, f"{dx:+.3f}", f"{dz:+.3f}", f"{dtilt:+.2f}"])
+            labels.append(name)
+    tab.axis("off")
+    table = tab.table(
+        cellText=rows,
+        rowLabels=labels,
+        colLabels=["delta (rad)", "+delta on", "dx (mm)", "dz (mm)", "dtilt (mrad)"],
+        loc="center",
+    )
+    table.scale(1, 1.6)
+    tab.set_title("one action step at the sensor")
+    return fig
+
+
+def plot_surfaces(
+    profiles: Mapping[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
+) -> Figure:
+    """Height profiles along the travel direction, one panel per surface kind.
+
+    Args:
+        profiles: ``kind -> (x, z)`` in mm (the centre line, texture included).
+    """
+    n = len(profiles)
+    fig, axes = plt.subplots(n, 1, figsize=(9, 1.4 * n), layout="constrained", sharex=True)
+    for ax, (kind, (x, z)) in zip(np.atleast_1d(axes), profiles.items(), strict=True):
+        ax.plot(x, z, lw=1)
+        ax.set_ylabel(f"{kind}\nz (mm)")
+    np.atleast_1d(axes)[-1].set_xlabel("x along travel (mm)")
+    return fig
+
+
+def plot_contact_model(
+    indentation: NDArray, displacement: NDArray, gray_change: NDArray, frame: NDArray[np.uint8]
+) -> Figure:
+    """The stages of the sensor model for one contact.
+
+    Args:
+        indentation: Geometric indentation ``p``, mm, (rows, cols).
+        displacement: Gel displacement after the elastic spread ``w``, mm, (rows, cols).
+        gray_change: Gray-level change of the optical response, (rows, cols).
+        frame: The rendered BGR frame, (480, 640, 3).
+    """
+    fig, axes = plt.subplots(1, 4, figsize=(14, 2.9), layout="constrained")
+    for ax, data, title, cmap in (
+        (axes[0], indentation, "indentation p (mm)", "viridis"),
+        (axes[1], displacement, "after elastic spread w (mm)", "viridis"),
+        (axes[2], gray_change, "gray change (grey levels)", "coolwarm"),
+    ):
+        lim = np.abs(data).max() or 1.0
+        im = ax.imshow(data, cmap=cmap, vmin=-lim if cmap == "coolwarm" else 0, vmax=lim)
+        fig.colorbar(im, ax=ax, shrink=0.8)
+        ax.set_title(title)
+        _no_ticks(ax)
+    axes[3].imshow(_rgb(frame))
+    axes[3].set_title("rendered frame")
+    _no_ticks(axes[3])
+    return fig
+
+
+def plot_sim_vs_real(
+    real_frames: Sequence[NDArray[np.uint8]],
+    sim_frames: Sequence[NDArray[np.uint8]],
+    real_rates: NDArray[np.float64],
+    sim_rates: NDArray[np.float64],
+) -> Figure:
+    """Real ball presses above simulated ones, and ContactRate of sim against real.
+
+    Args:
+        real_frames: A few real BGR frames.
+        sim_frames: The simulated frames of the same presses.
+        real_rates: ContactRate of all compared real presses.
+        sim_rates: ContactRate of their simulations.
+    """
+    n = len(real_frames)
+    fig = plt.figure(figsize=(3 * n + 4, 5), layout="constrained")
+    grid = fig.add_gridspec(2, n + 1, width_ratios=[1] * n + [1.4])
+    for i, (real, sim) in enumerate(zip(real_frames, sim_frames, strict=True)):
+        for row, frame, name in ((0, real, "real"), (1, sim, "simulated")):
+            ax = fig.add_subplot(grid[row, i])
+            ax.imshow(_rgb(frame))
+            ax.set_title(name, fontsize=9)
+            _no_ticks(ax)
+    ax = fig.add_subplot(grid[:, n])
+    ax.scatter(real_rates, sim_rates, s=14)
+    lim = max(real_rates.max(), sim_rates.max()) * 1.1
+    ax.plot([0, lim], [0, lim], "k--", lw=1)
+    ax.set_xlabel("ContactRate, real press")
+    ax.set_ylabel("ContactRate, simulated (same radius)")
+    ax.set_title("Eq. 1 at threshold 10")
+    return fig
+
+
+def plot_rate_vs_penetration(
+    penetration: NDArray[np.float64],
+    rates: Mapping[str, NDArray[np.float64]],
+    reward_cfg: RewardConfig = RewardConfig(),
+) -> Figure:
+    """ContactRate against the deepest indentation, per surface, with the band of Eq. 2.
+
+    Args:
+        penetration: Penetrations, mm, shape (n,).
+        rates: ``kind -> ContactRate`` of shape (n,) or (seeds, n) (mean and range drawn).
+        reward_cfg: The band to shade.
+    """
+    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    for kind, r in rates.items():
+        r = np.atleast_2d(r)
+        line = ax.plot(penetration, r.mean(axis=0), label=kind)[0]
+        if r.shape[0] > 1:
+            ax.fill_between(
+                penetration, r.min(axis=0), r.max(axis=0), color=line.get_color(), alpha=0.15
+            )
+    ax.axhspan(
+        reward_cfg.cr_min, reward_cfg.cr_max, color="tab:green", alpha=0.15, label="band of Eq. 2"
+    )
+    ax.set_xlabel("deepest indentation (mm)")
+    ax.set_ylabel("ContactRate")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_rollout(
+    views: Sequence[NDArray[np.uint8]],
+    contact_rates: NDArray[np.float64],
+    rewards: NDArray[np.float64],
+) -> Figure:
+    """A short rollout: a few render views and the ContactRate trace.
+
+    Args:
+        views: RGB render views (``render_mode="rgb_array"``).
+        contact_rates: ContactRate per step.
+        rewards: Reward per step.
+    """
+    n = len(views)
+    fig = plt.figure(figsize=(4 * n, 5.2), layout="constrained")
+    grid = fig.add_gridspec(2, n, height_ratios=(1.3, 1))
+    for i, view in enumerate(views):
+        ax = fig.add_subplot(grid[0, i])
+        ax.imshow(view)
+        _no_ticks(ax)
+    ax = fig.add_subplot(grid[1, :])
+    ax.plot(contact_rates, label="ContactRate")
+    ax.plot(np.flatnonzero(rewards > 0), contact_rates[rewards > 0], ".", label="reward 10")
+    ax.axhspan(RewardConfig().cr_min, RewardConfig().cr_max, color="tab:green", alpha=0.15)
+    ax.set_xlabel("step")
+    ax.set_ylabel("ContactRate")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_benchmark(results: Mapping[str, float]) -> Figure:
+    """Frames per second of each path (log scale).
+
+    Args:
+        results: ``path name -> frames (or units) per second``.
+    """
+    fig, ax = plt.subplots(figsize=(7, 3.2), layout="constrained")
+    names = list(results)
+    values = [results[k] for k in names]
+    bars = ax.barh(
+        names, values, color=["tab:gray" if k.startswith("taxim") else "tab:blue" for k in names]
+    )
+    ax.bar_label(bars, labels=[f"{v:,.1f}" for v in values], padding=3, fontsize=8)
+    ax.set_xscale("log")
+    ax.set_xlabel("per second, one core")
+    ax.invert_yaxis()
+    return fig
