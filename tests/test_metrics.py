@@ -67,3 +67,16 @@ def test_bad_inputs():
         precision([9], good)
     with pytest.raises(ValueError, match="empty"):
         precision(np.zeros(0, int), np.zeros((0, 9), bool))
+
+
+def test_curve_summary_hand_computed():
+    from sfdqn.metrics import curve_summary
+
+    steps = np.array([100, 200, 300, 400])
+    s = curve_summary(steps, [0.2, 0.78, 0.8, 0.6], reach_fraction=0.95, tail_fraction=0.5)
+    assert (s.peak_precision, s.peak_step, s.reach_step) == (0.8, 300, 200)
+    assert s.final_mean == pytest.approx(0.7)
+    assert s.final_std == pytest.approx(0.1)
+    assert s.volatility == pytest.approx(0.2)
+    with pytest.raises(ValueError, match="NaN"):
+        curve_summary(steps, [0.1, np.nan, 0.2, 0.3])

@@ -19,6 +19,7 @@ subsets, the same formula gives the *true precision*. For context the paper coul
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -32,9 +33,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BAND_CLASSES",
+    "CurveSummary",
     "band_class",
     "behaviour_precision",
     "class_precision",
+    "curve_summary",
     "oracle_precision",
     "paper_good_actions",
     "precision",
@@ -158,3 +161,63 @@ def behaviour_precision(dataset: OfflineDataset, good_mask_frames: ArrayLike) ->
             f"{dataset.num_frames} frames"
         )
     return precision(dataset.action, mask[dataset.obs_index])
+
+
+@dataclass(frozen=True)
+class CurveSummary:
+    """What chapter 6 reads off one precision curve (Fig. 6's claims as numbers).
+
+    Attributes:
+        peak_precision: Highest precision of the curve.
+        peak_step: Earliest time step at which the curve reaches ``peak_precision``.
+        reach_step: Earliest time step at which the curve reaches ``reach_fraction`` of its
+            peak ("reached its performance peak after ... steps").
+        final_mean: Mean precision over the last ``tail_fraction`` of the evaluations.
+        final_std: Standard deviation over the same tail (stability: spread around the level).
+        volatility: Mean absolute change between consecutive evaluations over the tail
+            (stability: how much the greedy policy flips from one recording to the next).
+    """
+
+    peak_precision: float
+    peak_step: int
+    reach_step: int
+    final_mean: float
+    final_std: float
+    volatility: float
+
+
+def curve_summary(
+    eval_steps: ArrayLike,
+    precision_curve: ArrayLike,
+    *,
+    reach_fraction: float = 0.95,
+    tail_fraction: float = 0.5,
+) -> CurveSummary:
+    """Peak, time to (nearly) peak, and stability of one precision curve.
+
+    Args:
+        eval_steps: (K,) time steps of the evaluations.
+        precision_curve: (K,) precision at each.
+        reach_fraction: Share of the peak that counts as "reached the peak". Assumption: 0.95.
+        tail_fraction: Share of the evaluations, at the end, over which the final level and the
+            stability are measured. Assumption: the second half of training.
+    """
+    steps = np.asarray(eval_steps, dtype=np.int64)
+    curve = np.asarray(precision_curve, dtype=np.float64)
+    if curve.ndim != 1 or curve.shape != steps.shape or len(curve) == 0:
+        raise ValueError("eval_steps and precision_curve must be 1-D, non-empty, same length")
+    if not np.all(np.isfinite(curve)):
+        raise ValueError("precision_curve contains NaN (an unfinished run?)")
+    if not 0.0 < reach_fraction <= 1.0 or not 0.0 < tail_fraction <= 1.0:
+        raise ValueError("reach_fraction and tail_fraction must be in (0, 1]")
+    peak = int(np.argmax(curve))
+    reach = int(np.argmax(curve >= reach_fraction * curve[peak]))
+    tail = curve[len(curve) - max(1, round(tail_fraction * len(curve))) :]
+    return CurveSummary(
+        peak_precision=float(curve[peak]),
+        peak_step=int(steps[peak]),
+        reach_step=int(steps[reach]),
+        final_mean=float(tail.mean()),
+        final_std=float(tail.std()),
+        volatility=float(np.abs(np.diff(tail)).mean()) if len(tail) > 1 else 0.0,
+    )
