@@ -159,13 +159,16 @@ class SurfaceFollowEnv(gym.Env):
 
     ``joints`` (Sec. III-B: "the angular and velocity values of each joint"):
 
-    | Index | Observation            | Min       | Max       | Unit  |
-    |-------|------------------------|-----------|-----------|-------|
-    | 0-4   | position of joints 1-5 | -2.95 ... | 2.95 ...  | rad   |
-    | 5-9   | velocity of joints 1-5 | -pi/2     | pi/2      | rad/s |
+    | Index | Observation                  | Min     | Max    | Unit  |
+    |-------|------------------------------|---------|--------|-------|
+    | 0     | position of joint 1 (fixed)  | -2.950  | 2.950  | rad   |
+    | 1     | position of joint 2 (fixed)  | -1.134  | 1.571  | rad   |
+    | 2     | position of joint 3          | -2.635  | 2.548  | rad   |
+    | 3     | position of joint 4          | -1.789  | 1.789  | rad   |
+    | 4     | position of joint 5 (fixed)  | -2.923  | 2.923  | rad   |
+    | 5-9   | velocity of joints 1-5       | -pi/2   | pi/2   | rad/s |
 
-    The position bounds are the youBot's joint limits (``ArmConfig.joint_lower/upper``). Joints
-    1, 2 and 5 stay fixed.
+    The position bounds are the youBot's joint limits (``ArmConfig.joint_lower/upper``).
 
     ## Action Space
     ``Discrete(9)``: action ``a`` moves joint 3 by ``STEPS[a // 3] * delta`` and joint 4 by
@@ -429,7 +432,7 @@ class SurfaceFollowEnv(gym.Env):
 # Layout of the render view: assumption-free drawing constants (pixels, colours)
 _VIEW_H = 480
 _SIDE_W = 480
-_ARM_SCALE = 900.0  # px per m in the whole-arm panel
+_ARM_SCALE = 700.0  # px per m in the whole-arm panel
 _ZOOM_SCALE = 12.0  # px per mm in the close-up of the gel
 _ZOOM_HALF_WIDTH = 18.0  # mm shown each side of the sensor in the close-up
 _SURFACE_BGR = (60, 110, 160)
@@ -446,8 +449,8 @@ def _draw_view(
     q = world.arm.positions
     pts = joint_positions(q[1], q[2], q[3], cfg.arm)  # m, relative to joint 2
     pose = sensor_pose(world, cfg.arm)
-    # whole arm: joint 2 at (60, 80), x right, z up
-    org = np.array([60.0, 80.0])
+    # whole arm: joint 2 at (60, 130), x right, z up
+    org = np.array([60.0, 130.0])
 
     def to_arm_px(p: NDArray) -> tuple[int, int]:
         return int(org[0] + p[0] * _ARM_SCALE), int(org[1] - p[1] * _ARM_SCALE)
