@@ -1,0 +1,200 @@
+"""The ``sfdqn`` command: ``collect``, ``train``, ``evaluate``, ``reproduce``. Chapter 8.
+
+Every subcommand takes ``--preset paper|smoke`` and writes under ``data/<preset>/`` (or
+``--data-dir``). ``sfdqn reproduce --preset paper`` regenerates every number and figure of the
+book; a second run reuses every stage that is complete and valid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--preset",
+        choices=("paper", "smoke"),
+        default="paper",
+        help="paper: the paper's sizes (default); smoke: seconds, for tests",
+    )
+    p.add_argument(
+        "--data-dir",
+        type=Path,
+        default=None,
+        help="results folder root (default: $SFDQN_DATA_DIR or the checkout's data/)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _setup(args: argparse.Namespace):
+    from sfdqn.reproduce import ReproduceConfig, Store
+
+    cfg = ReproduceConfig.named(args.preset)
+    return cfg, Store.for_preset(cfg.preset, args.data_dir)
+
+
+def _collect(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from sfdqn.reproduce import get_dataset
+
+    cfg, store = _setup(args)
+    if args.units is not None:
+        cfg = replace(cfg, dataset=replace(cfg.dataset, num_units=args.units))
+    if args.seed is not None:
+        cfg = replace(cfg, data_seed=args.seed)
+    ds = get_dataset(cfg, store, progress=not args.quiet)
+    path = store.path("dataset.npz")
+    print(f"{path}: {ds.num_units} units, {ds.num_frames} frames, {ds.num_episodes} episodes")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from sfdqn.reproduce import get_dataset, get_split, get_training
+
+    cfg, store = _setup(args)
+    ds = get_dataset(cfg, store, progress=not args.quiet)
+    train_ds, test_ds = get_split(cfg, ds)
+    dqn = replace(cfg.dqn, network=replace(cfg.dqn.network, model=args.model))
+    if args.update is not None:
+        dqn = replace(dqn, update=args.update)
+    if args.steps is not None:
+        dqn = replace(dqn, num_steps=args.steps)
+    name = f"train/{args.model}-{dqn.update}-s{args.seed}"
+    if args.steps is not None:
+        name += f"-m{args.steps}"
+    rec = get_training(
+        cfg, store, train_ds, test_ds, dqn, seed=args.seed, name=name, progress=not args.quiet
+    )
+    print(
+        json.dumps(
+            {
+                "run": name,
+                "best_step": rec.meta["best_step"],
+                "best_precision": rec.meta["best_precision"],
+                "final_precision": float(rec.curves["precision"][-1]),
+                "final_true_precision": float(rec.curves["true_precision"][-1]),
+                "policy": str(rec.policy_path),
+            },
+            indent=1,
+        )
+    )
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from sfdqn.evaluate import SFDQNController, run_closed_loop
+    from sfdqn.policy import SFDQNPolicy
+
+    cfg, _ = _setup(args)
+    policy = SFDQNPolicy.load(args.policy)
+    surfaces = args.surfaces or list(cfg.closed_loop.surfaces)
+    loop = replace(cfg.closed_loop, steps=args.steps or cfg.closed_loop.steps)
+    rows = []
+    for surface in surfaces:
+        for seed in cfg.closed_loop_seeds:
+            run = run_closed_loop(
+                SFDQNController(policy), surface=surface, seed=seed, env_cfg=cfg.env, cfg=loop
+            )
+            rows.append({"surface": surface, "seed": seed} | run.metrics.as_dict())
+    print(json.dumps(rows, indent=1))
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from sfdqn.reproduce import reproduce
+
+    cfg, store = _setup(args)
+    results = reproduce(cfg, store, progress=not args.quiet)
+    print(f"results: {store.path('results.json')} ({results['total_seconds']:.0f} s)")
+    for stage, seconds in results["timings"].items():
+        print(f"  {stage:16s} {seconds:8.1f} s")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``sfdqn``."""
+    parser = argparse.ArgumentParser(
+        prog="sfdqn",
+        description="Surface following with deep RL and a (simulated) GelSight sensor.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser(
+        "collect",
+        help="collect the offline dataset with Algorithm 1",
+        description="Collect the offline dataset with the behaviour policy "
+        "(Algorithm 1) in the simulated world.",
+    )
+    _common(p)
+    p.add_argument("--units", type=int, default=None, help="N units (default: the preset's)")
+    p.add_argument("--seed", type=int, default=None, help="collection seed (default: 0)")
+    p.set_defaults(func=_collect)
+
+    p = sub.add_parser(
+        "train",
+        help="train SFDQN offline with Algorithm 2",
+        description="Train an SFDQN Q-network offline (Algorithm 2) on the "
+        "preset's dataset; resumes an interrupted run.",
+    )
+    _common(p)
+    p.add_argument(
+        "--model",
+        choices=("shallow", "deep", "shallow_literal", "deep_literal"),
+        default="shallow",
+        help="Q-network of Fig. 4 (default: shallow)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
+    p.add_argument(
+        "--update",
+        choices=("per_unit", "minibatch"),
+        default=None,
+        help="one gradient step per unit (the algorithm box) or per minibatch of T",
+    )
+    p.add_argument("--steps", type=int, default=None, help="M timeSteps (default: the preset's)")
+    p.set_defaults(func=_train)
+
+    p = sub.add_parser(
+        "evaluate",
+        help="run a trained policy in closed loop",
+        description="Let a trained policy follow the test surfaces in the "
+        "simulator and print the closed-loop metrics.",
+    )
+    _common(p)
+    p.add_argument("policy", type=Path, help="a policy file written by train")
+    p.add_argument("--surfaces", nargs="*", default=None, help="surfaces (default: the test set)")
+    p.add_argument("--steps", type=int, default=None, help="actions per run")
+    p.set_defaults(func=_evaluate)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="regenerate every number and figure",
+        description="Run every stage (dataset, training runs, closed loop, "
+        "ablations); complete and valid stages are reused.",
+    )
+    _common(p)
+    p.set_defaults(func=_reproduce)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``sfdqn`` command."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"sfdqn {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

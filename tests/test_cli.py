@@ -1,0 +1,103 @@
+"""The ``sfdqn`` command, run as a subprocess in the smoke preset."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+
+def run(*args, data_dir, timeout=300, check=True):
+    env = {**os.environ, "SFDQN_DATA_DIR": str(data_dir)}
+    proc = subprocess.run(
+        [sys.executable, "-m", "sfdqn.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+        check=False,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f"{args} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+@pytest.mark.parametrize("sub", ["collect", "train", "evaluate", "reproduce"])
+def test_help(sub, tmp_path):
+    out = run(sub, "--help", data_dir=tmp_path).stdout
+    assert "--preset" in out
+
+
+def test_collect_train_evaluate(tmp_path):
+    out = run("collect", "--preset", "smoke", "--quiet", data_dir=tmp_path).stdout
+    assert "units" in out
+    assert (tmp_path / "smoke" / "dataset.npz").is_file()
+    out = run("train", "--preset", "smoke", "--quiet", "--steps", "20", data_dir=tmp_path).stdout
+    result = json.loads(out)
+    assert 0.0 <= result["best_precision"] <= 1.0
+    out = run(
+        "evaluate",
+        result["policy"],
+        "--preset",
+        "smoke",
+        "--steps",
+        "5",
+        "--surfaces",
+        "sine",
+        data_dir=tmp_path,
+    ).stdout
+    rows = json.loads(out)
+    assert rows[0]["surface"] == "sine"
+    assert rows[0]["steps"] == 5
+
+
+def test_bad_input_is_a_clear_error(tmp_path):
+    proc = run(
+        "evaluate",
+        str(tmp_path / "missing.pt"),
+        "--preset",
+        "smoke",
+        data_dir=tmp_path,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert "no policy file" in proc.stderr
+    proc = run("train", "--preset", "nope", data_dir=tmp_path, check=False)
+    assert proc.returncode == 2
+    assert "invalid choice" in proc.stderr
+
+
+def test_killed_reproduce_resumes_and_completes(tmp_path):
+    env = {**os.environ, "SFDQN_DATA_DIR": str(tmp_path)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sfdqn.cli", "reproduce", "--preset", "smoke", "--quiet"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    dataset = tmp_path / "smoke" / "dataset.npz"
+    deadline = time.monotonic() + 120
+    while not dataset.exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)  # into the training runs
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert dataset.exists()
+    assert not (tmp_path / "smoke" / "results.json").exists()
+    stamp = dataset.stat().st_mtime_ns
+    out = run("reproduce", "--preset", "smoke", "--quiet", data_dir=tmp_path).stdout
+    assert "results:" in out
+    assert dataset.stat().st_mtime_ns == stamp  # the complete stage was reused
+    results = json.loads((tmp_path / "smoke" / "results.json").read_text())
+    assert set(results["learning_curves"]) == {"shallow", "deep"}
+    t0 = time.monotonic()
+    run("reproduce", "--preset", "smoke", "--quiet", data_dir=tmp_path)
+    assert time.monotonic() - t0 < 60  # everything reused
+    again = json.loads((tmp_path / "smoke" / "results.json").read_text())
+    for key in ("learning_curves", "closed_loop", "ablations"):  # NaN-aware: compare the JSON
+        assert json.dumps(again[key], sort_keys=True) == json.dumps(results[key], sort_keys=True)
