@@ -65,3 +65,19 @@ def test_wrong_joint_shape_is_refused():
     net = QNetwork(NetworkConfig())
     with pytest.raises(ValueError, match="joints must have shape"):
         net(torch.zeros(2, 48, 64), torch.zeros(2, 5))
+
+
+def test_image_mean_centres_the_input():
+    net = build_q_net("shallow")
+    images = torch.randint(0, 256, (2500, 48, 64), dtype=torch.uint8)
+    net.set_image_mean(images)
+    expected = images.double().mean(dim=0) / 255.0
+    torch.testing.assert_close(net.image_mean[0, 0].double(), expected, rtol=0, atol=1e-6)
+    assert "image_mean" in net.state_dict()
+    # a centred network sees the mean frame as all zeros
+    centred = net.q_values(net.image_mean, torch.zeros(1, 10))
+    zero = build_q_net("shallow")
+    zero.load_state_dict({**net.state_dict(), "image_mean": torch.zeros_like(net.image_mean)})
+    torch.testing.assert_close(
+        centred, zero.q_values(torch.zeros(1, 1, 48, 64), torch.zeros(1, 10))
+    )

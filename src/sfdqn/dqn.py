@@ -481,12 +481,12 @@ class OfflineDQN:
             raise ValueError("dataset_train is empty: Algorithm 2 needs units to sample")
         self.cfg = cfg
         self.device = _device(device)
-        with torch.random.fork_rng(devices=[]):
+        with torch.random.fork_rng(devices=[]):  # seeded, and the global RNG is left alone
             torch.manual_seed(child_seed(seed, "q_net_init"))
             self.q_net = build_q_net(cfg.network).to(self.device)
+            self.target_net = build_q_net(cfg.network).to(self.device)
         self.data = DataTensors.from_dataset(dataset_train, self.device)
         self.q_net.set_image_mean(self.data.images)  # the input centring of NetworkConfig
-        self.target_net = build_q_net(cfg.network).to(self.device)
         self.target_net.requires_grad_(False)
         self.target_net.load_state_dict(self.q_net.state_dict())  # theta^- = theta
         self.params = list(self.q_net.parameters())
@@ -525,6 +525,8 @@ class OfflineDQN:
 
     def _step(self) -> torch.Tensor:
         k = self.steps_done
+        if k >= self.cfg.num_steps:
+            raise RuntimeError(f"all M = {self.cfg.num_steps} timeSteps are done")
         b = self.batch(self.plan[k])  # randomly sample T units from D_train
         # theta^- is fixed within the timeStep, so the targets of all T units are one batch.
         target = td_target(

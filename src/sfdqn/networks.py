@@ -67,6 +67,9 @@ IMAGE_SHAPE: tuple[int, int] = (48, 64)
 NUM_JOINT_FEATURES: int = 10
 """Joint input: 5 positions (rad) then 5 velocities (rad/s) (Sec. III-B)."""
 
+_MEAN_CHUNK_FRAMES = 1024
+"""Frames summed at a time for the mean image (memory only; the result does not depend on it)."""
+
 ModelName = Literal["shallow", "deep", "shallow_literal", "deep_literal"]
 MODEL_NAMES: tuple[str, ...] = get_args(ModelName)
 
@@ -189,8 +192,12 @@ class QNetwork(nn.Module):
         """Set ``image_mean`` from uint8 training images (F, 48, 64) or (F, 1, 48, 64)."""
         if images.ndim == 3:
             images = images.unsqueeze(1)
-        mean = images.to(torch.float64).mean(dim=0, keepdim=True) * self.cfg.image_scale
-        self.image_mean.copy_(mean.to(self.image_mean.dtype))
+        if len(images) == 0:
+            raise ValueError("cannot take the mean of no images")
+        total = torch.zeros_like(self.image_mean, dtype=torch.float64)
+        for start in range(0, len(images), _MEAN_CHUNK_FRAMES):  # bounded float64 memory
+            total += images[start : start + _MEAN_CHUNK_FRAMES].sum(dim=0, dtype=torch.float64)
+        self.image_mean.copy_(total / len(images) * self.cfg.image_scale)
 
     def prepare(
         self, image: torch.Tensor, joints: torch.Tensor
