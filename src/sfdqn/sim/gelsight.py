@@ -174,9 +174,9 @@ class Optics:
             row ``mag_bin * bins + dir_bin``.
         features: ``[x^2, y^2, xy, x, y, 1]`` at each cell centre, shape (rows * cols, 6).
         row_table: The polynomial regrouped per coarse row ``r`` (pixel row ``y_r``), shape
-            (rows * bins * bins, 9): ``A = c1 y^2 + c4 y + c5``, ``B = c3 + c2 y``, ``C = c0`` per
-            channel, so that a cell at pixel column ``x`` responds ``A + x (B + x C)``: one gather
-            of 9 numbers per cell instead of 18, exactly the same values.
+            (3, rows * bins * bins, 3): ``A = c1 y^2 + c4 y + c5``, ``B = c3 + c2 y``, ``C = c0``
+            per channel, so that a cell at pixel column ``x`` responds ``A + x (B + x C)``: 9
+            numbers per cell instead of 18, exactly the same values.
         column_x: Pixel column ``x`` of each cell, shape (rows * cols,).
         gel: Undeformed gel surface, mm, <= 0 with its apex at 0 (outward positive), shape
             (rows, cols) of the coarse grid.
@@ -241,12 +241,17 @@ class Optics:
             keep |= ~moved
         # row r of the table block holds the polynomial regrouped for pixel row y_r
         row_offset = (np.arange(rows, dtype=np.intp) * n_bins)[:, None]
-        abc = np.take(self.row_table, index + row_offset, axis=0)  # (..., rows, cols, 9)
+        flat = index + row_offset
+        table_a, table_b, table_c = self.row_table
         x = self.column_x.reshape(rows, cols, 1)
-        new = abc[..., 0:3] + x * (abc[..., 3:6] + x * abc[..., 6:9])
-        delta = new - self.rest_response.reshape(rows, cols, 3)
-        delta[keep] = 0.0
-        return delta
+        new = np.take(table_c, flat, axis=0)  # (..., rows, cols, 3), contiguous
+        new *= x
+        new += np.take(table_b, flat, axis=0)
+        new *= x
+        new += np.take(table_a, flat, axis=0)
+        new -= self.rest_response.reshape(rows, cols, 3)
+        new *= ~keep[..., None]
+        return new
 
 
 def _bin_index(slope_rows: NDArray, slope_cols: NDArray, num_bins: int) -> NDArray[np.intp]:
@@ -314,7 +319,7 @@ def load_optics(
     table_a = coef[..., 1] * y**2 + coef[..., 4] * y + coef[..., 5]
     table_b = coef[..., 3] + coef[..., 2] * y
     table_c = np.broadcast_to(coef[..., 0], table_a.shape)
-    row_table = np.concatenate([table_a, table_b, table_c], axis=2).reshape(-1, 9)
+    row_table = np.stack([table_a, table_b, table_c]).reshape(3, -1, 3)
     column_x = np.tile(xc, rows).astype(np.float32)
     u = (xc - (width - 1) / 2.0) * cfg.mm_per_pixel
     v = (yc - (height - 1) / 2.0) * cfg.mm_per_pixel

@@ -214,9 +214,12 @@ class Surface:
             z = z + (0.5 * self.roughness) * finish
         if self.grain_depth > 0:
             wobble = self.grain_wobble * np.sin(2 * math.pi * x / self.grain_wobble_wavelength)
-            arg = 2 * math.pi * (y + wobble) / self.grain_spacing + self.grain_phase
+            across = 2 * math.pi * y / self.grain_spacing + self.grain_phase
+            along = 2 * math.pi * wobble / self.grain_spacing
+            # cos(across + along), with the trigonometry on the 1-D factors only
+            cos_arg = np.cos(across) * np.cos(along) - np.sin(across) * np.sin(along)
             # grooves: the surface dips by up to grain_depth between the grain lines
-            z = z - self.grain_depth * 0.5 * (1.0 - np.cos(arg)) ** 2
+            z = z - (0.5 * self.grain_depth) * (1.0 - cos_arg) ** 2
         shape = np.broadcast_shapes(x.shape, y.shape)
         return z if z.shape == shape else np.broadcast_to(z, shape).astype(np.float64)
 
