@@ -43,6 +43,7 @@ __all__ = [
     "get_training",
     "learning_curves",
     "policy_precision",
+    "reference_precisions",
     "reproduce",
     "speed_limit_study",
     "threshold_delta_ablation",
@@ -271,6 +272,13 @@ class TrainRecord:
     meta: dict[str, Any]
     policy_path: Path
     best_policy_path: Path
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        # the curves read like TrainHistory's attributes (``rec.precision``, ``rec.loss``, ...)
+        curves = self.__dict__.get("curves", {})
+        if name in curves:
+            return curves[name]
+        raise AttributeError(name)
 
     def policy(self):
         """The final weights as an :class:`sfdqn.policy.SFDQNPolicy`."""
@@ -649,6 +657,38 @@ def background_shift_study(
     return {"rows": rows}
 
 
+def reference_precisions(test_ds: OfflineDataset, reward_cfg: Any = None) -> dict[str, float]:
+    """Precision floors and ceilings on D_test that the paper could not report (Sec. V-B).
+
+    ``random`` / ``behaviour``: a uniformly random policy and the behaviour policy's own
+    actions, judged by the paper's good sets; ``*_true``: the same judged by the simulator's
+    ground truth; ``oracle``: the share of test states where some action is truly good (the
+    theoretical maximum of the true precision).
+    """
+    from sfdqn.actions import ActionSubsets
+    from sfdqn.config import RewardConfig
+    from sfdqn.dataset import true_good_actions
+    from sfdqn.metrics import (
+        behaviour_precision,
+        oracle_precision,
+        paper_good_actions,
+        random_precision,
+    )
+
+    reward_cfg = RewardConfig() if reward_cfg is None else reward_cfg
+    subsets = ActionSubsets(**test_ds.meta["action_subsets"])
+    paper = paper_good_actions(test_ds.contact_rates.astype(np.float64), subsets, reward_cfg)
+    true = true_good_actions(test_ds, reward_cfg=reward_cfg)
+    states = np.unique(test_ds.obs_index)
+    return {
+        "random": random_precision(paper[states]),
+        "behaviour": behaviour_precision(test_ds, paper),
+        "random_true": random_precision(true[states]),
+        "behaviour_true": behaviour_precision(test_ds, true),
+        "oracle": oracle_precision(true[states]),
+    }
+
+
 def _cfg_dict(cfg: ReproduceConfig) -> dict[str, Any]:
     return asdict(cfg)
 
@@ -719,6 +759,7 @@ def reproduce(
 
     results = {
         "preset": cfg.preset,
+        "references": reference_precisions(test_ds),
         "dataset": {
             "num_units": ds.num_units,
             "num_episodes": ds.num_episodes,
