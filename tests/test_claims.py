@@ -10,7 +10,7 @@ def test_peak_step_first_within_tolerance():
     steps = np.array([100, 200, 300, 400])
     assert peak_step(steps, [0.5, 0.79, 0.8, 0.7], tolerance=0.02) == 200
     assert peak_step(steps, [0.5, 0.6, 0.8, 0.7], tolerance=0.0) == 300
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="same shape"):
         peak_step(steps, [0.1])
 
 
@@ -22,7 +22,7 @@ def test_stability_is_std_after_a_step():
 
 
 def _results(final_shallow, final_deep, peak_at):
-    steps = np.arange(1, 11) * 1000
+    steps = np.arange(1, 41) * 500
 
     def curve(final):
         c = np.where(steps >= peak_at, final, final / 2)

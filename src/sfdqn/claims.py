@@ -110,13 +110,14 @@ def claims_table(results: dict[str, Any], rules: ClaimRules = ClaimRules()) -> l
             f"{peak:,} steps (mean curve)",
             "reproduced" if lo <= peak <= hi else "differs",
         )
-        if "oracle" in refs:
-            share = final / refs["oracle"] if refs["oracle"] > 0 else float("nan")
+        if "oracle" in refs and "true_precision" in c:
+            true_final = _final(np.asarray(c["true_precision"], dtype=np.float64))
+            share = true_final / refs["oracle"] if refs["oracle"] > 0 else float("nan")
             add(
                 f"{model} model: share of the theoretical maximum",
                 "Sec. VI",
                 "more than 80 %",
-                f"{share:.0%} (oracle precision {refs['oracle']:.0%})",
+                f"{share:.0%} (true precision {true_final:.0%}, oracle {refs['oracle']:.0%})",
                 "reproduced" if share > 0.8 else "differs",
             )
     if {"shallow", "deep"} <= set(curves):
