@@ -429,16 +429,20 @@ class SurfaceFollowEnv(gym.Env):
         return _draw_view(self._world, self._frame, self._info, self.cfg)
 
 
-# Layout of the render view: assumption-free drawing constants (pixels, colours)
+# Layout of the render view: drawing constants only (pixels, colours), no physics
 _VIEW_H = 480
 _SIDE_W = 480
 _ARM_SCALE = 700.0  # px per m in the whole-arm panel
 _ZOOM_SCALE = 12.0  # px per mm in the close-up of the gel
 _ZOOM_HALF_WIDTH = 18.0  # mm shown each side of the sensor in the close-up
+_ARM_X_MIN = -0.05  # m, left end of the surface drawn in the whole-arm panel
+_PROFILE_SAMPLES = 300
 _SURFACE_BGR = (60, 110, 160)
 _ARM_BGR = (200, 200, 200)
 _GEL_BGR = (80, 200, 80)
 _TEXT_BGR = (255, 255, 255)
+_IN_BAND_BGR = (0, 220, 0)
+_OUT_OF_BAND_BGR = (0, 0, 255)
 
 
 def _draw_view(
@@ -455,7 +459,7 @@ def _draw_view(
     def to_arm_px(p: NDArray) -> tuple[int, int]:
         return int(org[0] + p[0] * _ARM_SCALE), int(org[1] - p[1] * _ARM_SCALE)
 
-    xs = np.linspace(-0.05, (_SIDE_W - org[0]) / _ARM_SCALE, 200)
+    xs = np.linspace(_ARM_X_MIN, (_SIDE_W - org[0]) / _ARM_SCALE, _PROFILE_SAMPLES)
     zs = world.surface.profile(xs * MM_PER_M + world.base_x, world.t) / MM_PER_M
     poly = np.array([to_arm_px((x, z)) for x, z in zip(xs, zs, strict=True)], np.int32)
     cv2.polylines(side, [poly], False, _SURFACE_BGR, 2)
@@ -473,7 +477,7 @@ def _draw_view(
     def to_zoom_px(x: float, z: float) -> tuple[int, int]:
         return int(corg[0] + (x - cx) * _ZOOM_SCALE), int(corg[1] - (z - cz) * _ZOOM_SCALE)
 
-    xz = np.linspace(cx - _ZOOM_HALF_WIDTH, cx + _ZOOM_HALF_WIDTH, 300)
+    xz = np.linspace(cx - _ZOOM_HALF_WIDTH, cx + _ZOOM_HALF_WIDTH, _PROFILE_SAMPLES)
     zz = world.surface.height(xz, 0.0, world.t)
     cv2.polylines(
         side,
@@ -482,8 +486,11 @@ def _draw_view(
         _SURFACE_BGR,
         2,
     )
-    u = np.linspace(-9.45, 9.45, 2)
-    ends = [to_zoom_px(cx + ui * math.cos(pose.tilt), cz + ui * math.sin(pose.tilt)) for ui in u]
+    half_gel = 0.5 * cfg.contact.frame_width * cfg.gelsight.mm_per_pixel  # mm
+    ends = [
+        to_zoom_px(cx + ui * math.cos(pose.tilt), cz + ui * math.sin(pose.tilt))
+        for ui in (-half_gel, half_gel)
+    ]
     cv2.line(side, ends[0], ends[1], _GEL_BGR, 3)
     cv2.line(side, (0, half), (_SIDE_W, half), _ARM_BGR, 1)
     lines = [
@@ -497,7 +504,7 @@ def _draw_view(
         )
     tactile = frame.copy()
     band = info["reward_band"]
-    colour = (0, 220, 0) if band else (0, 0, 255)
+    colour = _IN_BAND_BGR if band else _OUT_OF_BAND_BGR
     cv2.putText(
         tactile,
         f"ContactRate {info['contact_rate']:.1f}",
