@@ -46,3 +46,38 @@ def test_real_configs_document_every_field():
 def test_not_a_dataclass():
     with pytest.raises(TypeError):
         assumptions_of(int)
+
+
+def test_every_config_documents_every_field():
+    from sfdqn.assumptions import all_configs
+
+    for cls in all_configs():
+        docs = field_docs(cls)
+        missing = set(cls.__dataclass_fields__) - set(docs)
+        assert not missing, f"{cls.__name__} does not document {sorted(missing)}"
+
+
+def test_every_config_class_is_listed():
+    import dataclasses
+    import importlib
+    import pkgutil
+
+    import sfdqn
+    from sfdqn.assumptions import all_configs
+
+    listed = set(all_configs())
+    found = set()
+    for info in pkgutil.walk_packages(sfdqn.__path__, "sfdqn."):
+        if ".plotting" in info.name or info.name.endswith(".cli"):
+            continue
+        module = importlib.import_module(info.name)
+        for obj in vars(module).values():
+            if (
+                isinstance(obj, type)
+                and dataclasses.is_dataclass(obj)
+                and obj.__module__ == info.name
+                and obj.__name__.endswith(("Config", "Rules", "Selection"))
+            ):
+                found.add(obj)
+    extra = {c.__name__ for c in found - listed}
+    assert extra <= {"SyntheticConfig", "RealismConfig", "SpeedConfig"}, extra

@@ -13,7 +13,7 @@ import inspect
 import re
 from dataclasses import dataclass
 
-__all__ = ["Assumption", "assumptions_of", "field_docs"]
+__all__ = ["Assumption", "all_configs", "assumptions_of", "field_docs"]
 
 _FIELD = re.compile(r"^(\w+):\s*(.*)$")
 
@@ -86,3 +86,38 @@ def assumptions_of(*configs: type, only_assumptions: bool = True) -> list[Assump
             value = getattr(default, f.name)
             rows.append(Assumption(cls.__name__, f.name, repr(value), text))
     return rows
+
+
+def all_configs() -> list[type]:
+    """Every config dataclass of the package, in the order of the pipeline (chapters 1-8)."""
+    from sfdqn.behaviour import BehaviourConfig, CollectConfig, SubsetConfig
+    from sfdqn.claims import ClaimRules
+    from sfdqn.config import ContactConfig, RewardConfig, ThresholdSelection
+    from sfdqn.dataset import DatasetConfig
+    from sfdqn.dqn import DQNConfig
+    from sfdqn.env import EnvConfig
+    from sfdqn.evaluate import ClosedLoopConfig
+    from sfdqn.networks import NetworkConfig
+    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.sim.gelsight import GelSightConfig
+    from sfdqn.sim.surface import SurfaceConfig
+    from sfdqn.sim.youbot import ArmConfig
+
+    return [
+        ContactConfig,
+        ThresholdSelection,
+        RewardConfig,
+        ArmConfig,
+        SurfaceConfig,
+        GelSightConfig,
+        EnvConfig,
+        BehaviourConfig,
+        SubsetConfig,
+        CollectConfig,
+        DatasetConfig,
+        NetworkConfig,
+        DQNConfig,
+        ClosedLoopConfig,
+        ReproduceConfig,
+        ClaimRules,
+    ]

@@ -42,9 +42,11 @@ __all__ = [
     "get_split",
     "get_training",
     "learning_curves",
+    "network_ablation",
     "policy_precision",
     "reference_precisions",
     "reproduce",
+    "slope_response",
     "speed_limit_study",
     "threshold_delta_ablation",
 ]
@@ -89,6 +91,9 @@ class ReproduceConfig:
         finger_periods: Periods of the moving finger of the speed-limit sweep, steps.
         ablation_steps: M of the ablation runs. Assumption: shorter than the paper's protocol
             (the learning curves of chapter 6 peak early), to keep the whole run in minutes.
+        literal_steps: M of the literal-network ablation (tens of ms a step). Assumption: 2,000.
+        ablation_units: N of the datasets of the threshold and delta ablations. Assumption:
+            4,000, a third of the paper's N, to keep the whole run in minutes.
     """
 
     preset: str = "paper"
@@ -103,6 +108,8 @@ class ReproduceConfig:
     base_speeds: tuple[float, ...] = (0.1, 0.2, 0.4, 0.8, 1.6)
     finger_periods: tuple[float, ...] = (80.0, 40.0, 20.0, 10.0, 5.0)
     ablation_steps: int = 5_000
+    literal_steps: int = 2_000
+    ablation_units: int = 4_000
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -129,6 +136,8 @@ class ReproduceConfig:
             base_speeds=(0.2, 1.6),
             finger_periods=(40.0, 10.0),
             ablation_steps=40,
+            literal_steps=20,
+            ablation_units=200,
         )
 
     @classmethod
@@ -574,10 +583,11 @@ def threshold_delta_ablation(
     }
     rows = {}
     dqn = replace(cfg.dqn, num_steps=cfg.ablation_steps, update="minibatch")
+    small = replace(cfg, dataset=replace(cfg.dataset, num_units=cfg.ablation_units))
     for label, env in variants.items():
         tag = fingerprint(asdict(env))[:8]
-        ds = get_dataset(cfg, store, env=env, name=f"ablation/dataset-{tag}", progress=progress)
-        tr, te = get_split(cfg, ds)
+        ds = get_dataset(small, store, env=env, name=f"ablation/dataset-{tag}", progress=progress)
+        tr, te = get_split(small, ds)
         rec = get_training(
             cfg,
             store,
@@ -655,6 +665,76 @@ def background_shift_study(
             }
         )
     return {"rows": rows}
+
+
+def network_ablation(
+    cfg: ReproduceConfig,
+    store: Store,
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    *,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """The literal stride-1 networks against the strided defaults, on a short protocol.
+
+    Minibatch updates and ``ablation_steps`` timeSteps for both, one seed: the literal
+    networks' first dense layer holds millions of weights and costs tens of milliseconds a step.
+    """
+    dqn = replace(cfg.dqn, num_steps=cfg.literal_steps, update="minibatch")
+    rows = {}
+    for model in ("shallow", "shallow_literal"):
+        run = replace(dqn, network=replace(dqn.network, model=model))
+        rec = get_training(
+            cfg,
+            store,
+            train_ds,
+            test_ds,
+            run,
+            seed=cfg.seeds[0],
+            name=f"ablation/{model}-minibatch-m{cfg.literal_steps}",
+            progress=progress,
+        )
+        from sfdqn.networks import build_q_net, count_parameters
+
+        rows[model] = {
+            "parameters": count_parameters(build_q_net(run.network)),
+            "best_precision": float(rec.meta["best_precision"]),
+            "final_precision": float(rec.curves["precision"][-1]),
+            "final_true_precision": float(rec.curves["true_precision"][-1]),
+            "seconds": float(rec.meta.get("seconds_this_call", float("nan"))),
+            "steps": int(rec.meta["steps_done"]),
+        }
+    return rows
+
+
+def slope_response(
+    cfg: ReproduceConfig, slopes: tuple[float, ...], penetrations: tuple[float, ...], seeds: int = 8
+) -> list[dict[str, float]]:
+    """ContactRate against indentation on tilted surfaces of growing slope (Sec. V-E).
+
+    For each largest slope and indentation, ``seeds`` episodes start on a tilted surface (the
+    slope drawn within +-slope) at that indentation; each row is one start.
+    """
+    from sfdqn.env import SurfaceFollowEnv
+
+    rows = []
+    for slope in slopes:
+        env_cfg = replace(cfg.env, surface=replace(cfg.env.surface, slope_max=slope))
+        env = SurfaceFollowEnv(replace(env_cfg, fast_observation=True))
+        for p in penetrations:
+            for k in range(seeds):
+                _, info = env.reset(seed=1000 + k, options={"surface": "tilted", "penetration": p})
+                actual = env.unwrapped.get_state().world.surface.slope
+                rows.append(
+                    {
+                        "slope_max": slope,
+                        "slope": abs(float(actual)),
+                        "penetration": p,
+                        "contact_rate": float(info["contact_rate"]),
+                    }
+                )
+        env.close()
+    return rows
 
 
 def reference_precisions(test_ds: OfflineDataset, reward_cfg: Any = None) -> dict[str, float]:
@@ -736,6 +816,10 @@ def reproduce(
         "speed limit", lambda: speed_limit_study(cfg, store, policies, key=key, progress=progress)
     )
     ablation = timed("ablations", lambda: threshold_delta_ablation(cfg, store, progress=progress))
+    networks = timed(
+        "network ablation",
+        lambda: network_ablation(cfg, store, train_ds, test_ds, progress=progress),
+    )
     background = timed(
         "background",
         lambda: store.cached_json(
@@ -776,6 +860,7 @@ def reproduce(
         "closed_loop": closed,
         "speed_limit": speed,
         "ablations": ablation,
+        "network_ablation": networks,
         "background": background,
         "timings": timings,
         "total_seconds": time.perf_counter() - started,
