@@ -97,6 +97,8 @@ _UNIT_ARRAYS: dict[str, tuple[type, tuple[int, ...]]] = {
     "episode": (np.int64, ()),
 }
 _ARRAYS = {**_FRAME_ARRAYS, **_UNIT_ARRAYS}
+_JOINTS_3_4_POSITION = slice(2, 4)  # joint features: positions of joints 1..5, then velocities
+_JOINTS_3_4_VELOCITY = slice(7, 9)
 _VERSION_KEY = "__format_version__"
 _META_KEY = "__meta__"
 _CHECKSUM_KEY = "__checksum__"
@@ -644,8 +646,8 @@ def synthetic_dataset(
         )
         move = joint_move[action] * cfg.joint_step_rad
         joints = joints.copy()
-        joints[2:4] += move
-        joints[7:9] = move / cfg.action_period_s
+        joints[_JOINTS_3_4_POSITION] += move
+        joints[_JOINTS_3_4_VELOCITY] = move / cfg.action_period_s
         nxt = new_frame(depth, joints)
         length += 1
         is_terminal = rate_of(depth) > cfg.unsafe_rate
