@@ -546,12 +546,11 @@ def _noisy_frame(
     n = base.size
     start = int(rng.integers(0, bank.size - n))
     flicker = rng.standard_normal(cc.image_shape, dtype=np.float32) * cfg.flicker_sigma
+    flicker = np.repeat(flicker[..., None], 3, axis=2)  # common to the three colours
     flicker = cv2.resize(flicker, (cc.frame_width, cc.frame_height), interpolation=cv2.INTER_LINEAR)
-    out = base + bank[start : start + n].reshape(base.shape)
-    out += flicker[..., None]
-    out += 0.5
-    np.clip(out, 0, 255, out=out)
-    return out.astype(np.uint8)
+    out = cv2.add(cv2.add(base, bank[start : start + n].reshape(base.shape)), flicker)
+    # saturating, rounding conversion (values below 0 are clamped first)
+    return cv2.convertScaleAbs(cv2.max(out, 0.0))
 
 
 def draw_camera(rng: np.random.Generator, optics: Optics) -> EpisodeCamera:
@@ -567,7 +566,7 @@ def draw_camera(rng: np.random.Generator, optics: Optics) -> EpisodeCamera:
     cfg, cc = optics.cfg, optics.contact_cfg
     gain = (1.0 + cfg.gain_sigma * rng.standard_normal(3)).astype(np.float32)
     offset = (cfg.offset_sigma * rng.standard_normal(3)).astype(np.float32)
-    base = optics.background * gain + offset
+    base = cv2.add(cv2.multiply(optics.background, (*gain.tolist(), 0.0)), (*offset.tolist(), 0.0))
     bank = _white_noise_bank(base.size, cfg.white_sigma, cfg.white_noise_seed)
     frames = np.stack([_noisy_frame(rng, base, bank, optics) for _ in range(cfg.noise_bank_size)])
     background_frame = _noisy_frame(rng, base, bank, optics)
