@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -53,13 +54,18 @@ def reference_step(learner: OfflineDQN, opt: torch.optim.Optimizer, k: int, per_
 
 
 def time_steps(fn, warmup: int, steps: int) -> float:
-    """Seconds per call of ``fn(k)``, after ``warmup`` calls."""
+    """Seconds per call of ``fn(k)``, after ``warmup`` calls.
+
+    Process CPU time, not wall time: with one torch thread it equals the wall time on an idle
+    machine and stays meaningful when other jobs share the cores (the wall time is printed for
+    the whole protocol).
+    """
     for k in range(warmup):
         fn(k)
-    start = time.perf_counter()
+    start = time.process_time()
     for k in range(warmup, warmup + steps):
         fn(k)
-    return (time.perf_counter() - start) / steps
+    return (time.process_time() - start) / steps
 
 
 def main() -> None:
@@ -87,7 +93,8 @@ def main() -> None:
     train_ds, test_ds = ds.split(0.2, np.random.default_rng(1))
     subsets = synthetic_action_subsets()
     print(
-        f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), device {args.device}; "
+        f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), device {args.device}, "
+        f"load average {os.getloadavg()[0]:.2f}; "
         f"synthetic dataset: {train_ds.num_units} train units, {test_ds.num_units} test units"
     )
     results: dict = {"threads": torch.get_num_threads(), "device": args.device, "models": {}}
@@ -136,15 +143,18 @@ def main() -> None:
         )
         for update in protocol:
             cfg = DQNConfig.paper(model, update=update, num_threads=args.threads)
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             h = train(train_ds, test_ds, cfg, seed=0, device=args.device, progress=False)
             wall = time.perf_counter() - start
+            cpu = time.process_time() - start_cpu
             row[update]["protocol_s"] = wall
+            row[update]["protocol_cpu_s"] = cpu
             row[update]["best_precision"] = h.best_precision
             row[update]["best_step"] = h.best_step
             print(
                 f"{model:8s} {update:9s} whole paper protocol (M={cfg.num_steps}, T="
-                f"{cfg.units_per_step}, {len(h.eval_steps)} evaluations): {wall:6.1f} s; best "
+                f"{cfg.units_per_step}, {len(h.eval_steps)} evaluations): {wall:6.1f} s wall, "
+                f"{cpu:6.1f} s CPU; best "
                 f"precision {h.best_precision:.3f} at step {h.best_step}"
             )
         results["models"][model] = row
