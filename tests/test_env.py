@@ -265,3 +265,25 @@ def test_random_actions_keep_invariants(seed, kind, actions):
             break
     rates = env.probe_actions()
     assert np.all((rates >= 0) & (rates <= 1000))
+
+
+def test_limit_hit_is_reported(env):
+    upper4 = env.cfg.arm.joint_upper[3]
+    env.reset(seed=0, options={"joints": (env.cfg.arm.q3_nominal, upper4 - 1e-5)})
+    obs, _, _, _, info = env.step(5)  # joint 4 forward, past its limit
+    assert info["limit_hit"]
+    assert obs["joints"][3] == pytest.approx(upper4)
+    _, _, _, _, info = env.step(3)
+    assert not info["limit_hit"]
+
+
+def test_contact_rate_rises_with_penetration_then_flattens():
+    from sfdqn.sim.realism import rate_vs_penetration
+
+    penetration = np.linspace(0.0, 1.4, 8)
+    rates = rate_vs_penetration("flat", penetration, [0], EnvConfig.smoke())[0]
+    assert rates[0] <= 1.0  # first touch: nothing yet
+    assert np.all(np.diff(rates) >= -2.0)  # monotone up to noise
+    assert rates.max() > 40.0  # through the band
+    early, late = np.diff(rates)[2:4].mean(), np.diff(rates)[-2:].mean()
+    assert late < early  # flattens once the whole gel touches
