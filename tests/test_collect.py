@@ -107,3 +107,19 @@ def test_effects_by_test_agree_with_analysis_on_the_strong_moves():
 def test_bad_num_units():
     with pytest.raises(ValueError, match="num_units"):
         collect(0, seed=0, progress=False)
+
+
+def test_same_dataset_whatever_the_number_of_processes():
+    one = collect(60, seed=4, progress=False, workers=1)
+    two = collect(60, seed=4, progress=False, workers=2)
+    assert one.checksum() == two.checksum()
+    # the streams are contiguous shares of units_num: Algorithm 1's alternation is global
+    assert one.meta["collect_cfg"]["streams"] == 2
+
+
+def test_one_stream_differs_from_two():
+    from sfdqn.behaviour import CollectConfig
+
+    a = collect(40, seed=4, progress=False, cfg=CollectConfig(streams=1))
+    b = collect(40, seed=4, progress=False)
+    assert a.checksum() != b.checksum()

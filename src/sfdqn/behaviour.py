@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -222,6 +222,10 @@ class CollectConfig:
             tolerance tested in ``tests/test_gelsight.py``), for speed.
         probe: Record, for every state, the ContactRate each of the 9 actions would produce
             (the ground truth of good actions, chapter 6).
+        streams: Independent collection streams the N units are split into (contiguous shares
+            of ``units_num``), run in parallel processes. Assumption: 2, the cores of the
+            reference machine; the paper collected one stream on one robot. The dataset depends
+            on this number, not on how many processes run it.
     """
 
     behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
@@ -231,8 +235,11 @@ class CollectConfig:
     contact_floor: float = 2.0
     fast_observation: bool = True
     probe: bool = True
+    streams: int = 2
 
     def __post_init__(self) -> None:
+        if self.streams < 1:
+            raise ValueError(f"CollectConfig.streams must be >= 1, got {self.streams}")
         if self.episode_units < 1 or self.lost_contact_patience < 1:
             raise ValueError("CollectConfig: episode_units and lost_contact_patience must be >= 1")
 
@@ -291,52 +298,27 @@ def action_effects_by_test(
     return rates, effects
 
 
-def collect(
-    num_units: int,
-    *,
-    seed: int,
-    env_cfg: EnvConfig | None = None,
-    subsets: ActionSubsets | None = None,
-    cfg: CollectConfig = CollectConfig(),
-    reward_cfg: RewardConfig | None = None,
-    progress: bool = True,
-) -> OfflineDataset:
-    """Algorithm 1 in the simulated world: collect ``num_units`` units <s, a, r, s'>.
+def _run_stream(job: tuple) -> dict[str, Any]:
+    """Collect one stream of units (a worker of :func:`collect`); returns plain arrays.
 
-    Each unit: the behaviour policy picks ``a`` from ContactRate of ``s`` (Algorithm 1), the
-    simulator executes it, the reward is Eq. 2 of ContactRate of ``s'``. An episode ends on
-    unsafe contact (terminated), after ``episode_units`` units, or after
-    ``lost_contact_patience`` units without contact (truncated); the next starts from a random
-    pose in contact. Same seed, same dataset, byte for byte.
-
-    Args:
-        num_units: N (Sec. IV-C: 12,000).
-        seed: The run's seed; the policy and the simulator draw from named child streams.
-        env_cfg: The simulated world (default :class:`sfdqn.env.EnvConfig`).
-        subsets: A_ic, A_dc, A_uc; by default :func:`default_subsets` (by analysis).
-        cfg: Episode ends and speed switches.
-        reward_cfg: The band; by default the world's.
-        progress: Show a progress bar.
-
-    Returns:
-        The dataset, its ``meta`` holding the seed, configs, subsets and collection time.
+    ``job`` is ``(stream, first_unit, num_units, env_cfg, subsets, cfg, reward_cfg, progress,
+    seed)``; stream 0 draws from the run's seed, stream ``k`` from its child ``stream-k``.
     """
     from tqdm.auto import tqdm
 
-    from sfdqn.dataset import OfflineDataset
     from sfdqn.seeding import child_seed
     from sfdqn.seeding import rng as child_rng
 
-    if isinstance(num_units, bool) or not isinstance(num_units, int | np.integer) or num_units < 1:
-        raise ValueError(f"num_units must be a positive integer, got {num_units!r}")
+    stream, first_unit, num_units, env_cfg, subsets, cfg, reward_cfg, progress, seed = job
+    stream_seed = seed if stream == 0 else child_seed(seed, f"stream-{stream}")
     env = _make_env(env_cfg, cfg.fast_observation)
     reward_cfg = env.cfg.reward if reward_cfg is None else reward_cfg
-    subsets = default_subsets(env.cfg, cfg) if subsets is None else subsets
-    policy_rng = child_rng(seed, "behaviour-policy")
+    policy_rng = child_rng(stream_seed, "behaviour-policy")
     nan_probe = np.full(NUM_ACTIONS, np.nan)
-
     images, joints, rates, pens, probes = [], [], [], [], []
-    obs_index, next_index, actions, rewards, terms, truncs, episodes = ([] for _ in range(7))
+    units: dict[str, list] = {
+        k: [] for k in ("obs", "next", "action", "reward", "term", "trunc", "ep")
+    }
 
     def add_frame(obs: dict, info: dict, probe: bool) -> int:
         images.append(obs["tactile"])
@@ -346,57 +328,150 @@ def collect(
         probes.append(env.probe_actions() if (probe and cfg.probe) else nan_probe)
         return len(images) - 1
 
-    t0 = time.perf_counter()
-    obs, info = env.reset(seed=child_seed(seed, "simulator"))
+    obs, info = env.reset(seed=child_seed(stream_seed, "simulator"))
     s = add_frame(obs, info, probe=True)
     episode, in_episode, lost = 0, 0, 0
-    for units_num in tqdm(range(1, num_units + 1), desc="Algorithm 1", disable=not progress):
+    last_unit = first_unit + num_units - 1
+    bar = tqdm(
+        range(first_unit, last_unit + 1),
+        desc=f"Algorithm 1 [{stream}]",
+        disable=not progress,
+        position=stream,
+    )
+    for units_num in bar:
         a = select_action(units_num, rates[s], subsets, policy_rng, reward_cfg, cfg.behaviour)
         obs, r, terminated, truncated, info = env.step(a)
         s_next = add_frame(obs, info, probe=not terminated)
         in_episode += 1
         lost = lost + 1 if info["contact_rate"] <= cfg.contact_floor else 0
         cut = truncated or in_episode >= cfg.episode_units or lost >= cfg.lost_contact_patience
-        obs_index.append(s)
-        next_index.append(s_next)
-        actions.append(a)
-        rewards.append(r)
-        terms.append(terminated)
-        truncs.append(cut and not terminated)
-        episodes.append(episode)
+        cut = cut or units_num == last_unit  # the stream ends: its last episode is cut there
+        for key, value in (
+            ("obs", s),
+            ("next", s_next),
+            ("action", a),
+            ("reward", r),
+            ("term", terminated),
+            ("trunc", cut and not terminated),
+            ("ep", episode),
+        ):
+            units[key].append(value)
         s = s_next
-        if (terminated or cut) and units_num < num_units:
+        if (terminated or cut) and units_num < last_unit:
             obs, info = env.reset()
             s = add_frame(obs, info, probe=True)
             episode, in_episode, lost = episode + 1, 0, 0
-    elapsed = time.perf_counter() - t0
     env.close()
+    return {
+        "images": np.stack(images).astype(np.uint8),
+        "joints": np.stack(joints).astype(np.float32),
+        "contact_rates": np.asarray(rates, dtype=np.float32),
+        "penetration": np.asarray(pens, dtype=np.float32),
+        "probe_contact_rates": np.stack(probes).astype(np.float32),
+        "obs_index": np.asarray(units["obs"], dtype=np.int64),
+        "next_obs_index": np.asarray(units["next"], dtype=np.int64),
+        "action": np.asarray(units["action"], dtype=np.int64),
+        "reward": np.asarray(units["reward"], dtype=np.float32),
+        "terminated": np.asarray(units["term"], dtype=bool),
+        "truncated": np.asarray(units["trunc"], dtype=bool),
+        "episode": np.asarray(units["ep"], dtype=np.int64),
+        "env_cfg": asdict(env.cfg),
+    }
+
+
+def collect(
+    num_units: int,
+    *,
+    seed: int,
+    env_cfg: EnvConfig | None = None,
+    subsets: ActionSubsets | None = None,
+    cfg: CollectConfig = CollectConfig(),
+    reward_cfg: RewardConfig | None = None,
+    progress: bool = True,
+    workers: int | None = None,
+) -> OfflineDataset:
+    """Algorithm 1 in the simulated world: collect ``num_units`` units <s, a, r, s'>.
+
+    Each unit: the behaviour policy picks ``a`` from ContactRate of ``s`` (Algorithm 1), the
+    simulator executes it, the reward is Eq. 2 of ContactRate of ``s'``. An episode ends on
+    unsafe contact (terminated), after ``episode_units`` units, or after
+    ``lost_contact_patience`` units without contact (truncated); the next starts from a random
+    pose in contact.
+
+    The N units are collected as ``cfg.streams`` independent streams (each its own robot, as it
+    were), in parallel processes when there are cores for them; stream ``k`` holds the units
+    ``units_num`` of its contiguous share, so Algorithm 1's alternation by ``units_num`` is
+    exactly that of one stream. The result depends on the seed and ``cfg.streams`` only, not on
+    the number of processes: same seed, same dataset, byte for byte.
+
+    Args:
+        num_units: N (Sec. IV-C: 12,000).
+        seed: The run's seed; the policy and the simulator draw from named child streams.
+        env_cfg: The simulated world (default :class:`sfdqn.env.EnvConfig`).
+        subsets: A_ic, A_dc, A_uc; by default :func:`default_subsets` (by analysis).
+        cfg: Episode ends, streams and speed switches.
+        reward_cfg: The band; by default the world's.
+        progress: Show progress bars.
+        workers: Processes to use; default ``min(cfg.streams, os.cpu_count())``.
+
+    Returns:
+        The dataset, its ``meta`` holding the seed, configs, subsets and collection time.
+    """
+    from sfdqn.dataset import OfflineDataset
+    from sfdqn.env import EnvConfig as _EnvConfig
+
+    if isinstance(num_units, bool) or not isinstance(num_units, int | np.integer) or num_units < 1:
+        raise ValueError(f"num_units must be a positive integer, got {num_units!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    env_cfg = _EnvConfig() if env_cfg is None else env_cfg
+    subsets = default_subsets(env_cfg, cfg) if subsets is None else subsets
+    streams = max(1, min(cfg.streams, int(num_units)))
+    shares = [num_units // streams + (1 if k < num_units % streams else 0) for k in range(streams)]
+    firsts = np.concatenate([[1], 1 + np.cumsum(shares)[:-1]]).astype(int)
+    jobs = [
+        (k, int(firsts[k]), shares[k], env_cfg, subsets, cfg, reward_cfg, progress, int(seed))
+        for k in range(streams)
+    ]
+    workers = min(streams, os.cpu_count() or 1) if workers is None else max(1, int(workers))
+    t0 = time.perf_counter()
+    if workers > 1:
+        import multiprocessing as mp
+
+        pool = mp.get_context("spawn").Pool(workers)
+        try:
+            parts = pool.map(_run_stream, jobs)
+        finally:
+            pool.close()
+            pool.join()
+    else:
+        parts = [_run_stream(job) for job in jobs]
+    elapsed = time.perf_counter() - t0
+    merged: dict[str, list] = {k: [] for k in parts[0] if k != "env_cfg"}
+    frame_offset, episode_offset = 0, 0
+    for part in parts:
+        for key in merged:
+            value = part[key]
+            if key in ("obs_index", "next_obs_index"):
+                value = value + frame_offset
+            elif key == "episode":
+                value = value + episode_offset
+            merged[key].append(value)
+        frame_offset += len(part["images"])
+        episode_offset += int(part["episode"].max()) + 1
     meta = {
         "seed": int(seed),
         "num_units": int(num_units),
         "collect_cfg": asdict(cfg),
-        "env_cfg": asdict(env.cfg),
+        "env_cfg": parts[0]["env_cfg"],
         "action_subsets": {
             k: sorted(getattr(subsets, k)) for k in ("increase", "decrease", "unchanged")
         },
         "collect_seconds": elapsed,
+        "collect_workers": workers,
         "cpu_count": os.cpu_count(),
     }
-    return OfflineDataset(
-        images=np.stack(images).astype(np.uint8),
-        joints=np.stack(joints).astype(np.float32),
-        contact_rates=np.asarray(rates, dtype=np.float32),
-        penetration=np.asarray(pens, dtype=np.float32),
-        probe_contact_rates=np.stack(probes).astype(np.float32),
-        obs_index=np.asarray(obs_index, dtype=np.int64),
-        next_obs_index=np.asarray(next_index, dtype=np.int64),
-        action=np.asarray(actions, dtype=np.int64),
-        reward=np.asarray(rewards, dtype=np.float32),
-        terminated=np.asarray(terms, dtype=bool),
-        truncated=np.asarray(truncs, dtype=bool),
-        episode=np.asarray(episodes, dtype=np.int64),
-        meta=meta,
-    )
+    return OfflineDataset(**{k: np.concatenate(v) for k, v in merged.items()}, meta=meta)
 
 
 def analytic_class_map(
