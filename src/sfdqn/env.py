@@ -146,54 +146,64 @@ def _frozen(arr: NDArray) -> NDArray:
 class SurfaceFollowEnv(gym.Env):
     """A youBot arm with a GelSight sensor following a surface (Lu, Wang, Luo; chapter 3).
 
-    ## Description
+    .. rubric:: Description
+
     The mobile base carries the arm along a surface; the arm presses its GelSight sensor against
     it. The agent moves joints 3 and 4 of the arm to keep the contact in a desired band, judged
     by the ContactRate of the tactile image (Sec. III-A, III-B). The arm, surfaces and sensor are
     simulated by :mod:`sfdqn.sim`.
 
-    ## Observation Space
+    .. rubric:: Observation Space
+
     ``Dict(tactile=Box(0, 255, (48, 64), uint8), joints=Box((10,), float32))``
 
     ``tactile``: the grayscale 64x48 image (NumPy shape (48, 64)) of the sensor frame (Sec. III-A).
 
     ``joints`` (Sec. III-B: "the angular and velocity values of each joint"):
 
-    | Index | Observation                  | Min     | Max    | Unit  |
-    |-------|------------------------------|---------|--------|-------|
-    | 0     | position of joint 1 (fixed)  | -2.950  | 2.950  | rad   |
-    | 1     | position of joint 2 (fixed)  | -1.134  | 1.571  | rad   |
-    | 2     | position of joint 3          | -2.635  | 2.548  | rad   |
-    | 3     | position of joint 4          | -1.789  | 1.789  | rad   |
-    | 4     | position of joint 5 (fixed)  | -2.923  | 2.923  | rad   |
-    | 5-9   | velocity of joints 1-5       | -pi/2   | pi/2   | rad/s |
+    =====  ===========================  =======  ======  =====
+    Index  Observation                  Min      Max     Unit
+    =====  ===========================  =======  ======  =====
+    0      position of joint 1 (fixed)  -2.950   2.950   rad
+    1      position of joint 2 (fixed)  -1.134   1.571   rad
+    2      position of joint 3          -2.635   2.548   rad
+    3      position of joint 4          -1.789   1.789   rad
+    4      position of joint 5 (fixed)  -2.923   2.923   rad
+    5-9    velocity of joints 1-5       -pi/2    pi/2    rad/s
+    =====  ===========================  =======  ======  =====
 
     The position bounds are the youBot's joint limits (``ArmConfig.joint_lower/upper``).
 
-    ## Action Space
+    .. rubric:: Action Space
+
     ``Discrete(9)``: action ``a`` moves joint 3 by ``STEPS[a // 3] * delta`` and joint 4 by
     ``STEPS[a % 3] * delta`` with ``STEPS = (-1, 0, 1)`` (:func:`sfdqn.actions.joint_steps`);
     action 4 keeps still. Moves past a joint limit are clipped (``info["limit_hit"]``).
 
-    ## Transition Dynamics
+    .. rubric:: Transition Dynamics
+
     The joints reach their targets (position control); then the base travels ``base_speed`` mm
     along the surface and the finger surface moves in time. The new frame is rendered.
 
-    ## Reward
+    .. rubric:: Reward
+
     Eq. 2: 10 if the ContactRate of s' is in ``[cr_min, cr_max] = [20, 40]``, else 0.
 
-    ## Starting State
+    .. rubric:: Starting State
+
     Joints 3 and 4 near the nominal pose (uniform jitter), the surface placed under the gel so
     that its deepest indentation is drawn from ``start_penetration``: light contact near the
     band. The episode's camera (gain, offset, noise) is drawn and its no-contact frame stored as
     the background of Eq. 1.
 
-    ## Episode End
+    .. rubric:: Episode End
+
     Termination: unsafe contact, an indentation beyond ``GelSightConfig.unsafe_penetration``
     (the paper fears damage to the membrane). Losing contact does not terminate. Truncation:
     after ``max_episode_steps`` (200) by the registered ``TimeLimit``.
 
-    ## Arguments
+    .. rubric:: Arguments
+
     ``gymnasium.make("sfdqn/SurfaceFollow-v0", cfg=EnvConfig(...), render_mode="rgb_array")``.
     ``reset(seed=..., options={"surface": "flat" | "tilted" | "sine" | "plank" | "step" |
     "finger", "joints": (q3, q4), "base_speed": mm_per_step, "penetration": mm})``.
@@ -202,7 +212,8 @@ class SurfaceFollowEnv(gym.Env):
     ``contact_force`` (N), ``contact_area`` (mm^2), ``limit_hit``, ``unsafe``, ``sensor_pose``
     (x mm, z mm, tilt rad), ``surface``; with ``return_frame`` also ``frame``.
 
-    ## Version History
+    .. rubric:: Version History
+
     * v0: first version.
     """
 
