@@ -49,6 +49,7 @@ __all__ = [
     "slope_response",
     "speed_limit_study",
     "threshold_delta_ablation",
+    "train_many",
 ]
 
 PRESETS: tuple[str, ...] = ("paper", "smoke")
@@ -94,6 +95,8 @@ class ReproduceConfig:
         literal_steps: M of the literal-network ablation (tens of ms a step). Assumption: 2,000.
         ablation_units: N of the datasets of the threshold and delta ablations. Assumption:
             4,000, a third of the paper's N, to keep the whole run in minutes.
+        workers: Training runs at a time, each in its own single-threaded process. Results do
+            not depend on it. Default: 2, the cores of the reference machine.
     """
 
     preset: str = "paper"
@@ -110,6 +113,7 @@ class ReproduceConfig:
     ablation_steps: int = 5_000
     literal_steps: int = 2_000
     ablation_units: int = 4_000
+    workers: int = 2
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -335,6 +339,19 @@ def _load_record(store: Store, name: str, key: str) -> TrainRecord | None:
     return TrainRecord(name, curves, meta, policy_path, best_path)
 
 
+def _training_key(
+    dqn: DQNConfig, seed: int, train_ds: OfflineDataset, test_ds: OfflineDataset
+) -> str:
+    return fingerprint(
+        {
+            "dqn": dqn.to_dict(),
+            "seed": seed,
+            "train": train_ds.checksum(),
+            "test": test_ds.checksum(),
+        }
+    )
+
+
 def get_training(
     cfg: ReproduceConfig,
     store: Store,
@@ -352,14 +369,7 @@ def get_training(
     """
     from sfdqn.dqn import train
 
-    key = fingerprint(
-        {
-            "dqn": dqn.to_dict(),
-            "seed": seed,
-            "train": train_ds.checksum(),
-            "test": test_ds.checksum(),
-        }
-    )
+    key = _training_key(dqn, seed, train_ds, test_ds)
     found = _load_record(store, name, key)
     if found is not None:
         return found
@@ -380,6 +390,52 @@ def get_training(
 
 
 # ------------------------------------------------------------------------ chapters 5 and 6
+def _train_job(job: tuple) -> str:
+    cfg, store, train_ds, test_ds, dqn, seed, name = job
+    get_training(cfg, store, train_ds, test_ds, dqn, seed=seed, name=name, progress=False)
+    return name
+
+
+def train_many(
+    cfg: ReproduceConfig,
+    store: Store,
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    specs: list[tuple[DQNConfig, int, str]],
+    *,
+    progress: bool = True,
+) -> list[TrainRecord]:
+    """Several training runs ``(dqn, seed, name)``; the missing ones run in parallel processes.
+
+    Each run is single-threaded (``DQNConfig.num_threads``) and bit-identical to a run in the
+    main process, so the results do not depend on ``cfg.workers``.
+    """
+    from tqdm.auto import tqdm
+
+    missing = [
+        (d, s, n)
+        for d, s, n in specs
+        if _load_record(store, n, _training_key(d, s, train_ds, test_ds)) is None
+    ]
+    workers = min(cfg.workers, len(missing), os.cpu_count() or 1)
+    if workers > 1:
+        import multiprocessing as mp
+
+        jobs = [(cfg, store, train_ds, test_ds, d, s, n) for d, s, n in missing]
+        pool = mp.get_context("spawn").Pool(workers)
+        try:
+            done = pool.imap_unordered(_train_job, jobs)
+            for _ in tqdm(done, total=len(jobs), desc="training runs", disable=not progress):
+                pass
+        finally:
+            pool.close()
+            pool.join()
+    return [
+        get_training(cfg, store, train_ds, test_ds, d, seed=s, name=n, progress=progress)
+        for d, s, n in specs
+    ]
+
+
 def learning_curves(
     cfg: ReproduceConfig,
     store: Store,
@@ -391,23 +447,13 @@ def learning_curves(
 ) -> dict[str, list[TrainRecord]]:
     """The paper's protocol (Algorithm 2) for every model and seed: Fig. 6 with spread."""
     update = cfg.dqn.update if update is None else update
-    out: dict[str, list[TrainRecord]] = {}
+    specs = []
     for model in cfg.models:
         dqn = replace(cfg.dqn, update=update, network=replace(cfg.dqn.network, model=model))
-        out[model] = [
-            get_training(
-                cfg,
-                store,
-                train_ds,
-                test_ds,
-                dqn,
-                seed=seed,
-                name=f"train/{model}-{update}-s{seed}",
-                progress=progress,
-            )
-            for seed in cfg.seeds
-        ]
-    return out
+        specs += [(dqn, seed, f"train/{model}-{update}-s{seed}") for seed in cfg.seeds]
+    records = train_many(cfg, store, train_ds, test_ds, specs, progress=progress)
+    n = len(cfg.seeds)
+    return {model: records[i * n : (i + 1) * n] for i, model in enumerate(cfg.models)}
 
 
 def policy_precision(
