@@ -329,3 +329,17 @@ def test_learning_figures_render(data):
     for fig in figs:
         fig.canvas.draw()
         plt.close(fig)
+
+
+def test_training_leaves_the_denormal_flag_as_it_was():
+    # the flag is process-wide: left on, it breaks float code elsewhere (numpy, hypothesis)
+    import numpy as np
+
+    from sfdqn.dataset import synthetic_dataset
+    from sfdqn.dqn import DQNConfig, _flushes_denormals, train
+
+    ds = synthetic_dataset(80, np.random.default_rng(0))
+    before = _flushes_denormals()
+    train(ds, ds, DQNConfig.smoke(num_steps=10, eval_every=5), seed=0, progress=False)
+    assert _flushes_denormals() == before
+    assert np.float32(1e-39) * np.float32(1.0) != 0.0 or before

@@ -697,6 +697,7 @@ def train(
     subsets = _subsets_from(dataset_test) if subsets is None else subsets
     dev = _device(device)
     previous_threads = torch.get_num_threads()
+    previous_flush = _flushes_denormals()
     if cfg.num_threads is not None:
         torch.set_num_threads(cfg.num_threads)
     if cfg.flush_denormal:
@@ -805,6 +806,7 @@ def train(
         )
     finally:
         torch.set_num_threads(previous_threads)
+        torch.set_flush_denormal(previous_flush)  # the flag is process-wide (numpy sees it too)
 
 
 def measure_step_seconds(
@@ -823,6 +825,7 @@ def measure_step_seconds(
     """
     cfg = replace(cfg, num_steps=warmup + steps)
     previous_threads = torch.get_num_threads()
+    previous_flush = _flushes_denormals()
     if cfg.num_threads is not None:
         torch.set_num_threads(cfg.num_threads)
     if cfg.flush_denormal:
@@ -839,6 +842,13 @@ def measure_step_seconds(
         return (time.perf_counter() - start) / steps
     finally:
         torch.set_num_threads(previous_threads)
+        torch.set_flush_denormal(previous_flush)  # the flag is process-wide (numpy sees it too)
+
+
+def _flushes_denormals() -> bool:
+    """Whether the CPU currently flushes denormal floats to zero (torch has no getter)."""
+    tiny = torch.tensor([1e-39], dtype=torch.float32)  # below float32's smallest normal
+    return bool((tiny * 1.0).item() == 0.0)
 
 
 def with_model(cfg: DQNConfig, model: str) -> DQNConfig:
