@@ -342,9 +342,12 @@ def _load_record(store: Store, name: str, key: str) -> TrainRecord | None:
 def _training_key(
     dqn: DQNConfig, seed: int, train_ds: OfflineDataset, test_ds: OfflineDataset
 ) -> str:
+    from sfdqn.networks import conv_specs
+
     return fingerprint(
         {
             "dqn": dqn.to_dict(),
+            "convs": [asdict(spec) for spec in conv_specs(dqn.network.model)],
             "seed": seed,
             "train": train_ds.checksum(),
             "test": test_ds.checksum(),
