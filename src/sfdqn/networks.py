@@ -12,19 +12,18 @@ What the paper leaves open, and what we chose (the deviations chapter copies thi
 item                  our value                   reason (assumption)
 ====================  ==========================  ==================================================
 conv strides          shallow (4, 2); deep        no stride/padding given. Stride 1 with no pooling
-                      (4, 2, 1, 1, 1, 1, 1, ...)  gives ~40,000 image features and a first dense
+                      (4, 1, 1, 1, 1, 2, 1, ...)  gives ~40,000 image features and a first dense
                                                   layer of millions of weights; strided convs, as in
                                                   the DQN the paper builds on, cut the cost by an
                                                   order of magnitude. The first 4x4 layer uses
                                                   stride 4 (non-overlapping patches): the contact
                                                   blob spans tens of pixels, and 12x16 cells still
-                                                  resolve its area to a few per mille. The deep
-                                                  model's second layer halves the maps again: at
-                                                  the batches of Algorithm 2, torch's CPU conv
-                                                  cost grows with map area, and this made a deep
-                                                  step 1.5x and an evaluation 1.6x faster than
-                                                  stride 1 there (measured A/B)
-conv padding          4x4 s4: 0; others: 1        the deep stack's maps end at 3x5
+                                                  resolve its area to a few per mille. (Halving
+                                                  the deep maps again at layer 2 made its step
+                                                  1.5x faster, but it then learned on 0 of 2
+                                                  seeds of the synthetic data in 8,000 steps
+                                                  against 1 of 2 for this one: not taken.)
+conv padding          4x4 s4: 0; 4x4 s1: 1; 3x3: 1  keeps the deep stack's maps >= 4x6
 deep model channels   8 (4x4 layers), 16 (3x3)     Sec. IV-C gives channels only for the shallow
                                                   model; the deep one repeats them
 joint branch          Linear(10, 32) + ReLU       "a fully connected layer", width not given
@@ -93,11 +92,11 @@ class ConvSpec:
 
 # Sec. IV-C filters; strides and paddings are assumptions (module table).
 _SHALLOW = (ConvSpec(8, 4, 4, 0), ConvSpec(16, 3, 2, 1))
-_DEEP = (  # maps: 48x64 -> 12x16 -> 6x8 -> 5x7 -> 4x6 -> 3x5, then five 3x3 layers at 3x5
+_DEEP = (  # maps: 48x64 -> 12x16 -> 11x15 -> 10x14 -> 9x13 -> 8x12 -> 4x6 (3x3 layers at 4x6)
     ConvSpec(8, 4, 4, 0),
-    ConvSpec(8, 4, 2, 1),
-    *(ConvSpec(8, 4, 1, 1) for _ in range(3)),
-    *(ConvSpec(16, 3, 1, 1) for _ in range(5)),
+    *(ConvSpec(8, 4, 1, 1) for _ in range(4)),
+    ConvSpec(16, 3, 2, 1),
+    *(ConvSpec(16, 3, 1, 1) for _ in range(4)),
 )
 
 
