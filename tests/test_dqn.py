@@ -343,3 +343,49 @@ def test_training_leaves_the_denormal_flag_as_it_was():
     train(ds, ds, DQNConfig.smoke(num_steps=10, eval_every=5), seed=0, progress=False)
     assert _flushes_denormals() == before
     assert np.float32(1e-39) * np.float32(1.0) != 0.0 or before
+
+
+class _FixedQ:
+    """A stand-in network whose Q values are given."""
+
+    def __init__(self, q):
+        import torch
+
+        self.q = torch.tensor(q, dtype=torch.float32)
+
+    def q_values(self, image, joints):
+        return self.q
+
+
+def test_double_q_target_hand_computed():
+    import torch
+
+    from sfdqn.dqn import td_target
+
+    target = _FixedQ([[1.0, 5.0, 2.0]])  # Q^(s', .)
+    online = _FixedQ([[0.0, 0.0, 9.0]])  # Q(s', .): picks a* = 2
+    r, nt = torch.tensor([10.0]), torch.tensor([1.0])
+    plain = td_target(target, r, None, None, nt, 0.5)
+    double = td_target(target, r, None, None, nt, 0.5, online_net=online)
+    assert plain.item() == pytest.approx(10 + 0.5 * 5)  # max of Q^
+    assert double.item() == pytest.approx(10 + 0.5 * 2)  # Q^ at the online argmax
+    terminal = td_target(target, r, None, None, torch.tensor([0.0]), 0.5, online_net=online)
+    assert terminal.item() == 10.0
+
+
+def test_cql_penalty_hand_computed():
+    import math
+
+    import torch
+
+    from sfdqn.dqn import DQNConfig, td_loss
+
+    net = _FixedQ([[0.0, 1.0, 2.0] + [0.0] * 6])
+    action, target = torch.tensor([1]), torch.tensor([3.0])
+    base = td_loss(net, None, None, action, target, DQNConfig())
+    assert base.item() == pytest.approx((3.0 - 1.0) ** 2)
+    cql = td_loss(net, None, None, action, target, DQNConfig(cql_alpha=0.5))
+    lse = math.log(math.exp(0) * 7 + math.exp(1) + math.exp(2))
+    assert cql.item() == pytest.approx(4.0 + 0.5 * (lse - 1.0), rel=1e-6)
+    with pytest.raises(ValueError, match="cql_alpha"):
+        DQNConfig(cql_alpha=-1.0)

@@ -130,6 +130,14 @@ class DQNConfig:
         flush_denormal: ``torch.set_flush_denormal(True)`` for the run (DESIGN.md: denormals in
             Adam's moments slow the CPU 2.6x; the loss is unchanged to 7 digits).
         network: The Q-network (Fig. 4).
+        double_q: Double DQN targets {cite}`vanhasselt2016ddqn`: the online network picks
+            ``a* = argmax_a' Q(s', a'; theta)`` and Q^ scores it. Not the paper's (off by
+            default); a modern alternative compared in chapter 8. In ``per_unit`` mode the
+            online choice uses the weights at the start of the timeStep.
+        cql_alpha: Weight of the conservative Q-learning penalty {cite}`kumar2020cql`,
+            ``alpha * (logsumexp_a Q(s, a) - Q(s, a_data))`` added to Eq. 6, which keeps the
+            Q values of actions the dataset never took from growing. Not the paper's: 0 (off)
+            by default; compared in chapter 8.
     """
 
     num_steps: int = 20_000
@@ -150,6 +158,8 @@ class DQNConfig:
     train_mkldnn: bool = False
     flush_denormal: bool = True
     network: NetworkConfig = field(default_factory=NetworkConfig)
+    double_q: bool = False
+    cql_alpha: float = 0.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -171,6 +181,8 @@ class DQNConfig:
             raise ValueError(f"DQNConfig.lr must be positive, got {self.lr}")
         if self.num_threads is not None and self.num_threads < 1:
             raise ValueError(f"DQNConfig.num_threads must be >= 1, got {self.num_threads}")
+        if not (self.cql_alpha >= 0.0):
+            raise ValueError(f"DQNConfig.cql_alpha must be >= 0, got {self.cql_alpha}")
         if self.eval_chunk < 0:
             raise ValueError(f"DQNConfig.eval_chunk must be >= 0, got {self.eval_chunk}")
         if isinstance(self.network, dict):
@@ -247,10 +259,13 @@ def td_target(
     next_joints: torch.Tensor,
     not_terminal: torch.Tensor,
     gamma: float,
+    online_net: QNetwork | None = None,
 ) -> torch.Tensor:
     """The Q-learning target of Eq. 6: ``r + gamma * max_a' Q^(s', a'; theta^-)``.
 
-    Where s' is terminal the target is ``r``. No gradient flows into ``theta^-``.
+    Where s' is terminal the target is ``r``. No gradient flows into ``theta^-``. With
+    ``online_net`` (Double DQN), ``a* = argmax_a' Q(s', a'; theta)`` and the target is
+    ``r + gamma * Q^(s', a*; theta^-)``.
 
     Args:
         target_net: Q^ with weights theta^-.
@@ -259,9 +274,15 @@ def td_target(
         next_joints: (T, 10) s' joints.
         not_terminal: (T,) 1.0 where s' bootstraps, 0.0 where it is terminal.
         gamma: Discount factor.
+        online_net: Q with weights theta, for Double DQN targets; None for Eq. 6's max.
     """
     with torch.no_grad():
-        next_q = target_net.q_values(next_image, next_joints).amax(dim=1)  # max_a' Q^(s', a')
+        target_q = target_net.q_values(next_image, next_joints)
+        if online_net is None:
+            next_q = target_q.amax(dim=1)  # max_a' Q^(s', a')
+        else:
+            best = online_net.q_values(next_image, next_joints).argmax(dim=1, keepdim=True)
+            next_q = target_q.gather(1, best).squeeze(1)  # Q^(s', argmax_a' Q(s', a'))
         return reward + gamma * not_terminal * next_q
 
 
@@ -273,11 +294,20 @@ def td_loss(
     target: torch.Tensor,
     cfg: DQNConfig,
 ) -> torch.Tensor:
-    """Eq. 6: the mean over the units of ``(y_target - Q(s, a; theta))^2`` (or Huber)."""
-    q = q_net.q_values(obs_image, obs_joints).gather(1, action.unsqueeze(1)).squeeze(1)
+    """Eq. 6: the mean over the units of ``(y_target - Q(s, a; theta))^2`` (or Huber).
+
+    With ``cfg.cql_alpha > 0`` the CQL(H) penalty ``alpha * mean(logsumexp_a Q(s, a) - Q(s, a))``
+    is added.
+    """
+    all_q = q_net.q_values(obs_image, obs_joints)
+    q = all_q.gather(1, action.unsqueeze(1)).squeeze(1)
     if cfg.loss == "huber":
-        return nn.functional.smooth_l1_loss(q, target, beta=cfg.huber_delta)
-    return (target - q).square().mean()
+        loss = nn.functional.smooth_l1_loss(q, target, beta=cfg.huber_delta)
+    else:
+        loss = (target - q).square().mean()
+    if cfg.cql_alpha > 0.0:
+        loss = loss + cfg.cql_alpha * (torch.logsumexp(all_q, dim=1) - q).mean()
+    return loss
 
 
 class _FusedAdam:
@@ -530,7 +560,13 @@ class OfflineDQN:
         b = self.batch(self.plan[k])  # randomly sample T units from D_train
         # theta^- is fixed within the timeStep, so the targets of all T units are one batch.
         target = td_target(
-            self.target_net, b.reward, b.next_image, b.next_joints, b.not_terminal, self.cfg.gamma
+            self.target_net,
+            b.reward,
+            b.next_image,
+            b.next_joints,
+            b.not_terminal,
+            self.cfg.gamma,
+            online_net=self.q_net if self.cfg.double_q else None,
         )
         if self.cfg.update == "per_unit":
             loss = self._update_per_unit(b, target)
