@@ -184,10 +184,12 @@ def test_same_seed_same_weights(data):
     assert not torch.equal(a.last_state_dict["head.2.bias"], c.last_state_dict["head.2.bias"])
 
 
-@pytest.mark.parametrize("update", ["per_unit", "minibatch"])
-def test_resume_ends_where_an_uninterrupted_run_ends(data, tmp_path, update):
+@pytest.mark.parametrize(
+    ("model", "update"), [("shallow", "per_unit"), ("shallow", "minibatch"), ("deep", "minibatch")]
+)
+def test_resume_ends_where_an_uninterrupted_run_ends(data, tmp_path, model, update):
     train_ds, test_ds = data
-    cfg = DQNConfig.smoke(update=update, num_steps=40, checkpoint_every=15)
+    cfg = DQNConfig.smoke(model, update=update, num_steps=40, checkpoint_every=15)
     full = train(train_ds, test_ds, cfg, seed=5, progress=False)
     path = tmp_path / "run.pt"
     part = train(
@@ -389,3 +391,24 @@ def test_cql_penalty_hand_computed():
     assert cql.item() == pytest.approx(4.0 + 0.5 * (lse - 1.0), rel=1e-6)
     with pytest.raises(ValueError, match="cql_alpha"):
         DQNConfig(cql_alpha=-1.0)
+
+
+def test_conv_backends_run_the_same_algorithm(data):
+    train_ds, _ = data
+    native = OfflineDQN(
+        train_ds, DQNConfig.smoke("deep", update="minibatch", conv_backend="native"), seed=0
+    )
+    onednn = OfflineDQN(train_ds, DQNConfig.smoke("deep", update="minibatch"), seed=0)
+    assert (native.backend, onednn.backend) == ("native", "onednn")  # auto: deep minibatch
+    assert OfflineDQN(train_ds, DQNConfig.smoke("deep"), seed=0).backend == "native"
+    for _ in range(10):
+        native.step()
+        onednn.step()
+    for a, b in zip(native.params, onednn.params, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+    eval_net = onednn.eval_net()
+    assert all(p.is_contiguous() for p in eval_net.parameters())
+    x, j = torch.rand(3, 1, 48, 64), torch.rand(3, 10)
+    torch.testing.assert_close(eval_net.q_values(x, j), onednn.q_net.q_values(x, j))
+    with pytest.raises(ValueError, match="unknown conv_backend"):
+        DQNConfig.smoke(conv_backend="cudnn")

@@ -122,11 +122,15 @@ class DQNConfig:
         eval_chunk: States per forward pass in an evaluation; 0 = the whole test set at once.
             Assumption: 256. Chunks that fit the cache evaluated ~2x faster than one pass over
             thousands of states on this CPU (DESIGN.md suggests 64-128); the result is the same.
-        train_mkldnn: Use oneDNN (mkldnn) convolutions for the training updates. Assumption:
-            off. At batches of 1-10 oneDNN's per-call overhead dominates on this CPU and torch's
-            native convolution made a step 1.4-1.6x faster (``benchmarks/bench_train.py``);
-            evaluations of the whole test set keep oneDNN, which is faster at thousands of
-            states. Changes the low digits of the weights, not the algorithm.
+        conv_backend: Convolution kernels of the training updates (speed only: the algorithm
+            is the same, the low digits of the weights differ). ``native``: torch's own CPU
+            convolutions on contiguous tensors. ``onednn``: oneDNN with channels-last weights.
+            ``auto``: ``onednn`` for minibatch updates of every model but ``shallow``,
+            ``native`` otherwise (and on CUDA). Assumption, measured on this 2-core CPU in
+            interleaved A/B runs: at batches of 1-10 oneDNN's per-call overhead dominates and
+            native kernels made per-unit steps 1.3-1.5x and shallow minibatch steps 1.2-1.5x
+            faster, while oneDNN in channels-last made deep minibatch steps 1.25x faster.
+            Evaluations always use oneDNN on a contiguous copy of the weights.
         flush_denormal: ``torch.set_flush_denormal(True)`` for the run (DESIGN.md: denormals in
             Adam's moments slow the CPU 2.6x; the loss is unchanged to 7 digits).
         network: The Q-network (Fig. 4).
@@ -155,7 +159,7 @@ class DQNConfig:
     num_threads: int | None = 1
     checkpoint_every: int = 1_000
     eval_chunk: int = 256
-    train_mkldnn: bool = False
+    conv_backend: Literal["auto", "native", "onednn"] = "auto"
     flush_denormal: bool = True
     network: NetworkConfig = field(default_factory=NetworkConfig)
     double_q: bool = False
@@ -183,6 +187,10 @@ class DQNConfig:
             raise ValueError(f"DQNConfig.num_threads must be >= 1, got {self.num_threads}")
         if not (self.cql_alpha >= 0.0):
             raise ValueError(f"DQNConfig.cql_alpha must be >= 0, got {self.cql_alpha}")
+        if self.conv_backend not in ("auto", "native", "onednn"):
+            raise ValueError(
+                f"unknown conv_backend {self.conv_backend!r}: choose auto, native or onednn"
+            )
         if self.eval_chunk < 0:
             raise ValueError(f"DQNConfig.eval_chunk must be >= 0, got {self.eval_chunk}")
         if isinstance(self.network, dict):
@@ -519,6 +527,13 @@ class OfflineDQN:
         self.q_net.set_image_mean(self.data.images)  # the input centring of NetworkConfig
         self.target_net.requires_grad_(False)
         self.target_net.load_state_dict(self.q_net.state_dict())  # theta^- = theta
+        self.backend = _resolve_backend(cfg, self.device)
+        self._eval_net: QNetwork | None = None
+        if self.backend == "onednn":  # speed only (DQNConfig.conv_backend)
+            self._eval_net = build_q_net(cfg.network).to(self.device).requires_grad_(False)
+            self._eval_net.load_state_dict(self.q_net.state_dict())
+            self.q_net.to(memory_format=torch.channels_last)
+            self.target_net.to(memory_format=torch.channels_last)
         self.params = list(self.q_net.parameters())
         self.target_params = list(self.target_net.parameters())
         self.adam = _FusedAdam(self.params, cfg)
@@ -550,8 +565,16 @@ class OfflineDQN:
 
     def step(self) -> torch.Tensor:
         """One timeStep of Algorithm 2; returns the mean loss of its T units (a 0-d tensor)."""
-        with _mkldnn(self.cfg.train_mkldnn):
+        with _mkldnn(self.backend == "onednn"):
             return self._step()
+
+    @torch.no_grad()
+    def eval_net(self) -> QNetwork:
+        """The live weights theta in a network laid out for evaluation (contiguous tensors)."""
+        if self._eval_net is None:
+            return self.q_net
+        torch._foreach_copy_(list(self._eval_net.parameters()), self.params)
+        return self._eval_net
 
     def _step(self) -> torch.Tensor:
         k = self.steps_done
@@ -635,8 +658,17 @@ def _mkldnn(enabled: bool) -> Iterator[None]:
         torch.backends.mkldnn.enabled = before
 
 
+def _resolve_backend(cfg: DQNConfig, device: torch.device) -> str:
+    """The convolution kernels ``cfg.conv_backend`` asks for on ``device``."""
+    if device.type != "cpu":
+        return "native"
+    if cfg.conv_backend != "auto":
+        return cfg.conv_backend
+    return "onednn" if cfg.update == "minibatch" and cfg.network.model != "shallow" else "native"
+
+
 def _cpu_state(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-    return {k: v.detach().to("cpu", copy=True) for k, v in state.items()}
+    return {k: v.detach().to("cpu", copy=True).contiguous() for k, v in state.items()}
 
 
 def _save_atomic(obj: dict[str, Any], path: Path) -> None:
@@ -795,7 +827,7 @@ def train(
             learner.step()
             k = learner.steps_done
             if k % cfg.eval_every == 0:  # every E steps: evaluate the live weights on D_test
-                result = evaluator(learner.q_net)
+                result = evaluator(learner.eval_net())
                 row = k // cfg.eval_every - 1
                 curves["precision"][row] = result["precision"]
                 curves["true_precision"][row] = result["true_precision"]
