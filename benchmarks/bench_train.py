@@ -116,11 +116,15 @@ def main() -> None:
                 w,
                 n,
             )
-            row[update] = {"step_ms": t_fast * 1e3, "reference_step_ms": t_ref * 1e3}
+            row[update] = {
+                "step_ms": t_fast * 1e3,
+                "reference_step_ms": t_ref * 1e3,
+                "conv_backend": fast.backend,
+            }
             print(
                 f"{model:8s} {update:9s} step: {t_fast * 1e3:7.2f} ms/timeStep   reference "
                 f"{t_ref * 1e3:7.2f} ms   speed-up {t_ref / t_fast:4.2f}x   -> M steps "
-                f"{t_fast * PAPER_STEPS:6.1f} s"
+                f"{t_fast * PAPER_STEPS:6.1f} s  ({fast.backend} convolutions)"
             )
         evaluator = PrecisionEvaluator(test_ds, subsets, RewardConfig(), args.device)
         q_net = fast.q_net
