@@ -43,6 +43,7 @@ __all__ = [
     "get_training",
     "learning_curves",
     "network_ablation",
+    "offline_alternatives",
     "policy_precision",
     "reference_precisions",
     "reproduce",
@@ -756,6 +757,34 @@ def network_ablation(
     return rows
 
 
+def offline_alternatives(
+    cfg: ReproduceConfig,
+    store: Store,
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    *,
+    cql_alpha: float = 1.0,
+    progress: bool = True,
+) -> dict[str, list[TrainRecord]]:
+    """The paper's DQN against Double DQN and a CQL penalty, same data, same short protocol.
+
+    The 2-conv model, minibatch updates, ``ablation_steps`` timeSteps, every seed. ``cql_alpha``
+    1.0 is the usual weight for discrete actions (Kumar et al., 2020), not tuned here.
+    """
+    base = replace(cfg.dqn, num_steps=cfg.ablation_steps, update="minibatch")
+    variants = {
+        "DQN (the paper's)": base,
+        "Double DQN": replace(base, double_q=True),
+        f"CQL (alpha {cql_alpha:g})": replace(base, cql_alpha=cql_alpha),
+    }
+    specs = []
+    for i, run in enumerate(variants.values()):
+        specs += [(run, seed, f"offline/v{i}-s{seed}-m{cfg.ablation_steps}") for seed in cfg.seeds]
+    records = train_many(cfg, store, train_ds, test_ds, specs, progress=progress)
+    n = len(cfg.seeds)
+    return {name: records[i * n : (i + 1) * n] for i, name in enumerate(variants)}
+
+
 def slope_response(
     cfg: ReproduceConfig, slopes: tuple[float, ...], penetrations: tuple[float, ...], seeds: int = 8
 ) -> list[dict[str, float]]:
@@ -865,6 +894,10 @@ def reproduce(
         "speed limit", lambda: speed_limit_study(cfg, store, policies, key=key, progress=progress)
     )
     ablation = timed("ablations", lambda: threshold_delta_ablation(cfg, store, progress=progress))
+    alternatives = timed(
+        "offline alternatives",
+        lambda: offline_alternatives(cfg, store, train_ds, test_ds, progress=progress),
+    )
     networks = timed(
         "network ablation",
         lambda: network_ablation(cfg, store, train_ds, test_ds, progress=progress),
@@ -910,6 +943,7 @@ def reproduce(
         "speed_limit": speed,
         "ablations": ablation,
         "network_ablation": networks,
+        "offline_alternatives": {k: summary(v) for k, v in alternatives.items()},
         "background": background,
         "timings": timings,
         "total_seconds": time.perf_counter() - started,
