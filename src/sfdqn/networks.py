@@ -8,41 +8,41 @@ has 2 conv layers (8 filters 4x4, then 16 filters 3x3), the *deep* model 10 (fiv
 
 What the paper leaves open, and what we chose (the deviations chapter copies this table):
 
-====================  ==========================  ==================================================
-item                  our value                   reason (assumption)
-====================  ==========================  ==================================================
-conv strides          shallow (4, 2); deep        no stride/padding given. Stride 1 with no pooling
-                      (4, 1, 1, 1, 1, 2, 1, ...)  gives ~40,000 image features and a first dense
-                                                  layer of millions of weights; strided convs, as in
-                                                  the DQN the paper builds on, cut the cost by an
-                                                  order of magnitude. The first 4x4 layer uses
-                                                  stride 4 (non-overlapping patches): the contact
-                                                  blob spans tens of pixels, and 12x16 cells still
-                                                  resolve its area to a few per mille. (Halving
-                                                  the deep maps again at layer 2 made its step
-                                                  1.5x faster, but it then learned on 0 of 2
-                                                  seeds of the synthetic data in 8,000 steps
-                                                  against 1 of 2 for this one: not taken.)
-conv padding          4x4 s4: 0; 4x4 s1: 1; 3x3: 1  keeps the deep stack's maps >= 4x6
-deep model channels   8 (4x4 layers), 16 (3x3)     Sec. IV-C gives channels only for the shallow
-                                                  model; the deep one repeats them
-joint branch          Linear(10, 32) + ReLU       "a fully connected layer", width not given
-dense layers          Linear(., 64) + ReLU,       "2 dense layers" after the concatenation, the
-                      Linear(64, 9)               second being the 9 Q values; 64 is a small width
-                                                  that keeps per-step cost low
-image input           uint8 / 255 -> [0, 1],      standard scaling; the network sees the raw 64x48
-                      minus the mean training     grayscale frame (not the subtraction image),
-                      image                       centred by the mean frame of D_train (a buffer
-                                                  in the state_dict, so a deployed policy carries
-                                                  it): the frame is mostly the gel's static
-                                                  background. On the synthetic data at lr 1e-4,
-                                                  uncentred inputs still gave a constant greedy
-                                                  action after 8,000 minibatch steps; centred
-                                                  ones reached 0.68 precision
-joint input           as is (rad, rad/s)          values are O(1) already
-literal variants      ``shallow_literal``,         every conv with stride 1 and no padding, for the
-                      ``deep_literal``             ablation against the paper's text
-====================  ==========================  ==================================================
+===================  ============================  ================================================
+item                 our value                     reason (assumption)
+===================  ============================  ================================================
+conv strides         shallow (4, 2); deep          no stride/padding given. Stride 1 with no
+                     (4, 1, 1, 1, 1, 2, 1, ...)    pooling gives ~40,000 image features and a first
+                                                   dense layer of millions of weights; strided
+                                                   convs, as in the DQN the paper builds on, cut
+                                                   the cost by an order of magnitude. The first 4x4
+                                                   layer uses stride 4 (non-overlapping patches):
+                                                   the contact blob spans tens of pixels, and 12x16
+                                                   cells still resolve its area to a few per mille.
+                                                   (Halving the deep maps again at layer 2 made its
+                                                   step 1.5x faster, but it then learned on 0 of 2
+                                                   seeds of the synthetic data in 8,000 steps
+                                                   against 1 of 2 for this one: not taken.)
+conv padding         4x4 s4: 0; 4x4 s1: 1; 3x3: 1  keeps the deep stack's maps >= 4x6
+deep model channels  8 (4x4 layers), 16 (3x3)      Sec. IV-C gives channels only for the shallow
+                                                   model; the deep one repeats them
+joint branch         Linear(10, 32) + ReLU         "a fully connected layer", width not given
+dense layers         Linear(., 64) + ReLU,         "2 dense layers" after the concatenation, the
+                     Linear(64, 9)                 second being the 9 Q values; 64 is a small width
+                                                   that keeps per-step cost low
+image input          uint8 / 255 -> [0, 1],        standard scaling; the network sees the raw 64x48
+                     minus the mean training       grayscale frame (not the subtraction image),
+                     image                         centred by the mean frame of D_train (a buffer
+                                                   in the state_dict, so a deployed policy carries
+                                                   it): the frame is mostly the gel's static
+                                                   background. On the synthetic data at lr 1e-4,
+                                                   uncentred inputs still gave a constant greedy
+                                                   action after 8,000 minibatch steps; centred ones
+                                                   reached 0.68 precision
+joint input          as is (rad, rad/s)            values are O(1) already
+literal variants     ``shallow_literal``,          every conv with stride 1 and no padding, for the
+                     ``deep_literal``              ablation against the paper's text
+===================  ============================  ================================================
 """
 
 from __future__ import annotations
