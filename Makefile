@@ -14,7 +14,7 @@ PIP_LINKS := $(if $(wildcard $(WHEELS)),--find-links $(WHEELS),)
 all: help
 
 help:
-	@echo "make book  - execute every notebook and render the book to _build/html/"
+	@echo "make book  - run sfdqn reproduce, execute every notebook, render the book to _build/html/"
 	@echo "make test  - ruff, pytest, and every notebook under nbval in the smoke preset"
 	@echo "make lock  - recompile environment.lock from requirements.in"
 
@@ -35,8 +35,12 @@ test: lint
 	$(BIN)/pytest
 	SFDQN_PRESET=smoke $(BIN)/pytest --nbval-lax notebooks/
 
+# PRESET=smoke builds the same book from the small preset in a few minutes (for checking).
+PRESET ?= paper
 book: $(STAMP)
-	$(BIN)/jupyter-book build . --config book/_config.yml --toc book/_toc.yml -W --keep-going
+	$(BIN)/sfdqn reproduce --preset $(PRESET)
+	SFDQN_PRESET=$(PRESET) $(BIN)/jupyter-book build . --config book/_config.yml \
+		--toc book/_toc.yml -W --keep-going
 	@echo "The book is at _build/html/index.html"
 
 lock:

@@ -51,6 +51,7 @@ sphinx:
     autodoc_typehints: description
     napoleon_google_docstring: true
     napoleon_numpy_docstring: false
+    napoleon_use_ivar: true
     nb_merge_streams: true
     nb_execution_raise_on_error: true
     suppress_warnings:

@@ -5,6 +5,12 @@ parts:
     chapters:
       - file: notebooks/01_image_pipeline
       - file: notebooks/02_reward
+      - file: notebooks/03_simulated_world
+      - file: notebooks/04_behaviour_policy
+      - file: notebooks/05_sfdqn
+      - file: notebooks/06_learning_curves
+      - file: notebooks/07_closed_loop
+      - file: notebooks/08_deviations
   - caption: Reference
     chapters:
       - file: book/api

@@ -170,28 +170,27 @@ def claims_table(results: dict[str, Any], rules: ClaimRules = ClaimRules()) -> l
             return float(np.mean(vals)) if vals else float("nan")
 
         sfdqn = sorted({r["controller"] for r in loop if r["controller"].startswith("SFDQN")})
-        if sfdqn and any(r["surface"] == "plank" for r in loop):
-            name = sfdqn[0]
-            ours, rand = share(name, "plank"), share("random", "plank")
-            add(
-                "follows a wood surface, leaving it occasionally",
-                "Sec. V-C",
-                "qualitative",
-                f"{name}: {ours:.0%} of steps in band, {losses(name, 'plank'):.1f} contact losses "
-                f"per run (random: {rand:.0%})",
-                "reproduced" if ours > rand else "differs",
-            )
+        if any(r["surface"] == "plank" for r in loop):
+            rand, behave = share("random", "plank"), share("behaviour policy", "plank")
+            for name in sfdqn:
+                ours = share(name, "plank")
+                add(
+                    f"{name} follows a wood surface, leaving it occasionally",
+                    "Sec. V-C",
+                    "qualitative",
+                    f"{ours:.0%} of steps in band, {losses(name, 'plank'):.1f} contact losses per "
+                    f"run (random: {rand:.0%}, behaviour policy: {behave:.0%})",
+                    "reproduced" if ours > max(rand, behave) else "differs",
+                )
     speed = results.get("speed_limit", {}).get("vs_base_speed", {})
-    sfdqn_speed = [k for k in speed if k.startswith("SFDQN")]
-    if sfdqn_speed:
-        ys = speed[sfdqn_speed[0]]
+    for name in [k for k in speed if k.startswith("SFDQN")]:
+        ys = speed[name]
         drop = ys[0] - ys[-1]
         add(
-            "position actions have a velocity upper bound",
+            f"{name}: position actions have a velocity upper bound",
             "Sec. V-C",
             "qualitative",
-            f"{sfdqn_speed[0]}: share in band {ys[0]:.0%} at the slowest base speed, {ys[-1]:.0%} "
-            "at the fastest",
+            f"share in band {ys[0]:.0%} at the slowest base speed, {ys[-1]:.0%} at the fastest",
             "reproduced" if drop >= rules.speed_drop else "differs",
         )
     bg = results.get("background", {}).get("rows", [])
