@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import os
 import pickle
-import tempfile
 import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -33,6 +32,7 @@ from numpy.typing import NDArray
 from sfdqn.actions import NUM_ACTIONS
 from sfdqn.config import ContactConfig
 from sfdqn.contact import Background, contact_rate, preprocess
+from sfdqn.fileio import atomic_write
 from sfdqn.networks import NUM_JOINT_FEATURES, NetworkConfig, QNetwork
 
 __all__ = ["POLICY_FORMAT", "PolicyOutput", "SFDQNPolicy"]
@@ -53,20 +53,6 @@ class PolicyOutput(NamedTuple):
     action: int
     q_values: NDArray[np.float32]
     contact_rate: float
-
-
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            write(handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        Path(tmp).replace(path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 @dataclass
@@ -105,7 +91,7 @@ class SFDQNPolicy:
             "network": asdict(self.q_net.cfg),
             "state_dict": {k: v.detach().cpu() for k, v in self.q_net.state_dict().items()},
         }
-        _atomic_write(Path(path), lambda handle: torch.save(obj, handle))
+        atomic_write(Path(path), lambda handle: torch.save(obj, handle))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], **kwargs: Any) -> SFDQNPolicy:
@@ -208,7 +194,7 @@ class SFDQNPolicy:
             )
             with torch.no_grad():
                 scripted = torch.jit.trace(_Exportable(self.q_net), example)
-            _atomic_write(Path(path), lambda handle: torch.jit.save(scripted, handle))
+            atomic_write(Path(path), lambda handle: torch.jit.save(scripted, handle))
 
 
 class _Exportable(torch.nn.Module):

@@ -16,7 +16,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -28,6 +27,7 @@ from sfdqn.dataset import DatasetConfig, OfflineDataset
 from sfdqn.dqn import DQNConfig, TrainHistory
 from sfdqn.env import EnvConfig
 from sfdqn.evaluate import ClosedLoopConfig
+from sfdqn.fileio import atomic_write
 
 __all__ = [
     "PRESETS",
@@ -156,21 +156,6 @@ class ReproduceConfig:
 
 
 # ---------------------------------------------------------------------------------- store
-def _atomic(path: Path, write: Callable[[Any], None], mode: str = "wb") -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode) as handle:
-            write(handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        Path(tmp).chmod(0o644)
-        Path(tmp).replace(path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 @dataclass(frozen=True)
 class Store:
     """The results folder of one preset, ``data/<preset>/``."""
@@ -190,7 +175,7 @@ class Store:
         """Write ``obj`` as JSON, atomically."""
         path = self.path(name)
         text = json.dumps(obj, indent=1, sort_keys=True, default=_json_default)
-        _atomic(path, lambda h: h.write(text), mode="w")
+        atomic_write(path, lambda h: h.write(text), text=True)
         return path
 
     def read_json(self, name: str) -> Any | None:
@@ -319,7 +304,7 @@ def _save_record(store: Store, name: str, history: TrainHistory, key: str) -> Tr
     }
     arrays = {k: np.asarray(getattr(history, k)) for k in _CURVES}
     arrays["__meta__"] = np.frombuffer(json.dumps(meta, default=_json_default).encode(), np.uint8)
-    _atomic(store.path(f"{name}.npz"), lambda h: np.savez(h, **arrays))
+    atomic_write(store.path(f"{name}.npz"), lambda h: np.savez(h, **arrays))
     return TrainRecord(name, {k: arrays[k] for k in _CURVES}, meta, policy_path, best_path)
 
 
