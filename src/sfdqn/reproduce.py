@@ -35,6 +35,7 @@ __all__ = [
     "Store",
     "TrainRecord",
     "background_shift_study",
+    "band_class_probe",
     "closed_loop_study",
     "data_root",
     "fingerprint",
@@ -768,6 +769,63 @@ def offline_alternatives(
     records = train_many(cfg, store, train_ds, test_ds, specs, progress=progress)
     n = len(cfg.seeds)
     return {name: records[i * n : (i + 1) * n] for i, name in enumerate(variants)}
+
+
+def band_class_probe(
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    *,
+    model: str = "shallow",
+    steps: int = 3_000,
+    lr: float = 1e-3,
+    seed: int = 0,
+) -> dict[str, float]:
+    """Can the Q-network's architecture see the contact at all? A supervised diagnostic.
+
+    The same network (its first 3 outputs) is trained with cross-entropy to tell from the image
+    and joints whether a state is below, in or above the band, on D_train's states; the test
+    accuracy on D_test's states says whether the images carry the contact for this network.
+    If it does while SFDQN's greedy action stays constant, the difficulty lies in the TD signal
+    (the small Q-value gaps between actions), not in perception. Not a method of the paper.
+    """
+    import torch
+
+    from sfdqn.networks import build_q_net
+    from sfdqn.seeding import child_seed
+
+    def xy(ds: OfflineDataset) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        frames = np.unique(ds.obs_index)
+        rates = ds.contact_rates[frames]
+        labels = np.where(rates < 20, 0, np.where(rates <= 40, 1, 2))
+        return (
+            torch.from_numpy(ds.images[frames]),
+            torch.from_numpy(ds.joints[frames]),
+            torch.from_numpy(labels),
+        )
+
+    images, joints, labels = xy(train_ds)
+    t_images, t_joints, t_labels = xy(test_ds)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(child_seed(seed, "band-probe"))
+        net = build_q_net(model)
+    net.set_image_mean(images)
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    gen = torch.Generator().manual_seed(child_seed(seed, "band-probe-plan"))
+    for _ in range(steps):
+        idx = torch.randint(len(labels), (64,), generator=gen)
+        loss = torch.nn.functional.cross_entropy(net(images[idx], joints[idx])[:, :3], labels[idx])
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        pred = net(t_images, t_joints)[:, :3].argmax(dim=1)
+    counts = np.bincount(t_labels.numpy(), minlength=3)
+    return {
+        "accuracy": float((pred == t_labels).float().mean()),
+        "majority": float(counts.max() / counts.sum()),
+        "steps": steps,
+        "lr": lr,
+    }
 
 
 def slope_response(
