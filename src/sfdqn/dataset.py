@@ -45,7 +45,6 @@ import hashlib
 import io
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -56,6 +55,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sfdqn.actions import NUM_ACTIONS, ActionSubsets, joint_steps
 from sfdqn.config import RewardConfig
+from sfdqn.fileio import atomic_write
 from sfdqn.reward import reward as eq2_reward
 
 __all__ = [
@@ -385,16 +385,7 @@ class OfflineDataset:
             json.dumps(self.meta, sort_keys=True).encode("utf-8"), dtype=np.uint8
         )
         payload[_CHECKSUM_KEY] = np.frombuffer(self.checksum().encode("ascii"), dtype=np.uint8)
-        fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                np.savez(handle, **payload)
-                handle.flush()
-                os.fsync(handle.fileno())
-            Path(tmp_name).replace(path)
-        except BaseException:
-            Path(tmp_name).unlink(missing_ok=True)
-            raise
+        atomic_write(path, lambda handle: np.savez(handle, **payload))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> OfflineDataset:

@@ -52,7 +52,6 @@ from __future__ import annotations
 import json
 import os
 import pickle
-import tempfile
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -67,6 +66,7 @@ from torch import nn
 from sfdqn.actions import ActionSubsets
 from sfdqn.config import RewardConfig
 from sfdqn.dataset import OfflineDataset, true_good_actions
+from sfdqn.fileio import atomic_write
 from sfdqn.metrics import BAND_CLASSES, band_class, paper_good_actions
 from sfdqn.networks import NetworkConfig, QNetwork, build_q_net
 from sfdqn.seeding import child_seed
@@ -672,16 +672,7 @@ def _cpu_state(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
 
 
 def _save_atomic(obj: dict[str, Any], path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            torch.save(obj, handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        Path(tmp).replace(path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda handle: torch.save(obj, handle))
 
 
 def load_checkpoint(path: str | os.PathLike[str], device: str = "cpu") -> dict[str, Any]:
