@@ -183,7 +183,11 @@ def claims_table(results: dict[str, Any], rules: ClaimRules = ClaimRules()) -> l
                     "reproduced" if ours > max(rand, behave) else "differs",
                 )
     speed = results.get("speed_limit", {}).get("vs_base_speed", {})
-    for name in [k for k in speed if k.startswith("SFDQN")]:
+    # the claim is about position-step actions, so it is judged on every controller that uses
+    # them well (the oracle and the proportional controller) as well as on SFDQN
+    for name in [
+        k for k in speed if k.startswith("SFDQN") or k in ("one-step oracle", "proportional")
+    ]:
         ys = speed[name]
         drop = ys[0] - ys[-1]
         add(
