@@ -755,12 +755,7 @@ def train(
     reward_cfg = RewardConfig() if reward_cfg is None else reward_cfg
     subsets = _subsets_from(dataset_test) if subsets is None else subsets
     dev = _device(device)
-    previous_threads = torch.get_num_threads()
-    previous_flush = _flushes_denormals()
-    if cfg.num_threads is not None:
-        torch.set_num_threads(cfg.num_threads)
-    if cfg.flush_denormal:
-        torch.set_flush_denormal(True)
+    saved = _apply_run_settings(cfg)
     try:
         learner = OfflineDQN(dataset_train, cfg, seed=seed, device=dev)
         evaluator = PrecisionEvaluator(dataset_test, subsets, reward_cfg, dev, cfg.eval_chunk)
@@ -864,8 +859,7 @@ def train(
             },
         )
     finally:
-        torch.set_num_threads(previous_threads)
-        torch.set_flush_denormal(previous_flush)  # the flag is process-wide (numpy sees it too)
+        _restore_run_settings(saved)
 
 
 def measure_step_seconds(
@@ -883,12 +877,7 @@ def measure_step_seconds(
     CPU without ``flush_denormal`` (DESIGN.md); ``benchmarks/bench_train.py`` measures past it.
     """
     cfg = replace(cfg, num_steps=warmup + steps)
-    previous_threads = torch.get_num_threads()
-    previous_flush = _flushes_denormals()
-    if cfg.num_threads is not None:
-        torch.set_num_threads(cfg.num_threads)
-    if cfg.flush_denormal:
-        torch.set_flush_denormal(True)
+    saved = _apply_run_settings(cfg)
     try:
         learner = OfflineDQN(dataset_train, cfg, seed=seed, device=device)
         for _ in range(warmup):
@@ -900,8 +889,23 @@ def measure_step_seconds(
             torch.cuda.synchronize()
         return (time.perf_counter() - start) / steps
     finally:
-        torch.set_num_threads(previous_threads)
-        torch.set_flush_denormal(previous_flush)  # the flag is process-wide (numpy sees it too)
+        _restore_run_settings(saved)
+
+
+def _apply_run_settings(cfg: DQNConfig) -> tuple[int, bool]:
+    """Set the run's thread count and denormal flushing; return what to restore."""
+    saved = (torch.get_num_threads(), _flushes_denormals())
+    if cfg.num_threads is not None:
+        torch.set_num_threads(cfg.num_threads)
+    if cfg.flush_denormal:
+        torch.set_flush_denormal(True)
+    return saved
+
+
+def _restore_run_settings(saved: tuple[int, bool]) -> None:
+    """Undo :func:`_apply_run_settings` (both settings are process-wide; numpy sees the flag)."""
+    torch.set_num_threads(saved[0])
+    torch.set_flush_denormal(saved[1])
 
 
 def _flushes_denormals() -> bool:
