@@ -36,10 +36,11 @@ test: lint
 	SFDQN_PRESET=smoke $(BIN)/pytest --nbval-lax notebooks/
 
 # PRESET=smoke builds the same book from the small preset in a few minutes (for checking).
+# --all: Sphinx would otherwise skip (and not re-execute) pages whose source did not change.
 PRESET ?= paper
 book: $(STAMP)
 	$(BIN)/sfdqn reproduce --preset $(PRESET)
-	SFDQN_PRESET=$(PRESET) $(BIN)/jupyter-book build . --config book/_config.yml \
+	SFDQN_PRESET=$(PRESET) $(BIN)/jupyter-book build . --all --config book/_config.yml \
 		--toc book/_toc.yml -W --keep-going
 	@echo "The book is at _build/html/index.html"
 
