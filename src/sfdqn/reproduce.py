@@ -607,6 +607,7 @@ def threshold_delta_ablation(
     cfg: ReproduceConfig, store: Store, *, progress: bool = True
 ) -> dict[str, Any]:
     """The dataset and a short training run under other thresholds and the paper's delta."""
+    from sfdqn.reward import in_band
     from sfdqn.sim.youbot import ArmConfig
 
     variants = {
@@ -636,8 +637,8 @@ def threshold_delta_ablation(
         )
         cr = ds.contact_rates
         rows[label] = {
-            "share_in_band": float(np.mean((cr >= 20) & (cr <= 40))),
-            "share_no_contact": float(np.mean(cr <= 2)),
+            "share_in_band": float(np.mean(in_band(cr.astype(np.float64), env.reward))),
+            "share_no_contact": float(np.mean(cr <= cfg.closed_loop.contact_floor)),
             "unsafe": int(ds.terminated.sum()),
             "episodes": int(ds.num_episodes),
             "max_contact_rate": float(cr.max()),
@@ -790,13 +791,14 @@ def band_class_probe(
     """
     import torch
 
+    from sfdqn.metrics import band_class
     from sfdqn.networks import build_q_net
     from sfdqn.seeding import child_seed
 
     def xy(ds: OfflineDataset) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         frames = np.unique(ds.obs_index)
         rates = ds.contact_rates[frames]
-        labels = np.where(rates < 20, 0, np.where(rates <= 40, 1, 2))
+        labels = band_class(rates)
         return (
             torch.from_numpy(ds.images[frames]),
             torch.from_numpy(ds.joints[frames]),
