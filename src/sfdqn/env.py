@@ -247,6 +247,8 @@ class SurfaceFollowEnv(gym.Env):
         self._frame: NDArray[np.uint8] | None = None
         self._obs: dict | None = None
         self._info: dict | None = None
+        # the last probe_actions(): (world it probed, noise index, contacts, images)
+        self._probe: tuple[WorldState, int, list[Contact], NDArray[np.uint8]] | None = None
 
     # ------------------------------------------------------------------ reset
     def _parse_options(self, options: dict | None) -> dict:
@@ -335,19 +337,34 @@ class SurfaceFollowEnv(gym.Env):
         gap = max_intrusion(pose, surface, 0, self.optics)
         surface = surface.with_offset((penetration - gap) / math.cos(pose.tilt))
         self._world = replace(world, surface=surface)
+        self._probe = None
         obs, info = self._observe(limit_hit=False)
         return obs, info
 
     # ------------------------------------------------------------------- step
-    def _observe(self, limit_hit: bool) -> tuple[dict, dict]:
-        """Render the current world, then build obs and info."""
+    def _fast(self) -> bool:
+        """Whether observations use the fast 64x48 path (no 640x480 frame is needed)."""
+        cfg = self.cfg
+        return cfg.fast_observation and not cfg.return_frame and self.render_mode is None
+
+    def _observe(
+        self, limit_hit: bool, probed: tuple[int, Contact, NDArray[np.uint8]] | None = None
+    ) -> tuple[dict, dict]:
+        """Render the current world, then build obs and info.
+
+        ``probed`` is ``(k, contact, image)`` of this very state from :meth:`probe_actions`; it
+        is used when the noise index drawn now is ``k`` (the fast path gives the same bytes).
+        """
         world, cfg = self._world, self.cfg
-        contact = contact_of(world, cfg.arm, self.optics)
         k = int(self.np_random.integers(cfg.gelsight.noise_bank_size))
         frame = None
-        if cfg.fast_observation and not cfg.return_frame and self.render_mode is None:
+        if probed is not None and probed[0] == k and self._fast():
+            contact, image = probed[1], probed[2].copy()
+        elif self._fast():
+            contact = contact_of(world, cfg.arm, self.optics)
             image = fast_image(contact, world.camera, k, self.optics)
         else:
+            contact = contact_of(world, cfg.arm, self.optics)
             frame = render_frame(contact, world.camera, k, self.optics)
             image = preprocess(frame, cfg.contact)
         rate = float(world.camera.background.contact_rate(image))
@@ -378,8 +395,13 @@ class SurfaceFollowEnv(gym.Env):
         if isinstance(action, np.ndarray) and action.shape == ():
             action = action.item()
         joint_steps(action)  # validates: TypeError / ValueError with the reason
+        probed = None
+        if self._probe is not None and self._probe[0] is self._world:
+            _, k, contacts, images = self._probe
+            probed = (k, contacts[int(action)], images[int(action)])
+        self._probe = None
         self._world, limit_hit = advance(self._world, int(action), self.cfg.arm)
-        obs, info = self._observe(limit_hit)
+        obs, info = self._observe(limit_hit, probed)
         rew = float(eq2_reward(info["contact_rate"], self.cfg.reward))
         return obs, rew, bool(info["unsafe"]), False, info
 
@@ -388,7 +410,9 @@ class SurfaceFollowEnv(gym.Env):
         """The ContactRate each of the 9 actions would give from the current state.
 
         Uses the fast path and the camera noise the next step would draw (from a copy of the
-        generator): deterministic, consumes no randomness, leaves the state as it was.
+        generator): deterministic, consumes no randomness, leaves the state as it was. With the
+        fast observation path, the next :meth:`step` reuses the probed contact of its action
+        (the same bytes, rendered once).
 
         Returns:
             Array of shape (9,), float64, ContactRate (Eq. 1) of s' for actions 0..8.
@@ -400,6 +424,7 @@ class SurfaceFollowEnv(gym.Env):
         poses = action_poses(world, self.cfg.arm)
         contacts = surface_contacts(poses, world.surface, world.t + 1, self.optics)
         images = fast_images(contacts, world.camera, k, self.optics)
+        self._probe = (world, k, contacts, images)
         return np.asarray(world.camera.background.contact_rate(images), dtype=np.float64)
 
     def get_state(self) -> EnvSnapshot:
@@ -424,6 +449,7 @@ class SurfaceFollowEnv(gym.Env):
         self._info = dict(snapshot.info)
         self._contact = None
         self._frame = None
+        self._probe = None
 
     # ----------------------------------------------------------------- render
     def render(self) -> NDArray[np.uint8] | None:
