@@ -127,6 +127,28 @@ def test_probe_actions_restores_state_and_predicts_steps(env):
     assert rates[7] > rates[4] > rates[1]
 
 
+def test_step_after_probe_reuses_it_byte_for_byte():
+    cfg = EnvConfig(fast_observation=True)
+    probed, plain = SurfaceFollowEnv(cfg), SurfaceFollowEnv(cfg)
+    for e in (probed, plain):
+        e.reset(seed=4, options={"penetration": 0.5})
+    for a in (7, 0, 4, 8, 3):
+        rates = probed.probe_actions()
+        obs_p, r_p, term_p, _, info_p = probed.step(a)
+        obs_q, r_q, term_q, _, info_q = plain.step(a)
+        assert obs_p["tactile"].tobytes() == obs_q["tactile"].tobytes()
+        assert obs_p["joints"].tobytes() == obs_q["joints"].tobytes()
+        assert (r_p, term_p) == (r_q, term_q)
+        assert info_p == info_q
+        assert info_p["contact_rate"] == rates[a]
+    # a reset or set_state between probe and step drops the probe
+    snap = probed.get_state()
+    probed.probe_actions()
+    probed.set_state(snap)
+    plain.set_state(snap)
+    assert probed.step(2)[0]["tactile"].tobytes() == plain.step(2)[0]["tactile"].tobytes()
+
+
 def test_fast_observation_agrees():
     full = SurfaceFollowEnv(EnvConfig())
     fast = SurfaceFollowEnv(EnvConfig(fast_observation=True))
