@@ -419,7 +419,9 @@ class SurfaceFollowEnv(gym.Env):
         """
         if self._world is None:
             raise RuntimeError("call reset() before probe_actions()")
-        k = int(copy.deepcopy(self.np_random).integers(self.cfg.gelsight.noise_bank_size))
+        state = self.np_random.bit_generator.state  # a copy; restored after the draw
+        k = int(self.np_random.integers(self.cfg.gelsight.noise_bank_size))
+        self.np_random.bit_generator.state = state
         world = self._world
         poses = action_poses(world, self.cfg.arm)
         contacts = surface_contacts(poses, world.surface, world.t + 1, self.optics)

@@ -174,9 +174,10 @@ class Optics:
             row ``mag_bin * bins + dir_bin``.
         features: ``[x^2, y^2, xy, x, y, 1]`` at each cell centre, shape (rows * cols, 6).
         row_table: The polynomial regrouped per coarse row ``r`` (pixel row ``y_r``), shape
-            (3, rows * bins * bins, 3): ``A = c1 y^2 + c4 y + c5``, ``B = c3 + c2 y``, ``C = c0``
-            per channel, so that a cell at pixel column ``x`` responds ``A + x (B + x C)``: 9
-            numbers per cell instead of 18, exactly the same values.
+            (rows * bins * bins, 9): ``C = c0``, ``B = c3 + c2 y``, ``A = c1 y^2 + c4 y + c5``,
+            three BGR values each, so that a cell at pixel column ``x`` responds
+            ``A + x (B + x C)``: 9 numbers per cell instead of 18, exactly the same values, in
+            one contiguous row (one gather per cell).
         column_x: Pixel column ``x`` of each cell, shape (rows * cols,).
         gel: Undeformed gel surface, mm, <= 0 with its apex at 0 (outward positive), shape
             (rows, cols) of the coarse grid.
@@ -242,13 +243,14 @@ class Optics:
         # row r of the table block holds the polynomial regrouped for pixel row y_r
         row_offset = (np.arange(rows, dtype=np.intp) * n_bins)[:, None]
         flat = index + row_offset
-        table_a, table_b, table_c = self.row_table
-        x = self.column_x.reshape(rows, cols, 1)
-        new = np.take(table_c, flat, axis=0)  # (..., rows, cols, 3), contiguous
+        x = self.column_x.reshape(rows, cols)
+        # one gather of 9 numbers per cell, then the coefficients as planes (contiguous loops)
+        table = np.moveaxis(np.take(self.row_table, flat, axis=0), -1, 0).copy()
+        new = table[0:3] * x  # C x
+        new += table[3:6]  # + B
         new *= x
-        new += np.take(table_b, flat, axis=0)
-        new *= x
-        new += np.take(table_a, flat, axis=0)
+        new += table[6:9]  # + A
+        new = np.moveaxis(new, 0, -1)  # (..., rows, cols, 3)
         new -= self.rest_response.reshape(rows, cols, 3)
         new *= ~keep[..., None]
         return new
@@ -319,7 +321,7 @@ def load_optics(
     table_a = coef[..., 1] * y**2 + coef[..., 4] * y + coef[..., 5]
     table_b = coef[..., 3] + coef[..., 2] * y
     table_c = np.broadcast_to(coef[..., 0], table_a.shape)
-    row_table = np.stack([table_a, table_b, table_c]).reshape(3, -1, 3)
+    row_table = np.concatenate([table_c, table_b, table_a], axis=-1).reshape(-1, 9)
     column_x = np.tile(xc, rows).astype(np.float32)
     u = (xc - (width - 1) / 2.0) * cfg.mm_per_pixel
     v = (yc - (height - 1) / 2.0) * cfg.mm_per_pixel
