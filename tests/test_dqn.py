@@ -99,7 +99,7 @@ def test_fused_adam_matches_torch_adam():
 
 def test_per_unit_with_one_unit_equals_minibatch(data):
     train_ds, _ = data
-    cfg = DQNConfig.smoke(units_per_step=1, num_steps=10)
+    cfg = DQNConfig.smoke(units_per_step=1, num_steps=10, engine="torch")
     a = OfflineDQN(train_ds, cfg, seed=3)
     b = OfflineDQN(train_ds, replace(cfg, update="minibatch"), seed=3)
     for _ in range(10):

@@ -70,6 +70,7 @@ from sfdqn.fileio import atomic_write
 from sfdqn.metrics import BAND_CLASSES, band_class, paper_good_actions
 from sfdqn.networks import NetworkConfig, QNetwork, build_q_net
 from sfdqn.seeding import child_seed
+from sfdqn.unit_update import FlatParameters, UnitGradient
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -131,6 +132,13 @@ class DQNConfig:
             native kernels made per-unit steps 1.3-1.5x and shallow minibatch steps 1.2-1.5x
             faster, while oneDNN in channels-last made deep minibatch steps 1.25x faster.
             Evaluations always use oneDNN on a contiguous copy of the weights.
+        engine: How a ``per_unit`` update computes its gradient (speed only: the algorithm and
+            the loss are the same, the low digits of the weights differ). ``torch``: autograd.
+            ``numpy``: the forward and backward pass written out for one unit
+            (:mod:`sfdqn.unit_update`), with PyTorch's fused Adam on the flat parameters.
+            ``auto``: ``numpy`` for ``per_unit`` updates on the CPU, ``torch`` otherwise.
+            Measured on this 2-core CPU (``benchmarks/bench_train.py``): per-unit steps 2-3x
+            faster than autograd's, whose per-operation overhead dominates at one unit.
         flush_denormal: ``torch.set_flush_denormal(True)`` for the run (DESIGN.md: denormals in
             Adam's moments slow the CPU 2.6x; the loss is unchanged to 7 digits).
         network: The Q-network (Fig. 4).
@@ -160,6 +168,7 @@ class DQNConfig:
     checkpoint_every: int = 1_000
     eval_chunk: int = 256
     conv_backend: Literal["auto", "native", "onednn"] = "auto"
+    engine: Literal["auto", "torch", "numpy"] = "auto"
     flush_denormal: bool = True
     network: NetworkConfig = field(default_factory=NetworkConfig)
     double_q: bool = False
@@ -191,6 +200,10 @@ class DQNConfig:
             raise ValueError(
                 f"unknown conv_backend {self.conv_backend!r}: choose auto, native or onednn"
             )
+        if self.engine not in ("auto", "torch", "numpy"):
+            raise ValueError(f"unknown engine {self.engine!r}: choose auto, torch or numpy")
+        if self.engine == "numpy" and self.update != "per_unit":
+            raise ValueError("engine='numpy' computes per-unit updates: set update='per_unit'")
         if self.eval_chunk < 0:
             raise ValueError(f"DQNConfig.eval_chunk must be >= 0, got {self.eval_chunk}")
         if isinstance(self.network, dict):
@@ -350,7 +363,10 @@ class _FusedAdam:
     @torch.no_grad()
     def step(self, grads: tuple[torch.Tensor, ...]) -> None:
         """One Adam step of the parameters with ``grads`` (one per parameter, in order)."""
-        torch._foreach_add_(self.steps, 1)
+        if len(self.steps) == 1:  # one flat parameter (sfdqn.unit_update): a plain add is cheaper
+            self.steps[0].add_(1)
+        else:
+            torch._foreach_add_(self.steps, 1)
         torch._fused_adam_(
             self.params,
             list(grads),
@@ -527,16 +543,29 @@ class OfflineDQN:
         self.q_net.set_image_mean(self.data.images)  # the input centring of NetworkConfig
         self.target_net.requires_grad_(False)
         self.target_net.load_state_dict(self.q_net.state_dict())  # theta^- = theta
-        self.backend = _resolve_backend(cfg, self.device)
+        self.engine = _resolve_engine(cfg, self.device)
+        # the numpy engine runs no torch convolution in its updates
+        self.backend = "native" if self.engine == "numpy" else _resolve_backend(cfg, self.device)
         self._eval_net: QNetwork | None = None
         if self.backend == "onednn":  # speed only (DQNConfig.conv_backend)
             self._eval_net = build_q_net(cfg.network).to(self.device).requires_grad_(False)
             self._eval_net.load_state_dict(self.q_net.state_dict())
             self.q_net.to(memory_format=torch.channels_last)
             self.target_net.to(memory_format=torch.channels_last)
+        self.unit_gradient: UnitGradient | None = None
+        if self.engine == "numpy":  # speed only (DQNConfig.engine)
+            flat = FlatParameters(self.q_net)  # q_net's parameters become views of flat.theta
+            self.unit_gradient = UnitGradient(
+                self.q_net,
+                flat,
+                loss=cfg.loss,
+                huber_delta=cfg.huber_delta,
+                cql_alpha=cfg.cql_alpha,
+            )
         self.params = list(self.q_net.parameters())
         self.target_params = list(self.target_net.parameters())
-        self.adam = _FusedAdam(self.params, cfg)
+        adam_params = self.params if self.unit_gradient is None else [self.unit_gradient.flat.flat]
+        self.adam = _FusedAdam(adam_params, cfg)
         generator = torch.Generator(device="cpu")
         generator.manual_seed(child_seed(seed, "unit_replay"))
         self.plan = torch.randint(
@@ -612,6 +641,15 @@ class OfflineDQN:
 
     def _update_per_unit(self, b: Batch, target: torch.Tensor) -> torch.Tensor:
         """For t = 1..T: one gradient step on unit t, with the weights left by unit t-1."""
+        if self.unit_gradient is not None:  # the same steps, gradients by sfdqn.unit_update
+            grad = (self.unit_gradient.flat.grad,)
+            images = b.obs_image.numpy().reshape(len(target), -1)
+            joints, actions, targets = b.obs_joints.numpy(), b.action.tolist(), target.tolist()
+            losses = []
+            for t in range(len(targets)):
+                losses.append(self.unit_gradient(images[t], joints[t], actions[t], targets[t]))
+                self.adam.step(grad)
+            return torch.tensor(sum(losses) / len(losses), dtype=torch.float32)
         total = torch.zeros((), device=self.device)
         for t in range(len(target)):
             unit = slice(t, t + 1)
@@ -656,6 +694,15 @@ def _mkldnn(enabled: bool) -> Iterator[None]:
         yield
     finally:
         torch.backends.mkldnn.enabled = before
+
+
+def _resolve_engine(cfg: DQNConfig, device: torch.device) -> str:
+    """The gradient engine ``cfg.engine`` asks for on ``device``."""
+    if cfg.engine == "numpy" and device.type != "cpu":
+        raise ValueError("engine='numpy' runs on the CPU only: use engine='torch' on CUDA")
+    if cfg.engine != "auto":
+        return cfg.engine
+    return "numpy" if cfg.update == "per_unit" and device.type == "cpu" else "torch"
 
 
 def _resolve_backend(cfg: DQNConfig, device: torch.device) -> str:
@@ -848,6 +895,7 @@ def train(
                 "config": cfg.to_dict(),
                 "device": str(dev),
                 "num_threads": torch.get_num_threads(),
+                "engine": learner.engine,
                 "torch_version": torch.__version__,
                 "num_train_units": dataset_train.num_units,
                 "num_test_states": evaluator.num_states,

@@ -1,0 +1,92 @@
+"""The NumPy per-unit update (sfdqn.unit_update) against autograd and the torch engine."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from sfdqn.dataset import synthetic_dataset
+from sfdqn.dqn import DQNConfig, OfflineDQN, _resolve_engine, td_loss
+from sfdqn.networks import build_q_net
+from sfdqn.unit_update import FlatParameters, UnitGradient
+
+
+@pytest.fixture(scope="module")
+def data():
+    ds = synthetic_dataset(300, np.random.default_rng(0))
+    return ds.split(0.25, np.random.default_rng(1), block_units=25)
+
+
+def unit(seed: int):
+    g = torch.Generator().manual_seed(seed)
+    image = torch.rand(1, 1, 48, 64, generator=g)
+    joints = torch.randn(1, 10, generator=g)
+    action = torch.randint(9, (1,), generator=g)
+    target = torch.randn(1, generator=g) * 3
+    return image, joints, action, target
+
+
+@pytest.mark.parametrize("model", ["shallow", "deep", "shallow_literal"])
+@pytest.mark.parametrize(
+    ("loss", "huber_delta", "cql_alpha"),
+    [("squared", 1.0, 0.0), ("huber", 0.5, 0.0), ("huber", 50.0, 0.0), ("squared", 1.0, 0.7)],
+)
+def test_gradient_equals_autograd(model, loss, huber_delta, cql_alpha):
+    net = build_q_net(model)
+    with torch.no_grad():
+        net.image_mean.uniform_(0.2, 0.6, generator=torch.Generator().manual_seed(1))
+    cfg = DQNConfig(loss=loss, huber_delta=huber_delta, cql_alpha=cql_alpha)
+    reference = [p.detach().clone() for p in net.parameters()]
+    flat = FlatParameters(net)
+    for p, r in zip(net.parameters(), reference, strict=True):
+        assert torch.equal(p, r), "the flat buffer holds the same weights"
+    grad = UnitGradient(net, flat, loss=loss, huber_delta=huber_delta, cql_alpha=cql_alpha)
+    for seed in range(3):
+        image, joints, action, target = unit(seed)
+        expected = td_loss(net, image, joints, action, target, cfg)
+        wanted = torch.autograd.grad(expected, list(net.parameters()))
+        got = grad(image.numpy().reshape(-1), joints.numpy()[0], int(action), float(target))
+        assert got == pytest.approx(expected.item(), rel=1e-5, abs=1e-6)
+        for g_np, g_ref in zip(flat.grad_views, wanted, strict=True):
+            scale = g_ref.abs().max().item() + 1e-8
+            np.testing.assert_allclose(g_np, g_ref.numpy(), rtol=0, atol=2e-5 * scale)
+
+
+def test_parameters_are_views_of_the_flat_buffer():
+    net = build_q_net("shallow")
+    flat = FlatParameters(net)
+    flat.theta[:] = 0.5
+    assert all(bool((p == 0.5).all()) for p in net.parameters())
+    assert flat.flat.shape == (sum(p.numel() for p in net.parameters()),)
+
+
+def test_engines_run_the_same_algorithm(data):
+    train_ds, _ = data
+    cfg = DQNConfig.smoke("deep")
+    numpy_engine = OfflineDQN(train_ds, cfg, seed=0)
+    torch_engine = OfflineDQN(train_ds, replace(cfg, engine="torch"), seed=0)
+    assert (numpy_engine.engine, torch_engine.engine) == ("numpy", "torch")  # auto: per-unit
+    for _ in range(12):
+        a, b = numpy_engine.step(), torch_engine.step()
+        assert a.item() == pytest.approx(b.item(), rel=1e-3, abs=1e-6)
+    for p, q in zip(numpy_engine.params, torch_engine.params, strict=True):
+        torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-5)
+    assert int(numpy_engine.adam.steps[0].item()) == 12 * cfg.units_per_step
+
+
+def test_engine_choices_are_checked(data):
+    train_ds, _ = data
+    assert OfflineDQN(train_ds, DQNConfig.smoke(update="minibatch"), seed=0).engine == "torch"
+    with pytest.raises(ValueError, match="unknown engine"):
+        DQNConfig(engine="jax")
+    with pytest.raises(ValueError, match="per_unit"):
+        DQNConfig(engine="numpy", update="minibatch")
+    with pytest.raises(ValueError, match="CPU"):
+        _resolve_engine(DQNConfig(engine="numpy"), torch.device("cuda"))
+    assert _resolve_engine(DQNConfig(), torch.device("cuda")) == "torch"
+
+
+def test_flat_parameters_need_cpu_float32():
+    with pytest.raises(ValueError, match="float32"):
+        FlatParameters(build_q_net("shallow").double())
