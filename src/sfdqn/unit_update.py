@@ -6,9 +6,9 @@ for the 2-conv model, 1 M for the 10-conv one) and PyTorch's per-operation overh
 bookkeeping, dispatch, oneDNN set-up) dominates an update. This module computes the same loss
 and the same gradients with a handful of NumPy calls:
 
-- every convolution is a gather of its input patches into a matrix (``im2col``, with a zero
-  slot for the padding) and one matrix product; its input gradient is the transposed
-  convolution, again a gather (of the output gradient) and one product;
+- every convolution is a copy of its input's windows into a patch matrix (``im2col``) and one
+  matrix product; its input gradient is the transposed convolution, again the windows (of the
+  zero-spread output gradient) and one product;
 - the dense layers, ReLUs and the loss of Eq. 6 (or Huber, plus the CQL penalty) by hand.
 
 The parameters live in one flat float32 buffer; the :class:`~sfdqn.networks.QNetwork`'s
@@ -20,66 +20,98 @@ rounding (``tests/test_unit_update.py``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import torch
+from numpy.lib.stride_tricks import as_strided
 from numpy.typing import NDArray
 from torch import nn
 
-from sfdqn.networks import IMAGE_SHAPE, QNetwork, conv_specs
+from sfdqn.networks import IMAGE_SHAPE, ConvSpec, QNetwork, conv_specs
 
 __all__ = ["FlatParameters", "UnitGradient"]
 
 
-@dataclass(frozen=True)
-class _ConvPlan:
-    """Gather indices of one convolution on a (H, W, C) input flattened row-major."""
+class _Conv:
+    """One convolution on a (H, W, C) map, with its zero-padded work buffers.
 
-    forward: NDArray[np.intp]  # (L, C k k): input element of each patch entry, or the zero slot
-    backward: NDArray[np.intp]  # (H W, k k O): output-gradient element feeding each input
-    pad_forward: bool  # some patch entries read the zero slot
-    pad_backward: bool
-    out_channels: int
-    in_channels: int
+    The maps are stored row-major as (H, W, C), so the ``k`` entries of a kernel row over all
+    channels are ``k C`` contiguous floats. Forward, the padded input's windows are gathered,
+    ``k`` such runs each, into the patch matrix (``im2col``, columns in (i, j, c) order) and
+    multiplied by the weight laid out to match. Backward, the output gradient is spread
+    with ``stride - 1`` zeros between entries and padded by ``k - 1 - padding`` (plus the rows
+    and columns no forward window reached); its windows times the flipped kernel give the input
+    gradient: the transposed convolution.
+    """
+
+    def __init__(self, spec: ConvSpec, height: int, width: int, channels: int) -> None:
+        k, s, p = spec.kernel, spec.stride, spec.padding
+        if p > k - 1:
+            raise ValueError(f"padding {p} > kernel - 1 = {k - 1} is not supported")
+        self.k, self.s, self.p, self.q = k, s, p, k - 1 - p
+        self.c_in, self.c_out = channels, spec.out_channels
+        self.h_in, self.w_in = height, width
+        self.h_out, self.w_out = (height + 2 * p - k) // s + 1, (width + 2 * p - k) // s + 1
+        self.inp = np.zeros((height + 2 * p, (width + 2 * p) * channels), dtype=np.float32)
+        rest_h = height - ((self.h_out - 1) * s + k - 2 * p)  # rows no forward window reached
+        rest_w = width - ((self.w_out - 1) * s + k - 2 * p)
+        grad_h = (self.h_out - 1) * s + 1 + 2 * self.q + rest_h
+        grad_w = (self.w_out - 1) * s + 1 + 2 * self.q + rest_w
+        self.grad = np.zeros((grad_h, grad_w, self.c_out), dtype=np.float32)
+        # row r of a runs view: the k C (k O) floats from element r C (r O) of the flat buffer
+        self.inp_runs = _runs(self.inp.reshape(-1), k * channels, channels)
+        self.grad_runs = _runs(self.grad.reshape(-1), k * self.c_out, self.c_out)
+        wp = width + 2 * p
+        oy, ox, i = np.ix_(np.arange(self.h_out), np.arange(self.w_out), np.arange(k))
+        self.inp_index = ((oy * s + i) * wp + ox * s).reshape(-1, k)
+        y, x, i = np.ix_(np.arange(height), np.arange(width), np.arange(k))
+        self.grad_index = ((y + i) * grad_w + x).reshape(-1, k)
+
+    def patches(self, h: NDArray[np.float32]) -> NDArray[np.float32]:
+        """im2col of the map ``h`` (H W C,): shape (H_out W_out, k k C)."""
+        p, c = self.p, self.c_in
+        self.inp[p : p + self.h_in, p * c : (p + self.w_in) * c] = h.reshape(self.h_in, -1)
+        return np.take(self.inp_runs, self.inp_index, axis=0).reshape(len(self.inp_index), -1)
+
+    def matrix(self, weight: NDArray[np.float32]) -> NDArray[np.float32]:
+        """The (O, C, k, k) weight as (O, k k C), the column order of :meth:`patches`."""
+        return weight.transpose(0, 2, 3, 1).reshape(self.c_out, -1)
+
+    def weight_gradient(
+        self, d_out: NDArray[np.float32], cols: NDArray[np.float32], out: NDArray[np.float32]
+    ) -> None:
+        """Write dL/d(weight) (O, C, k, k) into ``out`` from dL/d(output) and the patches."""
+        grad = d_out.T @ cols  # (O, k k C)
+        out[...] = grad.reshape(self.c_out, self.k, self.k, self.c_in).transpose(0, 3, 1, 2)
+
+    def input_gradient(
+        self, d_out: NDArray[np.float32], weight: NDArray[np.float32]
+    ) -> NDArray[np.float32]:
+        """dL/d(input) (H W, C) from dL/d(output) (H_out W_out, O) and the (O, C, k, k) weight."""
+        q, s, o = self.q, self.s, self.c_out
+        span_h, span_w = (self.h_out - 1) * s + 1, (self.w_out - 1) * s + 1
+        self.grad[q : q + span_h : s, q : q + span_w : s] = d_out.reshape(self.h_out, self.w_out, o)
+        windows = np.take(self.grad_runs, self.grad_index, axis=0)  # (H W, k, k O)
+        # M[(i', j', o), c] = weight[o, c, k-1-i', k-1-j']
+        flipped = weight[:, :, ::-1, ::-1].transpose(2, 3, 0, 1).reshape(-1, self.c_in)
+        return windows.reshape(len(self.grad_index), -1) @ flipped
 
 
-def _conv_plans(model: str) -> tuple[list[_ConvPlan], tuple[int, int, int]]:
-    """The plans of ``model``'s convolutions and the (H, W, C) of the last feature map."""
+def _runs(flat: NDArray[np.float32], length: int, step: int) -> NDArray[np.float32]:
+    """Read-only overlapping view: row r is ``flat[r * step : r * step + length]``."""
+    rows = (flat.size - length) // step + 1
+    return as_strided(flat, shape=(rows, length), strides=(step * 4, 4), writeable=False)
+
+
+def _convs(model: str) -> tuple[list[_Conv], tuple[int, int, int]]:
+    """The convolutions of ``model`` and the (H, W, C) of the last feature map."""
     height, width, channels = *IMAGE_SHAPE, 1
-    plans = []
+    convs = []
     for spec in conv_specs(model):
-        k, s, p, o = spec.kernel, spec.stride, spec.padding, spec.out_channels
-        h_out, w_out = (height + 2 * p - k) // s + 1, (width + 2 * p - k) // s + 1
-        oy, ox, c, i, j = np.ix_(
-            np.arange(h_out), np.arange(w_out), np.arange(channels), np.arange(k), np.arange(k)
-        )
-        y, x = oy * s - p + i, ox * s - p + j
-        inside = (y >= 0) & (y < height) & (x >= 0) & (x < width)
-        at = (np.clip(y, 0, height - 1) * width + np.clip(x, 0, width - 1)) * channels + c
-        forward = np.where(inside, at, height * width * channels).reshape(h_out * w_out, -1)
-        # input (y, x) receives from output (oy, ox) = ((y + p - i) / s, (x + p - j) / s)
-        yy, xx, ii, jj, oo = np.ix_(
-            np.arange(height), np.arange(width), np.arange(k), np.arange(k), np.arange(o)
-        )
-        ny, nx = yy + p - ii, xx + p - jj
-        hit = (ny % s == 0) & (ny >= 0) & (ny // s < h_out) & (nx % s == 0) & (nx >= 0)
-        hit = hit & (nx // s < w_out)
-        src = ((ny // s) * w_out + nx // s) * o + oo
-        backward = np.where(hit, src, h_out * w_out * o)
-        backward = np.broadcast_to(backward, (height, width, k, k, o)).reshape(height * width, -1)
-        plans.append(
-            _ConvPlan(
-                forward=np.ascontiguousarray(forward, dtype=np.intp),
-                backward=np.ascontiguousarray(backward, dtype=np.intp),
-                pad_forward=bool((forward == height * width * channels).any()),
-                pad_backward=bool((backward == h_out * w_out * o).any()),
-                out_channels=o,
-                in_channels=channels,
-            )
-        )
-        height, width, channels = h_out, w_out, o
-    return plans, (height, width, channels)
+        conv = _Conv(spec, height, width, channels)
+        convs.append(conv)
+        height, width, channels = conv.h_out, conv.w_out, conv.c_out
+    return convs, (height, width, channels)
 
 
 class FlatParameters:
@@ -134,26 +166,24 @@ class UnitGradient:
     ) -> None:
         if loss not in ("squared", "huber"):
             raise ValueError(f"unknown loss {loss!r}: choose squared or huber")
-        self.plans, (height, width, channels) = _conv_plans(net.cfg.model)
+        self.convs, (height, width, channels) = _convs(net.cfg.model)
         self.feature_shape = (height * width, channels)
         mean = net.image_mean.detach().numpy().reshape(-1).astype(np.float32)
         self.mean = mean if net.cfg.center_images else np.zeros_like(mean)
         self.flat = flat
         self.loss, self.huber_delta, self.cql_alpha = loss, float(huber_delta), float(cql_alpha)
-        self._zero = np.zeros(1, dtype=np.float32)
 
     def __call__(
         self, image: NDArray[np.float32], joints: NDArray[np.float32], action: int, target: float
     ) -> float:
         """The loss of the unit; its gradient is left in ``self.flat.grad_np``."""
         p, g = self.flat.views, self.flat.grad_views
-        n_conv = len(self.plans)
+        n_conv = len(self.convs)
         h = image.reshape(-1) - self.mean
         cache = []
-        for n, plan in enumerate(self.plans):  # forward: im2col, product, bias, ReLU
-            inp = np.concatenate([h, self._zero]) if plan.pad_forward else h
-            cols = inp[plan.forward]
-            out = cols @ p[2 * n].reshape(plan.out_channels, -1).T
+        for n, conv in enumerate(self.convs):  # forward: im2col, product, bias, ReLU
+            cols = conv.patches(h)
+            out = cols @ conv.matrix(p[2 * n]).T
             out += p[2 * n + 1]
             np.maximum(out, 0.0, out=out)
             cache.append((cols, out))
@@ -198,14 +228,11 @@ class UnitGradient:
         g[k + 1][...] = d_j
         d_h = d_merged[: feature.size].reshape(channels, spatial).T  # (L, C)
         for n in range(n_conv - 1, -1, -1):  # backward through the convolutions
-            plan = self.plans[n]
+            conv = self.convs[n]
             cols, out = cache[n]
             d_out = d_h * (out > 0)
-            np.matmul(d_out.T, cols, out=g[2 * n].reshape(plan.out_channels, -1))
+            conv.weight_gradient(d_out, cols, g[2 * n])
             d_out.sum(axis=0, out=g[2 * n + 1])
             if n:  # the input gradient: a transposed convolution
-                w_t = p[2 * n].transpose(2, 3, 0, 1).reshape(-1, plan.in_channels)
-                flat = d_out.reshape(-1)
-                src = np.concatenate([flat, self._zero]) if plan.pad_backward else flat
-                d_h = src[plan.backward] @ w_t
+                d_h = conv.input_gradient(d_out, p[2 * n])
         return loss
