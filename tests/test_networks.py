@@ -81,3 +81,30 @@ def test_image_mean_centres_the_input():
     torch.testing.assert_close(
         centred, zero.q_values(torch.zeros(1, 1, 48, 64), torch.zeros(1, 10))
     )
+
+
+def test_input_stats_standardise_images_and_joints():
+    net = build_q_net("shallow")
+    images = torch.zeros(4, 48, 64, dtype=torch.uint8)
+    images[:2] = 100
+    images[2:] = 110  # every pixel: mean 105, deviation 5 grey levels
+    joints = torch.tensor([[0.6, 1.0] + [0.0] * 8, [0.6, 3.0] + [0.0] * 8] * 2)
+    net.set_input_stats(images, joints)
+    assert net.image_mean.flatten()[0].item() == pytest.approx(105 / 255)
+    assert net.image_gain.item() == pytest.approx(255 / 5)
+    assert net.joint_mean[:2].tolist() == pytest.approx([0.6, 2.0])
+    assert net.joint_gain[1].item() == pytest.approx(1.0)  # std 1
+    assert net.joint_gain[0].item() == 1.0  # never varies: only centred
+    for name in ("image_gain", "joint_mean", "joint_gain"):
+        assert name in net.state_dict()
+    # the mean input is all zeros to the layers, and one deviation is one unit
+    plain = build_q_net(NetworkConfig(center_images=False, standardize_inputs=False))
+    plain.load_state_dict(net.state_dict())
+    x = torch.full((1, 1, 48, 64), 110 / 255)
+    j = torch.tensor([[0.6, 3.0] + [0.0] * 8])
+    torch.testing.assert_close(
+        net.q_values(x, j),
+        plain.q_values(torch.ones(1, 1, 48, 64), torch.tensor([[0.0, 1.0] + [0.0] * 8])),
+    )
+    with pytest.raises(ValueError, match="joints must have shape"):
+        net.set_input_stats(images, joints[:3])

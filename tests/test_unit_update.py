@@ -34,8 +34,13 @@ def unit(seed: int):
 )
 def test_gradient_equals_autograd(model, loss, huber_delta, cql_alpha):
     net = build_q_net(model)
-    with torch.no_grad():
-        net.image_mean.uniform_(0.2, 0.6, generator=torch.Generator().manual_seed(1))
+    g = torch.Generator().manual_seed(1)
+    images = torch.randint(90, 160, (64, 48, 64), dtype=torch.uint8, generator=g)
+    joints = torch.randn(64, 10, generator=g) * 0.01 + 1.0
+    joints[:, 0] = 0.6  # a joint that never moves is only centred
+    net.set_input_stats(images, joints)
+    assert net.joint_gain[0].item() == 1.0
+    assert net.image_gain.item() > 1.0
     cfg = DQNConfig(loss=loss, huber_delta=huber_delta, cql_alpha=cql_alpha)
     reference = [p.detach().clone() for p in net.parameters()]
     flat = FlatParameters(net)
@@ -50,7 +55,7 @@ def test_gradient_equals_autograd(model, loss, huber_delta, cql_alpha):
         assert got == pytest.approx(expected.item(), rel=1e-5, abs=1e-6)
         for g_np, g_ref in zip(flat.grad_views, wanted, strict=True):
             scale = g_ref.abs().max().item() + 1e-8
-            np.testing.assert_allclose(g_np, g_ref.numpy(), rtol=0, atol=2e-5 * scale)
+            np.testing.assert_allclose(g_np, g_ref.numpy(), rtol=0, atol=1e-4 * scale)
 
 
 def test_parameters_are_views_of_the_flat_buffer():

@@ -540,7 +540,8 @@ class OfflineDQN:
             self.q_net = build_q_net(cfg.network).to(self.device)
             self.target_net = build_q_net(cfg.network).to(self.device)
         self.data = DataTensors.from_dataset(dataset_train, self.device)
-        self.q_net.set_image_mean(self.data.images)  # the input centring of NetworkConfig
+        # the input centring and standardisation of NetworkConfig, from D_train's frames
+        self.q_net.set_input_stats(self.data.images, self.data.joints)
         self.target_net.requires_grad_(False)
         self.target_net.load_state_dict(self.q_net.state_dict())  # theta^- = theta
         self.engine = _resolve_engine(cfg, self.device)

@@ -76,6 +76,9 @@ NUM_JOINT_FEATURES: int = 10
 _MEAN_CHUNK_FRAMES = 1024
 """Frames summed at a time for the mean image (memory only; the result does not depend on it)."""
 
+_CONSTANT_STD = 1e-6
+"""A training standard deviation at or below this leaves the input unscaled (it never varies)."""
+
 ModelName = Literal["shallow", "deep", "shallow_literal", "deep_literal"]
 MODEL_NAMES: tuple[str, ...] = get_args(ModelName)
 
@@ -137,6 +140,14 @@ class NetworkConfig:
             they are O(1) already.
         center_images: Subtract the mean scaled training image (the ``image_mean`` buffer, set
             by training from D_train) before the first convolution. Assumption (module table).
+        standardize_inputs: Multiply the centred image by ``image_gain`` (1 / the standard
+            deviation of the training images about their mean, one number for all pixels) and
+            map each joint feature to ``(x - joint_mean) * joint_gain`` (its training mean and
+            1 / standard deviation; a feature that never varies is only centred). The buffers
+            are set from D_train by :meth:`QNetwork.set_input_stats`. Assumption: the paper
+            gives no input scaling. On the simulated data a state differs from another by about
+            0.015 of the [0, 1] image range and by 0.01 rad in the joints; unscaled, the network
+            sees nearly the same input everywhere and fits the mean reward only (chapter 6).
     """
 
     model: ModelName = "shallow"
@@ -145,6 +156,7 @@ class NetworkConfig:
     image_scale: float = 1.0 / 255.0
     joint_scale: float = 1.0
     center_images: bool = True
+    standardize_inputs: bool = True
 
     def __post_init__(self) -> None:
         conv_specs(self.model)
@@ -158,13 +170,17 @@ class NetworkConfig:
 class QNetwork(nn.Module):
     """Q(s, .; theta): image and joints in, 9 Q values out (Fig. 4).
 
-    ``set_image_mean`` stores the mean training image that ``center_images`` subtracts.
+    ``set_input_stats`` stores the training statistics that ``center_images`` and
+    ``standardize_inputs`` use (buffers: part of the ``state_dict``).
 
     ``forward(image, joints)`` takes ``image`` (B, 48, 64) or (B, 1, 48, 64), uint8 grey levels
     or floats already scaled, and ``joints`` (B, 10) float; it returns (B, 9).
     """
 
     image_mean: torch.Tensor
+    image_gain: torch.Tensor
+    joint_mean: torch.Tensor
+    joint_gain: torch.Tensor
 
     def __init__(self, cfg: NetworkConfig) -> None:
         super().__init__()
@@ -186,6 +202,10 @@ class QNetwork(nn.Module):
         self.num_image_features = int(num_image_features)
         # mean scaled training image (zeros until training sets it); part of the state_dict
         self.register_buffer("image_mean", torch.zeros(1, 1, *IMAGE_SHAPE))
+        # input standardisation (ones and zeros until training sets them)
+        self.register_buffer("image_gain", torch.ones(1))
+        self.register_buffer("joint_mean", torch.zeros(NUM_JOINT_FEATURES))
+        self.register_buffer("joint_gain", torch.ones(NUM_JOINT_FEATURES))
         self.joint_branch = nn.Sequential(nn.Linear(NUM_JOINT_FEATURES, cfg.joint_units), nn.ReLU())
         self.head = nn.Sequential(
             nn.Linear(self.num_image_features + cfg.joint_units, cfg.hidden_units),
@@ -204,6 +224,36 @@ class QNetwork(nn.Module):
         for start in range(0, len(images), _MEAN_CHUNK_FRAMES):  # bounded float64 memory
             total += images[start : start + _MEAN_CHUNK_FRAMES].sum(dim=0, dtype=torch.float64)
         self.image_mean.copy_(total / len(images) * self.cfg.image_scale)
+
+    @torch.no_grad()
+    def set_input_stats(self, images: torch.Tensor, joints: torch.Tensor) -> None:
+        """Set ``image_mean``, ``image_gain``, ``joint_mean`` and ``joint_gain`` from D_train.
+
+        Args:
+            images: uint8 training images (F, 48, 64) or (F, 1, 48, 64).
+            joints: Their joint features (F, 10), float.
+        """
+        if joints.ndim != 2 or joints.shape[1] != NUM_JOINT_FEATURES or len(joints) != len(images):
+            raise ValueError(
+                f"joints must have shape ({len(images)}, {NUM_JOINT_FEATURES}), got "
+                f"{tuple(joints.shape)}"
+            )
+        self.set_image_mean(images)
+        if images.ndim == 3:
+            images = images.unsqueeze(1)
+        mean = self.image_mean.double() / self.cfg.image_scale  # grey levels
+        squares = torch.zeros((), dtype=torch.float64)
+        for start in range(0, len(images), _MEAN_CHUNK_FRAMES):
+            chunk = images[start : start + _MEAN_CHUNK_FRAMES].double() - mean
+            squares += chunk.square().sum()
+        std = float(squares / images.numel()) ** 0.5 * self.cfg.image_scale
+        self.image_gain.fill_(1.0 / std if std > _CONSTANT_STD else 1.0)
+        scaled = joints.double() * self.cfg.joint_scale
+        self.joint_mean.copy_(scaled.mean(dim=0))
+        joint_std = scaled.std(dim=0, correction=0)
+        self.joint_gain.copy_(
+            torch.where(joint_std > _CONSTANT_STD, 1.0 / joint_std, torch.ones_like(joint_std))
+        )
 
     def prepare(
         self, image: torch.Tensor, joints: torch.Tensor
@@ -231,6 +281,9 @@ class QNetwork(nn.Module):
         """Q values from inputs already prepared by :meth:`prepare` (no checks: the fast path)."""
         if self.cfg.center_images:
             image = image - self.image_mean
+        if self.cfg.standardize_inputs:
+            image = image * self.image_gain
+            joints = (joints - self.joint_mean) * self.joint_gain
         merged = torch.cat([self.image_branch(image), self.joint_branch(joints)], dim=1)
         return self.head(merged)
 

@@ -810,7 +810,7 @@ def band_class_probe(
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(child_seed(seed, "band-probe"))
         net = build_q_net(model)
-    net.set_image_mean(images)
+    net.set_input_stats(images, joints)
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     gen = torch.Generator().manual_seed(child_seed(seed, "band-probe-plan"))
     for _ in range(steps):

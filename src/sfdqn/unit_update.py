@@ -170,6 +170,14 @@ class UnitGradient:
         self.feature_shape = (height * width, channels)
         mean = net.image_mean.detach().numpy().reshape(-1).astype(np.float32)
         self.mean = mean if net.cfg.center_images else np.zeros_like(mean)
+        standardize = net.cfg.standardize_inputs
+        self.image_gain = np.float32(net.image_gain.item()) if standardize else np.float32(1.0)
+        self.joint_mean = net.joint_mean.detach().numpy().astype(np.float32) * standardize
+        self.joint_gain = (
+            net.joint_gain.detach().numpy().astype(np.float32)
+            if standardize
+            else np.ones(net.joint_gain.shape, dtype=np.float32)
+        )
         self.flat = flat
         self.loss, self.huber_delta, self.cql_alpha = loss, float(huber_delta), float(cql_alpha)
 
@@ -180,6 +188,9 @@ class UnitGradient:
         p, g = self.flat.views, self.flat.grad_views
         n_conv = len(self.convs)
         h = image.reshape(-1) - self.mean
+        if self.image_gain != 1.0:
+            h *= self.image_gain
+        joints = (joints - self.joint_mean) * self.joint_gain
         cache = []
         for n, conv in enumerate(self.convs):  # forward: im2col, product, bias, ReLU
             cols = conv.patches(h)
