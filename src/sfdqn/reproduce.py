@@ -744,6 +744,48 @@ def network_ablation(
     return rows
 
 
+def input_scaling_ablation(
+    cfg: ReproduceConfig,
+    store: Store,
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    standardised: TrainRecord,
+    *,
+    progress: bool = True,
+) -> dict[str, dict[str, Any]]:
+    """The paper's protocol with the raw inputs (``standardize_inputs`` off) beside the default.
+
+    The first model and seed of the learning curves, trained again with the image only centred
+    and the joints as they are; ``standardised`` is the learning-curve run of the same model
+    and seed. The gain the assumption buys (chapter 8).
+    """
+    model, seed = cfg.models[0], cfg.seeds[0]
+    dqn = replace(cfg.dqn, network=replace(cfg.dqn.network, model=model, standardize_inputs=False))
+    raw = get_training(
+        cfg,
+        store,
+        train_ds,
+        test_ds,
+        dqn,
+        seed=seed,
+        name=f"ablation/{model}-{dqn.update}-unscaled-s{seed}",
+        progress=progress,
+    )
+
+    def row(rec: TrainRecord) -> dict[str, Any]:
+        counts = rec.curves["action_counts"][-1]
+        return {
+            "best_precision": float(rec.meta["best_precision"]),
+            "final_precision": float(rec.curves["precision"][-1]),
+            "final_true_precision": float(rec.curves["true_precision"][-1]),
+            "final_class_precision": [float(x) for x in rec.curves["class_precision"][-1]],
+            "greedy_actions_used": int(np.count_nonzero(counts)),
+            "top_action_share": float(counts.max() / max(counts.sum(), 1)),
+        }
+
+    return {"standardised (default)": row(standardised), "raw inputs": row(raw)}
+
+
 def offline_alternatives(
     cfg: ReproduceConfig,
     store: Store,
@@ -947,6 +989,12 @@ def reproduce(
         "network ablation",
         lambda: network_ablation(cfg, store, train_ds, test_ds, progress=progress),
     )
+    scaling = timed(
+        "input scaling",
+        lambda: input_scaling_ablation(
+            cfg, store, train_ds, test_ds, curves[cfg.models[0]][0], progress=progress
+        ),
+    )
     background = timed(
         "background",
         lambda: store.cached_json(
@@ -988,6 +1036,7 @@ def reproduce(
         "speed_limit": speed,
         "ablations": ablation,
         "network_ablation": networks,
+        "input_scaling": scaling,
         "offline_alternatives": {k: summary(v) for k, v in alternatives.items()},
         "background": background,
         "timings": timings,
