@@ -95,9 +95,15 @@ def test_killed_reproduce_resumes_and_completes(tmp_path):
     assert dataset.stat().st_mtime_ns == stamp  # the complete stage was reused
     results = json.loads((tmp_path / "smoke" / "results.json").read_text())
     assert set(results["learning_curves"]) == {"shallow", "deep"}
-    t0 = time.monotonic()
+    assert set(results["input_scaling"]) == {"standardised (default)", "raw inputs"}
+    stored = {
+        p: p.stat().st_mtime_ns
+        for p in (tmp_path / "smoke").rglob("*")
+        if p.is_file() and p.name != "results.json"
+    }
     run("reproduce", "--preset", "smoke", "--quiet", data_dir=tmp_path)
-    assert time.monotonic() - t0 < 60  # everything reused
+    # everything reused: no stage rewrote its files
+    assert {p: p.stat().st_mtime_ns for p in stored} == stored
     again = json.loads((tmp_path / "smoke" / "results.json").read_text())
     for key in ("learning_curves", "closed_loop", "ablations"):  # NaN-aware: compare the JSON
         assert json.dumps(again[key], sort_keys=True) == json.dumps(results[key], sort_keys=True)

@@ -619,7 +619,7 @@ def threshold_delta_ablation(
         ),
     }
     rows = {}
-    dqn = replace(cfg.dqn, num_steps=cfg.ablation_steps, update="minibatch")
+    dqn = replace(cfg.dqn, num_steps=cfg.ablation_steps)
     small = replace(cfg, dataset=replace(cfg.dataset, num_units=cfg.ablation_units))
     for label, env in variants.items():
         tag = fingerprint(asdict(env))[:8]
@@ -797,10 +797,11 @@ def offline_alternatives(
 ) -> dict[str, list[TrainRecord]]:
     """The paper's DQN against Double DQN and a CQL penalty, same data, same short protocol.
 
-    The 2-conv model, minibatch updates, ``ablation_steps`` timeSteps, every seed. ``cql_alpha``
+    The 2-conv model, the learning curves' update mode, ``ablation_steps`` timeSteps, every
+    seed. ``cql_alpha``
     1.0 is the usual weight for discrete actions (Kumar et al., 2020), not tuned here.
     """
-    base = replace(cfg.dqn, num_steps=cfg.ablation_steps, update="minibatch")
+    base = replace(cfg.dqn, num_steps=cfg.ablation_steps)
     variants = {
         "DQN (the paper's)": base,
         "Double DQN": replace(base, double_q=True),
