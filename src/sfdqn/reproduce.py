@@ -380,10 +380,61 @@ def get_training(
 
 
 # ------------------------------------------------------------------------ chapters 5 and 6
+Spec = tuple[DQNConfig, int, str]
+"""One training run: its configuration, seed and name in the store."""
+
+Job = tuple[OfflineDataset, OfflineDataset, DQNConfig, int, str]
+"""A training run with its data: ``(D_train, D_test, dqn, seed, name)``."""
+
+
 def _train_job(job: tuple) -> str:
     cfg, store, train_ds, test_ds, dqn, seed, name = job
     get_training(cfg, store, train_ds, test_ds, dqn, seed=seed, name=name, progress=False)
     return name
+
+
+def _relative_cost(dqn: DQNConfig) -> float:
+    """Rough CPU cost of a run, only to start the longest runs first (scheduling, not results)."""
+    model = dqn.network.model
+    weight = 8.0 if model.endswith("_literal") else (2.5 if model.startswith("deep") else 1.0)
+    updates = dqn.units_per_step if dqn.update == "per_unit" else 1.5
+    return dqn.num_steps * updates * weight
+
+
+def run_pool(
+    cfg: ReproduceConfig, store: Store, jobs: list[Job], *, progress: bool = True
+) -> list[str]:
+    """Train the runs of ``jobs`` that are not complete and current, in parallel processes.
+
+    ``cfg.workers`` single-threaded processes take the missing runs longest first, so that the
+    cores stay busy to the end; each run is bit-identical to a run in the main process, so the
+    results do not depend on the number of workers or the order. Returns the names trained.
+    """
+    from tqdm.auto import tqdm
+
+    missing = [
+        (tr, te, d, s, n)
+        for tr, te, d, s, n in jobs
+        if _load_record(store, n, _training_key(d, s, tr, te)) is None
+    ]
+    missing.sort(key=lambda job: -_relative_cost(job[2]))
+    workers = min(cfg.workers, len(missing), os.cpu_count() or 1)
+    if workers > 1:
+        import multiprocessing as mp
+
+        tasks = [(cfg, store, tr, te, d, s, n) for tr, te, d, s, n in missing]
+        pool = mp.get_context("spawn").Pool(workers)
+        try:
+            done = pool.imap_unordered(_train_job, tasks, chunksize=1)
+            for _ in tqdm(done, total=len(tasks), desc="training runs", disable=not progress):
+                pass
+        finally:
+            pool.close()
+            pool.join()
+    else:
+        for tr, te, d, s, n in missing:
+            get_training(cfg, store, tr, te, d, seed=s, name=n, progress=progress)
+    return [n for *_, n in missing]
 
 
 def train_many(
@@ -391,39 +442,29 @@ def train_many(
     store: Store,
     train_ds: OfflineDataset,
     test_ds: OfflineDataset,
-    specs: list[tuple[DQNConfig, int, str]],
+    specs: list[Spec],
     *,
     progress: bool = True,
 ) -> list[TrainRecord]:
-    """Several training runs ``(dqn, seed, name)``; the missing ones run in parallel processes.
+    """Several training runs ``(dqn, seed, name)`` on one split, the missing ones in parallel.
 
-    Each run is single-threaded (``DQNConfig.num_threads``) and bit-identical to a run in the
-    main process, so the results do not depend on ``cfg.workers``.
+    See :func:`run_pool`; returns the records in the order of ``specs``.
     """
-    from tqdm.auto import tqdm
-
-    missing = [
-        (d, s, n)
-        for d, s, n in specs
-        if _load_record(store, n, _training_key(d, s, train_ds, test_ds)) is None
-    ]
-    workers = min(cfg.workers, len(missing), os.cpu_count() or 1)
-    if workers > 1:
-        import multiprocessing as mp
-
-        jobs = [(cfg, store, train_ds, test_ds, d, s, n) for d, s, n in missing]
-        pool = mp.get_context("spawn").Pool(workers)
-        try:
-            done = pool.imap_unordered(_train_job, jobs)
-            for _ in tqdm(done, total=len(jobs), desc="training runs", disable=not progress):
-                pass
-        finally:
-            pool.close()
-            pool.join()
+    run_pool(cfg, store, [(train_ds, test_ds, d, s, n) for d, s, n in specs], progress=progress)
     return [
         get_training(cfg, store, train_ds, test_ds, d, seed=s, name=n, progress=progress)
         for d, s, n in specs
     ]
+
+
+def curve_specs(cfg: ReproduceConfig, update: str | None = None) -> list[Spec]:
+    """The runs of :func:`learning_curves`: every model and seed, in ``update`` mode."""
+    update = cfg.dqn.update if update is None else update
+    specs = []
+    for model in cfg.models:
+        dqn = replace(cfg.dqn, update=update, network=replace(cfg.dqn.network, model=model))
+        specs += [(dqn, seed, f"train/{model}-{update}-s{seed}") for seed in cfg.seeds]
+    return specs
 
 
 def learning_curves(
@@ -436,11 +477,7 @@ def learning_curves(
     progress: bool = True,
 ) -> dict[str, list[TrainRecord]]:
     """The paper's protocol (Algorithm 2) for every model and seed: Fig. 6 with spread."""
-    update = cfg.dqn.update if update is None else update
-    specs = []
-    for model in cfg.models:
-        dqn = replace(cfg.dqn, update=update, network=replace(cfg.dqn.network, model=model))
-        specs += [(dqn, seed, f"train/{model}-{update}-s{seed}") for seed in cfg.seeds]
+    specs = curve_specs(cfg, update)
     records = train_many(cfg, store, train_ds, test_ds, specs, progress=progress)
     n = len(cfg.seeds)
     return {model: records[i * n : (i + 1) * n] for i, model in enumerate(cfg.models)}
@@ -603,11 +640,13 @@ def speed_limit_study(
 
 
 # --------------------------------------------------------------------------------- chapter 8
-def threshold_delta_ablation(
+def ablation_runs(
     cfg: ReproduceConfig, store: Store, *, progress: bool = True
-) -> dict[str, Any]:
-    """The dataset and a short training run under other thresholds and the paper's delta."""
-    from sfdqn.reward import in_band
+) -> dict[str, tuple[EnvConfig, OfflineDataset, OfflineDataset, OfflineDataset, Spec]]:
+    """The variants of :func:`threshold_delta_ablation`: world, dataset, split and run spec.
+
+    Each variant collects its own dataset of ``ablation_units`` units (reused when stored).
+    """
     from sfdqn.sim.youbot import ArmConfig
 
     variants = {
@@ -618,23 +657,28 @@ def threshold_delta_ablation(
             cfg.env, arm=replace(cfg.env.arm, delta=ArmConfig.paper().delta)
         ),
     }
-    rows = {}
     dqn = replace(cfg.dqn, num_steps=cfg.ablation_steps)
     small = replace(cfg, dataset=replace(cfg.dataset, num_units=cfg.ablation_units))
+    out = {}
     for label, env in variants.items():
         tag = fingerprint(asdict(env))[:8]
         ds = get_dataset(small, store, env=env, name=f"ablation/dataset-{tag}", progress=progress)
         tr, te = get_split(small, ds)
-        rec = get_training(
-            cfg,
-            store,
-            tr,
-            te,
-            dqn,
-            seed=cfg.seeds[0],
-            name=f"ablation/train-{tag}",
-            progress=progress,
-        )
+        out[label] = (env, ds, tr, te, (dqn, cfg.seeds[0], f"ablation/train-{tag}"))
+    return out
+
+
+def threshold_delta_ablation(
+    cfg: ReproduceConfig, store: Store, *, progress: bool = True
+) -> dict[str, Any]:
+    """The dataset and a short training run under other thresholds and the paper's delta."""
+    from sfdqn.reward import in_band
+
+    rows = {}
+    for label, (env, ds, tr, te, (dqn, seed, name)) in ablation_runs(
+        cfg, store, progress=progress
+    ).items():
+        rec = get_training(cfg, store, tr, te, dqn, seed=seed, name=name, progress=progress)
         cr = ds.contact_rates
         rows[label] = {
             "share_in_band": float(np.mean(in_band(cr.astype(np.float64), env.reward))),
@@ -704,6 +748,19 @@ def background_shift_study(
     return {"rows": rows}
 
 
+def network_specs(cfg: ReproduceConfig) -> list[Spec]:
+    """The runs of :func:`network_ablation`: strided and literal 2-conv, minibatch, one seed."""
+    dqn = replace(cfg.dqn, num_steps=cfg.literal_steps, update="minibatch")
+    return [
+        (
+            replace(dqn, network=replace(dqn.network, model=model)),
+            cfg.seeds[0],
+            f"ablation/{model}-minibatch-m{cfg.literal_steps}",
+        )
+        for model in ("shallow", "shallow_literal")
+    ]
+
+
 def network_ablation(
     cfg: ReproduceConfig,
     store: Store,
@@ -717,22 +774,14 @@ def network_ablation(
     Minibatch updates and ``ablation_steps`` timeSteps for both, one seed: the literal
     networks' first dense layer holds millions of weights and costs tens of milliseconds a step.
     """
-    dqn = replace(cfg.dqn, num_steps=cfg.literal_steps, update="minibatch")
-    rows = {}
-    for model in ("shallow", "shallow_literal"):
-        run = replace(dqn, network=replace(dqn.network, model=model))
-        rec = get_training(
-            cfg,
-            store,
-            train_ds,
-            test_ds,
-            run,
-            seed=cfg.seeds[0],
-            name=f"ablation/{model}-minibatch-m{cfg.literal_steps}",
-            progress=progress,
-        )
-        from sfdqn.networks import build_q_net, count_parameters
+    from sfdqn.networks import build_q_net, count_parameters
 
+    rows = {}
+    for run, seed, name in network_specs(cfg):
+        model = run.network.model
+        rec = get_training(
+            cfg, store, train_ds, test_ds, run, seed=seed, name=name, progress=progress
+        )
         rows[model] = {
             "parameters": count_parameters(build_q_net(run.network)),
             "best_precision": float(rec.meta["best_precision"]),
@@ -742,6 +791,13 @@ def network_ablation(
             "steps": int(rec.meta["steps_done"]),
         }
     return rows
+
+
+def scaling_spec(cfg: ReproduceConfig) -> Spec:
+    """The run of :func:`input_scaling_ablation`: first model and seed, raw inputs."""
+    model, seed = cfg.models[0], cfg.seeds[0]
+    dqn = replace(cfg.dqn, network=replace(cfg.dqn.network, model=model, standardize_inputs=False))
+    return dqn, seed, f"ablation/{model}-{dqn.update}-unscaled-s{seed}"
 
 
 def input_scaling_ablation(
@@ -759,18 +815,8 @@ def input_scaling_ablation(
     and the joints as they are; ``standardised`` is the learning-curve run of the same model
     and seed. The gain the assumption buys (chapter 8).
     """
-    model, seed = cfg.models[0], cfg.seeds[0]
-    dqn = replace(cfg.dqn, network=replace(cfg.dqn.network, model=model, standardize_inputs=False))
-    raw = get_training(
-        cfg,
-        store,
-        train_ds,
-        test_ds,
-        dqn,
-        seed=seed,
-        name=f"ablation/{model}-{dqn.update}-unscaled-s{seed}",
-        progress=progress,
-    )
+    dqn, seed, name = scaling_spec(cfg)
+    raw = get_training(cfg, store, train_ds, test_ds, dqn, seed=seed, name=name, progress=progress)
 
     def row(rec: TrainRecord) -> dict[str, Any]:
         counts = rec.curves["action_counts"][-1]
@@ -801,18 +847,25 @@ def offline_alternatives(
     seed. ``cql_alpha``
     1.0 is the usual weight for discrete actions (Kumar et al., 2020), not tuned here.
     """
+    variants = alternative_specs(cfg, cql_alpha)
+    specs = [spec for runs in variants.values() for spec in runs]
+    records = train_many(cfg, store, train_ds, test_ds, specs, progress=progress)
+    n = len(cfg.seeds)
+    return {name: records[i * n : (i + 1) * n] for i, name in enumerate(variants)}
+
+
+def alternative_specs(cfg: ReproduceConfig, cql_alpha: float = 1.0) -> dict[str, list[Spec]]:
+    """The runs of :func:`offline_alternatives`, by variant."""
     base = replace(cfg.dqn, num_steps=cfg.ablation_steps)
     variants = {
         "DQN (the paper's)": base,
         "Double DQN": replace(base, double_q=True),
         f"CQL (alpha {cql_alpha:g})": replace(base, cql_alpha=cql_alpha),
     }
-    specs = []
-    for i, run in enumerate(variants.values()):
-        specs += [(run, seed, f"offline/v{i}-s{seed}-m{cfg.ablation_steps}") for seed in cfg.seeds]
-    records = train_many(cfg, store, train_ds, test_ds, specs, progress=progress)
-    n = len(cfg.seeds)
-    return {name: records[i * n : (i + 1) * n] for i, name in enumerate(variants)}
+    return {
+        name: [(run, seed, f"offline/v{i}-s{seed}-m{cfg.ablation_steps}") for seed in cfg.seeds]
+        for i, (name, run) in enumerate(variants.items())
+    }
 
 
 def band_class_probe(
@@ -958,10 +1011,18 @@ def reproduce(
 
     ds = timed("dataset", lambda: get_dataset(cfg, store, progress=progress))
     train_ds, test_ds = get_split(cfg, ds)
+    other = "minibatch" if cfg.dqn.update == "per_unit" else "per_unit"
+    ablations = timed("ablation datasets", lambda: ablation_runs(cfg, store, progress=progress))
+    # every training run of every stage in one pool, longest first: the cores stay busy
+    specs = curve_specs(cfg) + curve_specs(replace(cfg, models=cfg.models[:1]), other)
+    specs += [spec for runs in alternative_specs(cfg).values() for spec in runs]
+    specs += [*network_specs(cfg), scaling_spec(cfg)]
+    jobs: list[Job] = [(train_ds, test_ds, d, s, n) for d, s, n in specs]
+    jobs += [(tr, te, *spec) for _, _, tr, te, spec in ablations.values()]
+    timed("training runs", lambda: run_pool(cfg, store, jobs, progress=progress))
     curves = timed(
         "learning curves", lambda: learning_curves(cfg, store, train_ds, test_ds, progress=progress)
     )
-    other = "minibatch" if cfg.dqn.update == "per_unit" else "per_unit"
     modes = timed(
         "update modes",
         lambda: learning_curves(
