@@ -8,6 +8,7 @@ from sfdqn.metrics import (
     band_class,
     behaviour_precision,
     class_precision,
+    constant_precision,
     oracle_precision,
     paper_good_actions,
     precision,
@@ -45,6 +46,10 @@ def test_random_and_oracle_precision_hand_computed():
     # state 3 has none
     assert random_precision(good) == pytest.approx((3 + 9 + 1 + 0) / 4 / 9)
     assert oracle_precision(good) == 0.75
+    # action 0 is good in states 0 and 1, action 4 in states 1 and 2: best constant 2/4
+    assert constant_precision(good) == 0.5
+    with pytest.raises(ValueError, match="empty"):
+        constant_precision(np.zeros((0, 9), bool))
     # a random policy's empirical precision approaches the expectation
     rng = np.random.default_rng(0)
     tiled = np.tile(good, (5000, 1))

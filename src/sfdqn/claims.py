@@ -98,7 +98,8 @@ def claims_table(results: dict[str, Any], rules: ClaimRules = ClaimRules()) -> l
             f"{model} model: share of proper actions",
             "abstract, Sec. V-B",
             "about 80 %",
-            f"{final:.0%} ± {spread:.0%} (final, {prec.shape[0]} seeds)",
+            f"{final:.0%} ± {spread:.0%} (final, {prec.shape[0]} seeds)"
+            + (f"; best constant action {refs['constant']:.0%}" if "constant" in refs else ""),
             "reproduced" if ok else "differs",
         )
         peak = peak_step(steps, np.nanmean(prec, axis=0), rules.peak_tolerance)

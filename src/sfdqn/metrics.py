@@ -134,6 +134,18 @@ def random_precision(good_mask: ArrayLike) -> float:
     return float(mask.sum(axis=1).mean() / NUM_ACTIONS)
 
 
+def constant_precision(good_mask: ArrayLike) -> float:
+    """Precision of the best single action, the same for every state: ``max_a mean_i G(s_i, a)``.
+
+    What a policy that ignores the state can reach (the action chosen knowing the test states'
+    good sets). A trained network whose greedy action barely changes scores about this.
+    """
+    mask = _mask(good_mask)
+    if mask.shape[0] == 0:
+        raise ValueError("precision of an empty set of states is undefined")
+    return float(mask.mean(axis=0).max())
+
+
 def oracle_precision(good_mask: ArrayLike) -> float:
     """Precision of an oracle that picks a good action wherever one exists (the ceiling).
 

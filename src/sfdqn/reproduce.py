@@ -960,15 +960,17 @@ def reference_precisions(test_ds: OfflineDataset, reward_cfg: Any = None) -> dic
     """Precision floors and ceilings on D_test that the paper could not report (Sec. V-B).
 
     ``random`` / ``behaviour``: a uniformly random policy and the behaviour policy's own
-    actions, judged by the paper's good sets; ``*_true``: the same judged by the simulator's
-    ground truth; ``oracle``: the share of test states where some action is truly good (the
-    theoretical maximum of the true precision).
+    actions, judged by the paper's good sets; ``constant``: the best single action for every
+    state (:func:`sfdqn.metrics.constant_precision`); ``*_true``: the same judged by the
+    simulator's ground truth; ``oracle``: the share of test states where some action is truly
+    good (the theoretical maximum of the true precision).
     """
     from sfdqn.actions import ActionSubsets
     from sfdqn.config import RewardConfig
     from sfdqn.dataset import true_good_actions
     from sfdqn.metrics import (
         behaviour_precision,
+        constant_precision,
         oracle_precision,
         paper_good_actions,
         random_precision,
@@ -982,8 +984,10 @@ def reference_precisions(test_ds: OfflineDataset, reward_cfg: Any = None) -> dic
     return {
         "random": random_precision(paper[states]),
         "behaviour": behaviour_precision(test_ds, paper),
+        "constant": constant_precision(paper[states]),
         "random_true": random_precision(true[states]),
         "behaviour_true": behaviour_precision(test_ds, true),
+        "constant_true": constant_precision(true[states]),
         "oracle": oracle_precision(true[states]),
     }
 
