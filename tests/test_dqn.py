@@ -412,3 +412,21 @@ def test_conv_backends_run_the_same_algorithm(data):
     torch.testing.assert_close(eval_net.q_values(x, j), onednn.q_net.q_values(x, j))
     with pytest.raises(ValueError, match="unknown conv_backend"):
         DQNConfig.smoke(conv_backend="cudnn")
+
+
+def test_window_targets_equal_the_targets_of_each_step(data):
+    train_ds, _ = data
+    learner = OfflineDQN(train_ds, DQNConfig.smoke(target_sync_every=4, num_steps=12), seed=0)
+    for k in range(12):
+        b = learner.batch(learner.plan[k])
+        expected = td_target(
+            learner.target_net,
+            b.reward,
+            b.next_image,
+            b.next_joints,
+            b.not_terminal,
+            learner.cfg.gamma,
+        )
+        torch.testing.assert_close(learner.window_targets(k), expected, rtol=1e-5, atol=1e-5)
+        learner.step()
+    assert learner._window is None  # step 12 synced theta^-: the next window starts afresh

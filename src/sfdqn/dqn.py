@@ -576,6 +576,7 @@ class OfflineDQN:
         ).to(self.device)
         self.steps_done = 0
         self.losses = torch.zeros(cfg.num_steps, dtype=torch.float32, device=self.device)
+        self._window: tuple[int, torch.Tensor] | None = None  # (first step, its TD targets)
 
     # ------------------------------------------------------------------ Algorithm 2
     def batch(self, units: torch.Tensor) -> Batch:
@@ -606,21 +607,56 @@ class OfflineDQN:
         torch._foreach_copy_(list(self._eval_net.parameters()), self.params)
         return self._eval_net
 
+    def window_targets(self, k: int) -> torch.Tensor:
+        """TD targets (T,) of the units of timeStep ``k``, from the targets of its C-window.
+
+        theta^- is fixed from one sync to the next (C timeSteps) and the units of every step are
+        drawn in advance (:attr:`plan`), so the targets of a whole window are computed at its
+        first step, in chunks of ``eval_chunk`` units from the window's start (the same chunks
+        after a resume). Not for Double DQN, whose targets use the online weights of each step.
+        """
+        cfg = self.cfg
+        start = k - k % cfg.target_sync_every
+        if self._window is None or self._window[0] != start:
+            units = self.plan[start : min(start + cfg.target_sync_every, cfg.num_steps)]
+            flat = units.reshape(-1)
+            chunk = cfg.eval_chunk or len(flat)
+            d, scale = self.data, cfg.network.image_scale
+            parts = []
+            for first in range(0, len(flat), chunk):
+                u = flat[first : first + chunk]
+                nxt = d.next_obs_index[u]
+                joints = d.joints[nxt] * cfg.network.joint_scale
+                parts.append(
+                    td_target(
+                        self.target_net,
+                        d.reward[u],
+                        d.images[nxt].float().mul_(scale),
+                        joints if cfg.network.joint_scale != 1.0 else d.joints[nxt],
+                        d.not_terminal[u],
+                        cfg.gamma,
+                    )
+                )
+            self._window = (start, torch.cat(parts).view(units.shape))
+        return self._window[1][k - start]
+
     def _step(self) -> torch.Tensor:
         k = self.steps_done
         if k >= self.cfg.num_steps:
             raise RuntimeError(f"all M = {self.cfg.num_steps} timeSteps are done")
         b = self.batch(self.plan[k])  # randomly sample T units from D_train
-        # theta^- is fixed within the timeStep, so the targets of all T units are one batch.
-        target = td_target(
-            self.target_net,
-            b.reward,
-            b.next_image,
-            b.next_joints,
-            b.not_terminal,
-            self.cfg.gamma,
-            online_net=self.q_net if self.cfg.double_q else None,
-        )
+        if self.cfg.double_q:  # the online choice a* uses this step's weights theta
+            target = td_target(
+                self.target_net,
+                b.reward,
+                b.next_image,
+                b.next_joints,
+                b.not_terminal,
+                self.cfg.gamma,
+                online_net=self.q_net,
+            )
+        else:  # theta^- is fixed within a C-window: the targets of its units are one batch
+            target = self.window_targets(k)
         if self.cfg.update == "per_unit":
             loss = self._update_per_unit(b, target)
         else:
@@ -661,8 +697,9 @@ class OfflineDQN:
 
     @torch.no_grad()
     def sync_target(self) -> None:
-        """theta^- = theta."""
+        """theta^- = theta (and the targets of the window are computed anew)."""
         torch._foreach_copy_(self.target_params, self.params)
+        self._window = None
 
     # ------------------------------------------------------------------ state
     def state(self) -> dict[str, Any]:
@@ -682,6 +719,7 @@ class OfflineDQN:
         self.target_net.load_state_dict(state["target_net"])
         self.adam.load_state_dict(state["optimizer"])
         self.steps_done = int(state["steps_done"])
+        self._window = None
         self.losses.copy_(state["losses"].to(self.device))
         torch.set_rng_state(state["torch_rng_state"])
 
