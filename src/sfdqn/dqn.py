@@ -579,18 +579,26 @@ class OfflineDQN:
         self._window: tuple[int, torch.Tensor] | None = None  # (first step, its TD targets)
 
     # ------------------------------------------------------------------ Algorithm 2
+    def frames(self, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Images and joints of the frames ``index``, scaled for the network."""
+        d, net = self.data, self.cfg.network
+        joints = d.joints[index]
+        if net.joint_scale != 1.0:
+            joints = joints * net.joint_scale
+        return d.images[index].float().mul_(net.image_scale), joints
+
     def batch(self, units: torch.Tensor) -> Batch:
         """Gather the sampled units and scale their inputs."""
-        d, scale = self.data, self.cfg.network.image_scale
-        obs, nxt = d.obs_index[units], d.next_obs_index[units]
-        joint_scale = self.cfg.network.joint_scale
+        d = self.data
+        obs_image, obs_joints = self.frames(d.obs_index[units])
+        next_image, next_joints = self.frames(d.next_obs_index[units])
         return Batch(
-            obs_image=d.images[obs].float().mul_(scale),
-            obs_joints=d.joints[obs] * joint_scale if joint_scale != 1.0 else d.joints[obs],
+            obs_image=obs_image,
+            obs_joints=obs_joints,
             action=d.action[units],
             reward=d.reward[units],
-            next_image=d.images[nxt].float().mul_(scale),
-            next_joints=d.joints[nxt] * joint_scale if joint_scale != 1.0 else d.joints[nxt],
+            next_image=next_image,
+            next_joints=next_joints,
             not_terminal=d.not_terminal[units],
         )
 
@@ -621,20 +629,14 @@ class OfflineDQN:
             units = self.plan[start : min(start + cfg.target_sync_every, cfg.num_steps)]
             flat = units.reshape(-1)
             chunk = cfg.eval_chunk or len(flat)
-            d, scale = self.data, cfg.network.image_scale
+            d = self.data
             parts = []
             for first in range(0, len(flat), chunk):
                 u = flat[first : first + chunk]
-                nxt = d.next_obs_index[u]
-                joints = d.joints[nxt] * cfg.network.joint_scale
+                image, joints = self.frames(d.next_obs_index[u])
                 parts.append(
                     td_target(
-                        self.target_net,
-                        d.reward[u],
-                        d.images[nxt].float().mul_(scale),
-                        joints if cfg.network.joint_scale != 1.0 else d.joints[nxt],
-                        d.not_terminal[u],
-                        cfg.gamma,
+                        self.target_net, d.reward[u], image, joints, d.not_terminal[u], cfg.gamma
                     )
                 )
             self._window = (start, torch.cat(parts).view(units.shape))
@@ -644,8 +646,10 @@ class OfflineDQN:
         k = self.steps_done
         if k >= self.cfg.num_steps:
             raise RuntimeError(f"all M = {self.cfg.num_steps} timeSteps are done")
-        b = self.batch(self.plan[k])  # randomly sample T units from D_train
+        units = self.plan[k]  # the T units randomly sampled from D_train for this step
         if self.cfg.double_q:  # the online choice a* uses this step's weights theta
+            b = self.batch(units)
+            image, joints = b.obs_image, b.obs_joints
             target = td_target(
                 self.target_net,
                 b.reward,
@@ -656,11 +660,13 @@ class OfflineDQN:
                 online_net=self.q_net,
             )
         else:  # theta^- is fixed within a C-window: the targets of its units are one batch
+            image, joints = self.frames(self.data.obs_index[units])
             target = self.window_targets(k)
+        action = self.data.action[units]
         if self.cfg.update == "per_unit":
-            loss = self._update_per_unit(b, target)
+            loss = self._update_per_unit(image, joints, action, target)
         else:
-            loss = self._update(b.obs_image, b.obs_joints, b.action, target)
+            loss = self._update(image, joints, action, target)
         self.losses[k] = loss
         self.steps_done = k + 1
         if self.steps_done % self.cfg.target_sync_every == 0:  # every C steps theta^- = theta
@@ -676,23 +682,23 @@ class OfflineDQN:
         self.adam.step(grads)
         return loss.detach()
 
-    def _update_per_unit(self, b: Batch, target: torch.Tensor) -> torch.Tensor:
+    def _update_per_unit(
+        self, image: torch.Tensor, joints: torch.Tensor, action: torch.Tensor, target: torch.Tensor
+    ) -> torch.Tensor:
         """For t = 1..T: one gradient step on unit t, with the weights left by unit t-1."""
         if self.unit_gradient is not None:  # the same steps, gradients by sfdqn.unit_update
             grad = (self.unit_gradient.flat.grad,)
-            images = b.obs_image.numpy().reshape(len(target), -1)
-            joints, actions, targets = b.obs_joints.numpy(), b.action.tolist(), target.tolist()
+            images, joints_np = image.numpy().reshape(len(target), -1), joints.numpy()
+            actions, targets = action.tolist(), target.tolist()
             losses = []
             for t in range(len(targets)):
-                losses.append(self.unit_gradient(images[t], joints[t], actions[t], targets[t]))
+                losses.append(self.unit_gradient(images[t], joints_np[t], actions[t], targets[t]))
                 self.adam.step(grad)
             return torch.tensor(sum(losses) / len(losses), dtype=torch.float32)
         total = torch.zeros((), device=self.device)
         for t in range(len(target)):
             unit = slice(t, t + 1)
-            total += self._update(
-                b.obs_image[unit], b.obs_joints[unit], b.action[unit], target[unit]
-            )
+            total += self._update(image[unit], joints[unit], action[unit], target[unit])
         return total / len(target)
 
     @torch.no_grad()

@@ -357,10 +357,10 @@ class SurfaceFollowEnv(gym.Env):
         """
         world, cfg = self._world, self.cfg
         k = int(self.np_random.integers(cfg.gelsight.noise_bank_size))
-        frame = None
-        if probed is not None and probed[0] == k and self._fast():
+        frame, fast = None, self._fast()
+        if fast and probed is not None and probed[0] == k:
             contact, image = probed[1], probed[2].copy()
-        elif self._fast():
+        elif fast:
             contact = contact_of(world, cfg.arm, self.optics)
             image = fast_image(contact, world.camera, k, self.optics)
         else:

@@ -669,15 +669,23 @@ def ablation_runs(
 
 
 def threshold_delta_ablation(
-    cfg: ReproduceConfig, store: Store, *, progress: bool = True
+    cfg: ReproduceConfig,
+    store: Store,
+    *,
+    runs: dict[str, tuple[EnvConfig, OfflineDataset, OfflineDataset, OfflineDataset, Spec]]
+    | None = None,
+    progress: bool = True,
 ) -> dict[str, Any]:
-    """The dataset and a short training run under other thresholds and the paper's delta."""
+    """The dataset and a short training run under other thresholds and the paper's delta.
+
+    ``runs`` is :func:`ablation_runs`'s result when the caller has it already (else it is
+    built here).
+    """
     from sfdqn.reward import in_band
 
+    runs = ablation_runs(cfg, store, progress=progress) if runs is None else runs
     rows = {}
-    for label, (env, ds, tr, te, (dqn, seed, name)) in ablation_runs(
-        cfg, store, progress=progress
-    ).items():
+    for label, (env, ds, tr, te, (dqn, seed, name)) in runs.items():
         rec = get_training(cfg, store, tr, te, dqn, seed=seed, name=name, progress=progress)
         cr = ds.contact_rates
         rows[label] = {
@@ -1046,7 +1054,10 @@ def reproduce(
     speed = timed(
         "speed limit", lambda: speed_limit_study(cfg, store, policies, key=key, progress=progress)
     )
-    ablation = timed("ablations", lambda: threshold_delta_ablation(cfg, store, progress=progress))
+    ablation = timed(
+        "ablations",
+        lambda: threshold_delta_ablation(cfg, store, runs=ablations, progress=progress),
+    )
     alternatives = timed(
         "offline alternatives",
         lambda: offline_alternatives(cfg, store, train_ds, test_ds, progress=progress),

@@ -170,14 +170,13 @@ class UnitGradient:
         self.feature_shape = (height * width, channels)
         mean = net.image_mean.detach().numpy().reshape(-1).astype(np.float32)
         self.mean = mean if net.cfg.center_images else np.zeros_like(mean)
-        standardize = net.cfg.standardize_inputs
-        self.image_gain = np.float32(net.image_gain.item()) if standardize else np.float32(1.0)
-        self.joint_mean = net.joint_mean.detach().numpy().astype(np.float32) * standardize
-        self.joint_gain = (
-            net.joint_gain.detach().numpy().astype(np.float32)
-            if standardize
-            else np.ones(net.joint_gain.shape, dtype=np.float32)
-        )
+        # the input standardisation of QNetwork.q_values (identity when it is off)
+        on = net.cfg.standardize_inputs
+        self.image_gain = np.float32(net.image_gain.item() if on else 1.0)
+        self.joint_mean = net.joint_mean.detach().numpy().astype(np.float32) * np.float32(on)
+        self.joint_gain = net.joint_gain.detach().numpy().astype(np.float32)
+        if not on:
+            self.joint_gain = np.ones_like(self.joint_gain)
         self.flat = flat
         self.loss, self.huber_delta, self.cql_alpha = loss, float(huber_delta), float(cql_alpha)
 
