@@ -68,10 +68,10 @@ def test_parameters_are_views_of_the_flat_buffer():
 
 def test_engines_run_the_same_algorithm(data):
     train_ds, _ = data
-    cfg = DQNConfig.smoke("deep")
+    cfg = DQNConfig.smoke("deep", engine="numpy")
     numpy_engine = OfflineDQN(train_ds, cfg, seed=0)
     torch_engine = OfflineDQN(train_ds, replace(cfg, engine="torch"), seed=0)
-    assert (numpy_engine.engine, torch_engine.engine) == ("numpy", "torch")  # auto: per-unit
+    assert (numpy_engine.engine, torch_engine.engine) == ("numpy", "torch")
     for _ in range(12):
         a, b = numpy_engine.step(), torch_engine.step()
         assert a.item() == pytest.approx(b.item(), rel=1e-3, abs=1e-6)

@@ -57,7 +57,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal, NamedTuple
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import numpy as np
 import torch
@@ -68,9 +68,12 @@ from sfdqn.config import RewardConfig
 from sfdqn.dataset import OfflineDataset, true_good_actions
 from sfdqn.fileio import atomic_write
 from sfdqn.metrics import BAND_CLASSES, band_class, paper_good_actions
-from sfdqn.networks import NetworkConfig, QNetwork, build_q_net
+from sfdqn.networks import IMAGE_SHAPE, NetworkConfig, QNetwork, build_q_net
 from sfdqn.seeding import child_seed
 from sfdqn.unit_update import FlatParameters, UnitGradient
+
+if TYPE_CHECKING:
+    from sfdqn.unit_kernel import UnitKernel
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -136,9 +139,12 @@ class DQNConfig:
             the loss are the same, the low digits of the weights differ). ``torch``: autograd.
             ``numpy``: the forward and backward pass written out for one unit
             (:mod:`sfdqn.unit_update`), with PyTorch's fused Adam on the flat parameters.
-            ``auto``: ``numpy`` for ``per_unit`` updates on the CPU, ``torch`` otherwise.
-            Measured on this 2-core CPU (``benchmarks/bench_train.py``): per-unit steps 2-3x
-            faster than autograd's, whose per-operation overhead dominates at one unit.
+            ``numba``: the same step and Adam compiled, all the timeSteps of a C-window in one
+            call (:mod:`sfdqn.unit_kernel`). ``auto``: ``numba`` for ``per_unit`` updates on
+            the CPU, ``torch`` otherwise. Measured on this 2-core CPU in one run
+            (``benchmarks/bench_train.py``): per-unit timeSteps of the 2-conv model in 1.0 ms
+            (``numba``), 4.0-4.7 ms (``numpy``) and ~30 ms (a plain autograd loop); of the
+            10-conv model in 4.8 ms and 7.3-8.2 ms.
         flush_denormal: ``torch.set_flush_denormal(True)`` for the run (DESIGN.md: denormals in
             Adam's moments slow the CPU 2.6x; the loss is unchanged to 7 digits).
         network: The Q-network (Fig. 4).
@@ -168,7 +174,7 @@ class DQNConfig:
     checkpoint_every: int = 1_000
     eval_chunk: int = 256
     conv_backend: Literal["auto", "native", "onednn"] = "auto"
-    engine: Literal["auto", "torch", "numpy"] = "auto"
+    engine: Literal["auto", "torch", "numpy", "numba"] = "auto"
     flush_denormal: bool = True
     network: NetworkConfig = field(default_factory=NetworkConfig)
     double_q: bool = False
@@ -200,10 +206,12 @@ class DQNConfig:
             raise ValueError(
                 f"unknown conv_backend {self.conv_backend!r}: choose auto, native or onednn"
             )
-        if self.engine not in ("auto", "torch", "numpy"):
-            raise ValueError(f"unknown engine {self.engine!r}: choose auto, torch or numpy")
-        if self.engine == "numpy" and self.update != "per_unit":
-            raise ValueError("engine='numpy' computes per-unit updates: set update='per_unit'")
+        if self.engine not in ("auto", "torch", "numpy", "numba"):
+            raise ValueError(f"unknown engine {self.engine!r}: choose auto, torch, numpy or numba")
+        if self.engine in ("numpy", "numba") and self.update != "per_unit":
+            raise ValueError(
+                f"engine={self.engine!r} computes per-unit updates: set update='per_unit'"
+            )
         if self.eval_chunk < 0:
             raise ValueError(f"DQNConfig.eval_chunk must be >= 0, got {self.eval_chunk}")
         if isinstance(self.network, dict):
@@ -545,8 +553,10 @@ class OfflineDQN:
         self.target_net.requires_grad_(False)
         self.target_net.load_state_dict(self.q_net.state_dict())  # theta^- = theta
         self.engine = _resolve_engine(cfg, self.device)
-        # the numpy engine runs no torch convolution in its updates
-        self.backend = "native" if self.engine == "numpy" else _resolve_backend(cfg, self.device)
+        # the numpy and numba engines run no torch convolution in their updates
+        self.backend = (
+            "native" if self.engine in ("numpy", "numba") else _resolve_backend(cfg, self.device)
+        )
         self._eval_net: QNetwork | None = None
         if self.backend == "onednn":  # speed only (DQNConfig.conv_backend)
             self._eval_net = build_q_net(cfg.network).to(self.device).requires_grad_(False)
@@ -563,9 +573,28 @@ class OfflineDQN:
                 huber_delta=cfg.huber_delta,
                 cql_alpha=cfg.cql_alpha,
             )
+        self.unit_kernel: UnitKernel | None = None
+        if self.engine == "numba":  # speed only (DQNConfig.engine)
+            from sfdqn.unit_kernel import UnitKernel  # imports numba: only when used
+
+            self.unit_kernel = UnitKernel(
+                self.q_net, loss=cfg.loss, huber_delta=cfg.huber_delta, cql_alpha=cfg.cql_alpha
+            )
+            d = self.data
+            self.unit_kernel.set_data(
+                d.images.numpy().reshape(len(d.images), *IMAGE_SHAPE),
+                d.joints.numpy(),
+                d.obs_index.numpy(),
+                d.action.numpy(),
+            )
         self.params = list(self.q_net.parameters())
         self.target_params = list(self.target_net.parameters())
-        adam_params = self.params if self.unit_gradient is None else [self.unit_gradient.flat.flat]
+        if self.unit_gradient is not None:
+            adam_params = [self.unit_gradient.flat.flat]
+        elif self.unit_kernel is not None:
+            adam_params = [self.unit_kernel.flat.flat]
+        else:
+            adam_params = self.params
         self.adam = _FusedAdam(adam_params, cfg)
         generator = torch.Generator(device="cpu")
         generator.manual_seed(child_seed(seed, "unit_replay"))
@@ -615,8 +644,10 @@ class OfflineDQN:
         torch._foreach_copy_(list(self._eval_net.parameters()), self.params)
         return self._eval_net
 
-    def window_targets(self, k: int) -> torch.Tensor:
+    def window_targets(self, k: int, stop: int | None = None) -> torch.Tensor:
         """TD targets (T,) of the units of timeStep ``k``, from the targets of its C-window.
+
+        With ``stop``, the targets (stop - k, T) of timeSteps k..stop-1 (one window).
 
         theta^- is fixed from one sync to the next (C timeSteps) and the units of every step are
         drawn in advance (:attr:`plan`), so the targets of a whole window are computed at its
@@ -631,21 +662,61 @@ class OfflineDQN:
             chunk = cfg.eval_chunk or len(flat)
             d = self.data
             parts = []
-            for first in range(0, len(flat), chunk):
-                u = flat[first : first + chunk]
-                image, joints = self.frames(d.next_obs_index[u])
-                parts.append(
-                    td_target(
-                        self.target_net, d.reward[u], image, joints, d.not_terminal[u], cfg.gamma
+            with _mkldnn(True):  # a batch without gradients: oneDNN is faster, as in evaluations
+                for first in range(0, len(flat), chunk):
+                    u = flat[first : first + chunk]
+                    image, joints = self.frames(d.next_obs_index[u])
+                    parts.append(
+                        td_target(
+                            self.target_net,
+                            d.reward[u],
+                            image,
+                            joints,
+                            d.not_terminal[u],
+                            cfg.gamma,
+                        )
                     )
-                )
             self._window = (start, torch.cat(parts).view(units.shape))
+        if stop is not None:
+            if not k < stop <= start + cfg.target_sync_every:
+                raise ValueError(f"timeSteps {k}..{stop - 1} are not in one C-window")
+            return self._window[1][k - start : stop - start]
         return self._window[1][k - start]
+
+    def run(self, n: int) -> None:
+        """``n`` timeSteps of Algorithm 2: the same weights and losses as ``n`` calls of step().
+
+        With the ``numba`` engine (and no Double DQN) the timeSteps of each C-window run as one
+        call of the compiled loop; otherwise :meth:`step` runs ``n`` times.
+        """
+        cfg = self.cfg
+        end = self.steps_done + n
+        if n < 0 or end > cfg.num_steps:
+            raise ValueError(
+                f"cannot run {n} timeSteps: {self.steps_done} of M = {cfg.num_steps} are done"
+            )
+        if self.unit_kernel is None or cfg.double_q:
+            for _ in range(n):
+                self.step()
+            return
+        while self.steps_done < end:
+            k = self.steps_done
+            stop = min(end, k - k % cfg.target_sync_every + cfg.target_sync_every)
+            losses = self.unit_kernel.timesteps(
+                self.adam.opt, self.plan[k:stop].numpy(), self.window_targets(k, stop).numpy()
+            )
+            self.losses[k:stop] = torch.from_numpy(losses)
+            self.steps_done = stop
+            if stop % cfg.target_sync_every == 0:  # every C steps theta^- = theta
+                self.sync_target()
 
     def _step(self) -> torch.Tensor:
         k = self.steps_done
         if k >= self.cfg.num_steps:
             raise RuntimeError(f"all M = {self.cfg.num_steps} timeSteps are done")
+        if self.unit_kernel is not None and not self.cfg.double_q:
+            self.run(1)
+            return self.losses[k].clone()
         units = self.plan[k]  # the T units randomly sampled from D_train for this step
         if self.cfg.double_q:  # the online choice a* uses this step's weights theta
             b = self.batch(units)
@@ -664,7 +735,7 @@ class OfflineDQN:
             target = self.window_targets(k)
         action = self.data.action[units]
         if self.cfg.update == "per_unit":
-            loss = self._update_per_unit(image, joints, action, target)
+            loss = self._update_per_unit(image, joints, action, target, units)
         else:
             loss = self._update(image, joints, action, target)
         self.losses[k] = loss
@@ -683,9 +754,19 @@ class OfflineDQN:
         return loss.detach()
 
     def _update_per_unit(
-        self, image: torch.Tensor, joints: torch.Tensor, action: torch.Tensor, target: torch.Tensor
+        self,
+        image: torch.Tensor,
+        joints: torch.Tensor,
+        action: torch.Tensor,
+        target: torch.Tensor,
+        units: torch.Tensor,
     ) -> torch.Tensor:
         """For t = 1..T: one gradient step on unit t, with the weights left by unit t-1."""
+        if self.unit_kernel is not None:  # the same steps, compiled (sfdqn.unit_kernel)
+            losses = self.unit_kernel.timesteps(
+                self.adam.opt, units.numpy()[None], target.numpy()[None]
+            )
+            return torch.tensor(losses[0], dtype=torch.float32)
         if self.unit_gradient is not None:  # the same steps, gradients by sfdqn.unit_update
             grad = (self.unit_gradient.flat.grad,)
             images, joints_np = image.numpy().reshape(len(target), -1), joints.numpy()
@@ -743,11 +824,11 @@ def _mkldnn(enabled: bool) -> Iterator[None]:
 
 def _resolve_engine(cfg: DQNConfig, device: torch.device) -> str:
     """The gradient engine ``cfg.engine`` asks for on ``device``."""
-    if cfg.engine == "numpy" and device.type != "cpu":
-        raise ValueError("engine='numpy' runs on the CPU only: use engine='torch' on CUDA")
+    if cfg.engine in ("numpy", "numba") and device.type != "cpu":
+        raise ValueError(f"engine={cfg.engine!r} runs on the CPU only: use engine='torch' on CUDA")
     if cfg.engine != "auto":
         return cfg.engine
-    return "numpy" if cfg.update == "per_unit" and device.type == "cpu" else "torch"
+    return "numba" if cfg.update == "per_unit" and device.type == "cpu" else "torch"
 
 
 def _resolve_backend(cfg: DQNConfig, device: torch.device) -> str:
@@ -902,8 +983,14 @@ def train(
             total=cfg.num_steps, initial=learner.steps_done, disable=not progress, desc="SFDQN"
         )
         while learner.steps_done < end:
-            learner.step()
-            k = learner.steps_done
+            first = learner.steps_done
+            # on to the next evaluation or checkpoint (the numba engine runs them in one call)
+            k = min(
+                end,
+                _next_multiple(first, cfg.eval_every),
+                _next_multiple(first, cfg.checkpoint_every),
+            )
+            learner.run(k - first)
             if k % cfg.eval_every == 0:  # every E steps: evaluate the live weights on D_test
                 result = evaluator(learner.eval_net())
                 row = k // cfg.eval_every - 1
@@ -920,7 +1007,7 @@ def train(
                 bar.set_postfix(precision=f"{result['precision']:.3f}", refresh=False)
             if k % cfg.checkpoint_every == 0 or k == end:
                 checkpoint()
-            bar.update(1)
+            bar.update(k - first)
         bar.close()
         elapsed = time.perf_counter() - started
         return TrainHistory(
@@ -953,6 +1040,11 @@ def train(
         )
     finally:
         _restore_run_settings(saved)
+
+
+def _next_multiple(k: int, every: int) -> int:
+    """The smallest multiple of ``every`` above ``k``."""
+    return (k // every + 1) * every
 
 
 def measure_step_seconds(

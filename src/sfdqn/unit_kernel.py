@@ -1,0 +1,555 @@
+"""Algorithm 2's per-unit timeSteps compiled with Numba: many gradient steps in one call.
+
+Algorithm 2 as written performs a gradient descent step for each of the T units of a timeStep
+(chapter 5). :mod:`sfdqn.unit_update` writes that step out in NumPy; at one unit its ~45 small
+NumPy calls and PyTorch's fused Adam cost more than the arithmetic (about 0.4 M multiply-adds
+for the 2-conv model). This module compiles the same step, the loss of Eq. 6 (or Huber, plus
+the CQL penalty), its gradient and the Adam update, with Numba, and runs all the timeSteps of
+a C-window (whose TD targets are fixed) in one call:
+
+- maps are stored (C, H, W) as in PyTorch, each layer's input inside a zero border of its
+  padding, so the last map is already in ``Flatten`` order and no window needs a bounds check;
+- a convolution copies its input's windows into a patch matrix (``im2col``, rows in the
+  (c, i, j) order of PyTorch's (O, C, k, k) weight, one column per output pixel) and multiplies
+  it by the weight matrix (BLAS ``sgemm`` through NumPy's ``dot``); backward, the weight
+  gradient is the output gradient times the patches, and the input gradient the weight times
+  the output gradient, added back onto the windows (``col2im``);
+- Adam is PyTorch's update (``exp_avg`` by ``lerp``, bias corrections from the step count) on
+  the optimiser's own state tensors, so checkpoints and resumes are those of ``torch.optim``.
+
+Loops may sum in any order (``fastmath`` reassociation, which lets the compiler use vector
+instructions): the gradients agree with autograd to float32 rounding
+(``tests/test_unit_kernel.py``) and a run gives the same bytes every time on one machine.
+
+The code is compiled on first use and cached beside this file (about 10 s, once).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numba
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from sfdqn.networks import IMAGE_SHAPE, NUM_JOINT_FEATURES, QNetwork, conv_specs
+from sfdqn.unit_update import FlatParameters
+
+__all__ = ["UnitKernel"]
+
+_FASTMATH = {"reassoc", "contract"}
+"""Sums in any order and fused multiply-adds, so loops vectorise; no other unsafe math."""
+
+_CACHE = os.environ.get("SFDQN_KERNEL_CACHE", "1") != "0"
+"""Cache the compiled code beside this file (``SFDQN_KERNEL_CACHE=0`` recompiles each run)."""
+
+_LOSSES = {"squared": 0, "huber": 1}
+
+# columns of the int64 table of the convolutions (one row per layer)
+(
+    _K,  # kernel
+    _S,  # stride
+    _P,  # padding
+    _CI,  # input channels, height, width (unpadded)
+    _HI,
+    _WI,
+    _CO,  # output channels, height, width
+    _HO,
+    _WO,
+    _W,  # offsets of the weight and bias in the flat parameters
+    _B,
+    _IN,  # scratch offsets: padded input map, output map, patches, output gradient
+    _OUT,
+    _COLS,
+    _DOUT,
+    _NEXT,  # the next layer's padded input map (-1 for the last layer)
+) = range(16)
+# entries of the int64 vector of the dense layers
+(
+    _F,  # image features, joint units, hidden units, actions
+    _J,
+    _H,
+    _A,
+    _WJ,  # offsets in the flat parameters
+    _BJ,
+    _W1,
+    _B1,
+    _W2,
+    _B2,
+    _MERGED,  # scratch offsets
+    _JOINTS,
+    _Z1,
+    _Q,
+    _DQ,
+    _D1,
+    _DMERGED,
+    _DCOLS,
+    _DPAD,
+) = range(19)
+
+_JIT = {"cache": _CACHE, "fastmath": _FASTMATH, "error_model": "numpy"}
+"""``error_model='numpy'``: no division-by-zero checks, which would stop vectorisation."""
+
+
+@numba.njit(**_JIT)
+def _im2col(x, ci, hp, wp, k, st, ho, wo, cols):  # type: ignore[no-untyped-def]
+    """cols[(c, i, j), (oy, ox)] = x[c, oy st + i, ox st + j] of the padded (ci, hp, wp) map."""
+    nl = ho * wo
+    for c in range(ci):
+        for i in range(k):
+            for j in range(k):
+                row = ((c * k + i) * k + j) * nl
+                for oy in range(ho):
+                    dst = row + oy * wo
+                    src = (c * hp + oy * st + i) * wp + j
+                    if st == 1:
+                        for ox in range(wo):
+                            cols[dst + ox] = x[src + ox]
+                    else:
+                        for ox in range(wo):
+                            cols[dst + ox] = x[src + ox * st]
+
+
+@numba.njit(**_JIT)
+def _col2im(d_cols, ci, hp, wp, k, st, ho, wo, d_x):  # type: ignore[no-untyped-def]
+    """The adjoint of :func:`_im2col`: d_x[c, y, x] (padded) = the sum over its windows."""
+    nl = ho * wo
+    d_x[: ci * hp * wp] = np.float32(0.0)
+    for c in range(ci):
+        for i in range(k):
+            for j in range(k):
+                row = ((c * k + i) * k + j) * nl
+                for oy in range(ho):
+                    src = row + oy * wo
+                    dst = (c * hp + oy * st + i) * wp + j
+                    if st == 1:
+                        for ox in range(wo):
+                            d_x[dst + ox] += d_cols[src + ox]
+                    else:
+                        for ox in range(wo):
+                            d_x[dst + ox * st] += d_cols[src + ox]
+
+
+@numba.njit(**_JIT)
+def _forward(theta, conv, dense, s):  # type: ignore[no-untyped-def]
+    """Q(s, .) of the inputs already in the scratch buffer ``s``; every activation stays in s."""
+    zero = np.float32(0.0)
+    for n in range(conv.shape[0]):
+        k, st, p = conv[n, _K], conv[n, _S], conv[n, _P]
+        ci, hi, wi = conv[n, _CI], conv[n, _HI], conv[n, _WI]
+        co, ho, wo = conv[n, _CO], conv[n, _HO], conv[n, _WO]
+        hp, wp = hi + 2 * p, wi + 2 * p
+        nq, nl = ci * k * k, ho * wo
+        cols = s[conv[n, _COLS] : conv[n, _COLS] + nq * nl]
+        _im2col(s[conv[n, _IN] : conv[n, _IN] + ci * hp * wp], ci, hp, wp, k, st, ho, wo, cols)
+        w = theta[conv[n, _W] : conv[n, _W] + co * nq].reshape((co, nq))
+        out = s[conv[n, _OUT] : conv[n, _OUT] + co * nl].reshape((co, nl))
+        np.dot(w, cols.reshape((nq, nl)), out)  # out[o, :] = sum_q w[o, q] cols[q, :]
+        nxt = conv[n, _NEXT]
+        pn = conv[n + 1, _P] if nxt >= 0 else 0
+        hn, wn = ho + 2 * pn, wo + 2 * pn
+        for o in range(co):  # bias, ReLU, and a copy into the next layer's padded input
+            bias = theta[conv[n, _B] + o]
+            for oy in range(ho):
+                for ox in range(wo):
+                    v = out[o, oy * wo + ox] + bias
+                    v = v if v > zero else zero
+                    out[o, oy * wo + ox] = v
+                    if nxt >= 0:
+                        s[nxt + (o * hn + oy + pn) * wn + ox + pn] = v
+    nf, nj, nh, na = dense[_F], dense[_J], dense[_H], dense[_A]
+    nm = nf + nj
+    merged = s[dense[_MERGED] : dense[_MERGED] + nm]
+    joints = s[dense[_JOINTS] : dense[_JOINTS] + NUM_JOINT_FEATURES]
+    wj = theta[dense[_WJ] : dense[_WJ] + nj * NUM_JOINT_FEATURES]
+    for u in range(nj):  # the joint branch, after the image features
+        acc = theta[dense[_BJ] + u]
+        for i in range(NUM_JOINT_FEATURES):
+            acc += wj[u * NUM_JOINT_FEATURES + i] * joints[i]
+        merged[nf + u] = acc if acc > zero else zero
+    z1 = s[dense[_Z1] : dense[_Z1] + nh]
+    np.dot(theta[dense[_W1] : dense[_W1] + nh * nm].reshape((nh, nm)), merged, z1)
+    for h in range(nh):
+        v = z1[h] + theta[dense[_B1] + h]
+        z1[h] = v if v > zero else zero
+    w2 = theta[dense[_W2] : dense[_W2] + na * nh]
+    q_values = s[dense[_Q] : dense[_Q] + na]
+    for a in range(na):
+        acc = theta[dense[_B2] + a]
+        for h in range(nh):
+            acc += w2[a * nh + h] * z1[h]
+        q_values[a] = acc
+
+
+@numba.njit(**_JIT)
+def _loss_gradient(theta, grad, conv, dense, s, action, target, loss_kind, delta, alpha):  # type: ignore[no-untyped-def]
+    """The unit's loss; its gradient is written into ``grad`` (inputs already in ``s``)."""
+    f32 = np.float32
+    zero = f32(0.0)
+    _forward(theta, conv, dense, s)
+    nf, nj, nh, na = dense[_F], dense[_J], dense[_H], dense[_A]
+    nm = nf + nj
+    q_values = s[dense[_Q] : dense[_Q] + na]
+    dq = s[dense[_DQ] : dense[_DQ] + na]
+    err = float(q_values[action]) - target
+    dq[:] = zero
+    if loss_kind == 0:  # Eq. 6: the squared TD error
+        loss = err * err
+        dq[action] = f32(2.0 * err)
+    elif abs(err) < delta:  # Huber, quadratic part
+        loss = 0.5 * err * err / delta
+        dq[action] = f32(err / delta)
+    else:
+        loss = abs(err) - 0.5 * delta
+        dq[action] = f32(1.0) if err > 0 else f32(-1.0)
+    if alpha > 0.0:  # CQL: alpha * (logsumexp_a Q(s, a) - Q(s, a_data))
+        top = q_values[0]
+        for a in range(1, na):
+            top = max(top, q_values[a])
+        total = 0.0
+        for a in range(na):
+            total += math.exp(float(q_values[a] - top))
+        loss += alpha * (float(top) + math.log(total) - float(q_values[action]))
+        for a in range(na):
+            dq[a] += f32(alpha * math.exp(float(q_values[a] - top)) / total)
+        dq[action] -= f32(alpha)
+    # the dense layers
+    merged = s[dense[_MERGED] : dense[_MERGED] + nm]
+    z1 = s[dense[_Z1] : dense[_Z1] + nh]
+    w2 = theta[dense[_W2] : dense[_W2] + na * nh]
+    g_w2 = grad[dense[_W2] : dense[_W2] + na * nh]
+    d1 = s[dense[_D1] : dense[_D1] + nh]
+    d1[:] = zero
+    for a in range(na):
+        grad[dense[_B2] + a] = dq[a]
+        for h in range(nh):
+            g_w2[a * nh + h] = dq[a] * z1[h]
+            d1[h] += dq[a] * w2[a * nh + h]
+    for h in range(nh):  # through the ReLU
+        if z1[h] <= zero:
+            d1[h] = zero
+        grad[dense[_B1] + h] = d1[h]
+    g_w1 = grad[dense[_W1] : dense[_W1] + nh * nm]
+    for h in range(nh):  # the outer product d1 merged^T
+        dh = d1[h]
+        for m in range(nm):
+            g_w1[h * nm + m] = dh * merged[m]
+    d_merged = s[dense[_DMERGED] : dense[_DMERGED] + nm]
+    np.dot(d1, theta[dense[_W1] : dense[_W1] + nh * nm].reshape((nh, nm)), d_merged)
+    joints = s[dense[_JOINTS] : dense[_JOINTS] + NUM_JOINT_FEATURES]
+    g_wj = grad[dense[_WJ] : dense[_WJ] + nj * NUM_JOINT_FEATURES]
+    for u in range(nj):
+        du = d_merged[nf + u] if merged[nf + u] > zero else zero
+        grad[dense[_BJ] + u] = du
+        for i in range(NUM_JOINT_FEATURES):
+            g_wj[u * NUM_JOINT_FEATURES + i] = du * joints[i]
+    # the convolutions, last to first; d_merged[:nf] is the last map's gradient
+    for n in range(conv.shape[0] - 1, -1, -1):
+        k, st, p = conv[n, _K], conv[n, _S], conv[n, _P]
+        ci, hi, wi = conv[n, _CI], conv[n, _HI], conv[n, _WI]
+        co, ho, wo = conv[n, _CO], conv[n, _HO], conv[n, _WO]
+        hp, wp = hi + 2 * p, wi + 2 * p
+        nq, nl = ci * k * k, ho * wo
+        out = s[conv[n, _OUT] : conv[n, _OUT] + co * nl]
+        d_out = s[conv[n, _DOUT] : conv[n, _DOUT] + co * nl]
+        for i in range(co * nl):  # through the ReLU
+            if out[i] <= zero:
+                d_out[i] = zero
+        d_mat = d_out.reshape((co, nl))
+        cols = s[conv[n, _COLS] : conv[n, _COLS] + nq * nl].reshape((nq, nl))
+        g_w = grad[conv[n, _W] : conv[n, _W] + co * nq].reshape((co, nq))
+        np.dot(d_mat, cols.T, g_w)  # g_w[o, q] = sum_px d_out[o, px] cols[q, px]
+        for o in range(co):
+            bias = zero
+            for px in range(nl):
+                bias += d_mat[o, px]
+            grad[conv[n, _B] + o] = bias
+        if n == 0:
+            break
+        # the input gradient: d_cols = w^T d_out, added back onto the windows, then unpadded
+        w = theta[conv[n, _W] : conv[n, _W] + co * nq].reshape((co, nq))
+        d_cols = s[dense[_DCOLS] : dense[_DCOLS] + nq * nl]
+        np.dot(w.T, d_mat, d_cols.reshape((nq, nl)))
+        d_pad = s[dense[_DPAD] : dense[_DPAD] + ci * hp * wp]
+        _col2im(d_cols, ci, hp, wp, k, st, ho, wo, d_pad)
+        d_in = s[conv[n - 1, _DOUT] : conv[n - 1, _DOUT] + ci * hi * wi]
+        for c in range(ci):
+            for y in range(hi):
+                for x in range(wi):
+                    d_in[(c * hi + y) * wi + x] = d_pad[(c * hp + y + p) * wp + x + p]
+    return loss
+
+
+@numba.njit(**_JIT)
+def _load_inputs(conv, dense, s, image, joints, norm, scale):  # type: ignore[no-untyped-def]
+    """The scaling of OfflineDQN.frames and QNetwork.q_values, into the scratch buffer.
+
+    ``norm`` holds the mean image, the joint means and the joint gains; ``scale`` the image
+    scale, the image gain and the joint scale (identities where a step is off). The image goes
+    inside the first layer's zero border.
+    """
+    mean, joint_mean, joint_gain = norm
+    image_scale, image_gain, joint_scale = scale[0], scale[1], scale[2]
+    hi, wi, p = conv[0, _HI], conv[0, _WI], conv[0, _P]
+    wp = wi + 2 * p
+    x = s[conv[0, _IN] :]
+    for y in range(hi):
+        for i in range(wi):
+            v = (np.float32(image[y * wi + i]) * image_scale - mean[y * wi + i]) * image_gain
+            x[(y + p) * wp + i + p] = v
+    j = s[dense[_JOINTS] : dense[_JOINTS] + NUM_JOINT_FEATURES]
+    for i in range(NUM_JOINT_FEATURES):
+        j[i] = (joints[i] * joint_scale - joint_mean[i]) * joint_gain[i]
+
+
+@numba.njit(**_JIT)
+def _adam(theta, grad, exp_avg, exp_avg_sq, step, lr, beta1, beta2, eps):  # type: ignore[no-untyped-def]
+    """One step of PyTorch's Adam (no weight decay, no amsgrad) on the flat parameters."""
+    step[0] += 1.0
+    n = float(step[0])
+    step_size = np.float32(lr / (1.0 - beta1**n))
+    inv_c2 = np.float32(1.0 / math.sqrt(1.0 - beta2**n))  # 1 / sqrt(bias correction 2)
+    one_minus_beta1 = np.float32(1.0 - beta1)
+    b2, one_minus_beta2 = np.float32(beta2), np.float32(1.0 - beta2)
+    e = np.float32(eps)
+    for i in range(theta.size):
+        g = grad[i]
+        m = exp_avg[i] + one_minus_beta1 * (g - exp_avg[i])
+        v = b2 * exp_avg_sq[i] + one_minus_beta2 * g * g
+        exp_avg[i] = m
+        exp_avg_sq[i] = v
+        theta[i] -= step_size * m / (np.sqrt(v) * inv_c2 + e)
+
+
+@numba.njit(**_JIT)
+def _timesteps(  # type: ignore[no-untyped-def]
+    params, adam, layout, data, units, targets, losses, norm, scale, hyper, loss_kind
+):
+    """Algorithm 2's inner loop for the timeSteps of ``units`` (n, T) and ``targets`` (n, T).
+
+    For each timeStep, for t = 1..T: the loss of unit t, its gradient and one Adam step, with
+    the weights left by unit t-1. ``losses[k]`` is the mean loss of the k-th timeStep's units.
+    """
+    theta, grad = params
+    exp_avg, exp_avg_sq, step = adam
+    conv, dense, s = layout
+    images, joints, obs_index, action = data
+    lr, beta1, beta2, eps, delta, alpha = hyper[0], hyper[1], hyper[2], hyper[3], hyper[4], hyper[5]
+    n, t_units = units.shape
+    for k in range(n):
+        total = 0.0
+        for t in range(t_units):
+            unit = units[k, t]
+            frame = obs_index[unit]
+            _load_inputs(conv, dense, s, images[frame], joints[frame], norm, scale)
+            total += _loss_gradient(
+                theta, grad, conv, dense, s, action[unit], targets[k, t], loss_kind, delta, alpha
+            )
+            _adam(theta, grad, exp_avg, exp_avg_sq, step, lr, beta1, beta2, eps)
+        losses[k] = total / t_units
+
+
+@numba.njit(**_JIT)
+def _unit_gradient(  # type: ignore[no-untyped-def]
+    params, layout, image, joints, action, target, norm, scale, loss_kind, delta, alpha
+):
+    theta, grad = params
+    conv, dense, s = layout
+    _load_inputs(conv, dense, s, image, joints, norm, scale)
+    return _loss_gradient(theta, grad, conv, dense, s, action, target, loss_kind, delta, alpha)
+
+
+class UnitKernel:
+    """The compiled per-unit steps of Algorithm 2 for one :class:`QNetwork`.
+
+    The network's parameters become views of one flat buffer (:class:`FlatParameters`), which
+    the kernel updates in place, so evaluation, target syncs and checkpoints see every step.
+    """
+
+    def __init__(
+        self,
+        net: QNetwork,
+        *,
+        loss: str = "squared",
+        huber_delta: float = 1.0,
+        cql_alpha: float = 0.0,
+    ) -> None:
+        if loss not in _LOSSES:
+            raise ValueError(f"unknown loss {loss!r}: choose squared or huber")
+        self.flat = FlatParameters(net)
+        self.loss_kind = _LOSSES[loss]
+        self.huber_delta, self.cql_alpha = float(huber_delta), float(cql_alpha)
+        sizes = [p.numel() for p in net.parameters()]
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        specs = conv_specs(net.cfg.model)
+        top = 0  # the scratch buffer, allocated in order
+
+        def take(size: int) -> int:
+            nonlocal top
+            top += size
+            return top - size
+
+        height, width, channels = *IMAGE_SHAPE, 1
+        rows: list[list[int]] = []
+        in_at = take(channels * (height + 2 * specs[0].padding) * (width + 2 * specs[0].padding))
+        max_cols = max_pad = 1
+        for n, spec in enumerate(specs):
+            k, st, p = spec.kernel, spec.stride, spec.padding
+            h_out, w_out = (height + 2 * p - k) // st + 1, (width + 2 * p - k) // st + 1
+            size = spec.out_channels * h_out * w_out
+            nq = channels * k * k
+            max_cols = max(max_cols, nq * h_out * w_out)
+            max_pad = max(max_pad, channels * (height + 2 * p) * (width + 2 * p))
+            rows.append(
+                [
+                    *(k, st, p, channels, height, width, spec.out_channels, h_out, w_out),
+                    *(int(offsets[2 * n]), int(offsets[2 * n + 1])),
+                    *(in_at, take(size), take(h_out * w_out * nq), take(size), -1),
+                ]
+            )
+            height, width, channels = h_out, w_out, spec.out_channels
+            if n + 1 < len(specs):  # the next layer's padded input
+                q = specs[n + 1].padding
+                in_at = take(channels * (height + 2 * q) * (width + 2 * q))
+                rows[-1][_NEXT] = in_at
+        nf = height * width * channels
+        nj, nh = net.cfg.joint_units, net.cfg.hidden_units
+        merged_at, dmerged_at = take(nf + nj), take(nf + nj)
+        rows[-1][_OUT], rows[-1][_DOUT] = merged_at, dmerged_at  # the last map is in merged
+        base = 2 * len(specs)
+        self.conv = np.array(rows, dtype=np.int64)
+        self.dense = np.array(
+            [
+                *(nf, nj, nh, 9),
+                *(int(offsets[base + i]) for i in range(6)),
+                *(merged_at, take(NUM_JOINT_FEATURES), take(nh), take(9), take(9), take(nh)),
+                *(dmerged_at, take(max_cols), take(max_pad)),
+            ],
+            dtype=np.int64,
+        )
+        self.scratch = np.zeros(top, dtype=np.float32)
+        # the input standardisation of QNetwork.q_values (identities where it is off)
+        cfg = net.cfg
+        mean = net.image_mean.detach().numpy().reshape(-1).astype(np.float32)
+        on = cfg.standardize_inputs
+        gain = net.joint_gain.detach().numpy().astype(np.float32)
+        self.norm = (
+            mean if cfg.center_images else np.zeros_like(mean),
+            net.joint_mean.detach().numpy().astype(np.float32) * np.float32(on),
+            gain if on else np.ones_like(gain),
+        )
+        self.image_gain = float(net.image_gain.item()) if on else 1.0
+        self.image_scale, self.joint_scale = cfg.image_scale, cfg.joint_scale
+        self.data: (
+            tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.int64], NDArray[np.int64]]
+            | None
+        ) = None
+
+    @property
+    def layout(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float32]]:
+        """The convolution table, the dense vector and the scratch buffer."""
+        return self.conv, self.dense, self.scratch
+
+    def set_data(
+        self,
+        images: NDArray[np.uint8],
+        joints: NDArray[np.float32],
+        obs_index: NDArray[np.int64],
+        action: NDArray[np.int64],
+    ) -> None:
+        """D_train as :class:`~sfdqn.dqn.DataTensors` holds it (NumPy views, not copies).
+
+        Args:
+            images: uint8 frames (F, 48, 64).
+            joints: float32 joint features of the frames (F, 10).
+            obs_index: The frame of each unit's state s (N,).
+            action: Each unit's action (N,).
+        """
+        if images.dtype != np.uint8 or images.ndim != 3 or images.shape[1:] != IMAGE_SHAPE:
+            raise ValueError(f"images must be uint8 (F, 48, 64), got {images.dtype} {images.shape}")
+        if joints.dtype != np.float32 or joints.shape != (len(images), 10):
+            raise ValueError(f"joints must be float32 ({len(images)}, 10), got {joints.shape}")
+        if obs_index.dtype != np.int64 or action.dtype != np.int64:
+            raise ValueError("obs_index and action must be int64")
+        if obs_index.shape != action.shape or obs_index.ndim != 1:
+            raise ValueError("obs_index and action must be 1-d arrays of the same length")
+        if len(obs_index) and (obs_index.min() < 0 or obs_index.max() >= len(images)):
+            raise ValueError("obs_index points outside the frames")
+        self.data = (images.reshape(len(images), -1), joints, obs_index, action)
+
+    def gradient(
+        self, image: NDArray[np.float32], joints: NDArray[np.float32], action: int, target: float
+    ) -> float:
+        """The loss of one unit; its gradient is left in ``self.flat.grad_np``.
+
+        ``image``: the scaled 48 x 64 frame (as :meth:`QNetwork.prepare` gives), flattened;
+        ``joints``: its 10 joint features, scaled.
+        """
+        return float(
+            _unit_gradient(
+                (self.flat.theta, self.flat.grad_np),
+                self.layout,
+                np.ascontiguousarray(image, dtype=np.float32).reshape(-1),
+                np.ascontiguousarray(joints, dtype=np.float32),
+                int(action),
+                float(target),
+                self.norm,
+                np.array([1.0, self.image_gain, 1.0], dtype=np.float32),
+                self.loss_kind,
+                self.huber_delta,
+                self.cql_alpha,
+            )
+        )
+
+    def timesteps(
+        self, adam: torch.optim.Adam, units: NDArray[np.int64], targets: NDArray[np.float32]
+    ) -> NDArray[np.float64]:
+        """Run the timeSteps whose sampled units are the rows of ``units`` (n, T).
+
+        For each timeStep, for t = 1..T: a gradient step on unit t (its TD target
+        ``targets[k, t]``) with ``adam``'s settings and state; ``adam`` must hold :attr:`flat`'s
+        parameter alone. Returns the mean loss of each timeStep, the loss of each unit computed
+        with the weights left by the unit before it.
+        """
+        if self.data is None:
+            raise RuntimeError("call set_data first")
+        if units.ndim != 2 or targets.shape != units.shape:
+            raise ValueError(f"units {units.shape} and targets {targets.shape} must be (n, T)")
+        group = adam.param_groups[0]
+        params = group["params"]
+        if len(adam.param_groups) != 1 or len(params) != 1 or params[0] is not self.flat.flat:
+            raise ValueError("adam must hold one parameter: this kernel's flat.flat")
+        if group["weight_decay"] or group["amsgrad"] or group["maximize"]:
+            raise ValueError("the compiled Adam has no weight decay, amsgrad or maximize")
+        state = adam.state[self.flat.flat]
+        if not state:  # what torch's Adam sets up on its first step
+            state["step"] = torch.zeros((), dtype=torch.float32)
+            state["exp_avg"] = torch.zeros_like(self.flat.flat)
+            state["exp_avg_sq"] = torch.zeros_like(self.flat.flat)
+        if state["step"].dtype != torch.float32 or state["step"].ndim != 0:
+            raise ValueError("adam's step must be a 0-d float32 tensor (torch's fused Adam)")
+        beta1, beta2 = group["betas"]
+        hyper = np.array(
+            [group["lr"], beta1, beta2, group["eps"], self.huber_delta, self.cql_alpha]
+        )
+        losses = np.empty(len(units), dtype=np.float64)
+        _timesteps(
+            (self.flat.theta, self.flat.grad_np),
+            (
+                state["exp_avg"].numpy(),
+                state["exp_avg_sq"].numpy(),
+                state["step"].numpy().reshape(1),
+            ),
+            self.layout,
+            self.data,
+            np.ascontiguousarray(units, dtype=np.int64),
+            np.ascontiguousarray(targets, dtype=np.float64),
+            losses,
+            self.norm,
+            np.array([self.image_scale, self.image_gain, self.joint_scale], dtype=np.float32),
+            hyper,
+            self.loss_kind,
+        )
+        return losses
