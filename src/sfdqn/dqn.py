@@ -874,11 +874,16 @@ def load_checkpoint(path: str | os.PathLike[str], device: str = "cpu") -> dict[s
 
 
 def _fingerprint(
-    train_ds: OfflineDataset, test_ds: OfflineDataset, cfg: DQNConfig, seed: int
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    cfg: DQNConfig,
+    seed: int,
+    engine: str,
 ) -> str:
     return json.dumps(
         {
             "config": cfg.to_dict(),
+            "engine": engine,  # what "auto" resolved to: engines differ in the low digits
             "seed": seed,
             "train": train_ds.checksum(),
             "test": test_ds.checksum(),
@@ -940,7 +945,7 @@ def train(
             "action_counts": torch.zeros((num_evals, 9), dtype=torch.int64),
         }
         best = {"step": 0, "precision": -1.0, "state": _cpu_state(learner.q_net.state_dict())}
-        fingerprint = _fingerprint(dataset_train, dataset_test, cfg, seed)
+        fingerprint = _fingerprint(dataset_train, dataset_test, cfg, seed, learner.engine)
         path = None if checkpoint_path is None else Path(checkpoint_path)
         resumed_from = 0
         if path is not None and resume and path.exists():
@@ -1065,11 +1070,9 @@ def measure_step_seconds(
     saved = _apply_run_settings(cfg)
     try:
         learner = OfflineDQN(dataset_train, cfg, seed=seed, device=device)
-        for _ in range(warmup):
-            learner.step()
+        learner.run(warmup)
         start = time.perf_counter()
-        for _ in range(steps):
-            learner.step()
+        learner.run(steps)  # as train() runs them (the numba engine: in one call)
         if learner.device.type == "cuda":
             torch.cuda.synchronize()
         return (time.perf_counter() - start) / steps

@@ -329,11 +329,15 @@ def _load_record(store: Store, name: str, key: str) -> TrainRecord | None:
 def _training_key(
     dqn: DQNConfig, seed: int, train_ds: OfflineDataset, test_ds: OfflineDataset
 ) -> str:
+    import torch
+
+    from sfdqn.dqn import _resolve_engine
     from sfdqn.networks import conv_specs
 
     return fingerprint(
         {
             "dqn": dqn.to_dict(),
+            "engine": _resolve_engine(dqn, torch.device("cpu")),  # what "auto" runs
             "convs": [asdict(spec) for spec in conv_specs(dqn.network.model)],
             "seed": seed,
             "train": train_ds.checksum(),
@@ -393,12 +397,23 @@ def _train_job(job: tuple) -> str:
     return name
 
 
+_STEP_MS = {  # ms per timeStep and per evaluation, measured by benchmarks/bench_train.py
+    ("shallow", "per_unit"): 0.7,
+    ("shallow", "minibatch"): 1.3,
+    ("deep", "per_unit"): 3.2,
+    ("deep", "minibatch"): 4.6,
+}
+_EVAL_MS = {"shallow": 26.0, "deep": 81.0}
+
+
 def _relative_cost(dqn: DQNConfig) -> float:
     """Rough CPU cost of a run, only to start the longest runs first (scheduling, not results)."""
     model = dqn.network.model
-    weight = 8.0 if model.endswith("_literal") else (2.5 if model.startswith("deep") else 1.0)
-    updates = dqn.units_per_step if dqn.update == "per_unit" else 1.5
-    return dqn.num_steps * updates * weight
+    family = "deep" if model.startswith("deep") else "shallow"
+    per_step = _STEP_MS[family, dqn.update] * dqn.units_per_step / 10
+    if model.endswith("_literal"):  # millions of dense weights: tens of ms a step
+        per_step *= 6.0
+    return dqn.num_steps * per_step + dqn.num_steps // dqn.eval_every * _EVAL_MS[family]
 
 
 def run_pool(
