@@ -355,6 +355,7 @@ def _timesteps(  # type: ignore[no-untyped-def]
 def _unit_gradient(  # type: ignore[no-untyped-def]
     params, layout, image, joints, action, target, norm, scale, loss_kind, delta, alpha
 ):
+    """The loss of one unit and its gradient in ``params[1]`` (no Adam step)."""
     theta, grad = params
     conv, dense, s = layout
     _load_inputs(conv, dense, s, image, joints, norm, scale)
