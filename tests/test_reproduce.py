@@ -59,6 +59,20 @@ def test_dataset_stage_reuses_and_replaces_damaged_files(cfg, tmp_path):
     assert get_dataset(cfg, store, progress=False).checksum() == ds.checksum()
 
 
+def test_a_dataset_of_another_collection_is_collected_again(cfg, tmp_path, monkeypatch):
+    """The stored dataset's key covers the collection settings (streams change the data)."""
+    from sfdqn import behaviour
+
+    store = Store(tmp_path)
+    two = get_dataset(cfg, store, progress=False)
+    assert two.meta["collect_cfg"]["streams"] == 2
+    original = behaviour.CollectConfig
+    monkeypatch.setattr(behaviour, "CollectConfig", lambda: original(streams=1))
+    one = get_dataset(cfg, store, progress=False)
+    assert one.meta["collect_cfg"]["streams"] == 1
+    assert one.checksum() != two.checksum()
+
+
 def test_parallel_runs_equal_serial_runs(cfg, tmp_path):
     ds = get_dataset(cfg, Store(tmp_path / "d"), progress=False)
     train, test = get_split(cfg, ds)

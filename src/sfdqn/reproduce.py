@@ -208,8 +208,17 @@ def _json_default(obj: Any) -> Any:
 
 
 # --------------------------------------------------------------------------------- stages
-def _dataset_key(num_units: int, seed: int, env: EnvConfig) -> str:
-    return fingerprint({"num_units": num_units, "seed": seed, "env": asdict(env), "v": 1})
+def _dataset_key(num_units: int, seed: int, env: EnvConfig, collect_cfg: Any) -> str:
+    """What a stored dataset must have been collected with to be reused."""
+    return fingerprint(
+        {
+            "num_units": num_units,
+            "seed": seed,
+            "env": asdict(env),
+            "collect": asdict(collect_cfg),  # episode ends, streams: they change the data
+            "v": 2,
+        }
+    )
 
 
 def get_dataset(
@@ -221,10 +230,11 @@ def get_dataset(
     progress: bool = True,
 ) -> OfflineDataset:
     """The offline dataset of Algorithm 1: loaded if valid and current, else collected and saved."""
-    from sfdqn.behaviour import collect
+    from sfdqn.behaviour import CollectConfig, collect
 
     env = cfg.env if env is None else env
-    key = _dataset_key(cfg.dataset.num_units, cfg.data_seed, env)
+    collect_cfg = CollectConfig()
+    key = _dataset_key(cfg.dataset.num_units, cfg.data_seed, env, collect_cfg)
     path = store.path(f"{name}.npz")
     if path.is_file():
         try:
@@ -233,7 +243,9 @@ def get_dataset(
                 return ds
         except ValueError:
             pass  # damaged or older: collect again
-    ds = collect(cfg.dataset.num_units, seed=cfg.data_seed, env_cfg=env, progress=progress)
+    ds = collect(
+        cfg.dataset.num_units, seed=cfg.data_seed, env_cfg=env, cfg=collect_cfg, progress=progress
+    )
     ds = replace(ds, meta={**ds.meta, "fingerprint": key})
     path.parent.mkdir(parents=True, exist_ok=True)
     ds.save(path)
