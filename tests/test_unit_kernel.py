@@ -140,13 +140,29 @@ def test_bad_inputs_are_refused():
         kernel.set_data(images, joints.astype(np.float64), index, index)
     with pytest.raises(ValueError, match="outside"):
         kernel.set_data(images, joints, np.array([0, 4]), index)
+    with pytest.raises(ValueError, match="actions"):
+        kernel.set_data(images, joints, index, np.array([0, 9]))
+    with pytest.raises(ValueError, match="joint features"):
+        kernel.gradient(np.zeros(100, np.float32), np.zeros(10, np.float32), 0, 0.0)
+    with pytest.raises(ValueError, match="joint features"):
+        kernel.gradient(np.zeros(3072, np.float32), np.zeros(3, np.float32), 0, 0.0)
+    with pytest.raises(ValueError, match="action"):
+        kernel.gradient(np.zeros(3072, np.float32), np.zeros(10, np.float32), 9, 0.0)
     kernel.set_data(images, joints, index, index)
     adam = torch.optim.Adam([kernel.flat.flat])
+    with pytest.raises(ValueError, match="units must be in"):
+        kernel.timesteps(adam, np.array([[0, 2]]), np.zeros((1, 2)))
+    with pytest.raises(ValueError, match="units must be in"):
+        kernel.timesteps(adam, np.array([[-1, 0]]), np.zeros((1, 2)))
     with pytest.raises(ValueError, match=r"\(n, T\)"):
         kernel.timesteps(adam, index[None], np.zeros((1, 3)))
-    losses = kernel.timesteps(adam, index[None], np.zeros((1, 2)))  # Adam's state starts at 0
+    units = np.array([[0, 1]])
+    losses = kernel.timesteps(adam, units, np.zeros((1, 2)))  # Adam's state starts at 0
     assert losses.shape == (1,)
     assert adam.state[kernel.flat.flat]["step"].item() == 2.0
+    adam.state[kernel.flat.flat]["exp_avg"] = torch.zeros(3)
+    with pytest.raises(ValueError, match="exp_avg"):
+        kernel.timesteps(adam, units, np.zeros((1, 2)))
     with pytest.raises(ValueError, match="one parameter"):
         kernel.timesteps(
             torch.optim.Adam(build_q_net("shallow").parameters()), index[None], np.zeros((1, 2))

@@ -117,7 +117,8 @@ class DQNConfig:
         adam_beta1: Adam's first-moment decay. Assumption: torch's default 0.9.
         adam_beta2: Adam's second-moment decay. Assumption: torch's default 0.999.
         adam_eps: Adam's epsilon. Assumption: torch's default 1e-8.
-        num_threads: Torch intra-op threads for the run; ``None`` keeps the process setting.
+        num_threads: Torch intra-op threads for the run, and the cap on the BLAS threads the
+            ``numba`` engine's products use; ``None`` keeps the process settings.
             Assumption: 1. The networks are small and batches tiny: a second thread costs
             more in synchronisation than it saves (measured in ``benchmarks/bench_train.py``),
             and it leaves a core for other work. Results depend on the thread count in the low
@@ -134,17 +135,18 @@ class DQNConfig:
             interleaved A/B runs: at batches of 1-10 oneDNN's per-call overhead dominates and
             native kernels made per-unit steps 1.3-1.5x and shallow minibatch steps 1.2-1.5x
             faster, while oneDNN in channels-last made deep minibatch steps 1.25x faster.
-            Evaluations always use oneDNN on a contiguous copy of the weights.
+            Evaluations and the TD targets of a C-window (batches without gradients) always use
+            oneDNN, evaluations on a contiguous copy of the weights.
         engine: How a ``per_unit`` update computes its gradient (speed only: the algorithm and
             the loss are the same, the low digits of the weights differ). ``torch``: autograd.
             ``numpy``: the forward and backward pass written out for one unit
             (:mod:`sfdqn.unit_update`), with PyTorch's fused Adam on the flat parameters.
             ``numba``: the same step and Adam compiled, all the timeSteps of a C-window in one
             call (:mod:`sfdqn.unit_kernel`). ``auto``: ``numba`` for ``per_unit`` updates on
-            the CPU, ``torch`` otherwise. Measured on this 2-core CPU in one run
-            (``benchmarks/bench_train.py``): per-unit timeSteps of the 2-conv model in 1.0 ms
-            (``numba``), 4.0-4.7 ms (``numpy``) and ~30 ms (a plain autograd loop); of the
-            10-conv model in 4.8 ms and 7.3-8.2 ms.
+            the CPU, ``torch`` otherwise. Measured on this 2-core CPU, the two engines in one
+            process (benchmarks README): per-unit timeSteps of the 2-conv model in 1.0 ms
+            (``numba``) against 4.0-4.7 ms (``numpy``), of the 10-conv model in 4.8 ms against
+            7.3-8.2 ms; a plain autograd loop takes 18-30 ms and 44-71 ms.
         flush_denormal: ``torch.set_flush_denormal(True)`` for the run (DESIGN.md: denormals in
             Adam's moments slow the CPU 2.6x; the loss is unchanged to 7 digits).
         network: The Q-network (Fig. 4).
@@ -989,7 +991,7 @@ def train(
         )
         while learner.steps_done < end:
             first = learner.steps_done
-            # on to the next evaluation or checkpoint (the numba engine runs them in one call)
+            # on to the next evaluation or checkpoint (the numba engine: one call per C-window)
             k = min(
                 end,
                 _next_multiple(first, cfg.eval_every),
@@ -1080,20 +1082,30 @@ def measure_step_seconds(
         _restore_run_settings(saved)
 
 
-def _apply_run_settings(cfg: DQNConfig) -> tuple[int, bool]:
-    """Set the run's thread count and denormal flushing; return what to restore."""
-    saved = (torch.get_num_threads(), _flushes_denormals())
+def _apply_run_settings(cfg: DQNConfig) -> tuple[int, bool, Any]:
+    """Set the run's thread counts and denormal flushing; return what to restore.
+
+    ``num_threads`` caps torch's threads and those of the BLAS libraries loaded in the process
+    (the compiled engine's matrix products call SciPy's OpenBLAS, loaded here first).
+    """
+    import scipy.linalg.cython_blas  # noqa: F401  (the BLAS sfdqn.unit_kernel calls)
+    from threadpoolctl import threadpool_limits
+
+    saved = (torch.get_num_threads(), _flushes_denormals(), None)
     if cfg.num_threads is not None:
         torch.set_num_threads(cfg.num_threads)
+        saved = (*saved[:2], threadpool_limits(limits=cfg.num_threads, user_api="blas"))
     if cfg.flush_denormal:
         torch.set_flush_denormal(True)
     return saved
 
 
-def _restore_run_settings(saved: tuple[int, bool]) -> None:
-    """Undo :func:`_apply_run_settings` (both settings are process-wide; numpy sees the flag)."""
+def _restore_run_settings(saved: tuple[int, bool, Any]) -> None:
+    """Undo :func:`_apply_run_settings` (the settings are process-wide; numpy sees the flag)."""
     torch.set_num_threads(saved[0])
     torch.set_flush_denormal(saved[1])
+    if saved[2] is not None:
+        saved[2].restore_original_limits()
 
 
 def _flushes_denormals() -> bool:

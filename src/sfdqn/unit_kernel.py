@@ -2,10 +2,10 @@
 
 Algorithm 2 as written performs a gradient descent step for each of the T units of a timeStep
 (chapter 5). :mod:`sfdqn.unit_update` writes that step out in NumPy; at one unit its ~45 small
-NumPy calls and PyTorch's fused Adam cost more than the arithmetic (about 0.4 M multiply-adds
-for the 2-conv model). This module compiles the same step, the loss of Eq. 6 (or Huber, plus
-the CQL penalty), its gradient and the Adam update, with Numba, and runs all the timeSteps of
-a C-window (whose TD targets are fixed) in one call:
+NumPy calls and PyTorch's fused Adam cost more than the arithmetic (about 0.4 M multiply-adds,
+forward and backward, for the 2-conv model). This module compiles the same step, the loss of
+Eq. 6 (or Huber, plus the CQL penalty), its gradient and the Adam update, with Numba, and runs
+all the timeSteps of a C-window (whose TD targets are fixed) in one call:
 
 - maps are stored (C, H, W) as in PyTorch, each layer's input inside a zero border of its
   padding, so the last map is already in ``Flatten`` order and no window needs a bounds check;
@@ -14,8 +14,9 @@ a C-window (whose TD targets are fixed) in one call:
   it by the weight matrix (BLAS ``sgemm`` through NumPy's ``dot``); backward, the weight
   gradient is the output gradient times the patches, and the input gradient the weight times
   the output gradient, added back onto the windows (``col2im``);
-- Adam is PyTorch's update (``exp_avg`` by ``lerp``, bias corrections from the step count) on
-  the optimiser's own state tensors, so checkpoints and resumes are those of ``torch.optim``.
+- Adam is PyTorch's update (``exp_avg`` by ``lerp``, bias corrections from the step count, equal
+  to float32 rounding) on the optimiser's own state tensors, so checkpoints and resumes are
+  those of ``torch.optim``.
 
 Loops may sum in any order (``fastmath`` reassociation, which lets the compiler use vector
 instructions): the gradients agree with autograd to float32 rounding
@@ -34,6 +35,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from sfdqn.actions import NUM_ACTIONS
 from sfdqn.networks import IMAGE_SHAPE, NUM_JOINT_FEATURES, QNetwork, conv_specs
 from sfdqn.unit_update import FlatParameters
 
@@ -367,6 +369,8 @@ class UnitKernel:
 
     The network's parameters become views of one flat buffer (:class:`FlatParameters`), which
     the kernel updates in place, so evaluation, target syncs and checkpoints see every step.
+    The input statistics (``image_mean``, the gains) are read once, here: set them on the
+    network first. The compiled code does no bounds checks; the methods check their inputs.
     """
 
     def __init__(
@@ -380,6 +384,7 @@ class UnitKernel:
         if loss not in _LOSSES:
             raise ValueError(f"unknown loss {loss!r}: choose squared or huber")
         self.flat = FlatParameters(net)
+        self.num_actions = NUM_ACTIONS
         self.loss_kind = _LOSSES[loss]
         self.huber_delta, self.cql_alpha = float(huber_delta), float(cql_alpha)
         sizes = [p.numel() for p in net.parameters()]
@@ -423,9 +428,10 @@ class UnitKernel:
         self.conv = np.array(rows, dtype=np.int64)
         self.dense = np.array(
             [
-                *(nf, nj, nh, 9),
+                *(nf, nj, nh, NUM_ACTIONS),
                 *(int(offsets[base + i]) for i in range(6)),
-                *(merged_at, take(NUM_JOINT_FEATURES), take(nh), take(9), take(9), take(nh)),
+                *(merged_at, take(NUM_JOINT_FEATURES), take(nh)),
+                *(take(NUM_ACTIONS), take(NUM_ACTIONS), take(nh)),
                 *(dmerged_at, take(max_cols), take(max_pad)),
             ],
             dtype=np.int64,
@@ -478,6 +484,8 @@ class UnitKernel:
             raise ValueError("obs_index and action must be 1-d arrays of the same length")
         if len(obs_index) and (obs_index.min() < 0 or obs_index.max() >= len(images)):
             raise ValueError("obs_index points outside the frames")
+        if len(action) and (action.min() < 0 or action.max() >= self.num_actions):
+            raise ValueError(f"actions must be in 0..{self.num_actions - 1}")
         self.data = (images.reshape(len(images), -1), joints, obs_index, action)
 
     def gradient(
@@ -488,12 +496,21 @@ class UnitKernel:
         ``image``: the scaled 48 x 64 frame (as :meth:`QNetwork.prepare` gives), flattened;
         ``joints``: its 10 joint features, scaled.
         """
+        image = np.ascontiguousarray(image, dtype=np.float32).reshape(-1)
+        joints = np.ascontiguousarray(joints, dtype=np.float32).reshape(-1)
+        if image.size != IMAGE_SHAPE[0] * IMAGE_SHAPE[1] or joints.size != NUM_JOINT_FEATURES:
+            raise ValueError(
+                f"a unit is a {IMAGE_SHAPE[0]}x{IMAGE_SHAPE[1]} image and "
+                f"{NUM_JOINT_FEATURES} joint features, got {image.size} and {joints.size} values"
+            )
+        if not 0 <= int(action) < self.num_actions:
+            raise ValueError(f"action must be in 0..{self.num_actions - 1}, got {action}")
         return float(
             _unit_gradient(
                 (self.flat.theta, self.flat.grad_np),
                 self.layout,
-                np.ascontiguousarray(image, dtype=np.float32).reshape(-1),
-                np.ascontiguousarray(joints, dtype=np.float32),
+                image,
+                joints,
                 int(action),
                 float(target),
                 self.norm,
@@ -531,6 +548,15 @@ class UnitKernel:
             state["exp_avg_sq"] = torch.zeros_like(self.flat.flat)
         if state["step"].dtype != torch.float32 or state["step"].ndim != 0:
             raise ValueError("adam's step must be a 0-d float32 tensor (torch's fused Adam)")
+        for name in ("exp_avg", "exp_avg_sq"):
+            moment = state[name]
+            if moment.dtype != torch.float32 or moment.shape != self.flat.flat.shape:
+                raise ValueError(f"adam's {name} must be float32 of the parameters' shape")
+            if not moment.is_contiguous():
+                raise ValueError(f"adam's {name} must be contiguous")
+        units = np.ascontiguousarray(units, dtype=np.int64)
+        if units.size and (units.min() < 0 or units.max() >= len(self.data[2])):
+            raise ValueError(f"units must be in 0..{len(self.data[2]) - 1}")
         beta1, beta2 = group["betas"]
         hyper = np.array(
             [group["lr"], beta1, beta2, group["eps"], self.huber_delta, self.cql_alpha]
@@ -545,7 +571,7 @@ class UnitKernel:
             ),
             self.layout,
             self.data,
-            np.ascontiguousarray(units, dtype=np.int64),
+            units,
             np.ascontiguousarray(targets, dtype=np.float64),
             losses,
             self.norm,
