@@ -36,7 +36,7 @@ import torch
 from numpy.typing import NDArray
 
 from sfdqn.actions import NUM_ACTIONS
-from sfdqn.networks import IMAGE_SHAPE, NUM_JOINT_FEATURES, QNetwork, conv_specs
+from sfdqn.networks import IMAGE_SHAPE, NUM_JOINT_FEATURES, ConvSpec, QNetwork, conv_specs
 from sfdqn.unit_update import FlatParameters
 
 __all__ = ["UnitKernel"]
@@ -89,49 +89,72 @@ _LOSSES = {"squared": 0, "huber": 1}
     _DMERGED,
     _DCOLS,
     _DPAD,
-) = range(19)
+    _WIDE,  # the outputs (or their gradient) in the patch columns' layout
+) = range(20)
 
 _JIT = {"cache": _CACHE, "fastmath": _FASTMATH, "error_model": "numpy"}
 """``error_model='numpy'``: no division-by-zero checks, which would stop vectorisation."""
 
 
 @numba.njit(**_JIT)
+def _row_width(st, wp, wo):  # type: ignore[no-untyped-def]
+    """Patch columns per output row: the padded width ``wp`` for stride 1, else ``wo``.
+
+    With stride 1 a window row is then one contiguous run of the padded map; the ``wp - wo``
+    extra columns of each output row are computed and never used.
+    """
+    return wp if st == 1 else wo
+
+
+@numba.njit(**_JIT)
 def _im2col(x, ci, hp, wp, k, st, ho, wo, cols):  # type: ignore[no-untyped-def]
-    """cols[(c, i, j), (oy, ox)] = x[c, oy st + i, ox st + j] of the padded (ci, hp, wp) map."""
-    nl = ho * wo
+    """cols[(c, i, j), (oy, ox)] = x[c, oy st + i, ox st + j] of the padded (ci, hp, wp) map.
+
+    With stride 1 a patch row is ``ho * wp`` consecutive floats of ``x`` (which needs k - 1
+    floats of slack after the map); columns ox >= wo of each output row are not outputs.
+    """
+    rw = _row_width(st, wp, wo)
+    nl = ho * rw
     for c in range(ci):
         for i in range(k):
             for j in range(k):
                 row = ((c * k + i) * k + j) * nl
+                if st == 1:
+                    src = (c * hp + i) * wp + j
+                    for px in range(nl):
+                        cols[row + px] = x[src + px]
+                    continue
                 for oy in range(ho):
                     dst = row + oy * wo
                     src = (c * hp + oy * st + i) * wp + j
-                    if st == 1:
-                        for ox in range(wo):
-                            cols[dst + ox] = x[src + ox]
-                    else:
-                        for ox in range(wo):
-                            cols[dst + ox] = x[src + ox * st]
+                    for ox in range(wo):
+                        cols[dst + ox] = x[src + ox * st]
 
 
 @numba.njit(**_JIT)
 def _col2im(d_cols, ci, hp, wp, k, st, ho, wo, d_x):  # type: ignore[no-untyped-def]
-    """The adjoint of :func:`_im2col`: d_x[c, y, x] (padded) = the sum over its windows."""
-    nl = ho * wo
-    d_x[: ci * hp * wp] = np.float32(0.0)
+    """The adjoint of :func:`_im2col`: d_x[c, y, x] (padded) = the sum over its windows.
+
+    The columns that are not outputs must hold zeros (they are added to the slack or to
+    other windows' places).
+    """
+    rw = _row_width(st, wp, wo)
+    nl = ho * rw
+    d_x[:] = np.float32(0.0)
     for c in range(ci):
         for i in range(k):
             for j in range(k):
                 row = ((c * k + i) * k + j) * nl
+                if st == 1:
+                    dst = (c * hp + i) * wp + j
+                    for px in range(nl):
+                        d_x[dst + px] += d_cols[row + px]
+                    continue
                 for oy in range(ho):
                     src = row + oy * wo
                     dst = (c * hp + oy * st + i) * wp + j
-                    if st == 1:
-                        for ox in range(wo):
-                            d_x[dst + ox] += d_cols[src + ox]
-                    else:
-                        for ox in range(wo):
-                            d_x[dst + ox * st] += d_cols[src + ox]
+                    for ox in range(wo):
+                        d_x[dst + ox * st] += d_cols[src + ox]
 
 
 @numba.njit(**_JIT)
@@ -143,22 +166,27 @@ def _forward(theta, conv, dense, s):  # type: ignore[no-untyped-def]
         ci, hi, wi = conv[n, _CI], conv[n, _HI], conv[n, _WI]
         co, ho, wo = conv[n, _CO], conv[n, _HO], conv[n, _WO]
         hp, wp = hi + 2 * p, wi + 2 * p
-        nq, nl = ci * k * k, ho * wo
+        rw = _row_width(st, wp, wo)
+        nq, nl = ci * k * k, ho * rw
         cols = s[conv[n, _COLS] : conv[n, _COLS] + nq * nl]
-        _im2col(s[conv[n, _IN] : conv[n, _IN] + ci * hp * wp], ci, hp, wp, k, st, ho, wo, cols)
+        x = s[conv[n, _IN] : conv[n, _IN] + ci * hp * wp + k]  # with its slack
+        _im2col(x, ci, hp, wp, k, st, ho, wo, cols)
         w = theta[conv[n, _W] : conv[n, _W] + co * nq].reshape((co, nq))
-        out = s[conv[n, _OUT] : conv[n, _OUT] + co * nl].reshape((co, nl))
-        np.dot(w, cols.reshape((nq, nl)), out)  # out[o, :] = sum_q w[o, q] cols[q, :]
+        out = s[conv[n, _OUT] : conv[n, _OUT] + co * ho * wo]
+        # wide[o, :] = sum_q w[o, q] cols[q, :]; without extra columns, straight into out
+        at = conv[n, _OUT] if rw == wo else dense[_WIDE]
+        wide = s[at : at + co * nl].reshape((co, nl))
+        np.dot(w, cols.reshape((nq, nl)), wide)
         nxt = conv[n, _NEXT]
         pn = conv[n + 1, _P] if nxt >= 0 else 0
         hn, wn = ho + 2 * pn, wo + 2 * pn
-        for o in range(co):  # bias, ReLU, and a copy into the next layer's padded input
+        for o in range(co):  # bias, ReLU, the (C, H, W) map and the next layer's padded input
             bias = theta[conv[n, _B] + o]
             for oy in range(ho):
                 for ox in range(wo):
-                    v = out[o, oy * wo + ox] + bias
+                    v = wide[o, oy * rw + ox] + bias
                     v = v if v > zero else zero
-                    out[o, oy * wo + ox] = v
+                    out[(o * ho + oy) * wo + ox] = v
                     if nxt >= 0:
                         s[nxt + (o * hn + oy + pn) * wn + ox + pn] = v
     nf, nj, nh, na = dense[_F], dense[_J], dense[_H], dense[_A]
@@ -253,28 +281,34 @@ def _loss_gradient(theta, grad, conv, dense, s, action, target, loss_kind, delta
         ci, hi, wi = conv[n, _CI], conv[n, _HI], conv[n, _WI]
         co, ho, wo = conv[n, _CO], conv[n, _HO], conv[n, _WO]
         hp, wp = hi + 2 * p, wi + 2 * p
-        nq, nl = ci * k * k, ho * wo
-        out = s[conv[n, _OUT] : conv[n, _OUT] + co * nl]
-        d_out = s[conv[n, _DOUT] : conv[n, _DOUT] + co * nl]
-        for i in range(co * nl):  # through the ReLU
-            if out[i] <= zero:
-                d_out[i] = zero
-        d_mat = d_out.reshape((co, nl))
+        rw = _row_width(st, wp, wo)
+        nq, nl = ci * k * k, ho * rw
+        out = s[conv[n, _OUT] : conv[n, _OUT] + co * ho * wo]
+        d_out = s[conv[n, _DOUT] : conv[n, _DOUT] + co * ho * wo]
+        # through the ReLU, into the patch columns' layout (in place without extra columns)
+        wide = d_out if rw == wo else s[dense[_WIDE] : dense[_WIDE] + co * nl]
+        if rw != wo:
+            wide[:] = zero  # the columns that are not outputs stay 0
+        for o in range(co):
+            bias = zero
+            for oy in range(ho):
+                for ox in range(wo):
+                    i = (o * ho + oy) * wo + ox
+                    d = d_out[i] if out[i] > zero else zero
+                    wide[o * nl + oy * rw + ox] = d
+                    bias += d
+            grad[conv[n, _B] + o] = bias
+        d_mat = wide.reshape((co, nl))
         cols = s[conv[n, _COLS] : conv[n, _COLS] + nq * nl].reshape((nq, nl))
         g_w = grad[conv[n, _W] : conv[n, _W] + co * nq].reshape((co, nq))
         np.dot(d_mat, cols.T, g_w)  # g_w[o, q] = sum_px d_out[o, px] cols[q, px]
-        for o in range(co):
-            bias = zero
-            for px in range(nl):
-                bias += d_mat[o, px]
-            grad[conv[n, _B] + o] = bias
         if n == 0:
             break
         # the input gradient: d_cols = w^T d_out, added back onto the windows, then unpadded
         w = theta[conv[n, _W] : conv[n, _W] + co * nq].reshape((co, nq))
         d_cols = s[dense[_DCOLS] : dense[_DCOLS] + nq * nl]
         np.dot(w.T, d_mat, d_cols.reshape((nq, nl)))
-        d_pad = s[dense[_DPAD] : dense[_DPAD] + ci * hp * wp]
+        d_pad = s[dense[_DPAD] : dense[_DPAD] + ci * hp * wp + k]  # with its slack
         _col2im(d_cols, ci, hp, wp, k, st, ho, wo, d_pad)
         d_in = s[conv[n - 1, _DOUT] : conv[n - 1, _DOUT] + ci * hi * wi]
         for c in range(ci):
@@ -397,28 +431,33 @@ class UnitKernel:
             top += size
             return top - size
 
+        def padded_map(c: int, h: int, w: int, spec: ConvSpec) -> int:
+            """A layer's padded input, with the k floats of slack its stride-1 patches read."""
+            return take(c * (h + 2 * spec.padding) * (w + 2 * spec.padding) + spec.kernel)
+
         height, width, channels = *IMAGE_SHAPE, 1
         rows: list[list[int]] = []
-        in_at = take(channels * (height + 2 * specs[0].padding) * (width + 2 * specs[0].padding))
-        max_cols = max_pad = 1
+        in_at = padded_map(channels, height, width, specs[0])
+        max_cols = max_pad = max_wide = 1
         for n, spec in enumerate(specs):
             k, st, p = spec.kernel, spec.stride, spec.padding
             h_out, w_out = (height + 2 * p - k) // st + 1, (width + 2 * p - k) // st + 1
             size = spec.out_channels * h_out * w_out
             nq = channels * k * k
-            max_cols = max(max_cols, nq * h_out * w_out)
-            max_pad = max(max_pad, channels * (height + 2 * p) * (width + 2 * p))
+            nl = h_out * (width + 2 * p if st == 1 else w_out)  # patch columns (_row_width)
+            max_cols = max(max_cols, nq * nl)
+            max_pad = max(max_pad, channels * (height + 2 * p) * (width + 2 * p) + k)
+            max_wide = max(max_wide, spec.out_channels * nl)
             rows.append(
                 [
                     *(k, st, p, channels, height, width, spec.out_channels, h_out, w_out),
                     *(int(offsets[2 * n]), int(offsets[2 * n + 1])),
-                    *(in_at, take(size), take(h_out * w_out * nq), take(size), -1),
+                    *(in_at, take(size), take(nq * nl), take(size), -1),
                 ]
             )
             height, width, channels = h_out, w_out, spec.out_channels
             if n + 1 < len(specs):  # the next layer's padded input
-                q = specs[n + 1].padding
-                in_at = take(channels * (height + 2 * q) * (width + 2 * q))
+                in_at = padded_map(channels, height, width, specs[n + 1])
                 rows[-1][_NEXT] = in_at
         nf = height * width * channels
         nj, nh = net.cfg.joint_units, net.cfg.hidden_units
@@ -432,7 +471,7 @@ class UnitKernel:
                 *(int(offsets[base + i]) for i in range(6)),
                 *(merged_at, take(NUM_JOINT_FEATURES), take(nh)),
                 *(take(NUM_ACTIONS), take(NUM_ACTIONS), take(nh)),
-                *(dmerged_at, take(max_cols), take(max_pad)),
+                *(dmerged_at, take(max_cols), take(max_pad), take(max_wide)),
             ],
             dtype=np.int64,
         )
