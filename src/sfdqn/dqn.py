@@ -146,7 +146,7 @@ class DQNConfig:
             the CPU, ``torch`` otherwise. Measured on this 2-core CPU, the two engines in one
             process (benchmarks README): per-unit timeSteps of the 2-conv model in 1.0 ms
             (``numba``) against 4.0-4.7 ms (``numpy``), of the 10-conv model in 4.8 ms against
-            7.3-8.2 ms; a plain autograd loop takes 18-30 ms and 44-71 ms.
+            7.3-8.2 ms; a plain autograd loop takes 18-32 ms and 44-73 ms.
         flush_denormal: ``torch.set_flush_denormal(True)`` for the run (DESIGN.md: denormals in
             Adam's moments slow the CPU 2.6x; the loss is unchanged to 7 digits).
         network: The Q-network (Fig. 4).
