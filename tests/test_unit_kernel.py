@@ -6,42 +6,19 @@ import numpy as np
 import pytest
 import torch
 
-from sfdqn.dataset import synthetic_dataset
 from sfdqn.dqn import DQNConfig, OfflineDQN, _resolve_engine, td_loss
 from sfdqn.networks import build_q_net
 from sfdqn.unit_kernel import UnitKernel
+from unit_helpers import LOSS_SETTINGS, random_unit, small_split, standardised_net
 
 
 @pytest.fixture(scope="module")
 def data():
-    ds = synthetic_dataset(300, np.random.default_rng(0))
-    return ds.split(0.25, np.random.default_rng(1), block_units=25)
-
-
-def unit(seed: int):
-    g = torch.Generator().manual_seed(seed)
-    image = torch.rand(1, 1, 48, 64, generator=g)
-    joints = torch.randn(1, 10, generator=g)
-    action = torch.randint(9, (1,), generator=g)
-    target = torch.randn(1, generator=g) * 3
-    return image, joints, action, target
-
-
-def standardised_net(model: str):
-    net = build_q_net(model)
-    g = torch.Generator().manual_seed(1)
-    images = torch.randint(90, 160, (64, 48, 64), dtype=torch.uint8, generator=g)
-    joints = torch.randn(64, 10, generator=g) * 0.01 + 1.0
-    joints[:, 0] = 0.6  # a joint that never moves is only centred
-    net.set_input_stats(images, joints)
-    return net
+    return small_split()
 
 
 @pytest.mark.parametrize("model", ["shallow", "deep", "shallow_literal"])
-@pytest.mark.parametrize(
-    ("loss", "huber_delta", "cql_alpha"),
-    [("squared", 1.0, 0.0), ("huber", 0.5, 0.0), ("huber", 50.0, 0.0), ("squared", 1.0, 0.7)],
-)
+@pytest.mark.parametrize(("loss", "huber_delta", "cql_alpha"), LOSS_SETTINGS)
 def test_gradient_equals_autograd(model, loss, huber_delta, cql_alpha):
     net = standardised_net(model)
     cfg = DQNConfig(loss=loss, huber_delta=huber_delta, cql_alpha=cql_alpha)
@@ -50,7 +27,7 @@ def test_gradient_equals_autograd(model, loss, huber_delta, cql_alpha):
     for p, r in zip(net.parameters(), reference, strict=True):
         assert torch.equal(p, r), "the flat buffer holds the same weights"
     for seed in range(3):
-        image, joints, action, target = unit(seed)
+        image, joints, action, target = random_unit(seed)
         expected = td_loss(net, image, joints, action, target, cfg)
         wanted = torch.autograd.grad(expected, list(net.parameters()))
         got = kernel.gradient(image.numpy().reshape(-1), joints.numpy()[0], int(action), target)

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from sfdqn.actions import NUM_ACTIONS
 from sfdqn.networks import IMAGE_SHAPE, NUM_JOINT_FEATURES, ConvSpec, QNetwork, conv_specs
-from sfdqn.unit_update import FlatParameters
+from sfdqn.unit_update import FlatParameters, input_standardisation
 
 __all__ = ["UnitKernel"]
 
@@ -477,17 +477,9 @@ class UnitKernel:
         )
         self.scratch = np.zeros(top, dtype=np.float32)
         # the input standardisation of QNetwork.q_values (identities where it is off)
-        cfg = net.cfg
-        mean = net.image_mean.detach().numpy().reshape(-1).astype(np.float32)
-        on = cfg.standardize_inputs
-        gain = net.joint_gain.detach().numpy().astype(np.float32)
-        self.norm = (
-            mean if cfg.center_images else np.zeros_like(mean),
-            net.joint_mean.detach().numpy().astype(np.float32) * np.float32(on),
-            gain if on else np.ones_like(gain),
-        )
-        self.image_gain = float(net.image_gain.item()) if on else 1.0
-        self.image_scale, self.joint_scale = cfg.image_scale, cfg.joint_scale
+        mean, self.image_gain, joint_mean, joint_gain = input_standardisation(net)
+        self.norm = (mean, joint_mean, joint_gain)
+        self.image_scale, self.joint_scale = net.cfg.image_scale, net.cfg.joint_scale
         self.data: (
             tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.int64], NDArray[np.int64]]
             | None

@@ -29,7 +29,7 @@ from torch import nn
 
 from sfdqn.networks import IMAGE_SHAPE, ConvSpec, QNetwork, conv_specs
 
-__all__ = ["FlatParameters", "UnitGradient"]
+__all__ = ["FlatParameters", "UnitGradient", "input_standardisation"]
 
 
 class _Conv:
@@ -114,6 +114,25 @@ def _convs(model: str) -> tuple[list[_Conv], tuple[int, int, int]]:
     return convs, (height, width, channels)
 
 
+def input_standardisation(
+    net: QNetwork,
+) -> tuple[NDArray[np.float32], float, NDArray[np.float32], NDArray[np.float32]]:
+    """The centring and scaling of :meth:`QNetwork.q_values` as NumPy values.
+
+    Returns the mean image (flat, zeros without ``center_images``), the image gain, the joint
+    means and the joint gains (1, zeros and ones without ``standardize_inputs``).
+    """
+    cfg = net.cfg
+    mean = net.image_mean.detach().numpy().reshape(-1).astype(np.float32)
+    joint_mean = net.joint_mean.detach().numpy().astype(np.float32)
+    joint_gain = net.joint_gain.detach().numpy().astype(np.float32)
+    if not cfg.center_images:
+        mean = np.zeros_like(mean)
+    if not cfg.standardize_inputs:
+        return mean, 1.0, np.zeros_like(joint_mean), np.ones_like(joint_gain)
+    return mean, float(net.image_gain.item()), joint_mean, joint_gain
+
+
 class FlatParameters:
     """The Q-network's parameters as views of one flat float32 buffer (CPU only).
 
@@ -168,15 +187,8 @@ class UnitGradient:
             raise ValueError(f"unknown loss {loss!r}: choose squared or huber")
         self.convs, (height, width, channels) = _convs(net.cfg.model)
         self.feature_shape = (height * width, channels)
-        mean = net.image_mean.detach().numpy().reshape(-1).astype(np.float32)
-        self.mean = mean if net.cfg.center_images else np.zeros_like(mean)
-        # the input standardisation of QNetwork.q_values (identity when it is off)
-        on = net.cfg.standardize_inputs
-        self.image_gain = np.float32(net.image_gain.item() if on else 1.0)
-        self.joint_mean = net.joint_mean.detach().numpy().astype(np.float32) * np.float32(on)
-        self.joint_gain = net.joint_gain.detach().numpy().astype(np.float32)
-        if not on:
-            self.joint_gain = np.ones_like(self.joint_gain)
+        self.mean, image_gain, self.joint_mean, self.joint_gain = input_standardisation(net)
+        self.image_gain = np.float32(image_gain)
         self.flat = flat
         self.loss, self.huber_delta, self.cql_alpha = loss, float(huber_delta), float(cql_alpha)
 

@@ -1,0 +1,44 @@
+"""Shared inputs of the per-unit engine tests (test_unit_update, test_unit_kernel)."""
+
+import numpy as np
+import torch
+
+from sfdqn.dataset import synthetic_dataset
+from sfdqn.networks import QNetwork, build_q_net
+
+LOSS_SETTINGS = [
+    ("squared", 1.0, 0.0),
+    ("huber", 0.5, 0.0),
+    ("huber", 50.0, 0.0),
+    ("squared", 1.0, 0.7),
+]
+"""(loss, huber_delta, cql_alpha): both Huber branches and the CQL penalty."""
+
+
+def small_split():
+    """D_train and D_test of a 300-unit synthetic dataset."""
+    ds = synthetic_dataset(300, np.random.default_rng(0))
+    return ds.split(0.25, np.random.default_rng(1), block_units=25)
+
+
+def random_unit(seed: int):
+    """A scaled image, joints, an action and a TD target, each a batch of one."""
+    g = torch.Generator().manual_seed(seed)
+    image = torch.rand(1, 1, 48, 64, generator=g)
+    joints = torch.randn(1, 10, generator=g)
+    action = torch.randint(9, (1,), generator=g)
+    target = torch.randn(1, generator=g) * 3
+    return image, joints, action, target
+
+
+def standardised_net(model: str) -> QNetwork:
+    """A network with input statistics set, one joint that never moves (only centred)."""
+    net = build_q_net(model)
+    g = torch.Generator().manual_seed(1)
+    images = torch.randint(90, 160, (64, 48, 64), dtype=torch.uint8, generator=g)
+    joints = torch.randn(64, 10, generator=g) * 0.01 + 1.0
+    joints[:, 0] = 0.6
+    net.set_input_stats(images, joints)
+    assert net.joint_gain[0].item() == 1.0
+    assert net.image_gain.item() > 1.0
+    return net
