@@ -262,8 +262,7 @@ def default_subsets(
     env_cfg = EnvConfig() if env_cfg is None else env_cfg
     arm = env_cfg.arm
     # the frame's columns run along the arm's plane: 640 px x 0.0295 mm = 18.9 mm of gel
-    gel_length = env_cfg.gelsight.mm_per_pixel * env_cfg.contact.frame_width / 1000.0
-    effect = analytic_penetration_change(arm.q3_nominal, arm.q4_nominal, gel_length, arm)
+    effect = analytic_penetration_change(arm.q3_nominal, arm.q4_nominal, env_cfg.gel_length, arm)
     return classify_actions(effect, cfg.subset_cfg)
 
 

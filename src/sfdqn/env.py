@@ -109,6 +109,24 @@ class EnvConfig:
         if not (math.isfinite(self.start_joint_jitter) and self.start_joint_jitter >= 0):
             raise ValueError("EnvConfig.start_joint_jitter must be >= 0")
 
+    @property
+    def gel_length(self) -> float:
+        """Length of the gel pad in the arm's plane, m: the frame's width at the sensor's scale.
+
+        ``gelsight.mm_per_pixel * contact.frame_width / 1000`` (about 18.9 mm for 640 px at
+        0.0295 mm per pixel, the taxim sensor's calibration).
+        """
+        return self.gelsight.mm_per_pixel * self.contact.frame_width / 1000.0
+
+    @classmethod
+    def companion(cls) -> EnvConfig:
+        """The companion's world (the defaults): the paper's values except delta = 0.0003 rad.
+
+        Sec. III-B gives 0.2 rad "by default, adjustable"; with rigid contact that moves the
+        sensor by centimetres against a gel a few millimetres thick (chapter 8).
+        """
+        return cls()
+
     @classmethod
     def paper(cls) -> EnvConfig:
         """The paper's values where it gives them: delta = 0.2 rad (Sec. III-B)."""
