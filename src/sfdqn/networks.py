@@ -54,6 +54,7 @@ import torch
 from torch import nn
 
 from sfdqn.actions import NUM_ACTIONS
+from sfdqn.dataset import IMAGE_SHAPE, NUM_JOINT_FEATURES
 
 __all__ = [
     "IMAGE_SHAPE",
@@ -66,12 +67,6 @@ __all__ = [
     "conv_specs",
     "count_parameters",
 ]
-
-IMAGE_SHAPE: tuple[int, int] = (48, 64)
-"""NumPy shape (rows, cols) of the image input: the paper's 64x48 is width x height."""
-
-NUM_JOINT_FEATURES: int = 10
-"""Joint input: 5 positions (rad) then 5 velocities (rad/s) (Sec. III-B)."""
 
 _MEAN_CHUNK_FRAMES = 1024
 """Frames summed at a time for the mean image (memory only; the result does not depend on it)."""
