@@ -30,8 +30,10 @@ from torch.nn import functional as F
 
 from sfdqn.config import RewardConfig
 from sfdqn.dataset import synthetic_action_subsets, synthetic_dataset
-from sfdqn.dqn import DQNConfig, OfflineDQN, PrecisionEvaluator, train
+from sfdqn.dqn import DQNConfig, OfflineDQN, train
+from sfdqn.evaluator import PrecisionEvaluator
 from sfdqn.networks import count_parameters
+from sfdqn.runtime import RuntimeConfig
 
 PAPER_STEPS = DQNConfig.paper().num_steps
 
@@ -100,10 +102,11 @@ def main() -> None:
     results: dict = {"threads": torch.get_num_threads(), "device": args.device, "models": {}}
     for model in args.models:
         row: dict = {}
-        base = DQNConfig.paper(model, num_steps=warmup + steps, num_threads=args.threads)
+        base = DQNConfig.paper(model, num_steps=warmup + steps)
+        runtime = RuntimeConfig(num_threads=args.threads)
         for update in ("minibatch", "per_unit"):
             cfg = replace(base, update=update)
-            fast = OfflineDQN(train_ds, cfg, seed=0, device=args.device)
+            fast = OfflineDQN(train_ds, cfg, seed=0, runtime=runtime, device=args.device)
             ref = OfflineDQN(train_ds, cfg, seed=0, device=args.device)
             opt = torch.optim.Adam(ref.q_net.parameters(), lr=cfg.lr)
             w = warmup // cfg.units_per_step if update == "per_unit" else warmup
@@ -120,11 +123,13 @@ def main() -> None:
                 "step_ms": t_fast * 1e3,
                 "reference_step_ms": t_ref * 1e3,
                 "conv_backend": fast.backend,
+                "engine": fast.engine.name,
             }
             print(
                 f"{model:8s} {update:9s} step: {t_fast * 1e3:7.2f} ms/timeStep   reference "
                 f"{t_ref * 1e3:7.2f} ms   speed-up {t_ref / t_fast:4.2f}x   -> M steps "
-                f"{t_fast * PAPER_STEPS:6.1f} s  ({fast.backend} convolutions)"
+                f"{t_fast * PAPER_STEPS:6.1f} s  ({fast.engine.name} engine, "
+                f"{fast.backend} convolutions)"
             )
         evaluator = PrecisionEvaluator(test_ds, subsets, RewardConfig(), args.device)
         q_net = fast.q_net
@@ -146,9 +151,11 @@ def main() -> None:
             f"{t_eval * 200:5.1f} s   ({row['parameters']} parameters)"
         )
         for update in protocol:
-            cfg = DQNConfig.paper(model, update=update, num_threads=args.threads)
+            cfg = DQNConfig.paper(model, update=update)
             start, start_cpu = time.perf_counter(), time.process_time()
-            h = train(train_ds, test_ds, cfg, seed=0, device=args.device, progress=False)
+            h = train(
+                train_ds, test_ds, cfg, seed=0, runtime=runtime, device=args.device, progress=False
+            )
             wall = time.perf_counter() - start
             cpu = time.process_time() - start_cpu
             row[update]["protocol_s"] = wall

@@ -63,9 +63,9 @@ def test_every_config_class_is_listed():
     import pkgutil
 
     import sfdqn
-    from sfdqn.assumptions import all_configs
+    from sfdqn.assumptions import all_configs, runtime_configs
 
-    listed = set(all_configs())
+    listed = set(all_configs()) | set(runtime_configs())
     found = set()
     for info in pkgutil.walk_packages(sfdqn.__path__, "sfdqn."):
         if ".plotting" in info.name or info.name.endswith(".cli"):
@@ -81,3 +81,16 @@ def test_every_config_class_is_listed():
                 found.add(obj)
     extra = {c.__name__ for c in found - listed}
     assert extra <= {"SyntheticConfig", "RealismConfig", "SpeedConfig"}, extra
+
+
+def test_runtime_knobs_are_not_science():
+    from sfdqn.assumptions import all_configs, runtime_configs
+
+    assert not set(runtime_configs()) & set(all_configs())
+    for cls in runtime_configs():
+        docs = field_docs(cls)
+        assert set(docs) == set(cls.__dataclass_fields__), cls
+        assert not assumptions_of(cls), "runtime knobs are not assumptions of the method"
+    science = {r.field for r in assumptions_of(*all_configs())}
+    runtime = {"num_threads", "engine", "conv_backend", "eval_chunk", "flush_denormal"}
+    assert not science & runtime

@@ -6,20 +6,15 @@ import pytest
 import torch
 
 from sfdqn.actions import ActionSubsets
+from sfdqn.checkpoint import CheckpointMismatchError, load_checkpoint
 from sfdqn.config import RewardConfig
 from sfdqn.dataset import synthetic_action_subsets, synthetic_dataset
-from sfdqn.dqn import (
-    DQNConfig,
-    OfflineDQN,
-    PrecisionEvaluator,
-    _FusedAdam,
-    load_checkpoint,
-    td_loss,
-    td_target,
-    train,
-)
+from sfdqn.dqn import DQNConfig, OfflineDQN, make_optimizer, td_loss, td_target, train
+from sfdqn.engines.autograd import FusedAdam
+from sfdqn.evaluator import PrecisionEvaluator
 from sfdqn.metrics import paper_good_actions, precision
 from sfdqn.networks import NetworkConfig, build_q_net
+from sfdqn.runtime import RuntimeConfig, flushes_denormals
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +79,7 @@ def test_fused_adam_matches_torch_adam():
     net_a = build_q_net("shallow")
     net_b = copy.deepcopy(net_a)
     cfg = DQNConfig.smoke()
-    fast = _FusedAdam(list(net_a.parameters()), cfg)
+    fast = FusedAdam(make_optimizer(list(net_a.parameters()), cfg))
     ref = torch.optim.Adam(net_b.parameters(), lr=cfg.lr, fused=True)
     image, joints = torch.rand(4, 1, 48, 64), torch.rand(4, 10)
     for _ in range(5):
@@ -99,8 +94,8 @@ def test_fused_adam_matches_torch_adam():
 
 def test_per_unit_with_one_unit_equals_minibatch(data):
     train_ds, _ = data
-    cfg = DQNConfig.smoke(units_per_step=1, num_steps=10, engine="torch")
-    a = OfflineDQN(train_ds, cfg, seed=3)
+    cfg = DQNConfig.smoke(units_per_step=1, num_steps=10)
+    a = OfflineDQN(train_ds, cfg, seed=3, runtime=RuntimeConfig(engine="torch"))
     b = OfflineDQN(train_ds, replace(cfg, update="minibatch"), seed=3)
     for _ in range(10):
         a.step()
@@ -116,7 +111,11 @@ def test_per_unit_takes_t_gradient_steps(data):
     minibatch = OfflineDQN(train_ds, replace(cfg, update="minibatch"), seed=0)
     per_unit.step()
     minibatch.step()
-    steps = lambda learner: int(learner.adam.steps[0].item())  # noqa: E731
+
+    def steps(learner):
+        state = learner.engine.optimizer.state
+        return int(next(iter(state.values()))["step"].item())
+
     assert (steps(per_unit), steps(minibatch)) == (4, 1)
 
 
@@ -146,7 +145,8 @@ def test_evaluation_every_e_steps(data):
     assert h.action_counts.sum(axis=1).tolist() == [h.meta["num_test_states"]] * 3
     assert h.best_step in (10, 20, 30)
     assert h.best_precision == pytest.approx(h.precision.max())
-    assert h.meta["num_threads"] == cfg.num_threads
+    assert h.meta["num_threads"] == RuntimeConfig().num_threads
+    assert h.meta["runtime"] == RuntimeConfig().to_dict()
 
 
 def test_precision_evaluator_hand_built():
@@ -189,15 +189,17 @@ def test_same_seed_same_weights(data):
 )
 def test_resume_ends_where_an_uninterrupted_run_ends(data, tmp_path, model, update):
     train_ds, test_ds = data
-    cfg = DQNConfig.smoke(model, update=update, num_steps=40, checkpoint_every=15)
-    full = train(train_ds, test_ds, cfg, seed=5, progress=False)
+    cfg = DQNConfig.smoke(model, update=update, num_steps=40)
+    rt = RuntimeConfig(checkpoint_every=15)
+    full = train(train_ds, test_ds, cfg, seed=5, progress=False, runtime=rt)
     path = tmp_path / "run.pt"
     part = train(
-        train_ds, test_ds, cfg, seed=5, progress=False, checkpoint_path=path, stop_after=23
-    )
+        train_ds, test_ds, cfg, seed=5, progress=False, checkpoint_path=path, stop_after=23,
+        runtime=rt,
+    )  # fmt: skip
     assert part.steps_done == 23
     assert not part.complete
-    rest = train(train_ds, test_ds, cfg, seed=5, progress=False, checkpoint_path=path)
+    rest = train(train_ds, test_ds, cfg, seed=5, progress=False, checkpoint_path=path, runtime=rt)
     assert rest.meta["resumed_from_step"] == 23
     assert rest.complete
     assert_same(full.last_state_dict, rest.last_state_dict)
@@ -224,8 +226,12 @@ def test_checkpoint_of_another_run_is_refused(data, tmp_path):
     train_ds, test_ds = data
     path = tmp_path / "run.pt"
     train(train_ds, test_ds, DQNConfig.smoke(), seed=0, progress=False, checkpoint_path=path)
-    with pytest.raises(ValueError, match="checkpoint of another run"):
+    with pytest.raises(CheckpointMismatchError, match="checkpoint of another run"):
         train(train_ds, test_ds, DQNConfig.smoke(), seed=1, progress=False, checkpoint_path=path)
+    other_runtime = RuntimeConfig(eval_chunk=7)  # the runtime is part of a run too
+    with pytest.raises(CheckpointMismatchError):
+        train(train_ds, test_ds, DQNConfig.smoke(), seed=0, progress=False, checkpoint_path=path,
+              runtime=other_runtime)  # fmt: skip
     h = train(train_ds, test_ds, DQNConfig.smoke(), seed=1, progress=False, checkpoint_path=path,
               resume=False)  # fmt: skip
     assert h.meta["resumed_from_step"] == 0
@@ -240,7 +246,7 @@ class Payload:
 
 def test_pickled_object_disguised_as_checkpoint_is_refused(data, tmp_path):
     path = tmp_path / "evil.pt"
-    torch.save({"format": "sfdqn-dqn-checkpoint-v1", "learner": Payload()}, path)
+    torch.save({"format": "sfdqn-dqn-checkpoint-v2", "learner": Payload()}, path)
     with pytest.raises(ValueError, match="refused: not a plain-data checkpoint"):
         load_checkpoint(path)
     train_ds, test_ds = data
@@ -338,12 +344,12 @@ def test_training_leaves_the_denormal_flag_as_it_was():
     import numpy as np
 
     from sfdqn.dataset import synthetic_dataset
-    from sfdqn.dqn import DQNConfig, _flushes_denormals, train
+    from sfdqn.dqn import DQNConfig, train
 
     ds = synthetic_dataset(80, np.random.default_rng(0))
-    before = _flushes_denormals()
+    before = flushes_denormals()
     train(ds, ds, DQNConfig.smoke(num_steps=10, eval_every=5), seed=0, progress=False)
-    assert _flushes_denormals() == before
+    assert flushes_denormals() == before
     assert np.float32(1e-39) * np.float32(1.0) != 0.0 or before
 
 
@@ -396,7 +402,10 @@ def test_cql_penalty_hand_computed():
 def test_conv_backends_run_the_same_algorithm(data):
     train_ds, _ = data
     native = OfflineDQN(
-        train_ds, DQNConfig.smoke("deep", update="minibatch", conv_backend="native"), seed=0
+        train_ds,
+        DQNConfig.smoke("deep", update="minibatch"),
+        seed=0,
+        runtime=RuntimeConfig(conv_backend="native"),
     )
     onednn = OfflineDQN(train_ds, DQNConfig.smoke("deep", update="minibatch"), seed=0)
     assert (native.backend, onednn.backend) == ("native", "onednn")  # auto: deep minibatch
@@ -411,7 +420,7 @@ def test_conv_backends_run_the_same_algorithm(data):
     x, j = torch.rand(3, 1, 48, 64), torch.rand(3, 10)
     torch.testing.assert_close(eval_net.q_values(x, j), onednn.q_net.q_values(x, j))
     with pytest.raises(ValueError, match="unknown conv_backend"):
-        DQNConfig.smoke(conv_backend="cudnn")
+        RuntimeConfig(conv_backend="cudnn")
 
 
 def test_window_targets_equal_the_targets_of_each_step(data):
@@ -430,3 +439,24 @@ def test_window_targets_equal_the_targets_of_each_step(data):
         torch.testing.assert_close(learner.window_targets(k), expected, rtol=1e-5, atol=1e-5)
         learner.step()
     assert learner._window is None  # step 12 synced theta^-: the next window starts afresh
+
+
+def test_training_restores_the_thread_count(data):
+    train_ds, test_ds = data
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        h = train(train_ds, test_ds, DQNConfig.smoke(num_steps=10), seed=0, progress=False)
+        assert h.meta["num_threads"] == 1  # RuntimeConfig's default, during the run
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+
+
+def test_runtime_config_refuses_nonsense():
+    for bad in ({"num_threads": 0}, {"num_threads": 1.5}, {"eval_chunk": -1},
+                {"checkpoint_every": 0}, {"engine": "numpy"}):  # fmt: skip
+        with pytest.raises(ValueError, match=r"RuntimeConfig|engine"):
+            RuntimeConfig(**bad)
+    with pytest.raises(TypeError, match="flush_denormal"):
+        RuntimeConfig(flush_denormal="yes")

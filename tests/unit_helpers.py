@@ -1,4 +1,4 @@
-"""Shared inputs of the per-unit engine tests (test_unit_update, test_unit_kernel)."""
+"""Shared inputs of the engine tests (test_engines)."""
 
 import numpy as np
 import torch

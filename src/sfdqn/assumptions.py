@@ -4,6 +4,11 @@ Each config dataclass documents its fields in a Google-style ``Attributes:`` sec
 field whose value the paper does not give says ``Assumption`` there, with the reason. This module
 reads those sections, so the deviations chapter's table is made from the code and cannot drift
 from it.
+
+The table lists the science only: what the runs compute. How they execute (threads, engine,
+convolution kernels, chunk sizes, checkpoint period, worker processes) is
+:class:`sfdqn.runtime.RuntimeConfig` and ``ReproduceConfig.workers``, which change speed (and at
+most the low digits of the weights), not the method; :func:`runtime_configs` names them.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ import inspect
 import re
 from dataclasses import dataclass
 
-__all__ = ["Assumption", "all_configs", "assumptions_of", "field_docs"]
+__all__ = ["Assumption", "all_configs", "assumptions_of", "field_docs", "runtime_configs"]
 
 _FIELD = re.compile(r"^(\w+):\s*(.*)$")
 
@@ -121,3 +126,10 @@ def all_configs() -> list[type]:
         ReproduceConfig,
         ClaimRules,
     ]
+
+
+def runtime_configs() -> list[type]:
+    """The config dataclasses of runtime knobs (speed only), kept out of the assumptions table."""
+    from sfdqn.runtime import RuntimeConfig
+
+    return [RuntimeConfig]

@@ -50,6 +50,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal, get_args
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -271,6 +272,22 @@ class QNetwork(nn.Module):
         if self.cfg.joint_scale != 1.0:
             joints = joints * self.cfg.joint_scale
         return image, joints
+
+    def input_standardisation(self) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+        """The centring and scaling :meth:`q_values` applies, as NumPy float32 values.
+
+        Returns the mean image (flat; zeros without ``center_images``), the image gain, the joint
+        means and the joint gains (1, zeros and ones without ``standardize_inputs``). The
+        compiled engine (:mod:`sfdqn.engines.compiled`) reads them here, once.
+        """
+        mean = self.image_mean.detach().cpu().numpy().reshape(-1).astype(np.float32)
+        joint_mean = self.joint_mean.detach().cpu().numpy().astype(np.float32)
+        joint_gain = self.joint_gain.detach().cpu().numpy().astype(np.float32)
+        if not self.cfg.center_images:
+            mean = np.zeros_like(mean)
+        if not self.cfg.standardize_inputs:
+            return mean, 1.0, np.zeros_like(joint_mean), np.ones_like(joint_gain)
+        return mean, float(self.image_gain.item()), joint_mean, joint_gain
 
     def q_values(self, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
         """Q values from inputs already prepared by :meth:`prepare` (no checks: the fast path)."""

@@ -1,15 +1,30 @@
-"""The compiled per-unit timeSteps (sfdqn.unit_kernel) against autograd and the torch engine."""
+"""Every engine of sfdqn.engines against the reference: autograd's gradients and trajectory."""
 
+import copy
 from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
 
-from sfdqn.dqn import DQNConfig, OfflineDQN, _resolve_engine, td_loss
+from sfdqn.dqn import DQNConfig, OfflineDQN, td_loss
+from sfdqn.engines import ENGINE_VERSIONS, engine_version, make_engine, resolve_engine
+from sfdqn.engines.compiled import UnitKernel
 from sfdqn.networks import build_q_net
-from sfdqn.unit_kernel import UnitKernel
+from sfdqn.runtime import RuntimeConfig
 from unit_helpers import LOSS_SETTINGS, random_unit, small_split, standardised_net
+
+ENGINES = sorted(ENGINE_VERSIONS)
+"""Every engine: the reference (torch) is checked against itself as a control."""
+
+SETTINGS = {
+    "squared": {},
+    "huber-small": {"loss": "huber", "huber_delta": 0.5},
+    "huber-large": {"loss": "huber", "huber_delta": 50.0},
+    "cql": {"cql_alpha": 0.7},
+    "double_q": {"double_q": True},
+}
+"""Every loss setting: both Huber branches, the CQL penalty, Double DQN targets."""
 
 
 @pytest.fixture(scope="module")
@@ -17,9 +32,13 @@ def data():
     return small_split()
 
 
+def learner(train_ds, cfg, engine, seed=0):
+    return OfflineDQN(train_ds, cfg, seed=seed, runtime=RuntimeConfig(engine=engine))
+
+
 @pytest.mark.parametrize("model", ["shallow", "deep", "shallow_literal"])
 @pytest.mark.parametrize(("loss", "huber_delta", "cql_alpha"), LOSS_SETTINGS)
-def test_gradient_equals_autograd(model, loss, huber_delta, cql_alpha):
+def test_compiled_gradient_equals_autograd(model, loss, huber_delta, cql_alpha):
     net = standardised_net(model)
     cfg = DQNConfig(loss=loss, huber_delta=huber_delta, cql_alpha=cql_alpha)
     reference = [p.detach().clone() for p in net.parameters()]
@@ -37,52 +56,56 @@ def test_gradient_equals_autograd(model, loss, huber_delta, cql_alpha):
             np.testing.assert_allclose(g_np, g_ref.numpy(), rtol=0, atol=1e-4 * scale)
 
 
-def test_adam_is_torchs_adam(data):
-    """Three timeSteps of one unit each equal torch.optim.Adam on the same gradients."""
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("update", ["per_unit", "minibatch"])
+def test_engine_steps_are_plain_adam_on_the_loss(data, engine, update):
+    """Three timeSteps equal torch.optim.Adam + backward() on Eq. 5, unit by unit."""
+    if engine == "numba" and update == "minibatch":
+        pytest.skip("the compiled engine computes per-unit updates only")
     train_ds, _ = data
-    cfg = DQNConfig.smoke(units_per_step=1, lr=1e-3)
-    learner = OfflineDQN(train_ds, cfg, seed=0)
-    kernel = learner.unit_kernel
-    assert kernel is not None
+    cfg = DQNConfig.smoke(units_per_step=3, lr=1e-3, update=update)
+    run = learner(train_ds, cfg, engine)
     copy = build_q_net(cfg.network)
-    copy.load_state_dict(learner.q_net.state_dict())
+    copy.load_state_dict(run.q_net.state_dict())
     opt = torch.optim.Adam(copy.parameters(), lr=cfg.lr)
     for k in range(3):
-        target = learner.window_targets(k)
-        b = learner.batch(learner.plan[k])
-        loss = td_loss(copy, b.obs_image, b.obs_joints, b.action, target, cfg)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        learner.step()
-    for p, q in zip(learner.params, copy.parameters(), strict=True):
+        target = run.window_targets(k)
+        b = run.batch(run.plan[k])
+        groups = [slice(t, t + 1) for t in range(3)] if update == "per_unit" else [slice(0, 3)]
+        for u in groups:
+            loss = td_loss(copy, b.obs_image[u], b.obs_joints[u], b.action[u], target[u], cfg)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        run.step()
+    for p, q in zip(run.params, copy.parameters(), strict=True):
         torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6)
-    assert learner.adam.opt.state[kernel.flat.flat]["step"].item() == 3.0
+    state = next(iter(run.engine.optimizer.state.values()))
+    assert state["step"].item() == (9.0 if update == "per_unit" else 3.0)
 
 
-@pytest.mark.parametrize(
-    "overrides",
-    [{}, {"loss": "huber"}, {"cql_alpha": 0.5}, {"double_q": True}],
-    ids=["squared", "huber", "cql", "double_q"],
-)
-def test_engines_run_the_same_algorithm(data, overrides):
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("setting", list(SETTINGS))
+@pytest.mark.parametrize("model", ["shallow", "deep"])
+def test_engine_follows_the_reference_trajectory(data, engine, setting, model):
     train_ds, _ = data
-    cfg = DQNConfig.smoke("deep", **overrides)
-    numba_engine = OfflineDQN(train_ds, cfg, seed=0)
-    torch_engine = OfflineDQN(train_ds, replace(cfg, engine="torch"), seed=0)
-    assert (numba_engine.engine, torch_engine.engine) == ("numba", "torch")  # auto: per-unit
+    cfg = DQNConfig.smoke(model, **SETTINGS[setting])
+    run, ref = learner(train_ds, cfg, engine), learner(train_ds, cfg, "torch")
+    assert (run.engine.name, ref.engine.name) == (engine, "torch")
     for _ in range(12):
-        a, b = numba_engine.step(), torch_engine.step()
+        a, b = run.step(), ref.step()
         assert a.item() == pytest.approx(b.item(), rel=1e-3, abs=1e-6)
-    for p, q in zip(numba_engine.params, torch_engine.params, strict=True):
+    for p, q in zip(run.params, ref.params, strict=True):
         torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-5)
 
 
-def test_run_equals_steps_and_is_deterministic(data):
-    """run(n) crosses C-windows in compiled calls and leaves the bytes of n step() calls."""
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("double_q", [False, True])
+def test_run_equals_steps_and_is_deterministic(data, engine, double_q):
+    """run(n) crosses C-windows and leaves the bytes of n step() calls, every time."""
     train_ds, _ = data
-    cfg = DQNConfig.smoke(num_steps=25)  # C = 10: three windows
-    stepped, ran, again = (OfflineDQN(train_ds, cfg, seed=3) for _ in range(3))
+    cfg = DQNConfig.smoke(num_steps=25, double_q=double_q)  # C = 10: three windows
+    stepped, ran, again = (learner(train_ds, cfg, engine, seed=3) for _ in range(3))
     losses = [stepped.step() for _ in range(25)]
     ran.run(7)
     ran.run(18)
@@ -98,11 +121,39 @@ def test_run_equals_steps_and_is_deterministic(data):
         ran.run(1)
 
 
-def test_bad_inputs_are_refused():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_engine_state_round_trips(data, engine):
+    """A learner loaded from another's state continues with the same bytes (checkpoints)."""
+    train_ds, _ = data
+    cfg = DQNConfig.smoke(num_steps=20)
+    first, second = learner(train_ds, cfg, engine), learner(train_ds, cfg, engine)
+    first.run(8)
+    second.load_state(copy.deepcopy(first.state()))  # as read back from a checkpoint file
+    first.run(12)
+    second.run(12)
+    assert torch.equal(first.losses, second.losses)
+    for p, q in zip(first.params, second.params, strict=True):
+        assert torch.equal(p, q)
+
+
+def test_resolve_engine():
+    auto = RuntimeConfig()
+    assert resolve_engine("per_unit", auto) == "numba"
+    assert resolve_engine("minibatch", auto) == "torch"
+    assert resolve_engine("per_unit", auto, "cuda") == "torch"
+    assert resolve_engine("per_unit", RuntimeConfig(engine="torch")) == "torch"
     with pytest.raises(ValueError, match="per_unit"):
-        DQNConfig(engine="numba", update="minibatch")
+        resolve_engine("minibatch", RuntimeConfig(engine="numba"))
     with pytest.raises(ValueError, match="CPU"):
-        _resolve_engine(DQNConfig(engine="numba"), torch.device("cuda"))
+        resolve_engine("per_unit", RuntimeConfig(engine="numba"), "cuda")
+    assert engine_version("numba").startswith("numba@")
+    with pytest.raises(ValueError, match="unknown engine"):
+        engine_version("numpy")
+    with pytest.raises(ValueError, match="unknown engine"):
+        make_engine("numpy", None)
+
+
+def test_compiled_kernel_refuses_bad_inputs():
     with pytest.raises(ValueError, match="unknown loss"):
         UnitKernel(build_q_net("shallow"), loss="l1")
     kernel = UnitKernel(build_q_net("shallow"))
@@ -144,3 +195,10 @@ def test_bad_inputs_are_refused():
         kernel.timesteps(
             torch.optim.Adam(build_q_net("shallow").parameters()), index[None], np.zeros((1, 2))
         )
+
+
+def test_compiled_engine_needs_per_unit_updates_on_the_cpu(data):
+    train_ds, _ = data
+    minibatch = replace(DQNConfig.smoke(), update="minibatch")
+    with pytest.raises(ValueError, match="per_unit"):
+        learner(train_ds, minibatch, "numba")

@@ -1,11 +1,11 @@
-"""Algorithm 2's per-unit timeSteps compiled with Numba: many gradient steps in one call.
+"""The compiled engine (``numba``): Algorithm 2's per-unit timeSteps in one call. Chapter 5.
 
-Algorithm 2 as written performs a gradient descent step for each of the T units of a timeStep
-(chapter 5). :mod:`sfdqn.unit_update` writes that step out in NumPy; at one unit its ~45 small
-NumPy calls and PyTorch's fused Adam cost more than the arithmetic (about 0.4 M multiply-adds,
-forward and backward, for the 2-conv model). This module compiles the same step, the loss of
-Eq. 6 (or Huber, plus the CQL penalty), its gradient and the Adam update, with Numba, and runs
-all the timeSteps of a C-window (whose TD targets are fixed) in one call:
+Algorithm 2 as written performs a gradient descent step for each of the T units of a timeStep.
+At one unit the Q-network's arithmetic is tiny (about 0.4 M multiply-adds, forward and backward,
+for the 2-conv model) and PyTorch's per-operation overhead dominates an autograd update. This
+module compiles the same step, the loss of Eq. 5 (or Huber, plus the CQL penalty), its gradient
+and the Adam update, with Numba, and runs all the timeSteps of a C-window (whose TD targets are
+fixed) in one call:
 
 - maps are stored (C, H, W) as in PyTorch, each layer's input inside a zero border of its
   padding, so the last map is already in ``Flatten`` order and no window needs a bounds check;
@@ -18,9 +18,12 @@ all the timeSteps of a C-window (whose TD targets are fixed) in one call:
   to float32 rounding) on the optimiser's own state tensors, so checkpoints and resumes are
   those of ``torch.optim``.
 
-Loops may sum in any order (``fastmath`` reassociation, which lets the compiler use vector
-instructions): the gradients agree with autograd to float32 rounding
-(``tests/test_unit_kernel.py``) and a run gives the same bytes every time on one machine.
+The loss, the input standardisation and Adam are written here a second time, in compiled form;
+:func:`sfdqn.dqn.td_loss`, :meth:`sfdqn.networks.QNetwork.q_values` and ``torch.optim.Adam`` are
+the reference, and ``tests/test_engines.py`` checks this engine against them. Loops may sum in
+any order (``fastmath`` reassociation, which lets the compiler use vector instructions): the
+gradients agree with autograd to float32 rounding and a run gives the same bytes every time on
+one machine.
 
 The code is compiled on first use and cached beside this file (about 10 s, once).
 """
@@ -34,12 +37,13 @@ import numba
 import numpy as np
 import torch
 from numpy.typing import NDArray
+from torch import nn
 
 from sfdqn.actions import NUM_ACTIONS
-from sfdqn.networks import IMAGE_SHAPE, NUM_JOINT_FEATURES, ConvSpec, QNetwork, conv_specs
-from sfdqn.unit_update import FlatParameters, input_standardisation
+from sfdqn.dataset import IMAGE_SHAPE, NUM_JOINT_FEATURES
+from sfdqn.networks import ConvSpec, QNetwork, conv_specs
 
-__all__ = ["UnitKernel"]
+__all__ = ["CompiledEngine", "FlatParameters", "UnitKernel"]
 
 _FASTMATH = {"reassoc", "contract"}
 """Sums in any order and fused multiply-adds, so loops vectorise; no other unsafe math."""
@@ -398,6 +402,38 @@ def _unit_gradient(  # type: ignore[no-untyped-def]
     return _loss_gradient(theta, grad, conv, dense, s, action, target, loss_kind, delta, alpha)
 
 
+class FlatParameters:
+    """A network's parameters as views of one flat float32 buffer (CPU only).
+
+    Attributes:
+        flat: The buffer as an ``nn.Parameter`` (what Adam updates), shape (P,).
+        grad: Its gradient buffer, a tensor sharing memory with :attr:`grad_np`.
+        theta: ``flat`` as a NumPy array (the same memory).
+        views: One NumPy view per parameter, in ``net.parameters()`` order.
+        grad_views: The matching views of the gradient buffer.
+    """
+
+    def __init__(self, net: nn.Module) -> None:
+        params = list(net.parameters())
+        if any(p.device.type != "cpu" or p.dtype != torch.float32 for p in params):
+            raise ValueError("FlatParameters needs float32 parameters on the CPU")
+        sizes = [p.numel() for p in params]
+        self.theta = np.empty(sum(sizes), dtype=np.float32)
+        self.grad_np = np.zeros_like(self.theta)
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self.views: list[NDArray[np.float32]] = []
+        self.grad_views: list[NDArray[np.float32]] = []
+        with torch.no_grad():
+            for p, a, b in zip(params, offsets[:-1], offsets[1:], strict=True):
+                view = self.theta[a:b].reshape(tuple(p.shape))
+                view[...] = p.detach().numpy()
+                p.data = torch.from_numpy(view)  # the module now reads the flat buffer
+                self.views.append(view)
+                self.grad_views.append(self.grad_np[a:b].reshape(tuple(p.shape)))
+        self.flat = nn.Parameter(torch.from_numpy(self.theta))
+        self.grad = torch.from_numpy(self.grad_np)
+
+
 class UnitKernel:
     """The compiled per-unit steps of Algorithm 2 for one :class:`QNetwork`.
 
@@ -477,7 +513,7 @@ class UnitKernel:
         )
         self.scratch = np.zeros(top, dtype=np.float32)
         # the input standardisation of QNetwork.q_values (identities where it is off)
-        mean, self.image_gain, joint_mean, joint_gain = input_standardisation(net)
+        mean, self.image_gain, joint_mean, joint_gain = net.input_standardisation()
         self.norm = (mean, joint_mean, joint_gain)
         self.image_scale, self.joint_scale = net.cfg.image_scale, net.cfg.joint_scale
         self.data: (
@@ -611,3 +647,43 @@ class UnitKernel:
             self.loss_kind,
         )
         return losses
+
+
+class CompiledEngine:
+    """The ``numba`` engine of :mod:`sfdqn.engines`: per-unit updates, a C-window per call.
+
+    Built for an :class:`~sfdqn.dqn.OfflineDQN` on the CPU: the Q-network's parameters become
+    views of the kernel's flat buffer and D_train's frames are handed to the kernel once (views,
+    not copies). Adam is a ``torch.optim.Adam`` on the flat parameter (``fused=True``, as the
+    reference's), whose state tensors the compiled loop updates in place.
+    """
+
+    name = "numba"
+
+    def __init__(self, learner) -> None:  # type: ignore[no-untyped-def]
+        from sfdqn.dqn import make_optimizer
+
+        cfg = learner.cfg
+        if cfg.update != "per_unit":
+            raise ValueError("the numba engine computes per-unit updates: set update='per_unit'")
+        if learner.device.type != "cpu":
+            raise ValueError("the numba engine runs on the CPU only: use engine='torch'")
+        self.kernel = UnitKernel(
+            learner.q_net, loss=cfg.loss, huber_delta=cfg.huber_delta, cql_alpha=cfg.cql_alpha
+        )
+        d = learner.data
+        self.kernel.set_data(
+            d.images.numpy().reshape(len(d.images), *IMAGE_SHAPE),
+            d.joints.numpy(),
+            d.obs_index.numpy(),
+            d.action.numpy(),
+        )
+        self.optimizer = make_optimizer([self.kernel.flat.flat], cfg)
+
+    def run(self, units: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        """The updates of the timeSteps ``units`` (k, T) with TD targets ``targets`` (k, T)."""
+        losses = self.kernel.timesteps(self.optimizer, units.numpy(), targets.numpy())
+        return torch.from_numpy(losses).to(torch.float32)
+
+    def refresh(self) -> None:
+        """Nothing to re-read: the kernel reads the optimiser's state at every call."""
