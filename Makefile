@@ -37,7 +37,7 @@ test: lint
 
 # PRESET=smoke builds the same book from the small preset in a few minutes (for checking).
 # --all: Sphinx would otherwise skip (and not re-execute) pages whose source did not change.
-PRESET ?= paper
+PRESET ?= companion
 book: $(STAMP)
 	$(BIN)/sfdqn reproduce --preset $(PRESET)
 	SFDQN_PRESET=$(PRESET) $(BIN)/jupyter-book build . --all --config book/_config.yml \

@@ -66,7 +66,7 @@ def main() -> None:
     import numpy as np
 
     from sfdqn.env import SurfaceFollowEnv
-    from sfdqn.sim.speed import SpeedConfig, height_map, measure, typical_states
+    from sfdqn.experiments.render_speed import SpeedConfig, height_map, measure, typical_states
 
     cv2.setNumThreads(1)
     cfg = SpeedConfig.smoke() if args.smoke else SpeedConfig()

@@ -90,10 +90,11 @@ def test_classify_actions_bad_input():
 
 def test_analytic_subsets_at_nominal_pose():
     from sfdqn.behaviour import analytic_penetration_change, classify_actions
-    from sfdqn.sim.youbot import ArmConfig
+    from sfdqn.env import EnvConfig
 
-    arm = ArmConfig()
-    eff = analytic_penetration_change(arm.q3_nominal, arm.q4_nominal, 0.0189, arm)
+    env_cfg = EnvConfig()
+    arm = env_cfg.arm
+    eff = analytic_penetration_change(arm.q3_nominal, arm.q4_nominal, env_cfg.gel_length, arm)
     assert eff[4] == 0.0  # the still action changes nothing
     # joint 3 forward lowers the sensor onto the surface in the nominal pose
     s = classify_actions(eff)
@@ -109,11 +110,14 @@ def test_analytic_effect_inverts_on_the_other_side():
     from dataclasses import replace
 
     from sfdqn.behaviour import analytic_penetration_change, classify_actions
-    from sfdqn.sim.youbot import ArmConfig
+    from sfdqn.env import EnvConfig
 
-    arm = ArmConfig()
+    env_cfg = EnvConfig()
+    arm = env_cfg.arm
     mirrored = replace(arm, q2=-arm.q2, q3_nominal=-arm.q3_nominal, q4_nominal=-arm.q4_nominal)
-    eff = analytic_penetration_change(mirrored.q3_nominal, mirrored.q4_nominal, 0.0189, mirrored)
+    eff = analytic_penetration_change(
+        mirrored.q3_nominal, mirrored.q4_nominal, env_cfg.gel_length, mirrored
+    )
     s = classify_actions(eff)
     assert s.increase == {0, 1, 2}
     assert s.decrease == {6, 7, 8}

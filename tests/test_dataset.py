@@ -85,13 +85,35 @@ def test_synthetic_dataset_structure(ds):
     # ContactRate is the blob area: rewards follow Eq. 2 of ContactRate(s')
     expected = np.where((ds.next_contact_rate >= 20) & (ds.next_contact_rate <= 40), 10.0, 0.0)
     np.testing.assert_array_equal(ds.reward, expected)
-    # Algorithm 1's partial rule never picks from the excluded subset
+    # Algorithm 1's partial rule (units_num = 1, 2, ... with units_num % 10 < 5) never picks
+    # from the excluded subset
     subsets = synthetic_action_subsets()
-    partial = np.arange(300) % 10 < 5
+    partial = np.arange(1, 301) % 10 < 5
     high = ds.contact_rate >= RewardConfig().cr_ideal
     assert not np.isin(ds.action[partial & high], list(subsets.increase)).any()
     assert not np.isin(ds.action[partial & ~high], list(subsets.decrease)).any()
     assert ds.meta["action_subsets"]["unchanged"] == sorted(subsets.unchanged)
+
+
+def test_synthetic_dataset_follows_algorithm_1_phase():
+    # units_num counts from 1 (Algorithm 1): units 1-4 partial rule, 5-9 complete, 10-14 partial
+    from sfdqn.behaviour import uses_complete_random_rule
+
+    d = synthetic_dataset(2000, np.random.default_rng(11))
+    subsets = synthetic_action_subsets()
+    units_num = np.arange(1, d.num_units + 1)
+    complete = np.array([uses_complete_random_rule(int(n)) for n in units_num])
+    np.testing.assert_array_equal(complete[:10], [0, 0, 0, 0, 1, 1, 1, 1, 1, 0])
+    # the subset the partial rule excludes: A_ic at or above cr_ideal, A_dc below
+    high = d.contact_rate >= RewardConfig().cr_ideal
+    excluded = np.where(
+        high, np.isin(d.action, list(subsets.increase)), np.isin(d.action, list(subsets.decrease))
+    )
+    # the partial rule never draws from it; the complete rule does, about a third of the time,
+    # on every phase 5..9 of the period
+    assert not excluded[~complete].any(), sorted(set((units_num[excluded & ~complete]).tolist()))
+    for phase in range(10):
+        assert excluded[units_num % 10 == phase].any() == (phase >= 5), phase
 
 
 def test_synthetic_is_deterministic():

@@ -460,3 +460,21 @@ def test_runtime_config_refuses_nonsense():
             RuntimeConfig(**bad)
     with pytest.raises(TypeError, match="flush_denormal"):
         RuntimeConfig(flush_denormal="yes")
+
+
+def test_best_weights_are_chosen_on_validation_and_reported_on_test(data):
+    train_ds, test_ds = data
+    fit, val = train_ds.split(0.3, np.random.default_rng(2), block_units=25)
+    cfg = DQNConfig.smoke(num_steps=60, eval_every=10)
+    h = train(fit, test_ds, cfg, seed=4, progress=False, dataset_val=val)
+    assert h.meta["selected_on"] == "validation"
+    assert np.all(np.isfinite(h.val_precision))
+    row = int(np.argmax(h.val_precision))  # the earliest best on D_val
+    assert h.best_step == h.eval_steps[row]
+    assert h.best_precision == pytest.approx(h.precision[row])  # reported on D_test
+    net = build_q_net(cfg.network)
+    net.load_state_dict(h.best_state_dict)
+    bare = train(fit, test_ds, cfg, seed=4, progress=False)
+    assert bare.meta["selected_on"] == "test"
+    assert np.all(np.isnan(bare.val_precision))
+    np.testing.assert_array_equal(bare.precision, h.precision)  # selection changes nothing else

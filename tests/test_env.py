@@ -1,5 +1,6 @@
 import subprocess
 import sys
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -58,6 +59,7 @@ def test_spaces_and_info(env):
     obs, reward, _, truncated, info = env.step(4)
     assert reward in (0.0, 10.0)
     assert reward == (10.0 if 20 <= info["contact_rate"] <= 40 else 0.0)
+    assert info["reward_band"] is (20 <= info["contact_rate"] <= 40)
     assert not truncated
 
 
@@ -259,6 +261,17 @@ def test_paper_preset_runs():
     assert info["limit_hit"] or terminated or info["penetration"] == 0.0 or info["unsafe"]
 
 
+def test_gel_length_hand_computed():
+    # the frame's width on the gel: 640 px x 0.0295 mm/px (taxim's calibration) = 18.88 mm
+    cfg = EnvConfig()
+    assert (cfg.contact.frame_width, cfg.gelsight.mm_per_pixel) == (640, 0.0295)
+    assert cfg.gel_length == pytest.approx(0.01888, rel=1e-12)
+    narrow = replace(cfg, contact=replace(cfg.contact, frame_width=320))
+    assert narrow.gel_length == pytest.approx(0.00944, rel=1e-12)
+    finer = replace(cfg, gelsight=replace(cfg.gelsight, mm_per_pixel=0.01))
+    assert finer.gel_length == pytest.approx(0.0064, rel=1e-12)
+
+
 _PROPERTY_ENV = SurfaceFollowEnv(EnvConfig.smoke())
 
 
@@ -300,7 +313,7 @@ def test_limit_hit_is_reported(env):
 
 
 def test_contact_rate_rises_with_penetration_then_flattens():
-    from sfdqn.sim.realism import rate_vs_penetration
+    from sfdqn.experiments.realism import rate_vs_penetration
 
     penetration = np.linspace(0.0, 1.4, 8)
     rates = rate_vs_penetration("flat", penetration, [0], EnvConfig.smoke())[0]

@@ -1,21 +1,17 @@
-"""The reproduce pipeline: caching, fingerprints, parallel runs, damaged files."""
+"""The reproduce pipeline: caching, fingerprints, parallel runs, damaged files, its layout."""
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from sfdqn.reproduce import (
-    ReproduceConfig,
-    Store,
-    data_root,
-    fingerprint,
-    get_dataset,
-    get_split,
+from sfdqn.experiments.learning_curves import (
     learning_curves,
     policy_precision,
     reference_precisions,
 )
+from sfdqn.experiments.store import Store, data_root, fingerprint, get_dataset, get_split
+from sfdqn.reproduce import ReproduceConfig
 
 
 @pytest.fixture(scope="module")
@@ -95,3 +91,133 @@ def test_parallel_runs_equal_serial_runs(cfg, tmp_path):
 def test_unknown_preset():
     with pytest.raises(ValueError, match="unknown preset"):
         ReproduceConfig.named("huge")
+
+
+def test_the_store_format_enters_every_key(cfg, tmp_path, monkeypatch):
+    """A new store format recomputes every stage: dataset, training runs, cached studies."""
+    from sfdqn.behaviour import CollectConfig
+    from sfdqn.experiments import store as store_mod
+
+    ds = get_dataset(cfg, Store(tmp_path), progress=False)
+    train, test = get_split(cfg, ds)
+
+    def keys():
+        return (
+            store_mod.training_key(cfg.dqn, cfg.runtime, 0, train, test),
+            store_mod.dataset_key(cfg.dataset.num_units, cfg.data_seed, cfg.env, CollectConfig()),
+        )
+
+    before = keys()
+    assert before[1] == ds.meta["fingerprint"]
+    Store(tmp_path).cached_json("x.json", "k", lambda: 1)
+    monkeypatch.setattr(store_mod, "STORE_FORMAT_VERSION", store_mod.STORE_FORMAT_VERSION + 1)
+    after = keys()
+    assert before[0] != after[0]
+    assert before[1] != after[1]
+    assert Store(tmp_path).cached_json("x.json", "k", lambda: 2) == 2
+
+
+def test_the_training_key_covers_runtime_and_engine(cfg, tmp_path, monkeypatch):
+    from sfdqn import engines
+    from sfdqn.experiments.store import training_key
+    from sfdqn.runtime import RuntimeConfig
+
+    ds = get_dataset(cfg, Store(tmp_path), progress=False)
+    train, test = get_split(cfg, ds)
+    key = training_key(cfg.dqn, cfg.runtime, 0, train, test)
+    assert key == training_key(cfg.dqn, cfg.runtime, 0, train, test)
+    assert key != training_key(cfg.dqn, replace(cfg.runtime, eval_chunk=64), 0, train, test)
+    assert key != training_key(cfg.dqn, RuntimeConfig(engine="torch"), 0, train, test)
+    engine = engines.resolve_engine(cfg.dqn.update, cfg.runtime, "cpu")
+    versions = {**engines.ENGINE_VERSIONS, engine: engines.ENGINE_VERSIONS[engine] + "-next"}
+    monkeypatch.setattr(engines, "ENGINE_VERSIONS", versions)
+    assert key != training_key(cfg.dqn, cfg.runtime, 0, train, test)
+
+
+def test_run_cost_counts_the_networks_arithmetic():
+    from sfdqn.dqn import DQNConfig
+    from sfdqn.experiments.pool import forward_macs, run_cost
+    from sfdqn.networks import NetworkConfig
+
+    # by hand: conv 12x16x8 of 4x4x1, conv 6x8x16 of 3x3x8, joints 10x32, dense 800x64 and 64x9
+    convs = 12 * 16 * 8 * 16 + 6 * 8 * 16 * 8 * 9
+    assert forward_macs(NetworkConfig(model="shallow")) == convs + 320 + 800 * 64 + 64 * 9
+    shallow, deep = DQNConfig.paper("shallow"), DQNConfig.paper("deep")
+    assert run_cost(deep, 1000) > run_cost(shallow, 1000) > run_cost(shallow, 10)
+    assert run_cost(DQNConfig.paper("shallow_literal"), 1000) > run_cost(deep, 1000)
+
+
+def test_reproduce_is_orchestration_only():
+    """``sfdqn.reproduce`` reads as the list of what the book runs: short, public imports only."""
+    import ast
+    from pathlib import Path
+
+    import sfdqn.reproduce as rep
+
+    source = Path(rep.__file__).read_text()
+    assert len(source.splitlines()) < 300
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.module.startswith("sfdqn.experiments"):
+            assert all(not alias.name.startswith("_") for alias in node.names), node.module
+    assert set(rep.__all__) == {"PRESETS", "ReproduceConfig", "reproduce"}
+
+
+def test_presets_are_named_for_what_they_are():
+    import sfdqn.cli
+    from sfdqn.reproduce import PRESETS
+    from sfdqn.sim.youbot import ArmConfig
+
+    book, paper, smoke = (ReproduceConfig.named(p) for p in ("companion", "paper", "smoke"))
+    assert (book.preset, paper.preset, smoke.preset) == ("companion", "paper", "smoke")
+    assert ReproduceConfig() == book  # the defaults are the book's run
+    assert paper.env.arm.delta == ArmConfig.paper().delta == 0.2  # Sec. III-B
+    assert book.env.arm.delta == ArmConfig().delta < paper.env.arm.delta
+    # the paper's protocol in both (Sec. IV-C)
+    for cfg in (book, paper):
+        assert (cfg.dataset.num_units, cfg.dqn.num_steps, cfg.dqn.units_per_step) == (
+            12_000,
+            20_000,
+            10,
+        )
+        assert (cfg.dqn.target_sync_every, cfg.dqn.eval_every) == (500, 100)
+    parser = sfdqn.cli.build_parser()
+    reproduce_parser = parser._subparsers._group_actions[0].choices["reproduce"]
+    preset = next(a for a in reproduce_parser._actions if a.dest == "preset")
+    assert tuple(preset.choices) == PRESETS
+    assert preset.default == "companion"
+
+
+def test_validation_split_is_disjoint_by_episode(cfg, tmp_path):
+    from sfdqn.experiments.store import validation_split
+
+    ds = get_dataset(cfg, Store(tmp_path), progress=False)
+    train, test = get_split(cfg, ds)
+    fit, val = validation_split(cfg, train)
+    assert cfg.dataset.split_block_units == 20
+    assert fit.num_units + val.num_units == train.num_units
+    assert fit.num_units + val.num_units + test.num_units == ds.num_units
+    assert val.num_units >= cfg.dataset.val_fraction * train.num_units
+    assert val.checksum() == validation_split(cfg, train)[1].checksum()  # one D_val per D_train
+    # whole episodes (cut into blocks of split_block_units) lie on one side only
+    lengths = np.bincount(ds.episode)
+    short = {int(e) for e in np.flatnonzero(lengths <= cfg.dataset.split_block_units)}
+    sides = [set(map(int, part.episode)) & short for part in (fit, val, test)]
+    assert not sides[0] & sides[1]
+    assert not sides[0] & sides[2]
+    assert not sides[1] & sides[2]
+    # the grouped split of D_train/D_test (tested in test_dataset), from its own named stream
+    from sfdqn.seeding import rng
+
+    same = train.split(cfg.dataset.val_fraction, rng(cfg.data_seed, "validation"), block_units=20)
+    assert [p.checksum() for p in same] == [fit.checksum(), val.checksum()]
+
+
+def test_seeds_per_model():
+    cfg = ReproduceConfig.companion()
+    assert cfg.seeds_of("shallow") == tuple(range(10))
+    assert cfg.seeds_of("deep") == tuple(range(5))
+    assert cfg.ablation_seed_list == (0, 1, 2)
+    with pytest.raises(ValueError, match="model_seeds"):
+        replace(cfg, model_seeds=(("deep", 11),))
+    with pytest.raises(ValueError, match="ablation_seeds"):
+        replace(cfg, ablation_seeds=0)

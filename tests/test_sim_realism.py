@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from sfdqn.sim import realism
+from sfdqn.experiments import realism
 
 
 @pytest.fixture(scope="module")

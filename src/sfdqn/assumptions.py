@@ -102,6 +102,7 @@ def all_configs() -> list[type]:
     from sfdqn.dqn import DQNConfig
     from sfdqn.env import EnvConfig
     from sfdqn.evaluate import ClosedLoopConfig
+    from sfdqn.experiments.band_probe import BandProbeConfig
     from sfdqn.networks import NetworkConfig
     from sfdqn.reproduce import ReproduceConfig
     from sfdqn.sim.gelsight import GelSightConfig
@@ -123,6 +124,7 @@ def all_configs() -> list[type]:
         NetworkConfig,
         DQNConfig,
         ClosedLoopConfig,
+        BandProbeConfig,
         ReproduceConfig,
         ClaimRules,
     ]

@@ -181,7 +181,8 @@ def analytic_penetration_change(
     Args:
         q3: Joint 3 angle, rad.
         q4: Joint 4 angle, rad.
-        gel_length: Length of the gel pad in the arm's plane, m.
+        gel_length: Length of the gel pad in the arm's plane, m
+            (:attr:`sfdqn.env.EnvConfig.gel_length`).
         arm: Geometry and action step.
 
     Returns:
@@ -261,7 +262,7 @@ def default_subsets(
 
     env_cfg = EnvConfig() if env_cfg is None else env_cfg
     arm = env_cfg.arm
-    # the frame's columns run along the arm's plane: 640 px x 0.0295 mm = 18.9 mm of gel
+    # the frame's columns run along the arm's plane: 640 px x 0.0295 mm = 18.88 mm of gel
     effect = analytic_penetration_change(arm.q3_nominal, arm.q4_nominal, env_cfg.gel_length, arm)
     return classify_actions(effect, cfg.subset_cfg)
 
@@ -485,7 +486,8 @@ def analytic_class_map(
     Args:
         q3: Joint 3 angles, rad, shape (n3,).
         q4: Joint 4 angles, rad, shape (n4,).
-        gel_length: Length of the gel pad in the arm's plane, m.
+        gel_length: Length of the gel pad in the arm's plane, m
+            (:attr:`sfdqn.env.EnvConfig.gel_length`).
         arm: Geometry and action step.
         cfg: Tolerance of the classification.
 

@@ -1,8 +1,8 @@
 """The ``sfdqn`` command: ``collect``, ``train``, ``evaluate``, ``reproduce``. Chapter 8.
 
-Every subcommand takes ``--preset paper|smoke`` and writes under ``data/<preset>/`` (or
-``--data-dir``). ``sfdqn reproduce --preset paper`` regenerates every number and figure of the
-book; a second run reuses every stage that is complete and valid.
+Every subcommand takes ``--preset companion|paper|smoke`` and writes under ``data/<preset>/``
+(or ``--data-dir``). ``sfdqn reproduce --preset companion`` regenerates every number and figure
+of the book; a second run reuses every stage that is complete and valid.
 """
 
 from __future__ import annotations
@@ -18,9 +18,11 @@ __all__ = ["main"]
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--preset",
-        choices=("paper", "smoke"),
-        default="paper",
-        help="paper: the paper's sizes (default); smoke: seconds, for tests",
+        choices=("companion", "paper", "smoke"),  # sfdqn.reproduce.PRESETS (tested)
+        default="companion",
+        help="companion: the book, the paper's protocol with delta = 0.0003 rad (default); "
+        "paper: the paper's values wherever it gives them, delta = 0.2 rad included; "
+        "smoke: seconds, for tests",
     )
     p.add_argument(
         "--data-dir",
@@ -32,7 +34,8 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def _setup(args: argparse.Namespace):
-    from sfdqn.reproduce import ReproduceConfig, Store
+    from sfdqn.experiments.store import Store
+    from sfdqn.reproduce import ReproduceConfig
 
     cfg = ReproduceConfig.named(args.preset)
     return cfg, Store.for_preset(cfg.preset, args.data_dir)
@@ -41,7 +44,7 @@ def _setup(args: argparse.Namespace):
 def _collect(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from sfdqn.reproduce import get_dataset
+    from sfdqn.experiments.store import get_dataset
 
     cfg, store = _setup(args)
     if args.units is not None:
@@ -57,7 +60,7 @@ def _collect(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from sfdqn.reproduce import get_dataset, get_split, get_training
+    from sfdqn.experiments.store import get_dataset, get_split, get_training
 
     cfg, store = _setup(args)
     ds = get_dataset(cfg, store, progress=not args.quiet)

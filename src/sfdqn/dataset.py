@@ -46,7 +46,7 @@ import io
 import json
 import os
 import zipfile
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -54,9 +54,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sfdqn.actions import NUM_ACTIONS, ActionSubsets, joint_steps
-from sfdqn.config import RewardConfig
+from sfdqn.behaviour import BehaviourConfig, select_action
+from sfdqn.config import ContactConfig, RewardConfig
 from sfdqn.fileio import atomic_write
+from sfdqn.reward import MAX_CONTACT_RATE
 from sfdqn.reward import reward as eq2_reward
+from sfdqn.sim.youbot import NUM_JOINTS
 
 __all__ = [
     "DATASET_FORMAT_VERSION",
@@ -71,14 +74,13 @@ __all__ = [
 DATASET_FORMAT_VERSION: int = 1
 """Version of the file layout written by :meth:`OfflineDataset.save`. Bump on any change."""
 
-IMAGE_SHAPE: tuple[int, int] = (48, 64)
-"""NumPy shape of a preprocessed frame: the paper's 64x48 is width x height (Sec. III-A)."""
+IMAGE_SHAPE: tuple[int, int] = ContactConfig().image_shape
+"""NumPy shape of a preprocessed frame, (48, 64): the paper's 64x48 is width x height
+(Sec. III-A)."""
 
-NUM_JOINT_FEATURES: int = 10
-"""5 joint positions then 5 joint velocities (Sec. III-B: "the angular and velocity values")."""
-
-MAX_CONTACT_RATE: float = 1000.0
-"""Eq. 1 is a per-mille share, so ContactRate lies in [0, 1000]."""
+NUM_JOINT_FEATURES: int = 2 * NUM_JOINTS
+"""10: 5 joint positions then 5 joint velocities (Sec. III-B: "the angular and velocity
+values")."""
 
 _FRAME_ARRAYS: dict[str, tuple[type, tuple[int, ...]]] = {
     "images": (np.uint8, IMAGE_SHAPE),
@@ -98,7 +100,7 @@ _UNIT_ARRAYS: dict[str, tuple[type, tuple[int, ...]]] = {
 }
 _ARRAYS = {**_FRAME_ARRAYS, **_UNIT_ARRAYS}
 _JOINTS_3_4_POSITION = slice(2, 4)  # joint features: positions of joints 1..5, then velocities
-_JOINTS_3_4_VELOCITY = slice(7, 9)
+_JOINTS_3_4_VELOCITY = slice(NUM_JOINTS + 2, NUM_JOINTS + 4)
 _VERSION_KEY = "__format_version__"
 _META_KEY = "__meta__"
 _CHECKSUM_KEY = "__checksum__"
@@ -118,11 +120,17 @@ class DatasetConfig:
             longer than this is cut into blocks of this many units so that a dataset with few
             long episodes can still be split near ``test_fraction``. 100 units is long against
             the few-unit memory of the contact dynamics.
+        val_fraction: Share of D_train's units carved out, by the same grouped split, as D_val:
+            the validation set on which a run's "best" weights are chosen (never D_test, on
+            which they are reported). Assumption: the paper reports its learning curves on
+            D_test and says nothing of how a model is selected; 0.1 of D_train (about 960
+            units at N = 12,000) is enough to rank evaluations and costs D_train little.
     """
 
     num_units: int = 12_000
     test_fraction: float = 0.2
     split_block_units: int = 100
+    val_fraction: float = 0.1
 
     def __post_init__(self) -> None:
         if self.num_units < 1:
@@ -130,6 +138,10 @@ class DatasetConfig:
         if not 0.0 < self.test_fraction < 1.0:
             raise ValueError(
                 f"DatasetConfig.test_fraction must be in (0, 1), got {self.test_fraction}"
+            )
+        if not 0.0 < self.val_fraction < 1.0:
+            raise ValueError(
+                f"DatasetConfig.val_fraction must be in (0, 1), got {self.val_fraction}"
             )
         if self.split_block_units < 1:
             raise ValueError(
@@ -540,9 +552,9 @@ class SyntheticConfig:
             small so the blob area alone sets ContactRate.
         joint_step_rad: Joint move per action step, rad. Assumption (only labels the joints).
         action_period_s: Time per action, s; joint velocity = move / period. Assumption.
-        partial_rule_units: Algorithm 1: of each 10 units the first this many use the partial
-            random rule, the rest the complete random rule (``units_num % 10 >= 5``).
-        rule_period_units: Algorithm 1's period of the alternation, units (10).
+        behaviour: The alternation of Algorithm 1's two rules, the one the simulated collection
+            uses (:class:`sfdqn.behaviour.BehaviourConfig`: ``units_num % 10 >= 5`` takes the
+            complete random rule).
     """
 
     rate_per_mm: float = 100.0
@@ -556,8 +568,7 @@ class SyntheticConfig:
     pixel_noise: float = 2.0
     joint_step_rad: float = 0.01
     action_period_s: float = 0.5
-    partial_rule_units: int = 5
-    rule_period_units: int = 10
+    behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
 
 
 def synthetic_action_subsets() -> ActionSubsets:
@@ -580,9 +591,10 @@ def synthetic_dataset(
     """A plausible, learnable dataset from the toy world of :class:`SyntheticConfig`.
 
     Frames show a bright disc at the image centre whose pixel count is the ContactRate; the
-    behaviour follows Algorithm 1 (partial random rule on the first 5 of every 10 units,
-    complete random rule on the rest) with :func:`synthetic_action_subsets`; probes give the
-    noise-free ContactRate of each action. Deterministic for a given ``rng`` state.
+    actions are Algorithm 1's behaviour policy itself (:func:`sfdqn.behaviour.select_action`
+    with :func:`synthetic_action_subsets`, ``units_num`` counted from 1: units 1-4 take the
+    partial random rule, 5-9 the complete one, 10-14 the partial one, and so on); probes give
+    the noise-free ContactRate of each action. Deterministic for a given ``rng`` state.
 
     Args:
         num_units: N, units to make (>= 1).
@@ -600,8 +612,6 @@ def synthetic_dataset(
     dist2 = (yy - (rows - 1) / 2.0) ** 2 + (xx - (cols - 1) / 2.0) ** 2
     order = np.argsort(dist2, axis=None, kind="stable")
     subsets = synthetic_action_subsets()
-    not_increase = np.array(sorted(set(range(NUM_ACTIONS)) - subsets.increase))
-    not_decrease = np.array(sorted(set(range(NUM_ACTIONS)) - subsets.decrease))
     effect = np.array([sum(joint_steps(a)) for a in range(NUM_ACTIONS)], dtype=np.float64)
     joint_move = np.array([joint_steps(a) for a in range(NUM_ACTIONS)], dtype=np.float64)
 
@@ -624,14 +634,9 @@ def synthetic_dataset(
         return len(depths) - 1
 
     current = new_frame(rng.uniform(0.0, cfg.start_max_mm), joints)
-    for unit in range(num_units):
+    for units_num in range(1, num_units + 1):
         rate = rate_of(depths[current])
-        if unit % cfg.rule_period_units >= cfg.partial_rule_units:
-            action = int(rng.integers(NUM_ACTIONS))
-        elif rate >= reward_cfg.cr_ideal:
-            action = int(rng.choice(not_increase))
-        else:
-            action = int(rng.choice(not_decrease))
+        action = select_action(units_num, rate, subsets, rng, reward_cfg, cfg.behaviour)
         depth = max(
             depths[current] + cfg.step_mm * effect[action] + rng.normal(0.0, cfg.noise_mm), 0.0
         )
@@ -681,7 +686,7 @@ def synthetic_dataset(
         episode=np.asarray(episodes, dtype=np.int64),
         meta={
             "source": "synthetic",
-            "synthetic_config": {f.name: getattr(cfg, f.name) for f in fields(cfg)},
+            "synthetic_config": asdict(cfg),
             "reward_config": {f.name: getattr(reward_cfg, f.name) for f in fields(reward_cfg)},
             "format_version": DATASET_FORMAT_VERSION,
             "action_subsets": {

@@ -110,11 +110,11 @@ class DQNConfig:
         adam_beta2: Adam's second-moment decay. Assumption: torch's default 0.999.
         adam_eps: Adam's epsilon. Assumption: torch's default 1e-8.
         network: The Q-network (Fig. 4).
-        double_q: Double DQN targets {cite}`vanhasselt2016ddqn`: the online network picks
+        double_q: Double DQN targets :cite:p:`vanhasselt2016ddqn`: the online network picks
             ``a* = argmax_a' Q(s', a'; theta)`` and Q^ scores it. Not the paper's (off by
             default); a modern alternative compared in chapter 8. In ``per_unit`` mode the
             online choice uses the weights at the start of the timeStep.
-        cql_alpha: Weight of the conservative Q-learning penalty {cite}`kumar2020cql`,
+        cql_alpha: Weight of the conservative Q-learning penalty :cite:p:`kumar2020cql`,
             ``alpha * (logsumexp_a Q(s, a) - Q(s, a_data))`` added to Eq. 5, which keeps the
             Q values of actions the dataset never took from growing. Not the paper's: 0 (off)
             by default; compared in chapter 8.
@@ -545,12 +545,16 @@ class TrainHistory:
     Attributes:
         loss: (M,) mean TD loss of the units of each timeStep.
         eval_steps: (K,) timeSteps at which the live weights were evaluated (E, 2E, ..., M).
-        precision: (K,) paper precision (Sec. V-B) at each evaluation.
+        precision: (K,) paper precision (Sec. V-B) on D_test at each evaluation.
         true_precision: (K,) precision against the simulator's ground truth (NaN without it).
         class_precision: (K, 3) paper precision for states below / in / above the band.
         action_counts: (K, 9) greedy actions over the test states.
-        best_step: timeStep of the highest paper precision (earliest on ties); 0 before any.
-        best_precision: That precision.
+        val_precision: (K,) paper precision on D_val, the set "best" weights are chosen on (NaN
+            without one).
+        best_step: timeStep of the highest paper precision on the selection set (D_val when
+            given, else D_test; earliest on ties); 0 before any evaluation.
+        best_precision: Paper precision on D_test at ``best_step`` (chosen on D_val, reported
+            on D_test: no leakage when D_val is given).
         best_state_dict: Weights at ``best_step``.
         last_state_dict: Weights after the last step run.
         steps_done: timeSteps run so far (M when complete).
@@ -563,6 +567,7 @@ class TrainHistory:
     true_precision: np.ndarray
     class_precision: np.ndarray
     action_counts: np.ndarray
+    val_precision: np.ndarray
     best_step: int
     best_precision: float
     best_state_dict: dict[str, torch.Tensor]
@@ -585,6 +590,7 @@ def train(
     runtime: RuntimeConfig | None = None,
     subsets: ActionSubsets | None = None,
     reward_cfg: RewardConfig | None = None,
+    dataset_val: OfflineDataset | None = None,
     device: str = "cpu",
     progress: bool = True,
     checkpoint_path: str | os.PathLike[str] | None = None,
@@ -602,6 +608,10 @@ def train(
         subsets: A_ic, A_dc, A_uc for the paper's good actions; default
             ``dataset_test.meta['action_subsets']``.
         reward_cfg: The band; the paper's [20, 40] by default.
+        dataset_val: D_val, a validation split of the data (disjoint from D_train and D_test):
+            the "best" weights are those of the evaluation with the highest paper precision on
+            it. Without it they are chosen on D_test, which flatters them; ``meta["selected_on"]``
+            says which.
         device: ``cpu`` (default) or ``cuda``.
         progress: Show a tqdm progress bar.
         checkpoint_path: Save a checkpoint every ``runtime.checkpoint_every`` steps and at the
@@ -627,8 +637,15 @@ def train(
     with run_settings(runtime):
         learner = OfflineDQN(dataset_train, cfg, seed=seed, runtime=runtime, device=dev)
         evaluator = PrecisionEvaluator(dataset_test, subsets, reward_cfg, dev, runtime.eval_chunk)
+        selector = (
+            None
+            if dataset_val is None
+            else PrecisionEvaluator(dataset_val, subsets, reward_cfg, dev, runtime.eval_chunk)
+        )
         run = _TrainState.start(cfg, learner)
-        key = _fingerprint(dataset_train, dataset_test, cfg, runtime, seed, learner.engine_name)
+        key = _fingerprint(
+            dataset_train, dataset_test, cfg, runtime, seed, learner.engine_name, dataset_val
+        )
         path = None if checkpoint_path is None else Path(checkpoint_path)
         resumed_from = 0
         if path is not None and resume and path.exists():
@@ -653,8 +670,10 @@ def train(
             )
             learner.run(k - first)
             if k % cfg.eval_every == 0:  # every E steps: evaluate the live weights on D_test
-                result = evaluator(learner.eval_net())
-                run.record(k // cfg.eval_every - 1, k, result, learner)
+                net = learner.eval_net()
+                result = evaluator(net)
+                val = None if selector is None else selector(net)["precision"]
+                run.record(k // cfg.eval_every - 1, k, result, val, learner)
                 bar.set_postfix(precision=f"{result['precision']:.3f}", refresh=False)
             if path is not None and (k % runtime.checkpoint_every == 0 or k == end):
                 save_checkpoint(
@@ -674,6 +693,8 @@ def train(
                 "torch_version": torch.__version__,
                 "num_train_units": dataset_train.num_units,
                 "num_test_states": evaluator.num_states,
+                "num_val_states": 0 if selector is None else selector.num_states,
+                "selected_on": "test" if selector is None else "validation",
                 "resumed_from_step": resumed_from,
                 "seconds_this_call": time.perf_counter() - started,
                 "subsets": {
@@ -689,7 +710,7 @@ class _TrainState:
 
     curves: dict[str, torch.Tensor]
     best_step: int
-    best_precision: float
+    best_score: float  # precision on the selection set at best_step
     best_state: dict[str, torch.Tensor]
 
     @classmethod
@@ -701,6 +722,7 @@ class _TrainState:
             "true_precision": torch.full((n,), nan, dtype=torch.float64),
             "class_precision": torch.full((n, 3), nan, dtype=torch.float64),
             "action_counts": torch.zeros((n, 9), dtype=torch.int64),
+            "val_precision": torch.full((n,), nan, dtype=torch.float64),
         }
         return cls(curves, 0, -1.0, _cpu_state(learner.q_net.state_dict()))
 
@@ -708,23 +730,42 @@ class _TrainState:
     def from_checkpoint(cls, ckpt: dict[str, Any]) -> _TrainState:
         curves = {k: v.clone() for k, v in ckpt["curves"].items()}
         best = ckpt["best_state_dict"]
-        return cls(curves, int(ckpt["best_step"]), float(ckpt["best_precision"]), best)
+        return cls(curves, int(ckpt["best_step"]), float(ckpt["best_score"]), best)
 
-    def record(self, row: int, k: int, result: dict[str, Any], learner: OfflineDQN) -> None:
-        """Store evaluation ``row`` (at timeStep ``k``); keep the weights if they are the best."""
+    def record(
+        self,
+        row: int,
+        k: int,
+        result: dict[str, Any],
+        val_precision: float | None,
+        learner: OfflineDQN,
+    ) -> None:
+        """Store evaluation ``row`` (at timeStep ``k``); keep the weights if they are the best.
+
+        The best is chosen on ``val_precision`` (D_val) when there is one, else on D_test.
+        """
         self.curves["precision"][row] = result["precision"]
         self.curves["true_precision"][row] = result["true_precision"]
         self.curves["class_precision"][row] = torch.tensor(result["class_precision"])
         self.curves["action_counts"][row] = torch.from_numpy(result["action_counts"])
-        if result["precision"] > self.best_precision:  # the earliest best on ties
-            self.best_step, self.best_precision = k, result["precision"]
+        score = result["precision"] if val_precision is None else val_precision
+        if val_precision is not None:
+            self.curves["val_precision"][row] = val_precision
+        if score > self.best_score:  # the earliest best on ties
+            self.best_step, self.best_score = k, score
             self.best_state = _cpu_state(learner.q_net.state_dict())
+
+    def test_precision_at_best(self, eval_every: int) -> float:
+        """D_test's paper precision at the chosen step (0.0 before any evaluation)."""
+        if self.best_step == 0:
+            return 0.0
+        return float(self.curves["precision"][self.best_step // eval_every - 1])
 
     def state(self) -> dict[str, Any]:
         return {
             "curves": self.curves,
             "best_step": self.best_step,
-            "best_precision": self.best_precision,
+            "best_score": self.best_score,
             "best_state_dict": self.best_state,
         }
 
@@ -737,8 +778,9 @@ class _TrainState:
             true_precision=c["true_precision"].numpy(),
             class_precision=c["class_precision"].numpy(),
             action_counts=c["action_counts"].numpy(),
+            val_precision=c["val_precision"].numpy(),
             best_step=self.best_step,
-            best_precision=float(max(self.best_precision, 0.0)),
+            best_precision=self.test_precision_at_best(learner.cfg.eval_every),
             best_state_dict=self.best_state,
             last_state_dict=_cpu_state(learner.q_net.state_dict()),
             steps_done=learner.steps_done,
@@ -781,6 +823,7 @@ def _fingerprint(
     runtime: RuntimeConfig,
     seed: int,
     engine: str,
+    val_ds: OfflineDataset | None = None,
 ) -> str:
     """What a checkpoint must match to be resumed (engines differ in the low digits)."""
     return json.dumps(
@@ -791,6 +834,7 @@ def _fingerprint(
             "seed": seed,
             "train": train_ds.checksum(),
             "test": test_ds.checksum(),
+            "val": None if val_ds is None else val_ds.checksum(),
         },
         sort_keys=True,
     )

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from sfdqn.actions import NUM_ACTIONS, joint_steps
 from sfdqn.config import ContactConfig, RewardConfig
 from sfdqn.contact import preprocess
+from sfdqn.reward import in_band
 from sfdqn.reward import reward as eq2_reward
 from sfdqn.sim.gelsight import (
     MM_PER_M,
@@ -113,10 +114,10 @@ class EnvConfig:
     def gel_length(self) -> float:
         """Length of the gel pad in the arm's plane, m: the frame's width at the sensor's scale.
 
-        ``gelsight.mm_per_pixel * contact.frame_width / 1000`` (about 18.9 mm for 640 px at
+        ``gelsight.mm_per_pixel * contact.frame_width / 1000`` (18.88 mm for 640 px at
         0.0295 mm per pixel, the taxim sensor's calibration).
         """
-        return self.gelsight.mm_per_pixel * self.contact.frame_width / 1000.0
+        return self.gelsight.mm_per_pixel * self.contact.frame_width / MM_PER_M
 
     @classmethod
     def companion(cls) -> EnvConfig:
@@ -391,7 +392,7 @@ class SurfaceFollowEnv(gym.Env):
         obs = {"tactile": image, "joints": world.arm.as_observation()}
         info = {
             "contact_rate": rate,
-            "reward_band": bool(cfg.reward.cr_min <= rate <= cfg.reward.cr_max),
+            "reward_band": in_band(rate, cfg.reward),
             "penetration": contact.max_penetration,
             "contact_force": contact.force,
             "contact_area": contact.area,
@@ -543,7 +544,7 @@ def _draw_view(
         _SURFACE_BGR,
         2,
     )
-    half_gel = 0.5 * cfg.contact.frame_width * cfg.gelsight.mm_per_pixel  # mm
+    half_gel = 0.5 * cfg.gel_length * MM_PER_M  # mm
     ends = [
         to_zoom_px(cx + ui * math.cos(pose.tilt), cz + ui * math.sin(pose.tilt))
         for ui in (-half_gel, half_gel)

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from sfdqn.actions import NUM_ACTIONS, ActionSubsets, joint_steps
 from sfdqn.behaviour import BehaviourConfig, select_action
 from sfdqn.config import RewardConfig
+from sfdqn.reward import MAX_CONTACT_RATE, in_band
 
 if TYPE_CHECKING:
     from sfdqn.env import EnvConfig, SurfaceFollowEnv
@@ -47,14 +48,16 @@ class ClosedLoopConfig:
             (chapter 1), so noise alone never counts as contact.
         steps: Actions per closed-loop run. Assumption: 200 (20 s at 10 actions per second,
             40 mm of travel at the default base speed).
-        surfaces: Test surfaces, none of them the flat surface the training data came from
-            (Sec. V-C tested "a real wood surface": the plank).
+        surfaces: Surfaces of the closed-loop tests: the flat board the training data came
+            from, then unseen ones (Sec. V-C tested "a real wood surface": the plank). The flat
+            board shows what the networks do where they were trained; the others, whether that
+            carries over.
         stop_on_unsafe: End a run at the first unsafe contact, as a real operator would.
     """
 
     contact_floor: float = 2.0
     steps: int = 200
-    surfaces: tuple[str, ...] = ("plank", "sine", "step", "tilted")
+    surfaces: tuple[str, ...] = ("flat", "plank", "sine", "step", "tilted")
     stop_on_unsafe: bool = True
 
 
@@ -109,17 +112,17 @@ def closed_loop_metrics(
     rates = np.asarray(contact_rates, dtype=np.float64)
     if rates.ndim != 1 or rates.size == 0:
         raise ValueError(f"contact_rates must be a non-empty 1-D trace, got shape {rates.shape}")
-    if not np.all(np.isfinite(rates)) or np.any(rates < 0) or np.any(rates > 1000):
+    if not np.all(np.isfinite(rates)) or np.any(rates < 0) or np.any(rates > MAX_CONTACT_RATE):
         raise ValueError("contact_rates must be finite and in [0, 1000]")
     flags = np.zeros(rates.shape, bool) if unsafe is None else np.asarray(unsafe)
     if flags.shape != rates.shape or flags.dtype != bool:
         raise ValueError(f"unsafe must be a bool array of shape {rates.shape}, got {flags.shape}")
     lost = rates <= cfg.contact_floor
-    in_band = (rates >= reward_cfg.cr_min) & (rates <= reward_cfg.cr_max)
+    inside = in_band(rates, reward_cfg)
     losses = int(lost[0]) + int(np.count_nonzero(lost[1:] & ~lost[:-1]))
     return ClosedLoopMetrics(
         steps=int(rates.size),
-        share_in_band=float(in_band.sum() / max(rates.size, planned_steps or 0)),
+        share_in_band=float(inside.sum() / max(rates.size, planned_steps or 0)),
         mean_abs_error=float(np.abs(rates - reward_cfg.cr_ideal).mean()),
         contact_losses=losses,
         share_no_contact=float(lost.mean()),

@@ -32,8 +32,9 @@ from numpy.typing import NDArray
 from sfdqn.actions import NUM_ACTIONS
 from sfdqn.config import ContactConfig
 from sfdqn.contact import Background, contact_rate, preprocess
+from sfdqn.dataset import NUM_JOINT_FEATURES
 from sfdqn.fileio import atomic_write
-from sfdqn.networks import NUM_JOINT_FEATURES, NetworkConfig, QNetwork
+from sfdqn.networks import NetworkConfig, QNetwork
 
 __all__ = ["POLICY_FORMAT", "PolicyOutput", "SFDQNPolicy"]
 

@@ -1,6 +1,6 @@
 """How Algorithm 2's updates run fast, behind one seam. Chapter 5.
 
-:mod:`sfdqn.dqn` says *what* a timeStep computes (the TD targets of Eq. 3, the loss, one gradient
+:mod:`sfdqn.dqn` says *what* a timeStep computes (the TD targets and loss of Eq. 5, one gradient
 step per unit or per minibatch, Adam); an engine says *how*: it runs the updates of k timeSteps
 of one C-window, whose sampled units and TD targets the learner hands it, and returns their
 losses. d3rlpy's split of an algorithm from its implementation is the model.

@@ -229,7 +229,7 @@ def _loss_gradient(theta, grad, conv, dense, s, action, target, loss_kind, delta
     dq = s[dense[_DQ] : dense[_DQ] + na]
     err = float(q_values[action]) - target
     dq[:] = zero
-    if loss_kind == 0:  # Eq. 6: the squared TD error
+    if loss_kind == 0:  # Eq. 5: the squared TD error
         loss = err * err
         dq[action] = f32(2.0 * err)
     elif abs(err) < delta:  # Huber, quadratic part

@@ -1,4 +1,4 @@
-"""Figures of chapters 1 and 2: the image pipeline (Sec. III-A, Fig. 3) and the reward (Eq. 2)."""
+"""Figures of chapters 1 and 2: the image pipeline (Sec. III-A, Fig. 2) and the reward (Eq. 2)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from sfdqn.config import RewardConfig
+from sfdqn.plotting import FONT_SIZE, PAGE_WIDTH
+from sfdqn.reward import reward as eq2_reward
 
 __all__ = ["plot_image_process", "plot_rate_vs_position", "plot_reward", "plot_threshold_sweep"]
 
@@ -24,7 +26,7 @@ def plot_image_process(
     zone: NDArray[np.float64],
     contact_rate: float,
 ) -> Figure:
-    """The paper's Fig. 3 rebuilt from real frames.
+    """The paper's Fig. 2 rebuilt from real frames.
 
     Panels: (a) contact frame, (b) background, (c) outline, (d) sensitive zone.
 
@@ -35,13 +37,14 @@ def plot_image_process(
         zone: The sensitive-zone map, (480, 640), NaN where unprobed.
         contact_rate: ContactRate of ``frame``, shown in panel (c).
     """
-    fig, axes = plt.subplots(1, 4, figsize=(13, 2.9), layout="constrained")
+    fig, grid = plt.subplots(2, 2, figsize=(PAGE_WIDTH, 5.4), layout="constrained")
+    axes = grid.ravel()
     axes[0].imshow(_rgb(frame))
     axes[0].set_title("(a) contact frame")
     axes[1].imshow(_rgb(background_frame))
     axes[1].set_title("(b) background")
     axes[2].imshow(outline > 0, cmap="gray", interpolation="nearest")
-    axes[2].set_title(f"(c) outline, 64x48, ContactRate {contact_rate:.1f}")
+    axes[2].set_title(f"(c) outline (64x48), ContactRate {contact_rate:.1f}")
     im = axes[3].imshow(zone, cmap="magma")
     axes[3].set_title("(d) sensitive zone")
     fig.colorbar(im, ax=axes[3], label="mean |gray - background|")
@@ -67,7 +70,7 @@ def plot_threshold_sweep(
         chosen: The threshold in use.
         reward_cfg: The desired band (Sec. IV-C).
     """
-    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 4), layout="constrained")
     lo, med, hi = np.percentile(rates, [0, 50, 100], axis=1)
     ax.fill_between(thresholds, lo, hi, alpha=0.25, label="real presses: min-max")
     ax.plot(thresholds, med, marker="o", label="real presses: median")
@@ -78,7 +81,7 @@ def plot_threshold_sweep(
     ax.set_ylim(bottom=0)
     ax.set_xlabel("threshold (grey levels)")
     ax.set_ylabel("ContactRate (per mille)")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=FONT_SIZE - 1)
     return fig
 
 
@@ -89,16 +92,15 @@ def plot_reward(
     label: str = "real presses",
 ) -> Figure:
     """Eq. 2 as a step function over ContactRate, with observed states marked on it."""
-    fig, ax = plt.subplots(figsize=(7, 3.2), layout="constrained")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 3.2), layout="constrained")
     x = np.linspace(0, max(100.0, float(np.max(contact_rates)) * 1.2), 2001)
-    inside = (x >= reward_cfg.cr_min) & (x <= reward_cfg.cr_max)
-    y = np.where(inside, reward_cfg.reward_in_band, reward_cfg.reward_outside)
+    y = eq2_reward(x, reward_cfg)
     ax.plot(x, y, color="k", lw=1.5, label="Eq. 2")
     ax.scatter(contact_rates, rewards, color=mpl.colormaps["tab10"](1), zorder=3, label=label)
     ax.axvline(reward_cfg.cr_ideal, color="tab:green", ls=":", label="cr_ideal")
     ax.set_xlabel("ContactRate of s' (per mille)")
     ax.set_ylabel("reward")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=FONT_SIZE - 1)
     return fig
 
 
@@ -110,7 +112,7 @@ def plot_rate_vs_position(
     """ContactRate of each real press against its distance from the sensor's centre.
 
     The paper finds the sensor "very sensitive ... especially in the central area" and the edge
-    "less sensitive" (Sec. V-E); this plots what the real presses say.
+    "less sensitive" (Sec. V-D); this plots what the real presses say.
 
     Args:
         centers: Press centres (x, y) in frame pixels, shape (n, 2).

@@ -1,7 +1,7 @@
 """The simulated GelSight sensor: gel contact, elastic spread, optics, camera noise. Chapter 3.
 
 The sensor of Sec. IV-A is a GelSight: a camera looks through a clear elastomer whose outer face
-carries a reflective membrane lit from the sides {cite}`johnson2009gelsight`. This module turns
+carries a reflective membrane lit from the sides :cite:p:`johnson2009gelsight`. This module turns
 "the gel pressed against a surface" into the 640x480 BGR frame the pipeline of Sec. III-A starts
 from, in four stages:
 
@@ -9,7 +9,7 @@ from, in four stages:
    calibration shipped by ``taxim``, about 1.4 mm higher in the centre than in the corners). The
    surface under the gel, seen along the gel's normal, intrudes into it by ``p(u, v) >= 0``, mm.
    Everything runs on a coarse grid of ``cell_px`` x ``cell_px`` frame pixels.
-2. **Elastic spread.** As in Taxim {cite}`si2022taxim`, the gel's displacement ``w`` is the
+2. **Elastic spread.** As in Taxim :cite:p:`si2022taxim`, the gel's displacement ``w`` is the
    indentation smoothed by a pyramid of Gaussian filters, with the contact core (``p`` above
    ``core_fraction`` of its maximum) re-imposed after each level.
 3. **Optics.** The deformed gel's surface normals index Taxim's per-pixel polynomial table
@@ -42,7 +42,7 @@ from sfdqn.config import ContactConfig
 from sfdqn.contact import Background, preprocess
 from sfdqn.data import taxim_calibration
 from sfdqn.sim.surface import Surface
-from sfdqn.sim.youbot import SensorPose
+from sfdqn.sim.youbot import MM_PER_M, SensorPose
 
 __all__ = [
     "Contact",
@@ -61,9 +61,6 @@ __all__ = [
     "surface_contact",
     "surface_contacts",
 ]
-
-MM_PER_M: float = 1000.0
-"""Unit conversion."""
 
 _GRAY_BGR: tuple[float, float, float] = (0.114, 0.587, 0.299)
 """OpenCV's BGR-to-gray weights (the pipeline's :func:`sfdqn.contact.to_grayscale`)."""
@@ -91,12 +88,12 @@ class GelSightConfig:
             below the 0.0127 rad width of a magnitude bin: a smaller change moves the normal by
             at most one bin, about one grey level.
         response_gain: Factor on the polynomial response change. Fitted (chapter 3,
-            :func:`sfdqn.sim.realism.fit_response_gain`: 1.566) so that simulated ball presses
-            of the same contact radius give the mean ContactRate of the 48 real presses (33.7);
-            with gain 1 they give 16.2. The real frames show a dark rim and shadows around the
-            contact that the normal-based model lacks.
+            :func:`sfdqn.experiments.realism.fit_response_gain`: 1.566) so that simulated ball
+            presses of the same contact radius give the mean ContactRate of the 48 real presses
+            (33.7); with gain 1 they give 16.2. The real frames show a dark rim and shadows
+            around the contact that the normal-based model lacks.
         young_modulus: Young's modulus of the elastomer, MPa. Assumption: 0.2, a soft silicone
-            as in GelSight sensors {cite}`johnson2009gelsight`.
+            as in GelSight sensors (Johnson and Adelson, 2009).
         gel_thickness: Thickness of the elastomer, mm. Assumption: 3.0.
         unsafe_penetration: Indentation beyond which the contact damages the membrane, mm.
             Assumption: 1.5, half the gel's thickness (the paper fears damage to the membrane,

@@ -32,6 +32,8 @@ from numpy.typing import NDArray
 from sfdqn.actions import joint_steps
 
 __all__ = [
+    "MM_PER_M",
+    "NUM_JOINTS",
     "ArmConfig",
     "ArmState",
     "SensorPose",
@@ -44,7 +46,9 @@ __all__ = [
 NUM_JOINTS: int = 5
 """The youBot arm's 5 joints (Sec. IV-A)."""
 
-_MM_PER_M = 1000.0
+MM_PER_M: float = 1000.0
+"""Unit conversion."""
+
 _MRAD_PER_RAD = 1000.0
 
 
@@ -273,8 +277,8 @@ def sensor_displacement_per_step(cfg: ArmConfig) -> dict[str, tuple[float, float
     for name, (d3, d4) in {"joint 3": (cfg.delta, 0.0), "joint 4": (0.0, cfg.delta)}.items():
         p = forward_kinematics(cfg.q2, cfg.q3_nominal + d3, cfg.q4_nominal + d4, cfg)
         out[name] = (
-            (p.x - base.x) * _MM_PER_M,
-            (p.z - base.z) * _MM_PER_M,
+            (p.x - base.x) * MM_PER_M,
+            (p.z - base.z) * MM_PER_M,
             (p.tilt - base.tilt) * _MRAD_PER_RAD,
         )
     return out

@@ -1,4 +1,8 @@
-"""How fast the simulated sensor renders (chapter 3; ``benchmarks/bench_render.py``).
+"""How fast the simulated sensor renders. Chapter 3; ``benchmarks/bench_render.py``.
+
+Not a question of the paper, whose frames come from a real camera: the simulated world has to
+render a frame, its image pipeline (Sec. III-A) and Eq. 1 for every state of the dataset and a
+probe of all 9 actions per unit (Sec. III-C), so its speed bounds the size of the dataset.
 
 Typical contact: states of the default environment with ContactRate near the band of Eq. 2,
 drawn from seeded resets on the flat and plank surfaces. Each path is timed over the same

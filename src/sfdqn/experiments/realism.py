@@ -1,7 +1,9 @@
-"""The simulated sensor next to the real one. Chapter 3.
+"""The simulated sensor next to the real one. Chapter 3, Sec. III-A and Eq. 1.
 
-``taxim`` ships 48 real frames of a ball pressed into a real GelSight gel, each with its contact
-centre and radius (:func:`sfdqn.data.real_gelsight`). This module renders the same presses with
+The paper's sensor is a real GelSight; the companion's is simulated, so its ContactRate
+(Sec. III-A, Eq. 1) is only as good as the simulation. ``taxim`` ships 48 real frames of a ball
+pressed into a real GelSight gel, each with its contact centre and radius
+(:func:`sfdqn.data.real_gelsight`). This module renders the same presses with
 :mod:`sfdqn.sim.gelsight` and measures the difference:
 
 * **Fitted.** The ball radius (one for all presses; the data gives only contact radii) by the

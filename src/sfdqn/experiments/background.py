@@ -1,0 +1,114 @@
+"""A background that is no longer right, and surfaces that tilt. Chapter 8, Sec. V-D.
+
+The paper's discussion (Sec. V-D) names two weaknesses of ContactRate (Eq. 1). It is measured
+against a separate background image, so a relocated membrane means retraining; and on surfaces of
+high slope the sensor's edge is less sensitive than its centre, so "contact on the edge tend[s]
+to be underestimated". :func:`background_shift_study` measures the first on the real GelSight
+frames and on a trained policy; :func:`slope_response` measures ContactRate against indentation
+on tilted surfaces.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sfdqn.experiments.learning_curves import policy_precision
+
+if TYPE_CHECKING:
+    from sfdqn.dataset import OfflineDataset
+    from sfdqn.policy import SFDQNPolicy
+    from sfdqn.reproduce import ReproduceConfig
+
+__all__ = ["BACKGROUND_CHANGES", "background_shift_study", "slope_response"]
+
+BACKGROUND_CHANGES: tuple[tuple[int, float], ...] = (
+    (0, 1.0),
+    (5, 1.0),
+    (10, 1.0),
+    (20, 1.0),
+    (40, 1.0),
+    (0, 0.95),
+    (0, 0.9),
+    (0, 1.1),
+)
+"""``(shift_px, gain)`` of :func:`background_shift_study`: the membrane moved sideways by up to
+40 px, the light dimmed or brightened by up to 10 %; ``(0, 1.0)`` is the unchanged sensor."""
+
+
+def background_shift_study(
+    cfg: ReproduceConfig, policy: SFDQNPolicy, test_ds: OfflineDataset
+) -> dict[str, Any]:
+    """A background that is no longer right (Sec. V-D): the membrane moved or the light changed.
+
+    On the real taxim frames: the stored background stays, the sensor's own no-contact image
+    shifts by ``k`` pixels or its brightness scales by ``g``; ContactRate of the no-contact
+    frame and of the real presses is measured against the stale background. On the policy: the
+    same change is added to the test images (frame = background + contact signal), and the
+    precision of the trained SFDQN is measured.
+    """
+    from sfdqn.contact import Background, preprocess
+    from sfdqn.data import real_gelsight
+
+    real = real_gelsight()
+    stale = Background.from_frame(real.background, cfg.env.contact)
+    base_img = preprocess(real.background, cfg.env.contact).astype(np.int16)
+    press = preprocess(real.frames, cfg.env.contact).astype(np.int16)
+    frames = np.unique(test_ds.obs_index)
+    test_images = test_ds.images[frames].astype(np.int16)
+
+    def variant(shift_px: int, gain: float) -> np.ndarray:
+        moved = np.roll(real.background, shift_px, axis=1).astype(np.float64) * gain
+        return preprocess(np.clip(moved, 0, 255).astype(np.uint8), cfg.env.contact).astype(np.int16)
+
+    rows = []
+    for shift_px, gain in BACKGROUND_CHANGES:
+        new_bg = variant(shift_px, gain)
+        change = new_bg - base_img
+        idle = np.clip(new_bg, 0, 255).astype(np.uint8)
+        presses = np.clip(press + change, 0, 255).astype(np.uint8)
+        moved_test = np.clip(test_images + change, 0, 255).astype(np.uint8)
+        prec = policy_precision(policy, test_ds, images=moved_test)
+        rows.append(
+            {
+                "shift_px": shift_px,
+                "gain": gain,
+                "no_contact_rate": float(stale.contact_rate(idle)),
+                "median_press_rate": float(np.median(stale.contact_rate(presses))),
+                "precision": prec["precision"],
+                "true_precision": prec["true_precision"],
+            }
+        )
+    return {"rows": rows}
+
+
+def slope_response(
+    cfg: ReproduceConfig, slopes: tuple[float, ...], penetrations: tuple[float, ...], seeds: int = 8
+) -> list[dict[str, float]]:
+    """ContactRate against indentation on tilted surfaces of growing slope (Sec. V-D).
+
+    For each largest slope and indentation, ``seeds`` episodes start on a tilted surface (the
+    slope drawn within +-slope) at that indentation; each row is one start.
+    """
+    from sfdqn.env import SurfaceFollowEnv
+
+    rows = []
+    for slope in slopes:
+        env_cfg = replace(cfg.env, surface=replace(cfg.env.surface, slope_max=slope))
+        env = SurfaceFollowEnv(replace(env_cfg, fast_observation=True))
+        for p in penetrations:
+            for k in range(seeds):
+                _, info = env.reset(seed=1000 + k, options={"surface": "tilted", "penetration": p})
+                actual = env.unwrapped.get_state().world.surface.slope
+                rows.append(
+                    {
+                        "slope_max": slope,
+                        "slope": abs(float(actual)),
+                        "penetration": p,
+                        "contact_rate": float(info["contact_rate"]),
+                    }
+                )
+        env.close()
+    return rows

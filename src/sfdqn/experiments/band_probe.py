@@ -1,0 +1,109 @@
+"""Can the Q-network's architecture see the contact at all? A supervised probe. Chapter 6.
+
+Not a method of the paper. The learning curves (Sec. V-B) can stay flat for two reasons: the
+images do not carry the contact for this network, or the TD signal (the small gaps between the
+Q values of the actions) does not single out the good action. The probe trains the same network
+with plain labels: the band class (below, in or above the band of Eq. 2) of each state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import torch
+
+    from sfdqn.dataset import OfflineDataset
+
+__all__ = ["BandProbeConfig", "band_class_probe"]
+
+
+@dataclass(frozen=True)
+class BandProbeConfig:
+    """The supervised training of :func:`band_class_probe`. Chapter 6.
+
+    Attributes:
+        steps: Gradient steps. Assumption: 3,000, about 190,000 sampled states, many passes
+            over D_train's states for a 3-class label.
+        batch_size: States per gradient step, drawn with replacement. Assumption: 64, a usual
+            minibatch for a small CNN.
+        lr: Adam's learning rate. Assumption: 1e-3, Adam's usual rate for fixed labels (ten
+            times the paper's 1e-4 for bootstrapped TD targets).
+    """
+
+    steps: int = 3_000
+    batch_size: int = 64
+    lr: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.batch_size < 1 or self.lr <= 0:
+            raise ValueError("BandProbeConfig needs steps, batch_size >= 1 and lr > 0")
+
+    @classmethod
+    def smoke(cls) -> BandProbeConfig:
+        """A tenth of the steps, for tests and ``SFDQN_PRESET=smoke`` notebooks."""
+        return cls(steps=300)
+
+
+def band_class_probe(
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    cfg: BandProbeConfig = BandProbeConfig(),
+    *,
+    model: str = "shallow",
+    seed: int = 0,
+) -> dict[str, float]:
+    """Can the Q-network's architecture see the contact at all? A supervised diagnostic.
+
+    The same network (its first 3 outputs) is trained with cross-entropy to tell from the image
+    and joints whether a state is below, in or above the band, on D_train's states; the test
+    accuracy on D_test's states says whether the images carry the contact for this network.
+    If it does while SFDQN's greedy action stays constant, the difficulty lies in the TD signal
+    (the small Q-value gaps between actions), not in perception.
+
+    Returns:
+        ``accuracy`` on D_test's states, ``majority`` (the share of the most frequent class
+        there: the accuracy of a constant guess), and the ``steps`` and ``lr`` used.
+    """
+    import torch
+
+    from sfdqn.metrics import band_class
+    from sfdqn.networks import build_q_net
+    from sfdqn.seeding import child_seed
+
+    def xy(ds: OfflineDataset) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        frames = np.unique(ds.obs_index)
+        rates = ds.contact_rates[frames]
+        labels = band_class(rates)
+        return (
+            torch.from_numpy(ds.images[frames]),
+            torch.from_numpy(ds.joints[frames]),
+            torch.from_numpy(labels),
+        )
+
+    images, joints, labels = xy(train_ds)
+    t_images, t_joints, t_labels = xy(test_ds)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(child_seed(seed, "band-probe"))
+        net = build_q_net(model)
+    net.set_input_stats(images, joints)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    gen = torch.Generator().manual_seed(child_seed(seed, "band-probe-plan"))
+    for _ in range(cfg.steps):
+        idx = torch.randint(len(labels), (cfg.batch_size,), generator=gen)
+        loss = torch.nn.functional.cross_entropy(net(images[idx], joints[idx])[:, :3], labels[idx])
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        pred = net(t_images, t_joints)[:, :3].argmax(dim=1)
+    counts = np.bincount(t_labels.numpy(), minlength=3)
+    return {
+        "accuracy": float((pred == t_labels).float().mean()),
+        "majority": float(counts.max() / counts.sum()),
+        "steps": cfg.steps,
+        "lr": cfg.lr,
+    }

@@ -1,0 +1,123 @@
+"""The velocity upper bound of position actions. Chapter 7.
+
+Sec. V-C: with actions that move the joints by a fixed step, the controller can follow a surface
+only as fast as one step per action allows. The share of steps in the band is measured against the
+base speed (on the sine surface), against the frequency of a moving finger, and, for the
+controllers that need no training, against the size of the action step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sfdqn.experiments.closed_loop import controllers
+from sfdqn.experiments.pool import parallel_map
+from sfdqn.experiments.store import Store, fingerprint, science_of
+
+if TYPE_CHECKING:
+    from sfdqn.experiments.store import TrainRecord
+    from sfdqn.reproduce import ReproduceConfig
+
+__all__ = ["DELTA_FACTORS", "speed_limit_study", "speed_task"]
+
+DELTA_FACTORS: tuple[float, ...] = (0.25, 1.0, 4.0)
+"""Action steps of the sweep, as factors of the world's delta: a quarter, the same, four times."""
+
+_UNTRAINED = ("proportional", "one-step oracle")
+"""The controllers that follow the surface without training (the references of the sweep)."""
+
+
+def speed_limit_study(
+    cfg: ReproduceConfig,
+    store: Store,
+    policies: dict[str, TrainRecord],
+    *,
+    key: str,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Share in band against base speed (sine surface), finger frequency and action step.
+
+    ``policies`` maps a model to the training run whose final policy is swept (the first
+    seed). Each curve is the mean over the closed-loop world seeds; ``key`` is a fingerprint of
+    the policies, as for :func:`sfdqn.experiments.closed_loop.closed_loop_study`. The runs go
+    to ``cfg.workers`` processes.
+    """
+
+    def compute() -> dict[str, Any]:
+        sfdqn = [("sfdqn", m, str(r.policy_path)) for m, r in policies.items()]
+        refs = [("reference", name, "") for name in _UNTRAINED]
+        base = (cfg.closed_loop, cfg.runtime)
+        fingers = [
+            replace(cfg.env, surface=replace(cfg.env.surface, finger_period=(p, p)))
+            for p in cfg.finger_periods
+        ]
+        steps = [
+            replace(cfg.env, arm=replace(cfg.env.arm, delta=cfg.env.arm.delta * f))
+            for f in DELTA_FACTORS
+        ]
+        worlds = cfg.closed_loop_seeds
+        tasks = {}  # (sweep, controller, i, world, j) -> task
+        for c in refs + sfdqn:
+            for w in worlds:
+                for j, v in enumerate(cfg.base_speeds):
+                    tasks["speed", c[1], 0, w, j] = (cfg.env, *base, "sine", w, v, c)
+                for j, env in enumerate(fingers):
+                    tasks["finger", c[1], 0, w, j] = (env, *base, "finger", w, None, c)
+        for c in refs:  # the action step: the controllers that need no training
+            for i, env in enumerate(steps):
+                for w in worlds:
+                    for j, v in enumerate(cfg.base_speeds):
+                        tasks["delta", c[1], i, w, j] = (env, *base, "sine", w, v, c)
+        keys = list(tasks)
+        shares = parallel_map(
+            speed_task, [tasks[k] for k in keys], cfg.workers, desc="speed limit", progress=progress
+        )
+        found = dict(zip(keys, shares, strict=True))
+
+        def curve(sweep: str, name: str, i: int, n: int) -> list[float]:
+            grid = [[found[sweep, name, i, w, j] for j in range(n)] for w in worlds]
+            return np.mean(grid, axis=0).tolist()
+
+        names = [c[1] for c in refs + sfdqn]
+        label = {c[1]: c[1] if c[0] == "reference" else f"SFDQN ({c[1]})" for c in refs + sfdqn}
+        n_speed, n_finger = len(cfg.base_speeds), len(cfg.finger_periods)
+        return {
+            "base_speeds": list(cfg.base_speeds),
+            "finger_periods": list(cfg.finger_periods),
+            "vs_base_speed": {label[n]: curve("speed", n, 0, n_speed) for n in names},
+            "vs_finger_period": {label[n]: curve("finger", n, 0, n_finger) for n in names},
+            "delta_factors": list(DELTA_FACTORS),
+            "vs_delta": {
+                c[1]: [curve("delta", c[1], i, n_speed) for i in range(len(DELTA_FACTORS))]
+                for c in refs
+            },
+        }
+
+    return store.cached_json(
+        "speed_limit.json", fingerprint({"cfg": science_of(cfg), "policies": key}), compute
+    )
+
+
+def speed_task(task: tuple) -> float:
+    """Share in band of one run of :func:`speed_limit_study` (runs in a worker process).
+
+    ``(env_cfg, loop_cfg, runtime, surface, world, base_speed, controller)`` where
+    ``controller`` is ``("reference", name, "")`` or ``("sfdqn", model, policy file)``.
+    """
+    from sfdqn.evaluate import SFDQNController, run_closed_loop
+    from sfdqn.policy import SFDQNPolicy
+    from sfdqn.runtime import run_settings
+
+    env_cfg, loop_cfg, runtime, surface, world, speed, (kind, name, path) = task
+    with run_settings(runtime):
+        if kind == "reference":
+            ctrl = next(c for c in controllers(env_cfg, {}, world) if c.name == name)
+        else:
+            ctrl = SFDQNController(SFDQNPolicy.load(path), name=f"SFDQN ({name})")
+        run = run_closed_loop(
+            ctrl, surface=surface, seed=world, env_cfg=env_cfg, base_speed=speed, cfg=loop_cfg
+        )
+    return float(run.metrics.share_in_band)

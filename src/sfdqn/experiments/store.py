@@ -1,0 +1,436 @@
+"""The results folder: every stage's output, reused while its fingerprint holds. Chapters 4-8.
+
+Each stage (the dataset of Algorithm 1, Sec. III-C; each training run of Algorithm 2, Sec. III-D
+and IV-C; the closed-loop tests and ablations) writes its result under ``data/<preset>/`` with a
+fingerprint of what made it. A stage whose file exists, loads cleanly and carries the same
+fingerprint is reused; anything else is recomputed. Every fingerprint includes
+:data:`STORE_FORMAT_VERSION`, and a training run's also the version of the engine that computes
+it, so that a change of layout or arithmetic recomputes what it touches. Training runs
+checkpoint as they go, so a killed run resumes where it stopped and ends where an uninterrupted
+run ends.
+
+Files are written atomically (a temporary file, then a rename) and read without executing code
+(``numpy.load(allow_pickle=False)``, ``torch.load(weights_only=True)``, JSON).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sfdqn.fileio import atomic_write
+
+if TYPE_CHECKING:
+    from sfdqn.dataset import OfflineDataset
+    from sfdqn.dqn import DQNConfig, TrainHistory
+    from sfdqn.env import EnvConfig
+    from sfdqn.policy import SFDQNPolicy
+    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.runtime import RuntimeConfig
+
+__all__ = [
+    "CURVES",
+    "RUNTIME_FIELDS",
+    "STORE_FORMAT_VERSION",
+    "Store",
+    "TrainRecord",
+    "data_root",
+    "dataset_key",
+    "dataset_summary",
+    "fingerprint",
+    "get_dataset",
+    "get_split",
+    "get_training",
+    "json_default",
+    "load_record",
+    "run_key",
+    "save_record",
+    "science_of",
+    "training_key",
+    "validation_split",
+]
+
+STORE_FORMAT_VERSION: int = 4
+"""Version of the store's layout and of what its keys cover; part of every fingerprint.
+
+Bump it when a change of the code moves stored numbers or files (the data layout, the arithmetic
+of a study), so that every stage is recomputed. 2: the collection settings in the dataset key.
+3: the runtime of a training run apart from its science, and the engine's version in its key.
+4: a validation split carved from D_train (``DatasetConfig.val_fraction``) chooses the best
+weights; runs store its precision curve.
+"""
+
+
+def data_root() -> Path:
+    """Where results go: ``$SFDQN_DATA_DIR``, else this checkout's ``data/``, else ``./data``."""
+    env = os.environ.get("SFDQN_DATA_DIR")
+    if env:
+        return Path(env)
+    checkout = Path(__file__).resolve().parents[3]  # src/sfdqn/experiments/store.py
+    if (checkout / "pyproject.toml").is_file() and (checkout / "src" / "sfdqn").is_dir():
+        return checkout / "data"
+    return Path.cwd() / "data"
+
+
+def fingerprint(obj: Any) -> str:
+    """A short SHA-256 of a JSON-able description of a stage's inputs."""
+    text = json.dumps(obj, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Store:
+    """The results folder of one preset, ``data/<preset>/``."""
+
+    root: Path
+
+    @classmethod
+    def for_preset(cls, preset: str, root: Path | None = None) -> Store:
+        """``<root or data_root()>/<preset>/``."""
+        return cls((data_root() if root is None else Path(root)) / preset)
+
+    def path(self, name: str) -> Path:
+        """A file of this store."""
+        return self.root / name
+
+    def write_json(self, name: str, obj: Any) -> Path:
+        """Write ``obj`` as JSON, atomically."""
+        path = self.path(name)
+        text = json.dumps(obj, indent=1, sort_keys=True, default=json_default)
+        atomic_write(path, lambda h: h.write(text), text=True)
+        return path
+
+    def read_json(self, name: str) -> Any | None:
+        """The JSON in ``name``, or None when it is missing or unreadable."""
+        path = self.path(name)
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None
+
+    def cached_json(self, name: str, key: str, compute: Callable[[], Any]) -> Any:
+        """``compute()``'s JSON result, reused while ``key`` (and the store format) is unchanged."""
+        stamp = fingerprint({"key": key, "store_format": STORE_FORMAT_VERSION})
+        found = self.read_json(name)
+        if isinstance(found, dict) and found.get("fingerprint") == stamp and "result" in found:
+            return found["result"]
+        result = compute()
+        self.write_json(name, {"fingerprint": stamp, "result": result})
+        return json.loads(json.dumps(result, default=json_default))
+
+
+def json_default(obj: Any) -> Any:
+    """JSON form of the NumPy values and tuples that stages return (``json.dumps(default=)``)."""
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.integer | np.floating | np.bool_):
+        return obj.item()
+    if isinstance(obj, tuple | set | frozenset):
+        return list(obj)
+    raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
+
+
+RUNTIME_FIELDS: tuple[str, ...] = ("runtime", "workers")
+"""The fields of :class:`~sfdqn.reproduce.ReproduceConfig` that say how fast it runs, not what."""
+
+
+def science_of(cfg: ReproduceConfig) -> dict[str, Any]:
+    """``cfg`` as a dict without its runtime fields: the part a study's key covers.
+
+    A study that uses trained policies keys them separately (their training keys hold the
+    runtime they were trained with).
+    """
+    return {k: v for k, v in asdict(cfg).items() if k not in RUNTIME_FIELDS}
+
+
+# ------------------------------------------------------------------------- the dataset
+def dataset_key(num_units: int, seed: int, env: EnvConfig, collect_cfg: Any) -> str:
+    """What a stored dataset must have been collected with to be reused."""
+    return fingerprint(
+        {
+            "num_units": num_units,
+            "seed": seed,
+            "env": asdict(env),
+            "collect": asdict(collect_cfg),  # episode ends, streams: they change the data
+            "store_format": STORE_FORMAT_VERSION,
+        }
+    )
+
+
+def get_dataset(
+    cfg: ReproduceConfig,
+    store: Store,
+    *,
+    env: EnvConfig | None = None,
+    name: str = "dataset",
+    progress: bool = True,
+) -> OfflineDataset:
+    """The offline dataset of Algorithm 1: loaded if valid and current, else collected and saved."""
+    from sfdqn.behaviour import CollectConfig, collect
+    from sfdqn.dataset import OfflineDataset
+
+    env = cfg.env if env is None else env
+    collect_cfg = CollectConfig()
+    key = dataset_key(cfg.dataset.num_units, cfg.data_seed, env, collect_cfg)
+    path = store.path(f"{name}.npz")
+    if path.is_file():
+        try:
+            ds = OfflineDataset.load(path)
+            if ds.meta.get("fingerprint") == key:
+                return ds
+        except ValueError:
+            pass  # damaged or older: collect again
+    ds = collect(
+        cfg.dataset.num_units, seed=cfg.data_seed, env_cfg=env, cfg=collect_cfg, progress=progress
+    )
+    ds = replace(ds, meta={**ds.meta, "fingerprint": key})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ds.save(path)
+    return ds
+
+
+def get_split(cfg: ReproduceConfig, ds: OfflineDataset) -> tuple[OfflineDataset, OfflineDataset]:
+    """D_train and D_test (Algorithm 2, line 3), by episodes, from the data seed."""
+    from sfdqn.seeding import rng
+
+    return ds.split(
+        cfg.dataset.test_fraction,
+        rng(cfg.data_seed, "split"),
+        block_units=cfg.dataset.split_block_units,
+    )
+
+
+def validation_split(
+    cfg: ReproduceConfig, train_ds: OfflineDataset
+) -> tuple[OfflineDataset, OfflineDataset]:
+    """D_train less D_val, and D_val: the validation set carved from D_train by episodes.
+
+    The same grouped split as :func:`get_split` (whole episodes, cut into blocks of
+    ``split_block_units``), ``cfg.dataset.val_fraction`` of D_train's units, from the data
+    seed: every training run on one D_train fits on the same units and is selected on the same
+    D_val. "Best" weights are chosen on D_val and reported on D_test.
+    """
+    from sfdqn.seeding import rng
+
+    return train_ds.split(
+        cfg.dataset.val_fraction,
+        rng(cfg.data_seed, "validation"),
+        block_units=cfg.dataset.split_block_units,
+    )
+
+
+def dataset_summary(
+    ds: OfflineDataset, train_ds: OfflineDataset, test_ds: OfflineDataset
+) -> dict[str, Any]:
+    """The numbers of a dataset that chapter 4 and the claims read (Sec. V-A), as JSON.
+
+    Its size, episodes and collection time, the action counts (Fig. 5), the largest ContactRate
+    and the states above 300, the share of units with a reward, and the sizes of the split.
+    """
+    return {
+        "num_units": ds.num_units,
+        "num_episodes": ds.num_episodes,
+        "collect_seconds": ds.meta.get("collect_seconds"),
+        "action_counts": np.bincount(ds.action, minlength=9).tolist(),
+        "max_contact_rate": float(ds.contact_rates.max()),
+        "states_above_300": int(np.sum(ds.contact_rates > 300)),
+        "share_reward": float(np.mean(ds.reward > 0)),
+        "train_units": train_ds.num_units,
+        "test_units": test_ds.num_units,
+    }
+
+
+# ---------------------------------------------------------------------- training runs
+CURVES: tuple[str, ...] = (
+    "loss",
+    "eval_steps",
+    "precision",
+    "true_precision",
+    "class_precision",
+    "action_counts",
+    "val_precision",
+)
+"""The curves a training run stores (the arrays of :class:`sfdqn.dqn.TrainHistory`)."""
+
+
+@dataclass(frozen=True)
+class TrainRecord:
+    """What a finished training run leaves: its curves and its weights.
+
+    Attributes:
+        name: Name of the run in the store.
+        curves: ``loss`` (M,), ``eval_steps`` (K,), ``precision`` (K,), ``true_precision``
+            (K,), ``class_precision`` (K, 3), ``action_counts`` (K, 9).
+        meta: Best step and precision, config, runtime, seed, threads, wall time.
+        policy_path: The final weights as a policy file (:class:`sfdqn.policy.SFDQNPolicy`).
+        best_policy_path: The weights of the best evaluation.
+    """
+
+    name: str
+    curves: dict[str, np.ndarray]
+    meta: dict[str, Any]
+    policy_path: Path
+    best_policy_path: Path
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        # the curves read like TrainHistory's attributes (``rec.precision``, ``rec.loss``, ...)
+        curves = self.__dict__.get("curves", {})
+        if name in curves:
+            return curves[name]
+        raise AttributeError(name)
+
+    def policy(self) -> SFDQNPolicy:
+        """The final weights as an :class:`sfdqn.policy.SFDQNPolicy`."""
+        from sfdqn.policy import SFDQNPolicy
+
+        return SFDQNPolicy.load(self.policy_path)
+
+
+def save_record(store: Store, name: str, history: TrainHistory, key: str) -> TrainRecord:
+    """Store a finished run's curves, meta (with its ``key``) and weights as ``name``."""
+    from sfdqn.networks import NetworkConfig
+    from sfdqn.policy import SFDQNPolicy
+
+    network = NetworkConfig(**history.meta["config"]["network"])
+    policy_path = store.path(f"{name}.policy.pt")
+    best_path = store.path(f"{name}.best.policy.pt")
+    SFDQNPolicy.from_state_dict(history.last_state_dict, network).save(policy_path)
+    SFDQNPolicy.from_state_dict(history.best_state_dict, network).save(best_path)
+    meta = {
+        **history.meta,
+        "fingerprint": key,
+        "best_step": history.best_step,
+        "best_precision": history.best_precision,
+        "steps_done": history.steps_done,
+    }
+    arrays = {k: np.asarray(getattr(history, k)) for k in CURVES}
+    arrays["__meta__"] = np.frombuffer(json.dumps(meta, default=json_default).encode(), np.uint8)
+    atomic_write(store.path(f"{name}.npz"), lambda h: np.savez(h, **arrays))
+    return TrainRecord(name, {k: arrays[k] for k in CURVES}, meta, policy_path, best_path)
+
+
+def load_record(store: Store, name: str, key: str) -> TrainRecord | None:
+    """The stored run ``name`` if it is complete, readable and made with ``key``; else None."""
+    path = store.path(f"{name}.npz")
+    policy_path = store.path(f"{name}.policy.pt")
+    best_path = store.path(f"{name}.best.policy.pt")
+    if not (path.is_file() and policy_path.is_file() and best_path.is_file()):
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            meta = json.loads(npz["__meta__"].tobytes().decode())
+            curves = {k: npz[k] for k in CURVES}
+    except (OSError, ValueError, KeyError):
+        return None
+    if meta.get("fingerprint") != key:
+        return None
+    return TrainRecord(name, curves, meta, policy_path, best_path)
+
+
+def training_key(
+    dqn: DQNConfig,
+    runtime: RuntimeConfig,
+    seed: int,
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    val_ds: OfflineDataset | None = None,
+) -> str:
+    """What a stored training run must have been made with to be reused.
+
+    The science (``dqn``, the conv layers its model names, the seed, both datasets), the runtime
+    (it moves the low digits of the weights) and the version of the engine that ``runtime``
+    resolves to on the CPU (:func:`sfdqn.engines.engine_version`).
+    """
+    from sfdqn.engines import engine_version, resolve_engine
+    from sfdqn.networks import conv_specs
+
+    engine = resolve_engine(dqn.update, runtime, "cpu")  # what "auto" runs
+    return fingerprint(
+        {
+            "dqn": dqn.to_dict(),
+            "runtime": runtime.to_dict(),
+            "engine": engine_version(engine),
+            "convs": [asdict(spec) for spec in conv_specs(dqn.network.model)],
+            "seed": seed,
+            "train": train_ds.checksum(),
+            "test": test_ds.checksum(),
+            "val": None if val_ds is None else val_ds.checksum(),
+            "store_format": STORE_FORMAT_VERSION,
+        }
+    )
+
+
+def run_key(
+    cfg: ReproduceConfig,
+    dqn: DQNConfig,
+    seed: int,
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+) -> str:
+    """The :func:`training_key` of the run :func:`get_training` makes on this split."""
+    fit_ds, val_ds = validation_split(cfg, train_ds)
+    return training_key(dqn, cfg.runtime, seed, fit_ds, test_ds, val_ds)
+
+
+def get_training(
+    cfg: ReproduceConfig,
+    store: Store,
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    dqn: DQNConfig,
+    *,
+    seed: int,
+    name: str,
+    progress: bool = True,
+) -> TrainRecord:
+    """One run of Algorithm 2 under ``cfg.runtime``, reused if complete and current.
+
+    The run fits on ``train_ds`` less its validation split and chooses its best weights on that
+    split (:func:`validation_split`); precision is reported on ``test_ds``. A missing run is
+    trained (resuming from its checkpoint if one of the same run is there; a checkpoint of
+    another run is deleted) and saved.
+    """
+    from sfdqn.checkpoint import CheckpointMismatchError
+    from sfdqn.dqn import train
+
+    fit_ds, val_ds = validation_split(cfg, train_ds)
+    key = run_key(cfg, dqn, seed, train_ds, test_ds)
+    found = load_record(store, name, key)
+    if found is not None:
+        return found
+    ckpt = store.path(f"{name}.ckpt.pt")
+    ckpt.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        history = train(
+            fit_ds,
+            test_ds,
+            dqn,
+            seed=seed,
+            runtime=cfg.runtime,
+            dataset_val=val_ds,
+            progress=progress,
+            checkpoint_path=ckpt,
+            resume=True,
+        )
+    except CheckpointMismatchError:
+        ckpt.unlink()
+        history = train(
+            fit_ds,
+            test_ds,
+            dqn,
+            seed=seed,
+            runtime=cfg.runtime,
+            dataset_val=val_ds,
+            progress=progress,
+            checkpoint_path=ckpt,
+        )
+    record = save_record(store, name, history, key)
+    ckpt.unlink(missing_ok=True)
+    return record
