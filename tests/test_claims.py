@@ -1,9 +1,11 @@
 """The claim rules on hand-built results."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from sfdqn.claims import claims_table, peak_step, stability
+from sfdqn.claims import VERDICTS, ClaimRules, claims_table, peak_step, seed_stability, stability
 
 
 def test_peak_step_first_within_tolerance():
@@ -62,3 +64,338 @@ def test_claims_table_verdicts():
     assert rows["runs on a KUKA youBot with a real GelSight"] == "not testable in simulation"
     late = {r["claim"]: r["verdict"] for r in claims_table(_results(0.8, 0.8, 10000))}
     assert late["deep model: peak after about 5,000 steps"] == "differs"
+
+
+# --- intervals, metrics and readings on hand-built results ------------------------------------
+
+STEPS = (np.arange(1, 21) * 500).tolist()
+
+
+def _flat_curves(finals, peak_at=5_000):
+    """One curve per seed: half its final level before ``peak_at``, its final level after."""
+    steps = np.asarray(STEPS)
+    return [np.where(steps >= peak_at, f, f / 2).tolist() for f in finals]
+
+
+def _by_claim(results, **kw):
+    return {r["claim"]: r for r in claims_table(results, **kw)}
+
+
+def test_rows_have_the_columns_and_verdicts():
+    for row in claims_table(_results(0.81, 0.6, 5000)):
+        assert list(row) == ["claim", "paper", "metric", "companion", "verdict"]
+        assert row["verdict"] in VERDICTS
+
+
+def test_precision_interval_over_seeds():
+    # finals 0.6, 0.6, 0.6, 1.0: mean 0.7; resample means 0 ... : [0.6, 0.9] (see test_metrics)
+    results = {
+        "learning_curves": {
+            "shallow": {"eval_steps": STEPS, "precision": _flat_curves([0.6, 0.6, 0.6, 1.0])}
+        }
+    }
+    row = _by_claim(results)["shallow model: share of proper actions"]
+    assert row["companion"].startswith("70.0% [60.0%, 90.0%] (final, 4 seeds)")
+    # the point estimate is 0.05 away from the band 0.75-0.85, the interval overlaps it
+    assert row["verdict"] == "reproduced"
+    assert row["metric"].startswith("paper precision on D_test")
+    # all seeds at 0.6: the interval [0.6, 0.6] excludes the band
+    results["learning_curves"]["shallow"]["precision"] = _flat_curves([0.6] * 3)
+    row = _by_claim(results)["shallow model: share of proper actions"]
+    assert row["companion"].startswith("60.0% [60.0%, 60.0%] (final, 3 seeds)")
+    assert row["verdict"] == "differs"
+
+
+def test_one_seed_is_judged_on_the_value_and_says_so():
+    results = {
+        "learning_curves": {"deep": {"eval_steps": STEPS, "precision": _flat_curves([0.78])}}
+    }
+    row = _by_claim(results)["deep model: share of proper actions"]
+    assert row["companion"].startswith("78.0% (no interval) (final, 1 seed: judged on the value)")
+    assert row["verdict"] == "reproduced"
+
+
+def test_unfinished_seeds_are_left_out_and_counted():
+    curves = _flat_curves([0.8, 0.8, 0.7])
+    curves[2] = [np.nan] * len(STEPS)
+    results = {"learning_curves": {"deep": {"eval_steps": STEPS, "precision": curves}}}
+    row = _by_claim(results)["deep model: share of proper actions"]
+    assert "(final, 2 of 3 seeds finished)" in row["companion"]
+    assert row["companion"].startswith("80.0% [80.0%, 80.0%]")
+
+
+def test_final_is_the_mean_of_the_last_evaluations_of_each_seed():
+    # the last 10 of 20 evaluations are 0.9, the first 10 are 0.1: final 0.9 with n = 10,
+    # 0.5 with n = 20
+    curve = [0.1] * 10 + [0.9] * 10
+    results = {"learning_curves": {"deep": {"eval_steps": STEPS, "precision": [curve, curve]}}}
+    row = _by_claim(results)["deep model: share of proper actions"]
+    assert row["companion"].startswith("90.0% [90.0%, 90.0%]")
+    row = _by_claim(results, rules=replace(ClaimRules(), final_evaluations=20))[
+        "deep model: share of proper actions"
+    ]
+    assert row["companion"].startswith("50.0% [50.0%, 50.0%]")
+
+
+def test_theoretical_maximum_reads_the_paper_precision_over_the_paper_ceiling():
+    c = {
+        "eval_steps": STEPS,
+        "precision": _flat_curves([0.45] * 3),
+        "true_precision": _flat_curves([0.7] * 3),
+    }
+    results = {"learning_curves": {"shallow": c}, "references": {"oracle": 0.8}}
+    rows = _by_claim(results)
+    # no "oracle_paper": the ceiling of the paper's metric is 1.0
+    main = rows["shallow model: share of the theoretical maximum"]
+    assert main["companion"].startswith(
+        "45.0% [45.0%, 45.0%] (final paper precision over its ceiling 100.0%"
+    )
+    assert main["verdict"] == "differs"
+    assert main["metric"].startswith("final paper precision")
+    # the true-precision reading is its own, labelled row: 0.7 / 0.8 = 87.5 %
+    reading = rows["reading: shallow model: share of the theoretical maximum, true precision"]
+    assert reading["companion"].startswith("87.5% [87.5%, 87.5%] (final true precision 70.0%")
+    assert reading["verdict"] == "reproduced"
+    results["references"]["oracle_paper"] = 0.5
+    main = _by_claim(results)["shallow model: share of the theoretical maximum"]
+    assert main["companion"].startswith("90.0% [90.0%, 90.0%]")
+    assert main["verdict"] == "reproduced"
+
+
+def test_more_than_80_percent_is_judged_on_the_upper_end():
+    # finals 0.6, 0.6, 0.6, 1.0: estimate 0.7, interval [0.6, 0.9] reaches above 0.8
+    results = {
+        "learning_curves": {
+            "deep": {"eval_steps": STEPS, "precision": _flat_curves([0.6, 0.6, 0.6, 1.0])}
+        }
+    }
+    assert (
+        _by_claim(results)["deep model: share of the theoretical maximum"]["verdict"]
+        == "reproduced"
+    )
+    results["learning_curves"]["deep"]["precision"] = _flat_curves([0.6, 0.6, 0.6, 0.7])
+    assert (
+        _by_claim(results)["deep model: share of the theoretical maximum"]["verdict"] == "differs"
+    )
+
+
+def test_peak_interval():
+    # two seeds peak at 5,000, two at 10,000: the mean curve first gets within 0.02 of its
+    # maximum at 10,000; the resamples put it at 5,000 (all early seeds) or 10,000
+    steps = np.asarray(STEPS)
+    early = np.where(steps >= 5_000, 0.8, 0.4)
+    late = np.where(steps >= 10_000, 0.8, 0.4)
+    results = {
+        "learning_curves": {"deep": {"eval_steps": STEPS, "precision": [early, early, late, late]}}
+    }
+    row = _by_claim(results)["deep model: peak after about 5,000 steps"]
+    assert row["companion"] == "10,000 [5,000, 10,000] steps (mean curve, 4 seeds)"
+    assert row["verdict"] == "reproduced"  # the interval overlaps [2,500, 7,500]
+    results["learning_curves"]["deep"]["precision"] = [late, late, late]
+    row = _by_claim(results)["deep model: peak after about 5,000 steps"]
+    assert row["companion"] == "10,000 [10,000, 10,000] steps (mean curve, 3 seeds)"
+    assert row["verdict"] == "differs"
+
+
+def test_seed_stability_hand_computed():
+    steps = np.array([1, 2, 3, 4])
+    curves = np.array([[0.0, 0.0, 0.4, 0.6], [0.0, 0.0, 0.5, np.nan], [0.0, 0.0, np.nan, np.nan]])
+    out = seed_stability(steps, curves, after=2)
+    np.testing.assert_allclose(out[:2], [0.1, 0.0])
+    assert np.isnan(out[2])
+
+
+def test_stability_needs_the_difference_interval_above_0():
+    steps = np.asarray(STEPS)
+    flat = np.full(len(steps), 0.8)
+    wobbly = np.where(np.arange(len(steps)) % 2 == 0, 0.7, 0.9)  # std 0.1 after any step
+    c = {
+        "shallow": {"eval_steps": STEPS, "precision": [wobbly, wobbly]},
+        "deep": {"eval_steps": STEPS, "precision": [flat, flat]},
+    }
+    row = _by_claim({"learning_curves": c})["the deep model is more stable"]
+    assert "shallow - deep +0.100 [+0.100, +0.100] (2 and 2 seeds)" in row["companion"]
+    assert row["verdict"] == "reproduced"
+    # one shallow seed as wobbly, one as flat: the mean difference is +0.05, but resampling the
+    # shallow seeds reaches 0 -> not shown
+    c["shallow"]["precision"] = [wobbly, flat]
+    row = _by_claim({"learning_curves": c})["the deep model is more stable"]
+    assert "shallow - deep +0.050 [+0.000, +0.100]" in row["companion"]
+    assert row["verdict"] == "differs"
+
+
+def _loop(diff_behaviour, worlds=(100, 101, 102), policy_seeds=(0, 1)):
+    """Closed-loop rows: random 0.2 + w, behaviour 0.3 + w, proportional 0.7 + w, SFDQN 0.5 + w
+    (its two policy seeds 0.45 + w and 0.55 + w) with w = 0.01 per world seed, and the
+    behaviour policy shifted by ``diff_behaviour[i]`` on world seed i."""
+    rows = []
+    for i, world in enumerate(worlds):
+        w = 0.01 * i
+        for name, share in (
+            ("random", 0.2),
+            ("behaviour policy", 0.3 + diff_behaviour[i]),
+            ("proportional", 0.7),
+        ):
+            rows.append(
+                {
+                    "controller": name,
+                    "surface": "plank",
+                    "seed": world,
+                    "policy_seed": None,
+                    "share_in_band": share + w,
+                    "contact_losses": 4.0,
+                }
+            )
+        for p, offset in zip(policy_seeds, (-0.05, 0.05), strict=False):
+            rows.append(
+                {
+                    "controller": "SFDQN (deep)",
+                    "surface": "plank",
+                    "seed": world,
+                    "policy_seed": p,
+                    "share_in_band": 0.5 + offset + w,
+                    "contact_losses": 1.0,
+                }
+            )
+        # another surface does not count
+        rows.append(
+            {
+                "controller": "SFDQN (deep)",
+                "surface": "sine",
+                "seed": world,
+                "policy_seed": 0,
+                "share_in_band": 0.0,
+                "contact_losses": 9.0,
+            }
+        )
+    return rows
+
+
+def test_wood_surface_paired_intervals():
+    results = {"closed_loop": _loop([0.0, 0.0, 0.0])}
+    row = _by_claim(results)["SFDQN (deep) follows a wood surface, leaving it occasionally"]
+    # SFDQN per world seed 0.50, 0.51, 0.52; each end with probability 1/27
+    assert row["companion"] == (
+        "51.0% [50.0%, 52.0%] of steps in band, 1.0 contact losses per run; "
+        "minus random +30.0% [+30.0%, +30.0%], minus behaviour policy +20.0% [+20.0%, +20.0%], "
+        "minus proportional -20.0% [-20.0%, -20.0%] (not judged) "
+        "(paired over 3 world seeds; 2 policy seeds)"
+    )
+    # SFDQN is below the proportional controller: not part of the rule
+    assert row["verdict"] == "reproduced"
+
+
+def test_wood_surface_differs_when_an_interval_reaches_0():
+    # against the behaviour policy: +0.3, +0.3, -0.1 -> mean +0.167 (the old point rule would say
+    # reproduced), but a resample of three -0.1 (probability 1/27) puts the lower end at -0.1
+    results = {"closed_loop": _loop([-0.1, -0.1, 0.3])}
+    row = _by_claim(results)["SFDQN (deep) follows a wood surface, leaving it occasionally"]
+    assert "minus behaviour policy +16.7% [-10.0%, +30.0%]" in row["companion"]
+    assert row["verdict"] == "differs"
+
+
+def test_wood_surface_one_world_seed_and_missing_references():
+    results = {"closed_loop": _loop([0.0], worlds=(100,))}
+    row = _by_claim(results)["SFDQN (deep) follows a wood surface, leaving it occasionally"]
+    assert "minus random +30.0% (no interval)" in row["companion"]
+    assert "(paired over 1 world seed: judged on the value; 2 policy seeds)" in row["companion"]
+    assert row["verdict"] == "reproduced"
+    # without the behaviour policy the rule cannot be applied: no row
+    loop = [r for r in _loop([0.0, 0.0, 0.0]) if r["controller"] != "behaviour policy"]
+    assert not any("wood" in r["claim"] for r in claims_table({"closed_loop": loop}))
+    # older rows without policy_seed or the proportional controller
+    loop = [
+        {k: v for k, v in r.items() if k != "policy_seed"}
+        for r in _loop([0.0, 0.0, 0.0])
+        if r["controller"] != "proportional"
+    ]
+    row = _by_claim({"closed_loop": loop})[
+        "SFDQN (deep) follows a wood surface, leaving it occasionally"
+    ]
+    assert "proportional" not in row["companion"]
+    assert row["companion"].endswith("(paired over 3 world seeds)")
+
+
+def test_velocity_bound_judged_on_sfdqn_with_readings_apart():
+    speed = {
+        "SFDQN (shallow)": [0.8, 0.7],
+        "SFDQN (deep)": [0.8, 0.5],
+        "proportional": [0.9, 0.6],
+        "one-step oracle": [0.9, 0.85],
+    }
+    rows = _by_claim({"speed_limit": {"vs_base_speed": speed}})
+    assert (
+        rows["SFDQN (shallow): position actions have a velocity upper bound"]["verdict"]
+        == "differs"
+    )
+    assert (
+        rows["SFDQN (deep): position actions have a velocity upper bound"]["verdict"]
+        == "reproduced"
+    )
+    assert (
+        rows["reading: proportional: position actions have a velocity upper bound"]["verdict"]
+        == "reproduced"
+    )
+    assert (
+        rows["reading: one-step oracle: position actions have a velocity upper bound"]["verdict"]
+        == "differs"
+    )
+    assert "proportional: position actions have a velocity upper bound" not in rows
+    assert (
+        "no interval"
+        in rows["SFDQN (deep): position actions have a velocity upper bound"]["companion"]
+    )
+
+
+def test_chance_corrected_and_class_decomposition_in_the_precision_row():
+    finals = [0.7, 0.8, 0.9]
+    prec = _flat_curves(finals)
+    # every class at the seed's level, so the weighted sum is the precision itself
+    per_class = np.repeat(np.asarray(prec)[:, :, None], 3, axis=2).tolist()
+    results = {
+        "learning_curves": {
+            "deep": {"eval_steps": STEPS, "precision": prec, "class_precision": per_class}
+        },
+        "references": {"random": 0.2, "constant": 0.5, "oracle_paper": 1.0},
+        "test_class_shares": [0.25, 0.5, 0.25],
+    }
+    row = _by_claim(results)["deep model: share of proper actions"]
+    # chance-corrected (p - 0.2) / 0.8 per seed: 0.625, 0.75, 0.875
+    assert "; best constant action 50.0%; chance-corrected 75.0% [62.5%, 87.5%]" in row["companion"]
+    assert (
+        "below / in / above the band: 80.0% / 80.0% / 80.0% on 25.0% / 50.0% / 25.0% of D_test "
+        "(weighted sum 80.0%)" in row["companion"]
+    )
+    # without the optional keys the row is still there, shorter
+    del results["test_class_shares"]
+    row = _by_claim(results)["deep model: share of proper actions"]
+    assert "below / in / above" not in row["companion"]
+
+
+def test_intervals_are_seeded_and_independent_of_other_rows():
+    gen = np.random.default_rng(0)
+    results = {
+        "learning_curves": {
+            m: {
+                "eval_steps": STEPS,
+                "precision": (0.5 + 0.3 * gen.random((5, len(STEPS)))).tolist(),
+            }
+            for m in ("shallow", "deep")
+        }
+    }
+    a = claims_table(results, rng_seed=3)
+    assert a == claims_table(results, rng_seed=3)
+    # 10,000 resamples: another seed moves the ends by less than the 0.1 % shown
+    assert a == claims_table(results, rng_seed=4)
+    few = replace(ClaimRules(), n_resamples=20)
+    assert claims_table(results, few, rng_seed=3) != claims_table(results, few, rng_seed=4)
+    alone = claims_table(
+        {"learning_curves": {"deep": results["learning_curves"]["deep"]}}, rng_seed=3
+    )
+    deep = [r for r in a if r["claim"].startswith("deep model")]
+    assert deep == [r for r in alone if r["claim"].startswith("deep model")]
+
+
+def test_missing_sections_leave_rows_out():
+    rows = claims_table({"learning_curves": {}})
+    assert [r["claim"] for r in rows] == ["runs on a KUKA youBot with a real GelSight"]

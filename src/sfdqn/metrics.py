@@ -15,10 +15,24 @@ subsets, the same formula gives the *true precision*. For context the paper coul
 * the behaviour policy's own actions on the test units (:func:`behaviour_precision`);
 * an oracle that always picks a good action where one exists scores the share of states with a
   non-empty good set (the ceiling, the paper's "theoretical maximum").
+
+Precision splits over the ContactRate classes of the test set (:func:`precision_decomposition`),
+
+.. math:: precision = \sum_k w_k \, p_k, \qquad k \in \{below, in, above\},
+
+with :math:`w_k` the share of test states in class :math:`k` and :math:`p_k` the precision on
+them, so a policy that is good in the most frequent class scores high with little else. Between
+floor and ceiling, :func:`chance_corrected` places a precision on a common scale. The paper reads
+a learning curve's peak and its final level (Fig. 6): :func:`curve_peak` and :func:`curve_final`.
+The paper reports single runs; the companion trains several seeds and reports percentile
+bootstrap intervals over them (:func:`bootstrap_interval`), and for two controllers run on the
+same world seeds the interval of their difference over the pairs
+(:func:`paired_bootstrap_interval`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -33,19 +47,49 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BAND_CLASSES",
+    "CONFIDENCE",
+    "FINAL_EVALUATIONS",
+    "N_RESAMPLES",
+    "CurvePeak",
     "CurveSummary",
+    "Interval",
+    "PrecisionDecomposition",
     "band_class",
     "behaviour_precision",
+    "bootstrap_interval",
+    "chance_corrected",
     "class_precision",
+    "class_shares",
+    "constant_precision",
+    "curve_final",
+    "curve_peak",
     "curve_summary",
     "oracle_precision",
+    "paired_bootstrap_interval",
     "paper_good_actions",
     "precision",
+    "precision_decomposition",
     "random_precision",
+    "two_sample_bootstrap_interval",
+    "weighted_precision",
 ]
 
 BAND_CLASSES: tuple[str, str, str] = ("below", "in", "above")
 """Names of the ContactRate classes of :func:`band_class`, in index order."""
+
+FINAL_EVALUATIONS: int = 10
+"""Evaluations at the end of a learning curve whose mean is its *final* level (:func:`curve_final`).
+
+Assumption: the paper reads its curves by eye (Fig. 6); 10 evaluations average out the
+evaluation-to-evaluation flips of the greedy policy while staying at the end of training.
+"""
+
+CONFIDENCE: float = 0.95
+"""Coverage of the bootstrap intervals (:func:`bootstrap_interval`). Assumption: the usual 95 %."""
+
+N_RESAMPLES: int = 10_000
+"""Bootstrap resamples per interval. Assumption: enough that the interval's ends move by well
+under a percentage point between generator seeds, at a fraction of a second per interval."""
 
 
 def _rates(contact_rates: ArrayLike) -> NDArray[np.float64]:
@@ -93,13 +137,8 @@ def paper_good_actions(
     return table[band_class(contact_rates, reward_cfg)]
 
 
-def precision(actions: ArrayLike, good_mask: ArrayLike) -> float:
-    """Share of states whose action is good: ``mean(good_mask[i, actions[i]])``.
-
-    Args:
-        actions: (n,) chosen action per state, in 0..8.
-        good_mask: (n, 9) bool, the good set of each state.
-    """
+def _hits(actions: ArrayLike, good_mask: ArrayLike) -> NDArray[np.float64]:
+    """1.0 where a state's action is in its good set, else 0.0, (n,); checks the inputs."""
     mask = _mask(good_mask)
     acts = np.asarray(actions)
     if acts.shape != (mask.shape[0],) or acts.dtype.kind not in "iu":
@@ -108,22 +147,139 @@ def precision(actions: ArrayLike, good_mask: ArrayLike) -> float:
         raise ValueError("precision of an empty set of states is undefined")
     if np.any(acts < 0) or np.any(acts >= NUM_ACTIONS):
         raise ValueError(f"actions must lie in 0..{NUM_ACTIONS - 1}")
-    return float(mask[np.arange(mask.shape[0]), acts].mean())
+    return mask[np.arange(mask.shape[0]), acts].astype(np.float64)
+
+
+def _classes(classes: ArrayLike, n: int) -> NDArray[np.int64]:
+    cls = np.asarray(classes)
+    if cls.shape != (n,) or cls.dtype.kind not in "iu":
+        raise ValueError(f"classes must be integers of shape ({n},), got {cls.dtype} {cls.shape}")
+    if np.any(cls < 0) or np.any(cls >= len(BAND_CLASSES)):
+        raise ValueError(f"classes must lie in 0..{len(BAND_CLASSES) - 1} (see band_class)")
+    return cls.astype(np.int64)
+
+
+def precision(actions: ArrayLike, good_mask: ArrayLike) -> float:
+    """Share of states whose action is good: ``mean(good_mask[i, actions[i]])`` (Sec. V-B).
+
+    Args:
+        actions: (n,) chosen action per state, in 0..8.
+        good_mask: (n, 9) bool, the good set of each state.
+    """
+    return float(_hits(actions, good_mask).mean())
 
 
 def class_precision(
     actions: ArrayLike, good_mask: ArrayLike, classes: ArrayLike
 ) -> NDArray[np.float64]:
-    """Precision within each ContactRate class of :func:`band_class`, (3,); NaN for an empty one."""
-    mask = _mask(good_mask)
-    acts = np.asarray(actions)
-    cls = np.asarray(classes)
-    hits = mask[np.arange(mask.shape[0]), acts].astype(np.float64)
+    r"""Precision within each ContactRate class of :func:`band_class`, (3,); NaN for an empty one.
+
+    :math:`p_k = \\frac{1}{n_k} \\sum_{i: c_i = k} [a_i \\in G(s_i)]` for k = below, in, above
+    the band of Eq. 2.
+
+    Args:
+        actions: (n,) chosen action per state, in 0..8.
+        good_mask: (n, 9) bool, the good set of each state.
+        classes: (n,) class of each state, 0..2 (:func:`band_class`).
+    """
+    hits = _hits(actions, good_mask)
+    cls = _classes(classes, len(hits))
     out = np.full(len(BAND_CLASSES), np.nan)
     for k in range(len(BAND_CLASSES)):
         if np.any(cls == k):
             out[k] = hits[cls == k].mean()
     return out
+
+
+def class_shares(classes: ArrayLike) -> NDArray[np.float64]:
+    """Share of the states in each ContactRate class, :math:`w_k = n_k / n`, (3,), sum 1.
+
+    Args:
+        classes: (n,) class of each state, 0..2 (:func:`band_class`), n > 0.
+    """
+    cls = np.asarray(classes)
+    if cls.ndim != 1:
+        raise ValueError(f"classes must be 1-D, got shape {cls.shape}")
+    cls = _classes(cls, cls.shape[0])
+    if cls.size == 0:
+        raise ValueError("class shares of an empty set of states are undefined")
+    return np.bincount(cls, minlength=len(BAND_CLASSES)).astype(np.float64) / cls.size
+
+
+def weighted_precision(shares: ArrayLike, class_precisions: ArrayLike) -> float:
+    r""":math:`\sum_k w_k p_k`: precision from class shares and per-class precisions.
+
+    A class with no states (:math:`w_k = 0`, :math:`p_k` NaN) adds nothing; a class with
+    states but a NaN precision makes the sum NaN.
+
+    Args:
+        shares: (3,) :math:`w_k`, non-negative, summing to 1 (:func:`class_shares`).
+        class_precisions: (3,) :math:`p_k` (:func:`class_precision`).
+    """
+    w = np.asarray(shares, dtype=np.float64)
+    p = np.asarray(class_precisions, dtype=np.float64)
+    if w.shape != (len(BAND_CLASSES),) or p.shape != w.shape:
+        raise ValueError(f"shares and class_precisions must have shape ({len(BAND_CLASSES)},)")
+    if np.any(w < 0) or not np.isclose(w.sum(), 1.0):
+        raise ValueError(f"shares must be non-negative and sum to 1, got {w.tolist()}")
+    return float(np.sum(np.where(w > 0, w * p, 0.0)))
+
+
+@dataclass(frozen=True)
+class PrecisionDecomposition:
+    """Precision split over the ContactRate classes: ``sum_k shares[k] * class_precision[k]``.
+
+    Attributes:
+        shares: (3,) share of the states below, in and above the band (:func:`class_shares`).
+        class_precision: (3,) precision on each class, NaN for an empty one.
+        precision: The weighted sum, equal to :func:`precision` on the same states.
+    """
+
+    shares: NDArray[np.float64]
+    class_precision: NDArray[np.float64]
+    precision: float
+
+
+def precision_decomposition(
+    actions: ArrayLike, good_mask: ArrayLike, classes: ArrayLike
+) -> PrecisionDecomposition:
+    """Class shares, per-class precisions and their weighted sum (the precision of Sec. V-B).
+
+    Args:
+        actions: (n,) chosen action per state, in 0..8.
+        good_mask: (n, 9) bool, the good set of each state.
+        classes: (n,) class of each state, 0..2 (:func:`band_class`).
+    """
+    per_class = class_precision(actions, good_mask, classes)
+    shares = class_shares(classes)
+    return PrecisionDecomposition(shares, per_class, weighted_precision(shares, per_class))
+
+
+def chance_corrected(value: ArrayLike, random: float, oracle: float) -> float | NDArray[np.float64]:
+    """Precision on the scale from chance to the ceiling: ``(p - random) / (oracle - random)``.
+
+    0 is a uniformly random policy (:func:`random_precision`), 1 the oracle
+    (:func:`oracle_precision`); negative is worse than chance. Works for either metric, the
+    paper's (oracle 1.0: every state has a paper-good action) or the true one, as long as all
+    three numbers are on the same metric and the same states.
+
+    When ``oracle == random`` (every action good everywhere, or none anywhere) no policy can be
+    told from chance and the result is NaN, not an error, so that tables can still be made; an
+    oracle below chance is impossible for real data and raises ``ValueError``.
+
+    Args:
+        value: Precision p, a number or an array (e.g. one per seed).
+        random: Expected precision of a uniformly random policy on the same metric and states.
+        oracle: The metric's ceiling on the same states.
+
+    Returns:
+        A float for a scalar ``value``, else an array of its shape.
+    """
+    p = np.asarray(value, dtype=np.float64)
+    if oracle < random:
+        raise ValueError(f"oracle ({oracle}) below random ({random}): not the same metric?")
+    out = np.full(p.shape, np.nan) if oracle == random else (p - random) / (oracle - random)
+    return float(out) if out.ndim == 0 else out
 
 
 def random_precision(good_mask: ArrayLike) -> float:
@@ -233,3 +389,246 @@ def curve_summary(
         final_std=float(tail.std()),
         volatility=float(np.abs(np.diff(tail)).mean()) if len(tail) > 1 else 0.0,
     )
+
+
+def _quiet_nanmean(x: NDArray[np.float64], axis: int) -> NDArray[np.float64]:
+    """``nanmean`` along ``axis``, NaN (without a warning) where no value is finite."""
+    finite = np.isfinite(x)
+    count = finite.sum(axis=axis)
+    total = np.where(finite, x, 0.0).sum(axis=axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+
+
+@dataclass(frozen=True)
+class CurvePeak:
+    """The highest evaluation of a learning curve (Fig. 6).
+
+    Attributes:
+        value: The curve's maximum.
+        step: The time step of the first evaluation that reaches it.
+    """
+
+    value: float
+    step: int
+
+
+def curve_peak(eval_steps: ArrayLike, curve: ArrayLike) -> CurvePeak:
+    """Peak of one curve: ``max_j curve[j]`` and the step of its first occurrence.
+
+    NaN evaluations (not run yet) are skipped.
+
+    Args:
+        eval_steps: (K,) time steps of the evaluations.
+        curve: (K,) precision (or any score) at each.
+    """
+    steps = np.asarray(eval_steps)
+    values = np.asarray(curve, dtype=np.float64)
+    if values.ndim != 1 or values.shape != steps.shape or values.size == 0:
+        raise ValueError("eval_steps and curve must be 1-D, non-empty, same length")
+    if not np.isfinite(values).any():
+        raise ValueError("the curve has no finite evaluation")
+    j = int(np.nanargmax(values))
+    return CurvePeak(value=float(values[j]), step=int(steps[j]))
+
+
+def curve_final(curve: ArrayLike, last: int = FINAL_EVALUATIONS) -> float | NDArray[np.float64]:
+    r"""Final level of a curve: the mean of its last ``last`` evaluations.
+
+    :math:`final = \frac{1}{n} \sum_{j=K-n+1}^{K} curve_j` with :math:`n = \min(last, K)`.
+    NaN evaluations among the last n are skipped; the result is NaN (without a warning) when
+    none of them is finite, e.g. for a run that has not reached its end.
+
+    Args:
+        curve: (K,) one curve, or (S, K) one curve per seed.
+        last: n, the number of evaluations at the end; :data:`FINAL_EVALUATIONS` (10) by default.
+
+    Returns:
+        A float for one curve, (S,) for one per seed.
+    """
+    values = np.asarray(curve, dtype=np.float64)
+    if values.ndim not in (1, 2) or values.shape[-1] == 0:
+        raise ValueError(f"curve must be (K,) or (S, K) with K > 0, got shape {values.shape}")
+    if last < 1:
+        raise ValueError(f"last must be at least 1, got {last}")
+    out = _quiet_nanmean(values[..., -min(last, values.shape[-1]) :], axis=-1)
+    return float(out) if values.ndim == 1 else out
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A statistic and its percentile bootstrap interval.
+
+    Attributes:
+        estimate: The statistic of the data themselves.
+        low: Lower end of the interval; NaN when there is no interval (fewer than 2 values).
+        high: Upper end of the interval; NaN when there is no interval.
+        n: Number of values (seeds, or pairs of seeds) the interval resamples.
+        confidence: Its nominal coverage, e.g. 0.95.
+    """
+
+    estimate: float
+    low: float
+    high: float
+    n: int
+    confidence: float
+
+    @property
+    def has_interval(self) -> bool:
+        """False when there were too few values to resample (the ends are NaN)."""
+        return bool(np.isfinite(self.low) and np.isfinite(self.high))
+
+    @property
+    def width(self) -> float:
+        """``high - low``; NaN without an interval."""
+        return self.high - self.low
+
+
+def _check_bootstrap(n_resamples: int, confidence: float) -> None:
+    if n_resamples < 1:
+        raise ValueError(f"n_resamples must be at least 1, got {n_resamples}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
+
+
+def _sample(values: ArrayLike, name: str, finite: bool) -> NDArray[np.float64]:
+    x = np.asarray(values, dtype=np.float64)
+    if x.ndim == 0 or x.shape[0] == 0:
+        raise ValueError(f"{name} must hold at least one value (along its first axis)")
+    if finite and not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} contains NaN or infinite values (drop unfinished seeds first)")
+    return x
+
+
+def _ends(boot: NDArray[np.float64], confidence: float) -> tuple[float, float]:
+    tail = (1.0 - confidence) / 2
+    low, high = np.quantile(boot, [tail, 1.0 - tail])
+    return float(low), float(high)
+
+
+def _resampled(
+    x: NDArray[np.float64],
+    idx: NDArray[np.int64],
+    statistic: Callable[[NDArray[np.float64]], float] | None,
+) -> NDArray[np.float64]:
+    if statistic is None:
+        return x[idx].mean(axis=1)
+    return np.array([statistic(x[row]) for row in idx], dtype=np.float64)
+
+
+def bootstrap_interval(
+    values: ArrayLike,
+    rng: np.random.Generator,
+    *,
+    statistic: Callable[[NDArray[np.float64]], float] | None = None,
+    n_resamples: int = N_RESAMPLES,
+    confidence: float = CONFIDENCE,
+) -> Interval:
+    """Percentile bootstrap interval of a statistic over seeds.
+
+    The n values (one per seed) are resampled with replacement ``n_resamples`` times; the
+    interval is the ``(1 - confidence) / 2`` and ``(1 + confidence) / 2`` quantiles of the
+    statistic over the resamples. With the same generator state the result is the same, to the
+    bit. With 3 seeds there are only 10 distinct resamples, so the interval is coarse and narrower
+    than the truth: it shows the spread of the seeds, not a guarantee of coverage.
+
+    With one value there is nothing to resample: the estimate is that value and ``low`` and
+    ``high`` are NaN (:attr:`Interval.has_interval` is False); ``rng`` is not drawn from.
+
+    Args:
+        values: (n, ...) one entry per seed along the first axis; finite when ``statistic`` is
+            None, passed as they are to a custom ``statistic``.
+        rng: The generator the resamples are drawn from (pass it explicitly, seeded).
+        statistic: Maps a resample, shape (n, ...), to a number; the mean over the first axis
+            (vectorised) when None.
+        n_resamples: Number of bootstrap resamples; :data:`N_RESAMPLES` by default.
+        confidence: Coverage of the interval; :data:`CONFIDENCE` (0.95) by default.
+    """
+    _check_bootstrap(n_resamples, confidence)
+    x = _sample(values, "values", finite=statistic is None)
+    if statistic is None and x.ndim != 1:
+        raise ValueError(f"values must be 1-D for the mean, got shape {x.shape}")
+    n = x.shape[0]
+    estimate = float(x.mean()) if statistic is None else float(statistic(x))
+    if n < 2:
+        return Interval(estimate, np.nan, np.nan, n, confidence)
+    idx = rng.integers(0, n, size=(n_resamples, n))
+    low, high = _ends(_resampled(x, idx, statistic), confidence)
+    return Interval(estimate, low, high, n, confidence)
+
+
+def paired_bootstrap_interval(
+    a: ArrayLike,
+    b: ArrayLike,
+    rng: np.random.Generator,
+    *,
+    statistic: Callable[[NDArray[np.float64]], float] | None = None,
+    n_resamples: int = N_RESAMPLES,
+    confidence: float = CONFIDENCE,
+) -> Interval:
+    """Percentile bootstrap interval of ``statistic(a) - statistic(b)`` over pairs.
+
+    ``a[i]`` and ``b[i]`` are two controllers measured on the same world seed i; a resample draws
+    pairs, not values, so what the seeds share (the same surface, the same noise) cancels in
+    the difference. For the mean this is the interval of the mean of ``a - b``. One pair gives
+    the difference and no interval (NaN ends), as in :func:`bootstrap_interval`.
+
+    Args:
+        a: (n,) the first controller, one value per seed.
+        b: (n,) the second, on the same seeds in the same order.
+        rng: The generator the resamples are drawn from.
+        statistic: As for :func:`bootstrap_interval`; the mean when None.
+        n_resamples: Number of bootstrap resamples.
+        confidence: Coverage of the interval.
+    """
+    _check_bootstrap(n_resamples, confidence)
+    x = _sample(a, "a", finite=True)
+    y = _sample(b, "b", finite=True)
+    if x.ndim != 1 or x.shape != y.shape:
+        raise ValueError(f"a and b must be 1-D and paired (same length), got {x.shape}, {y.shape}")
+    if statistic is None:
+        return bootstrap_interval(x - y, rng, n_resamples=n_resamples, confidence=confidence)
+    n = x.shape[0]
+    estimate = float(statistic(x) - statistic(y))
+    if n < 2:
+        return Interval(estimate, np.nan, np.nan, n, confidence)
+    idx = rng.integers(0, n, size=(n_resamples, n))
+    boot = _resampled(x, idx, statistic) - _resampled(y, idx, statistic)
+    low, high = _ends(boot, confidence)
+    return Interval(estimate, low, high, n, confidence)
+
+
+def two_sample_bootstrap_interval(
+    a: ArrayLike,
+    b: ArrayLike,
+    rng: np.random.Generator,
+    *,
+    n_resamples: int = N_RESAMPLES,
+    confidence: float = CONFIDENCE,
+) -> Interval:
+    """Percentile bootstrap interval of ``mean(a) - mean(b)`` for two unpaired sets of seeds.
+
+    Each set is resampled on its own (``a`` first, then ``b``, from the same generator), as for
+    two models trained from their own seeds. NaN ends when either set has a single value;
+    :attr:`Interval.n` is the smaller of the two sizes.
+
+    Args:
+        a: (n_a,) values of the first, finite.
+        b: (n_b,) values of the second, finite.
+        rng: The generator the resamples are drawn from.
+        n_resamples: Number of bootstrap resamples.
+        confidence: Coverage of the interval.
+    """
+    _check_bootstrap(n_resamples, confidence)
+    x = _sample(a, "a", finite=True)
+    y = _sample(b, "b", finite=True)
+    if x.ndim != 1 or y.ndim != 1:
+        raise ValueError("a and b must be 1-D")
+    estimate = float(x.mean() - y.mean())
+    n = min(x.shape[0], y.shape[0])
+    if n < 2:
+        return Interval(estimate, np.nan, np.nan, n, confidence)
+    ia = rng.integers(0, x.shape[0], size=(n_resamples, x.shape[0]))
+    ib = rng.integers(0, y.shape[0], size=(n_resamples, y.shape[0]))
+    low, high = _ends(x[ia].mean(axis=1) - y[ib].mean(axis=1), confidence)
+    return Interval(estimate, low, high, n, confidence)
