@@ -25,19 +25,20 @@ execute:
 bibtex_bibfiles:
   - book/references.bib
 
-repository:
-  # Set this to the repository that hosts your copy: the launch buttons open it.
-  url: https://github.com/sfdqn/sfdqn
-  branch: main
-
+# No launch buttons (Binder, Colab) and no repository button: the chapters need the package, its
+# locked environment and the results of `sfdqn reproduce`, which `make book` sets up locally.
+# To run a chapter yourself, see "Running it yourself" in the introduction.
 launch_buttons:
   notebook_interface: classic
-  binderhub_url: "https://mybinder.org"
-  colab_url: "https://colab.research.google.com"
+  binderhub_url: ""
+  colab_url: ""
+  jupyterhub_url: ""
+  thebe: false
 
 html:
-  use_repository_button: true
+  use_repository_button: false
   use_issues_button: false
+  use_edit_page_button: false
   home_page_in_navbar: true
 
 sphinx:
@@ -45,10 +46,21 @@ sphinx:
     - sphinx.ext.autodoc
     - sphinx.ext.napoleon
     - sphinx.ext.viewcode
+    # MathJax 3.2.2 from the sphinx-mathjax-offline package (PyPI, in environment.lock), copied
+    # into _build/html/_static/mathjax/: the book shows its mathematics without a network.
+    - sphinx-mathjax-offline
   config:
+    mathjax_path: mathjax/tex-chtml.js
+    html_static_path:
+      - book/_static
+    html_css_files:
+      - sfdqn.css
     bibtex_reference_style: author_year
     autodoc_member_order: bysource
     autodoc_typehints: description
+    # A dataclass's fields are documented once, by its `Attributes:` section; without this the
+    # types of its __init__ parameters would list every field a second time.
+    autodoc_typehints_description_target: documented_params
     napoleon_google_docstring: true
     napoleon_numpy_docstring: false
     napoleon_use_ivar: true

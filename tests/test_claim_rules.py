@@ -152,9 +152,7 @@ def test_history_is_dated_and_ordered():
     assert dates == sorted(dates)
     for h in RULE_HISTORY:
         assert h.why.strip()
-        assert re.fullmatch(r"[0-9a-f]{7}", h.commit) or h.commit == (
-            "(the commit that adds this entry)"
-        )
+        assert re.fullmatch(r"[0-9a-f]{7}", h.commit), h.commit
     # the two rules changed after they were first written, and back
     commits = {(h.commit, h.claim) for h in RULE_HISTORY}
     assert ("c65a545", "theoretical_maximum") in commits

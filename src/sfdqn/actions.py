@@ -2,7 +2,7 @@
 
 "Each joint can move forward, backward and remain still ... we use 2 joints": joints 3 and 4 of
 the youBot each move by ``-delta``, ``0`` or ``+delta``, giving 3**2 = 9 actions. The paper's
-Fig. 5 defines the numbering in a drawing we do not have; here action ``a`` moves
+Fig. 4 defines the numbering in a drawing we do not have; here action ``a`` moves
 
 * joint 3 by ``STEPS[a // 3] * delta`` and
 * joint 4 by ``STEPS[a % 3] * delta``,

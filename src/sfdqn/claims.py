@@ -299,7 +299,7 @@ class RuleChange:
 
 
 _FIRST = "(none: first written)"
-_NOW = "(the commit that adds this entry)"
+_NOW = "fc86ec6"
 
 RULE_HISTORY: tuple[RuleChange, ...] = (
     RuleChange(

@@ -202,7 +202,7 @@ def contact_rate(
 ) -> NDArray[np.float64] | float:
     r"""ContactRate of preprocessed image(s), Eq. 1.
 
-    .. math:: ContactRate = \\frac{\\#\\{p : |I_p - B_p| > \\tau\\}}{48 \\cdot 64} \\times 1000
+    .. math:: ContactRate = \frac{\#\{p : |I_p - B_p| > \tau\}}{48 \cdot 64} \times 1000
 
     Args:
         image: Preprocessed image, shape (48, 64), or a batch (..., 48, 64), dtype uint8.
@@ -296,7 +296,7 @@ def sensitive_zone(
     radii: NDArray[np.floating],
     cfg: ContactConfig = _DEFAULT,
 ) -> NDArray[np.float64]:
-    """How strongly each region of the sensor responds to contact (the paper's Fig. 3d).
+    """How strongly each region of the sensor responds to contact (the paper's Fig. 2d).
 
     For press ``i`` with contact disc (centre ``centers[i] = (x, y)``, radius ``radii[i]``, in
     frame pixels), the grayscale response ``|gray_i - gray_0|`` is taken inside its disc. Each

@@ -109,7 +109,7 @@ class DQNConfig:
         adam_beta1: Adam's first-moment decay. Assumption: torch's default 0.9.
         adam_beta2: Adam's second-moment decay. Assumption: torch's default 0.999.
         adam_eps: Adam's epsilon. Assumption: torch's default 1e-8.
-        network: The Q-network (Fig. 4).
+        network: The Q-network (Fig. 5).
         double_q: Double DQN targets :cite:p:`vanhasselt2016ddqn`: the online network picks
             ``a* = argmax_a' Q(s', a'; theta)`` and Q^ scores it. Not the paper's (off by
             default); a modern alternative compared in chapter 8. In ``per_unit`` mode the

@@ -23,7 +23,7 @@ Precision splits over the ContactRate classes of the test set (:func:`precision_
 with :math:`w_k` the share of test states in class :math:`k` and :math:`p_k` the precision on
 them, so a policy that is good in the most frequent class scores high with little else. Between
 floor and ceiling, :func:`chance_corrected` places a precision on a common scale. The paper reads
-a learning curve's peak and its final level (Fig. 6): :func:`curve_peak` and :func:`curve_final`.
+a learning curve's peak and its final level (Fig. 7): :func:`curve_peak` and :func:`curve_final`.
 The paper reports single runs; the companion trains several seeds and reports percentile
 bootstrap intervals over them (:func:`bootstrap_interval`), and for two controllers run on the
 same world seeds the interval of their difference over the pairs
@@ -80,7 +80,7 @@ BAND_CLASSES: tuple[str, str, str] = ("below", "in", "above")
 FINAL_EVALUATIONS: int = 10
 """Evaluations at the end of a learning curve whose mean is its *final* level (:func:`curve_final`).
 
-Assumption: the paper reads its curves by eye (Fig. 6); 10 evaluations average out the
+Assumption: the paper reads its curves by eye (Fig. 7); 10 evaluations average out the
 evaluation-to-evaluation flips of the greedy policy while staying at the end of training.
 """
 
@@ -333,7 +333,7 @@ def behaviour_precision(dataset: OfflineDataset, good_mask_frames: ArrayLike) ->
 
 @dataclass(frozen=True)
 class CurveSummary:
-    """What chapter 6 reads off one precision curve (Fig. 6's claims as numbers).
+    """What chapter 6 reads off one precision curve (Fig. 7's claims as numbers).
 
     Attributes:
         peak_precision: Highest precision of the curve.
@@ -402,7 +402,7 @@ def _quiet_nanmean(x: NDArray[np.float64], axis: int) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class CurvePeak:
-    """The highest evaluation of a learning curve (Fig. 6).
+    """The highest evaluation of a learning curve (Fig. 7).
 
     Attributes:
         value: The curve's maximum.

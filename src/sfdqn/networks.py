@@ -1,6 +1,6 @@
-"""The SFDQN Q-networks of Fig. 4 (Sec. III-D, IV-C). Chapter 5.
+"""The SFDQN Q-networks of Fig. 5 (Sec. III-D, IV-C). Chapter 5.
 
-Fig. 4: the preprocessed 64x48 GelSight image goes through convolutional layers (ReLU after
+Fig. 5: the preprocessed 64x48 GelSight image goes through convolutional layers (ReLU after
 each), the joint positions and velocities through one dense layer; the two are concatenated and
 followed by 2 dense layers that output one Q value per action (9). Sec. IV-C: the *shallow* model
 has 2 conv layers (8 filters 4x4, then 16 filters 3x3), the *deep* model 10 (five 4x4, then five
@@ -120,7 +120,7 @@ def conv_specs(model: str) -> tuple[ConvSpec, ...]:
 
 @dataclass(frozen=True)
 class NetworkConfig:
-    """The Q-network of Fig. 4. Chapter 5.
+    """The Q-network of Fig. 5. Chapter 5.
 
     Attributes:
         model: ``shallow`` (2 conv layers) or ``deep`` (10), Sec. IV-C; ``*_literal`` runs the
@@ -164,7 +164,7 @@ class NetworkConfig:
 
 
 class QNetwork(nn.Module):
-    """Q(s, .; theta): image and joints in, 9 Q values out (Fig. 4).
+    """Q(s, .; theta): image and joints in, 9 Q values out (Fig. 5).
 
     ``set_input_stats`` stores the training statistics that ``center_images`` and
     ``standardize_inputs`` use (buffers: part of the ``state_dict``).

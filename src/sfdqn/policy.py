@@ -61,7 +61,7 @@ class SFDQNPolicy:
     """Greedy actions of a trained Q-network from raw GelSight frames.
 
     Attributes:
-        q_net: The trained Q-network (Fig. 4), in eval mode.
+        q_net: The trained Q-network (Fig. 5), in eval mode.
         background: The no-contact image of the sensor in use, or None until captured.
         contact_cfg: Frame geometry and threshold of the pipeline (Sec. III-A).
     """

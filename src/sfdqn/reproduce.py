@@ -74,7 +74,7 @@ class ReproduceConfig:
         dataset: N and the split (Sec. IV-C: N = 12,000).
         env: The simulated world of the dataset and the closed-loop tests.
         dqn: Algorithm 2's schedule (Sec. IV-C: M = 20,000, T = 10, C = 500, E = 100).
-        models: The Q-networks of Fig. 4 to train.
+        models: The Q-networks of Fig. 5 to train.
         seeds: Training seeds of the learning curves (every model unless ``model_seeds`` says
             fewer). Not the paper's: it shows one run per model. Assumption: 10, enough for a
             95 % bootstrap interval over seeds of the final precision a few points wide.

@@ -4,7 +4,7 @@
   the training runs of Algorithm 2, each reused while its fingerprint holds (chapters 4-8).
 * :mod:`~sfdqn.experiments.pool` -- the missing training runs in parallel processes, longest
   first (chapters 5-8).
-* :mod:`~sfdqn.experiments.learning_curves` -- Fig. 6 with its spread over seeds, precision floors
+* :mod:`~sfdqn.experiments.learning_curves` -- Fig. 7 with its spread over seeds, precision floors
   and ceilings (chapter 6, Sec. V-B).
 * :mod:`~sfdqn.experiments.band_probe` -- can the network see the contact at all? (chapter 6).
 * :mod:`~sfdqn.experiments.closed_loop` -- every controller on the test surfaces (chapter 7,

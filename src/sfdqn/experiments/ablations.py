@@ -2,7 +2,7 @@
 
 * The threshold of the image pipeline (Sec. III-A) and the paper's action step (Sec. III-B):
   each variant collects its own dataset and trains a short run on it.
-* The literal stride-1 Q-networks of Fig. 4 (Sec. IV-C) against the strided defaults.
+* The literal stride-1 Q-networks of Fig. 5 (Sec. IV-C) against the strided defaults.
 * The raw inputs against the standardised ones (the paper gives no input scaling).
 * Double DQN and a conservative (CQL) penalty against the paper's DQN, on the same data.
 

@@ -1,4 +1,4 @@
-"""Fig. 6 with its spread over seeds, and the floors and ceilings of precision. Chapter 6.
+"""Fig. 7 with its spread over seeds, and the floors and ceilings of precision. Chapter 6.
 
 The paper's protocol (Algorithm 2, Sec. IV-C) for every model and seed; precision as Sec. V-B
 defines it ("proper actions" by the paper's good sets) beside the true precision the simulator's
@@ -51,7 +51,7 @@ def learning_curves(
     update: str | None = None,
     progress: bool = True,
 ) -> dict[str, list[TrainRecord]]:
-    """The paper's protocol (Algorithm 2) for every model and seed: Fig. 6 with spread."""
+    """The paper's protocol (Algorithm 2) for every model and seed: Fig. 7 with spread."""
     specs = curve_specs(cfg, update)
     records = iter(train_many(cfg, store, train_ds, test_ds, specs, progress=progress))
     return {model: [next(records) for _ in cfg.seeds_of(model)] for model in cfg.models}

@@ -37,7 +37,7 @@ pass (about 3) and the unit's TD target (1)."""
 
 
 def forward_macs(network: NetworkConfig) -> int:
-    """Multiply-adds of one forward pass of the Q-network of Fig. 4 for one state.
+    """Multiply-adds of one forward pass of the Q-network of Fig. 5 for one state.
 
     The conv layers of :func:`sfdqn.networks.conv_specs` on the 48x64 image, the joint branch
     and the two dense layers (their weights: one multiply-add each).

@@ -231,7 +231,7 @@ def dataset_summary(
 ) -> dict[str, Any]:
     """The numbers of a dataset that chapter 4 and the claims read (Sec. V-A), as JSON.
 
-    Its size, episodes and collection time, the action counts (Fig. 5), the largest ContactRate
+    Its size, episodes and collection time, the action counts (Fig. 6), the largest ContactRate
     and the states above 300, the share of units with a reward, and the sizes of the split.
     """
     return {

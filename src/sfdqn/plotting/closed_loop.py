@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from sfdqn.config import RewardConfig
+from sfdqn.plotting import FONT_SIZE, PAGE_WIDTH
 
 __all__ = [
     "animation_html",
@@ -30,7 +31,7 @@ def plot_closed_loop_traces(
     title: str = "",
 ) -> Figure:
     """ContactRate against time for several controllers on the same surface and seed."""
-    fig, ax = plt.subplots(figsize=(9, 3.4), layout="constrained")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 3.6), layout="constrained")
     for name, rates in traces.items():
         ax.plot(np.arange(1, len(rates) + 1), rates, lw=1.2, label=name)
     ax.axhspan(reward_cfg.cr_min, reward_cfg.cr_max, color="tab:green", alpha=0.15, label="band")
@@ -39,7 +40,7 @@ def plot_closed_loop_traces(
     ax.set_ylim(bottom=0)
     if title:
         ax.set_title(title)
-    ax.legend(fontsize=8, ncol=3)
+    ax.legend(fontsize=FONT_SIZE - 1, ncol=3)
     return fig
 
 
@@ -62,7 +63,7 @@ def plot_speed_limit(
     ax.set_xlabel(xlabel)
     ax.set_ylabel("share of steps in band")
     ax.set_ylim(-0.02, 1.02)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=FONT_SIZE - 1)
     return fig
 
 
@@ -74,7 +75,7 @@ def plot_curves(
     title: str = "",
 ) -> Figure:
     """Mean curves with a spread band, one per label: ``curves[name]`` has shape (seeds, K)."""
-    fig, ax = plt.subplots(figsize=(7, 3.6), layout="constrained")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 3.6), layout="constrained")
     for name, ys in curves.items():
         ys = np.atleast_2d(ys)
         mean = np.nanmean(ys, axis=0)
@@ -86,7 +87,7 @@ def plot_curves(
     ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=FONT_SIZE - 1)
     return fig
 
 

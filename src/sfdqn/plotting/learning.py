@@ -1,4 +1,4 @@
-"""Figures of chapters 5 and 6: loss, precision learning curves (Fig. 6), per-class precision.
+"""Figures of chapters 5 and 6: loss, precision learning curves (Fig. 7), per-class precision.
 
 Also the share of greedy actions over training.
 
@@ -18,15 +18,27 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from sfdqn.plotting import FONT_SIZE, PAGE_WIDTH
+
 __all__ = [
+    "bootstrap_band",
     "curve_band",
     "plot_action_counts",
     "plot_class_precision",
     "plot_learning_curves",
     "plot_loss",
+    "plot_precision_panels",
 ]
 
 _CLASS_NAMES = ("below band", "in band", "above band")
+# reference lines: one colour and dash pattern per label, in the order they are first drawn
+_REFERENCE_STYLES = (
+    ("0.35", (0, (4, 2))),
+    ("tab:purple", (0, (1, 1.5))),
+    ("tab:brown", (0, (6, 2, 1, 2))),
+    ("tab:olive", (0, (2, 2))),
+    ("tab:cyan", (0, (8, 3))),
+)
 
 
 def curve_band(
@@ -36,51 +48,241 @@ def curve_band(
 
     All histories must share their evaluation steps (same E and M).
     """
+    steps, values = _curves(histories, which)
+    return steps, np.nanmean(values, axis=0), np.nanmin(values, axis=0), np.nanmax(values, axis=0)
+
+
+def _curves(histories: Sequence[Any], which: str) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Shared evaluation steps and the (seeds, evaluations) array of one curve."""
     if not histories:
         raise ValueError("need at least one history")
     steps = np.asarray(histories[0].eval_steps)
     for h in histories[1:]:
         if not np.array_equal(np.asarray(h.eval_steps), steps):
             raise ValueError("histories have different evaluation steps")
-    values = np.stack([np.asarray(getattr(h, which), dtype=np.float64) for h in histories])
-    return steps, np.nanmean(values, axis=0), np.nanmin(values, axis=0), np.nanmax(values, axis=0)
+    return steps, np.stack([np.asarray(getattr(h, which), dtype=np.float64) for h in histories])
+
+
+def bootstrap_band(
+    values: NDArray[np.float64],
+    rng: np.random.Generator,
+    level: float = 0.95,
+    resamples: int = 2000,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Percentile bootstrap interval of the mean over seeds, at every evaluation.
+
+    Args:
+        values: One curve per seed, shape (seeds, evaluations).
+        rng: The generator that draws the resamples (seeds drawn with replacement).
+        level: Coverage of the interval, e.g. 0.95.
+        resamples: Number of bootstrap resamples.
+
+    Returns:
+        Lower and upper ends, each of shape (evaluations,). With one seed both are its curve.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim != 2 or values.shape[0] == 0:
+        raise ValueError("values must have shape (seeds, evaluations) with at least one seed")
+    if not 0.0 < level < 1.0:
+        raise ValueError("level must lie in (0, 1)")
+    n = values.shape[0]
+    if n == 1:
+        return values[0].copy(), values[0].copy()
+    picks = rng.integers(0, n, size=(resamples, n))
+    means = np.nanmean(values[picks], axis=1)  # (resamples, evaluations)
+    alpha = (1.0 - level) / 2.0
+    low, high = np.nanquantile(means, [alpha, 1.0 - alpha], axis=0)
+    return low, high
+
+
+def _is_per_curve(references: Mapping[str, Any]) -> bool:
+    return any(isinstance(v, Mapping) for v in references.values())
+
+
+def _references_of(references: Mapping[str, Any] | None, curve: str) -> Mapping[str, float]:
+    """The reference lines of one panel: per curve if given per curve, else the same for all."""
+    if not references:
+        return {}
+    if _is_per_curve(references):
+        return references.get(curve, {})
+    return references
+
+
+def _draw_references(
+    ax: Axes,
+    references: Mapping[str, float],
+    styles: dict[str, tuple[str, Any]],
+    plain: Sequence[str] = (),
+) -> None:
+    """Horizontal lines labelled at the right edge, the labels moved apart where they'd overlap.
+
+    Each label carries its value, except those in ``plain``.
+    """
+    if not references:
+        return
+    for label in references:
+        if label not in styles:
+            styles[label] = _REFERENCE_STYLES[len(styles) % len(_REFERENCE_STYLES)]
+    # the height of one label line, in axes fraction (the y axis is fixed to [0, 1])
+    fig_h = ax.figure.get_size_inches()[1]
+    box = ax.get_position()
+    gap = 1.35 * FONT_SIZE / 72.0 / max(fig_h * box.height, 1e-6)
+    items = sorted(references.items(), key=lambda kv: kv[1])
+    ys = []
+    for _, value in items:
+        y = float(value) if not ys else max(float(value), ys[-1] + gap)
+        ys.append(y)
+    overflow = ys[-1] + gap / 2 - 1.0 if ys else 0.0
+    if overflow > 0:  # push the stack down, keeping the spacing, and clip at the bottom
+        ys = [max(y - overflow, gap / 2 + i * gap) for i, y in enumerate(ys)]
+    for (label, value), y in zip(items, ys, strict=True):
+        color, dash = styles[label]
+        ax.axhline(value, linestyle=dash, linewidth=1.2, color=color)
+        ax.annotate(
+            label if label in plain else f"{label} {value:.2f}",
+            (0.995, y),
+            xycoords="axes fraction",
+            ha="right",
+            va="center",
+            fontsize=FONT_SIZE - 1,
+            color=color,
+            bbox={"boxstyle": "square,pad=0.1", "facecolor": "white", "alpha": 0.8, "lw": 0},
+        )
 
 
 def plot_learning_curves(
     runs: Mapping[str, Sequence[Any]],
     which: Sequence[str] = ("precision", "true_precision"),
-    references: Mapping[str, float] | None = None,
-    figsize: tuple[float, float] = (11.0, 3.6),
+    references: Mapping[str, float] | Mapping[str, Mapping[str, float]] | None = None,
+    figsize: tuple[float, float] | None = None,
 ) -> Figure:
-    """The paper's Fig. 6: precision every E steps, mean (line) and min-max (band) across seeds.
+    """Precision every E steps, mean (line) and min-max (band) across seeds; every model together.
+
+    The paper draws one panel per model (:func:`plot_precision_panels`); this view puts the
+    models side by side on each curve.
 
     Args:
         runs: Model name -> histories of its seeds (e.g. ``{"2-conv": [...], "10-conv": [...]}``).
         which: One panel per curve: ``precision`` (the paper's), ``true_precision``.
-        references: Horizontal reference lines, e.g. ``{"random": 0.33, "oracle": 0.98}``.
-        figsize: Figure size, inches.
+        references: Horizontal reference lines, per curve:
+            ``{"precision": {"random": 0.33}, "true_precision": {"random": 0.59}}``. A flat
+            mapping (``{"random": 0.33}``) draws the same lines on every panel.
+        figsize: Figure size, inches; by default the page's width, ``PAGE_WIDTH``.
     """
+    if figsize is None:
+        figsize = (PAGE_WIDTH, 3.4 if len(which) > 1 else 3.6)
     fig, axes = plt.subplots(1, len(which), figsize=figsize, layout="constrained", squeeze=False)
+    styles: dict[str, tuple[str, Any]] = {}
     for ax, curve in zip(axes[0], which, strict=True):
         for name, histories in runs.items():
             steps, mean, low, high = curve_band(histories, curve)
             (line,) = ax.plot(steps, mean, label=f"{name} (n={len(histories)})")
             ax.fill_between(steps, low, high, color=line.get_color(), alpha=0.2, linewidth=0)
-        for label, value in (references or {}).items():
-            ax.axhline(value, linestyle="--", linewidth=1, color="0.4")
-            ax.annotate(
-                label,
-                (1.0, value),
-                xycoords=("axes fraction", "data"),
-                ha="right",
-                va="bottom",
-                fontsize=8,
-                color="0.3",
-            )
         ax.set_xlabel("time step")
         ax.set_ylabel(curve.replace("_", " "))
         ax.set_ylim(0.0, 1.0)
-        ax.legend(loc="lower right", fontsize=8)
+        ax.legend(loc="upper left", fontsize=FONT_SIZE - 1)
+        _draw_references(ax, _references_of(references, curve), styles)
+    return fig
+
+
+def plot_precision_panels(
+    runs: Mapping[str, Sequence[Any]],
+    which: str = "precision",
+    intervals: Mapping[str, tuple[NDArray[np.float64], NDArray[np.float64]]] | None = None,
+    rng: np.random.Generator | None = None,
+    level: float = 0.95,
+    target: float | None = 0.8,
+    mark_step: float | None = 5000,
+    references: Mapping[str, float] | None = None,
+    figsize: tuple[float, float] | None = None,
+) -> Figure:
+    """The paper's Fig. 7: one panel per model, (a) the 2-conv model above (b) the 10-conv one.
+
+    Each panel: every seed's curve (thin), their mean (thick) with a ``level`` interval band, the
+    80 % line of the paper's claim, and a vertical mark at the 5,000 steps by which "both models
+    reached their performance peak" (Sec. V-B). The mark is left out where training ends before
+    it.
+
+    Args:
+        runs: Panel title -> histories of its seeds, in the order of the panels, e.g.
+            ``{"2-conv model": [...], "10-conv model": [...]}``.
+        which: The curve: ``precision`` (the paper's) or ``true_precision``.
+        intervals: Panel title -> (lower, upper) of the band, one value per evaluation. When
+            None, a percentile bootstrap of the mean over seeds (:func:`bootstrap_band`) drawn
+            with ``rng``.
+        rng: Generator of the bootstrap; required when ``intervals`` is None.
+        level: Coverage of the bootstrap band.
+        target: Height of the horizontal target line (None: no line).
+        mark_step: Time step of the vertical mark (None: no mark).
+        references: Further horizontal lines on every panel, e.g. ``{"random": 0.33}``.
+        figsize: Figure size, inches; by default the page's width, ``PAGE_WIDTH``.
+    """
+    if intervals is None and rng is None:
+        raise ValueError("pass the intervals, or an rng for the bootstrap over seeds")
+    n = len(runs)
+    if figsize is None:
+        figsize = (PAGE_WIDTH, 2.6 * n + 0.4)
+    fig, axes = plt.subplots(
+        n, 1, figsize=figsize, layout="constrained", sharex=True, squeeze=False
+    )
+    styles: dict[str, tuple[str, Any]] = {}
+    for k, (ax, (title, histories)) in enumerate(zip(axes[:, 0], runs.items(), strict=True)):
+        steps, values = _curves(histories, which)
+        if intervals is not None:
+            low, high = (np.asarray(v, dtype=np.float64) for v in intervals[title])
+        else:
+            assert rng is not None
+            low, high = bootstrap_band(values, rng, level)
+        color = f"C{k}"
+        for i, v in enumerate(values):
+            ax.plot(
+                steps,
+                v,
+                color=color,
+                linewidth=0.7,
+                alpha=0.55,
+                label="each seed" if i == 0 else None,
+            )
+        ax.fill_between(
+            steps,
+            low,
+            high,
+            color=color,
+            alpha=0.22,
+            linewidth=0,
+            label=f"{level:.0%} interval of the mean"
+            if intervals is None
+            else "interval of the mean",
+        )
+        ax.plot(
+            steps,
+            np.nanmean(values, axis=0),
+            color=color,
+            linewidth=2.0,
+            label=f"mean of {len(histories)} seeds",
+        )
+        lines = dict(references or {})
+        target_label = f"{target:.0%}" if target is not None else ""
+        if target is not None:
+            lines[target_label] = target
+        _draw_references(ax, lines, styles, plain=(target_label,))
+        if mark_step is not None and len(steps) and steps.max() >= mark_step:
+            ax.axvline(mark_step, color="0.2", linestyle=":", linewidth=1.2)
+            ax.annotate(
+                f"{mark_step:,.0f} steps",
+                (mark_step, 0.02),
+                xycoords=("data", "axes fraction"),
+                xytext=(3, 0),
+                textcoords="offset points",
+                fontsize=FONT_SIZE - 1,
+                color="0.2",
+            )
+        ax.set_ylim(0.0, 1.0)
+        ax.set_ylabel(which.replace("_", " "))
+        ax.set_title(f"({chr(ord('a') + k)}) {title}", loc="left")
+        ax.legend(loc="upper left", fontsize=FONT_SIZE - 1, ncol=3)
+    axes[-1, 0].set_xlabel("time step")
     return fig
 
 
@@ -111,9 +313,9 @@ def plot_loss(
                 alpha=0.8,
             )
     ax.set_xlabel("time step")
-    ax.set_ylabel(f"loss (Eq. 6), mean of {window} steps")
+    ax.set_ylabel(f"loss (Eq. 5), mean of {window} steps")
     ax.set_yscale("log")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=FONT_SIZE)
     return fig
 
 
@@ -131,7 +333,7 @@ def plot_class_precision(
     ax.set_xlabel("time step")
     ax.set_ylabel("precision")
     ax.set_ylim(0.0, 1.0)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=FONT_SIZE - 1)
     return fig
 
 
@@ -149,5 +351,5 @@ def plot_action_counts(
     ax.set_xlabel("time step")
     ax.set_ylabel("share of test states")
     ax.set_ylim(0.0, 1.0)
-    ax.legend(fontsize=7, ncol=3, loc="upper right")
+    ax.legend(fontsize=FONT_SIZE - 1, ncol=3, loc="upper right")
     return fig

@@ -10,6 +10,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from sfdqn.config import RewardConfig
+from sfdqn.plotting import FONT_SIZE, PAGE_WIDTH
 from sfdqn.sim.youbot import ArmConfig, joint_positions, sensor_displacement_per_step
 
 __all__ = [
@@ -40,7 +41,7 @@ def plot_arm(cfg: ArmConfig = ArmConfig(), paper: ArmConfig | None = None) -> Fi
         paper: The paper's preset, drawn as a second table row.
     """
     fig, (ax, tab) = plt.subplots(
-        1, 2, figsize=(11, 4), layout="constrained", width_ratios=(1, 1.3)
+        2, 1, figsize=(PAGE_WIDTH, 6.6), layout="constrained", height_ratios=(1.5, 1)
     )
     q = (cfg.q2, cfg.q3_nominal, cfg.q4_nominal)
     pts = joint_positions(*q, cfg) * 1000.0
@@ -67,7 +68,7 @@ def plot_arm(cfg: ArmConfig = ArmConfig(), paper: ArmConfig | None = None) -> Fi
     ax.set_xlabel("x along travel (mm)")
     ax.set_ylabel("z (mm)")
     ax.set_title("youBot joints 2-5 and the sensor, nominal pose")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="upper right", fontsize=FONT_SIZE - 1)
     rows, labels = [], []
     for name, arm in (("default", cfg), ("paper", paper)):
         if arm is None:
@@ -83,7 +84,9 @@ def plot_arm(cfg: ArmConfig = ArmConfig(), paper: ArmConfig | None = None) -> Fi
         colLabels=["delta (rad)", "+delta on", "dx (mm)", "dz (mm)", "dtilt (mrad)"],
         loc="center",
     )
-    table.scale(1, 1.6)
+    table.auto_set_font_size(False)
+    table.set_fontsize(FONT_SIZE - 1)
+    table.scale(1, 1.5)
     tab.set_title("one action step at the sensor")
     return fig
 
@@ -97,7 +100,7 @@ def plot_surfaces(
         profiles: ``kind -> (x, z)`` in mm (the centre line, texture included).
     """
     n = len(profiles)
-    fig, axes = plt.subplots(n, 1, figsize=(9, 1.4 * n), layout="constrained", sharex=True)
+    fig, axes = plt.subplots(n, 1, figsize=(PAGE_WIDTH, 1.3 * n), layout="constrained", sharex=True)
     for ax, (kind, (x, z)) in zip(np.atleast_1d(axes), profiles.items(), strict=True):
         ax.plot(x, z, lw=1)
         ax.set_ylabel(f"{kind}\nz (mm)")
@@ -116,7 +119,8 @@ def plot_contact_model(
         gray_change: Gray-level change of the optical response, (rows, cols).
         frame: The rendered BGR frame, (480, 640, 3).
     """
-    fig, axes = plt.subplots(1, 4, figsize=(14, 2.9), layout="constrained")
+    fig, grid = plt.subplots(2, 2, figsize=(PAGE_WIDTH, 5.4), layout="constrained")
+    axes = grid.ravel()
     for ax, data, title, cmap in (
         (axes[0], indentation, "indentation p (mm)", "viridis"),
         (axes[1], displacement, "after elastic spread w (mm)", "viridis"),
@@ -148,20 +152,21 @@ def plot_sim_vs_real(
         sim_rates: ContactRate of their simulations.
     """
     n = len(real_frames)
-    fig = plt.figure(figsize=(3 * n + 4, 5), layout="constrained")
-    grid = fig.add_gridspec(2, n + 1, width_ratios=[1] * n + [1.4])
+    cell = PAGE_WIDTH / max(n, 1)
+    fig = plt.figure(figsize=(PAGE_WIDTH, 2 * (0.75 * cell + 0.3) + 3.0), layout="constrained")
+    grid = fig.add_gridspec(3, n, height_ratios=[0.75 * cell + 0.3] * 2 + [3.0])
     for i, (real, sim) in enumerate(zip(real_frames, sim_frames, strict=True)):
         for row, frame, name in ((0, real, "real"), (1, sim, "simulated")):
             ax = fig.add_subplot(grid[row, i])
             ax.imshow(_rgb(frame))
-            ax.set_title(name, fontsize=9)
+            ax.set_title(name, fontsize=FONT_SIZE - 1)
             _no_ticks(ax)
-    ax = fig.add_subplot(grid[:, n])
+    ax = fig.add_subplot(grid[2, :])
     ax.scatter(real_rates, sim_rates, s=14)
     lim = max(real_rates.max(), sim_rates.max()) * 1.1
     ax.plot([0, lim], [0, lim], "k--", lw=1)
     ax.set_xlabel("ContactRate, real press")
-    ax.set_ylabel("ContactRate, simulated (same radius)")
+    ax.set_ylabel("ContactRate, simulated\n(same radius)")
     ax.set_title("Eq. 1 at threshold 10")
     return fig
 
@@ -178,7 +183,7 @@ def plot_rate_vs_penetration(
         rates: ``kind -> ContactRate`` of shape (n,) or (seeds, n) (mean and range drawn).
         reward_cfg: The band to shade.
     """
-    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 4), layout="constrained")
     for kind, r in rates.items():
         r = np.atleast_2d(r)
         line = ax.plot(penetration, r.mean(axis=0), label=kind)[0]
@@ -191,7 +196,7 @@ def plot_rate_vs_penetration(
     )
     ax.set_xlabel("deepest indentation (mm)")
     ax.set_ylabel("ContactRate")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=FONT_SIZE - 1)
     return fig
 
 
@@ -208,19 +213,23 @@ def plot_rollout(
         rewards: Reward per step.
     """
     n = len(views)
-    fig = plt.figure(figsize=(4 * n, 5.2), layout="constrained")
-    grid = fig.add_gridspec(2, n, height_ratios=(1.3, 1))
+    cols = min(n, 2)
+    rows = -(-n // cols) if n else 0
+    aspect = views[0].shape[0] / views[0].shape[1] if n else 0.5
+    view_h = PAGE_WIDTH / max(cols, 1) * aspect
+    fig = plt.figure(figsize=(PAGE_WIDTH, rows * view_h + 2.8), layout="constrained")
+    grid = fig.add_gridspec(rows + 1, cols, height_ratios=[view_h] * rows + [2.6])
     for i, view in enumerate(views):
-        ax = fig.add_subplot(grid[0, i])
+        ax = fig.add_subplot(grid[i // cols, i % cols])
         ax.imshow(view)
         _no_ticks(ax)
-    ax = fig.add_subplot(grid[1, :])
+    ax = fig.add_subplot(grid[rows, :])
     ax.plot(contact_rates, label="ContactRate")
     ax.plot(np.flatnonzero(rewards > 0), contact_rates[rewards > 0], ".", label="reward 10")
     ax.axhspan(RewardConfig().cr_min, RewardConfig().cr_max, color="tab:green", alpha=0.15)
     ax.set_xlabel("step")
     ax.set_ylabel("ContactRate")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=FONT_SIZE - 1)
     return fig
 
 
@@ -230,13 +239,13 @@ def plot_benchmark(results: Mapping[str, float]) -> Figure:
     Args:
         results: ``path name -> frames (or units) per second``.
     """
-    fig, ax = plt.subplots(figsize=(7, 3.2), layout="constrained")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 3.2), layout="constrained")
     names = list(results)
     values = [results[k] for k in names]
     bars = ax.barh(
         names, values, color=["tab:gray" if k.startswith("taxim") else "tab:blue" for k in names]
     )
-    ax.bar_label(bars, labels=[f"{v:,.1f}" for v in values], padding=3, fontsize=8)
+    ax.bar_label(bars, labels=[f"{v:,.1f}" for v in values], padding=3, fontsize=FONT_SIZE - 1)
     ax.set_xscale("log")
     ax.set_xlabel("per second, one core")
     ax.invert_yaxis()
