@@ -63,7 +63,7 @@ from sfdqn.checkpoint import CheckpointMismatchError, load_checkpoint, save_chec
 from sfdqn.config import RewardConfig
 from sfdqn.dataset import OfflineDataset
 from sfdqn.engines import make_engine, resolve_engine
-from sfdqn.evaluator import PrecisionEvaluator, mkldnn
+from sfdqn.evaluator import EvaluationLog, PrecisionEvaluator, mkldnn
 from sfdqn.networks import NetworkConfig, QNetwork, build_q_net
 from sfdqn.runtime import RuntimeConfig, run_settings
 from sfdqn.seeding import child_seed
@@ -642,7 +642,7 @@ def train(
             if dataset_val is None
             else PrecisionEvaluator(dataset_val, subsets, reward_cfg, dev, runtime.eval_chunk)
         )
-        run = _TrainState.start(cfg, learner)
+        run = EvaluationLog.start(cfg.num_steps // cfg.eval_every, learner.q_net.state_dict())
         key = _fingerprint(
             dataset_train, dataset_test, cfg, runtime, seed, learner.engine_name, dataset_val
         )
@@ -656,7 +656,7 @@ def train(
                     "differ); delete it or pass resume=False"
                 )
             learner.load_state(ckpt["learner"])
-            run = _TrainState.from_checkpoint(ckpt)
+            run = EvaluationLog.from_checkpoint(ckpt)
             resumed_from = learner.steps_done
         end = cfg.num_steps if stop_after is None else min(cfg.num_steps, resumed_from + stop_after)
         started = time.perf_counter()
@@ -673,7 +673,7 @@ def train(
                 net = learner.eval_net()
                 result = evaluator(net)
                 val = None if selector is None else selector(net)["precision"]
-                run.record(k // cfg.eval_every - 1, k, result, val, learner)
+                run.record(k // cfg.eval_every - 1, k, result, val, learner.q_net.state_dict)
                 bar.set_postfix(precision=f"{result['precision']:.3f}", refresh=False)
             if path is not None and (k % runtime.checkpoint_every == 0 or k == end):
                 save_checkpoint(
@@ -681,7 +681,8 @@ def train(
                 )
             bar.update(k - first)
         bar.close()
-        return run.history(
+        return _history(
+            run,
             learner,
             {
                 "seed": seed,
@@ -704,88 +705,24 @@ def train(
         )
 
 
-@dataclass
-class _TrainState:
-    """The curves of :func:`train` so far and the best weights (what a checkpoint adds)."""
-
-    curves: dict[str, torch.Tensor]
-    best_step: int
-    best_score: float  # precision on the selection set at best_step
-    best_state: dict[str, torch.Tensor]
-
-    @classmethod
-    def start(cls, cfg: DQNConfig, learner: OfflineDQN) -> _TrainState:
-        n = cfg.num_steps // cfg.eval_every
-        nan = float("nan")
-        curves = {
-            "precision": torch.full((n,), nan, dtype=torch.float64),
-            "true_precision": torch.full((n,), nan, dtype=torch.float64),
-            "class_precision": torch.full((n, 3), nan, dtype=torch.float64),
-            "action_counts": torch.zeros((n, 9), dtype=torch.int64),
-            "val_precision": torch.full((n,), nan, dtype=torch.float64),
-        }
-        return cls(curves, 0, -1.0, _cpu_state(learner.q_net.state_dict()))
-
-    @classmethod
-    def from_checkpoint(cls, ckpt: dict[str, Any]) -> _TrainState:
-        curves = {k: v.clone() for k, v in ckpt["curves"].items()}
-        best = ckpt["best_state_dict"]
-        return cls(curves, int(ckpt["best_step"]), float(ckpt["best_score"]), best)
-
-    def record(
-        self,
-        row: int,
-        k: int,
-        result: dict[str, Any],
-        val_precision: float | None,
-        learner: OfflineDQN,
-    ) -> None:
-        """Store evaluation ``row`` (at timeStep ``k``); keep the weights if they are the best.
-
-        The best is chosen on ``val_precision`` (D_val) when there is one, else on D_test.
-        """
-        self.curves["precision"][row] = result["precision"]
-        self.curves["true_precision"][row] = result["true_precision"]
-        self.curves["class_precision"][row] = torch.tensor(result["class_precision"])
-        self.curves["action_counts"][row] = torch.from_numpy(result["action_counts"])
-        score = result["precision"] if val_precision is None else val_precision
-        if val_precision is not None:
-            self.curves["val_precision"][row] = val_precision
-        if score > self.best_score:  # the earliest best on ties
-            self.best_step, self.best_score = k, score
-            self.best_state = _cpu_state(learner.q_net.state_dict())
-
-    def test_precision_at_best(self, eval_every: int) -> float:
-        """D_test's paper precision at the chosen step (0.0 before any evaluation)."""
-        if self.best_step == 0:
-            return 0.0
-        return float(self.curves["precision"][self.best_step // eval_every - 1])
-
-    def state(self) -> dict[str, Any]:
-        return {
-            "curves": self.curves,
-            "best_step": self.best_step,
-            "best_score": self.best_score,
-            "best_state_dict": self.best_state,
-        }
-
-    def history(self, learner: OfflineDQN, meta: dict[str, Any]) -> TrainHistory:
-        c, n = self.curves, len(self.curves["precision"])
-        return TrainHistory(
-            loss=learner.losses.cpu().numpy().astype(np.float64)[: learner.steps_done],
-            eval_steps=np.arange(1, n + 1, dtype=np.int64) * learner.cfg.eval_every,
-            precision=c["precision"].numpy(),
-            true_precision=c["true_precision"].numpy(),
-            class_precision=c["class_precision"].numpy(),
-            action_counts=c["action_counts"].numpy(),
-            val_precision=c["val_precision"].numpy(),
-            best_step=self.best_step,
-            best_precision=self.test_precision_at_best(learner.cfg.eval_every),
-            best_state_dict=self.best_state,
-            last_state_dict=_cpu_state(learner.q_net.state_dict()),
-            steps_done=learner.steps_done,
-            meta=meta,
-        )
+def _history(run: EvaluationLog, learner: OfflineDQN, meta: dict[str, Any]) -> TrainHistory:
+    """The :class:`TrainHistory` of a run: its losses, evaluations, best and last weights."""
+    c, n = run.curves, len(run.curves["precision"])
+    return TrainHistory(
+        loss=learner.losses.cpu().numpy().astype(np.float64)[: learner.steps_done],
+        eval_steps=np.arange(1, n + 1, dtype=np.int64) * learner.cfg.eval_every,
+        precision=c["precision"].numpy(),
+        true_precision=c["true_precision"].numpy(),
+        class_precision=c["class_precision"].numpy(),
+        action_counts=c["action_counts"].numpy(),
+        val_precision=c["val_precision"].numpy(),
+        best_step=run.best_step,
+        best_precision=run.test_precision_at_best(learner.cfg.eval_every),
+        best_state_dict=run.best_state,
+        last_state_dict=_cpu_state(learner.q_net.state_dict()),
+        steps_done=learner.steps_done,
+        meta=meta,
+    )
 
 
 def _next_multiple(k: int, every: int) -> int:

@@ -8,20 +8,21 @@ of every action give the true good actions as well (:func:`sfdqn.dataset.true_go
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 
-from sfdqn.actions import ActionSubsets
+from sfdqn.actions import NUM_ACTIONS, ActionSubsets
 from sfdqn.config import RewardConfig
 from sfdqn.dataset import OfflineDataset, true_good_actions
 from sfdqn.metrics import BAND_CLASSES, band_class, paper_good_actions
 from sfdqn.networks import QNetwork
 
-__all__ = ["PrecisionEvaluator", "mkldnn"]
+__all__ = ["EvaluationLog", "PrecisionEvaluator", "mkldnn"]
 
 
 @contextmanager
@@ -98,3 +99,87 @@ class PrecisionEvaluator:
             "class_precision": per_class,
             "action_counts": torch.bincount(actions, minlength=9).cpu().numpy(),
         }
+
+
+@dataclass
+class EvaluationLog:
+    """The evaluations of a run so far and its best weights (what a checkpoint adds).
+
+    Algorithm 2's "every E steps record theta for evaluation on D_test", kept as curves and the
+    best weights instead of 200 stored copies of theta.
+
+    Attributes:
+        curves: ``precision``, ``true_precision``, ``val_precision`` (K,), ``class_precision``
+            (K, 3), ``action_counts`` (K, 9); NaN (0) where not evaluated yet.
+        best_step: timeStep of the best evaluation so far (0 before any).
+        best_score: Its precision on the selection set (D_val, else D_test).
+        best_state: Its weights (a CPU copy).
+    """
+
+    curves: dict[str, torch.Tensor]
+    best_step: int
+    best_score: float
+    best_state: dict[str, torch.Tensor]
+
+    @classmethod
+    def start(cls, num_evals: int, state_dict: dict[str, torch.Tensor]) -> EvaluationLog:
+        """An empty log of ``num_evals`` evaluations; the initial weights stand as the best."""
+        nan = float("nan")
+        curves = {
+            "precision": torch.full((num_evals,), nan, dtype=torch.float64),
+            "true_precision": torch.full((num_evals,), nan, dtype=torch.float64),
+            "class_precision": torch.full((num_evals, 3), nan, dtype=torch.float64),
+            "action_counts": torch.zeros((num_evals, NUM_ACTIONS), dtype=torch.int64),
+            "val_precision": torch.full((num_evals,), nan, dtype=torch.float64),
+        }
+        return cls(curves, 0, -1.0, _cpu_copy(state_dict))
+
+    @classmethod
+    def from_checkpoint(cls, ckpt: dict[str, Any]) -> EvaluationLog:
+        """The log :meth:`state` saved in a checkpoint."""
+        curves = {k: v.clone() for k, v in ckpt["curves"].items()}
+        best = ckpt["best_state_dict"]
+        return cls(curves, int(ckpt["best_step"]), float(ckpt["best_score"]), best)
+
+    def record(
+        self,
+        row: int,
+        k: int,
+        result: dict[str, Any],
+        val_precision: float | None,
+        state_dict: Callable[[], dict[str, torch.Tensor]],
+    ) -> None:
+        """Store evaluation ``row`` (at timeStep ``k``); keep the weights if they are the best.
+
+        The best is chosen on ``val_precision`` (D_val) when there is one, else on D_test's
+        precision; ``state_dict`` gives the live weights (read only for a new best).
+        """
+        self.curves["precision"][row] = result["precision"]
+        self.curves["true_precision"][row] = result["true_precision"]
+        self.curves["class_precision"][row] = torch.tensor(result["class_precision"])
+        self.curves["action_counts"][row] = torch.from_numpy(result["action_counts"])
+        score = result["precision"] if val_precision is None else val_precision
+        if val_precision is not None:
+            self.curves["val_precision"][row] = val_precision
+        if score > self.best_score:  # the earliest best on ties
+            self.best_step, self.best_score = k, score
+            self.best_state = _cpu_copy(state_dict())
+
+    def test_precision_at_best(self, eval_every: int) -> float:
+        """D_test's paper precision at the chosen step (0.0 before any evaluation)."""
+        if self.best_step == 0:
+            return 0.0
+        return float(self.curves["precision"][self.best_step // eval_every - 1])
+
+    def state(self) -> dict[str, Any]:
+        """Plain data for a checkpoint."""
+        return {
+            "curves": self.curves,
+            "best_step": self.best_step,
+            "best_score": self.best_score,
+            "best_state_dict": self.best_state,
+        }
+
+
+def _cpu_copy(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    return {k: v.detach().to("cpu", copy=True).contiguous() for k, v in state.items()}
