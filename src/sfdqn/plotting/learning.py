@@ -128,13 +128,12 @@ def _draw_references(
     box = ax.get_position()
     gap = 1.35 * FONT_SIZE / 72.0 / max(fig_h * box.height, 1e-6)
     items = sorted(references.items(), key=lambda kv: kv[1])
-    ys = []
-    for _, value in items:
-        y = float(value) if not ys else max(float(value), ys[-1] + gap)
-        ys.append(y)
-    overflow = ys[-1] + gap / 2 - 1.0 if ys else 0.0
-    if overflow > 0:  # push the stack down, keeping the spacing, and clip at the bottom
-        ys = [max(y - overflow, gap / 2 + i * gap) for i, y in enumerate(ys)]
+    ys = [float(value) for _, value in items]
+    for i in range(1, len(ys)):  # upwards: each label at least one line above the one below
+        ys[i] = max(ys[i], ys[i - 1] + gap)
+    ys[-1] = min(ys[-1], 1.0 - gap / 2)  # downwards from the top edge, only as far as needed
+    for i in range(len(ys) - 2, -1, -1):
+        ys[i] = min(ys[i], ys[i + 1] - gap)
     for (label, value), y in zip(items, ys, strict=True):
         color, dash = styles[label]
         ax.axhline(value, linestyle=dash, linewidth=1.2, color=color)

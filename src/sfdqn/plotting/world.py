@@ -68,7 +68,7 @@ def plot_arm(cfg: ArmConfig = ArmConfig(), paper: ArmConfig | None = None) -> Fi
     ax.set_xlabel("x along travel (mm)")
     ax.set_ylabel("z (mm)")
     ax.set_title("youBot joints 2-5 and the sensor, nominal pose")
-    ax.legend(loc="upper right", fontsize=FONT_SIZE - 1)
+    ax.legend(loc="lower left", fontsize=FONT_SIZE - 1)
     rows, labels = [], []
     for name, arm in (("default", cfg), ("paper", paper)):
         if arm is None:
