@@ -83,11 +83,11 @@ PINNED_RULES = {
 
 PINNED_PLACES = {
     "precision": ("about 80 %", "abstract, Sec. V-B"),
-    "peak": ("5,000 steps", "Sec. V-B, Fig. 6"),
+    "peak": ("5,000 steps", "Sec. V-B, Fig. 7"),
     "theoretical_maximum": ("more than 80 %", "Sec. VI"),
     "theoretical_maximum_true": ("more than 80 %", "Sec. VI"),
     "stability": ("deep more stable", "Sec. V-B"),
-    "even_actions": ("even", "Sec. V-A, Fig. 5"),
+    "even_actions": ("even", "Sec. V-A, Fig. 6"),
     "no_high_contact": ("none", "Sec. V-A"),
     "wood_surface": ("qualitative", "Sec. V-C"),
     "velocity_bound": ("qualitative", "Sec. V-C"),

@@ -119,7 +119,7 @@ def test_bottom_line_counts_the_verdicts():
 def test_dataset_and_deviation_text():
     text = findings.dataset_findings(results())
     assert "12,000 units in 40 episodes" in text
-    assert "as even as Fig. 5 shows" in text
+    assert "as even as the paper's Fig. 6 shows" in text
     assert "0 states lie above ContactRate 300" in text
     r = results()
     r["ablations"] = {

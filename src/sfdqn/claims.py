@@ -158,7 +158,7 @@ CLAIMS: tuple[Claim, ...] = (
         key="peak",
         claim="{model} model: peak after about 5,000 steps",
         paper="5,000 steps",
-        where="Sec. V-B, Fig. 6",
+        where="Sec. V-B, Fig. 7",
         metric="step of the peak of the mean paper-precision curve over seeds: its first "
         "evaluation within {peak_tolerance} of its maximum",
         rule="reproduced when the {confidence:.0%} bootstrap interval over seeds (seeds "
@@ -204,7 +204,7 @@ CLAIMS: tuple[Claim, ...] = (
         key="even_actions",
         claim="the behaviour policy gives an even action distribution",
         paper="even",
-        where="Sec. V-A, Fig. 5",
+        where="Sec. V-A, Fig. 6",
         metric="action counts of the dataset: most / least frequent action",
         rule="reproduced when the most frequent action is taken at most {even_ratio} times as "
         "often as the least frequent; one dataset, no interval",

@@ -154,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--model",
         choices=("shallow", "deep", "shallow_literal", "deep_literal"),
         default="shallow",
-        help="Q-network of Fig. 4 (default: shallow)",
+        help="Q-network of Fig. 5 (default: shallow)",
     )
     p.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     p.add_argument(

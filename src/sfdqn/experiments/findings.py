@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from sfdqn.claims import ClaimRules
 from sfdqn.metrics import (
     BAND_CLASSES,
     FINAL_EVALUATIONS,
@@ -36,6 +37,10 @@ __all__ = [
 ]
 
 _MODEL_NAMES = {"shallow": "2-conv", "deep": "10-conv"}
+
+_DEGENERATE_NO_CONTACT = 0.5
+"""A dataset most of whose units have no contact is called degenerate in the text: its precision
+is mostly a judgement of states where the sensor touches nothing."""
 
 
 def _pct(x: float) -> str:
@@ -96,9 +101,10 @@ def dataset_findings(results: dict[str, Any]) -> str:
         f"- Algorithm 1 collected {ds['num_units']:,} units in {ds['num_episodes']} episodes. "
         f"The most frequent action was taken {ratio:.2f} times as often as the least frequent: "
         + (
-            "as even as Fig. 5 shows."
-            if ratio <= 1.25
-            else "less even than Fig. 5 shows (chapter 8's claim rules: at most 1.25)."
+            "as even as the paper's Fig. 6 shows."
+            if ratio <= ClaimRules().even_ratio
+            else "less even than the paper's Fig. 6 shows (the claim rule of `sfdqn.claims` "
+            f"allows at most {ClaimRules().even_ratio})."
         ),
         f"- {ds['states_above_300']} states lie above ContactRate 300 (the largest is "
         f"{ds['max_contact_rate']:.0f}), "
@@ -300,7 +306,7 @@ def deviation_findings(results: dict[str, Any]) -> str:
         if best is None:
             continue
         note = ""
-        if row["share_no_contact"] > 0.5 or row["unsafe"] > 0:
+        if row["share_no_contact"] > _DEGENERATE_NO_CONTACT:
             note = (
                 f" on degenerate data ({_pct(row['share_no_contact'])} of units without "
                 f"contact, {row['unsafe']} unsafe contacts): a precision on such data says "
