@@ -27,6 +27,7 @@ __all__ = [
     "curve_specs",
     "curve_summary",
     "learning_curves",
+    "other_update",
     "policy_precision",
     "reference_precisions",
 ]
@@ -40,6 +41,17 @@ def curve_specs(cfg: ReproduceConfig, update: str | None = None) -> list[Spec]:
         dqn = replace(cfg.dqn, update=update, network=replace(cfg.dqn.network, model=model))
         specs += [(dqn, seed, f"train/{model}-{update}-s{seed}") for seed in cfg.seeds_of(model)]
     return specs
+
+
+def other_update(cfg: ReproduceConfig) -> tuple[ReproduceConfig, str]:
+    """The runs of the other update reading (chapter 8): the first model, the ablation seeds.
+
+    Returns the configuration whose :func:`learning_curves` they are, and the update mode
+    (``minibatch`` when the book's is ``per_unit``, and the other way round).
+    """
+    other = "minibatch" if cfg.dqn.update == "per_unit" else "per_unit"
+    first = replace(cfg, models=cfg.models[:1], seeds=cfg.ablation_seed_list, model_seeds=())
+    return first, other
 
 
 def learning_curves(
