@@ -14,7 +14,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from sfdqn.config import check_instance, check_ints, check_tuple
 from sfdqn.dataset import DatasetConfig
 from sfdqn.dqn import DQNConfig
 from sfdqn.env import EnvConfig
@@ -49,7 +48,6 @@ from sfdqn.experiments.store import (
     get_split,
     validation_split,
 )
-from sfdqn.networks import MODEL_NAMES
 from sfdqn.runtime import RuntimeConfig
 
 __all__ = ["PRESETS", "ReproduceConfig", "reproduce"]
@@ -124,55 +122,14 @@ class ReproduceConfig:
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"unknown preset {self.preset!r}: choose one of {PRESETS}")
-        for name, cls in (
-            ("dataset", DatasetConfig),
-            ("env", EnvConfig),
-            ("dqn", DQNConfig),
-            ("closed_loop", ClosedLoopConfig),
-            ("runtime", RuntimeConfig),
-        ):
-            check_instance(self, name, cls)
-        models = tuple(self.models) if isinstance(self.models, list) else self.models
-        if (
-            not isinstance(models, tuple)
-            or not models
-            or any(not isinstance(m, str) or m not in MODEL_NAMES for m in models)
-            or len(set(models)) != len(models)
-        ):
-            raise ValueError(
-                f"ReproduceConfig.models must be a non-empty tuple of distinct names from "
-                f"{MODEL_NAMES}, got {self.models!r}"
-            )
-        object.__setattr__(self, "models", models)
-        check_tuple(self, "seeds", "int", min_length=1, low=0, distinct=True)
-        check_tuple(self, "closed_loop_seeds", "int", min_length=1, low=0, distinct=True)
-        check_ints(self, "data_seed", low=0)
-        check_tuple(self, "base_speeds", "real", min_length=1, low=0.0, low_open=True)
-        check_tuple(self, "finger_periods", "real", min_length=1, low=0.0, low_open=True)
-        check_ints(self, "ablation_seeds", "literal_steps", "ablation_units", "workers", low=1)
-        pairs = self.model_seeds
-        if not isinstance(pairs, tuple | list) or any(
-            not isinstance(p, tuple | list) or len(p) != 2 for p in pairs
-        ):
-            raise TypeError(
-                f"ReproduceConfig.model_seeds must be (model, n) pairs, got {self.model_seeds!r}"
-            )
-        object.__setattr__(self, "model_seeds", tuple((m, n) for m, n in pairs))
+        if not self.seeds or not self.models:
+            raise ValueError("ReproduceConfig needs at least one seed and one model")
         for model, n in self.model_seeds:
-            if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= len(self.seeds):
-                raise ValueError(
-                    f"ReproduceConfig.model_seeds: {model} needs 1..{len(self.seeds)} seeds, "
-                    f"got {n!r}"
-                )
+            if not 1 <= n <= len(self.seeds):
+                raise ValueError(f"model_seeds: {model} needs 1..{len(self.seeds)} seeds, got {n}")
         if not 1 <= self.ablation_seeds <= len(self.seeds):
             raise ValueError(
-                f"ReproduceConfig.ablation_seeds must be in 1..{len(self.seeds)}, got "
-                f"{self.ablation_seeds}"
-            )
-        if self.literal_steps < self.dqn.eval_every:
-            raise ValueError(
-                f"ReproduceConfig.literal_steps must be at least dqn.eval_every "
-                f"({self.dqn.eval_every}), got {self.literal_steps}"
+                f"ablation_seeds must be in 1..{len(self.seeds)}, got {self.ablation_seeds}"
             )
 
     def seeds_of(self, model: str) -> tuple[int, ...]:
