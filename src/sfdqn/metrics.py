@@ -174,7 +174,7 @@ def class_precision(
 ) -> NDArray[np.float64]:
     r"""Precision within each ContactRate class of :func:`band_class`, (3,); NaN for an empty one.
 
-    :math:`p_k = \\frac{1}{n_k} \\sum_{i: c_i = k} [a_i \\in G(s_i)]` for k = below, in, above
+    :math:`p_k = \frac{1}{n_k} \sum_{i: c_i = k} [a_i \in G(s_i)]` for k = below, in, above
     the band of Eq. 2.
 
     Args:
