@@ -107,3 +107,68 @@ def test_killed_reproduce_resumes_and_completes(tmp_path):
     again = json.loads((tmp_path / "smoke" / "results.json").read_text())
     for key in ("learning_curves", "closed_loop", "ablations"):  # NaN-aware: compare the JSON
         assert json.dumps(again[key], sort_keys=True) == json.dumps(results[key], sort_keys=True)
+
+
+def one_line_error(proc, match):
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert match in lines[0], lines[0]
+    return lines[0]
+
+
+def test_every_error_is_one_line_and_status_2(tmp_path):
+    data = tmp_path / "data"
+    proc = run("train", "--preset", "smoke", "--steps", "5", data_dir=data, check=False)
+    one_line_error(proc, "--steps 5 is shorter than one evaluation period")
+    assert not data.exists()  # refused before any dataset was collected
+    proc = run("train", "--preset", "smoke", "--steps", "-5", data_dir=data, check=False)
+    one_line_error(proc, "argument --steps: must be a positive integer, got -5")
+    proc = run("train", "--preset", "nope", data_dir=data, check=False)
+    one_line_error(proc, "invalid choice")
+
+    import torch
+
+    from sfdqn.fileio import with_digest
+    from sfdqn.networks import build_q_net
+    from sfdqn.policy import POLICY_FORMAT, SFDQNPolicy
+
+    torch.manual_seed(0)
+    policy = SFDQNPolicy(build_q_net("shallow"))
+    good = tmp_path / "good.policy.pt"
+    policy.save(good)
+    proc = run("evaluate", str(good), "--preset", "smoke", "--steps", "0", data_dir=data,
+               check=False)  # fmt: skip
+    one_line_error(proc, "argument --steps: must be a positive integer, got 0")
+
+    state = {k: v.clone() for k, v in policy.q_net.state_dict().items()}
+    state["head.2.bias"][:] = float("nan")
+    nan = tmp_path / "nan.policy.pt"
+    network = {"model": "shallow", "joint_units": 32, "hidden_units": 64}
+    torch.save(with_digest({"format": POLICY_FORMAT, "network": network, "state_dict": state}), nan)
+    proc = run("evaluate", str(nan), "--preset", "smoke", data_dir=data, check=False)
+    one_line_error(proc, f"{nan}: policy file is damaged: weights hold NaN or infinite values")
+
+    flipped = tmp_path / "flipped.policy.pt"
+    raw = bytearray(good.read_bytes())
+    at = raw.find(policy.q_net.state_dict()["head.2.bias"].numpy().tobytes())
+    raw[at + 3] ^= 0x80
+    flipped.write_bytes(bytes(raw))
+    proc = run("evaluate", str(flipped), "--preset", "smoke", data_dir=data, check=False)
+    one_line_error(proc, f"{flipped}: policy file fails its checksum")
+
+    a_file = tmp_path / "a-file"
+    a_file.write_text("not a folder")
+    proc = run("reproduce", "--preset", "smoke", "--data-dir", str(a_file), data_dir=data,
+               check=False)  # fmt: skip
+    one_line_error(proc, f"{a_file} is a file, not a folder")
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    args = ("evaluate", str(tmp_path / "missing.pt"), "--preset", "smoke")
+    one_line_error(run(*args, data_dir=tmp_path, check=False), "no policy file")
+    proc = run(*args, "--debug", data_dir=tmp_path, check=False)
+    assert proc.returncode == 1
+    assert "Traceback" in proc.stderr
+    assert "FileNotFoundError" in proc.stderr

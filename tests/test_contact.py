@@ -172,6 +172,7 @@ def test_pipeline_shapes_and_range(frame):
     ("frame", "error", "match"),
     [
         (np.zeros((480, 640), np.uint8), ValueError, "grayscale"),
+        (np.zeros((3, 480, 640), np.uint8), ValueError, "channel-first"),
         (np.zeros((480, 640, 4), np.uint8), ValueError, "shape"),
         (np.zeros((640, 480, 3), np.uint8), ValueError, "shape"),
         (np.zeros((0, 640, 3), np.uint8), ValueError, "empty"),

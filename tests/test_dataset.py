@@ -190,7 +190,47 @@ def test_wrong_version_is_refused(ds, tmp_path):
     path = tmp_path / "d.npz"
     ds.save(path)
     rewrite(path, lambda a: a.update(__format_version__=np.asarray(DATASET_FORMAT_VERSION + 1)))
-    with pytest.raises(ValueError, match="format version 2"):
+    with pytest.raises(ValueError, match=f"format version {DATASET_FORMAT_VERSION + 1}"):
+        OfflineDataset.load(path)
+
+
+def test_rewritten_meta_fails_the_checksum(ds, tmp_path):
+    # the meta holds the action subsets that training reads: the checksum covers it
+    path = tmp_path / "d.npz"
+    ds.save(path)
+
+    def change(a):
+        meta = json.loads(a["__meta__"].tobytes())
+        meta["action_subsets"]["increase"] = [0]
+        a["__meta__"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), np.uint8)
+
+    rewrite(path, change)
+    with pytest.raises(ValueError, match=f"{path}: checksum mismatch"):
+        OfflineDataset.load(path)
+
+
+def test_version_1_files_are_refused_with_the_reason(ds, tmp_path):
+    # version 1: the checksum covered the arrays only
+    path = tmp_path / "d.npz"
+    ds.save(path)
+    rewrite(
+        path,
+        lambda a: a.update(
+            __format_version__=np.asarray(1),
+            __checksum__=np.frombuffer(ds.checksum().encode(), np.uint8),
+        ),
+    )
+    with pytest.raises(ValueError, match=r"version 1 \(its checksum does not cover the meta"):
+        OfflineDataset.load(path)
+
+
+def test_first_byte_flipped_is_not_a_zip(ds, tmp_path):
+    path = tmp_path / "d.npz"
+    ds.save(path)
+    data = bytearray(path.read_bytes())
+    data[0] ^= 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="does not start as a zip archive"):
         OfflineDataset.load(path)
 
 

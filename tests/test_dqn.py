@@ -106,7 +106,7 @@ def test_per_unit_with_one_unit_equals_minibatch(data):
 
 def test_per_unit_takes_t_gradient_steps(data):
     train_ds, _ = data
-    cfg = DQNConfig.smoke(units_per_step=4, num_steps=3)
+    cfg = DQNConfig.smoke(units_per_step=4, num_steps=3, eval_every=3)
     per_unit = OfflineDQN(train_ds, cfg, seed=0)
     minibatch = OfflineDQN(train_ds, replace(cfg, update="minibatch"), seed=0)
     per_unit.step()
@@ -121,7 +121,9 @@ def test_per_unit_takes_t_gradient_steps(data):
 
 def test_target_sync_every_c(data):
     train_ds, _ = data
-    learner = OfflineDQN(train_ds, DQNConfig.smoke(target_sync_every=3, num_steps=9), seed=0)
+    learner = OfflineDQN(
+        train_ds, DQNConfig.smoke(target_sync_every=3, num_steps=9, eval_every=9), seed=0
+    )
     same = lambda: all(  # noqa: E731
         torch.equal(p, q) for p, q in zip(learner.params, learner.target_params, strict=True)
     )
@@ -478,3 +480,27 @@ def test_best_weights_are_chosen_on_validation_and_reported_on_test(data):
     assert bare.meta["selected_on"] == "test"
     assert np.all(np.isnan(bare.val_precision))
     np.testing.assert_array_equal(bare.precision, h.precision)  # selection changes nothing else
+
+
+@pytest.mark.parametrize("update", ["per_unit", "minibatch"])
+def test_a_diverging_run_stops_naming_the_step_and_keeps_nothing(data, tmp_path, update):
+    from sfdqn.dqn import NonFiniteTrainingError
+
+    train_ds, test_ds = data
+    path = tmp_path / "run.ckpt.pt"
+    cfg = DQNConfig.smoke(lr=1e6, update=update)
+    with pytest.raises(NonFiniteTrainingError, match=r"TD loss of timeStep \d+ is (nan|inf)"):
+        train(train_ds, test_ds, cfg, seed=0, progress=False, checkpoint_path=path)
+    assert not path.exists()  # the first check comes before the first checkpoint
+
+
+def test_nonfinite_weights_stop_training_by_name(data):
+    from sfdqn.dqn import NonFiniteTrainingError, _check_finite
+
+    learner = OfflineDQN(data[0], DQNConfig.smoke(), seed=0)
+    learner.run(10)
+    _check_finite(learner, 0, 10)
+    with torch.no_grad():
+        learner.q_net.head[0].weight[0, 0] = float("inf")
+    with pytest.raises(NonFiniteTrainingError, match=r"weight head\.0\.weight .* timeStep 10"):
+        _check_finite(learner, 0, 10)

@@ -322,3 +322,21 @@ def test_contact_rate_rises_with_penetration_then_flattens():
     assert rates.max() > 40.0  # through the band
     early, late = np.diff(rates)[2:4].mean(), np.diff(rates)[-2:].mean()
     assert late < early  # flattens once the whole gel touches
+
+
+def test_a_failed_reset_leaves_the_environment_unchanged():
+    a, b = SurfaceFollowEnv(EnvConfig.smoke()), SurfaceFollowEnv(EnvConfig.smoke())
+    a.reset(seed=3)
+    b.reset(seed=3)
+    a.step(8)
+    b.step(8)
+    with pytest.raises(ValueError, match="limits"):  # joints checked after the generator moved
+        a.reset(seed=99, options={"joints": (9.0, 1.0)})
+    for action in (0, 4, 8):
+        obs_a, reward_a, *_, info_a = a.step(action)
+        obs_b, reward_b, *_, info_b = b.step(action)
+        np.testing.assert_array_equal(obs_a["tactile"], obs_b["tactile"])
+        np.testing.assert_array_equal(obs_a["joints"], obs_b["joints"])
+        assert reward_a == reward_b
+        assert info_a["t"] == info_b["t"]
+    np.testing.assert_array_equal(a.reset()[0]["tactile"], b.reset()[0]["tactile"])

@@ -112,3 +112,54 @@ def test_torchscript_matches_python(model, real, tmp_path):
     with torch.no_grad():
         q_ts = scripted(torch.as_tensor(images), torch.as_tensor(joints)).numpy()
     np.testing.assert_allclose(q_ts, policy.q_values(images, joints), rtol=1e-5, atol=1e-6)
+
+
+def test_nonfinite_weights_are_refused(policy, tmp_path):
+    from sfdqn.fileio import with_digest
+    from sfdqn.policy import POLICY_FORMAT
+
+    state = {k: v.clone() for k, v in policy.q_net.state_dict().items()}
+    state["head.2.bias"][4] = float("nan")
+    with pytest.raises(ValueError, match=r"NaN or infinite values: head\.2\.bias"):
+        SFDQNPolicy.from_state_dict(state, policy.q_net.cfg)
+    path = tmp_path / "nan.policy.pt"  # a well-formed file with NaN weights
+    network = {"model": "shallow", "joint_units": 32, "hidden_units": 64}
+    torch.save(
+        with_digest({"format": POLICY_FORMAT, "network": network, "state_dict": state}), path
+    )
+    with pytest.raises(ValueError, match=rf"{path}: policy file is damaged: weights hold NaN"):
+        SFDQNPolicy.load(path)
+    with torch.no_grad():
+        policy.q_net.head[2].bias[0] = float("inf")
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        policy.save(tmp_path / "inf.policy.pt")
+    assert not (tmp_path / "inf.policy.pt").exists()
+    with pytest.raises(RuntimeError, match="NaN or infinite Q values"):
+        policy.q_values(np.zeros((1, 48, 64), np.uint8), np.zeros((1, 10)))
+
+
+@pytest.mark.parametrize(
+    ("images", "joints", "match"),
+    [
+        (np.zeros((2, 48, 64), np.uint8), np.full((2, 10), np.nan), "NaN or infinite"),
+        (np.zeros((2, 48, 64), np.uint8), np.full((2, 10), np.inf), "NaN or infinite"),
+        (np.zeros((2, 48, 64), np.uint8), np.zeros((2, 9)), r"per row, \(n, 10\)"),
+        (np.zeros((2, 48, 64), np.uint8), np.zeros((3, 10)), "2 images but 3 rows"),
+        (np.zeros((2, 48, 64), np.uint8), np.zeros((2, 10), bool), "dtype bool"),
+        (np.zeros((2, 48, 64), np.uint8), np.full((2, 10), "x"), "dtype <U1"),
+        (np.zeros((2, 48, 64)), np.zeros((2, 10)), "uint8 grey levels"),
+        (np.zeros((48, 64), np.uint8), np.zeros((1, 10)), r"a batch \(n, 48, 64\)"),
+        (np.zeros((0, 48, 64), np.uint8), np.zeros((0, 10)), "n >= 1"),
+    ],
+)
+def test_batch_decisions_validate_their_inputs(policy, images, joints, match):
+    with pytest.raises(ValueError, match=match):
+        policy.q_values(images, joints)
+    with pytest.raises(ValueError, match=match):
+        policy.greedy_actions(images, joints)
+
+
+def test_decide_refuses_nonfinite_and_odd_joints(policy, real):
+    for joints in (np.full(10, np.inf), np.zeros(10, bool), np.zeros((1, 10))):
+        with pytest.raises(ValueError, match="joints must be 10 finite numbers"):
+            policy.decide(real.frames[0], joints)

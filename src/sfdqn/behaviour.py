@@ -25,7 +25,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sfdqn.actions import NUM_ACTIONS, ActionSubsets, joint_steps
-from sfdqn.config import RewardConfig
+from sfdqn.config import RewardConfig, check_bools, check_instance, check_ints, check_reals
+from sfdqn.reward import MAX_CONTACT_RATE
 from sfdqn.sim.youbot import ArmConfig, forward_kinematics
 
 if TYPE_CHECKING:
@@ -62,6 +63,7 @@ class BehaviourConfig:
     random_from: int = 5
 
     def __post_init__(self) -> None:
+        check_ints(self, "period", "random_from", low=1)
         if not 0 < self.random_from <= self.period:
             raise ValueError(
                 f"BehaviourConfig needs 0 < random_from <= period, got {self.random_from}, "
@@ -139,10 +141,7 @@ class SubsetConfig:
     relative_tolerance: float = 0.25
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.relative_tolerance < 1.0:
-            raise ValueError(
-                f"SubsetConfig.relative_tolerance must be in [0, 1), got {self.relative_tolerance}"
-            )
+        check_reals(self, "relative_tolerance", low=0.0, high=1.0, high_open=True)
 
 
 def classify_actions(effects: ArrayLike, cfg: SubsetConfig = SubsetConfig()) -> ActionSubsets:
@@ -239,10 +238,11 @@ class CollectConfig:
     streams: int = 2
 
     def __post_init__(self) -> None:
-        if self.streams < 1:
-            raise ValueError(f"CollectConfig.streams must be >= 1, got {self.streams}")
-        if self.episode_units < 1 or self.lost_contact_patience < 1:
-            raise ValueError("CollectConfig: episode_units and lost_contact_patience must be >= 1")
+        check_instance(self, "behaviour", BehaviourConfig)
+        check_instance(self, "subset_cfg", SubsetConfig)
+        check_ints(self, "episode_units", "lost_contact_patience", "streams", low=1)
+        check_reals(self, "contact_floor", low=0.0, high=MAX_CONTACT_RATE)
+        check_bools(self, "fast_observation", "probe")
 
 
 def _make_env(env_cfg: EnvConfig | None, fast: bool) -> SurfaceFollowEnv:

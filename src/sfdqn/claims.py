@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sfdqn.config import check_ints, check_range_pair, check_reals
 from sfdqn.metrics import (
     CONFIDENCE,
     FINAL_EVALUATIONS,
@@ -110,6 +111,16 @@ class ClaimRules:
     final_evaluations: int = FINAL_EVALUATIONS
     confidence: float = CONFIDENCE
     n_resamples: int = N_RESAMPLES
+
+    def __post_init__(self) -> None:
+        shares = ("peak_tolerance", "precision_tolerance", "speed_drop")
+        check_reals(self, *shares, "precision_target", "max_share", low=0.0, high=1.0)
+        check_range_pair(self, "peak_window", low=0.0)
+        check_reals(self, "stable_after", low=0.0)
+        check_reals(self, "even_ratio", low=1.0)
+        check_reals(self, "membrane_rate", low=0.0, high=1000.0)
+        check_ints(self, "final_evaluations", "n_resamples", low=1)
+        check_reals(self, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,8 @@
 Every subcommand takes ``--preset companion|paper|smoke`` and writes under ``data/<preset>/``
 (or ``--data-dir``). ``sfdqn reproduce --preset companion`` regenerates every number and figure
 of the book; a second run reuses every stage that is complete and valid.
+
+Every error is one line on stderr and exit status 2 (``--debug`` shows the traceback instead).
 """
 
 from __future__ import annotations
@@ -11,8 +13,39 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 __all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line: ``sfdqn <command>: error: ...``."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print the error on one line with a pointer to ``--help`` and exit with status 2."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _positive_int(text: str) -> int:
+    """An integer >= 1 (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    """An integer >= 0 (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -31,6 +64,7 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="results folder root (default: $SFDQN_DATA_DIR or the checkout's data/)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an error")
 
 
 def _setup(args: argparse.Namespace):
@@ -38,7 +72,11 @@ def _setup(args: argparse.Namespace):
     from sfdqn.reproduce import ReproduceConfig
 
     cfg = ReproduceConfig.named(args.preset)
-    return cfg, Store.for_preset(cfg.preset, args.data_dir)
+    store = Store.for_preset(cfg.preset, args.data_dir)
+    for folder in (store.root.parent, store.root):
+        if folder.exists() and not folder.is_dir():
+            raise ValueError(f"{folder} is a file, not a folder: pass a folder as --data-dir")
+    return cfg, store
 
 
 def _collect(args: argparse.Namespace) -> int:
@@ -63,13 +101,18 @@ def _train(args: argparse.Namespace) -> int:
     from sfdqn.experiments.store import get_dataset, get_split, get_training
 
     cfg, store = _setup(args)
-    ds = get_dataset(cfg, store, progress=not args.quiet)
-    train_ds, test_ds = get_split(cfg, ds)
     dqn = replace(cfg.dqn, network=replace(cfg.dqn.network, model=args.model))
     if args.update is not None:
         dqn = replace(dqn, update=args.update)
     if args.steps is not None:
+        if args.steps < dqn.eval_every:
+            raise ValueError(
+                f"--steps {args.steps} is shorter than one evaluation period of the "
+                f"{cfg.preset} preset (E = {dqn.eval_every} timeSteps): no evaluation would run"
+            )
         dqn = replace(dqn, num_steps=args.steps)
+    ds = get_dataset(cfg, store, progress=not args.quiet)
+    train_ds, test_ds = get_split(cfg, ds)
     name = f"train/{args.model}-{dqn.update}-s{args.seed}"
     if args.steps is not None:
         name += f"-m{args.steps}"
@@ -101,7 +144,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     cfg, _ = _setup(args)
     policy = SFDQNPolicy.load(args.policy)
     surfaces = args.surfaces or list(cfg.closed_loop.surfaces)
-    loop = replace(cfg.closed_loop, steps=args.steps or cfg.closed_loop.steps)
+    loop = cfg.closed_loop if args.steps is None else replace(cfg.closed_loop, steps=args.steps)
     rows = []
     for surface in surfaces:
         for seed in cfg.closed_loop_seeds:
@@ -126,11 +169,11 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``sfdqn``."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="sfdqn",
         description="Surface following with deep RL and a (simulated) GelSight sensor.",
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser(
         "collect",
@@ -139,8 +182,10 @@ def build_parser() -> argparse.ArgumentParser:
         "(Algorithm 1) in the simulated world.",
     )
     _common(p)
-    p.add_argument("--units", type=int, default=None, help="N units (default: the preset's)")
-    p.add_argument("--seed", type=int, default=None, help="collection seed (default: 0)")
+    p.add_argument(
+        "--units", type=_positive_int, default=None, help="N units (default: the preset's)"
+    )
+    p.add_argument("--seed", type=_seed, default=None, help="collection seed (default: 0)")
     p.set_defaults(func=_collect)
 
     p = sub.add_parser(
@@ -156,14 +201,19 @@ def build_parser() -> argparse.ArgumentParser:
         default="shallow",
         help="Q-network of Fig. 5 (default: shallow)",
     )
-    p.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="training seed (default: 0)")
     p.add_argument(
         "--update",
         choices=("per_unit", "minibatch"),
         default=None,
         help="one gradient step per unit (the algorithm box) or per minibatch of T",
     )
-    p.add_argument("--steps", type=int, default=None, help="M timeSteps (default: the preset's)")
+    p.add_argument(
+        "--steps",
+        type=_positive_int,
+        default=None,
+        help="M timeSteps, at least one evaluation period E (default: the preset's)",
+    )
     p.set_defaults(func=_train)
 
     p = sub.add_parser(
@@ -175,7 +225,9 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.add_argument("policy", type=Path, help="a policy file written by train")
     p.add_argument("--surfaces", nargs="*", default=None, help="surfaces (default: the test set)")
-    p.add_argument("--steps", type=int, default=None, help="actions per run")
+    p.add_argument(
+        "--steps", type=_positive_int, default=None, help="actions per run (default: the preset's)"
+    )
     p.set_defaults(func=_evaluate)
 
     p = sub.add_parser(
@@ -190,13 +242,33 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``sfdqn`` command."""
+    """Entry point of the ``sfdqn`` command.
+
+    Returns:
+        0 on success; 2 after an error, printed on one line of stderr (with ``--debug``, the
+        error propagates with its traceback); 130 when interrupted.
+    """
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"sfdqn {args.command}: error: {exc}", file=sys.stderr)
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print(f"sfdqn {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if args.debug:
+            raise
+        print(f"sfdqn {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception as one line: its message (the type's name too, for unexpected kinds)."""
+    text = " ".join(str(exc).split()) or "no message"
+    if isinstance(exc, ValueError | FileNotFoundError | TypeError):
+        return text
+    return f"{type(exc).__name__}: {text} (--debug for the traceback)"
 
 
 if __name__ == "__main__":  # pragma: no cover

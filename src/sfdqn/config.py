@@ -1,13 +1,50 @@
-"""Frozen configuration dataclasses, one per stage of the paper's pipeline.
+"""Frozen configuration dataclasses, one per stage of the paper's pipeline, and their checks.
 
 Every field that comes from the paper names its place (section, equation, algorithm). Every
 field the paper does not give is marked ``assumption`` with the reason; the book's deviations
 chapter lists them all.
+
+Every config of the package checks every field in ``__post_init__`` with the ``check_*``
+functions below, so that a nonsensical value (a NaN learning rate, a step count of 1.5, a
+negative Huber threshold, a string for a number) is refused where it is made, with a message
+naming the field, instead of failing later or never:
+
+* an integer field takes an ``int`` (or a NumPy integer, stored as ``int``), never a ``bool``
+  or a float: ``TypeError``;
+* a real field takes an ``int`` or a ``float`` (a NumPy number is stored as a Python one), never
+  a ``bool`` or a string (``TypeError``), and must be finite (``ValueError``);
+* a range is checked after the type (``ValueError``);
+* a tuple field takes a tuple or a list (stored as a tuple) of such values.
+
+The checks never change a valid value: a config keeps its fields, its ``asdict`` and the
+fingerprints made from it.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "ContactConfig",
+    "RewardConfig",
+    "ThresholdSelection",
+    "check_bools",
+    "check_choice",
+    "check_counts",
+    "check_instance",
+    "check_ints",
+    "check_names",
+    "check_range_pair",
+    "check_reals",
+    "check_tuple",
+]
+
+_MAX_RATE = 1000.0  # the largest ContactRate, per mille (sfdqn.reward.MAX_CONTACT_RATE)
 
 
 @dataclass(frozen=True)
@@ -49,14 +86,15 @@ class ContactConfig:
         return (self.image_height, self.image_width)
 
     def __post_init__(self) -> None:
-        for name in ("frame_height", "frame_width", "image_height", "image_width"):
-            if getattr(self, name) <= 0:
-                value = getattr(self, name)
-                raise ValueError(f"ContactConfig.{name} must be positive, got {value}")
-        if not 0 <= self.threshold < 255:
-            raise ValueError(f"ContactConfig.threshold must be in [0, 255), got {self.threshold}")
-        if self.scale <= 0:
-            raise ValueError(f"ContactConfig.scale must be positive, got {self.scale}")
+        check_ints(self, "frame_height", "frame_width", "image_height", "image_width", low=1)
+        check_ints(self, "threshold", low=0, high=254)
+        check_reals(self, "scale", low=0.0, low_open=True)
+        for image, frame in (("image_height", "frame_height"), ("image_width", "frame_width")):
+            if getattr(self, image) > getattr(self, frame):
+                raise ValueError(
+                    f"ContactConfig.{image} must not exceed {frame} (the frame is resized "
+                    f"down), got {getattr(self, image)} > {getattr(self, frame)}"
+                )
 
 
 @dataclass(frozen=True)
@@ -81,10 +119,17 @@ class RewardConfig:
         return (self.cr_min + self.cr_max) / 2.0
 
     def __post_init__(self) -> None:
+        check_reals(self, "cr_min", "cr_max", low=0.0, high=_MAX_RATE)
+        check_reals(self, "reward_in_band", "reward_outside")
         if not self.cr_min <= self.cr_max:
             raise ValueError(
                 f"RewardConfig needs cr_min <= cr_max, got cr_min={self.cr_min}, "
                 f"cr_max={self.cr_max}"
+            )
+        if not self.reward_in_band > self.reward_outside:
+            raise ValueError(
+                f"RewardConfig.reward_in_band must exceed reward_outside (the band is the "
+                f"desired contact), got {self.reward_in_band} <= {self.reward_outside}"
             )
 
 
@@ -106,3 +151,202 @@ class ThresholdSelection:
 
     max_false_rate: float = 2.0
     exclusion_factor: float = 1.6
+
+    def __post_init__(self) -> None:
+        check_reals(self, "max_false_rate", low=0.0, high=_MAX_RATE)
+        check_reals(self, "exclusion_factor", low=0.0, low_open=True)
+
+
+# ------------------------------------------------------------------ field checks
+def _name(obj: Any, field: str) -> str:
+    return f"{type(obj).__name__}.{field}"
+
+
+def _set(obj: Any, field: str, value: Any) -> None:
+    if getattr(obj, field) is not value:
+        object.__setattr__(obj, field, value)
+
+
+def _int(label: str, value: Any) -> int:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise TypeError(f"{label} must be an integer, got {value!r}")
+    return int(value)
+
+
+def _real(label: str, value: Any) -> int | float:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+        raise TypeError(f"{label} must be a real number, got {value!r}")
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        value = float(value)
+    if isinstance(value, complex | np.complexfloating):
+        raise TypeError(f"{label} must be a real number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{label} must be finite, got {value!r}")
+    return value
+
+
+def _bounds(
+    label: str,
+    value: float,
+    low: float | None,
+    high: float | None,
+    low_open: bool,
+    high_open: bool,
+) -> None:
+    too_low = low is not None and (value <= low if low_open else value < low)
+    too_high = high is not None and (value >= high if high_open else value > high)
+    if too_low or too_high:
+        if low is not None and high is not None:
+            where = f"in {'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
+        elif low is not None:
+            where = f"{'>' if low_open else '>='} {low}"
+        else:
+            where = f"{'<' if high_open else '<='} {high}"
+        raise ValueError(f"{label} must be {where}, got {value!r}")
+
+
+def check_ints(obj: Any, *fields: str, low: int | None = None, high: int | None = None) -> None:
+    """Each of ``fields`` of ``obj`` is an integer in ``[low, high]``."""
+    for field in fields:
+        label = _name(obj, field)
+        value = _int(label, getattr(obj, field))
+        _bounds(label, value, low, high, False, False)
+        _set(obj, field, value)
+
+
+def check_reals(
+    obj: Any,
+    *fields: str,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> None:
+    """Each of ``fields`` of ``obj`` is a finite real number within the bounds.
+
+    Args:
+        obj: The config.
+        *fields: Names of its fields to check.
+        low: Lower bound, or None.
+        high: Upper bound, or None.
+        low_open: ``low`` itself is excluded.
+        high_open: ``high`` itself is excluded.
+    """
+    for field in fields:
+        label = _name(obj, field)
+        value = _real(label, getattr(obj, field))
+        _bounds(label, value, low, high, low_open, high_open)
+        _set(obj, field, value)
+
+
+def check_bools(obj: Any, *fields: str) -> None:
+    """Each of ``fields`` of ``obj`` is a ``bool`` (a NumPy bool is stored as one)."""
+    for field in fields:
+        value = getattr(obj, field)
+        if not isinstance(value, bool | np.bool_):
+            raise TypeError(f"{_name(obj, field)} must be a bool, got {value!r}")
+        _set(obj, field, bool(value))
+
+
+def check_choice(obj: Any, field: str, choices: Iterable[str]) -> None:
+    """``field`` of ``obj`` is one of the strings ``choices``."""
+    value, options = getattr(obj, field), tuple(choices)
+    if not isinstance(value, str) or value not in options:
+        raise ValueError(f"{_name(obj, field)} must be one of {options}, got {value!r}")
+
+
+def check_instance(obj: Any, field: str, cls: type) -> None:
+    """``field`` of ``obj`` is an instance of ``cls`` (a nested config)."""
+    value = getattr(obj, field)
+    if not isinstance(value, cls):
+        raise TypeError(f"{_name(obj, field)} must be a {cls.__name__}, got {type(value).__name__}")
+
+
+def check_tuple(
+    obj: Any,
+    field: str,
+    kind: str,
+    *,
+    length: int | None = None,
+    min_length: int = 0,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    distinct: bool = False,
+) -> None:
+    """``field`` of ``obj`` is a tuple (or list, stored as a tuple) of numbers.
+
+    Args:
+        obj: The config.
+        field: Name of its field.
+        kind: ``"int"`` or ``"real"``: what each item must be (real items must be finite).
+        length: Exact number of items, or None.
+        min_length: Fewest items.
+        low: Lower bound of every item, or None.
+        high: Upper bound of every item, or None.
+        low_open: ``low`` itself is excluded.
+        distinct: No item may repeat.
+    """
+    label = _name(obj, field)
+    value = getattr(obj, field)
+    if not isinstance(value, tuple | list):
+        raise TypeError(f"{label} must be a tuple of numbers, got {value!r}")
+    convert = _int if kind == "int" else _real
+    items = tuple(convert(f"{label}[{i}]", v) for i, v in enumerate(value))
+    if length is not None and len(items) != length:
+        raise ValueError(f"{label} must hold {length} values, got {len(items)}")
+    if len(items) < min_length:
+        raise ValueError(f"{label} must hold at least {min_length} value(s), got {len(items)}")
+    for i, item in enumerate(items):
+        _bounds(f"{label}[{i}]", item, low, high, low_open, False)
+    if distinct and len(set(items)) != len(items):
+        raise ValueError(f"{label} must not repeat a value, got {value!r}")
+    _set(obj, field, items)
+
+
+def check_range_pair(
+    obj: Any,
+    field: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+) -> None:
+    """``field`` of ``obj`` is a range ``(lo, hi)`` of finite reals, ``lo <= hi``, in bounds."""
+    check_tuple(obj, field, "real", length=2, low=low, high=high, low_open=low_open)
+    lo, hi = getattr(obj, field)
+    if lo > hi:
+        raise ValueError(f"{_name(obj, field)} must be a range (low, high), got {(lo, hi)!r}")
+
+
+def check_names(obj: Any, field: str, choices: Iterable[str]) -> None:
+    """``field`` of ``obj`` is a non-empty tuple (or list, stored as a tuple) of distinct names."""
+    value, options = getattr(obj, field), tuple(choices)
+    items = tuple(value) if isinstance(value, tuple | list) else None
+    if (
+        not items
+        or any(not isinstance(v, str) or v not in options for v in items)
+        or len(set(items)) != len(items)
+    ):
+        raise ValueError(
+            f"{_name(obj, field)} must be a non-empty tuple of distinct names from {options}, "
+            f"got {value!r}"
+        )
+    _set(obj, field, items)
+
+
+def check_counts(obj: Any, field: str, choices: Iterable[str], *, high: int) -> None:
+    """``field`` of ``obj`` is a tuple of ``(name, n)`` pairs, n an integer in ``[1, high]``."""
+    value, options, label = getattr(obj, field), tuple(choices), _name(obj, field)
+    if not isinstance(value, tuple | list) or any(
+        not isinstance(p, tuple | list) or len(p) != 2 for p in value
+    ):
+        raise TypeError(f"{label} must be a tuple of (name, n) pairs, got {value!r}")
+    pairs = tuple((name, _int(f"{label}[{name!r}]", n)) for name, n in value)
+    for name, n in pairs:
+        if name not in options:
+            raise ValueError(f"{label}: unknown name {name!r}, choose from {options}")
+        _bounds(f"{label}[{name!r}]", n, 1, high, False, False)
+    _set(obj, field, pairs)

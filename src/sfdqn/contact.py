@@ -61,6 +61,12 @@ def _check_frame(frame: object, cfg: ContactConfig) -> NDArray[np.uint8]:
     """Validate a raw BGR GelSight frame, or a batch of them (..., H, W, 3)."""
     frame = _check_array(frame, "frame")
     want = cfg.frame_shape
+    if frame.ndim >= 3 and frame.shape[-3] == 3 and frame.shape[-2:] == want[:2]:
+        raise ValueError(
+            f"frame has shape {frame.shape}: a channel-first frame (3, H, W) (or 3 grayscale "
+            f"frames), but the pipeline takes a BGR frame with its channels last, {want} "
+            "(Sec. III-A): pass np.moveaxis(frame, -3, -1)"
+        )
     if frame.ndim >= 2 and frame.shape[-2:] == want[:2]:
         raise ValueError(
             f"frame has shape {frame.shape}: that is a grayscale frame, but the pipeline starts "

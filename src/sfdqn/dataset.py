@@ -28,11 +28,14 @@ truncated              (N,) bool         the episode was cut after this unit; s'
 episode                (N,) i64          episode id, non-decreasing
 =====================  ================  ======================================================
 
-File format (version 1)
+File format (version 2)
 -----------------------
 One ``.npz`` file (uncompressed zip of ``.npy`` arrays, read with ``allow_pickle=False``): the
 arrays above, plus ``__format_version__`` (int64 scalar), ``__meta__`` (UTF-8 JSON as uint8) and
-``__checksum__`` (the hex SHA-256 of every array's name, dtype, shape and bytes, as uint8).
+``__checksum__`` (as uint8, the hex SHA-256 of every array's name, dtype, shape and bytes, then
+of the bytes of ``__meta__``: the meta holds the action subsets that training reads, so it is
+covered too). Version 1 files, whose checksum left the meta out, are refused with a message
+that says so; the results store collects them again (the same numbers).
 :meth:`OfflineDataset.save` writes a temporary file in the target folder and renames it over the
 target (``os.replace``), so a crash never leaves a half-written dataset under the real name.
 :meth:`OfflineDataset.load` refuses, with a ``ValueError`` naming the problem, a truncated file, a
@@ -45,7 +48,6 @@ import hashlib
 import io
 import json
 import os
-import zipfile
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -55,7 +57,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sfdqn.actions import NUM_ACTIONS, ActionSubsets, joint_steps
 from sfdqn.behaviour import BehaviourConfig, select_action
-from sfdqn.config import ContactConfig, RewardConfig
+from sfdqn.config import ContactConfig, RewardConfig, check_ints, check_reals
 from sfdqn.fileio import atomic_write
 from sfdqn.reward import MAX_CONTACT_RATE
 from sfdqn.reward import reward as eq2_reward
@@ -71,8 +73,9 @@ __all__ = [
     "true_good_actions",
 ]
 
-DATASET_FORMAT_VERSION: int = 1
-"""Version of the file layout written by :meth:`OfflineDataset.save`. Bump on any change."""
+DATASET_FORMAT_VERSION: int = 2
+"""Version of the file layout written by :meth:`OfflineDataset.save`. Bump on any change.
+2: the file's checksum covers ``__meta__`` too."""
 
 IMAGE_SHAPE: tuple[int, int] = ContactConfig().image_shape
 """NumPy shape of a preprocessed frame, (48, 64): the paper's 64x48 is width x height
@@ -133,20 +136,9 @@ class DatasetConfig:
     val_fraction: float = 0.1
 
     def __post_init__(self) -> None:
-        if self.num_units < 1:
-            raise ValueError(f"DatasetConfig.num_units must be >= 1, got {self.num_units}")
-        if not 0.0 < self.test_fraction < 1.0:
-            raise ValueError(
-                f"DatasetConfig.test_fraction must be in (0, 1), got {self.test_fraction}"
-            )
-        if not 0.0 < self.val_fraction < 1.0:
-            raise ValueError(
-                f"DatasetConfig.val_fraction must be in (0, 1), got {self.val_fraction}"
-            )
-        if self.split_block_units < 1:
-            raise ValueError(
-                f"DatasetConfig.split_block_units must be >= 1, got {self.split_block_units}"
-            )
+        check_ints(self, "num_units", "split_block_units", low=1)
+        for name in ("test_fraction", "val_fraction"):
+            check_reals(self, name, low=0.0, high=1.0, low_open=True, high_open=True)
 
     @classmethod
     def paper(cls) -> DatasetConfig:
@@ -381,7 +373,11 @@ class OfflineDataset:
         return {name: getattr(self, name) for name in _ARRAYS}
 
     def checksum(self) -> str:
-        """Hex SHA-256 of every array's name, dtype, shape and bytes, in a fixed order."""
+        """Hex SHA-256 of every array's name, dtype, shape and bytes, in a fixed order.
+
+        The fingerprint of the data (training runs are keyed by it); the file's checksum adds
+        the meta (see the module docstring).
+        """
         return _checksum(self.arrays())
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -393,10 +389,10 @@ class OfflineDataset:
         path = Path(path)
         payload = dict(self.arrays())
         payload[_VERSION_KEY] = np.asarray(DATASET_FORMAT_VERSION, dtype=np.int64)
-        payload[_META_KEY] = np.frombuffer(
-            json.dumps(self.meta, sort_keys=True).encode("utf-8"), dtype=np.uint8
-        )
-        payload[_CHECKSUM_KEY] = np.frombuffer(self.checksum().encode("ascii"), dtype=np.uint8)
+        meta = json.dumps(self.meta, sort_keys=True).encode("utf-8")
+        payload[_META_KEY] = np.frombuffer(meta, dtype=np.uint8)
+        checksum = _checksum(self.arrays(), meta)
+        payload[_CHECKSUM_KEY] = np.frombuffer(checksum.encode("ascii"), dtype=np.uint8)
         atomic_write(path, lambda handle: np.savez(handle, **payload))
 
     @classmethod
@@ -412,10 +408,16 @@ class OfflineDataset:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no dataset file at {path}")
+        raw = path.read_bytes()
+        if not raw.startswith(b"PK\x03\x04"):
+            raise ValueError(
+                f"{path}: not a readable dataset file (truncated or corrupt): it does not start "
+                f"as a zip archive (first bytes {raw[:4]!r})"
+            )
         try:
-            with np.load(io.BytesIO(path.read_bytes()), allow_pickle=False) as npz:
+            with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
                 stored = {key: npz[key] for key in npz.files}
-        except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+        except Exception as exc:  # any failure to parse the file: truncated or corrupt
             raise ValueError(
                 f"{path}: not a readable dataset file (truncated or corrupt): {exc}"
             ) from exc
@@ -425,9 +427,10 @@ class OfflineDataset:
         if version.shape != () or version.dtype.kind not in "iu":
             raise ValueError(f"{path}: malformed {_VERSION_KEY}")
         if int(version) != DATASET_FORMAT_VERSION:
+            why = " (its checksum does not cover the meta)" if int(version) == 1 else ""
             raise ValueError(
-                f"{path}: dataset format version {int(version)}, this code reads version "
-                f"{DATASET_FORMAT_VERSION}"
+                f"{path}: dataset format version {int(version)}{why}, this code reads version "
+                f"{DATASET_FORMAT_VERSION} (collect it again)"
             )
         missing = sorted((set(_ARRAYS) | {_META_KEY, _CHECKSUM_KEY}) - set(stored))
         if missing:
@@ -435,34 +438,45 @@ class OfflineDataset:
         extra = sorted(set(stored) - set(_ARRAYS) - {_META_KEY, _CHECKSUM_KEY})
         if extra:
             raise ValueError(f"{path}: unexpected array(s) {extra}")
+        meta_bytes = stored.pop(_META_KEY)
+        if meta_bytes.dtype != np.uint8 or meta_bytes.ndim != 1:
+            raise ValueError(f"{path}: malformed {_META_KEY} entry")
+        meta_bytes = meta_bytes.tobytes()
         try:
-            meta = json.loads(stored.pop(_META_KEY).tobytes().decode("utf-8"))
             checksum = stored.pop(_CHECKSUM_KEY).tobytes().decode("ascii")
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{path}: corrupt meta or checksum entry: {exc}") from exc
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{path}: corrupt checksum entry: {exc}") from exc
         for name, (dtype, _tail) in _ARRAYS.items():
             if stored[name].dtype != np.dtype(dtype):
                 raise ValueError(
                     f"{path}: {name} has dtype {stored[name].dtype}, expected {np.dtype(dtype)}"
                 )
-        actual = _checksum({name: stored[name] for name in _ARRAYS})
+        actual = _checksum({name: stored[name] for name in _ARRAYS}, meta_bytes)
         if actual != checksum:
             raise ValueError(
                 f"{path}: checksum mismatch (stored {checksum[:12]}..., computed "
                 f"{actual[:12]}...): the file was modified or corrupted"
             )
         try:
+            meta = json.loads(meta_bytes.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: corrupt meta entry: {exc}") from exc
+        try:
             return cls(**{name: stored[name] for name in _ARRAYS}, meta=meta)
         except ValueError as exc:
             raise ValueError(f"{path}: invalid dataset: {exc}") from exc
 
 
-def _checksum(arrays: dict[str, NDArray]) -> str:
+def _checksum(arrays: dict[str, NDArray], meta: bytes | None = None) -> str:
+    """SHA-256 of the arrays (name, dtype, shape, bytes) in a fixed order, then of ``meta``."""
     digest = hashlib.sha256()
     for name in _ARRAYS:
         value = np.ascontiguousarray(arrays[name])
         digest.update(f"{name}|{value.dtype.str}|{value.shape}|".encode())
         digest.update(value.tobytes())
+    if meta is not None:
+        digest.update(f"{_META_KEY}|{len(meta)}|".encode())
+        digest.update(meta)
     return digest.hexdigest()
 
 

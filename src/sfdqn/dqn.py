@@ -59,8 +59,13 @@ import torch
 from torch import nn
 
 from sfdqn.actions import ActionSubsets
-from sfdqn.checkpoint import CheckpointMismatchError, load_checkpoint, save_checkpoint
-from sfdqn.config import RewardConfig
+from sfdqn.checkpoint import (
+    CheckpointError,
+    CheckpointMismatchError,
+    load_checkpoint,
+    save_checkpoint,
+)
+from sfdqn.config import RewardConfig, check_bools, check_instance, check_ints, check_reals
 from sfdqn.dataset import OfflineDataset
 from sfdqn.engines import make_engine, resolve_engine
 from sfdqn.evaluator import EvaluationLog, PrecisionEvaluator, mkldnn
@@ -72,6 +77,7 @@ __all__ = [
     "Batch",
     "DQNConfig",
     "DataTensors",
+    "NonFiniteTrainingError",
     "OfflineDQN",
     "TrainHistory",
     "gradient_step",
@@ -137,21 +143,24 @@ class DQNConfig:
     cql_alpha: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("num_steps", "units_per_step", "target_sync_every", "eval_every"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"DQNConfig.{name} must be >= 1, got {getattr(self, name)}")
+        check_ints(self, "num_steps", "units_per_step", "target_sync_every", "eval_every", low=1)
+        if self.eval_every > self.num_steps:
+            raise ValueError(
+                f"DQNConfig.eval_every must not exceed num_steps (no evaluation would run), got "
+                f"eval_every={self.eval_every} > num_steps={self.num_steps}"
+            )
         if self.update not in ("per_unit", "minibatch"):
             raise ValueError(f"unknown update {self.update!r}: choose per_unit or minibatch")
         if self.loss not in ("squared", "huber"):
             raise ValueError(f"unknown loss {self.loss!r}: choose squared or huber")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"DQNConfig.gamma must be in [0, 1], got {self.gamma}")
-        if self.lr <= 0:
-            raise ValueError(f"DQNConfig.lr must be positive, got {self.lr}")
-        if not (self.cql_alpha >= 0.0):
-            raise ValueError(f"DQNConfig.cql_alpha must be >= 0, got {self.cql_alpha}")
+        check_reals(self, "gamma", low=0.0, high=1.0)
+        check_reals(self, "lr", "huber_delta", "adam_eps", low=0.0, low_open=True)
+        check_reals(self, "adam_beta1", "adam_beta2", low=0.0, high=1.0, high_open=True)
+        check_reals(self, "cql_alpha", low=0.0)
+        check_bools(self, "double_q")
         if isinstance(self.network, dict):
             object.__setattr__(self, "network", NetworkConfig(**self.network))
+        check_instance(self, "network", NetworkConfig)
 
     @classmethod
     def paper(cls, model: str = "shallow", **overrides: Any) -> DQNConfig:
@@ -621,12 +630,21 @@ def train(
         stop_after: Stop after this many timeSteps of this call (checkpointing first), e.g. to
             split a long run; the returned history has ``complete == False``.
 
+    The losses and weights are checked for NaN and infinite values at every evaluation and
+    checkpoint boundary and at the end (not at every step, which would cost time): a run that
+    diverges stops there, before an evaluation, a checkpoint or the returned history can keep
+    its weights.
+
     Returns:
         The :class:`TrainHistory`.
 
     Raises:
         CheckpointMismatchError: ``checkpoint_path`` holds a checkpoint of another run (config,
             runtime, seed or datasets differ).
+        CheckpointError: ``checkpoint_path`` holds a damaged or incomplete checkpoint, or one of
+            another format.
+        NonFiniteTrainingError: The loss or the weights became NaN or infinite; the message
+            names the timeStep.
     """
     from tqdm.auto import tqdm
 
@@ -655,8 +673,13 @@ def train(
                     f"{path}: checkpoint of another run (config, runtime, seed or datasets "
                     "differ); delete it or pass resume=False"
                 )
-            learner.load_state(ckpt["learner"])
-            run = EvaluationLog.from_checkpoint(ckpt)
+            try:
+                learner.load_state(ckpt["learner"])
+                run = EvaluationLog.from_checkpoint(ckpt)
+            except (KeyError, RuntimeError, TypeError, ValueError) as exc:
+                raise CheckpointError(
+                    f"{path}: checkpoint does not fit this run: {_one_line(exc)}"
+                ) from exc
             resumed_from = learner.steps_done
         end = cfg.num_steps if stop_after is None else min(cfg.num_steps, resumed_from + stop_after)
         started = time.perf_counter()
@@ -669,6 +692,7 @@ def train(
                 _next_multiple(first, runtime.checkpoint_every),
             )
             learner.run(k - first)
+            _check_finite(learner, first, k)  # before any evaluation or checkpoint keeps them
             if k % cfg.eval_every == 0:  # every E steps: evaluate the live weights on D_test
                 net = learner.eval_net()
                 result = evaluator(net)
@@ -723,6 +747,35 @@ def _history(run: EvaluationLog, learner: OfflineDQN, meta: dict[str, Any]) -> T
         steps_done=learner.steps_done,
         meta=meta,
     )
+
+
+class NonFiniteTrainingError(FloatingPointError):
+    """Training diverged: the TD loss or the weights became NaN or infinite."""
+
+
+def _check_finite(learner: OfflineDQN, first: int, stop: int) -> None:
+    """Raise :class:`NonFiniteTrainingError` if timeSteps ``first..stop-1`` went non-finite."""
+    losses = learner.losses[first:stop]
+    bad = torch.nonzero(~torch.isfinite(losses))
+    if len(bad):
+        step = first + int(bad[0, 0]) + 1  # timeSteps count from 1
+        raise NonFiniteTrainingError(
+            f"training diverged: the TD loss of timeStep {step} is {float(losses[bad[0, 0]])} "
+            f"(lr = {learner.cfg.lr}); no weights of this run were kept"
+        )
+    with torch.no_grad():
+        for name, value in learner.q_net.state_dict().items():
+            if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+                raise NonFiniteTrainingError(
+                    f"training diverged: weight {name} holds NaN or infinite values after "
+                    f"timeStep {stop} (lr = {learner.cfg.lr}); no weights of this run were kept"
+                )
+
+
+def _one_line(exc: BaseException) -> str:
+    """The first line of an exception's message (its type when it has none)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _next_multiple(k: int, every: int) -> int:

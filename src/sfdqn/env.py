@@ -18,7 +18,14 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from sfdqn.actions import NUM_ACTIONS, joint_steps
-from sfdqn.config import ContactConfig, RewardConfig
+from sfdqn.config import (
+    ContactConfig,
+    RewardConfig,
+    check_bools,
+    check_instance,
+    check_range_pair,
+    check_reals,
+)
 from sfdqn.contact import preprocess
 from sfdqn.reward import in_band
 from sfdqn.reward import reward as eq2_reward
@@ -94,21 +101,27 @@ class EnvConfig:
     fast_observation: bool = False
 
     def __post_init__(self) -> None:
+        for name, cls in (
+            ("arm", ArmConfig),
+            ("surface", SurfaceConfig),
+            ("gelsight", GelSightConfig),
+            ("contact", ContactConfig),
+            ("reward", RewardConfig),
+        ):
+            check_instance(self, name, cls)
         if self.surface_kind not in SURFACE_KINDS:
             raise ValueError(
                 f"unknown surface {self.surface_kind!r}: choose one of {SURFACE_KINDS}"
             )
-        if not math.isfinite(self.base_speed):
-            raise ValueError(f"EnvConfig.base_speed must be finite, got {self.base_speed}")
-        lo, hi = self.start_penetration
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+        check_reals(self, "base_speed", low=0.0)  # mm per step along the surface
+        check_range_pair(self, "start_penetration", low=0.0)
+        if self.start_penetration[1] >= self.gelsight.unsafe_penetration:
             raise ValueError(
-                f"EnvConfig.start_penetration must be a range, got {self.start_penetration}"
+                f"EnvConfig.start_penetration must stay below the unsafe penetration "
+                f"({self.gelsight.unsafe_penetration} mm), got {self.start_penetration}"
             )
-        if hi >= self.gelsight.unsafe_penetration:
-            raise ValueError("EnvConfig.start_penetration must stay below the unsafe penetration")
-        if not (math.isfinite(self.start_joint_jitter) and self.start_joint_jitter >= 0):
-            raise ValueError("EnvConfig.start_joint_jitter must be >= 0")
+        check_reals(self, "start_joint_jitter", low=0.0)
+        check_bools(self, "return_frame", "fast_observation")
 
     @property
     def gel_length(self) -> float:
@@ -329,10 +342,45 @@ class SurfaceFollowEnv(gym.Env):
 
         Returns:
             ``(obs, info)``.
+
+        A reset that fails (bad options, joints outside their limits) raises and leaves the
+        environment as it was: the episode, the generator and its position.
         """
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)):
             raise TypeError(f"seed must be an int or None, got {type(seed).__name__}")
         opts = self._parse_options(options)
+        saved = self._saved_state()
+        try:
+            return self._reset(seed, opts)
+        except BaseException:  # a failed reset leaves the environment as it was
+            self._restore_state(saved)
+            raise
+
+    def _saved_state(self) -> tuple[Any, ...]:
+        """What :meth:`reset` changes: the generator (and its position), world and last step."""
+        gen = self._np_random
+        position = None if gen is None else copy.deepcopy(gen.bit_generator.state)
+        return (
+            gen,
+            position,
+            self._np_random_seed,
+            self._world,
+            self._contact,
+            self._frame,
+            self._obs,
+            self._info,
+            self._probe,
+        )
+
+    def _restore_state(self, saved: tuple[Any, ...]) -> None:
+        gen, position, seed, *rest = saved
+        if gen is not None:
+            gen.bit_generator.state = position
+        self._np_random, self._np_random_seed = gen, seed
+        self._world, self._contact, self._frame, self._obs, self._info, self._probe = rest
+
+    def _reset(self, seed: int | None, opts: dict) -> tuple[dict, dict]:
+        """The body of :meth:`reset`, with its options parsed."""
         super().reset(seed=None if seed is None else int(seed))
         cfg, rng = self.cfg, self.np_random
         kind = opts.get("surface", cfg.surface_kind)

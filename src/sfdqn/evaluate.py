@@ -16,8 +16,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from sfdqn.actions import NUM_ACTIONS, ActionSubsets, joint_steps
 from sfdqn.behaviour import BehaviourConfig, select_action
-from sfdqn.config import RewardConfig
+from sfdqn.config import RewardConfig, check_bools, check_ints, check_names, check_reals
 from sfdqn.reward import MAX_CONTACT_RATE, in_band
+from sfdqn.sim.surface import SURFACE_KINDS
 
 if TYPE_CHECKING:
     from sfdqn.env import EnvConfig, SurfaceFollowEnv
@@ -59,6 +60,12 @@ class ClosedLoopConfig:
     steps: int = 200
     surfaces: tuple[str, ...] = ("flat", "plank", "sine", "step", "tilted")
     stop_on_unsafe: bool = True
+
+    def __post_init__(self) -> None:
+        check_reals(self, "contact_floor", low=0.0, high=MAX_CONTACT_RATE)
+        check_ints(self, "steps", low=1)
+        check_bools(self, "stop_on_unsafe")
+        check_names(self, "surfaces", SURFACE_KINDS)
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,7 @@ import torch
 from torch import nn
 
 from sfdqn.actions import NUM_ACTIONS
+from sfdqn.config import check_bools, check_ints, check_reals
 from sfdqn.dataset import IMAGE_SHAPE, NUM_JOINT_FEATURES
 
 __all__ = [
@@ -155,12 +156,12 @@ class NetworkConfig:
     standardize_inputs: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.model, str):
+            raise TypeError(f"NetworkConfig.model must be a model name, got {self.model!r}")
         conv_specs(self.model)
-        for name in ("joint_units", "hidden_units"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"NetworkConfig.{name} must be >= 1, got {getattr(self, name)}")
-        if self.image_scale <= 0 or self.joint_scale <= 0:
-            raise ValueError("NetworkConfig.image_scale and joint_scale must be positive")
+        check_ints(self, "joint_units", "hidden_units", low=1)
+        check_reals(self, "image_scale", "joint_scale", low=0.0, low_open=True)
+        check_bools(self, "center_images", "standardize_inputs")
 
 
 class QNetwork(nn.Module):

@@ -11,15 +11,16 @@ The background (the no-contact frame) must come from *your* sensor: capture it w
 64x48 grayscale image; the background gives ContactRate (Eq. 1), which the policy reports with
 every action so that a control loop can monitor the contact and stop on overload.
 
-Policy files hold only plain data (the network config and weights) and are read with
-``torch.load(weights_only=True)``; :meth:`SFDQNPolicy.export_torchscript` writes a TorchScript
-module for use outside Python (C++ ``torch::jit::load``).
+Policy files hold only plain data (the network config and weights) and a SHA-256 of that
+content (:mod:`sfdqn.fileio`); they are read with ``torch.load(weights_only=True)``, and a
+file whose checksum fails or whose weights are not finite is refused.
+:meth:`SFDQNPolicy.export_torchscript` writes a TorchScript module for use outside Python (C++
+``torch::jit::load``).
 """
 
 from __future__ import annotations
 
 import os
-import pickle
 import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -33,13 +34,14 @@ from sfdqn.actions import NUM_ACTIONS
 from sfdqn.config import ContactConfig
 from sfdqn.contact import Background, contact_rate, preprocess
 from sfdqn.dataset import NUM_JOINT_FEATURES
-from sfdqn.fileio import atomic_write
+from sfdqn.fileio import atomic_write, nonfinite_entries, verify_digest, with_digest
 from sfdqn.networks import NetworkConfig, QNetwork
 
 __all__ = ["POLICY_FORMAT", "PolicyOutput", "SFDQNPolicy"]
 
-POLICY_FORMAT: str = "sfdqn-policy-1"
-"""Format tag of a policy file; bump on any change of its layout."""
+POLICY_FORMAT: str = "sfdqn-policy-2"
+"""Format tag of a policy file; bump on any change of its layout. 2: a SHA-256 of the content
+(:mod:`sfdqn.fileio`) is stored with it and checked on load."""
 
 
 class PolicyOutput(NamedTuple):
@@ -73,6 +75,7 @@ class SFDQNPolicy:
     def __post_init__(self) -> None:
         if not isinstance(self.q_net, QNetwork):
             raise TypeError(f"q_net must be a sfdqn QNetwork, got {type(self.q_net).__name__}")
+        _check_finite(self.q_net.state_dict())
         self.q_net.eval()
 
     # ----------------------------------------------------------------- files
@@ -80,37 +83,66 @@ class SFDQNPolicy:
     def from_state_dict(
         cls, state_dict: dict[str, torch.Tensor], network: NetworkConfig, **kwargs: Any
     ) -> SFDQNPolicy:
-        """A policy from trained weights (e.g. ``TrainHistory.best_state_dict``)."""
+        """A policy from trained weights (e.g. ``TrainHistory.best_state_dict``).
+
+        Raises:
+            ValueError: A weight is NaN or infinite.
+        """
+        _check_finite(state_dict)
         net = QNetwork(network)
         net.load_state_dict(state_dict)
         return cls(net, **kwargs)
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the network config and weights (plain data, atomically)."""
-        obj = {
-            "format": POLICY_FORMAT,
-            "network": asdict(self.q_net.cfg),
-            "state_dict": {k: v.detach().cpu() for k, v in self.q_net.state_dict().items()},
-        }
+        """Write the network config, weights and their checksum (plain data, atomically).
+
+        Raises:
+            ValueError: A weight is NaN or infinite (such a policy is never written).
+        """
+        _check_finite(self.q_net.state_dict())
+        obj = with_digest(
+            {
+                "format": POLICY_FORMAT,
+                "network": asdict(self.q_net.cfg),
+                "state_dict": {k: v.detach().cpu() for k, v in self.q_net.state_dict().items()},
+            }
+        )
         atomic_write(Path(path), lambda handle: torch.save(obj, handle))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], **kwargs: Any) -> SFDQNPolicy:
-        """Read a policy file written by :meth:`save`, refusing anything but plain data."""
+        """Read a policy file written by :meth:`save`, refusing anything but plain data.
+
+        Raises:
+            FileNotFoundError: No file at ``path``.
+            ValueError: The file is not a plain-data policy file of this format, fails its
+                checksum, is incomplete, or holds non-finite weights; the message names it.
+        """
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no policy file at {path}")
         try:
             obj = torch.load(path, map_location="cpu", weights_only=True)
-        except (pickle.UnpicklingError, RuntimeError, EOFError, OSError, ValueError) as exc:
+        except Exception as exc:  # any failure to parse the file: damaged or not plain data
             first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise ValueError(f"{path}: refused: not a plain-data policy file ({first})") from exc
         if not isinstance(obj, dict) or obj.get("format") != POLICY_FORMAT:
+            found = obj.get("format") if isinstance(obj, dict) else None
+            if isinstance(found, str) and found.startswith("sfdqn-policy-"):
+                raise ValueError(
+                    f"{path}: policy format {found}, this code reads {POLICY_FORMAT}: save "
+                    "or train it again"
+                )
             raise ValueError(f"{path}: refused: not an sfdqn policy file ({POLICY_FORMAT})")
+        obj = verify_digest(obj, path, "policy file")
         try:
-            return cls.from_state_dict(obj["state_dict"], NetworkConfig(**obj["network"]), **kwargs)
-        except (KeyError, TypeError, RuntimeError) as exc:
-            raise ValueError(f"{path}: policy file is damaged: {exc}") from exc
+            network = NetworkConfig(**obj["network"])
+            state = obj["state_dict"]
+            if not isinstance(state, dict):
+                raise TypeError(f"state_dict is a {type(state).__name__}, not a dict")
+            return cls.from_state_dict(state, network, **kwargs)
+        except (KeyError, TypeError, RuntimeError, ValueError) as exc:
+            raise ValueError(f"{path}: policy file is damaged: {_one_line(exc)}") from exc
 
     # ------------------------------------------------------------- the sensor
     def capture_background(self, frames: NDArray[np.uint8]) -> Background:
@@ -140,14 +172,14 @@ class SFDQNPolicy:
 
         Returns:
             The action, the 9 Q values and ContactRate of the frame.
+
+        Raises:
+            TypeError: The frame is not a uint8 array.
+            ValueError: The frame is not a BGR frame of the sensor's shape, or ``joints`` are not
+                10 finite numbers.
         """
         image = preprocess(frame, self.contact_cfg)
-        j = np.asarray(joints, dtype=np.float32)
-        if j.shape != (NUM_JOINT_FEATURES,) or not np.all(np.isfinite(j)):
-            raise ValueError(
-                f"joints must be {NUM_JOINT_FEATURES} finite numbers (5 positions in rad, then 5 "
-                f"velocities in rad/s), got shape {j.shape}"
-            )
+        j = _joints(joints, single=True)
         q = self.q_values(image[None], j[None])[0]
         rate = (
             float("nan")
@@ -163,19 +195,50 @@ class SFDQNPolicy:
     def q_values(
         self, images: NDArray[np.uint8], joints: NDArray[np.floating]
     ) -> NDArray[np.float32]:
-        """Q values for preprocessed 64x48 images (n, 48, 64) and joints (n, 10)."""
+        """Q values (n, 9) for preprocessed 64x48 images (n, 48, 64) and joints (n, 10).
+
+        Args:
+            images: uint8 grey levels, the output of :func:`sfdqn.contact.preprocess`, n >= 1.
+            joints: Finite joint readings, 5 positions (rad) then 5 velocities (rad/s) per row.
+
+        Raises:
+            ValueError: A shape, a dtype or a value is not as above (NaN or infinite joints
+                included); the network never sees such inputs.
+        """
+        imgs = self._images(images)
+        j = _joints(joints, single=False)
+        if len(j) != len(imgs):
+            raise ValueError(f"got {len(imgs)} images but {len(j)} rows of joints")
         with torch.inference_mode():
-            q = self.q_net(torch.as_tensor(images), torch.as_tensor(joints, dtype=torch.float32))
+            q = self.q_net(torch.as_tensor(imgs), torch.as_tensor(j))
         out = q.numpy().astype(np.float32)
         if out.shape[-1] != NUM_ACTIONS:  # pragma: no cover - QNetwork guarantees 9 outputs
             raise RuntimeError(f"network gave {out.shape[-1]} Q values, expected {NUM_ACTIONS}")
+        if not np.all(np.isfinite(out)):  # pragma: no cover - finite weights and inputs
+            raise RuntimeError("the network gave NaN or infinite Q values")
         return out
 
     def greedy_actions(
         self, images: NDArray[np.uint8], joints: NDArray[np.floating]
     ) -> NDArray[np.int64]:
-        """Greedy actions for a batch of preprocessed images and joints."""
+        """Greedy actions (n,) for a batch of preprocessed images and joints (see q_values)."""
         return self.q_values(images, joints).argmax(axis=1).astype(np.int64)
+
+    def _images(self, images: Any) -> NDArray[np.uint8]:
+        """``images`` checked as a batch of preprocessed uint8 images (n, 48, 64), n >= 1."""
+        arr = np.asarray(images)
+        shape = self.contact_cfg.image_shape
+        if arr.dtype != np.uint8:
+            raise ValueError(
+                f"images must be uint8 grey levels (the output of sfdqn.contact.preprocess), "
+                f"got dtype {arr.dtype}"
+            )
+        if arr.ndim != 3 or arr.shape[1:] != shape or len(arr) == 0:
+            raise ValueError(
+                f"images must be a batch (n, {shape[0]}, {shape[1]}) of preprocessed images with "
+                f"n >= 1, got shape {arr.shape}"
+            )
+        return arr
 
     # ------------------------------------------------------------- export
     def export_torchscript(self, path: str | os.PathLike[str]) -> None:
@@ -210,3 +273,32 @@ class _Exportable(torch.nn.Module):
     def forward(self, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
         x = image.to(torch.float32).unsqueeze(1) * self.image_scale
         return self.q_net.q_values(x, joints * self.joint_scale)
+
+
+def _check_finite(state_dict: dict[str, torch.Tensor]) -> None:
+    """Raise ValueError naming the weights that hold NaN or infinite values, if any."""
+    bad = nonfinite_entries(state_dict)
+    if bad:
+        raise ValueError(f"weights hold NaN or infinite values: {', '.join(bad)}")
+
+
+def _joints(joints: Any, *, single: bool) -> NDArray[np.float32]:
+    """Joint readings checked as finite real numbers: shape (10,), or (n, 10) with n >= 1."""
+    what = f"{NUM_JOINT_FEATURES} finite numbers (5 positions in rad, then 5 velocities in rad/s)"
+    arr = np.asarray(joints)
+    if arr.dtype.kind not in "fiu":
+        raise ValueError(f"joints must be {what}, got dtype {arr.dtype}")
+    if single and arr.shape != (NUM_JOINT_FEATURES,):
+        raise ValueError(f"joints must be {what}, got shape {arr.shape}")
+    if not single and (arr.ndim != 2 or arr.shape[1] != NUM_JOINT_FEATURES or len(arr) == 0):
+        raise ValueError(f"joints must be {what} per row, (n, 10) with n >= 1, got {arr.shape}")
+    out = arr.astype(np.float32)
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"joints must be {what}, got NaN or infinite values")
+    return out
+
+
+def _one_line(exc: BaseException) -> str:
+    """The first line of an exception's message (its type when it has none)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__

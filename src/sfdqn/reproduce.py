@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from sfdqn.config import check_counts, check_instance, check_ints, check_names, check_tuple
 from sfdqn.dataset import DatasetConfig
 from sfdqn.dqn import DQNConfig
 from sfdqn.env import EnvConfig
@@ -48,6 +49,7 @@ from sfdqn.experiments.store import (
     get_split,
     validation_split,
 )
+from sfdqn.networks import MODEL_NAMES
 from sfdqn.runtime import RuntimeConfig
 
 __all__ = ["PRESETS", "ReproduceConfig", "reproduce"]
@@ -122,15 +124,20 @@ class ReproduceConfig:
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"unknown preset {self.preset!r}: choose one of {PRESETS}")
-        if not self.seeds or not self.models:
-            raise ValueError("ReproduceConfig needs at least one seed and one model")
-        for model, n in self.model_seeds:
-            if not 1 <= n <= len(self.seeds):
-                raise ValueError(f"model_seeds: {model} needs 1..{len(self.seeds)} seeds, got {n}")
-        if not 1 <= self.ablation_seeds <= len(self.seeds):
-            raise ValueError(
-                f"ablation_seeds must be in 1..{len(self.seeds)}, got {self.ablation_seeds}"
-            )
+        for name, cls in {"dataset": DatasetConfig, "env": EnvConfig, "dqn": DQNConfig}.items():
+            check_instance(self, name, cls)
+        check_instance(self, "closed_loop", ClosedLoopConfig)
+        check_instance(self, "runtime", RuntimeConfig)
+        check_names(self, "models", MODEL_NAMES)
+        for name in ("seeds", "closed_loop_seeds"):
+            check_tuple(self, name, "int", min_length=1, low=0, distinct=True)
+        for name in ("base_speeds", "finger_periods"):
+            check_tuple(self, name, "real", min_length=1, low=0.0, low_open=True)
+        check_ints(self, "data_seed", low=0)
+        check_ints(self, "ablation_units", "workers", low=1)
+        check_ints(self, "literal_steps", low=self.dqn.eval_every)  # one evaluation at least
+        check_ints(self, "ablation_seeds", low=1, high=len(self.seeds))
+        check_counts(self, "model_seeds", MODEL_NAMES, high=len(self.seeds))
 
     def seeds_of(self, model: str) -> tuple[int, ...]:
         """The training seeds of ``model``'s learning curves."""

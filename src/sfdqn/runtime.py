@@ -16,6 +16,8 @@ from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
+import numpy as np
+
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.dqn import DQNConfig
@@ -68,6 +70,10 @@ class RuntimeConfig:
     flush_denormal: bool = True
 
     def __post_init__(self) -> None:
+        for name in ("num_threads", "eval_chunk", "checkpoint_every"):  # NumPy ints as ints
+            value = getattr(self, name)
+            if isinstance(value, np.integer):
+                object.__setattr__(self, name, int(value))
         if self.num_threads is not None and (
             isinstance(self.num_threads, bool)
             or not isinstance(self.num_threads, int)
@@ -146,7 +152,8 @@ def measure_step_seconds(
     from sfdqn.dqn import OfflineDQN
 
     runtime = RuntimeConfig() if runtime is None else runtime
-    cfg = dataclasses.replace(cfg, num_steps=warmup + steps)
+    total = warmup + steps  # no evaluation runs here: E only has to fit in M
+    cfg = dataclasses.replace(cfg, num_steps=total, eval_every=min(cfg.eval_every, total))
     with run_settings(runtime):
         learner = OfflineDQN(dataset_train, cfg, seed=seed, runtime=runtime, device=device)
         learner.run(warmup)

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sfdqn.config import check_ints, check_reals
+
 if TYPE_CHECKING:
     import torch
 
@@ -39,8 +41,8 @@ class BandProbeConfig:
     lr: float = 1e-3
 
     def __post_init__(self) -> None:
-        if self.steps < 1 or self.batch_size < 1 or self.lr <= 0:
-            raise ValueError("BandProbeConfig needs steps, batch_size >= 1 and lr > 0")
+        check_ints(self, "steps", "batch_size", low=1)
+        check_reals(self, "lr", low=0.0, low_open=True)
 
     @classmethod
     def smoke(cls) -> BandProbeConfig:

@@ -10,14 +10,20 @@ checkpoint as they go, so a killed run resumes where it stopped and ends where a
 run ends.
 
 Files are written atomically (a temporary file, then a rename) and read without executing code
-(``numpy.load(allow_pickle=False)``, ``torch.load(weights_only=True)``, JSON).
+(``numpy.load(allow_pickle=False)``, ``torch.load(weights_only=True)``, JSON). Every tensor file
+carries a SHA-256 of its content (datasets, :mod:`sfdqn.dataset`; policies, checkpoints and
+training records, :mod:`sfdqn.fileio`). A file that is damaged or unreadable (truncated, a
+flipped byte, a missing entry, a failed checksum, another format version) counts as absent: the
+stage is recomputed, and one line on stderr names the file and what was wrong with it.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
+import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -37,6 +43,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CURVES",
+    "RECORD_FORMAT_VERSION",
     "RUNTIME_FIELDS",
     "STORE_FORMAT_VERSION",
     "Store",
@@ -50,6 +57,8 @@ __all__ = [
     "get_training",
     "json_default",
     "load_record",
+    "read_record",
+    "recompute_notice",
     "run_key",
     "save_record",
     "science_of",
@@ -66,6 +75,20 @@ of a study), so that every stage is recomputed. 2: the collection settings in th
 4: a validation split carved from D_train (``DatasetConfig.val_fraction``) chooses the best
 weights; runs store its precision curve.
 """
+
+
+RECORD_FORMAT_VERSION: int = 2
+"""Version of a training record's file (``<run>.npz``). 2: a SHA-256 of the curves and the meta
+is stored with them (``__checksum__``) and checked on load; older records are recomputed."""
+
+
+def recompute_notice(exc: BaseException) -> None:
+    """Say on one line of stderr that a stored file is damaged and will be recomputed.
+
+    ``exc`` is the error that refused the file; its message names the file.
+    """
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    print(f"sfdqn: {text}: recomputing it", file=sys.stderr, flush=True)
 
 
 def data_root() -> Path:
@@ -121,6 +144,8 @@ class Store:
         found = self.read_json(name)
         if isinstance(found, dict) and found.get("fingerprint") == stamp and "result" in found:
             return found["result"]
+        if self.path(name).is_file() and not (isinstance(found, dict) and "fingerprint" in found):
+            recompute_notice(ValueError(f"{self.path(name)}: unreadable or incomplete JSON"))
         result = compute()
         self.write_json(name, {"fingerprint": stamp, "result": result})
         return json.loads(json.dumps(result, default=json_default))
@@ -185,8 +210,8 @@ def get_dataset(
             ds = OfflineDataset.load(path)
             if ds.meta.get("fingerprint") == key:
                 return ds
-        except ValueError:
-            pass  # damaged or older: collect again
+        except ValueError as exc:  # damaged, or of another format version: collect again
+            recompute_notice(exc)
     ds = collect(
         cfg.dataset.num_units, seed=cfg.data_seed, env_cfg=env, cfg=collect_cfg, progress=progress
     )
@@ -294,7 +319,12 @@ class TrainRecord:
 
 
 def save_record(store: Store, name: str, history: TrainHistory, key: str) -> TrainRecord:
-    """Store a finished run's curves, meta (with its ``key``) and weights as ``name``."""
+    """Store a finished run's curves, meta (with its ``key``) and weights as ``name``.
+
+    The weights go to two policy files (final and best), then the curves and meta to
+    ``<name>.npz`` with their checksum: the record is written last, so a record on disk always
+    has its weights beside it.
+    """
     from sfdqn.networks import NetworkConfig
     from sfdqn.policy import SFDQNPolicy
 
@@ -310,26 +340,101 @@ def save_record(store: Store, name: str, history: TrainHistory, key: str) -> Tra
         "best_precision": history.best_precision,
         "steps_done": history.steps_done,
     }
-    arrays = {k: np.asarray(getattr(history, k)) for k in CURVES}
-    arrays["__meta__"] = np.frombuffer(json.dumps(meta, default=json_default).encode(), np.uint8)
+    curves = {k: np.asarray(getattr(history, k)) for k in CURVES}
+    meta_bytes = np.frombuffer(json.dumps(meta, default=json_default).encode(), np.uint8)
+    arrays = {
+        **curves,
+        _RECORD_VERSION_KEY: np.asarray(RECORD_FORMAT_VERSION, dtype=np.int64),
+        _RECORD_META_KEY: meta_bytes,
+        _RECORD_CHECKSUM_KEY: np.frombuffer(
+            _record_checksum(curves, meta_bytes).encode("ascii"), np.uint8
+        ),
+    }
     atomic_write(store.path(f"{name}.npz"), lambda h: np.savez(h, **arrays))
-    return TrainRecord(name, {k: arrays[k] for k in CURVES}, meta, policy_path, best_path)
+    return TrainRecord(name, curves, meta, policy_path, best_path)
 
 
-def load_record(store: Store, name: str, key: str) -> TrainRecord | None:
-    """The stored run ``name`` if it is complete, readable and made with ``key``; else None."""
+_RECORD_VERSION_KEY = "__format_version__"
+_RECORD_META_KEY = "__meta__"
+_RECORD_CHECKSUM_KEY = "__checksum__"
+
+
+def _record_checksum(curves: dict[str, np.ndarray], meta_bytes: np.ndarray) -> str:
+    from sfdqn.fileio import content_digest
+
+    return content_digest({"version": RECORD_FORMAT_VERSION, "curves": curves, "meta": meta_bytes})
+
+
+def read_record(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The curves and meta of a training record file, after checking its format and checksum.
+
+    Raises:
+        ValueError: The file is truncated or corrupt, of another format version, lacks an
+            entry, or fails its checksum; the message names the file.
+    """
+    try:
+        with np.load(io.BytesIO(path.read_bytes()), allow_pickle=False) as npz:
+            stored = {k: npz[k] for k in npz.files}
+    except Exception as exc:  # any failure to parse the file: truncated or corrupt
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{path}: not a readable training record ({first})") from exc
+    version = stored.get(_RECORD_VERSION_KEY)
+    if version is None or version.shape != () or version.dtype.kind not in "iu":
+        raise ValueError(f"{path}: training record without a format version: an older format")
+    if int(version) != RECORD_FORMAT_VERSION:
+        raise ValueError(
+            f"{path}: training record format {int(version)}, this code reads "
+            f"{RECORD_FORMAT_VERSION}"
+        )
+    missing = [k for k in (*CURVES, _RECORD_META_KEY, _RECORD_CHECKSUM_KEY) if k not in stored]
+    if missing:
+        raise ValueError(f"{path}: training record lacks {', '.join(missing)}")
+    curves = {k: stored[k] for k in CURVES}
+    meta_bytes = stored[_RECORD_META_KEY]
+    checksum = stored[_RECORD_CHECKSUM_KEY].tobytes().decode("ascii", errors="replace")
+    actual = _record_checksum(curves, meta_bytes)
+    if actual != checksum:
+        raise ValueError(
+            f"{path}: training record fails its checksum (stored {checksum[:12]}..., computed "
+            f"{actual[:12]}...): the file was modified or corrupted"
+        )
+    try:
+        meta = json.loads(meta_bytes.tobytes().decode())
+    except ValueError as exc:
+        raise ValueError(f"{path}: training record's meta is not JSON: {exc}") from exc
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: training record's meta is not a JSON object")
+    return curves, meta
+
+
+def load_record(store: Store, name: str, key: str, *, report: bool = False) -> TrainRecord | None:
+    """The stored run ``name`` if it is complete, intact and made with ``key``; else None.
+
+    Intact: the record passes :func:`read_record` and both policy files load (their checksums
+    hold, their weights are finite). A missing file, or a record of another key, is absent.
+
+    Args:
+        store: The results folder.
+        name: The run's name in the store.
+        key: Its :func:`training_key`.
+        report: Print one line (:func:`recompute_notice`) when a file is damaged.
+    """
+    from sfdqn.policy import SFDQNPolicy
+
     path = store.path(f"{name}.npz")
     policy_path = store.path(f"{name}.policy.pt")
     best_path = store.path(f"{name}.best.policy.pt")
     if not (path.is_file() and policy_path.is_file() and best_path.is_file()):
         return None
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            meta = json.loads(npz["__meta__"].tobytes().decode())
-            curves = {k: npz[k] for k in CURVES}
-    except (OSError, ValueError, KeyError):
-        return None
-    if meta.get("fingerprint") != key:
+        curves, meta = read_record(path)
+        if meta.get("fingerprint") != key:
+            return None
+        SFDQNPolicy.load(policy_path)
+        SFDQNPolicy.load(best_path)
+    except ValueError as exc:
+        if report:
+            recompute_notice(exc)
         return None
     return TrainRecord(name, curves, meta, policy_path, best_path)
 
@@ -393,16 +498,20 @@ def get_training(
     """One run of Algorithm 2 under ``cfg.runtime``, reused if complete and current.
 
     The run fits on ``train_ds`` less its validation split and chooses its best weights on that
-    split (:func:`validation_split`); precision is reported on ``test_ds``. A missing run is
-    trained (resuming from its checkpoint if one of the same run is there; a checkpoint of
-    another run is deleted) and saved.
+    split (:func:`validation_split`); precision is reported on ``test_ds``. A missing or
+    damaged run is trained (resuming from its checkpoint if one of the same run is there; a
+    checkpoint of another run, or a damaged one, is deleted) and saved. A damaged file is named
+    on one line of stderr (:func:`recompute_notice`).
+
+    Raises:
+        NonFiniteTrainingError: The run diverged (:func:`sfdqn.dqn.train`); nothing is saved.
     """
-    from sfdqn.checkpoint import CheckpointMismatchError
+    from sfdqn.checkpoint import CheckpointError, CheckpointMismatchError
     from sfdqn.dqn import train
 
     fit_ds, val_ds = validation_split(cfg, train_ds)
     key = run_key(cfg, dqn, seed, train_ds, test_ds)
-    found = load_record(store, name, key)
+    found = load_record(store, name, key, report=True)
     if found is not None:
         return found
     ckpt = store.path(f"{name}.ckpt.pt")
@@ -419,8 +528,10 @@ def get_training(
             checkpoint_path=ckpt,
             resume=True,
         )
-    except CheckpointMismatchError:
-        ckpt.unlink()
+    except CheckpointError as exc:  # of another run, damaged, or of another format
+        if not isinstance(exc, CheckpointMismatchError):
+            recompute_notice(exc)
+        ckpt.unlink(missing_ok=True)
         history = train(
             fit_ds,
             test_ds,

@@ -38,7 +38,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from sfdqn.config import ContactConfig
+from sfdqn.config import ContactConfig, check_ints, check_reals, check_tuple
 from sfdqn.contact import Background, preprocess
 from sfdqn.data import taxim_calibration
 from sfdqn.sim.surface import Surface
@@ -130,23 +130,20 @@ class GelSightConfig:
     white_noise_seed: int = 0
 
     def __post_init__(self) -> None:
-        positive = ("mm_per_pixel", "young_modulus", "gel_thickness")
-        for name in (*positive, "unsafe_penetration"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"GelSightConfig.{name} must be positive, got {value}")
-        for name in ("gain_sigma", "offset_sigma", "white_sigma", "flicker_sigma"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"GelSightConfig.{name} must be >= 0, got {value}")
-        if not self.spread_sigmas or any(s <= 0 for s in self.spread_sigmas):
-            raise ValueError("GelSightConfig.spread_sigmas must be positive sigmas in mm")
-        if not 0 < self.core_fraction < 1:
+        positive = ("mm_per_pixel", "young_modulus", "gel_thickness", "unsafe_penetration")
+        check_reals(self, *positive, "response_gain", low=0.0, low_open=True)
+        sigmas = ("gain_sigma", "offset_sigma", "white_sigma", "flicker_sigma")
+        check_reals(self, *sigmas, "redraw_epsilon", "slope_epsilon", low=0.0)
+        check_tuple(self, "spread_sigmas", "real", min_length=1, low=0.0, low_open=True)
+        check_reals(self, "core_fraction", low=0.0, high=1.0, low_open=True, high_open=True)
+        check_ints(self, "cell_px", "noise_bank_size", low=1)
+        check_ints(self, "white_noise_seed", low=0)
+        if self.unsafe_penetration > self.gel_thickness:
             raise ValueError(
-                f"GelSightConfig.core_fraction must be in (0, 1), got {self.core_fraction}"
+                f"GelSightConfig.unsafe_penetration must not exceed gel_thickness (an "
+                f"indentation deeper than the gel), got {self.unsafe_penetration} > "
+                f"{self.gel_thickness}"
             )
-        if self.cell_px < 1 or self.noise_bank_size < 1:
-            raise ValueError("GelSightConfig.cell_px and noise_bank_size must be >= 1")
 
     @property
     def cell_mm(self) -> float:

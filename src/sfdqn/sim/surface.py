@@ -23,11 +23,13 @@ contact.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from sfdqn.config import check_range_pair, check_reals
 
 __all__ = ["SURFACE_KINDS", "Surface", "SurfaceConfig", "SurfaceKind", "sample_surface"]
 
@@ -97,12 +99,24 @@ class SurfaceConfig:
     roughness_wavelength: tuple[float, float] = (0.6, 1.5)
 
     def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            values = value if isinstance(value, tuple) else (value,)
-            if not all(math.isfinite(v) and v >= 0 for v in values):
-                raise ValueError(f"SurfaceConfig.{name} must be finite and >= 0, got {value}")
-            if isinstance(value, tuple) and (len(value) != 2 or value[0] > value[1]):
-                raise ValueError(f"SurfaceConfig.{name} must be a range (low, high), got {value}")
+        # lengths that divide (wavelengths, spacings, radii, widths, periods) must be positive
+        positive = {
+            "sine_wavelength",
+            "plank_warp_wavelength",
+            "grain_spacing",
+            "grain_wobble_wavelength",
+            "step_width",
+            "finger_radius",
+            "finger_period",
+            "finish_spacing",
+            "roughness_wavelength",
+        }
+        check_reals(self, "slope_max", low=0.0, high=math.pi / 2, high_open=True)
+        for name in ("grain_wobble_wavelength", "step_width"):
+            check_reals(self, name, low=0.0, low_open=True)
+        for f in fields(self):
+            if isinstance(f.default, tuple):
+                check_range_pair(self, f.name, low=0.0, low_open=f.name in positive)
 
 
 @dataclass(frozen=True)

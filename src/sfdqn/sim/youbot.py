@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sfdqn.actions import joint_steps
+from sfdqn.config import check_reals, check_tuple
 
 __all__ = [
     "MM_PER_M",
@@ -114,20 +115,22 @@ class ArmConfig:
     control_period: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("link_2_3", "link_3_4", "link_4_5", "sensor_length", "control_period"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"ArmConfig.{name} must be positive and finite, got {value}")
-        if not (math.isfinite(self.delta) and self.delta > 0):
-            raise ValueError(f"ArmConfig.delta must be a positive angle in rad, got {self.delta}")
-        if len(self.joint_lower) != NUM_JOINTS or len(self.joint_upper) != NUM_JOINTS:
-            raise ValueError("ArmConfig needs 5 lower and 5 upper joint limits")
+        lengths = ("link_2_3", "link_3_4", "link_4_5", "sensor_length")
+        check_reals(self, *lengths, "control_period", "velocity_limit", low=0.0, low_open=True)
+        check_reals(self, "delta", low=0.0, high=math.pi, low_open=True)
+        check_tuple(self, "joint_lower", "real", length=NUM_JOINTS)
+        check_tuple(self, "joint_upper", "real", length=NUM_JOINTS)
         if any(lo >= hi for lo, hi in zip(self.joint_lower, self.joint_upper, strict=True)):
             raise ValueError("ArmConfig: each lower joint limit must be below its upper limit")
-        fixed = (self.q1, self.q2, self.q3_nominal, self.q4_nominal, self.q5)
-        for i, q in enumerate(fixed):
+        names = ("q1", "q2", "q3_nominal", "q4_nominal", "q5")
+        check_reals(self, *names)
+        for i, name in enumerate(names):
+            q = getattr(self, name)
             if not self.joint_lower[i] <= q <= self.joint_upper[i]:
-                raise ValueError(f"ArmConfig: joint {i + 1} angle {q} lies outside its limits")
+                raise ValueError(
+                    f"ArmConfig.{name}: joint {i + 1} angle {q} lies outside its limits "
+                    f"[{self.joint_lower[i]:.3f}, {self.joint_upper[i]:.3f}] rad"
+                )
 
     @classmethod
     def paper(cls) -> ArmConfig:
