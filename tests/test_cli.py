@@ -172,3 +172,36 @@ def test_debug_shows_the_traceback(tmp_path):
     assert proc.returncode == 1
     assert "Traceback" in proc.stderr
     assert "FileNotFoundError" in proc.stderr
+
+
+def test_collect_units_writes_its_own_dataset_that_train_reads(tmp_path):
+    out = run("collect", "--preset", "smoke", "--units", "150", "--quiet", data_dir=tmp_path).stdout
+    store = tmp_path / "smoke"
+    assert (store / "dataset-n150-s0.npz").is_file()
+    assert not (store / "dataset.npz").exists()  # the preset's dataset is left alone
+    assert "--units 150 --data-seed 0" in out
+    out = run(
+        "train", "--preset", "smoke", "--units", "150", "--data-seed", "0", "--steps", "20",
+        "--quiet", data_dir=tmp_path,
+    ).stdout  # fmt: skip
+    assert json.loads(out)["run"] == "train/shallow-per_unit-s0-m20-dataset-n150-s0"
+    assert not (store / "dataset.npz").exists()  # trained on the named one, nothing recollected
+
+
+def test_a_second_reproduce_on_one_folder_waits(tmp_path):
+    from sfdqn.experiments.store import Store
+
+    store = Store(tmp_path / "smoke")
+    probe = (
+        "import sys; from pathlib import Path; from sfdqn.experiments.store import Store\n"
+        "try:\n"
+        f"    with Store(Path({str(store.root)!r})).lock(wait=False): print('got it')\n"
+        "except RuntimeError as exc: print(exc); sys.exit(3)\n"
+    )
+    with store.lock():
+        held = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert held.returncode == 3
+    assert "another sfdqn reproduce is using this folder" in held.stdout
+    free = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert free.returncode == 0, free.stderr
+    assert free.stdout.strip() == "got it"

@@ -79,20 +79,39 @@ def _setup(args: argparse.Namespace):
     return cfg, store
 
 
-def _collect(args: argparse.Namespace) -> int:
+def _dataset_choice(cfg, units: int | None, seed: int | None):  # type: ignore[no-untyped-def]
+    """The config and store name of the dataset ``--units`` / ``--data-seed`` ask for.
+
+    The preset's own dataset is ``dataset``; any other size or seed is its own file,
+    ``dataset-n<units>-s<seed>``, so that it never replaces the one ``reproduce`` reads.
+    """
     from dataclasses import replace
 
+    units = cfg.dataset.num_units if units is None else units
+    seed = cfg.data_seed if seed is None else seed
+    if (units, seed) == (cfg.dataset.num_units, cfg.data_seed):
+        return cfg, "dataset"
+    cfg = replace(cfg, dataset=replace(cfg.dataset, num_units=units), data_seed=seed)
+    return cfg, f"dataset-n{units}-s{seed}"
+
+
+def _collect(args: argparse.Namespace) -> int:
     from sfdqn.experiments.store import get_dataset
 
     cfg, store = _setup(args)
-    if args.units is not None:
-        cfg = replace(cfg, dataset=replace(cfg.dataset, num_units=args.units))
-    if args.seed is not None:
-        cfg = replace(cfg, data_seed=args.seed)
-    ds = get_dataset(cfg, store, progress=not args.quiet)
-    path = store.path("dataset.npz")
+    cfg, name = _dataset_choice(cfg, args.units, args.seed)
+    ds = get_dataset(cfg, store, name=name, progress=not args.quiet)
+    path = store.path(f"{name}.npz")
     print(f"{path}: {ds.num_units} units, {ds.num_frames} frames, {ds.num_episodes} episodes")
+    if name != "dataset":
+        print(f"train on it with: sfdqn train --preset {args.preset} {_dataset_flags(name)}")
     return 0
+
+
+def _dataset_flags(name: str) -> str:
+    """The ``train`` flags that select the named dataset ``dataset-n<units>-s<seed>``."""
+    units, seed = name.removeprefix("dataset-n").split("-s")
+    return f"--units {units} --data-seed {seed}"
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -111,11 +130,14 @@ def _train(args: argparse.Namespace) -> int:
                 f"{cfg.preset} preset (E = {dqn.eval_every} timeSteps): no evaluation would run"
             )
         dqn = replace(dqn, num_steps=args.steps)
-    ds = get_dataset(cfg, store, progress=not args.quiet)
+    cfg, dataset = _dataset_choice(cfg, args.units, args.data_seed)
+    ds = get_dataset(cfg, store, name=dataset, progress=not args.quiet)
     train_ds, test_ds = get_split(cfg, ds)
     name = f"train/{args.model}-{dqn.update}-s{args.seed}"
     if args.steps is not None:
         name += f"-m{args.steps}"
+    if dataset != "dataset":
+        name += f"-{dataset}"
     rec = get_training(
         cfg, store, train_ds, test_ds, dqn, seed=args.seed, name=name, progress=not args.quiet
     )
@@ -213,6 +235,19 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         help="M timeSteps, at least one evaluation period E (default: the preset's)",
+    )
+    p.add_argument(
+        "--units",
+        type=_positive_int,
+        default=None,
+        help="train on the dataset of N units that `collect --units N` wrote "
+        "(default: the preset's dataset)",
+    )
+    p.add_argument(
+        "--data-seed",
+        type=_seed,
+        default=None,
+        help="... collected with this seed (`collect --seed`; default: the preset's)",
     )
     p.set_defaults(func=_train)
 

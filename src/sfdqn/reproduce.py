@@ -194,8 +194,16 @@ class ReproduceConfig:
 def reproduce(
     cfg: ReproduceConfig, store: Store | None = None, *, progress: bool = True
 ) -> dict[str, Any]:
-    """Run (or reuse) every stage and write ``results.json``; return its content."""
+    """Run (or reuse) every stage and write ``results.json``, the store locked meanwhile.
+
+    A second run on the same store waits for the first (:meth:`Store.lock`), then reuses.
+    """
     store = Store.for_preset(cfg.preset) if store is None else store
+    with store.lock():
+        return _stages(cfg, store, progress)
+
+
+def _stages(cfg: ReproduceConfig, store: Store, progress: bool) -> dict[str, Any]:
     started = time.perf_counter()
     timings: dict[str, float] = {}
 
@@ -252,15 +260,11 @@ def reproduce(
         "network ablation",
         lambda: network_ablation(cfg, store, train_ds, test_ds, progress=progress),
     )
+    standardised = curves[cfg.models[0]][: cfg.ablation_seeds]  # beside the raw-input runs
     scaling = timed(
         "input scaling",
         lambda: input_scaling_ablation(
-            cfg,
-            store,
-            train_ds,
-            test_ds,
-            curves[cfg.models[0]][: cfg.ablation_seeds],
-            progress=progress,
+            cfg, store, train_ds, test_ds, standardised, progress=progress
         ),
     )
     background = timed(
@@ -272,14 +276,12 @@ def reproduce(
         ),
     )
 
+    val = validation_split(cfg, train_ds)[1]  # D_val, on which every run chose its best
     results = {
         "preset": cfg.preset,
         "references": reference_precisions(test_ds),
         "test_class_shares": class_shares(test_ds),
-        "dataset": {
-            **dataset_summary(ds, train_ds, test_ds),
-            "val_units": validation_split(cfg, train_ds)[1].num_units,
-        },
+        "dataset": {**dataset_summary(ds, train_ds, test_ds), "val_units": val.num_units},
         "learning_curves": {m: curve_summary(r) for m, r in curves.items()},
         "update_modes": {f"{m} {other}": curve_summary(r) for m, r in modes.items()},
         "closed_loop": closed,

@@ -24,7 +24,8 @@ import io
 import json
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -122,6 +123,38 @@ class Store:
     def path(self, name: str) -> Path:
         """A file of this store."""
         return self.root / name
+
+    @contextmanager
+    def lock(self, *, wait: bool = True) -> Iterator[None]:
+        """Hold the store's lock file (``.lock``) for the whole of a ``reproduce``.
+
+        A second ``reproduce`` on the same folder waits for the first (saying so on one line
+        of stderr) and then reuses everything it made, instead of doing all the work twice;
+        with ``wait=False`` it raises ``RuntimeError`` instead. The lock is the operating
+        system's (``flock``): it goes with the process that held it, even if it is killed.
+        """
+        import fcntl
+
+        self.root.mkdir(parents=True, exist_ok=True)
+        with self.path(".lock").open("a+") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                if not wait:
+                    raise RuntimeError(
+                        f"{self.root}: another sfdqn reproduce is using this folder"
+                    ) from None
+                print(
+                    f"sfdqn: {self.root}: another sfdqn reproduce is using this folder; "
+                    "waiting for it to finish",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                fcntl.flock(handle, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
 
     def write_json(self, name: str, obj: Any) -> Path:
         """Write ``obj`` as JSON, atomically."""
