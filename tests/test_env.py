@@ -213,6 +213,7 @@ def test_options(env):
         ({"options": {"joints": (9.0, 1.0)}}, ValueError, "limits"),
         ({"options": {"base_speed": float("nan")}}, ValueError, "finite"),
         ({"options": {"base_speed": "fast"}}, TypeError, "number"),
+        ({"options": {"base_speed": -1e9}}, ValueError, ">= 0 mm per step"),
         ({"options": {"penetration": 5.0}}, ValueError, "penetration"),
         ({"options": {"colour": 1}}, ValueError, "unknown reset option"),
         ({"seed": "7"}, TypeError, "seed"),

@@ -323,6 +323,11 @@ class SurfaceFollowEnv(gym.Env):
                 if not math.isfinite(float(value)):
                     raise ValueError(f"options[{name!r}] must be finite, got {value!r}")
                 out[name] = float(value)
+        if out.get("base_speed", 0.0) < 0.0:
+            raise ValueError(
+                f"options['base_speed'] must be >= 0 mm per step (the base moves forward), "
+                f"got {out['base_speed']}"
+            )
         if (
             "penetration" in out
             and not 0 <= out["penetration"] < self.cfg.gelsight.unsafe_penetration
