@@ -549,8 +549,9 @@ def get_training(
         return found
     ckpt = store.path(f"{name}.ckpt.pt")
     ckpt.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        history = train(
+
+    def run(resume: bool) -> TrainHistory:
+        return train(
             fit_ds,
             test_ds,
             dqn,
@@ -559,22 +560,16 @@ def get_training(
             dataset_val=val_ds,
             progress=progress,
             checkpoint_path=ckpt,
-            resume=True,
+            resume=resume,
         )
+
+    try:
+        history = run(resume=True)
     except CheckpointError as exc:  # of another run, damaged, or of another format
         if not isinstance(exc, CheckpointMismatchError):
             recompute_notice(exc)
         ckpt.unlink(missing_ok=True)
-        history = train(
-            fit_ds,
-            test_ds,
-            dqn,
-            seed=seed,
-            runtime=cfg.runtime,
-            dataset_val=val_ds,
-            progress=progress,
-            checkpoint_path=ckpt,
-        )
+        history = run(resume=False)
     record = save_record(store, name, history, key)
     ckpt.unlink(missing_ok=True)
     return record
