@@ -38,6 +38,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from test_store_heals import swap_action_subsets  # this folder is on the path of a script
+
 CLEAR_ERRORS = (ValueError, TypeError, FileNotFoundError, FloatingPointError)
 RESULTS: dict[str, list[tuple[str, str, str]]] = defaultdict(list)
 
@@ -448,15 +450,7 @@ def probe_store(tmp: Path) -> None:
     best.write_bytes(best.read_bytes()[:-100])
     damaged["a policy: truncated"] = best
     dataset = smoke / "dataset.npz"
-    with np.load(dataset) as npz:
-        arrays = {k: npz[k] for k in npz.files}
-    meta = json.loads(arrays["__meta__"].tobytes())
-    meta["action_subsets"]["increase"], meta["action_subsets"]["decrease"] = (
-        meta["action_subsets"]["decrease"],
-        meta["action_subsets"]["increase"],
-    )
-    arrays["__meta__"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), np.uint8)
-    np.savez(dataset, **arrays)
+    swap_action_subsets(dataset)
     damaged["the dataset: meta rewritten"] = dataset
     speed = smoke / "speed_limit.json"
     speed.write_text(speed.read_text()[:50])

@@ -20,6 +20,19 @@ pytestmark = pytest.mark.slow
 RUN = "train/shallow-per_unit-s0"  # the first seed: its final policy enters the closed loop
 
 
+def swap_action_subsets(dataset):
+    """Rewrite a dataset file's meta in place: its 'increase' and 'decrease' subsets swapped."""
+    with np.load(dataset) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    meta = json.loads(arrays["__meta__"].tobytes())
+    meta["action_subsets"]["increase"], meta["action_subsets"]["decrease"] = (
+        meta["action_subsets"]["decrease"],
+        meta["action_subsets"]["increase"],
+    )
+    arrays["__meta__"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), np.uint8)
+    np.savez(dataset, **arrays)
+
+
 def reproduce(data_dir, timeout=600):
     env = {**os.environ, "SFDQN_DATA_DIR": str(data_dir)}
     return subprocess.run(
@@ -124,15 +137,7 @@ def test_damaged_files_of_every_kind_are_recomputed(base, work):
     best.write_bytes(best.read_bytes()[:-100])
     # the dataset's meta rewritten (its action subsets): the checksum covers it
     dataset = smoke / "dataset.npz"
-    with np.load(dataset) as npz:
-        arrays = {k: npz[k] for k in npz.files}
-    meta = json.loads(arrays["__meta__"].tobytes())
-    meta["action_subsets"]["increase"], meta["action_subsets"]["decrease"] = (
-        meta["action_subsets"]["decrease"],
-        meta["action_subsets"]["increase"],
-    )
-    arrays["__meta__"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), np.uint8)
-    np.savez(dataset, **arrays)
+    swap_action_subsets(dataset)
     # a broken JSON cache
     speed = smoke / "speed_limit.json"
     speed.write_text(speed.read_text()[:50])

@@ -153,6 +153,12 @@ class Claim:
         return self.rule.format(**asdict(rules))
 
 
+_VELOCITY_RULE = (
+    "reproduced when the share at the fastest base speed is at least {speed_drop} below the "
+    "share at the slowest; the results hold means over world seeds only, no interval"
+)
+"""The velocity bound's rule, the same for SFDQN and for the labelled untrained reading."""
+
 CLAIMS: tuple[Claim, ...] = (
     Claim(
         key="precision",
@@ -248,9 +254,7 @@ CLAIMS: tuple[Claim, ...] = (
         where="Sec. V-C",
         metric="share of steps in band on the sine surface at the slowest and the fastest base "
         "speed, mean over world seeds; the SFDQN controllers",
-        rule="reproduced when the share at the fastest base speed is at least {speed_drop} "
-        "below the share at the slowest; the results hold means over world seeds only, no "
-        "interval",
+        rule=_VELOCITY_RULE,
     ),
     Claim(
         key="velocity_bound_untrained",
@@ -260,9 +264,7 @@ CLAIMS: tuple[Claim, ...] = (
         metric="share of steps in band on the sine surface at the slowest and the fastest base "
         "speed, mean over world seeds; the proportional controller and the one-step oracle (the "
         "same action step, no training)",
-        rule="reproduced when the share at the fastest base speed is at least {speed_drop} "
-        "below the share at the slowest; the results hold means over world seeds only, no "
-        "interval",
+        rule=_VELOCITY_RULE,
     ),
     Claim(
         key="membrane",

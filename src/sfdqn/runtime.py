@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from sfdqn.config import check_bools, check_ints
+
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.dqn import DQNConfig
@@ -70,10 +72,8 @@ class RuntimeConfig:
     flush_denormal: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("num_threads", "eval_chunk", "checkpoint_every"):  # NumPy ints as ints
-            value = getattr(self, name)
-            if isinstance(value, np.integer):
-                object.__setattr__(self, name, int(value))
+        if isinstance(self.num_threads, np.integer):  # a NumPy int is stored as an int
+            object.__setattr__(self, "num_threads", int(self.num_threads))
         if self.num_threads is not None and (
             isinstance(self.num_threads, bool)
             or not isinstance(self.num_threads, int)
@@ -88,14 +88,9 @@ class RuntimeConfig:
             raise ValueError(
                 f"unknown conv_backend {self.conv_backend!r}: choose one of {_BACKENDS}"
             )
-        for name, low in (("eval_chunk", 0), ("checkpoint_every", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"RuntimeConfig.{name} must be an int >= {low}, got {value!r}")
-        if not isinstance(self.flush_denormal, bool):
-            raise TypeError(
-                f"RuntimeConfig.flush_denormal must be a bool, got {self.flush_denormal!r}"
-            )
+        check_ints(self, "eval_chunk", low=0)
+        check_ints(self, "checkpoint_every", low=1)
+        check_bools(self, "flush_denormal")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (for checkpoints and run records)."""
