@@ -44,9 +44,10 @@ book: $(STAMP)
 		--toc book/_toc.yml -W --keep-going
 	@echo "The book is at _build/html/index.html"
 
+# UPGRADE=--upgrade moves every pin to the newest release; without it the lock keeps its pins.
 lock:
 	uv pip compile requirements.in --generate-hashes --find-links $(WHEELS) \
-		--python-version 3.11.7 --python-platform x86_64-manylinux_2_28 --upgrade \
+		--python-version 3.11.7 --python-platform x86_64-manylinux_2_28 $(UPGRADE) \
 		-o environment.lock
 
 clean:
