@@ -1,0 +1,546 @@
+"""Where independent tasks run: worker processes here, or a Dask cluster. Chapter 8.
+
+Training runs, closed-loop runs and dataset collections are independent, seeded tasks: each
+gives the same bytes in any process, so the results depend neither on the executor nor on the
+number of workers (tested). An :class:`Executor` maps a module-level function over tasks:
+
+* :class:`LocalExecutor` (``local``, the default): spawned worker processes on this machine,
+  nothing to start. With one worker the tasks run in the calling process.
+* :class:`DaskExecutor` (``dask``): Dask distributed. ``scheduler="local"`` starts a
+  ``LocalCluster`` sized to the machine; ``scheduler="tcp://host:8786"`` submits to a running
+  cluster (``dask scheduler`` and ``dask worker tcp://host:8786``). Workers must see the same
+  results folder (a shared file system): tasks read their datasets from it and write their
+  results through it.
+
+Both executors share one contract:
+
+* results come back in the order of the tasks; a task that raises is retried ``retries`` times,
+  then returned as a :class:`TaskFailure` (its error and traceback), and the other tasks go on;
+* a task whose worker dies (killed, out of memory) is resubmitted, up to
+  :data:`MAX_WORKER_DEATHS` times;
+* Ctrl-C (``KeyboardInterrupt``) stops every worker within seconds and is raised again in the
+  caller; a worker whose client is gone (the main process killed) stops before it writes
+  anything more, so a rerun resumes from complete files only.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+__all__ = [
+    "EXECUTORS",
+    "MAX_WORKER_DEATHS",
+    "DaskExecutor",
+    "Executor",
+    "LocalExecutor",
+    "TaskError",
+    "TaskFailure",
+    "make_executor",
+    "raise_failures",
+]
+
+EXECUTORS: tuple[str, ...] = ("local", "dask")
+"""The executors :func:`make_executor` builds."""
+
+MAX_WORKER_DEATHS: int = 3
+"""Times a task is resubmitted after its worker died, before it counts as failed (Dask's
+``distributed.scheduler.allowed-failures`` default, so both executors agree)."""
+
+_POLL_SECONDS = 0.2
+"""How often the local executor looks at its workers while it waits for results."""
+
+
+@dataclass(frozen=True)
+class TaskFailure:
+    """A task that raised on every attempt (or whose workers kept dying).
+
+    Attributes:
+        index: Its position in the tasks.
+        label: Its name (a run's name in the store, say).
+        error: The exception on one line, ``Type: message``.
+        traceback: The worker's traceback of the last attempt.
+        attempts: How many times it ran.
+    """
+
+    index: int
+    label: str
+    error: str
+    traceback: str
+    attempts: int
+
+
+class TaskError(RuntimeError):
+    """Raised by :func:`raise_failures` when tasks failed; names the first and counts them."""
+
+
+def raise_failures(results: Sequence[Any], what: str) -> list[Any]:
+    """``results`` unchanged if no task failed; else a :class:`TaskError` naming the first."""
+    failures = [r for r in results if isinstance(r, TaskFailure)]
+    if failures:
+        first = failures[0]
+        raise TaskError(
+            f"{len(failures)} of {len(results)} {what} failed; first, {first.label}: "
+            f"{first.error}\n{first.traceback}"
+        )
+    return list(results)
+
+
+class Executor(Protocol):
+    """Maps a module-level function over independent tasks (see the module docstring)."""
+
+    name: str
+    workers: int
+
+    def map(
+        self,
+        fn: Callable[[Any], Any],
+        tasks: Sequence[Any],
+        *,
+        labels: Sequence[str] | None = None,
+        retries: int = 0,
+        desc: str = "tasks",
+        progress: bool = True,
+    ) -> list[Any]:
+        """``[fn(t) for t in tasks]``, each result or a :class:`TaskFailure`, in task order."""
+        ...
+
+    def close(self) -> None:
+        """Release the workers (and a cluster this executor started)."""
+        ...
+
+
+def make_executor(
+    kind: str = "local", *, workers: int | None = None, scheduler: str | None = None
+) -> Executor:
+    """The executor called ``kind``.
+
+    Args:
+        kind: ``local`` or ``dask``.
+        workers: Processes at a time (local; default: the cores), or the workers of the
+            ``LocalCluster`` (dask with ``scheduler="local"``; default: the cores). A remote
+            cluster has the workers it was started with: pass None.
+        scheduler: For ``dask``: ``local`` (the default) or a scheduler address
+            ``tcp://host:port``. Not for ``local``.
+
+    Raises:
+        ValueError: An unknown kind, a bad worker count or scheduler address, or ``workers``
+            with a remote scheduler.
+    """
+    if kind not in EXECUTORS:
+        raise ValueError(f"unknown executor {kind!r}: choose one of {EXECUTORS}")
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    if kind == "local":
+        if scheduler is not None:
+            raise ValueError("--scheduler is for the dask executor; the local one needs none")
+        return LocalExecutor(os.cpu_count() or 1 if workers is None else workers)
+    return DaskExecutor("local" if scheduler is None else scheduler, workers=workers)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or "no message"
+    return f"{type(exc).__name__}: {text}"
+
+
+# ------------------------------------------------------------------------------- local
+class LocalExecutor:
+    """Spawned worker processes on this machine (one task each at a time); see the module.
+
+    Workers ignore SIGINT (the terminal sends it to the whole process group): the main process
+    alone decides, terminating every worker on ``KeyboardInterrupt``. A terminated worker
+    raises ``SystemExit`` where it is, so a file it was writing atomically is removed, not left
+    half-written. Each worker also watches its parent and ends the same way when the parent is
+    gone, so no worker goes on writing results after the main process was killed.
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int = 1) -> None:
+        """``workers`` processes at a time; one runs every task in the calling process."""
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        self.workers = workers
+
+    def __enter__(self) -> LocalExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Nothing to release: each :meth:`map` starts and ends its own workers."""
+
+    def map(
+        self,
+        fn: Callable[[Any], Any],
+        tasks: Sequence[Any],
+        *,
+        labels: Sequence[str] | None = None,
+        retries: int = 0,
+        desc: str = "tasks",
+        progress: bool = True,
+    ) -> list[Any]:
+        """``[fn(t) for t in tasks]`` (results or :class:`TaskFailure`) in task order."""
+        tasks = list(tasks)
+        labels = [str(i) for i in range(len(tasks))] if labels is None else list(labels)
+        if len(labels) != len(tasks):
+            raise ValueError(f"{len(labels)} labels for {len(tasks)} tasks")
+        workers = min(self.workers, len(tasks))
+        if workers <= 1:
+            return self._serial(fn, tasks, labels, retries, desc, progress)
+        return _Pool(fn, workers).run(tasks, labels, retries, desc, progress)
+
+    @staticmethod
+    def _serial(fn, tasks, labels, retries, desc, progress) -> list[Any]:  # type: ignore[no-untyped-def]
+        from tqdm.auto import tqdm
+
+        out: list[Any] = []
+        for i, task in enumerate(tqdm(tasks, desc=desc, disable=not progress)):
+            for attempt in range(1, retries + 2):
+                try:
+                    out.append(fn(task))
+                    break
+                except Exception as exc:
+                    if attempt > retries:
+                        tb = traceback.format_exc()
+                        out.append(TaskFailure(i, labels[i], _one_line(exc), tb, attempt))
+        return out
+
+
+def _raise_exit(signum: int, frame: object) -> None:  # SIGTERM in a worker: unwind, clean up
+    raise SystemExit(128 + signum)
+
+
+def _watch_parent(parent: int) -> None:
+    """End this worker (as if terminated) once its parent process is gone."""
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != parent:
+            os.kill(os.getpid(), signal.SIGTERM)
+            return
+
+
+def _worker_main(fn: Callable[[Any], Any], conn: Any, parent: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _raise_exit)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    while True:
+        try:
+            item = conn.recv()
+        except EOFError:  # the main process closed the pipe
+            return
+        if item is None:
+            return
+        attempt_id, task = item
+        try:
+            result = fn(task)
+        except Exception as exc:
+            conn.send(("error", attempt_id, _one_line(exc), traceback.format_exc()))
+        else:
+            conn.send(("done", attempt_id, result))
+
+
+@dataclass
+class _Worker:
+    proc: Any
+    conn: Any
+    attempt: int | None = None  # the attempt it is running
+
+
+class _Pool:
+    """The worker processes of one :meth:`LocalExecutor.map`: its bookkeeping in one place.
+
+    Each worker has its own pipe, and the main process hands a task to a worker only when it
+    is idle: it always knows which task a worker holds, so a worker that dies has its task
+    resubmitted, never lost.
+    """
+
+    def __init__(self, fn: Callable[[Any], Any], workers: int) -> None:
+        import multiprocessing as mp
+
+        self.ctx = mp.get_context("spawn")
+        self.fn, self.size = fn, workers
+        self.workers: list[_Worker] = []
+        self.attempts: dict[int, tuple[int, int, int]] = {}  # id -> (task, try, deaths)
+        self.pending: list[int] = []  # attempt ids not handed out yet, in order
+        self.next_id = 0
+
+    def _start_worker(self) -> None:
+        ours, theirs = self.ctx.Pipe()
+        proc = self.ctx.Process(
+            target=_worker_main, args=(self.fn, theirs, os.getpid()), daemon=True
+        )
+        proc.start()
+        theirs.close()
+        self.workers.append(_Worker(proc, ours))
+
+    def _submit(self, index: int, tries: int, deaths: int) -> None:
+        self.attempts[self.next_id] = (index, tries, deaths)
+        self.pending.append(self.next_id)
+        self.next_id += 1
+
+    def _dispatch(self, tasks: Sequence[Any]) -> None:
+        for worker in self.workers:
+            if worker.attempt is None and self.pending:
+                attempt_id = self.pending.pop(0)
+                worker.conn.send((attempt_id, tasks[self.attempts[attempt_id][0]]))
+                worker.attempt = attempt_id
+
+    def run(self, tasks, labels, retries, desc, progress) -> list[Any]:  # type: ignore[no-untyped-def]
+        from multiprocessing.connection import wait
+        from tqdm.auto import tqdm
+
+        results: dict[int, Any] = {}
+        bar = tqdm(total=len(tasks), desc=desc, disable=not progress)
+        try:
+            for _ in range(self.size):
+                self._start_worker()
+            for i in range(len(tasks)):
+                self._submit(i, 1, 0)
+            while len(results) < len(tasks):
+                self._dispatch(tasks)
+                busy = {w.conn: w for w in self.workers if w.attempt is not None}
+                for conn in wait(list(busy), timeout=_POLL_SECONDS):
+                    worker = busy[conn]
+                    try:
+                        kind, attempt_id, *rest = conn.recv()
+                    except (EOFError, OSError):  # it died: _reap resubmits its task
+                        continue
+                    worker.attempt = None
+                    index, tries, _ = self.attempts.pop(attempt_id)
+                    if kind == "done":
+                        results[index] = rest[0]
+                    elif tries <= retries:
+                        self._submit(index, tries + 1, 0)
+                        continue
+                    else:
+                        results[index] = TaskFailure(index, labels[index], rest[0], rest[1], tries)
+                    bar.update(1)
+                self._reap(labels, results, bar)
+            for worker in self.workers:
+                worker.conn.send(None)
+            for worker in self.workers:
+                worker.proc.join(timeout=10)
+        finally:
+            bar.close()
+            self._stop()
+        return [results[i] for i in range(len(tasks))]
+
+    def _reap(self, labels, results, bar) -> None:  # type: ignore[no-untyped-def]
+        """Resubmit the task of every worker that died, and start one in its place."""
+        for worker in [w for w in self.workers if w.proc.exitcode is not None]:
+            self.workers.remove(worker)
+            worker.conn.close()
+            if worker.attempt is not None:
+                index, tries, deaths = self.attempts.pop(worker.attempt)
+                code = worker.proc.exitcode
+                if deaths + 1 >= MAX_WORKER_DEATHS:
+                    error = f"WorkerDied: its worker process ended {deaths + 1} times"
+                    results[index] = TaskFailure(
+                        index, labels[index], error, f"last exit code {code}", tries
+                    )
+                    bar.update(1)
+                else:
+                    print(
+                        f"sfdqn: a worker died (exit code {code}) running {labels[index]}: "
+                        "resubmitting it",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                    self.attempts[self.next_id] = (index, tries, deaths + 1)
+                    self.pending.insert(0, self.next_id)
+                    self.next_id += 1
+            self._start_worker()
+
+    def _stop(self) -> None:
+        """Terminate the workers still running (each unwinds and removes its partial files)."""
+        for worker in self.workers:
+            if worker.proc.exitcode is None:
+                worker.proc.terminate()
+        deadline = time.monotonic() + 5.0
+        for worker in self.workers:
+            worker.proc.join(timeout=max(0.0, deadline - time.monotonic()))
+            if worker.proc.exitcode is None:
+                worker.proc.kill()
+                worker.proc.join()
+            worker.conn.close()
+
+
+# -------------------------------------------------------------------------------- dask
+class RunCancelled(BaseException):
+    """Raised inside a Dask task whose client no longer wants it (cancelled, or gone)."""
+
+
+def _async_raise(thread_id: int, exc_type: type[BaseException]) -> None:
+    import ctypes
+
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread_id), ctypes.py_object(exc_type))
+
+
+def _watch_task(worker: Any, key: str, thread_id: int, done: threading.Event) -> None:
+    """Stop the task's thread (:class:`RunCancelled`) once the scheduler released its key."""
+    while not done.wait(0.5):
+        state = worker.state.tasks.get(key)
+        if state is None or state.state in ("cancelled", "released", "forgotten"):
+            _async_raise(thread_id, RunCancelled)
+            return
+
+
+def _dask_task(fn: Callable[[Any], Any], task: Any) -> Any:
+    """Run ``fn(task)`` on a Dask worker, stopped if its client cancels it or goes away.
+
+    A running Dask task cannot be killed from outside: a watchdog thread raises
+    :class:`RunCancelled` in it once the scheduler has released its key, so that it unwinds
+    (removing the temporary file it was writing) instead of finishing and writing results
+    nobody asked for.
+    """
+    from distributed import get_worker
+
+    try:
+        worker = get_worker()
+        key = worker.get_current_task()
+    except ValueError:  # not on a worker (a synchronous scheduler): nothing to watch
+        return fn(task)
+    done = threading.Event()
+    watch = threading.Thread(
+        target=_watch_task, args=(worker, key, threading.get_ident(), done), daemon=True
+    )
+    watch.start()
+    try:
+        return fn(task)
+    finally:
+        done.set()
+
+
+class DaskExecutor:
+    """Dask distributed: a ``LocalCluster`` it starts, or a running cluster's scheduler.
+
+    Tasks are submitted with ``retries`` (Dask reruns a task that raised) and the scheduler
+    reruns a task whose worker died (up to :data:`MAX_WORKER_DEATHS`). Ctrl-C cancels every
+    future and closes the client (and the ``LocalCluster``, which ends its worker processes); a
+    worker of a remote cluster stops its task as soon as the scheduler releases it.
+    """
+
+    name = "dask"
+
+    def __init__(self, scheduler: str = "local", *, workers: int | None = None) -> None:
+        """Start a ``LocalCluster`` (``scheduler="local"``) or connect to ``tcp://host:port``."""
+        import logging
+
+        if not isinstance(scheduler, str) or not (
+            scheduler == "local" or scheduler.startswith(("tcp://", "tls://", "inproc://"))
+        ):
+            raise ValueError(
+                f"scheduler must be 'local' or an address like tcp://host:8786, got {scheduler!r}"
+            )
+        if scheduler != "local" and workers is not None:
+            raise ValueError(
+                "--workers sizes a LocalCluster; a running cluster has the workers it was "
+                "started with (dask worker --nworkers)"
+            )
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as exc:  # pragma: no cover - in the lock
+            raise ValueError(
+                "the dask executor needs dask[distributed]: pip install 'sfdqn[dask]'"
+            ) from exc
+        self.scheduler = scheduler
+        self._cluster = None
+        if scheduler == "local":
+            n = os.cpu_count() or 1 if workers is None else workers
+            self._cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,  # one task per process: runs are single-threaded
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.CRITICAL,  # a failed task is reported by map()
+            )
+            self._client = Client(self._cluster)
+        else:
+            try:
+                self._client = Client(scheduler, timeout="10s")
+            except OSError as exc:
+                raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from exc
+        self.workers = len(self._client.scheduler_info()["workers"])
+
+    def __enter__(self) -> DaskExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the client, and the ``LocalCluster`` this executor started."""
+        with contextlib.suppress(Exception):
+            self._client.close()
+        if self._cluster is not None:
+            with contextlib.suppress(Exception):
+                self._cluster.close()
+
+    def map(
+        self,
+        fn: Callable[[Any], Any],
+        tasks: Sequence[Any],
+        *,
+        labels: Sequence[str] | None = None,
+        retries: int = 0,
+        desc: str = "tasks",
+        progress: bool = True,
+    ) -> list[Any]:
+        """``[fn(t) for t in tasks]`` (results or :class:`TaskFailure`) in task order."""
+        import uuid
+
+        from distributed import as_completed
+        from tqdm.auto import tqdm
+
+        tasks = list(tasks)
+        labels = [str(i) for i in range(len(tasks))] if labels is None else list(labels)
+        if len(labels) != len(tasks):
+            raise ValueError(f"{len(labels)} labels for {len(tasks)} tasks")
+        batch = uuid.uuid4().hex[:8]
+        futures = [
+            self._client.submit(
+                _dask_task,
+                fn,
+                task,
+                key=f"sfdqn-{batch}-{i}",
+                pure=False,
+                retries=retries,
+            )
+            for i, task in enumerate(tasks)
+        ]
+        index = {f.key: i for i, f in enumerate(futures)}
+        results: dict[int, Any] = {}
+        try:
+            with tqdm(total=len(tasks), desc=desc, disable=not progress) as bar:
+                for future in as_completed(futures):
+                    i = index[future.key]
+                    if future.status == "finished":
+                        results[i] = future.result()
+                    else:
+                        results[i] = self._failure(future, i, labels[i], retries)
+                    bar.update(1)
+        except BaseException:
+            self._client.cancel(futures, force=True)
+            self.close()
+            raise
+        return [results[i] for i in range(len(tasks))]
+
+    @staticmethod
+    def _failure(future: Any, index: int, label: str, retries: int) -> TaskFailure:
+        exc = future.exception()
+        tb = future.traceback()
+        text = "".join(traceback.format_tb(tb)) if tb is not None else ""
+        return TaskFailure(index, label, _one_line(exc), text, retries + 1)
+
