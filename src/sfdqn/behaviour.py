@@ -436,14 +436,10 @@ def collect(
     workers = min(streams, os.cpu_count() or 1) if workers is None else max(1, int(workers))
     t0 = time.perf_counter()
     if workers > 1:
-        import multiprocessing as mp
+        from sfdqn.executors import LocalExecutor, raise_failures
 
-        pool = mp.get_context("spawn").Pool(workers)
-        try:
-            parts = pool.map(_run_stream, jobs)
-        finally:
-            pool.close()
-            pool.join()
+        parts = LocalExecutor(workers).map(_run_stream, jobs, desc="streams", progress=False)
+        parts = raise_failures(parts, "collection streams")
     else:
         parts = [_run_stream(job) for job in jobs]
     elapsed = time.perf_counter() - t0

@@ -299,6 +299,7 @@ class _Pool:
 
     def run(self, tasks, labels, retries, desc, progress) -> list[Any]:  # type: ignore[no-untyped-def]
         from multiprocessing.connection import wait
+
         from tqdm.auto import tqdm
 
         results: dict[int, Any] = {}
@@ -385,7 +386,9 @@ class RunCancelled(BaseException):
 def _async_raise(thread_id: int, exc_type: type[BaseException]) -> None:
     import ctypes
 
-    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread_id), ctypes.py_object(exc_type))
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(
+        ctypes.c_ulong(thread_id), ctypes.py_object(exc_type)
+    )
 
 
 def _watch_task(worker: Any, key: str, thread_id: int, done: threading.Event) -> None:
@@ -543,4 +546,3 @@ class DaskExecutor:
         tb = future.traceback()
         text = "".join(traceback.format_tb(tb)) if tb is not None else ""
         return TaskFailure(index, label, _one_line(exc), text, retries + 1)
-

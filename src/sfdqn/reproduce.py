@@ -19,6 +19,7 @@ from sfdqn.dataset import DatasetConfig
 from sfdqn.dqn import DQNConfig
 from sfdqn.env import EnvConfig
 from sfdqn.evaluate import ClosedLoopConfig
+from sfdqn.executors import Executor
 from sfdqn.experiments.ablations import (
     ablation_runs,
     alternative_specs,
@@ -192,18 +193,32 @@ class ReproduceConfig:
 
 
 def reproduce(
-    cfg: ReproduceConfig, store: Store | None = None, *, progress: bool = True
+    cfg: ReproduceConfig,
+    store: Store | None = None,
+    *,
+    progress: bool = True,
+    executor: Executor | None = None,
 ) -> dict[str, Any]:
     """Run (or reuse) every stage and write ``results.json``, the store locked meanwhile.
 
     A second run on the same store waits for the first (:meth:`Store.lock`), then reuses.
+    The training runs go to ``executor`` (default: ``cfg.workers`` local processes,
+    :mod:`sfdqn.executors`); the results do not depend on it. On Ctrl-C every worker stops, the
+    temporary files of unfinished writes are removed (:meth:`Store.remove_partial_files`) and
+    ``KeyboardInterrupt`` is raised again: a second call resumes from what is complete.
     """
     store = Store.for_preset(cfg.preset) if store is None else store
     with store.lock():
-        return _stages(cfg, store, progress)
+        try:
+            return _stages(cfg, store, progress, executor)
+        except KeyboardInterrupt:
+            store.remove_partial_files()
+            raise
 
 
-def _stages(cfg: ReproduceConfig, store: Store, progress: bool) -> dict[str, Any]:
+def _stages(
+    cfg: ReproduceConfig, store: Store, progress: bool, executor: Executor | None
+) -> dict[str, Any]:
     started = time.perf_counter()
     timings: dict[str, float] = {}
 
@@ -224,9 +239,14 @@ def _stages(cfg: ReproduceConfig, store: Store, progress: bool) -> dict[str, Any
     specs += [spec for runs in alternative_specs(cfg).values() for spec in runs]
     specs += [*network_specs(cfg), *scaling_specs(cfg)]
     specs = list({name: (d, s, name) for d, s, name in specs}.values())  # each run once
-    jobs: list[Job] = [(train_ds, test_ds, d, s, n) for d, s, n in specs]
-    jobs += [(tr, te, *spec) for _, _, tr, te, runs in ablations.values() for spec in runs]
-    timed("training runs", lambda: run_pool(cfg, store, jobs, progress=progress))
+    jobs: list[Job] = [("dataset", train_ds, test_ds, d, s, n) for d, s, n in specs]
+    jobs += [
+        (name, tr, te, *spec) for _, name, _, tr, te, runs in ablations.values() for spec in runs
+    ]
+    timed(
+        "training runs",
+        lambda: run_pool(cfg, store, jobs, progress=progress, executor=executor),
+    )
 
     # chapter 6: the learning curves in both update modes
     curves = timed(

@@ -44,8 +44,11 @@ __all__ = [
     "threshold_delta_ablation",
 ]
 
-AblationRun = tuple["EnvConfig", "OfflineDataset", "OfflineDataset", "OfflineDataset", list[Spec]]
-"""A variant of :func:`threshold_delta_ablation`: its world, dataset, D_train, D_test, runs."""
+AblationRun = tuple[
+    "EnvConfig", str, "OfflineDataset", "OfflineDataset", "OfflineDataset", list[Spec]
+]
+"""A variant of :func:`threshold_delta_ablation`: its world, its dataset's name in the store, the
+dataset, D_train, D_test and the runs."""
 
 
 # ------------------------------------------------------------------- threshold and delta
@@ -72,10 +75,11 @@ def ablation_runs(
     out = {}
     for label, env in variants.items():
         tag = fingerprint(asdict(env))[:8]
-        ds = get_dataset(small, store, env=env, name=f"ablation/dataset-{tag}", progress=progress)
+        name = f"ablation/dataset-{tag}"
+        ds = get_dataset(small, store, env=env, name=name, progress=progress)
         tr, te = get_split(small, ds)
         specs = [(dqn, seed, f"ablation/train-{tag}-s{seed}") for seed in cfg.ablation_seed_list]
-        out[label] = (env, ds, tr, te, specs)
+        out[label] = (env, name, ds, tr, te, specs)
     return out
 
 
@@ -97,7 +101,7 @@ def threshold_delta_ablation(
 
     runs = ablation_runs(cfg, store, progress=progress) if runs is None else runs
     rows = {}
-    for label, (env, ds, tr, te, specs) in runs.items():
+    for label, (env, _, ds, tr, te, specs) in runs.items():
         recs = [
             get_training(cfg, store, tr, te, dqn, seed=seed, name=name, progress=progress)
             for dqn, seed, name in specs

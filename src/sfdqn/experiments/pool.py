@@ -1,7 +1,8 @@
-"""The missing training runs of every chapter, in parallel processes. Chapters 5-8.
+"""The missing training runs of every chapter, on an executor. Chapters 5-8.
 
 A training run (Algorithm 2, Sec. III-D, with the schedule of Sec. IV-C) is bit-identical in a
-worker process and in the main one, so the results depend neither on the number of workers nor on
+worker process and in the main one, so the results depend neither on the executor
+(:mod:`sfdqn.executors`: local processes or a Dask cluster), nor on the number of workers, nor on
 the order of the runs. The order is chosen for speed only: the longest runs start first, so that
 the cores stay busy to the end. How long a run takes is estimated from its network's arithmetic
 (:func:`run_cost`); the estimate orders the runs and nothing else.
@@ -11,6 +12,8 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -20,16 +23,29 @@ from sfdqn.experiments.store import Store, TrainRecord, get_training, load_recor
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.dqn import DQNConfig
+    from sfdqn.executors import Executor
     from sfdqn.networks import NetworkConfig
     from sfdqn.reproduce import ReproduceConfig
 
-__all__ = ["Job", "Spec", "forward_macs", "parallel_map", "run_cost", "run_pool", "train_many"]
+__all__ = [
+    "Job",
+    "Spec",
+    "TrainTask",
+    "forward_macs",
+    "parallel_map",
+    "remember_split",
+    "run_cost",
+    "run_pool",
+    "train_many",
+    "train_task",
+]
 
 Spec = tuple["DQNConfig", int, str]
 """One training run: its configuration, seed and name in the store."""
 
-Job = tuple["OfflineDataset", "OfflineDataset", "DQNConfig", int, str]
-"""A training run with its data: ``(D_train, D_test, dqn, seed, name)``."""
+Job = tuple[str, "OfflineDataset", "OfflineDataset", "DQNConfig", int, str]
+"""A training run with its data: ``(dataset, D_train, D_test, dqn, seed, name)``, ``dataset``
+the name in the store of the file D_train and D_test were split from."""
 
 _PASSES_PER_UNIT = 4
 """Forward-pass equivalents per sampled unit of a timeStep: the update's forward and backward
@@ -72,47 +88,126 @@ def run_cost(dqn: DQNConfig, num_test_states: int) -> float:
     return float(passes * forward_macs(dqn.network))
 
 
-def _train_job(job: tuple) -> str:
-    cfg, store, train_ds, test_ds, dqn, seed, name = job
-    get_training(cfg, store, train_ds, test_ds, dqn, seed=seed, name=name, progress=False)
-    return name
+@dataclass(frozen=True)
+class TrainTask:
+    """One training run as a worker receives it: what to train, and where its data lie.
+
+    A worker reads the dataset from the results folder (a shared path for a cluster's
+    workers), once per process, and splits it as the client did; the checksums of the client's
+    D_train and D_test are carried along, so a worker that sees other data refuses to train.
+    The datasets travel by path rather than inside each task (tens of MB, a copy per task) or
+    scattered from the client (its memory, and an upload to every worker): every worker must see
+    the results folder anyway, to write its run there.
+    """
+
+    cfg: ReproduceConfig
+    store_root: str
+    dataset: str  # name in the store, without .npz
+    train_checksum: str
+    test_checksum: str
+    dqn: DQNConfig
+    seed: int
+    name: str
+
+
+_SPLITS: dict[tuple[str, str, str], tuple[OfflineDataset, OfflineDataset]] = {}
+"""This process's datasets, split: (path, D_train's and D_test's checksums) -> (D_train, D_test)."""
+
+_MAX_SPLITS = 8
+
+
+def _split_of(task: TrainTask) -> tuple[OfflineDataset, OfflineDataset]:
+    """D_train and D_test of ``task``'s dataset, read and split once per process."""
+    from sfdqn.dataset import OfflineDataset
+    from sfdqn.experiments.store import get_split
+
+    path = str(Path(task.store_root) / f"{task.dataset}.npz")
+    key = (path, task.train_checksum, task.test_checksum)
+    if key not in _SPLITS:
+        train_ds, test_ds = get_split(task.cfg, OfflineDataset.load(path))
+        if (train_ds.checksum(), test_ds.checksum()) != key[1:]:
+            raise ValueError(
+                f"{path}: this worker's dataset differs from the client's (is the results "
+                "folder shared, and the same version of sfdqn installed?)"
+            )
+        if len(_SPLITS) >= _MAX_SPLITS:
+            _SPLITS.pop(next(iter(_SPLITS)))
+        _SPLITS[key] = (train_ds, test_ds)
+    return _SPLITS[key]
+
+
+def remember_split(
+    store: Store, dataset: str, train_ds: OfflineDataset, test_ds: OfflineDataset
+) -> None:
+    """Give this process's tasks the split the caller holds (no second read of the file)."""
+    path = str(store.path(f"{dataset}.npz"))
+    _SPLITS[(path, train_ds.checksum(), test_ds.checksum())] = (train_ds, test_ds)
+
+
+def train_task(task: TrainTask) -> str:
+    """Run (or reuse) ``task``'s training run in this process; returns its name."""
+    train_ds, test_ds = _split_of(task)
+    store = Store(Path(task.store_root))
+    get_training(
+        task.cfg, store, train_ds, test_ds, task.dqn, seed=task.seed, name=task.name, progress=False
+    )
+    return task.name
 
 
 def run_pool(
-    cfg: ReproduceConfig, store: Store, jobs: list[Job], *, progress: bool = True
+    cfg: ReproduceConfig,
+    store: Store,
+    jobs: list[Job],
+    *,
+    progress: bool = True,
+    executor: Executor | None = None,
 ) -> list[str]:
-    """Train the runs of ``jobs`` that are not complete and current, in parallel processes.
+    """Train the runs of ``jobs`` that are not complete and current, on ``executor``.
 
-    ``cfg.workers`` single-threaded processes take the missing runs longest first
-    (:func:`run_cost`), so that the cores stay busy to the end; each run is bit-identical to a
-    run in the main process, so the results do not depend on the number of workers or the
-    order. Returns the names trained.
+    The default executor is ``cfg.workers`` single-threaded local processes
+    (:class:`sfdqn.executors.LocalExecutor`). The missing runs go longest first
+    (:func:`run_cost`), so that the workers stay busy to the end; each run is bit-identical to
+    a run in the main process, so the results depend neither on the executor, nor on the number
+    of workers, nor on the order. Returns the names trained.
+
+    Raises:
+        TaskError: A run failed; the message names it and carries its traceback. The other
+            runs completed and are stored.
     """
-    from tqdm.auto import tqdm
+    from sfdqn.executors import LocalExecutor, raise_failures
 
     missing = [
-        (tr, te, d, s, n)
-        for tr, te, d, s, n in jobs
-        if load_record(store, n, run_key(cfg, d, s, tr, te)) is None
+        job
+        for job in jobs
+        if load_record(store, job[5], run_key(cfg, *job[3:5], *job[1:3])) is None
     ]
-    missing.sort(key=lambda job: -run_cost(job[2], np.unique(job[1].obs_index).size))
-    workers = min(cfg.workers, len(missing), os.cpu_count() or 1)
-    if workers > 1:
-        import multiprocessing as mp
-
-        tasks = [(cfg, store, tr, te, d, s, n) for tr, te, d, s, n in missing]
-        pool = mp.get_context("spawn").Pool(workers)
-        try:
-            done = pool.imap_unordered(_train_job, tasks, chunksize=1)
-            for _ in tqdm(done, total=len(tasks), desc="training runs", disable=not progress):
-                pass
-        finally:
-            pool.close()
-            pool.join()
-    else:
-        for tr, te, d, s, n in missing:
-            get_training(cfg, store, tr, te, d, seed=s, name=n, progress=progress)
-    return [n for *_, n in missing]
+    missing.sort(key=lambda job: -run_cost(job[3], np.unique(job[2].obs_index).size))
+    tasks = []
+    for dataset, train_ds, test_ds, dqn, seed, name in missing:
+        remember_split(store, dataset, train_ds, test_ds)
+        tasks.append(
+            TrainTask(
+                cfg,
+                str(store.root),
+                dataset,
+                train_ds.checksum(),
+                test_ds.checksum(),
+                dqn,
+                seed,
+                name,
+            )
+        )
+    if executor is None:
+        executor = LocalExecutor(max(1, min(cfg.workers, os.cpu_count() or 1)))
+    results = executor.map(
+        train_task,
+        tasks,
+        labels=[t.name for t in tasks],
+        desc="training runs",
+        progress=progress,
+    )
+    raise_failures(results, "training runs")
+    return [t.name for t in tasks]
 
 
 def train_many(
@@ -122,13 +217,16 @@ def train_many(
     test_ds: OfflineDataset,
     specs: list[Spec],
     *,
+    dataset: str = "dataset",
     progress: bool = True,
 ) -> list[TrainRecord]:
     """Several training runs ``(dqn, seed, name)`` on one split, the missing ones in parallel.
 
-    See :func:`run_pool`; returns the records in the order of ``specs``.
+    ``dataset`` is the split's dataset's name in the store. See :func:`run_pool`; returns the
+    records in the order of ``specs``.
     """
-    run_pool(cfg, store, [(train_ds, test_ds, d, s, n) for d, s, n in specs], progress=progress)
+    jobs = [(dataset, train_ds, test_ds, d, s, n) for d, s, n in specs]
+    run_pool(cfg, store, jobs, progress=progress)
     return [
         get_training(cfg, store, train_ds, test_ds, d, seed=s, name=n, progress=progress)
         for d, s, n in specs
@@ -149,17 +247,8 @@ def parallel_map(
     same result in any process (seeded, single-threaded), so the results do not depend on the
     number of workers.
     """
-    from tqdm.auto import tqdm
+    from sfdqn.executors import LocalExecutor, raise_failures
 
-    workers = min(workers, len(tasks), os.cpu_count() or 1)
-    if workers <= 1:
-        return [fn(t) for t in tqdm(tasks, desc=desc, disable=not progress)]
-    import multiprocessing as mp
-
-    pool = mp.get_context("spawn").Pool(workers)
-    try:
-        done = pool.imap(fn, tasks, chunksize=1)
-        return list(tqdm(done, total=len(tasks), desc=desc, disable=not progress))
-    finally:
-        pool.close()
-        pool.join()
+    workers = max(1, min(workers, os.cpu_count() or 1))
+    results = LocalExecutor(workers).map(fn, list(tasks), desc=desc, progress=progress)
+    return raise_failures(results, desc)

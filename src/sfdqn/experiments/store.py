@@ -156,6 +156,18 @@ class Store:
             finally:
                 fcntl.flock(handle, fcntl.LOCK_UN)
 
+    def remove_partial_files(self) -> list[Path]:
+        """Delete the temporary files of writes that never finished; returns them.
+
+        Every file of the store is written to a temporary ``.<name>.<random>.tmp`` beside it and
+        renamed when complete (:func:`sfdqn.fileio.atomic_write`); a process killed mid-write
+        can leave one. Call it only while holding :meth:`lock` (no write is in flight then).
+        """
+        found = sorted(self.root.rglob(".*.tmp")) if self.root.is_dir() else []
+        for path in found:
+            path.unlink(missing_ok=True)
+        return found
+
     def write_json(self, name: str, obj: Any) -> Path:
         """Write ``obj`` as JSON, atomically."""
         path = self.path(name)
