@@ -241,8 +241,14 @@ def get_dataset(
     env: EnvConfig | None = None,
     name: str = "dataset",
     progress: bool = True,
+    workers: int | None = None,
 ) -> OfflineDataset:
-    """The offline dataset of Algorithm 1: loaded if valid and current, else collected and saved."""
+    """The offline dataset of Algorithm 1: loaded if valid and current, else collected and saved.
+
+    ``workers`` are the collection's processes (:func:`sfdqn.behaviour.collect`; its result does
+    not depend on them): pass 1 inside a worker process, which may not start processes of its
+    own.
+    """
     from sfdqn.behaviour import CollectConfig, collect
     from sfdqn.dataset import OfflineDataset
 
@@ -258,7 +264,12 @@ def get_dataset(
         except ValueError as exc:  # damaged, or of another format version: collect again
             recompute_notice(exc)
     ds = collect(
-        cfg.dataset.num_units, seed=cfg.data_seed, env_cfg=env, cfg=collect_cfg, progress=progress
+        cfg.dataset.num_units,
+        seed=cfg.data_seed,
+        env_cfg=env,
+        cfg=collect_cfg,
+        progress=progress,
+        workers=workers,
     )
     ds = replace(ds, meta={**ds.meta, "fingerprint": key})
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,599 @@
+"""Grids of training runs from one TOML file: ``sfdqn sweep SPEC``. Chapter 8.
+
+A spec names a base preset, the seeds, and the points: a grid (config field -> list of values,
+crossed) or an explicit list of points. For example::
+
+    preset = "smoke"           # the base: sfdqn.reproduce.ReproduceConfig.named(preset)
+    seeds = [0, 1]             # training seeds of every point
+    # name = "gamma-delta"     # the table's name (default: the file's stem)
+
+    [grid]                     # crossed: 2 x 2 = 4 points
+    "dqn.gamma" = [0.0, 0.9]
+    "env.arm.delta" = [0.0003, 0.002]
+
+or, instead of ``[grid]``, any number of ``[[points]]`` tables (``"dqn.gamma" = 0.5``). Fields
+are dotted paths into :class:`~sfdqn.reproduce.ReproduceConfig` under ``dataset``, ``env``,
+``dqn`` and ``runtime``, and ``data_seed``: what a training run and its dataset depend on.
+
+The whole spec is checked before anything runs: an unknown key or field, a value of the wrong
+type, a value the config refuses (its own message), an empty grid or duplicate points give one
+:class:`SweepSpecError` naming the problem. Each point's dataset (Algorithm 1) and each run of
+Algorithm 2 is stored in the results folder (``data/<preset>/sweep/``) under the fingerprint of
+its full config and reused while it holds; an interrupted sweep resumes (finished runs are kept,
+unfinished ones continue from their checkpoints). A run that raises is retried once, then
+reported with its config and traceback, and never stops the others. The result is one tidy
+table, one row per point and seed: the fields that vary, the seed, the metrics
+(:data:`METRICS`), written to ``sweep/<name>.csv`` and read back by :func:`read_sweep`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import sys
+import tomllib
+import typing
+from dataclasses import dataclass, fields, is_dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sfdqn.experiments.store import (
+    STORE_FORMAT_VERSION,
+    Store,
+    data_root,
+    dataset_key,
+    fingerprint,
+    get_dataset,
+    get_split,
+    get_training,
+    load_record,
+    run_key,
+)
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from sfdqn.dataset import OfflineDataset
+    from sfdqn.executors import Executor, TaskFailure
+    from sfdqn.reproduce import ReproduceConfig
+
+__all__ = [
+    "METRICS",
+    "SWEEP_ROOTS",
+    "SweepResult",
+    "SweepSpec",
+    "SweepSpecError",
+    "field_paths",
+    "load_spec",
+    "read_sweep",
+    "run_sweep",
+    "set_field",
+    "sweep_table_path",
+]
+
+SWEEP_ROOTS: tuple[str, ...] = ("dataset", "env", "dqn", "runtime", "data_seed")
+"""The parts of :class:`~sfdqn.reproduce.ReproduceConfig` a sweep may vary: what a training run
+and its dataset are made from (the closed-loop and book settings are not a run's)."""
+
+METRICS: tuple[str, ...] = (
+    "best_step",
+    "best_precision",
+    "best_val_precision",
+    "final_precision",
+    "final_true_precision",
+    "final_precision_below",
+    "final_precision_in",
+    "final_precision_above",
+    "peak_precision",
+    "test_share_in_band",
+    "data_share_in_band",
+    "data_unsafe",
+)
+"""The table's metrics per run. ``best_*``: the evaluation chosen on D_val (``best_precision``
+is D_test's paper precision there); ``final_*``: the last evaluation on D_test (paper precision,
+true precision, and the precision of the states below, in and above the band); ``peak_precision``:
+the highest D_test precision of the curve (descriptive: chosen on the test set, never a
+result); ``test_share_in_band``: the in-band share of D_test's states (the weight of
+``final_precision_in``); ``data_share_in_band``, ``data_unsafe``: the dataset's in-band share of
+units and its unsafe contacts."""
+
+_SPEC_KEYS = ("preset", "seeds", "name", "grid", "points")
+
+
+class SweepSpecError(ValueError):
+    """A sweep spec that cannot run; the message names the file and the problem."""
+
+
+# --------------------------------------------------------------------------- fields
+def field_paths(cfg: Any, prefix: str = "") -> dict[str, Any]:
+    """Every leaf field of a config dataclass as ``{"a.b.c": value}``, depth first."""
+    out: dict[str, Any] = {}
+    for f in fields(cfg):
+        value = getattr(cfg, f.name)
+        path = f"{prefix}{f.name}"
+        if is_dataclass(value) and not isinstance(value, type):
+            out.update(field_paths(value, f"{path}."))
+        else:
+            out[path] = value
+    return out
+
+
+def _hint(obj: Any, name: str) -> Any:
+    try:
+        return typing.get_type_hints(type(obj))[name]
+    except Exception:  # an annotation that does not resolve: check by the current value
+        return type(getattr(obj, name))
+
+
+def _coerce(value: Any, hint: Any, path: str) -> Any:
+    """``value`` (parsed from TOML) as the type ``hint`` asks, or TypeError naming ``path``."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Literal:
+        if value not in args:
+            raise TypeError(f"{path} must be one of {list(args)}, got {value!r}")
+        return value
+    if origin in (typing.Union, __import__("types").UnionType):
+        errors = []
+        for option in args:
+            if option is type(None):
+                if value is None:
+                    return None
+                continue
+            try:
+                return _coerce(value, option, path)
+            except TypeError as exc:
+                errors.append(str(exc))
+        raise TypeError(errors[0] if errors else f"{path}: no type fits {value!r}")
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise TypeError(f"{path} must be a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], f"{path}[{i}]") for i, v in enumerate(value))
+        if args and len(args) != len(value):
+            raise TypeError(f"{path} must be a list of {len(args)} values, got {value!r}")
+        return (
+            tuple(
+                _coerce(v, a, f"{path}[{i}]")
+                for i, (v, a) in enumerate(zip(args, value, strict=True))
+            )
+            if args
+            else tuple(value)
+        )
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise TypeError(f"{path} must be true or false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise TypeError(f"{path} must be an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise TypeError(f"{path} must be a number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise TypeError(f"{path} must be a string, got {value!r}")
+        return value
+    if isinstance(hint, type) and is_dataclass(hint):
+        raise TypeError(f"{path} is a config of its own: set its fields ({path}.<field>)")
+    if isinstance(hint, type) and not isinstance(value, hint):
+        raise TypeError(f"{path} must be a {hint.__name__}, got {value!r}")
+    return value
+
+
+def set_field(cfg: Any, path: str, value: Any) -> Any:
+    """A copy of the config ``cfg`` with the dotted field ``path`` set to ``value``.
+
+    The value is type-checked against the field's annotation (a TOML list becomes a tuple, an
+    integer a float where a float is asked); the config's own checks (``__post_init__``) then
+    judge it, with their message.
+
+    Raises:
+        SweepSpecError: ``path`` names no field (the message lists the fields there).
+        TypeError: The value has the wrong type.
+        ValueError: The config refuses the value.
+    """
+    head, _, rest = path.partition(".")
+    names = [f.name for f in fields(cfg)]
+    if head not in names:
+        raise SweepSpecError(
+            f"{path!r}: {type(cfg).__name__} has no field {head!r} (its fields: {', '.join(names)})"
+        )
+    current = getattr(cfg, head)
+    if rest:
+        if not is_dataclass(current):
+            raise SweepSpecError(f"{path!r}: {type(cfg).__name__}.{head} has no fields")
+        return replace(cfg, **{head: set_field(current, rest, value)})
+    return replace(cfg, **{head: _coerce(value, _hint(cfg, head), path)})
+
+
+# ----------------------------------------------------------------------------- specs
+@dataclass(frozen=True)
+class SweepSpec:
+    """A checked sweep: its base, seeds and points.
+
+    Attributes:
+        path: The spec file.
+        name: The table's name (``sweep/<name>.csv``).
+        preset: The base preset.
+        seeds: The training seeds of every point.
+        points: Each point's settings, ``{field: value}`` (TOML values), in order.
+        configs: Each point's full config (the base with the point's settings).
+    """
+
+    path: Path
+    name: str
+    preset: str
+    seeds: tuple[int, ...]
+    points: tuple[dict[str, Any], ...]
+    configs: tuple[ReproduceConfig, ...]
+
+    @property
+    def varying(self) -> list[str]:
+        """The fields that take more than one value across the points, in spec order."""
+        keys = list(dict.fromkeys(k for p in self.points for k in p))
+        return [k for k in keys if len({json.dumps(p.get(k)) for p in self.points}) > 1]
+
+    @property
+    def num_runs(self) -> int:
+        """Points times seeds."""
+        return len(self.points) * len(self.seeds)
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    """Read and check a sweep spec (see the module docstring).
+
+    Raises:
+        SweepSpecError: The file is missing or not TOML, a key or field is unknown, a value
+            has the wrong type or is refused by its config, the grid is empty, or two points
+            are the same; the message names the file and the problem.
+    """
+    from sfdqn.reproduce import PRESETS, ReproduceConfig
+
+    path = Path(path)
+
+    def fail(message: str) -> SweepSpecError:
+        return SweepSpecError(f"{path}: {message}")
+
+    try:
+        spec = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise fail("no such sweep spec") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise fail(f"not a TOML file: {exc}") from None
+    unknown = sorted(set(spec) - set(_SPEC_KEYS))
+    if unknown:
+        raise fail(f"unknown key(s) {unknown}: a spec has {list(_SPEC_KEYS)}")
+    preset = spec.get("preset")
+    if preset not in PRESETS:
+        raise fail(f"preset must be one of {list(PRESETS)}, got {preset!r}")
+    seeds = spec.get("seeds")
+    if (
+        not isinstance(seeds, list)
+        or not seeds
+        or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in seeds)
+        or len(set(seeds)) != len(seeds)
+    ):
+        raise fail(f"seeds must be a non-empty list of distinct integers >= 0, got {seeds!r}")
+    name = spec.get("name", path.stem)
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\") or name[0] == ".":
+        raise fail(f"name must be a file name without a folder, got {name!r}")
+    if ("grid" in spec) == ("points" in spec):
+        raise fail("give either a [grid] (field -> list of values) or [[points]], not both")
+    if "grid" in spec:
+        grid = spec["grid"]
+        if not isinstance(grid, dict) or not grid:
+            raise fail("[grid] is empty: name at least one field and its values")
+        for field, values in grid.items():
+            if not isinstance(values, list) or not values:
+                raise fail(f"grid field {field!r} needs a non-empty list of values, got {values!r}")
+        points = [
+            dict(zip(grid, combo, strict=True)) for combo in itertools.product(*grid.values())
+        ]
+    else:
+        points = spec["points"]
+        if (
+            not isinstance(points, list)
+            or not points
+            or not all(isinstance(p, dict) for p in points)
+        ):
+            raise fail("[[points]] must be a non-empty list of tables (field = value)")
+    base = ReproduceConfig.named(preset)
+    configs = []
+    for i, point in enumerate(points):
+        cfg = base
+        for field, value in point.items():
+            root = field.split(".")[0]
+            if root not in SWEEP_ROOTS:
+                raise fail(
+                    f"point {i}: {field!r} is not a field a sweep may vary: use one under "
+                    f"{', '.join(SWEEP_ROOTS)}"
+                )
+            try:
+                cfg = set_field(cfg, field, value)
+            except SweepSpecError as exc:
+                raise fail(f"point {i}: {exc}") from None
+            except (TypeError, ValueError) as exc:
+                raise fail(f"point {i}: {field} = {value!r}: {exc}") from None
+        configs.append(cfg)
+    keys = [_point_key(cfg) for cfg in configs]
+    if len(set(keys)) != len(keys):
+        first = next(i for i, k in enumerate(keys) if keys.index(k) != i)
+        raise fail(
+            f"point {first} repeats point {keys.index(keys[first])}: every point must differ"
+        )
+    return SweepSpec(path, name, preset, tuple(seeds), tuple(points), tuple(configs))
+
+
+def _point_key(cfg: ReproduceConfig) -> str:
+    """The fingerprint of everything a point's runs are made from."""
+    parts = {root: _as_json(getattr(cfg, root)) for root in SWEEP_ROOTS}
+    return fingerprint(parts | {"store_format": STORE_FORMAT_VERSION})
+
+
+def _as_json(value: Any) -> Any:
+    from dataclasses import asdict
+
+    return asdict(value) if is_dataclass(value) else value
+
+
+def sweep_table_path(spec: SweepSpec, data_dir: Path | None = None) -> Path:
+    """Where the table of ``spec`` lands: ``<data>/<preset>/sweep/<name>.csv``."""
+    return _store(spec, data_dir).path(f"{spec.name}.csv")
+
+
+def _store(spec: SweepSpec, data_dir: Path | None) -> Store:
+    return Store((data_root() if data_dir is None else Path(data_dir)) / spec.preset / "sweep")
+
+
+# ----------------------------------------------------------------------------- tasks
+@dataclass(frozen=True)
+class _DatasetTask:
+    cfg: ReproduceConfig
+    store_root: str
+    name: str
+
+
+@dataclass(frozen=True)
+class _RunTask:
+    cfg: ReproduceConfig
+    store_root: str
+    dataset: str
+    dataset_key: str
+    seed: int
+    name: str
+
+
+def _dataset_name(cfg: ReproduceConfig) -> tuple[str, str]:
+    from sfdqn.behaviour import CollectConfig
+
+    key = dataset_key(cfg.dataset.num_units, cfg.data_seed, cfg.env, CollectConfig())
+    return f"datasets/dataset-{key}", key
+
+
+def _collect(task: _DatasetTask) -> str:
+    """Collect (or reuse) a point's dataset, in this process; returns its name."""
+    get_dataset(task.cfg, Store(Path(task.store_root)), name=task.name, progress=False, workers=1)
+    return task.name
+
+
+_DATA: dict[tuple[str, str], tuple[OfflineDataset, OfflineDataset, OfflineDataset]] = {}
+"""This process's sweep datasets and splits, read once: (path, key) -> (data, D_train, D_test)."""
+
+
+def _data_of(task: _RunTask) -> tuple[OfflineDataset, OfflineDataset, OfflineDataset]:
+    from sfdqn.dataset import OfflineDataset
+
+    path = str(Path(task.store_root) / f"{task.dataset}.npz")
+    if (path, task.dataset_key) not in _DATA:
+        ds = OfflineDataset.load(path)
+        if ds.meta.get("fingerprint") != task.dataset_key:
+            raise ValueError(f"{path}: not the dataset of this point (another fingerprint)")
+        if len(_DATA) >= 4:
+            _DATA.pop(next(iter(_DATA)))
+        _DATA[(path, task.dataset_key)] = (ds, *get_split(task.cfg, ds))
+    return _DATA[(path, task.dataset_key)]
+
+
+def _train(task: _RunTask) -> dict[str, Any]:
+    """Train (or reuse) one run of a point, in this process; returns its table row's metrics."""
+    from sfdqn.reward import in_band
+
+    ds, train_ds, test_ds = _data_of(task)
+    store = Store(Path(task.store_root))
+    dqn = task.cfg.dqn
+    done = load_record(store, task.name, run_key(task.cfg, dqn, task.seed, train_ds, test_ds))
+    rec = done or get_training(
+        task.cfg, store, train_ds, test_ds, dqn, seed=task.seed, name=task.name, progress=False
+    )
+    c = rec.curves
+    best = int(rec.meta["best_step"])
+    row = int(np.searchsorted(c["eval_steps"], best))
+    frames = np.unique(test_ds.obs_index)
+    test_cr = test_ds.contact_rates[frames].astype(np.float64)
+    data_cr = ds.contact_rates[ds.obs_index].astype(np.float64)
+    below, inside, above = (float(x) for x in c["class_precision"][-1])
+    return {
+        "best_step": best,
+        "best_precision": float(rec.meta["best_precision"]),
+        "best_val_precision": float(c["val_precision"][row]) if best > 0 else float("nan"),
+        "final_precision": float(c["precision"][-1]),
+        "final_true_precision": float(c["true_precision"][-1]),
+        "final_precision_below": below,
+        "final_precision_in": inside,
+        "final_precision_above": above,
+        "peak_precision": float(np.max(c["precision"])),
+        "test_share_in_band": float(np.mean(in_band(test_cr, task.cfg.env.reward))),
+        "data_share_in_band": float(np.mean(in_band(data_cr, task.cfg.env.reward))),
+        "data_unsafe": int(ds.terminated.sum()),
+        "trained": done is None,
+    }
+
+
+# ----------------------------------------------------------------------------- sweep
+@dataclass(frozen=True)
+class SweepResult:
+    """What :func:`run_sweep` leaves.
+
+    Attributes:
+        spec: The checked spec.
+        table: One row per point and seed: ``point``, the varying fields, ``seed``, the
+            :data:`METRICS`, ``run`` (its name in the store) and ``error`` (empty when it ran).
+        table_path: Where the table was written.
+        failures: The runs (and datasets) that failed after their retry.
+        trained: Runs trained by this call (the others were reused).
+    """
+
+    spec: SweepSpec
+    table: pd.DataFrame
+    table_path: Path
+    failures: list[TaskFailure]
+    trained: int
+
+
+def run_sweep(
+    spec: str | Path | SweepSpec,
+    *,
+    data_dir: Path | None = None,
+    executor: Executor | None = None,
+    progress: bool = True,
+) -> SweepResult:
+    """Run (or reuse) every run of a sweep and write its table (see the module docstring).
+
+    Args:
+        spec: The TOML file, or a spec :func:`load_spec` checked.
+        data_dir: The results folder's root (default: :func:`~sfdqn.experiments.store.data_root`).
+        executor: Where the datasets and runs go (:mod:`sfdqn.executors`; default: local
+            processes, one per core). The table does not depend on it.
+        progress: Progress bars over the datasets and the runs.
+
+    Raises:
+        SweepSpecError: The spec does not check (before anything runs).
+        KeyboardInterrupt: Ctrl-C: every worker stopped, no partial file left; a second call
+            resumes.
+    """
+    from sfdqn.executors import LocalExecutor
+
+    spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
+    store = _store(spec, data_dir)
+    store.root.mkdir(parents=True, exist_ok=True)
+    own = executor is None
+    executor = LocalExecutor(_cores()) if executor is None else executor
+    try:
+        with store.lock():
+            try:
+                return _run(spec, store, executor, progress)
+            except KeyboardInterrupt:
+                store.remove_partial_files()
+                raise
+    finally:
+        if own:
+            executor.close()
+
+
+def _cores() -> int:
+    import os
+
+    return os.cpu_count() or 1
+
+
+def _run(spec: SweepSpec, store: Store, executor: Executor, progress: bool) -> SweepResult:
+    import pandas as pd
+
+    from sfdqn.executors import TaskFailure
+
+    datasets: dict[str, _DatasetTask] = {}
+    runs: list[tuple[int, int, _RunTask]] = []
+    for i, cfg in enumerate(spec.configs):
+        name, key = _dataset_name(cfg)
+        datasets.setdefault(name, _DatasetTask(cfg, str(store.root), name))
+        point = _point_key(cfg)
+        for seed in spec.seeds:
+            run = _RunTask(cfg, str(store.root), name, key, seed, f"runs/{point}-s{seed}")
+            runs.append((i, seed, run))
+    if progress:
+        print(
+            f"sweep {spec.name}: {len(spec.points)} points x {len(spec.seeds)} seeds = "
+            f"{len(runs)} runs on {len(datasets)} datasets ({executor.name}, "
+            f"{executor.workers} workers) -> {store.root}",
+            file=sys.stderr,
+            flush=True,
+        )
+    made = executor.map(
+        _collect,
+        list(datasets.values()),
+        labels=list(datasets),
+        retries=1,
+        desc="sweep datasets",
+        progress=progress,
+    )
+    failed_data = {f.label: f for f in made if isinstance(f, TaskFailure)}
+    todo = [(i, s, r) for i, s, r in runs if r.dataset not in failed_data]
+    done = executor.map(
+        _train,
+        [r for *_, r in todo],
+        labels=[r.name for *_, r in todo],
+        retries=1,
+        desc="sweep runs",
+        progress=progress,
+    )
+    out = dict(zip([r.name for *_, r in todo], done, strict=True))
+    failures = list(failed_data.values()) + [f for f in done if isinstance(f, TaskFailure)]
+    rows = []
+    for i, seed, run in runs:
+        result = out.get(run.name, failed_data.get(run.dataset))
+        row: dict[str, Any] = {"point": i}
+        row |= {k: _cell(spec.points[i].get(k)) for k in spec.varying}
+        row["seed"] = seed
+        if isinstance(result, TaskFailure):
+            row |= {m: float("nan") for m in METRICS} | {"run": run.name, "error": result.error}
+        else:
+            row |= {m: result[m] for m in METRICS} | {"run": run.name, "error": ""}
+        rows.append(row)
+    for failure in failures:
+        _report(spec, failure, runs)
+    table = pd.DataFrame(rows)
+    path = store.path(f"{spec.name}.csv")
+    text = table.to_csv(index=False)
+    from sfdqn.fileio import atomic_write
+
+    atomic_write(path, lambda h: h.write(text), text=True)
+    trained = sum(1 for r in done if isinstance(r, dict) and r["trained"])
+    return SweepResult(spec, table, path, failures, trained)
+
+
+def _cell(value: Any) -> Any:
+    """A point's value as a table cell (lists as their JSON text)."""
+    return json.dumps(value) if isinstance(value, list | dict) else value
+
+
+def _report(spec: SweepSpec, failure: TaskFailure, runs: list[tuple[int, int, _RunTask]]) -> None:
+    """One failed run or dataset on stderr: its name, its point's settings, the traceback."""
+    points = sorted({i for i, _, r in runs if failure.label in (r.name, r.dataset)})
+    settings = "; ".join(json.dumps(spec.points[i], sort_keys=True) for i in points)
+    print(
+        f"sfdqn sweep: {failure.label} failed after {failure.attempts} attempts: "
+        f"{failure.error}\n  config: {settings}\n{failure.traceback}",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def read_sweep(spec: str | Path | SweepSpec, data_dir: Path | None = None) -> pd.DataFrame:
+    """The table a sweep wrote, for the notebooks (one row per point and seed).
+
+    Raises:
+        FileNotFoundError: The sweep has not run yet; the message gives the command.
+    """
+    import pandas as pd
+
+    spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
+    path = sweep_table_path(spec, data_dir)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no table yet; run: sfdqn sweep {spec.path}")
+    table = pd.read_csv(path)
+    table["error"] = table["error"].fillna("")
+    return table

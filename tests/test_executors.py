@@ -1,0 +1,193 @@
+"""The executors (sfdqn.executors): order, retries, dead workers, Ctrl-C, a lost parent."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import executor_tasks as tasks
+import pytest
+
+from sfdqn.executors import (
+    DaskExecutor,
+    LocalExecutor,
+    TaskError,
+    TaskFailure,
+    make_executor,
+    raise_failures,
+)
+
+TESTS = Path(__file__).parent
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_local_results_in_order_failures_reported(workers):
+    out = LocalExecutor(workers).map(tasks.square, [0, 1, 2, 3, 4, 5], progress=False)
+    assert out[:3] == [0, 1, 4]
+    assert out[4:] == [16, 25]
+    failure = out[3]
+    assert isinstance(failure, TaskFailure)
+    assert failure.index == 3
+    assert failure.label == "3"
+    assert failure.error == "ValueError: three is refused"
+    assert "square" in failure.traceback
+    assert failure.attempts == 1
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_local_retries_a_task_that_raised(workers, tmp_path):
+    args = [str(tmp_path / "a"), str(tmp_path / "b")]
+    out = LocalExecutor(workers).map(tasks.flaky, args, retries=1, progress=False)
+    assert out == ["second attempt", "second attempt"]
+    out = LocalExecutor(workers).map(tasks.square, [3], retries=2, progress=False)
+    assert out[0].attempts == 3
+
+
+def test_local_resubmits_the_task_of_a_dead_worker(tmp_path, capfd):
+    args = [(str(tmp_path), v) for v in range(4)]
+    out = LocalExecutor(2).map(tasks.dies_once, args, progress=False)
+    assert out == [0, 1, 2, 3]
+    assert "a worker died" in capfd.readouterr().err
+
+
+def test_local_gives_up_on_a_task_whose_workers_keep_dying():
+    # two tasks: with one, the executor runs it in this process (which it would kill)
+    out = LocalExecutor(2).map(tasks.always_dies, [0, 1], labels=["a", "b"], progress=False)
+    assert [f.label for f in out] == ["a", "b"]
+    assert all(f.error.startswith("WorkerDied: its worker process ended 3 times") for f in out)
+
+
+def test_raise_failures_names_the_first():
+    ok = raise_failures([1, 2], "runs")
+    assert ok == [1, 2]
+    failure = TaskFailure(1, "run-b", "ValueError: bad", "tb", 2)
+    with pytest.raises(TaskError, match=r"1 of 2 runs failed; first, run-b: ValueError: bad"):
+        raise_failures([1, failure], "runs")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"kind": "ray"}, "unknown executor 'ray'"),
+        ({"kind": "local", "workers": 0}, "workers must be a positive integer"),
+        ({"kind": "local", "workers": True}, "workers must be a positive integer"),
+        ({"kind": "local", "scheduler": "tcp://x:1"}, "--scheduler is for the dask executor"),
+        ({"kind": "dask", "scheduler": "http://x:1"}, "scheduler must be 'local' or an address"),
+        ({"kind": "dask", "scheduler": "tcp://x:1", "workers": 2}, "--workers sizes a Local"),
+    ],
+)
+def test_make_executor_refuses_bad_settings(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        make_executor(**kwargs)
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_keeps_the_contract(tmp_path):
+    with DaskExecutor("local", workers=2) as ex:
+        assert ex.workers == 2
+        out = ex.map(tasks.square, [0, 1, 2, 3, 4], progress=False)
+        assert out[:3] == [0, 1, 4]
+        assert out[4] == 16
+        assert isinstance(out[3], TaskFailure)
+        assert out[3].error == "ValueError: three is refused"
+        assert out[3].attempts == 1
+        out = ex.map(tasks.flaky, [str(tmp_path / "a")], retries=1, progress=False)
+        assert out == ["second attempt"]
+        out = ex.map(tasks.dies_once, [(str(tmp_path), 7)], progress=False)  # resubmitted
+        assert out == [7]
+
+
+def _script(body: str, folder: Path) -> subprocess.Popen:
+    code = textwrap.dedent(
+        f"""
+        import sys
+        sys.path.insert(0, {str(TESTS)!r})
+        import executor_tasks as tasks
+        from sfdqn.executors import LocalExecutor, DaskExecutor
+        if __name__ == "__main__":
+        """
+    ) + textwrap.indent(textwrap.dedent(body), "    ")
+    script = folder / "main.py"
+    script.write_text(code)
+    return subprocess.Popen(
+        [sys.executable, str(script)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, like a terminal's foreground job
+    )
+
+
+def _wait_for(paths, timeout=60.0):
+    deadline = time.monotonic() + timeout
+    while not all(p.exists() for p in paths):
+        assert time.monotonic() < deadline, f"waited {timeout} s for {paths}"
+        time.sleep(0.1)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie still answers kill(0): read its state
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["local", "dask"])
+def test_ctrl_c_stops_every_worker_at_once(kind, tmp_path):
+    make = "LocalExecutor(2)" if kind == "local" else "DaskExecutor('local', workers=2)"
+    proc = _script(
+        f"""
+        ex = {make}
+        try:
+            ex.map(tasks.slow_write, [({str(tmp_path)!r}, i, 30) for i in range(2)],
+                   progress=False)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+            sys.exit(130)
+        finally:
+            ex.close()
+        """,
+        tmp_path,
+    )
+    pids = [tmp_path / "pid-0", tmp_path / "pid-1"]
+    _wait_for(pids)
+    started = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
+    out, err = proc.communicate(timeout=30)
+    assert time.monotonic() - started < 15
+    assert proc.returncode == 130, err
+    assert out.strip() == "interrupted"
+    assert "Traceback" not in err
+    for pid in (int(p.read_text()) for p in pids):
+        assert not _alive(pid)
+    assert not list(tmp_path.glob("result-*"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["local", "dask"])
+def test_no_worker_writes_after_its_parent_is_killed(kind, tmp_path):
+    make = "LocalExecutor(2)" if kind == "local" else "DaskExecutor('local', workers=2)"
+    proc = _script(
+        f"""
+        ex = {make}
+        ex.map(tasks.slow_write, [({str(tmp_path)!r}, i, 4) for i in range(2)], progress=False)
+        """,
+        tmp_path,
+    )
+    pids = [tmp_path / "pid-0", tmp_path / "pid-1"]
+    _wait_for(pids)
+    proc.kill()  # SIGKILL: no cleanup runs in the main process
+    proc.communicate(timeout=30)
+    time.sleep(6)  # longer than the tasks would have taken
+    for pid in (int(p.read_text()) for p in pids):
+        assert not _alive(pid)
+    assert not list(tmp_path.glob("result-*"))
