@@ -8,9 +8,9 @@ import textwrap
 import time
 from pathlib import Path
 
-import executor_tasks as tasks
 import pytest
 
+import executor_tasks as tasks
 from sfdqn.executors import (
     DaskExecutor,
     LocalExecutor,

@@ -184,7 +184,7 @@ def _coerce(value: Any, hint: Any, path: str) -> Any:
     return value
 
 
-def set_field(cfg: Any, path: str, value: Any) -> Any:
+def set_field(cfg: Any, path: str, value: Any, *, _done: str = "") -> Any:
     """A copy of the config ``cfg`` with the dotted field ``path`` set to ``value``.
 
     The value is type-checked against the field's annotation (a TOML list becomes a tuple, an
@@ -200,14 +200,15 @@ def set_field(cfg: Any, path: str, value: Any) -> Any:
     names = [f.name for f in fields(cfg)]
     if head not in names:
         raise SweepSpecError(
-            f"{path!r}: {type(cfg).__name__} has no field {head!r} (its fields: {', '.join(names)})"
+            f"{_done + path!r}: {type(cfg).__name__} has no field {head!r} "
+            f"(its fields: {', '.join(names)})"
         )
     current = getattr(cfg, head)
     if rest:
         if not is_dataclass(current):
-            raise SweepSpecError(f"{path!r}: {type(cfg).__name__}.{head} has no fields")
-        return replace(cfg, **{head: set_field(current, rest, value)})
-    return replace(cfg, **{head: _coerce(value, _hint(cfg, head), path)})
+            raise SweepSpecError(f"{_done + path!r}: {type(cfg).__name__}.{head} has no fields")
+        return replace(cfg, **{head: set_field(current, rest, value, _done=f"{_done}{head}.")})
+    return replace(cfg, **{head: _coerce(value, _hint(cfg, head), _done + path)})
 
 
 # ----------------------------------------------------------------------------- specs
@@ -555,12 +556,12 @@ def _run(spec: SweepSpec, store: Store, executor: Executor, progress: bool) -> S
         rows.append(row)
     for failure in failures:
         _report(spec, failure, runs)
-    table = pd.DataFrame(rows)
-    path = store.path(f"{spec.name}.csv")
-    text = table.to_csv(index=False)
     from sfdqn.fileio import atomic_write
 
+    text = pd.DataFrame(rows).to_csv(index=False)
+    path = store.path(f"{spec.name}.csv")
     atomic_write(path, lambda h: h.write(text), text=True)
+    table = _parse_table(text)  # as read_sweep will read it
     trained = sum(1 for r in done if isinstance(r, dict) and r["trained"])
     return SweepResult(spec, table, path, failures, trained)
 
@@ -588,12 +589,19 @@ def read_sweep(spec: str | Path | SweepSpec, data_dir: Path | None = None) -> pd
     Raises:
         FileNotFoundError: The sweep has not run yet; the message gives the command.
     """
-    import pandas as pd
-
     spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
     path = sweep_table_path(spec, data_dir)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no table yet; run: sfdqn sweep {spec.path}")
-    table = pd.read_csv(path)
-    table["error"] = table["error"].fillna("")
+    return _parse_table(path.read_text(encoding="utf-8"))
+
+
+def _parse_table(text: str) -> pd.DataFrame:
+    """The table from its CSV text: an empty ``error`` (the run ran) is ``""``, not NaN."""
+    import io
+
+    import pandas as pd
+
+    table = pd.read_csv(io.StringIO(text))
+    table["error"] = ["" if pd.isna(v) else str(v) for v in table["error"]]
     return table

@@ -1,0 +1,201 @@
+"""sfdqn sweep: the spec's checks, the table, reuse and resume, failures, executors agree."""
+
+import hashlib
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sfdqn.dataset import OfflineDataset
+from sfdqn.executors import DaskExecutor, LocalExecutor
+from sfdqn.experiments.sweep import (
+    METRICS,
+    SweepSpecError,
+    field_paths,
+    load_spec,
+    read_sweep,
+    run_sweep,
+    set_field,
+)
+from sfdqn.reproduce import ReproduceConfig
+
+SMOKE_2X2 = Path(__file__).parents[1] / "sweeps" / "smoke-2x2.toml"
+
+
+def spec_file(tmp_path, text, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+GRID = 'preset = "smoke"\nseeds = [0]\n[grid]\n'
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ('preset = "smoke"\nseeds = [0]\n', "give either a \\[grid\\]"),
+        (GRID, "\\[grid\\] is empty"),
+        (GRID + '"dqn.gamma" = []\n', "needs a non-empty list"),
+        (GRID + '"dqn.gamma" = 0.5\n', "needs a non-empty list"),
+        (GRID + '"dqn.gama" = [0.5]\n', "DQNConfig has no field 'gama'"),
+        (GRID + '"dqn.gamma" = ["high"]\n', "dqn.gamma must be a number"),
+        (GRID + '"dqn.num_steps" = [2.5]\n', "dqn.num_steps must be an integer"),
+        (GRID + '"dqn.gamma" = [1.5]\n', "dqn.gamma = 1.5: .*gamma"),
+        (GRID + '"dqn.network.model" = ["nope"]\n', "dqn.network.model"),
+        (GRID + '"env.arm" = [1]\n', "env.arm is a config of its own"),
+        (GRID + '"closed_loop.steps" = [5]\n', "not a field a sweep may vary"),
+        (GRID + '"dqn.gamma" = [0.5, 0.5]\n', "point 1 repeats point 0"),
+        ('preset = "fast"\nseeds = [0]\n[grid]\n"dqn.gamma" = [0.5]\n', "preset must be one of"),
+        ('preset = "smoke"\nseeds = []\n[grid]\n"dqn.gamma" = [0.5]\n', "seeds must be"),
+        ('preset = "smoke"\nseeds = [0, 0]\n[grid]\n"dqn.gamma" = [0.5]\n', "distinct"),
+        ('preset = "smoke"\nseeds = [0]\ncolour = 1\n[grid]\n"dqn.gamma" = [0.5]\n', "unknown key"),
+        ('preset = "smoke"\nseeds = [0]\nname = "a/b"\n[grid]\n"dqn.gamma" = [0.5]\n', "name"),
+        (GRID + '"dqn.gamma" = [0.5]\n[[points]]\n"dqn.lr" = 1\n', "not both"),
+        ('preset = "smoke"\nseeds = [0]\npoints = [1]\n', "non-empty list of tables"),
+        ("preset = = 1\n", "not a TOML file"),
+    ],
+)
+def test_spec_errors_are_one_clear_message(tmp_path, text, match):
+    path = spec_file(tmp_path, text)
+    with pytest.raises(SweepSpecError, match=match) as info:
+        load_spec(path)
+    assert str(path) in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_missing_spec_file(tmp_path):
+    with pytest.raises(SweepSpecError, match="no such sweep spec"):
+        load_spec(tmp_path / "absent.toml")
+
+
+def test_grid_is_crossed_and_points_listed(tmp_path):
+    spec = load_spec(SMOKE_2X2)
+    assert spec.num_runs == 8
+    assert spec.varying == ["dqn.gamma", "env.arm.delta"]
+    assert [(c.dqn.gamma, c.env.arm.delta) for c in spec.configs] == [
+        (0.0, 0.0003),
+        (0.0, 0.002),
+        (0.9, 0.0003),
+        (0.9, 0.002),
+    ]
+    path = spec_file(
+        tmp_path,
+        'preset = "smoke"\nseeds = [3]\n[[points]]\n"dqn.gamma" = 0\n'
+        '[[points]]\n"dqn.gamma" = 0.5\n"dqn.lr" = 1e-3\n',
+    )
+    spec = load_spec(path)
+    assert spec.name == "s"
+    assert spec.seeds == (3,)
+    assert spec.configs[0].dqn.gamma == 0.0
+    assert isinstance(spec.configs[0].dqn.gamma, float)  # an integer where a float is asked
+    assert (spec.configs[1].dqn.gamma, spec.configs[1].dqn.lr) == (0.5, 1e-3)
+    assert spec.varying == ["dqn.gamma", "dqn.lr"]
+
+
+def test_set_field_and_field_paths():
+    base = ReproduceConfig.smoke()
+    cfg = set_field(base, "env.arm.delta", 0.002)
+    assert cfg.env.arm.delta == 0.002
+    assert base.env.arm.delta != 0.002  # a copy
+    paths = field_paths(base)
+    assert "dqn.network.model" in paths
+    assert "env.arm.delta" in paths
+    assert paths["dqn.gamma"] == base.dqn.gamma
+    with pytest.raises(SweepSpecError, match="has no field 'nope'"):
+        set_field(base, "env.nope", 1)
+    with pytest.raises(TypeError, match="must be true or false"):
+        set_field(base, "dqn.double_q", 1)
+
+
+def tree_bytes(root: Path, pattern: str) -> dict[str, str]:
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob(pattern))
+    }
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory):
+    root = tmp_path_factory.mktemp("local")
+    result = run_sweep(SMOKE_2X2, data_dir=root, executor=LocalExecutor(2), progress=False)
+    return root, result
+
+
+@pytest.mark.slow
+def test_sweep_table_is_tidy_and_read_back(local_sweep):
+    root, result = local_sweep
+    table = result.table
+    assert len(table) == 8
+    assert list(table.columns[:4]) == ["point", "dqn.gamma", "env.arm.delta", "seed"]
+    assert [*METRICS, "run", "error"] == list(table.columns[4:])
+    assert (table["error"] == "").all()
+    assert table["final_precision"].between(0, 1).all()
+    assert result.trained == 8
+    assert result.failures == []
+    assert result.table_path == root / "smoke" / "sweep" / "smoke-2x2.csv"
+    back = read_sweep(SMOKE_2X2, data_dir=root)
+    assert back.equals(table)
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_gives_the_same_table_and_bytes(local_sweep, tmp_path):
+    root, result = local_sweep
+    with DaskExecutor("local", workers=2) as ex:
+        other = run_sweep(SMOKE_2X2, data_dir=tmp_path, executor=ex, progress=False)
+    assert other.table_path.read_bytes() == result.table_path.read_bytes()
+    assert tree_bytes(tmp_path, "*.pt") == tree_bytes(root, "*.pt")  # every policy's weights
+    assert len(tree_bytes(root, "*.pt")) == 16
+    for name in tree_bytes(root, "datasets/*.npz"):
+        a = OfflineDataset.load(root / name).checksum()
+        b = OfflineDataset.load(tmp_path / name).checksum()
+        assert a == b  # the arrays (the meta holds the collection's wall time)
+
+
+@pytest.mark.slow
+def test_rerun_reuses_and_resumes(local_sweep, tmp_path):
+    root, result = local_sweep
+    shutil.copytree(root, tmp_path / "copy")
+    sweep = tmp_path / "copy" / "smoke" / "sweep"
+    again = run_sweep(
+        SMOKE_2X2, data_dir=tmp_path / "copy", executor=LocalExecutor(1), progress=False
+    )
+    assert again.trained == 0
+    kept = {p: p.stat().st_mtime_ns for p in sweep.glob("runs/*-s0.npz")}
+    for path in sweep.glob("runs/*-s1*"):  # as if killed before the seed-1 runs finished
+        path.unlink()
+    resumed = run_sweep(
+        SMOKE_2X2, data_dir=tmp_path / "copy", executor=LocalExecutor(2), progress=False
+    )
+    assert resumed.trained == 4
+    assert {p: p.stat().st_mtime_ns for p in kept} == kept  # the finished runs untouched
+    assert resumed.table_path.read_bytes() == result.table_path.read_bytes()
+
+
+@pytest.mark.slow
+def test_a_failing_run_is_reported_and_the_others_complete(tmp_path, capfd):
+    path = spec_file(
+        tmp_path,
+        'preset = "smoke"\nseeds = [0]\n[[points]]\n"dqn.lr" = 1e-4\n'
+        '[[points]]\n"dqn.lr" = 1e30\n',  # diverges at the first timeStep
+    )
+    result = run_sweep(path, data_dir=tmp_path, executor=LocalExecutor(2), progress=False)
+    assert len(result.failures) == 1
+    failure = result.failures[0]
+    assert failure.attempts == 2  # retried once
+    assert "NonFiniteTrainingError" in failure.error
+    table = result.table
+    assert table.loc[0, "error"] == ""
+    assert np.isfinite(table.loc[0, "final_precision"])
+    assert "NonFiniteTrainingError" in table.loc[1, "error"]
+    assert np.isnan(table.loc[1, "final_precision"])
+    err = capfd.readouterr().err
+    assert "failed after 2 attempts" in err
+    assert '"dqn.lr": 1e+30' in err  # its config
+    assert "Traceback" in err
+
+
+def test_read_sweep_before_it_ran(tmp_path):
+    with pytest.raises(FileNotFoundError, match="run: sfdqn sweep"):
+        read_sweep(SMOKE_2X2, data_dir=tmp_path)
