@@ -43,3 +43,10 @@ def slow_write(arg):
     time.sleep(seconds)
     Path(folder, f"result-{i}").write_text("written")
     return i
+
+
+def pid(_):
+    """The worker's process id."""
+    time.sleep(0.2)
+    return os.getpid()
+

@@ -53,6 +53,15 @@ def test_local_resubmits_the_task_of_a_dead_worker(tmp_path, capfd):
     assert "a worker died" in capfd.readouterr().err
 
 
+def test_local_workers_serve_every_map_until_closed():
+    with LocalExecutor(2) as ex:
+        first = ex.map(tasks.pid, [0, 1, 2, 3], progress=False)
+        second = ex.map(tasks.pid, [0, 1, 2, 3], progress=False)
+        assert set(second) <= set(first)  # the same processes
+        assert os.getpid() not in first
+    assert all(not _alive(p) for p in first)
+
+
 def test_local_gives_up_on_a_task_whose_workers_keep_dying():
     # two tasks: with one, the executor runs it in this process (which it would kill)
     out = LocalExecutor(2).map(tasks.always_dies, [0, 1], labels=["a", "b"], progress=False)

@@ -438,7 +438,8 @@ def collect(
     if workers > 1:
         from sfdqn.executors import LocalExecutor, raise_failures
 
-        parts = LocalExecutor(workers).map(_run_stream, jobs, desc="streams", progress=False)
+        with LocalExecutor(workers) as executor:
+            parts = executor.map(_run_stream, jobs, desc="streams", progress=False)
         parts = raise_failures(parts, "collection streams")
     else:
         parts = [_run_stream(job) for job in jobs]

@@ -161,7 +161,9 @@ class LocalExecutor:
     alone decides, terminating every worker on ``KeyboardInterrupt``. A terminated worker
     raises ``SystemExit`` where it is, so a file it was writing atomically is removed, not left
     half-written. Each worker also watches its parent and ends the same way when the parent is
-    gone, so no worker goes on writing results after the main process was killed.
+    gone, so no worker goes on writing results after the main process was killed. The workers
+    start with the first :meth:`map` that needs them and serve every later one (their imports
+    and datasets stay warm) until :meth:`close`; use the executor as a context manager.
     """
 
     name = "local"
@@ -171,6 +173,7 @@ class LocalExecutor:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ValueError(f"workers must be a positive integer, got {workers!r}")
         self.workers = workers
+        self._pool: _Pool | None = None
 
     def __enter__(self) -> LocalExecutor:
         return self
@@ -179,7 +182,13 @@ class LocalExecutor:
         self.close()
 
     def close(self) -> None:
-        """Nothing to release: each :meth:`map` starts and ends its own workers."""
+        """End the worker processes (they finish no task: call it between maps)."""
+        if self._pool is not None:
+            pool, self._pool = self._pool, None
+            pool.stop()
+
+    def __del__(self) -> None:
+        self.close()
 
     def map(
         self,
@@ -199,7 +208,13 @@ class LocalExecutor:
         workers = min(self.workers, len(tasks))
         if workers <= 1:
             return self._serial(fn, tasks, labels, retries, desc, progress)
-        return _Pool(fn, workers).run(tasks, labels, retries, desc, progress)
+        if self._pool is None:
+            self._pool = _Pool(self.workers)
+        try:
+            return self._pool.run(fn, tasks, labels, retries, desc, progress)
+        except BaseException:  # Ctrl-C, or an error of the pool itself: no worker goes on
+            self.close()
+            raise
 
     @staticmethod
     def _serial(fn, tasks, labels, retries, desc, progress) -> list[Any]:  # type: ignore[no-untyped-def]
@@ -231,7 +246,7 @@ def _watch_parent(parent: int) -> None:
             return
 
 
-def _worker_main(fn: Callable[[Any], Any], conn: Any, parent: int) -> None:
+def _worker_main(conn: Any, parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _raise_exit)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
@@ -242,7 +257,7 @@ def _worker_main(fn: Callable[[Any], Any], conn: Any, parent: int) -> None:
             return
         if item is None:
             return
-        attempt_id, task = item
+        attempt_id, fn, task = item
         try:
             result = fn(task)
         except Exception as exc:
@@ -266,11 +281,11 @@ class _Pool:
     resubmitted, never lost.
     """
 
-    def __init__(self, fn: Callable[[Any], Any], workers: int) -> None:
+    def __init__(self, workers: int) -> None:
         import multiprocessing as mp
 
         self.ctx = mp.get_context("spawn")
-        self.fn, self.size = fn, workers
+        self.size = workers
         self.workers: list[_Worker] = []
         self.attempts: dict[int, tuple[int, int, int]] = {}  # id -> (task, try, deaths)
         self.pending: list[int] = []  # attempt ids not handed out yet, in order
@@ -278,9 +293,7 @@ class _Pool:
 
     def _start_worker(self) -> None:
         ours, theirs = self.ctx.Pipe()
-        proc = self.ctx.Process(
-            target=_worker_main, args=(self.fn, theirs, os.getpid()), daemon=True
-        )
+        proc = self.ctx.Process(target=_worker_main, args=(theirs, os.getpid()), daemon=True)
         proc.start()
         theirs.close()
         self.workers.append(_Worker(proc, ours))
@@ -290,27 +303,31 @@ class _Pool:
         self.pending.append(self.next_id)
         self.next_id += 1
 
-    def _dispatch(self, tasks: Sequence[Any]) -> None:
+    def _dispatch(self, fn: Callable[[Any], Any], tasks: Sequence[Any]) -> None:
         for worker in self.workers:
             if worker.attempt is None and self.pending:
                 attempt_id = self.pending.pop(0)
-                worker.conn.send((attempt_id, tasks[self.attempts[attempt_id][0]]))
+                worker.conn.send((attempt_id, fn, tasks[self.attempts[attempt_id][0]]))
                 worker.attempt = attempt_id
 
-    def run(self, tasks, labels, retries, desc, progress) -> list[Any]:  # type: ignore[no-untyped-def]
+    def run(self, fn, tasks, labels, retries, desc, progress) -> list[Any]:  # type: ignore[no-untyped-def]
+        """Every task to an idle worker; the results (or failures) in task order."""
         from multiprocessing.connection import wait
 
         from tqdm.auto import tqdm
 
         results: dict[int, Any] = {}
+        self.attempts.clear()
+        self.pending.clear()
         bar = tqdm(total=len(tasks), desc=desc, disable=not progress)
         try:
-            for _ in range(self.size):
+            self._reap(labels, results, bar)  # a worker that died since the last map
+            while len(self.workers) < self.size:
                 self._start_worker()
             for i in range(len(tasks)):
                 self._submit(i, 1, 0)
             while len(results) < len(tasks):
-                self._dispatch(tasks)
+                self._dispatch(fn, tasks)
                 busy = {w.conn: w for w in self.workers if w.attempt is not None}
                 for conn in wait(list(busy), timeout=_POLL_SECONDS):
                     worker = busy[conn]
@@ -329,13 +346,8 @@ class _Pool:
                         results[index] = TaskFailure(index, labels[index], rest[0], rest[1], tries)
                     bar.update(1)
                 self._reap(labels, results, bar)
-            for worker in self.workers:
-                worker.conn.send(None)
-            for worker in self.workers:
-                worker.proc.join(timeout=10)
         finally:
             bar.close()
-            self._stop()
         return [results[i] for i in range(len(tasks))]
 
     def _reap(self, labels, results, bar) -> None:  # type: ignore[no-untyped-def]
@@ -364,8 +376,15 @@ class _Pool:
                     self.next_id += 1
             self._start_worker()
 
-    def _stop(self) -> None:
-        """Terminate the workers still running (each unwinds and removes its partial files)."""
+    def stop(self) -> None:
+        """End every worker: idle ones at once; busy ones terminated (they unwind)."""
+        for worker in self.workers:
+            if worker.attempt is None and worker.proc.exitcode is None:
+                with contextlib.suppress(OSError):
+                    worker.conn.send(None)
+        for worker in self.workers:
+            if worker.attempt is None:
+                worker.proc.join(timeout=2)
         for worker in self.workers:
             if worker.proc.exitcode is None:
                 worker.proc.terminate()
@@ -376,6 +395,7 @@ class _Pool:
                 worker.proc.kill()
                 worker.proc.join()
             worker.conn.close()
+        self.workers.clear()
 
 
 # -------------------------------------------------------------------------------- dask
@@ -461,6 +481,11 @@ class DaskExecutor:
         self.scheduler = scheduler
         self._cluster = None
         if scheduler == "local":
+            import dask
+
+            # the workers' statistical profiler samples the task threads 100 times a second:
+            # a cost of its own on a small machine, for a dashboard nobody opens here
+            dask.config.set({"distributed.worker.profile.enabled": False})
             n = os.cpu_count() or 1 if workers is None else workers
             self._cluster = LocalCluster(
                 n_workers=n,

@@ -197,15 +197,20 @@ def run_pool(
                 name,
             )
         )
+    own = executor is None
     if executor is None:
         executor = LocalExecutor(max(1, min(cfg.workers, os.cpu_count() or 1)))
-    results = executor.map(
-        train_task,
-        tasks,
-        labels=[t.name for t in tasks],
-        desc="training runs",
-        progress=progress,
-    )
+    try:
+        results = executor.map(
+            train_task,
+            tasks,
+            labels=[t.name for t in tasks],
+            desc="training runs",
+            progress=progress,
+        )
+    finally:
+        if own:
+            executor.close()
     raise_failures(results, "training runs")
     return [t.name for t in tasks]
 
@@ -250,5 +255,6 @@ def parallel_map(
     from sfdqn.executors import LocalExecutor, raise_failures
 
     workers = max(1, min(workers, os.cpu_count() or 1))
-    results = LocalExecutor(workers).map(fn, list(tasks), desc=desc, progress=progress)
+    with LocalExecutor(workers) as executor:
+        results = executor.map(fn, list(tasks), desc=desc, progress=progress)
     return raise_failures(results, desc)
