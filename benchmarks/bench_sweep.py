@@ -11,8 +11,8 @@ reference measured in the same run, ``local`` with the same number of workers:
 
 It also times Dask's overhead per task (``--tasks`` empty tasks on the same cluster and on 2
 local processes, both warm) and the compute speed inside a worker (8 tasks of 1 s of small
-NumPy steps: the steps each executor's workers get done). The tables of every executor must be byte-identical; the benchmark checks
-it.
+NumPy steps: the steps each executor's workers get done). The tables of every executor must
+be byte-identical; the benchmark checks it.
 
 Usage::
 
@@ -39,8 +39,10 @@ def nothing(x: int) -> int:
 
 
 def busy(seconds: float) -> int:
-    """About ``seconds`` of one core in small NumPy steps from Python (like a training loop);
-    returns the steps done: the worker's throughput."""
+    """About ``seconds`` of one core in small NumPy steps from Python; returns the steps done.
+
+    Like a training loop's mix of Python and small array operations: the worker's throughput.
+    """
     import numpy as np
 
     x, t0, steps = np.ones(256), time.perf_counter(), 0
