@@ -49,4 +49,3 @@ def pid(_):
     """The worker's process id."""
     time.sleep(0.2)
     return os.getpid()
-

@@ -246,8 +246,21 @@ def _watch_parent(parent: int) -> None:
             return
 
 
+def _thread_lock_for_progress_bars() -> None:
+    """Give tqdm a thread lock in this worker instead of the process lock it would create.
+
+    tqdm's default lock is a ``multiprocessing`` semaphore, registered with the resource tracker
+    the workers share with the main process: a worker that must be killed would leave it behind,
+    and the tracker warns at exit. Bars in a worker need no lock across processes.
+    """
+    from tqdm import tqdm
+
+    tqdm.set_lock(threading.RLock())
+
+
 def _worker_main(conn: Any, parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _thread_lock_for_progress_bars()
     signal.signal(signal.SIGTERM, _raise_exit)
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     while True:
@@ -430,6 +443,7 @@ def _dask_task(fn: Callable[[Any], Any], task: Any) -> Any:
     """
     from distributed import get_worker
 
+    _thread_lock_for_progress_bars()
     try:
         worker = get_worker()
         key = worker.get_current_task()
@@ -444,6 +458,17 @@ def _dask_task(fn: Callable[[Any], Any], task: Any) -> Any:
         return fn(task)
     finally:
         done.set()
+
+
+def dask_setup(worker: Any) -> None:
+    """Dask preload of the ``LocalCluster``'s workers: leave Ctrl-C to the client.
+
+    A terminal sends SIGINT to its whole foreground process group, the cluster's worker
+    processes included; each would die with a traceback of its own while the client closes the
+    cluster in order. Called by Dask in each worker process (``preload=["sfdqn.executors"]``).
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class DaskExecutor:
@@ -493,6 +518,7 @@ class DaskExecutor:
                 processes=True,
                 dashboard_address=None,
                 silence_logs=logging.CRITICAL,  # a failed task is reported by map()
+                preload=["sfdqn.executors"],  # dask_setup: the workers ignore Ctrl-C
             )
             self._client = Client(self._cluster)
         else:

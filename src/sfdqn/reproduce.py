@@ -20,26 +20,10 @@ from sfdqn.dqn import DQNConfig
 from sfdqn.env import EnvConfig
 from sfdqn.evaluate import ClosedLoopConfig
 from sfdqn.executors import Executor
-from sfdqn.experiments.ablations import (
-    ablation_runs,
-    alternative_specs,
-    input_scaling_ablation,
-    network_ablation,
-    network_specs,
-    offline_alternatives,
-    scaling_specs,
-    threshold_delta_ablation,
-)
+from sfdqn.experiments import ablations as ab
+from sfdqn.experiments import learning_curves as lc
 from sfdqn.experiments.background import background_shift_study
 from sfdqn.experiments.closed_loop import closed_loop_study
-from sfdqn.experiments.learning_curves import (
-    class_shares,
-    curve_specs,
-    curve_summary,
-    learning_curves,
-    other_update,
-    reference_precisions,
-)
 from sfdqn.experiments.pool import Job, run_pool
 from sfdqn.experiments.speed_limit import speed_limit_study
 from sfdqn.experiments.store import (
@@ -80,8 +64,8 @@ class ReproduceConfig:
         dqn: Algorithm 2's schedule (Sec. IV-C: M = 20,000, T = 10, C = 500, E = 100).
         models: The Q-networks of Fig. 5 to train.
         seeds: Training seeds of the learning curves (every model unless ``model_seeds`` says
-            fewer). Not the paper's: it shows one run per model. Assumption: 10, enough for a
-            95 % bootstrap interval over seeds of the final precision a few points wide.
+            fewer). Not the paper's: it shows one run per model. Assumption: 10, enough for
+            a 95 % bootstrap interval over seeds of the final precision a few points wide.
         model_seeds: Models trained with fewer seeds than ``seeds``: (model, n) takes the first
             n. Assumption: 5 for the 10-conv model, whose runs cost about 4x the 2-conv ones.
         data_seed: Seed of the dataset collection and the split.
@@ -201,11 +185,9 @@ def reproduce(
 ) -> dict[str, Any]:
     """Run (or reuse) every stage and write ``results.json``, the store locked meanwhile.
 
-    A second run on the same store waits for the first (:meth:`Store.lock`), then reuses.
-    The training runs go to ``executor`` (default: ``cfg.workers`` local processes,
-    :mod:`sfdqn.executors`); the results do not depend on it. On Ctrl-C every worker stops, the
-    temporary files of unfinished writes are removed (:meth:`Store.remove_partial_files`) and
-    ``KeyboardInterrupt`` is raised again: a second call resumes from what is complete.
+    A second run on the same store waits for the first (:meth:`Store.lock`), then reuses. The
+    training runs go to ``executor`` (default: ``cfg.workers`` local processes); the results do
+    not depend on it. On Ctrl-C the workers stop, partial files go, and a rerun resumes.
     """
     store = Store.for_preset(cfg.preset) if store is None else store
     with store.lock():
@@ -216,9 +198,7 @@ def reproduce(
             raise
 
 
-def _stages(
-    cfg: ReproduceConfig, store: Store, progress: bool, executor: Executor | None
-) -> dict[str, Any]:
+def _stages(cfg: ReproduceConfig, store: Store, progress: bool, executor: Any) -> dict[str, Any]:
     started = time.perf_counter()
     timings: dict[str, float] = {}
 
@@ -231,30 +211,30 @@ def _stages(
     # chapter 4: the dataset of Algorithm 1 and its split; chapter 8's datasets
     ds = timed("dataset", lambda: get_dataset(cfg, store, progress=progress))
     train_ds, test_ds = get_split(cfg, ds)
-    first, other = other_update(cfg)  # the other update reading: first model, ablation seeds
-    ablations = timed("ablation datasets", lambda: ablation_runs(cfg, store, progress=progress))
+    first, other = lc.other_update(cfg)  # the other update reading: first model, ablation seeds
+    ablations = timed("ablation datasets", lambda: ab.ablation_runs(cfg, store, progress=progress))
 
     # every training run of every chapter in one pool, longest first: the cores stay busy
-    specs = curve_specs(cfg) + curve_specs(first, other)
-    specs += [spec for runs in alternative_specs(cfg).values() for spec in runs]
-    specs += [*network_specs(cfg), *scaling_specs(cfg)]
+    specs = lc.curve_specs(cfg) + lc.curve_specs(first, other)
+    specs += [spec for runs in ab.alternative_specs(cfg).values() for spec in runs]
+    specs += [*ab.network_specs(cfg), *ab.scaling_specs(cfg)]
     specs = list({name: (d, s, name) for d, s, name in specs}.values())  # each run once
     jobs: list[Job] = [("dataset", train_ds, test_ds, d, s, n) for d, s, n in specs]
     jobs += [
         (name, tr, te, *spec) for _, name, _, tr, te, runs in ablations.values() for spec in runs
     ]
-    timed(
-        "training runs",
-        lambda: run_pool(cfg, store, jobs, progress=progress, executor=executor),
-    )
+    timed("training runs", lambda: run_pool(cfg, store, jobs, progress=progress, executor=executor))
 
     # chapter 6: the learning curves in both update modes
     curves = timed(
-        "learning curves", lambda: learning_curves(cfg, store, train_ds, test_ds, progress=progress)
+        "learning curves",
+        lambda: lc.learning_curves(cfg, store, train_ds, test_ds, progress=progress),
     )
     modes = timed(
         "update modes",
-        lambda: learning_curves(first, store, train_ds, test_ds, update=other, progress=progress),
+        lambda: lc.learning_curves(
+            first, store, train_ds, test_ds, update=other, progress=progress
+        ),
     )
 
     # chapter 7: every seed's policy in the closed loop; the speed limit with the first seed
@@ -270,20 +250,20 @@ def _stages(
     # chapter 8: the ablations and the discussion's stale background
     ablation = timed(
         "ablations",
-        lambda: threshold_delta_ablation(cfg, store, runs=ablations, progress=progress),
+        lambda: ab.threshold_delta_ablation(cfg, store, runs=ablations, progress=progress),
     )
     alternatives = timed(
         "offline alternatives",
-        lambda: offline_alternatives(cfg, store, train_ds, test_ds, progress=progress),
+        lambda: ab.offline_alternatives(cfg, store, train_ds, test_ds, progress=progress),
     )
     networks = timed(
         "network ablation",
-        lambda: network_ablation(cfg, store, train_ds, test_ds, progress=progress),
+        lambda: ab.network_ablation(cfg, store, train_ds, test_ds, progress=progress),
     )
     standardised = curves[cfg.models[0]][: cfg.ablation_seeds]  # beside the raw-input runs
     scaling = timed(
         "input scaling",
-        lambda: input_scaling_ablation(
+        lambda: ab.input_scaling_ablation(
             cfg, store, train_ds, test_ds, standardised, progress=progress
         ),
     )
@@ -299,17 +279,17 @@ def _stages(
     val = validation_split(cfg, train_ds)[1]  # D_val, on which every run chose its best
     results = {
         "preset": cfg.preset,
-        "references": reference_precisions(test_ds),
-        "test_class_shares": class_shares(test_ds),
+        "references": lc.reference_precisions(test_ds),
+        "test_class_shares": lc.class_shares(test_ds),
         "dataset": {**dataset_summary(ds, train_ds, test_ds), "val_units": val.num_units},
-        "learning_curves": {m: curve_summary(r) for m, r in curves.items()},
-        "update_modes": {f"{m} {other}": curve_summary(r) for m, r in modes.items()},
+        "learning_curves": {m: lc.curve_summary(r) for m, r in curves.items()},
+        "update_modes": {f"{m} {other}": lc.curve_summary(r) for m, r in modes.items()},
         "closed_loop": closed,
         "speed_limit": speed,
         "ablations": ablation,
         "network_ablation": networks,
         "input_scaling": scaling,
-        "offline_alternatives": {k: curve_summary(v) for k, v in alternatives.items()},
+        "offline_alternatives": {k: lc.curve_summary(v) for k, v in alternatives.items()},
         "background": background,
         "timings": timings,
         "total_seconds": time.perf_counter() - started,

@@ -1,0 +1,114 @@
+"""Ctrl-C on a running smoke reproduce and smoke sweep: status 130 in seconds, one line, no
+partial file, and a rerun that completes with the results of an uninterrupted run."""
+
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from sfdqn.executors import LocalExecutor
+from sfdqn.experiments.store import Store
+from sfdqn.experiments.sweep import run_sweep
+from sfdqn.reproduce import ReproduceConfig, reproduce
+
+pytestmark = pytest.mark.slow
+
+# long enough (a few seconds a run) to be caught in the middle
+SPEC = """preset = "smoke"
+seeds = [0, 1]
+[grid]
+"dqn.gamma" = [0.0, 0.9]
+"dqn.num_steps" = [300]
+"dqn.network.model" = ["deep"]
+"""
+
+
+def hashes(root: Path, pattern: str) -> dict[str, str]:
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob(pattern))
+    }
+
+
+def start(args, data_dir: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "sfdqn.cli", *args, "--quiet"],
+        env={**os.environ, "SFDQN_DATA_DIR": str(data_dir)},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal's foreground job
+    )
+
+
+def interrupt_when(proc: subprocess.Popen, ready, timeout: float = 180.0) -> tuple[str, float]:
+    """Send SIGINT to the group (a terminal's Ctrl-C) once ``ready()``; its stderr, seconds."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "never got there"
+        time.sleep(0.05)
+    sent = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    return err, time.monotonic() - sent
+
+
+def check_stopped(proc, err: str, seconds: float, command: str, root: Path) -> None:
+    assert proc.returncode == 130, err
+    assert seconds < 15, seconds
+    assert "Traceback" not in err, err
+    assert err.strip().splitlines()[-1] == (
+        f"sfdqn {command}: interrupted; run the same command again to resume "
+        "(finished work is kept)"
+    )
+    assert not list(root.rglob(".*.tmp"))  # no half-written file
+
+
+@pytest.fixture(scope="module")
+def reference_reproduce(tmp_path_factory):
+    root = tmp_path_factory.mktemp("reference")
+    reproduce(ReproduceConfig.smoke(), Store.for_preset("smoke", root), progress=False)
+    return root
+
+
+def test_ctrl_c_on_reproduce_and_the_rerun(reference_reproduce, tmp_path):
+    proc = start(["reproduce", "--preset", "smoke"], tmp_path)
+    train = tmp_path / "smoke" / "train"
+    err, seconds = interrupt_when(proc, lambda: train.is_dir() and any(train.glob("*.npz")))
+    check_stopped(proc, err, seconds, "reproduce", tmp_path)
+    assert not (tmp_path / "smoke" / "results.json").exists()
+    rerun = start(["reproduce", "--preset", "smoke"], tmp_path)
+    _, err = rerun.communicate(timeout=300)
+    assert rerun.returncode == 0, err
+    assert hashes(tmp_path, "*.pt") == hashes(reference_reproduce, "*.pt")
+
+
+@pytest.fixture(scope="module")
+def reference_sweep(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    spec = root / "interrupt.toml"
+    spec.write_text(SPEC)
+    result = run_sweep(spec, data_dir=root, executor=LocalExecutor(2), progress=False)
+    return spec, root, result.table_path.read_bytes()
+
+
+@pytest.mark.parametrize(
+    "executor", [["--executor", "local", "--workers", "2"], ["--executor", "dask"]]
+)
+def test_ctrl_c_on_a_sweep_and_the_rerun(reference_sweep, executor, tmp_path):
+    spec, root, table = reference_sweep
+    runs = tmp_path / "smoke" / "sweep" / "runs"
+    proc = start(["sweep", str(spec), *executor], tmp_path)
+    err, seconds = interrupt_when(proc, lambda: runs.is_dir() and any(runs.glob("*.ckpt.pt")))
+    check_stopped(proc, err, seconds, "sweep", tmp_path)
+    rerun = start(["sweep", str(spec), *executor], tmp_path)
+    _, err = rerun.communicate(timeout=300)
+    assert rerun.returncode == 0, err
+    assert (tmp_path / "smoke" / "sweep" / "interrupt.csv").read_bytes() == table
+    assert hashes(tmp_path, "runs/*.pt") == hashes(root, "runs/*.pt")
