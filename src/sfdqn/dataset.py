@@ -378,7 +378,11 @@ class OfflineDataset:
         The fingerprint of the data (training runs are keyed by it); the file's checksum adds
         the meta (see the module docstring).
         """
-        return _checksum(self.arrays())
+        found = self.__dict__.get("_checksum")  # the arrays are read-only: computed once
+        if found is None:
+            found = _checksum(self.arrays())
+            object.__setattr__(self, "_checksum", found)
+        return found
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the dataset to one ``.npz`` file, atomically (temporary file + rename).

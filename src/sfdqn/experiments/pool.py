@@ -97,7 +97,8 @@ class TrainTask:
     D_train and D_test are carried along, so a worker that sees other data refuses to train.
     The datasets travel by path rather than inside each task (tens of MB, a copy per task) or
     scattered from the client (its memory, and an upload to every worker): every worker must see
-    the results folder anyway, to write its run there.
+    the results folder anyway, to write its run there. A split that is not the one of a file in
+    the store (a caller's own datasets) travels inside the task, as ``data``.
     """
 
     cfg: ReproduceConfig
@@ -108,6 +109,7 @@ class TrainTask:
     dqn: DQNConfig
     seed: int
     name: str
+    data: tuple[OfflineDataset, OfflineDataset] | None = None
 
 
 _SPLITS: dict[tuple[str, str, str], tuple[OfflineDataset, OfflineDataset]] = {}
@@ -121,6 +123,8 @@ def _split_of(task: TrainTask) -> tuple[OfflineDataset, OfflineDataset]:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.experiments.store import get_split
 
+    if task.data is not None:
+        return task.data
     path = str(Path(task.store_root) / f"{task.dataset}.npz")
     key = (path, task.train_checksum, task.test_checksum)
     if key not in _SPLITS:
@@ -137,11 +141,30 @@ def _split_of(task: TrainTask) -> tuple[OfflineDataset, OfflineDataset]:
 
 
 def remember_split(
-    store: Store, dataset: str, train_ds: OfflineDataset, test_ds: OfflineDataset
-) -> None:
-    """Give this process's tasks the split the caller holds (no second read of the file)."""
-    path = str(store.path(f"{dataset}.npz"))
-    _SPLITS[(path, train_ds.checksum(), test_ds.checksum())] = (train_ds, test_ds)
+    cfg: ReproduceConfig,
+    store: Store,
+    dataset: str,
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+) -> bool:
+    """Give this process's tasks the split the caller holds (no second read of the file).
+
+    Returns whether the store's file ``dataset`` splits into it (then workers may read it).
+    """
+    from sfdqn.dataset import OfflineDataset
+    from sfdqn.experiments.store import get_split
+
+    path = store.path(f"{dataset}.npz")
+    key = (str(path), train_ds.checksum(), test_ds.checksum())
+    if key not in _SPLITS:
+        try:
+            split = get_split(cfg, OfflineDataset.load(path))
+        except (FileNotFoundError, ValueError):
+            return False
+        if (split[0].checksum(), split[1].checksum()) != key[1:]:
+            return False
+        _SPLITS[key] = (train_ds, test_ds)
+    return True
 
 
 def train_task(task: TrainTask) -> str:
@@ -184,19 +207,10 @@ def run_pool(
     missing.sort(key=lambda job: -run_cost(job[3], np.unique(job[2].obs_index).size))
     tasks = []
     for dataset, train_ds, test_ds, dqn, seed, name in missing:
-        remember_split(store, dataset, train_ds, test_ds)
-        tasks.append(
-            TrainTask(
-                cfg,
-                str(store.root),
-                dataset,
-                train_ds.checksum(),
-                test_ds.checksum(),
-                dqn,
-                seed,
-                name,
-            )
-        )
+        stored = remember_split(cfg, store, dataset, train_ds, test_ds)
+        sums = train_ds.checksum(), test_ds.checksum()
+        data = None if stored else (train_ds, test_ds)  # not a file's: inside the task
+        tasks.append(TrainTask(cfg, str(store.root), dataset, *sums, dqn, seed, name, data))
     own = executor is None
     if executor is None:
         executor = LocalExecutor(max(1, min(cfg.workers, os.cpu_count() or 1)))
