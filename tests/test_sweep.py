@@ -94,6 +94,17 @@ def test_grid_is_crossed_and_points_listed(tmp_path):
     assert spec.varying == ["dqn.gamma", "dqn.lr"]
 
 
+def test_the_command_lines_spelling_works_too(tmp_path):
+    path = spec_file(
+        tmp_path,
+        'preset = "smoke"\nseeds = [0]\n[grid]\n"network.model" = ["deep"]\n'
+        '"dqn.eval-every" = [20]\n',
+    )
+    (cfg,) = load_spec(path).configs
+    assert cfg.dqn.network.model == "deep"
+    assert cfg.dqn.eval_every == 20
+
+
 def test_set_field_and_field_paths():
     base = ReproduceConfig.smoke()
     cfg = set_field(base, "env.arm.delta", 0.002)

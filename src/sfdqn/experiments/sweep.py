@@ -13,7 +13,9 @@ crossed) or an explicit list of points. For example::
 
 or, instead of ``[grid]``, any number of ``[[points]]`` tables (``"dqn.gamma" = 0.5``). Fields
 are dotted paths into :class:`~sfdqn.reproduce.ReproduceConfig` under ``dataset``, ``env``,
-``dqn`` and ``runtime``, and ``data_seed``: what a training run and its dataset depend on.
+``dqn`` and ``runtime``, and ``data_seed``: what a training run and its dataset depend on. The
+command line's spelling works too (``network.model`` for ``dqn.network.model``, dashes for
+underscores).
 
 The whole spec is checked before anything runs: an unknown key or field, a value of the wrong
 type, a value the config refuses (its own message), an empty grid or duplicate points give one
@@ -306,7 +308,8 @@ def load_spec(path: str | Path) -> SweepSpec:
     configs = []
     for i, point in enumerate(points):
         cfg = base
-        for field, value in point.items():
+        for written, value in point.items():
+            field = _config_path(written)
             root = field.split(".")[0]
             if root not in SWEEP_ROOTS:
                 raise fail(
@@ -318,7 +321,7 @@ def load_spec(path: str | Path) -> SweepSpec:
             except SweepSpecError as exc:
                 raise fail(f"point {i}: {exc}") from None
             except (TypeError, ValueError) as exc:
-                raise fail(f"point {i}: {field} = {value!r}: {exc}") from None
+                raise fail(f"point {i}: {written} = {value!r}: {exc}") from None
         configs.append(cfg)
     keys = [_point_key(cfg) for cfg in configs]
     if len(set(keys)) != len(keys):
@@ -327,6 +330,15 @@ def load_spec(path: str | Path) -> SweepSpec:
             f"point {first} repeats point {keys.index(keys[first])}: every point must differ"
         )
     return SweepSpec(path, name, preset, tuple(seeds), tuple(points), tuple(configs))
+
+
+def _config_path(field: str) -> str:
+    """A field as the command line writes it, as a config path: ``network.hidden-units``.
+
+    Dashes become underscores and ``network`` is ``dqn.network``: ``dqn.network.hidden_units``.
+    """
+    field = field.replace("-", "_")
+    return f"dqn.{field}" if field.startswith("network.") else field
 
 
 def _point_key(cfg: ReproduceConfig) -> str:
