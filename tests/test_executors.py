@@ -200,3 +200,46 @@ def test_no_worker_writes_after_its_parent_is_killed(kind, tmp_path):
     for pid in (int(p.read_text()) for p in pids):
         assert not _alive(pid)
     assert not list(tmp_path.glob("result-*"))
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_a_remote_workers_run_stops_when_its_client_is_killed(tmp_path):
+    """``dask scheduler`` and ``dask worker`` as the docs start them; the client is SIGKILLed."""
+    bin_dir = Path(sys.executable).parent
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    env = {**os.environ, "PYTHONPATH": str(TESTS)}  # the tasks' module, as on a real cluster
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
+    port = address.rsplit(":", 1)[1]
+    scheduler = subprocess.Popen(
+        [bin_dir / "dask", "scheduler", "--host", "127.0.0.1", "--port", port, "--no-dashboard"],
+        **quiet,
+    )
+    worker = subprocess.Popen(
+        [bin_dir / "dask", "worker", address, "--nworkers", "1", "--nthreads", "1"], **quiet
+    )
+    try:
+        proc = _script(
+            f"""
+            ex = DaskExecutor({address!r})
+            ex.map(tasks.slow_write, [({str(tmp_path)!r}, 0, 5)], progress=False)
+            """,
+            tmp_path,
+        )
+        _wait_for([tmp_path / "pid-0"])
+        proc.kill()
+        proc.communicate(timeout=30)
+        time.sleep(8)  # longer than the task would have taken
+        assert not list(tmp_path.glob("result-*"))  # stopped before it wrote
+        assert _alive(int((tmp_path / "pid-0").read_text()))  # the worker lives on
+    finally:
+        for p in (worker, scheduler):
+            p.terminate()
+            p.wait(timeout=30)
