@@ -1,0 +1,254 @@
+"""A tabular learner on the same data: fitted Q iteration over ContactRate bins. Chapter 8.
+
+SFDQN learns Q(s, a) of Eq. 5 from the image and the joints with a network. Whether its gap to
+the paper's precision comes from the network (the representation) or from Eq. 2 and the data
+(the objective) is a question a table can answer: here the state is only its ContactRate, in
+bins of :attr:`TabularConfig.bin_width`, and Q is a 9-column table.
+
+Two tables, both iterated to their fixed point (value iteration on an empirical model):
+
+* :func:`fitted_q_iteration` learns from D_train's logged units ``<s, a, r, s'>`` only, as
+  Algorithm 2 does: ``Q(b, a) <- mean over the units of (b, a) of r + gamma max_a' Q(b', a')``
+  (``0`` after a terminal unit). Pairs the data never took stay NaN and are never chosen.
+* :func:`probe_q_iteration` learns from the simulator's probes: every state's ContactRate after
+  each of the 9 actions (the ground truth of chapter 6), so every pair is seen. The reward is
+  Eq. 2 of the probed ContactRate. It is the Eq. 2-optimal policy under the ContactRate
+  abstraction with one-step probes as the model: an estimate of what a perfect learner of
+  Eq. 2 could reach, not a simulator rollout of each exact state.
+
+Either table's greedy policy is scored on D_test like a network (:func:`score_table`): paper
+precision, true precision and the precision per band class.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from sfdqn.config import check_ints, check_reals
+
+if TYPE_CHECKING:
+    from sfdqn.config import RewardConfig
+    from sfdqn.dataset import OfflineDataset
+
+__all__ = [
+    "QTable",
+    "TabularConfig",
+    "fitted_q_iteration",
+    "probe_q_iteration",
+    "q_iteration",
+    "score_table",
+]
+
+
+@dataclass(frozen=True)
+class TabularConfig:
+    """The tabular learner's settings.
+
+    Attributes:
+        bin_width: Width of a ContactRate bin. Assumption: 2, a quarter of the ~8.5 that one
+            action moves ContactRate at the companion's delta, so one step crosses bins.
+        gamma: Discount of Eq. 5. Sec. IV-C: 0.9, as the networks'.
+        max_iterations: Value-iteration sweeps at most. Assumption: 2,000; gamma^2000 is 0.
+        tolerance: Stop when no entry moves more than this. Assumption: 1e-9.
+    """
+
+    bin_width: float = 2.0
+    gamma: float = 0.9
+    max_iterations: int = 2_000
+    tolerance: float = 1e-9
+
+    def __post_init__(self) -> None:
+        check_reals(self, "bin_width", low=0.0, low_open=True)
+        check_reals(self, "gamma", low=0.0, high=1.0, high_open=True)
+        check_ints(self, "max_iterations", low=1)
+        check_reals(self, "tolerance", low=0.0, low_open=True)
+
+
+@dataclass(frozen=True)
+class QTable:
+    """Q over ContactRate bins x actions, NaN where the data hold no unit of the pair.
+
+    Attributes:
+        q: (bins, actions) values.
+        bin_width: Width of a bin; bin ``b`` holds ContactRates in ``[b w, (b + 1) w)``.
+        iterations: Value-iteration sweeps done.
+        converged: Whether the last sweep moved no entry more than the tolerance.
+    """
+
+    q: NDArray[np.float64]
+    bin_width: float
+    iterations: int
+    converged: bool
+
+    def bins(self, contact_rates: ArrayLike) -> NDArray[np.int64]:
+        """The bin of each ContactRate (the last bin holds every larger one)."""
+        rates = np.asarray(contact_rates, dtype=np.float64)
+        return np.clip(np.floor(rates / self.bin_width), 0, len(self.q) - 1).astype(np.int64)
+
+    def greedy(self, contact_rates: ArrayLike) -> NDArray[np.int64]:
+        """argmax_a Q(bin(cr), a) per state, over the actions the table knows in that bin.
+
+        A bin with no known action takes the nearest bin that has one (ties: the lower bin);
+        ties between actions take the lowest index, as ``argmax`` does.
+        """
+        known = ~np.isnan(self.q).all(axis=1)
+        if not known.any():
+            raise ValueError("the Q-table is empty: no unit was seen")
+        where = np.flatnonzero(known)
+        b = self.bins(contact_rates)
+        nearest = where[np.abs(where[None, :] - b[:, None]).argmin(axis=1)]
+        filled = np.where(np.isnan(self.q), -np.inf, self.q)
+        return filled[nearest].argmax(axis=1)
+
+
+def q_iteration(
+    bins: ArrayLike,
+    actions: ArrayLike,
+    rewards: ArrayLike,
+    next_bins: ArrayLike,
+    terminal: ArrayLike,
+    num_bins: int,
+    num_actions: int,
+    cfg: TabularConfig | None = None,
+) -> tuple[NDArray[np.float64], int, bool]:
+    """Value iteration on the empirical model of transitions ``(b, a, r, b', done)``.
+
+    ``Q(b, a) = mean_{units of (b, a)} [r + gamma (1 - done) max_a' Q(b', a')]``, the max over
+    the pairs seen (a next bin with none seen counts 0). Returns ``(Q, sweeps, converged)``,
+    ``Q`` NaN where no unit has the pair.
+    """
+    cfg = TabularConfig() if cfg is None else cfg
+    b = np.asarray(bins, dtype=np.int64)
+    a = np.asarray(actions, dtype=np.int64)
+    r = np.asarray(rewards, dtype=np.float64)
+    nb = np.asarray(next_bins, dtype=np.int64)
+    cont = 1.0 - np.asarray(terminal, dtype=np.float64)
+    n = len(b)
+    if not (len(a) == len(r) == len(nb) == len(cont) == n) or n == 0:
+        raise ValueError("need the same, non-zero number of bins, actions, rewards, next bins")
+    if b.min() < 0 or nb.min() < 0 or max(b.max(), nb.max()) >= num_bins:
+        raise ValueError(f"bins must lie in [0, {num_bins})")
+    if a.min() < 0 or a.max() >= num_actions:
+        raise ValueError(f"actions must lie in [0, {num_actions})")
+    cell = b * num_actions + a
+    counts = np.bincount(cell, minlength=num_bins * num_actions).astype(np.float64)
+    seen = (counts > 0).reshape(num_bins, num_actions)
+    mean_reward = np.bincount(cell, r, minlength=counts.size) / np.maximum(counts, 1)
+    q = np.zeros((num_bins, num_actions))
+    sweeps, converged = 0, False
+    for sweeps in range(1, cfg.max_iterations + 1):  # noqa: B007 - the count is returned
+        v = np.where(seen, q, -np.inf).max(axis=1)
+        v[~seen.any(axis=1)] = 0.0
+        future = np.bincount(cell, cont * v[nb], minlength=counts.size) / np.maximum(counts, 1)
+        new = (mean_reward + cfg.gamma * future).reshape(num_bins, num_actions)
+        new[~seen] = 0.0
+        change = float(np.max(np.abs(new - q)))
+        q = new
+        if change <= cfg.tolerance:
+            converged = True
+            break
+    return np.where(seen, q, np.nan), sweeps, converged
+
+
+def _num_bins(width: float, *rates: NDArray[np.float64]) -> int:
+    top = max(float(np.nanmax(r)) for r in rates if r.size)
+    return int(np.floor(top / width)) + 1
+
+
+def fitted_q_iteration(
+    train_ds: OfflineDataset,
+    cfg: TabularConfig | None = None,
+    reward_cfg: RewardConfig | None = None,
+) -> QTable:
+    """Fitted Q iteration on D_train's logged units, states binned by ContactRate.
+
+    The reward of each unit is the dataset's (Eq. 2 at collection); ``reward_cfg`` is unused
+    here and accepted for symmetry with :func:`probe_q_iteration`.
+    """
+    from sfdqn.actions import NUM_ACTIONS
+
+    cfg = TabularConfig() if cfg is None else cfg
+    cr = train_ds.contact_rates.astype(np.float64)
+    now, then = cr[train_ds.obs_index], cr[train_ds.next_obs_index]
+    num_bins = _num_bins(cfg.bin_width, now, then)
+    table = QTable(np.zeros((num_bins, NUM_ACTIONS)), cfg.bin_width, 0, False)
+    q, sweeps, converged = q_iteration(
+        table.bins(now),
+        train_ds.action,
+        train_ds.reward,
+        table.bins(then),
+        train_ds.terminated,
+        num_bins,
+        NUM_ACTIONS,
+        cfg,
+    )
+    return QTable(q, cfg.bin_width, sweeps, converged)
+
+
+def probe_q_iteration(
+    ds: OfflineDataset, cfg: TabularConfig | None = None, reward_cfg: RewardConfig | None = None
+) -> QTable:
+    """Q-iteration on the probes: every state, every action, Eq. 2 of the probed ContactRate.
+
+    Uses each distinct state of ``ds`` (its frames of the units' states) with its 9 probed
+    next ContactRates (chapter 6's ground truth); a NaN probe is left out. No transition is
+    terminal (the probes do not say which would be unsafe).
+    """
+    from sfdqn.actions import NUM_ACTIONS
+    from sfdqn.reward import reward
+
+    cfg = TabularConfig() if cfg is None else cfg
+    frames = np.unique(ds.obs_index)
+    cr = ds.contact_rates[frames].astype(np.float64)
+    probes = ds.probe_contact_rates[frames].astype(np.float64)
+    ok = ~np.isnan(probes)
+    if not ok.any():
+        raise ValueError("the dataset has no probes: collect it with probes to use them")
+    state, action = np.nonzero(ok)
+    then = probes[state, action]
+    rewards = reward(then) if reward_cfg is None else reward(then, reward_cfg)
+    num_bins = _num_bins(cfg.bin_width, cr, then)
+    table = QTable(np.zeros((num_bins, NUM_ACTIONS)), cfg.bin_width, 0, False)
+    q, sweeps, converged = q_iteration(
+        table.bins(cr[state]),
+        action,
+        rewards,
+        table.bins(then),
+        np.zeros(len(state), dtype=bool),
+        num_bins,
+        NUM_ACTIONS,
+        cfg,
+    )
+    return QTable(q, cfg.bin_width, sweeps, converged)
+
+
+def score_table(
+    table: QTable, test_ds: OfflineDataset, reward_cfg: RewardConfig | None = None
+) -> dict[str, Any]:
+    """The table's greedy policy on D_test's distinct states, scored as a network is.
+
+    Returns ``precision`` (the paper's rule), ``true_precision`` (the probes), ``class_precision``
+    (below, in, above the band) and ``action_counts`` (9,).
+    """
+    from sfdqn.actions import NUM_ACTIONS, ActionSubsets
+    from sfdqn.config import RewardConfig
+    from sfdqn.dataset import true_good_actions
+    from sfdqn.metrics import band_class, class_precision, paper_good_actions, precision
+
+    reward_cfg = RewardConfig() if reward_cfg is None else reward_cfg
+    frames = np.unique(test_ds.obs_index)
+    cr = test_ds.contact_rates[frames].astype(np.float64)
+    actions = table.greedy(cr)
+    subsets = ActionSubsets(**test_ds.meta["action_subsets"])
+    paper = paper_good_actions(cr, subsets, reward_cfg)
+    true = true_good_actions(test_ds.probe_contact_rates[frames], cr, reward_cfg)
+    return {
+        "precision": precision(actions, paper),
+        "true_precision": precision(actions, true),
+        "class_precision": class_precision(actions, paper, band_class(cr, reward_cfg)).tolist(),
+        "action_counts": np.bincount(actions, minlength=NUM_ACTIONS).tolist(),
+    }
