@@ -136,3 +136,36 @@ def test_dataset_and_deviation_text():
     text = findings.deviation_findings(r)
     assert "best (chosen on D_val) 81 %, final 22 %" in text
     assert "on degenerate data (64 % of units without contact, 636 unsafe contacts)" in text
+
+
+def _tabular_results(fitted: float, seeds_final: list[float]) -> dict:
+    row = {"bin_width": 2.0, "true_precision": 0.98, "class_precision": [1.0, 0.67, 0.96]}
+    return {
+        "learning_curves": {"shallow": {"precision": [[x] * 10 for x in seeds_final]}},
+        "tabular": {
+            "gamma": 0.9,
+            "rows": [
+                {**row, "learner": "fitted Q iteration (the units)", "precision": fitted},
+                {**row, "learner": "Q iteration on the probes (every action)", "precision": 0.83},
+                {
+                    **row,
+                    "learner": "fitted Q iteration (the units)",
+                    "bin_width": 4.0,
+                    "precision": 0.1,
+                },
+            ],
+        },
+    }
+
+
+def test_tabular_reading_follows_the_numbers():
+    text = findings.deviation_findings(_tabular_results(0.82, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    assert "ends at 82 % paper precision (true 98 %)" in text
+    assert "from the probes (every action of every state) 83 %" in text
+    assert "the gap lies with the network" in text
+    assert "for 67 % of the states" in text
+    text = findings.deviation_findings(_tabular_results(0.50, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    assert "the table and the network do not clearly differ" in text
+    text = findings.deviation_findings(_tabular_results(0.30, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    assert "the network does better than a table" in text
+    assert findings._tabular_lines({"learning_curves": {}}) == []

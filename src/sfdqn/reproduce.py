@@ -34,15 +34,14 @@ from sfdqn.experiments.store import (
     get_split,
     validation_split,
 )
+from sfdqn.experiments.tabular import tabular_study
 from sfdqn.networks import MODEL_NAMES
 from sfdqn.runtime import RuntimeConfig
 
 __all__ = ["PRESETS", "ReproduceConfig", "reproduce"]
 
 PRESETS: tuple[str, ...] = ("companion", "paper", "smoke")
-"""``companion``: the book (the paper's protocol in the companion's world); ``paper``: the
-paper's values wherever it gives them, its action step of 0.2 rad included; ``smoke``: seconds,
-for tests."""
+"""``companion``: the book; ``paper``: the paper's values, delta 0.2 rad too; ``smoke``: tests."""
 
 
 @dataclass(frozen=True)
@@ -276,6 +275,7 @@ def _stages(cfg: ReproduceConfig, store: Store, progress: bool, executor: Any) -
         ),
     )
 
+    tabular = timed("tabular", lambda: tabular_study(cfg, train_ds, test_ds))
     val = validation_split(cfg, train_ds)[1]  # D_val, on which every run chose its best
     results = {
         "preset": cfg.preset,
@@ -291,6 +291,7 @@ def _stages(cfg: ReproduceConfig, store: Store, progress: bool, executor: Any) -
         "input_scaling": scaling,
         "offline_alternatives": {k: lc.curve_summary(v) for k, v in alternatives.items()},
         "background": background,
+        "tabular": tabular,
         "timings": timings,
         "total_seconds": time.perf_counter() - started,
     }

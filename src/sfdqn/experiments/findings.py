@@ -338,7 +338,50 @@ def deviation_findings(results: dict[str, Any]) -> str:
             + "; ".join(parts)
             + "."
         )
+    lines += _tabular_lines(results)
     return "\n".join(lines) if lines else "- No ablations in these results."
+
+
+_TABLE_WIDTH = 2.0  # the tabular learner's default bin width (TabularConfig.bin_width)
+_CLEAR_GAP = 0.05  # a difference of precision this large is read as a difference
+
+
+def _tabular_lines(results: dict[str, Any]) -> list[str]:
+    """Chapter 8's reading of the tabular learners beside the 2-conv network's final precision."""
+    tab = results.get("tabular")
+    curves = results.get("learning_curves", {})
+    if not tab or "shallow" not in curves:
+        return []
+    rows = {r["learner"]: r for r in tab["rows"] if r["bin_width"] == _TABLE_WIDTH}
+    fitted = next((r for n, r in rows.items() if n.startswith("fitted")), None)
+    probe = next((r for n, r in rows.items() if n.startswith("Q iteration")), None)
+    if fitted is None or probe is None:
+        return []
+    net = final_interval(curves["shallow"]["precision"], "tabular/shallow")
+    inside = fitted["class_precision"][1]
+    low, high = (net.low, net.high) if net.has_interval else (net.estimate, net.estimate)
+    if fitted["precision"] > high + _CLEAR_GAP:
+        reading = (
+            "the same data and Eq. 2 allow a far better paper precision than the network "
+            "reaches, so the gap lies with the network (its input or its training), not with "
+            "the objective or the data"
+        )
+    elif fitted["precision"] < low - _CLEAR_GAP:
+        reading = "the network does better than a table of ContactRate alone"
+    else:
+        reading = (
+            "the table and the network do not clearly differ (within 5 points of the network's "
+            "interval)"
+        )
+    return [
+        f"- A table of Q over ContactRate bins of {_TABLE_WIDTH:g} (fitted Q iteration on the "
+        f"networks' D_train units, gamma = {tab['gamma']:g}) ends at {_pct(fitted['precision'])} "
+        f"paper precision (true {_pct(fitted['true_precision'])}); from the probes (every "
+        f"action of every state) {_pct(probe['precision'])}; the 2-conv network's final "
+        f"precision is {_iv(net)}: {reading}. In the band the table picks a paper-good "
+        f"(\"unchanged\") action for {_pct(inside)} of the states: Eq. 2 pays the same for any "
+        "action that stays in the band."
+    ]
 
 
 # ------------------------------------------------------------------------------ intro

@@ -33,14 +33,17 @@ from sfdqn.config import check_ints, check_reals
 if TYPE_CHECKING:
     from sfdqn.config import RewardConfig
     from sfdqn.dataset import OfflineDataset
+    from sfdqn.reproduce import ReproduceConfig
 
 __all__ = [
+    "TABULAR_BIN_WIDTHS",
     "QTable",
     "TabularConfig",
     "fitted_q_iteration",
     "probe_q_iteration",
     "q_iteration",
     "score_table",
+    "tabular_study",
 ]
 
 
@@ -252,3 +255,36 @@ def score_table(
         "class_precision": class_precision(actions, paper, band_class(cr, reward_cfg)).tolist(),
         "action_counts": np.bincount(actions, minlength=NUM_ACTIONS).tolist(),
     }
+
+
+TABULAR_BIN_WIDTHS: tuple[float, ...] = (1.0, 2.0, 4.0)
+"""Bin widths of :func:`tabular_study`: the default (2) and one finer and one coarser, to show
+how much the answer depends on the discretisation."""
+
+
+def tabular_study(
+    cfg: ReproduceConfig, train_ds: OfflineDataset, test_ds: OfflineDataset
+) -> dict[str, Any]:
+    """Both tables on the networks' data, scored on D_test: chapter 8's "a table, not a network".
+
+    The tables fit on D_train less D_val (the units every network fits on; a table selects
+    nothing, so D_val is left out) with the preset's gamma and band, for each of
+    :data:`TABULAR_BIN_WIDTHS`. Returns ``{"gamma": ..., "rows": [...]}``, a row per learner and
+    width with :func:`score_table`'s numbers and the sweeps to convergence.
+    """
+    from sfdqn.experiments.store import validation_split
+
+    fit_ds, _ = validation_split(cfg, train_ds)
+    rows = []
+    for width in TABULAR_BIN_WIDTHS:
+        tab = TabularConfig(bin_width=width, gamma=cfg.dqn.gamma)
+        learners = {
+            "fitted Q iteration (the units)": fitted_q_iteration(fit_ds, tab),
+            "Q iteration on the probes (every action)": probe_q_iteration(
+                fit_ds, tab, cfg.env.reward
+            ),
+        }
+        for name, table in learners.items():
+            score = score_table(table, test_ds, cfg.env.reward)
+            rows.append({"learner": name, "bin_width": width, "sweeps": table.iterations, **score})
+    return {"gamma": cfg.dqn.gamma, "rows": rows}
