@@ -210,3 +210,13 @@ def test_a_failing_run_is_reported_and_the_others_complete(tmp_path, capfd):
 def test_read_sweep_before_it_ran(tmp_path):
     with pytest.raises(FileNotFoundError, match="run: sfdqn sweep"):
         read_sweep(SMOKE_2X2, data_dir=tmp_path)
+
+
+def test_the_conditions_map_spec_checks():
+    spec = load_spec(Path(__file__).parents[1] / "sweeps" / "conditions-map.toml")
+    assert spec.preset == "companion"
+    assert len(spec.seeds) >= 3
+    deltas = {c.env.arm.delta for c in spec.configs}
+    assert {0.0003, 0.0006, 0.001, 0.002, 0.0035, 0.2} <= deltas
+    assert {c.dqn.gamma for c in spec.configs} == {0.0, 0.5, 0.9, 0.99}
+    assert spec.varying == ["env.arm.delta", "dqn.gamma"]

@@ -379,7 +379,7 @@ def _tabular_lines(results: dict[str, Any]) -> list[str]:
         f"paper precision (true {_pct(fitted['true_precision'])}); from the probes (every "
         f"action of every state) {_pct(probe['precision'])}; the 2-conv network's final "
         f"precision is {_iv(net)}: {reading}. In the band the table picks a paper-good "
-        f"(\"unchanged\") action for {_pct(inside)} of the states: Eq. 2 pays the same for any "
+        f'("unchanged") action for {_pct(inside)} of the states: Eq. 2 pays the same for any '
         "action that stays in the band."
     ]
 

@@ -453,8 +453,9 @@ class SweepResult:
 
     Attributes:
         spec: The checked spec.
-        table: One row per point and seed: ``point``, the varying fields, ``seed``, the
-            :data:`METRICS`, ``run`` (its name in the store) and ``error`` (empty when it ran).
+        table: One row per point and seed: ``point``, the varying fields (the point's value, or
+            the base preset's where it sets none), ``seed``, the :data:`METRICS`, ``run`` (its name
+            in the store) and ``error`` (empty when it ran).
         table_path: Where the table was written.
         failures: The runs (and datasets) that failed after their retry.
         trained: Runs trained by this call (the others were reused).
@@ -559,7 +560,7 @@ def _run(spec: SweepSpec, store: Store, executor: Executor, progress: bool) -> S
     for i, seed, run in runs:
         result = out.get(run.name, failed_data.get(run.dataset))
         row: dict[str, Any] = {"point": i}
-        row |= {k: _cell(spec.points[i].get(k)) for k in spec.varying}
+        row |= {k: _cell(_value(spec.configs[i], k)) for k in spec.varying}
         row["seed"] = seed
         if isinstance(result, TaskFailure):
             row |= {m: float("nan") for m in METRICS} | {"run": run.name, "error": result.error}
@@ -578,9 +579,16 @@ def _run(spec: SweepSpec, store: Store, executor: Executor, progress: bool) -> S
     return SweepResult(spec, table, path, failures, trained)
 
 
+def _value(cfg: Any, field: str) -> Any:
+    """The value of ``field`` (as the spec writes it) in the config ``cfg``."""
+    for name in _config_path(field).split("."):
+        cfg = getattr(cfg, name)
+    return cfg
+
+
 def _cell(value: Any) -> Any:
     """A point's value as a table cell (lists as their JSON text)."""
-    return json.dumps(value) if isinstance(value, list | dict) else value
+    return json.dumps(value) if isinstance(value, list | tuple | dict) else value
 
 
 def _report(spec: SweepSpec, failure: TaskFailure, runs: list[tuple[int, int, _RunTask]]) -> None:
