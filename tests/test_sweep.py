@@ -165,6 +165,14 @@ def test_dask_local_cluster_gives_the_same_table_and_bytes(local_sweep, tmp_path
 
 
 @pytest.mark.slow
+def test_one_worker_in_this_process_gives_the_same_bytes(local_sweep, tmp_path):
+    root, result = local_sweep
+    serial = run_sweep(SMOKE_2X2, data_dir=tmp_path, executor=LocalExecutor(1), progress=False)
+    assert serial.table_path.read_bytes() == result.table_path.read_bytes()
+    assert tree_bytes(tmp_path, "*.pt") == tree_bytes(root, "*.pt")
+
+
+@pytest.mark.slow
 def test_rerun_reuses_and_resumes(local_sweep, tmp_path):
     root, result = local_sweep
     shutil.copytree(root, tmp_path / "copy")
