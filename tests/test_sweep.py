@@ -228,3 +228,30 @@ def test_the_conditions_map_spec_checks():
     assert {0.0003, 0.0006, 0.001, 0.002, 0.0035, 0.2} <= deltas
     assert {c.dqn.gamma for c in spec.configs} == {0.0, 0.5, 0.9, 0.99}
     assert spec.varying == ["env.arm.delta", "dqn.gamma"]
+
+
+def test_summarise_sweep_by_hand():
+    import pandas as pd
+
+    from sfdqn.experiments.sweep import summarise_sweep
+
+    table = pd.DataFrame(
+        {
+            "point": [0, 0, 0, 1, 1],
+            "dqn.gamma": [0.5, 0.5, 0.5, 0.9, 0.9],
+            "seed": [0, 1, 2, 0, 1],
+            "final_precision": [0.2, 0.4, 0.6, 0.5, float("nan")],
+            "error": ["", "", "", "", "NonFiniteTrainingError: diverged"],
+        }
+    )
+    out = summarise_sweep(table, metrics=("final_precision",))
+    assert out["dqn.gamma"].tolist() == [0.5, 0.9]
+    assert out["seeds"].tolist() == [3, 1]
+    assert out["failed"].tolist() == [0, 1]
+    assert out.loc[0, "final_precision"] == pytest.approx(0.4)
+    assert 0.2 <= out.loc[0, "final_precision low"] <= 0.4 <= out.loc[0, "final_precision high"]
+    assert out.loc[1, "final_precision"] == 0.5  # one seed: no interval
+    assert np.isnan(out.loc[1, "final_precision low"])
+    assert summarise_sweep(table, metrics=("final_precision",)).equals(out)  # deterministic
+    with pytest.raises(ValueError, match="lacks"):
+        summarise_sweep(table, metrics=("peak_precision",))

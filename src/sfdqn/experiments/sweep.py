@@ -63,6 +63,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "METRICS",
+    "SUMMARY_METRICS",
     "SWEEP_ROOTS",
     "SweepResult",
     "SweepSpec",
@@ -72,6 +73,7 @@ __all__ = [
     "read_sweep",
     "run_sweep",
     "set_field",
+    "summarise_sweep",
     "sweep_table_path",
 ]
 
@@ -625,3 +627,48 @@ def _parse_table(text: str) -> pd.DataFrame:
     table = pd.read_csv(io.StringIO(text))
     table["error"] = ["" if pd.isna(v) else str(v) for v in table["error"]]
     return table
+
+
+SUMMARY_METRICS: tuple[str, ...] = ("final_precision", "final_true_precision", "best_precision")
+"""The metrics :func:`summarise_sweep` gives an interval over seeds by default."""
+
+
+def summarise_sweep(
+    table: pd.DataFrame, metrics: tuple[str, ...] = SUMMARY_METRICS, seed: int = 0
+) -> pd.DataFrame:
+    """One row per point: its fields, its seeds, and each metric's mean with its interval.
+
+    The mean over the seeds and its 95 % bootstrap interval (``<metric>``, ``<metric> low``,
+    ``<metric> high``). Runs that failed (a non-empty ``error``) are left out and counted in
+    ``failed``. The bootstrap of each point and metric draws from its own named stream of
+    ``seed`` (:func:`sfdqn.seeding.rng`), so the summary is the same on every call.
+
+    Raises:
+        ValueError: ``table`` is not a sweep table, or names a metric it lacks.
+    """
+    import pandas as pd
+
+    from sfdqn.metrics import bootstrap_interval
+    from sfdqn.seeding import rng
+
+    needed = {"point", "seed", "error", *metrics}
+    missing = sorted(needed - set(table.columns))
+    if missing:
+        raise ValueError(f"not a sweep table with these metrics: it lacks {missing}")
+    fields = [c for c in table.columns[: list(table.columns).index("seed")] if c != "point"]
+    rows = []
+    for point, group in table.groupby("point", sort=True):
+        ok = group[group["error"] == ""]
+        row: dict[str, Any] = {"point": int(point)}
+        row |= {f: group[f].iloc[0] for f in fields}
+        row |= {"seeds": len(ok), "failed": len(group) - len(ok)}
+        for metric in metrics:
+            values = ok[metric].to_numpy(dtype=np.float64)
+            values = values[np.isfinite(values)]
+            if len(values) == 0:
+                row |= {metric: np.nan, f"{metric} low": np.nan, f"{metric} high": np.nan}
+                continue
+            iv = bootstrap_interval(values, rng(seed, f"sweep/{point}/{metric}"))
+            row |= {metric: iv.estimate, f"{metric} low": iv.low, f"{metric} high": iv.high}
+        rows.append(row)
+    return pd.DataFrame(rows)
