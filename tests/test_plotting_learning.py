@@ -117,3 +117,30 @@ def test_reference_labels_do_not_overlap():
     for lower, upper in itertools.pairwise(boxes):
         assert lower.y1 <= upper.y0 + 1.0
     plt.close(fig)
+
+
+def test_sweep_factor_plot_draws_each_point_with_its_interval():
+    import pandas as pd
+
+    from sfdqn.plotting.learning import plot_sweep_factor
+
+    summary = pd.DataFrame(
+        {
+            "env.arm.delta": [0.002, 0.0003, 0.2],
+            "final_precision": [0.5, 0.4, 0.2],
+            "final_precision low": [0.45, 0.35, float("nan")],
+            "final_precision high": [0.55, 0.45, float("nan")],
+        }
+    )
+    fig = plot_sweep_factor(
+        summary, "env.arm.delta", ("final_precision",), references={"paper: 80 %": 0.8}
+    )
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log"  # 0.0003 to 0.2: more than a decade
+    line = ax.lines[0]
+    np.testing.assert_allclose(line.get_xdata(), [0.0003, 0.002, 0.2])  # sorted by the field
+    np.testing.assert_allclose(line.get_ydata(), [0.4, 0.5, 0.2])
+    assert any(np.allclose(ln.get_ydata(), 0.8) for ln in ax.lines[1:])
+    labels = {t.get_text() for t in ax.get_legend().get_texts()}
+    assert labels == {"paper: 80 %", "final precision"}
+    plt.close(fig)

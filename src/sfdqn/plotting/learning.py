@@ -28,6 +28,7 @@ __all__ = [
     "plot_learning_curves",
     "plot_loss",
     "plot_precision_panels",
+    "plot_sweep_factor",
 ]
 
 _CLASS_NAMES = ("below band", "in band", "above band")
@@ -351,4 +352,46 @@ def plot_action_counts(
     ax.set_ylabel("share of test states")
     ax.set_ylim(0.0, 1.0)
     ax.legend(fontsize=FONT_SIZE - 1, ncol=3, loc="upper right")
+    return fig
+
+
+def plot_sweep_factor(
+    summary: Any,
+    field: str,
+    metrics: Sequence[str] = ("final_precision", "final_true_precision"),
+    *,
+    references: Mapping[str, float] | None = None,
+    log_x: bool | None = None,
+) -> Figure:
+    """A metric of a sweep against one of its fields: the mean over seeds and its interval.
+
+    Args:
+        summary: :func:`sfdqn.experiments.sweep.summarise_sweep`'s table, the points that vary
+            ``field`` (one row each).
+        field: The column on the x axis (``env.arm.delta``).
+        metrics: Columns drawn, each with its ``<metric> low`` / ``<metric> high`` as bars.
+        references: Horizontal lines, label -> value (the paper's 80 %, a constant policy).
+        log_x: A logarithmic x axis; by default when the values span more than a decade.
+    """
+    rows = summary.sort_values(field)
+    x = rows[field].to_numpy(dtype=np.float64)
+    if log_x is None:
+        log_x = bool(np.all(x > 0) and x.max() / x.min() > 10)
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 0.5 * PAGE_WIDTH), layout="constrained")
+    for metric in metrics:
+        y = rows[metric].to_numpy(dtype=np.float64)
+        low = rows[f"{metric} low"].to_numpy(dtype=np.float64)
+        high = rows[f"{metric} high"].to_numpy(dtype=np.float64)
+        err = np.stack([y - np.where(np.isnan(low), y, low), np.where(np.isnan(high), y, high) - y])
+        ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=metric.replace("_", " "))
+    for (label, value), (colour, dash) in zip(
+        (references or {}).items(), _REFERENCE_STYLES, strict=False
+    ):
+        ax.axhline(value, color=colour, linestyle=dash, linewidth=1.2, label=label)
+    if log_x:
+        ax.set_xscale("log")
+    ax.set_xlabel(field)
+    ax.set_ylabel("precision (mean over seeds, 95 % interval)")
+    ax.set_ylim(0, 1.02)
+    ax.legend(fontsize=FONT_SIZE - 1, loc="best")
     return fig
