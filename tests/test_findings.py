@@ -169,3 +169,27 @@ def test_tabular_reading_follows_the_numbers():
     text = findings.deviation_findings(_tabular_results(0.30, [0.48, 0.50, 0.52, 0.49, 0.51]))
     assert "the network does better than a table" in text
     assert findings._tabular_lines({"learning_curves": {}}) == []
+
+
+def test_map_findings_by_hand():
+    import pandas as pd
+
+    summary = pd.DataFrame(
+        {
+            "point": [0, 1, 2],
+            "env.arm.delta": [0.0003, 0.002, 0.2],
+            "seeds": [3, 3, 1],
+            "failed": [0, 0, 2],
+            "final_precision": [0.50, 0.78, 0.20],
+            "final_precision low": [0.45, 0.74, float("nan")],
+            "final_precision high": [0.55, 0.82, float("nan")],
+        }
+    )
+    text = findings.map_findings(summary)
+    assert "Highest final precision: 78 % [74 %, 82 %] at env.arm.delta = 0.002" in text
+    assert "lowest 20 % (one seed) at env.arm.delta = 0.2 (3 cells, 1-3 seeds each)" in text
+    assert "reaches the paper's ~80 %: env.arm.delta = 0.002." in text
+    assert "2 runs failed" in text
+    summary.loc[1, "final_precision high"] = 0.79
+    assert "reaches the paper's ~80 %: none." in findings.map_findings(summary)
+    assert findings.map_findings(summary.iloc[:0]) == "- The map has not run: no cell to read."

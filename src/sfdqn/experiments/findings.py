@@ -33,6 +33,7 @@ __all__ = [
     "deviation_findings",
     "final_interval",
     "learning_curve_findings",
+    "map_findings",
     "training_run_findings",
 ]
 
@@ -423,3 +424,45 @@ def bottom_line(results: dict[str, Any], table: list[dict[str, str]]) -> str:
             f"proportional controller {_pct(float(np.mean(p)))}."
         )
     return text
+
+
+# ------------------------------------------------------------------------ the map
+_PAPER_PRECISION = 0.8  # "about 80 %" of Sec. V-B, the level the map is read against
+
+
+def map_findings(summary: Any, metric: str = "final_precision") -> str:
+    """Chapter 8's reading of a conditions map (:func:`~sfdqn.experiments.sweep.summarise_sweep`).
+
+    Names the cell with the highest mean ``metric`` and its interval, the cells whose interval
+    reaches the paper's ~80 % (or that none does), and the spread across the cells. Descriptive:
+    no verdict is drawn here.
+    """
+    if summary is None or len(summary) == 0:
+        return "- The map has not run: no cell to read."
+    fields = [c for c in summary.columns[: list(summary.columns).index("seeds")] if c != "point"]
+
+    def cell(row: Any) -> str:
+        return ", ".join(f"{f} = {row[f]:g}" for f in fields)
+
+    def value(row: Any) -> str:
+        lo, hi = row[f"{metric} low"], row[f"{metric} high"]
+        if np.isnan(lo):
+            return f"{_pct(row[metric])} (one seed)"
+        return f"{_pct(row[metric])} [{_pct(lo)}, {_pct(hi)}]"
+
+    name = metric.replace("_", " ")
+    best = summary.loc[summary[metric].idxmax()]
+    worst = summary.loc[summary[metric].idxmin()]
+    reach = summary[summary[f"{metric} high"].fillna(summary[metric]) >= _PAPER_PRECISION]
+    lines = [
+        f"- Highest {name}: {value(best)} at {cell(best)}; lowest {value(worst)} at "
+        f"{cell(worst)} ({len(summary)} cells, {int(summary['seeds'].min())}-"
+        f"{int(summary['seeds'].max())} seeds each).",
+        "- Cells whose interval reaches the paper's ~80 %: "
+        + ("; ".join(cell(r) for _, r in reach.iterrows()) if len(reach) else "none")
+        + ".",
+    ]
+    failed = int(summary["failed"].sum()) if "failed" in summary else 0
+    if failed:
+        lines.append(f"- {failed} runs failed and are left out (the table's error column).")
+    return "\n".join(lines)
