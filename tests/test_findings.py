@@ -188,6 +188,15 @@ def test_map_findings_by_hand():
     text = findings.map_findings(summary)
     assert "Highest final precision: 78 % [74 %, 82 %] at env.arm.delta = 0.002" in text
     assert "lowest 20 % (one seed) at env.arm.delta = 0.2 (3 cells, 1-3 seeds each)" in text
+    summary2 = summary.assign(
+        seeds=3, test_share_in_band=[0.51, 0.25, 0.05], final_precision_in=[0.07, 0.46, 0.9]
+    )
+    text2 = findings.map_findings(summary2)
+    assert "(3 cells, 3 seeds each)" in text2
+    assert (
+        "in the highest cell 25 % of D_test's states lie in the band (in the lowest 5 %)" in text2
+    )
+    assert "the in-band precision there is 46 % (90 %)" in text2
     assert "reaches the paper's ~80 %: env.arm.delta = 0.002." in text
     assert "2 runs failed" in text
     summary.loc[1, "final_precision high"] = 0.79

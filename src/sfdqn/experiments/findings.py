@@ -454,14 +454,30 @@ def map_findings(summary: Any, metric: str = "final_precision") -> str:
     best = summary.loc[summary[metric].idxmax()]
     worst = summary.loc[summary[metric].idxmin()]
     reach = summary[summary[f"{metric} high"].fillna(summary[metric]) >= _PAPER_PRECISION]
+    few, many = int(summary["seeds"].min()), int(summary["seeds"].max())
+    seeds = f"{few}" if few == many else f"{few}-{many}"
     lines = [
         f"- Highest {name}: {value(best)} at {cell(best)}; lowest {value(worst)} at "
-        f"{cell(worst)} ({len(summary)} cells, {int(summary['seeds'].min())}-"
-        f"{int(summary['seeds'].max())} seeds each).",
+        f"{cell(worst)} ({len(summary)} cells, {seeds} seeds each).",
         "- Cells whose interval reaches the paper's ~80 %: "
         + ("; ".join(cell(r) for _, r in reach.iterrows()) if len(reach) else "none")
         + ".",
     ]
+    if {"test_share_in_band", "final_precision_in"} <= set(summary.columns):
+        fewer = best["test_share_in_band"] < worst["test_share_in_band"] - _CLEAR_GAP
+        reading = (
+            "the highest cell scores high with fewer states in the band, the class the paper's "
+            'rule judges hardest ("unchanged" only)'
+            if fewer
+            else "the in-band share does not explain the difference"
+        )
+        lines.append(
+            f"- The precision is a weighted sum over the band classes: in the highest cell "
+            f"{_pct(best['test_share_in_band'])} of D_test's states lie in the band (in the "
+            f"lowest {_pct(worst['test_share_in_band'])}), and the in-band precision there is "
+            f"{_pct(best['final_precision_in'])} ({_pct(worst['final_precision_in'])}): "
+            f"{reading}."
+        )
     failed = int(summary["failed"].sum()) if "failed" in summary else 0
     if failed:
         lines.append(f"- {failed} runs failed and are left out (the table's error column).")

@@ -629,7 +629,13 @@ def _parse_table(text: str) -> pd.DataFrame:
     return table
 
 
-SUMMARY_METRICS: tuple[str, ...] = ("final_precision", "final_true_precision", "best_precision")
+SUMMARY_METRICS: tuple[str, ...] = (
+    "final_precision",
+    "final_true_precision",
+    "best_precision",
+    "final_precision_in",
+    "test_share_in_band",
+)
 """The metrics :func:`summarise_sweep` gives an interval over seeds by default."""
 
 
