@@ -96,8 +96,9 @@ METRICS: tuple[str, ...] = (
     "data_unsafe",
 )
 """The table's metrics per run. ``best_*``: the evaluation chosen on D_val (``best_precision``
-is D_test's paper precision there); ``final_*``: the last evaluation on D_test (paper precision,
-true precision, and the precision of the states below, in and above the band); ``peak_precision``:
+is D_test's paper precision there); ``final_*``: the mean of the last evaluations on D_test
+(:func:`sfdqn.metrics.curve_final`, as the book's final precision: paper precision, true
+precision, and the precision of the states below, in and above the band); ``peak_precision``:
 the highest D_test precision of the curve (descriptive: chosen on the test set, never a
 result); ``test_share_in_band``: the in-band share of D_test's states (the weight of
 ``final_precision_in``); ``data_share_in_band``, ``data_unsafe``: the dataset's in-band share of
@@ -415,6 +416,7 @@ def _data_of(task: _RunTask) -> tuple[OfflineDataset, OfflineDataset, OfflineDat
 
 def _train(task: _RunTask) -> dict[str, Any]:
     """Train (or reuse) one run of a point, in this process; returns its table row's metrics."""
+    from sfdqn.metrics import FINAL_EVALUATIONS, curve_final
     from sfdqn.reward import in_band
 
     ds, train_ds, test_ds = _data_of(task)
@@ -430,13 +432,14 @@ def _train(task: _RunTask) -> dict[str, Any]:
     frames = np.unique(test_ds.obs_index)
     test_cr = test_ds.contact_rates[frames].astype(np.float64)
     data_cr = ds.contact_rates[ds.obs_index].astype(np.float64)
-    below, inside, above = (float(x) for x in c["class_precision"][-1])
+    last = np.asarray(c["class_precision"], dtype=np.float64)[-FINAL_EVALUATIONS:]
+    below, inside, above = (float(curve_final(last[:, k])) for k in range(3))
     return {
         "best_step": best,
         "best_precision": float(rec.meta["best_precision"]),
         "best_val_precision": float(c["val_precision"][row]) if best > 0 else float("nan"),
-        "final_precision": float(c["precision"][-1]),
-        "final_true_precision": float(c["true_precision"][-1]),
+        "final_precision": float(curve_final(c["precision"])),
+        "final_true_precision": float(curve_final(c["true_precision"])),
         "final_precision_below": below,
         "final_precision_in": inside,
         "final_precision_above": above,
