@@ -103,6 +103,7 @@ def all_configs() -> list[type]:
     from sfdqn.env import EnvConfig
     from sfdqn.evaluate import ClosedLoopConfig
     from sfdqn.experiments.band_probe import BandProbeConfig
+    from sfdqn.experiments.tabular import TabularConfig
     from sfdqn.networks import NetworkConfig
     from sfdqn.reproduce import ReproduceConfig
     from sfdqn.sim.gelsight import GelSightConfig
@@ -125,6 +126,7 @@ def all_configs() -> list[type]:
         DQNConfig,
         ClosedLoopConfig,
         BandProbeConfig,
+        TabularConfig,
         ReproduceConfig,
         ClaimRules,
     ]
