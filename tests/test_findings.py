@@ -200,5 +200,8 @@ def test_map_findings_by_hand():
     assert "reaches the paper's ~80 %: env.arm.delta = 0.002." in text
     assert "2 runs failed" in text
     summary.loc[1, "final_precision high"] = 0.79
-    assert "reaches the paper's ~80 %: none." in findings.map_findings(summary)
+    assert (
+        "reaches the paper's ~80 %: none (the highest upper end: 79.0 % at env.arm.delta = 0.002)."
+        in findings.map_findings(summary)
+    )
     assert findings.map_findings(summary.iloc[:0]) == "- The map has not run: no cell to read."

@@ -453,14 +453,17 @@ def map_findings(summary: Any, metric: str = "final_precision") -> str:
     name = metric.replace("_", " ")
     best = summary.loc[summary[metric].idxmax()]
     worst = summary.loc[summary[metric].idxmin()]
-    reach = summary[summary[f"{metric} high"].fillna(summary[metric]) >= _PAPER_PRECISION]
+    upper = summary[f"{metric} high"].fillna(summary[metric])
+    reach = summary[upper >= _PAPER_PRECISION]
+    top = summary.loc[upper.idxmax()]
+    closest = f"none (the highest upper end: {100 * upper.max():.1f} % at {cell(top)})"
     few, many = int(summary["seeds"].min()), int(summary["seeds"].max())
     seeds = f"{few}" if few == many else f"{few}-{many}"
     lines = [
         f"- Highest {name}: {value(best)} at {cell(best)}; lowest {value(worst)} at "
         f"{cell(worst)} ({len(summary)} cells, {seeds} seeds each).",
         "- Cells whose interval reaches the paper's ~80 %: "
-        + ("; ".join(cell(r) for _, r in reach.iterrows()) if len(reach) else "none")
+        + ("; ".join(cell(r) for _, r in reach.iterrows()) if len(reach) else closest)
         + ".",
     ]
     if {"test_share_in_band", "final_precision_in"} <= set(summary.columns):
