@@ -205,3 +205,16 @@ def test_map_findings_by_hand():
         in findings.map_findings(summary)
     )
     assert findings.map_findings(summary.iloc[:0]) == "- The map has not run: no cell to read."
+
+
+def test_bottom_line_names_the_table_when_it_ran():
+    r = _tabular_results(0.82, [0.48, 0.50, 0.52])
+    r["references"] = {"constant": 0.51, "random": 1 / 3}
+    text = findings.bottom_line(r, [])
+    assert "A table of Q over ContactRate bins" in text
+    assert "ends at 82 % (chapter 8): what the data and the objective allow" in text
+    low = _tabular_results(0.50, [0.48, 0.50, 0.52])
+    low["references"] = r["references"]
+    assert "no more than the networks reach" in findings.bottom_line(low, [])
+    del r["tabular"]
+    assert "ContactRate bins" not in findings.bottom_line(r, [])

@@ -423,6 +423,23 @@ def bottom_line(results: dict[str, Any], table: list[dict[str, str]]) -> str:
             f"steps in the contact band, the behaviour policy {_pct(float(np.mean(b)))} and a "
             f"proportional controller {_pct(float(np.mean(p)))}."
         )
+    table_rows = [r for r in results.get("tabular", {}).get("rows", []) if r["bin_width"] == 2.0]
+    fitted = next((r for r in table_rows if r["learner"].startswith("fitted")), None)
+    if fitted is not None:
+        finals = [
+            final_interval(c["precision"], f"final/{m}").estimate
+            for m, c in results["learning_curves"].items()
+        ]
+        above = fitted["precision"] > max(finals) + _CLEAR_GAP
+        text += (
+            f" A table of Q over ContactRate bins, fitted on the same data with the same Eq. 2 "
+            f"and discount, ends at {_pct(fitted['precision'])} (chapter 8): "
+            + (
+                "what the data and the objective allow is not what the networks learn."
+                if above
+                else "no more than the networks reach."
+            )
+        )
     return text
 
 
