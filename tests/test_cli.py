@@ -9,22 +9,9 @@ import time
 
 import pytest
 
+from unit_helpers import run_cli as run
+
 pytestmark = pytest.mark.slow
-
-
-def run(*args, data_dir, timeout=300, check=True):
-    env = {**os.environ, "SFDQN_DATA_DIR": str(data_dir)}
-    proc = subprocess.run(
-        [sys.executable, "-m", "sfdqn.cli", *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=timeout,
-        check=False,
-    )
-    if check and proc.returncode != 0:
-        raise AssertionError(f"{args} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
-    return proc
 
 
 @pytest.mark.parametrize("sub", ["collect", "train", "evaluate", "reproduce"])

@@ -14,21 +14,7 @@ from pathlib import Path
 import pytest
 
 from sfdqn.reproduce import ReproduceConfig
-
-
-def run(*args, data_dir, timeout=300, check=True):
-    env = {**os.environ, "SFDQN_DATA_DIR": str(data_dir)}
-    proc = subprocess.run(
-        [sys.executable, "-m", "sfdqn.cli", *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=timeout,
-        check=False,
-    )
-    if check and proc.returncode != 0:
-        raise AssertionError(f"{args} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
-    return proc
+from unit_helpers import run_cli as run
 
 
 def one_line_error(proc, *matches):

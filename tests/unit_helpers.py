@@ -42,3 +42,23 @@ def standardised_net(model: str) -> QNetwork:
     assert net.joint_gain[0].item() == 1.0
     assert net.image_gain.item() > 1.0
     return net
+
+
+def run_cli(*args, data_dir, timeout=300, check=True):
+    """``sfdqn <args>`` as a subprocess writing under ``data_dir``; fails unless it exits 0."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "SFDQN_DATA_DIR": str(data_dir)}
+    proc = subprocess.run(
+        [sys.executable, "-m", "sfdqn.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+        check=False,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f"{args} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+    return proc

@@ -148,6 +148,15 @@ def make_executor(
     return DaskExecutor("local" if scheduler is None else scheduler, workers=workers)
 
 
+def _labelled(tasks: Sequence[Any], labels: Sequence[str] | None) -> tuple[list[Any], list[str]]:
+    """The tasks as a list, and a label for each (its index by default)."""
+    tasks = list(tasks)
+    labels = [str(i) for i in range(len(tasks))] if labels is None else list(labels)
+    if len(labels) != len(tasks):
+        raise ValueError(f"{len(labels)} labels for {len(tasks)} tasks")
+    return tasks, labels
+
+
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split()) or "no message"
     return f"{type(exc).__name__}: {text}"
@@ -201,10 +210,7 @@ class LocalExecutor:
         progress: bool = True,
     ) -> list[Any]:
         """``[fn(t) for t in tasks]`` (results or :class:`TaskFailure`) in task order."""
-        tasks = list(tasks)
-        labels = [str(i) for i in range(len(tasks))] if labels is None else list(labels)
-        if len(labels) != len(tasks):
-            raise ValueError(f"{len(labels)} labels for {len(tasks)} tasks")
+        tasks, labels = _labelled(tasks, labels)
         workers = min(self.workers, len(tasks))
         if workers <= 1:
             return self._serial(fn, tasks, labels, retries, desc, progress)
@@ -508,18 +514,18 @@ class DaskExecutor:
         if scheduler == "local":
             import dask
 
+            n = os.cpu_count() or 1 if workers is None else workers
             # the workers' statistical profiler samples the task threads 100 times a second:
             # a cost of its own on a small machine, for a dashboard nobody opens here
-            dask.config.set({"distributed.worker.profile.enabled": False})
-            n = os.cpu_count() or 1 if workers is None else workers
-            self._cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,  # one task per process: runs are single-threaded
-                processes=True,
-                dashboard_address=None,
-                silence_logs=logging.CRITICAL,  # a failed task is reported by map()
-                preload=["sfdqn.executors"],  # dask_setup: the workers ignore Ctrl-C
-            )
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                self._cluster = LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,  # one task per process: runs are single-threaded
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.CRITICAL,  # a failed task is reported by map()
+                    preload=["sfdqn.executors"],  # dask_setup: the workers ignore Ctrl-C
+                )
             self._client = Client(self._cluster)
         else:
             try:
@@ -558,10 +564,7 @@ class DaskExecutor:
         from distributed import as_completed
         from tqdm.auto import tqdm
 
-        tasks = list(tasks)
-        labels = [str(i) for i in range(len(tasks))] if labels is None else list(labels)
-        if len(labels) != len(tasks):
-            raise ValueError(f"{len(labels)} labels for {len(tasks)} tasks")
+        tasks, labels = _labelled(tasks, labels)
         batch = uuid.uuid4().hex[:8]
         futures = [
             self._client.submit(

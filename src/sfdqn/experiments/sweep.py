@@ -494,13 +494,13 @@ def run_sweep(
         KeyboardInterrupt: Ctrl-C: every worker stopped, no partial file left; a second call
             resumes.
     """
-    from sfdqn.executors import LocalExecutor
+    from sfdqn.executors import make_executor
 
     spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
     store = _store(spec, data_dir)
     store.root.mkdir(parents=True, exist_ok=True)
     own = executor is None
-    executor = LocalExecutor(_cores()) if executor is None else executor
+    executor = make_executor() if executor is None else executor  # local, one per core
     try:
         with store.lock():
             try:
@@ -511,12 +511,6 @@ def run_sweep(
     finally:
         if own:
             executor.close()
-
-
-def _cores() -> int:
-    import os
-
-    return os.cpu_count() or 1
 
 
 def _run(spec: SweepSpec, store: Store, executor: Executor, progress: bool) -> SweepResult:
