@@ -1,0 +1,200 @@
+"""Does a policy trained in simulation choose proper actions on a real GelSight? The goal's rule.
+
+The real-frame benchmark (:mod:`sfdqn.experiments.real_frames`) scores a policy on the 48 real
+ball presses by the paper's rule (Sec. V-B, each press judged from its own ContactRate, Eq. 1)
+and on simulated states of the same ContactRate. This module turns those scores into a verdict
+on the companion's goal for a policy meant for hardware -- the paper states none: it never ran
+its network on frames of another sensor (Sec. V-D only warns that a relocated membrane spoils
+ContactRate).
+
+The goal, written down before the study it judges (:data:`TRANSFER_RULE_HISTORY`):
+
+* the class-balanced precision on the real presses (the mean of the per-class precisions below,
+  in and above the band: the real set is mostly in-band, and a constant "unchanged" action
+  already scores 0.83 plain precision on it) is at least :attr:`TransferRules.real_target`;
+* it is no more than :attr:`TransferRules.max_gap` below the same policy's class-balanced
+  precision on simulated states of the same ContactRate (the benchmark's ``simulated`` set), so
+  the real score is not a lucky match of a policy that is poor everywhere.
+
+Both are read over training seeds with the house's percentile bootstrap interval
+(:func:`sfdqn.metrics.bootstrap_interval`; the gap paired by seed,
+:func:`sfdqn.metrics.paired_bootstrap_interval`). :func:`transfer_verdict` says *met* when the
+intervals clear both bounds, *met on average* when only the means do, *not met* otherwise, and
+*too few seeds* below :attr:`TransferRules.min_seeds`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sfdqn.claims import RuleChange
+from sfdqn.config import check_choice, check_ints, check_reals
+from sfdqn.metrics import (
+    CONFIDENCE,
+    N_RESAMPLES,
+    Interval,
+    bootstrap_interval,
+    paired_bootstrap_interval,
+)
+from sfdqn.seeding import rng as child_rng
+
+__all__ = [
+    "TRANSFER_RULE_HISTORY",
+    "TRANSFER_VERDICTS",
+    "TransferRules",
+    "transfer_rule",
+    "transfer_verdict",
+]
+
+TRANSFER_VERDICTS: tuple[str, ...] = ("met", "met on average", "not met", "too few seeds")
+"""The verdicts of :func:`transfer_verdict`, strongest first."""
+
+
+@dataclass(frozen=True)
+class TransferRules:
+    """How the real-frame goal is judged. All values are assumptions: the paper sets no such goal.
+
+    Attributes:
+        real_target: The class-balanced precision on the real presses a policy for hardware
+            must reach. Assumption: 0.8, the paper's "80 %" of proper actions (abstract,
+            Sec. V-B) carried over to the real sensor.
+        max_gap: At most this much below the same policy on simulated states of the same
+            ContactRate. Assumption: 0.05, the claims' ``precision_tolerance``.
+        min_seeds: Fewer training seeds give no verdict. Assumption: 5; three seeds give only
+            10 distinct bootstrap resamples, and the real set's 3 presses below and 5 above the
+            band make a single seed's class-balanced precision move in steps of 0.07 to 0.11.
+        weights: Which weights are judged: ``final`` (the last of Algorithm 2) or ``best``
+            (chosen on D_val). Assumption: ``final``, what a user deploys without a validation
+            set of real frames.
+        confidence: Coverage of the intervals. Assumption: 0.95, as for the claims.
+        n_resamples: Bootstrap resamples per interval. Assumption: 10,000, as for the claims.
+    """
+
+    real_target: float = 0.8
+    max_gap: float = 0.05
+    min_seeds: int = 5
+    weights: str = "final"
+    confidence: float = CONFIDENCE
+    n_resamples: int = N_RESAMPLES
+
+    def __post_init__(self) -> None:
+        check_reals(self, "real_target", "max_gap", low=0.0, high=1.0)
+        check_ints(self, "min_seeds", "n_resamples", low=2)
+        check_choice(self, "weights", ("final", "best"))
+        check_reals(self, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)
+
+
+def transfer_rule(rules: TransferRules = TransferRules()) -> str:
+    """The rule of :func:`transfer_verdict` in words, with the values of ``rules``."""
+    return (
+        f"over at least {rules.min_seeds} training seeds, {rules.weights} weights: met when the "
+        f"{rules.confidence:.0%} interval of the mean class-balanced precision on the real "
+        f"presses lies at or above {rules.real_target:g} and the interval of its paired gap "
+        f"below the simulated states of the same ContactRate lies at or below "
+        f"{rules.max_gap:g}; met on average when only the means do; not met otherwise"
+    )
+
+
+_FIRST = "(none: first written)"
+
+TRANSFER_RULE_HISTORY: tuple[RuleChange, ...] = (
+    RuleChange(
+        "2026-12-15",
+        "(this rule's commit)",
+        "transfer",
+        _FIRST,
+        transfer_rule(),
+        "First written before the study of the default input over ten seeds; the earlier "
+        "three-seed study is read against it but too few to judge.",
+    ),
+)
+"""Every change of the goal's rule, oldest first; the newest is the rule now."""
+
+
+def _scores(runs: Sequence[dict[str, Any]], weights: str) -> tuple[np.ndarray, np.ndarray]:
+    """Per seed: the real presses' and the same-ContactRate simulated states' scores."""
+    real, sim = [], []
+    for i, run in enumerate(runs):
+        try:
+            scores = run["real"][weights]
+            real.append(float(scores["balanced_precision"]))
+            sim.append(float(scores["sets"]["simulated"]["balanced_precision"]))
+        except (KeyError, TypeError) as err:
+            raise ValueError(
+                f"run {i} holds no real-frame scores of its {weights} weights (an input study's "
+                f"runs[kind] entry is expected): missing {err}"
+            ) from err
+    r, s = np.asarray(real), np.asarray(sim)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(s))):
+        raise ValueError("the real-frame scores must be finite")
+    return r, s
+
+
+def _iv(iv: Interval) -> dict[str, float | int]:
+    return {"estimate": iv.estimate, "low": iv.low, "high": iv.high, "n": iv.n}
+
+
+def transfer_verdict(
+    runs: Sequence[dict[str, Any]],
+    rules: TransferRules = TransferRules(),
+    *,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """The goal's verdict from an input study's runs of one input (``runs[kind]``).
+
+    Args:
+        runs: One dict per training seed, as :func:`sfdqn.experiments.inputs.input_study`
+            stores them: ``run["real"][weights]["balanced_precision"]`` and
+            ``run["real"][weights]["sets"]["simulated"]["balanced_precision"]``.
+        rules: The goal's values.
+        seed: Seeds the bootstrap's generator (the same seed gives the same interval).
+
+    Returns:
+        ``verdict`` (one of :data:`TRANSFER_VERDICTS`), ``real`` and ``simulated`` (mean
+        class-balanced precision with interval), ``gap`` (simulated minus real, paired by seed),
+        ``per_seed`` (the real scores), ``rule`` (:func:`transfer_rule`) and ``reading``, the
+        verdict in one sentence.
+    """
+    if not isinstance(rules, TransferRules):
+        raise TypeError(f"rules must be TransferRules, got {type(rules).__name__}")
+    if isinstance(runs, (str, bytes, dict)) or not isinstance(runs, Sequence):
+        raise TypeError("runs must be a sequence of per-seed run dicts")
+    if not runs:
+        raise ValueError("runs is empty: no seed to judge")
+    real, sim = _scores(runs, rules.weights)
+    kw = {"n_resamples": rules.n_resamples, "confidence": rules.confidence}
+    real_iv = bootstrap_interval(real, child_rng(seed, "transfer/real"), **kw)
+    sim_iv = bootstrap_interval(sim, child_rng(seed, "transfer/simulated"), **kw)
+    gap_iv = paired_bootstrap_interval(sim, real, child_rng(seed, "transfer/gap"), **kw)
+    n = len(real)
+    mean_ok = real_iv.estimate >= rules.real_target and gap_iv.estimate <= rules.max_gap
+    if n < rules.min_seeds:
+        verdict = "too few seeds"
+    elif real_iv.low >= rules.real_target and gap_iv.high <= rules.max_gap:
+        verdict = "met"
+    elif mean_ok:
+        verdict = "met on average"
+    else:
+        verdict = "not met"
+    pct = f"{rules.confidence:.0%}"
+    reading = (
+        f"{verdict}: class-balanced precision {real_iv.estimate:.2f} [{real_iv.low:.2f}, "
+        f"{real_iv.high:.2f}] on the real presses (goal at least {rules.real_target:g}), "
+        f"{sim_iv.estimate:.2f} on simulated states of the same ContactRate, a gap of "
+        f"{gap_iv.estimate:+.2f} [{gap_iv.low:+.2f}, {gap_iv.high:+.2f}] (goal at most "
+        f"{rules.max_gap:g}); {n} seed{'s' if n != 1 else ''}, {rules.weights} weights, "
+        f"{pct} intervals"
+    )
+    return {
+        "verdict": verdict,
+        "real": _iv(real_iv),
+        "simulated": _iv(sim_iv),
+        "gap": _iv(gap_iv),
+        "per_seed": real.tolist(),
+        "rule": transfer_rule(rules),
+        "reading": reading,
+    }

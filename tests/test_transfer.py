@@ -1,0 +1,128 @@
+"""The real-frame goal's rule (sfdqn.experiments.transfer): hand-built runs, each verdict."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sfdqn.experiments.transfer import (
+    TRANSFER_RULE_HISTORY,
+    TRANSFER_VERDICTS,
+    TransferRules,
+    transfer_rule,
+    transfer_verdict,
+)
+
+
+def _run(real: float, sim: float, weights: str = "final") -> dict:
+    return {
+        "real": {
+            weights: {
+                "balanced_precision": real,
+                "sets": {"simulated": {"balanced_precision": sim}},
+            }
+        }
+    }
+
+
+def test_met_when_both_intervals_clear_the_bounds():
+    runs = [_run(r, r + 0.01) for r in (0.82, 0.85, 0.83, 0.84, 0.86)]
+    out = transfer_verdict(runs)
+    assert out["verdict"] == "met"
+    assert out["real"]["estimate"] == pytest.approx(0.84)
+    assert out["gap"]["estimate"] == pytest.approx(0.01)
+    assert out["real"]["low"] >= 0.82
+    assert out["real"]["high"] <= 0.86
+    assert out["per_seed"] == [0.82, 0.85, 0.83, 0.84, 0.86]
+    assert out["reading"].startswith("met: class-balanced precision 0.84 [")
+
+
+def test_met_on_average_when_the_interval_reaches_below():
+    runs = [_run(r, r) for r in (0.95, 0.65, 0.9, 0.85, 0.7)]  # mean 0.81
+    out = transfer_verdict(runs)
+    assert out["real"]["estimate"] == pytest.approx(0.81)
+    assert out["real"]["low"] < 0.8
+    assert out["verdict"] == "met on average"
+
+
+def test_not_met_by_the_mean_or_by_the_gap():
+    low = [_run(0.7, 0.7) for _ in range(5)]
+    assert transfer_verdict(low)["verdict"] == "not met"
+    gap = [_run(0.85, 0.95) for _ in range(5)]  # real high, but 0.10 below the simulation
+    out = transfer_verdict(gap)
+    assert out["gap"]["estimate"] == pytest.approx(0.10)
+    assert out["verdict"] == "not met"
+    # a policy better on real frames than in simulation has a negative gap: fine
+    assert transfer_verdict([_run(0.9, 0.8) for _ in range(5)])["verdict"] == "met"
+
+
+def test_too_few_seeds_and_the_threshold_is_inclusive():
+    assert transfer_verdict([_run(0.9, 0.9)] * 3)["verdict"] == "too few seeds"
+    exact = transfer_verdict([_run(0.8, 0.85)] * 5)  # at the bounds: met
+    assert exact["verdict"] == "met"
+    rules = TransferRules(min_seeds=3)
+    assert transfer_verdict([_run(0.9, 0.9)] * 3, rules)["verdict"] == "met"
+
+
+def test_best_weights_are_read_when_asked():
+    runs = [{**_run(0.5, 0.5), **{}} for _ in range(5)]
+    for run in runs:
+        run["real"]["best"] = _run(0.9, 0.9)["real"]["final"]
+    assert transfer_verdict(runs)["verdict"] == "not met"
+    assert transfer_verdict(runs, TransferRules(weights="best"))["verdict"] == "met"
+
+
+def test_bad_input_is_named():
+    with pytest.raises(ValueError, match="empty"):
+        transfer_verdict([])
+    with pytest.raises(TypeError, match="sequence"):
+        transfer_verdict({"a": 1})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="run 1 holds no real-frame scores"):
+        transfer_verdict([_run(0.8, 0.8), {"real": {}}])
+    with pytest.raises(ValueError, match="finite"):
+        transfer_verdict([_run(float("nan"), 0.8)] * 5)
+    with pytest.raises(TypeError, match="TransferRules"):
+        transfer_verdict([_run(0.8, 0.8)], rules={"real_target": 0.8})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="real_target"):
+        TransferRules(real_target=1.5)
+    with pytest.raises(ValueError, match="weights"):
+        TransferRules(weights="last")
+    with pytest.raises(ValueError, match="min_seeds"):
+        TransferRules(min_seeds=1)
+
+
+def test_same_seed_same_interval():
+    runs = [_run(r, 0.8) for r in (0.6, 0.9, 0.75, 0.95, 0.85, 0.7)]
+    assert transfer_verdict(runs, seed=3) == transfer_verdict(runs, seed=3)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(0, 1), min_size=5, max_size=12), st.floats(-0.3, 0.3))
+def test_verdict_follows_the_bounds(reals, shift):
+    sims = [min(1.0, max(0.0, r + shift)) for r in reals]
+    out = transfer_verdict([_run(r, s) for r, s in zip(reals, sims, strict=True)])
+    assert out["verdict"] in TRANSFER_VERDICTS
+    real, gap = out["real"], out["gap"]
+    assert real["low"] <= real["estimate"] <= real["high"]
+    if out["verdict"] == "met":
+        assert real["low"] >= 0.8
+        assert gap["high"] <= 0.05
+    if out["verdict"] in ("met", "met on average"):
+        assert real["estimate"] >= 0.8
+        assert gap["estimate"] <= 0.05
+    else:
+        assert real["estimate"] < 0.8 or gap["estimate"] > 0.05
+
+
+def test_history_records_the_rule_now():
+    assert TRANSFER_RULE_HISTORY[0].old_rule == "(none: first written)"
+    assert TRANSFER_RULE_HISTORY[-1].new_rule == transfer_rule()
+    for h in TRANSFER_RULE_HISTORY:
+        assert re.fullmatch(r"\d{4}-\d{2}-\d{2}", h.date)
+        assert h.claim == "transfer"
+        assert h.why.strip()
+    assert "at or above 0.8" in transfer_rule()
+    assert "at or below 0.05" in transfer_rule()
