@@ -70,11 +70,11 @@ def same_state(a: dict, b: dict) -> bool:
 # ----------------------------------------------------------------------------- the classes
 def probe_policies(tmp: Path) -> None:
     from sfdqn.fileio import with_digest
-    from sfdqn.networks import build_q_net
+    from sfdqn.networks import NetworkConfig, build_q_net
     from sfdqn.policy import POLICY_FORMAT, SFDQNPolicy
 
     torch.manual_seed(0)
-    policy = SFDQNPolicy(build_q_net("shallow"))
+    policy = SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")))
     original = policy.q_net.state_dict()
     good = tmp / "good.policy.pt"
     policy.save(good)
@@ -250,11 +250,11 @@ def probe_datasets(tmp: Path) -> None:
 
 
 def probe_policy_inputs() -> None:
-    from sfdqn.networks import build_q_net
+    from sfdqn.networks import NetworkConfig, build_q_net
     from sfdqn.policy import SFDQNPolicy
 
     torch.manual_seed(0)
-    policy = SFDQNPolicy(build_q_net("shallow"))
+    policy = SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")))
     img, j = np.zeros((2, 48, 64), np.uint8), np.zeros((2, 10), np.float32)
     frame = np.zeros((480, 640, 3), np.uint8)
     bad_batches = {
@@ -388,12 +388,12 @@ def cli_case(group: str, name: str, args: tuple[str, ...], data_dir: Path) -> No
 
 def probe_cli(tmp: Path) -> None:
     from sfdqn.fileio import with_digest
-    from sfdqn.networks import build_q_net
+    from sfdqn.networks import NetworkConfig, build_q_net
     from sfdqn.policy import POLICY_FORMAT, SFDQNPolicy
 
     data = tmp / "cli-data"
     torch.manual_seed(0)
-    policy = SFDQNPolicy(build_q_net("shallow"))
+    policy = SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")))
     good = tmp / "cli.policy.pt"
     policy.save(good)
     state = {k: v.clone() for k, v in policy.q_net.state_dict().items()}

@@ -118,11 +118,11 @@ def test_every_error_is_one_line_and_status_2(tmp_path):
     import torch
 
     from sfdqn.fileio import with_digest
-    from sfdqn.networks import build_q_net
+    from sfdqn.networks import NetworkConfig, build_q_net
     from sfdqn.policy import POLICY_FORMAT, SFDQNPolicy
 
     torch.manual_seed(0)
-    policy = SFDQNPolicy(build_q_net("shallow"))
+    policy = SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")))
     good = tmp_path / "good.policy.pt"
     policy.save(good)
     proc = run("evaluate", str(good), "--preset", "smoke", "--steps", "0", data_dir=data,

@@ -120,11 +120,11 @@ def test_sfdqn_controller_uses_the_network(tmp_path):
     import torch
 
     from sfdqn.evaluate import ClosedLoopConfig, SFDQNController, run_closed_loop
-    from sfdqn.networks import build_q_net
+    from sfdqn.networks import NetworkConfig, build_q_net
     from sfdqn.policy import SFDQNPolicy
 
     torch.manual_seed(0)
-    policy = SFDQNPolicy(build_q_net("shallow"))
+    policy = SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")))
     run = run_closed_loop(
         SFDQNController(policy), surface="plank", seed=0, cfg=ClosedLoopConfig(steps=5)
     )

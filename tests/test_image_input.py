@@ -15,7 +15,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sfdqn.config import KEY_NEUTRAL_DEFAULTS, key_view
+from sfdqn.config import KEY_NEUTRAL_DEFAULTS, key_view, stored_config
 from sfdqn.contact import Background, contact_rate
 from sfdqn.dataset import OfflineDataset, synthetic_dataset
 from sfdqn.dqn import DQNConfig, train
@@ -29,8 +29,9 @@ from sfdqn.experiments.store import (
     get_training,
     run_key,
 )
+from sfdqn.fileio import with_digest
 from sfdqn.inputs import INPUT_META_KEY, dataset_input, dataset_input_kind, network_input
-from sfdqn.networks import NetworkConfig, QNetwork
+from sfdqn.networks import PAPER_IMAGE_INPUT, NetworkConfig, QNetwork
 from sfdqn.policy import SFDQNPolicy
 from sfdqn.reproduce import ReproduceConfig
 from sfdqn.sim.gelsight import GelSightConfig
@@ -51,23 +52,60 @@ def smoke(tmp_path_factory):
 _PARENTS = {"network": NetworkConfig, "arm": ArmConfig, "gelsight": GelSightConfig}
 
 
+# the neutral value each field had before it existed; only the network input's default moved
+_MOVED_DEFAULTS = {("network", "image_input"): "centred_mask"}
+
+
 @pytest.mark.parametrize("entry", sorted(KEY_NEUTRAL_DEFAULTS), ids=lambda e: ".".join(e))
-def test_each_neutral_value_is_the_fields_default(entry):
+def test_each_neutral_value_is_the_fields_default_or_the_presets(entry):
     parent, name = entry
     defaults = {f.name: getattr(_PARENTS[parent](), f.name) for f in fields(_PARENTS[parent])}
     assert name in defaults
-    assert defaults[name] == KEY_NEUTRAL_DEFAULTS[entry]
+    assert defaults[name] == _MOVED_DEFAULTS.get(entry, KEY_NEUTRAL_DEFAULTS[entry])
+    if entry in _MOVED_DEFAULTS:  # the presets keep the value the results were stored under
+        for preset in (DQNConfig.paper(), DQNConfig.smoke(), ReproduceConfig.companion().dqn):
+            assert getattr(preset.network, name) == KEY_NEUTRAL_DEFAULTS[entry]
+
+
+def test_default_input_is_the_centred_mask_and_the_presets_read_raw():
+    assert NetworkConfig().image_input == "centred_mask"
+    assert DQNConfig().network.image_input == "centred_mask"
+    assert DQNConfig.paper("deep").network.image_input == PAPER_IMAGE_INPUT == "raw"
+    for name in ("companion", "paper", "smoke"):
+        assert ReproduceConfig.named(name).dqn.network.image_input == "raw"
+
+
+def test_a_stored_config_without_the_field_reads_as_it_was_stored():
+    old = {k: v for k, v in asdict(NetworkConfig(model="deep")).items() if k != "image_input"}
+    assert stored_config(NetworkConfig, old, "network").image_input == "raw"
+    assert DQNConfig(network=old).network.image_input == "raw"
+    new = asdict(NetworkConfig(image_input="mask"))
+    assert stored_config(NetworkConfig, new, "network").image_input == "mask"
+    with pytest.raises(TypeError, match="dict"):
+        stored_config(NetworkConfig, ["shallow"], "network")
+    with pytest.raises(TypeError, match="colour"):
+        stored_config(NetworkConfig, {**new, "colour": True}, "network")
+
+
+def test_a_policy_file_without_the_field_loads_as_raw(tmp_path):
+    policy = SFDQNPolicy(QNetwork(NetworkConfig(image_input="raw")))
+    path = tmp_path / "old.policy.pt"
+    policy.save(path)
+    obj = torch.load(path, weights_only=True)
+    del obj["network"]["image_input"]  # as written before the field existed
+    torch.save(with_digest(obj), path)
+    assert SFDQNPolicy.load(path).image_input == "raw"
 
 
 def test_key_view_drops_only_neutral_defaults():
-    dqn = asdict(DQNConfig())
+    dqn = asdict(DQNConfig.paper())
     view = key_view({"dqn": dqn})
     assert "image_input" not in view["dqn"]["network"]
     assert view["dqn"]["network"]["model"] == "shallow"
     # the fingerprint of today's default is the one of the config before the field existed
     before = {**dqn, "network": {k: v for k, v in dqn["network"].items() if k != "image_input"}}
     assert fingerprint({"dqn": dqn}) == fingerprint({"dqn": before})
-    mask = asdict(replace(DQNConfig(), network=NetworkConfig(image_input="mask")))
+    mask = asdict(replace(DQNConfig.paper(), network=NetworkConfig(image_input="mask")))
     assert key_view(mask)["network"]["image_input"] == "mask"
     assert fingerprint({"dqn": mask}) != fingerprint({"dqn": dqn})
     # the same name under another parent, or another value, is kept

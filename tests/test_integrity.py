@@ -18,7 +18,7 @@ from sfdqn.experiments.store import (
     save_record,
 )
 from sfdqn.fileio import content_digest, nonfinite_entries, with_digest
-from sfdqn.networks import build_q_net
+from sfdqn.networks import NetworkConfig, build_q_net
 from sfdqn.policy import POLICY_FORMAT, SFDQNPolicy
 
 
@@ -37,7 +37,7 @@ def history(data):
 @pytest.fixture
 def policy():
     torch.manual_seed(0)
-    return SFDQNPolicy(build_q_net("shallow"))
+    return SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")))
 
 
 def flip_bit_in(path, tensor, index: int = 0, mask: int = 0x80, unique: bool = True) -> None:

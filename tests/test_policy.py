@@ -20,7 +20,7 @@ def real():
 @pytest.fixture
 def policy():
     torch.manual_seed(0)
-    return SFDQNPolicy(build_q_net("shallow"))
+    return SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")))
 
 
 JOINTS = np.zeros(10, np.float32)
@@ -99,7 +99,7 @@ def test_refuses_truncated_and_foreign_files(policy, tmp_path):
 @pytest.mark.parametrize("model", ["shallow", "deep"])
 def test_torchscript_matches_python(model, real, tmp_path):
     torch.manual_seed(1)
-    policy = SFDQNPolicy(build_q_net(NetworkConfig(model=model)))
+    policy = SFDQNPolicy(build_q_net(NetworkConfig(model=model, image_input="raw")))
     path = tmp_path / "policy.ts"
     policy.export_torchscript(path, pipeline=False)
     with warnings.catch_warnings():

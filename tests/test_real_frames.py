@@ -34,7 +34,7 @@ from sfdqn.experiments.real_frames import (
     score_actions,
     semi_real_set,
 )
-from sfdqn.networks import build_q_net
+from sfdqn.networks import NetworkConfig, build_q_net
 from sfdqn.policy import SFDQNPolicy
 
 # the companion's subsets: A_dc = {0, 1, 2}, A_uc = {3, 4, 5}, A_ic = {6, 7, 8}
@@ -341,7 +341,7 @@ def test_real_frame_benchmark_end_to_end(few_real: RealGelSight) -> None:
     rng = np.random.default_rng(0)
     ds = synthetic_dataset(200, rng)
     train, test = ds.split(0.3, np.random.default_rng(1), block_units=20)
-    policy = SFDQNPolicy(build_q_net("shallow"))
+    policy = SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")))
     cfg = RealBenchmarkConfig(alphas=(0.0, 1.0, 2.0), joint_samples=3)
     out = real_frame_benchmark(
         {"net": policy}, train, test, real=few_real, cfg=cfg, rng=np.random.default_rng(5)
@@ -383,7 +383,7 @@ def _subsets(ds) -> ActionSubsets:
 
 def test_real_frame_benchmark_bad_input(few_real: RealGelSight) -> None:
     ds = synthetic_dataset(60, np.random.default_rng(0))
-    policy = SFDQNPolicy(build_q_net("shallow"))
+    policy = SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")))
     with pytest.raises(ValueError, match="non-empty"):
         real_frame_benchmark({}, ds, ds, real=few_real)
     with pytest.raises(TypeError, match="SFDQNPolicy"):
@@ -414,7 +414,7 @@ def test_real_frame_study_summarises_the_seeds_and_caches(tmp_path, monkeypatch)
         paths = []
         for kind in ("final", "best"):
             path = tmp_path / f"s{seed}-{kind}.policy.pt"
-            SFDQNPolicy(build_q_net("shallow")).save(path)
+            SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw"))).save(path)
             paths.append(path)
         recs.append(
             SimpleNamespace(policy_path=paths[0], best_policy_path=paths[1], meta={"seed": seed})

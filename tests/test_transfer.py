@@ -122,6 +122,7 @@ def test_history_records_the_rule_now():
     assert TRANSFER_RULE_HISTORY[-1].new_rule == transfer_rule()
     for h in TRANSFER_RULE_HISTORY:
         assert re.fullmatch(r"\d{4}-\d{2}-\d{2}", h.date)
+        assert re.fullmatch(r"[0-9a-f]{7}", h.commit), h.commit
         assert h.claim == "transfer"
         assert h.why.strip()
     assert "at or above 0.8" in transfer_rule()

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -44,7 +44,10 @@ __all__ = [
     "check_reals",
     "check_tuple",
     "key_view",
+    "stored_config",
 ]
+
+T = TypeVar("T")
 
 _MAX_RATE = 1000.0  # the largest ContactRate, per mille (sfdqn.reward.MAX_CONTACT_RATE)
 
@@ -174,8 +177,29 @@ A stored result is found again by a fingerprint of the configs it was made from
 (:func:`sfdqn.experiments.store.fingerprint`). A new field would change every fingerprint and
 retrain every stored run although, at this value, nothing it computes changes; so
 :func:`key_view` leaves each of these fields out of the fingerprint while it holds this value,
-and puts it in as soon as it differs. ``tests/test_config.py`` checks that each value is the
-field's default; the tests of each field check that the default reproduces the earlier data."""
+and puts it in as soon as it differs. ``tests/test_image_input.py`` checks that each value is the
+value the field had before it existed (the default of every field but
+``NetworkConfig.image_input``, whose default since became ``centred_mask``; the paper presets
+keep ``raw``); the tests of each field check that this value reproduces the earlier data. A
+stored config that lacks one of these fields was made before it existed, so
+:func:`stored_config` reads it at this value, not at today's default."""
+
+
+def stored_config(cls: type[T], values: Any, parent: str) -> T:
+    """``cls(**values)`` for a config read back from a file, as it was when it was stored.
+
+    A field of :data:`KEY_NEUTRAL_DEFAULTS` (under ``parent``) that ``values`` lacks was added
+    after the file was written; it takes its neutral value, the one the file's results were made
+    with, rather than today's default. Other missing fields take their defaults; unknown ones
+    raise ``TypeError`` as ``cls(**values)`` would.
+    """
+    if not isinstance(values, dict):
+        raise TypeError(f"a stored {cls.__name__} must be a dict, got {type(values).__name__}")
+    filled = dict(values)
+    for (where, name), neutral in KEY_NEUTRAL_DEFAULTS.items():
+        if where == parent and name not in filled:
+            filled[name] = neutral
+    return cls(**filled)
 
 
 def key_view(obj: Any, parent: str = "") -> Any:

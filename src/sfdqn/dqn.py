@@ -66,11 +66,18 @@ from sfdqn.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
-from sfdqn.config import RewardConfig, check_bools, check_instance, check_ints, check_reals
+from sfdqn.config import (
+    RewardConfig,
+    check_bools,
+    check_instance,
+    check_ints,
+    check_reals,
+    stored_config,
+)
 from sfdqn.dataset import OfflineDataset
 from sfdqn.engines import make_engine, resolve_engine
 from sfdqn.evaluator import EvaluationLog, PrecisionEvaluator, mkldnn
-from sfdqn.networks import NetworkConfig, QNetwork, build_q_net
+from sfdqn.networks import PAPER_IMAGE_INPUT, NetworkConfig, QNetwork, build_q_net
 from sfdqn.runtime import RuntimeConfig, run_settings
 from sfdqn.seeding import child_seed
 
@@ -116,7 +123,10 @@ class DQNConfig:
         adam_beta1: Adam's first-moment decay. Assumption: torch's default 0.9.
         adam_beta2: Adam's second-moment decay. Assumption: torch's default 0.999.
         adam_eps: Adam's epsilon. Assumption: torch's default 1e-8.
-        network: The Q-network (Fig. 5).
+        network: The Q-network (Fig. 5). The default reads the centred mask
+            (``NetworkConfig.image_input``); :meth:`paper` and :meth:`smoke` read the raw
+            image. A dict is read as a stored config (:func:`sfdqn.config.stored_config`:
+            a field it lacks takes the value it had before the field existed).
         double_q: Double DQN targets :cite:p:`vanhasselt2016ddqn`: the online network picks
             ``a* = argmax_a' Q(s', a'; theta)`` and Q^ scores it. Not the paper's (off by
             default); a modern alternative compared in chapter 8. In ``per_unit`` mode the
@@ -160,13 +170,20 @@ class DQNConfig:
         check_reals(self, "cql_alpha", low=0.0)
         check_bools(self, "double_q")
         if isinstance(self.network, dict):
-            object.__setattr__(self, "network", NetworkConfig(**self.network))
+            object.__setattr__(
+                self, "network", stored_config(NetworkConfig, self.network, "network")
+            )
         check_instance(self, "network", NetworkConfig)
 
     @classmethod
     def paper(cls, model: str = "shallow", **overrides: Any) -> DQNConfig:
-        """The paper's protocol: M=20,000, T=10, C=500, E=100, lr=1e-4 (Sec. IV-C, V-B)."""
-        return cls(network=NetworkConfig(model=model), **overrides)  # type: ignore[arg-type]
+        """The paper's protocol: M=20,000, T=10, C=500, E=100, lr=1e-4 (Sec. IV-C, V-B).
+
+        The network reads the raw image (``NetworkConfig.image_input = "raw"``, the reading of
+        Sec. III-A), where the default is the centred mask.
+        """
+        network = NetworkConfig(model=model, image_input=PAPER_IMAGE_INPUT)  # type: ignore[arg-type]
+        return cls(network=network, **overrides)
 
     @classmethod
     def smoke(cls, model: str = "shallow", **overrides: Any) -> DQNConfig:
@@ -178,7 +195,8 @@ class DQNConfig:
             "eval_every": 10,
         }
         values.update(overrides)
-        return cls(network=NetworkConfig(model=model), **values)  # type: ignore[arg-type]
+        network = NetworkConfig(model=model, image_input=PAPER_IMAGE_INPUT)  # type: ignore[arg-type]
+        return cls(network=network, **values)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (for checkpoints and history meta)."""

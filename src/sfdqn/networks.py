@@ -64,6 +64,7 @@ __all__ = [
     "IMAGE_SHAPE",
     "MODEL_NAMES",
     "NUM_JOINT_FEATURES",
+    "PAPER_IMAGE_INPUT",
     "ConvSpec",
     "NetworkConfig",
     "QNetwork",
@@ -121,6 +122,12 @@ def conv_specs(model: str) -> tuple[ConvSpec, ...]:
     return _CONV_SPECS[model]
 
 
+PAPER_IMAGE_INPUT: InputKind = "raw"
+"""The network input of the paper presets: the 64x48 grayscale image, the reading of Sec. III-A
+("prior to feeding these images into the SFDQN", the colour is removed and the image resized).
+``NetworkConfig``'s default is another (``centred_mask``, chosen by chapter 8's numbers)."""
+
+
 @dataclass(frozen=True)
 class NetworkConfig:
     """The Q-network of Fig. 5. Chapter 5.
@@ -149,21 +156,26 @@ class NetworkConfig:
             gives no input scaling. On the simulated data a state differs from another by about
             0.015 of the [0, 1] image range and by 0.01 rad in the joints; unscaled, the network
             sees nearly the same input everywhere and fits the mean reward only (chapter 6).
-        image_input: Which image of Sec. III-A's pipeline the network reads, one of
+        image_input: Which image the network reads, one of
             :data:`sfdqn.inputs.INPUT_KINDS`: ``raw`` (the 64x48 grayscale image),
             ``difference`` (``|I - B|`` against the stored no-contact image), ``mask`` (the
             threshold filter's pixels, 255 or 0) or ``centred_mask`` (the mask moved so that
             its centroid lies on the image centre: not a reading of the paper, a choice for a
             real sensor whose contacts lie anywhere on the gel; :mod:`sfdqn.inputs`).
-            Assumption: Sec. III-D feeds "the preprocessed image" without saying which stage;
-            ``raw``, because Sec. III-A says that "prior to feeding these images into the
-            SFDQN" it removes the colour and resizes to 64x48, and only then turns to the
-            background and ContactRate. It is the reading chapters 5-7 and the claims are
-            judged on. Chapter 8 measures every choice, in simulation, in closed loop and on
-            the real presses (:mod:`sfdqn.experiments.inputs`); a policy for a real sensor
-            should read the input that study finds best. Training needs the datasets'
-            backgrounds (:func:`sfdqn.inputs.dataset_input`) and deployment a captured
-            background (:class:`sfdqn.policy.SFDQNPolicy`).
+            Sec. III-D feeds "the preprocessed image" without saying which stage. The paper
+            presets (:meth:`sfdqn.dqn.DQNConfig.paper`, ``smoke``, and so every
+            :class:`~sfdqn.reproduce.ReproduceConfig` preset) read ``raw``, because Sec. III-A
+            says that "prior to feeding these images into the SFDQN" it removes the colour and
+            resizes to 64x48, and only then turns to the background and ContactRate: the
+            reading chapters 5-7 and the claims are judged on. The default is
+            ``centred_mask``, the input for a policy of one's own and for a real sensor: chapter
+            8 measures every choice (:mod:`sfdqn.experiments.inputs`): on the real presses
+            the centred mask's policies score a class-balanced precision of 0.67 over 10 seeds
+            (``raw``: 0.33, a constant action's level) and in closed loop they keep about 96 %
+            of steps in the band (``raw``: 41 %). Assumption: chosen by those numbers, not by
+            the paper. Training needs the datasets' backgrounds
+            (:func:`sfdqn.inputs.dataset_input`) and deployment a captured background
+            (:class:`sfdqn.policy.SFDQNPolicy`).
     """
 
     model: ModelName = "shallow"
@@ -173,7 +185,7 @@ class NetworkConfig:
     joint_scale: float = 1.0
     center_images: bool = True
     standardize_inputs: bool = True
-    image_input: InputKind = "raw"
+    image_input: InputKind = "centred_mask"
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, str):

@@ -37,7 +37,7 @@ import torch
 from numpy.typing import NDArray
 
 from sfdqn.actions import NUM_ACTIONS
-from sfdqn.config import ContactConfig
+from sfdqn.config import ContactConfig, stored_config
 from sfdqn.contact import Background, contact_rate, preprocess
 from sfdqn.dataset import NUM_JOINT_FEATURES
 from sfdqn.fileio import atomic_write, nonfinite_entries, verify_digest, with_digest
@@ -142,7 +142,7 @@ class SFDQNPolicy:
             raise ValueError(f"{path}: refused: not an sfdqn policy file ({POLICY_FORMAT})")
         obj = verify_digest(obj, path, "policy file")
         try:
-            network = NetworkConfig(**obj["network"])
+            network = stored_config(NetworkConfig, obj["network"], "network")
             state = obj["state_dict"]
             if not isinstance(state, dict):
                 raise TypeError(f"state_dict is a {type(state).__name__}, not a dict")

@@ -58,6 +58,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BENCHMARK_SETS",
+    "DEFAULT_SEEDS",
     "INPUTS_VERSION",
     "SENSORS",
     "STUDY_FILE",
@@ -265,9 +266,27 @@ def study_dqn(
     return dqn if num_steps is None else replace(dqn, num_steps=int(num_steps))
 
 
-def study_file(image_only: bool = False) -> str:
-    """The study's file in the store: :data:`STUDY_FILE`, or its image-only variant's."""
-    return STUDY_FILE.replace(".json", "-image-only.json") if image_only else STUDY_FILE
+DEFAULT_SEEDS: tuple[int, ...] = (0, 1, 2)
+"""The study's training seeds unless told otherwise (chapter 8's table)."""
+
+
+def study_file(image_only: bool = False, seeds: Sequence[int] = DEFAULT_SEEDS) -> str:
+    """The study's file in the store: :data:`STUDY_FILE` or its image-only variant's.
+
+    Seeds other than :data:`DEFAULT_SEEDS` get a file of their own (``inputs-seeds-0-9.json``
+    for seeds 0 to 9), so a longer study does not replace chapter 8's table.
+    """
+    name = STUDY_FILE.replace(".json", "-image-only.json") if image_only else STUDY_FILE
+    seeds = tuple(int(s) for s in seeds)
+    if not seeds:
+        raise ValueError("seeds is empty: a study needs at least one training seed")
+    if seeds == DEFAULT_SEEDS:
+        return name
+    if seeds == tuple(range(seeds[0], seeds[0] + len(seeds))):
+        tag = f"{seeds[0]}-{seeds[-1]}"
+    else:
+        tag = "-".join(str(s) for s in seeds)
+    return name.replace(".json", f"-seeds-{tag}.json")
 
 
 def _check_args(kinds: Any, seeds: Any, num_steps: Any) -> tuple[tuple[str, ...], tuple[int, ...]]:
@@ -318,7 +337,7 @@ def input_study(
     store: Store,
     *,
     kinds: Sequence[str] = INPUT_KINDS,
-    seeds: Sequence[int] = (0, 1, 2),
+    seeds: Sequence[int] = DEFAULT_SEEDS,
     num_steps: int | None = None,
     image_only: bool = False,
     progress: bool = False,
@@ -538,7 +557,7 @@ def input_study(
             "method": dict(_METHOD),
         }
 
-    return store.cached_json(study_file(image_only), key, compute)
+    return store.cached_json(study_file(image_only, seeds), key, compute)
 
 
 BENCHMARK_SETS: tuple[str, ...] = ("real", "semi-real", "simulated", "simulated-real")
@@ -604,7 +623,7 @@ def stored_input_study(
     store: Store,
     *,
     kinds: Sequence[str] = INPUT_KINDS,
-    seeds: Sequence[int] = (0, 1, 2),
+    seeds: Sequence[int] = DEFAULT_SEEDS,
     num_steps: int | None = None,
     image_only: bool = False,
 ) -> dict[str, Any] | None:
@@ -617,7 +636,7 @@ def stored_input_study(
     from sfdqn.dataset import OfflineDataset
 
     kinds, seeds = _check_args(kinds, seeds, num_steps)
-    name = study_file(image_only)
+    name = study_file(image_only, seeds)
     if not store.path(name).is_file() or not store.path("dataset.npz").is_file():
         return None
     try:
@@ -804,7 +823,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--preset", default="companion", choices=("companion", "paper", "smoke"))
     parser.add_argument("--steps", type=int, default=None, help="M of every run (default: preset)")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds")
+    parser.add_argument(
+        "--seeds", type=int, nargs="+", default=list(DEFAULT_SEEDS), help="training seeds"
+    )
     parser.add_argument(
         "--kinds", nargs="+", default=list(INPUT_KINDS), choices=INPUT_KINDS, help="inputs"
     )
@@ -843,7 +864,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if stored:
         pairs = ", ".join(f"s{seed}: {mine:.4f} / {theirs:.4f}" for seed, mine, theirs in stored)
         print(f"raw final precision, this study / the stored learning-curve run: {pairs}")
-    where = store.path(study_file(args.image_only))
+    where = store.path(study_file(args.image_only, result["seeds"]))
     print(f"({time.perf_counter() - t0:.1f} s; results in {where})")
     return 0
 

@@ -461,10 +461,11 @@ def save_record(store: Store, name: str, history: TrainHistory, key: str) -> Tra
     ``<name>.npz`` with their checksum: the record is written last, so a record on disk always
     has its weights beside it.
     """
+    from sfdqn.config import stored_config
     from sfdqn.networks import NetworkConfig
     from sfdqn.policy import SFDQNPolicy
 
-    network = NetworkConfig(**history.meta["config"]["network"])
+    network = stored_config(NetworkConfig, history.meta["config"]["network"], "network")
     policy_path = store.path(f"{name}.policy.pt")
     best_path = store.path(f"{name}.best.policy.pt")
     SFDQNPolicy.from_state_dict(history.last_state_dict, network).save(policy_path)

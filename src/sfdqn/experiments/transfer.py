@@ -104,7 +104,7 @@ _FIRST = "(none: first written)"
 TRANSFER_RULE_HISTORY: tuple[RuleChange, ...] = (
     RuleChange(
         "2026-12-15",
-        "(this rule's commit)",
+        "13d5a82",
         "transfer",
         _FIRST,
         transfer_rule(),
