@@ -363,6 +363,57 @@ def test_centred_mask_keeps_a_blob_and_centres_it(rows, cols, h, w):
     np.testing.assert_array_equal(network_input(shifted, bg2, "centred_mask", THRESHOLD), out)
 
 
+def test_disc_by_hand():
+    from sfdqn.inputs import DISC_RANK
+
+    assert DISC_RANK[24, 32] == 0  # the centre first
+    # then its four neighbours at distance 1, row by row, left to right
+    assert [DISC_RANK[23, 32], DISC_RANK[24, 31], DISC_RANK[24, 33], DISC_RANK[25, 32]] == [
+        1,
+        2,
+        3,
+        4,
+    ]
+    assert sorted(DISC_RANK.ravel().tolist()) == list(range(48 * 64))
+    img, bg = _frame_with([(0, 0), (47, 63), (10, 40)])  # 3 pixels anywhere
+    out = network_input(img, bg, "disc", THRESHOLD)
+    assert sorted(zip(*np.nonzero(out), strict=True)) == [(23, 32), (24, 31), (24, 32)]
+    assert set(np.unique(out)) == {0, 255}
+    img, bg = _frame_with([(5, c) for c in range(5)])  # 5 pixels: the centre and its cross
+    out = network_input(img, bg, "disc", THRESHOLD)
+    assert sorted(zip(*np.nonzero(out), strict=True)) == [
+        (23, 32),
+        (24, 31),
+        (24, 32),
+        (24, 33),
+        (25, 32),
+    ]
+    assert not network_input(bg, bg, "disc", THRESHOLD).any()
+    full = np.full((48, 64), 200, np.uint8)
+    assert network_input(full, bg, "disc", THRESHOLD).all()  # every pixel in contact
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    pixels=st.sets(st.tuples(st.integers(0, 47), st.integers(0, 63)), max_size=300),
+    shuffle=st.randoms(use_true_random=False),
+)
+def test_disc_keeps_the_area_and_forgets_the_shape(pixels, shuffle):
+    img, bg = _frame_with(sorted(pixels))
+    out = network_input(img, bg, "disc", THRESHOLD)
+    mask = network_input(img, bg, "mask", THRESHOLD)
+    # the same pixel count, so the same ContactRate (Eq. 1)
+    assert np.count_nonzero(out) == np.count_nonzero(mask) == len(pixels)
+    rate = contact_rate(img, bg, SMOKE.env.contact)
+    assert rate == pytest.approx(np.count_nonzero(out) / out.size * 1000)
+    # any other set of as many pixels gives the same disc; a batch equals image by image
+    other = shuffle.sample([(r, c) for r in range(48) for c in range(64)], len(pixels))
+    img2, bg2 = _frame_with(other)
+    np.testing.assert_array_equal(network_input(img2, bg2, "disc", THRESHOLD), out)
+    batch = network_input(np.stack([img, img2]), bg, "disc", THRESHOLD)
+    np.testing.assert_array_equal(batch, np.stack([out, out]))
+
+
 def test_contact_centroids(smoke):
     from sfdqn.experiments.inputs import contact_centroids
 

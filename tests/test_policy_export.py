@@ -77,6 +77,7 @@ def joints(real) -> np.ndarray:
         ("shallow", "mask"),
         ("deep", "mask"),
         ("shallow", "centred_mask"),
+        ("shallow", "disc"),
     ],
     ids=lambda p: "-".join(p),
 )

@@ -22,7 +22,10 @@ def _run(real: float, sim: float, weights: str = "final") -> dict:
         "real": {
             weights: {
                 "balanced_precision": real,
-                "sets": {"simulated": {"balanced_precision": sim}},
+                "sets": {
+                    "simulated-real": {"balanced_precision": sim},
+                    "simulated": {"balanced_precision": 1.0 - sim},  # matched to semi-real
+                },
             }
         }
     }
@@ -120,6 +123,10 @@ def test_verdict_follows_the_bounds(reals, shift):
 def test_history_records_the_rule_now():
     assert TRANSFER_RULE_HISTORY[0].old_rule == "(none: first written)"
     assert TRANSFER_RULE_HISTORY[-1].new_rule == transfer_rule()
+    for before, after in zip(TRANSFER_RULE_HISTORY, TRANSFER_RULE_HISTORY[1:], strict=False):
+        assert after.old_rule == before.new_rule
+        assert after.new_rule != before.new_rule
+    assert "simulated-real" in transfer_rule()
     for h in TRANSFER_RULE_HISTORY:
         assert re.fullmatch(r"\d{4}-\d{2}-\d{2}", h.date)
         assert re.fullmatch(r"[0-9a-f]{7}", h.commit), h.commit

@@ -12,6 +12,7 @@ raw           ``I``                                 grayscale, resized to 64x48
 difference    ``|I - B|``                           after background subtraction
 mask          ``255 * (|I - B| > threshold)``       after the threshold filter, binarised
 centred_mask  the mask, moved to the image centre   the mask, wherever the contact lies
+disc          as many pixels as the mask, as a disc  the mask's area only: its ContactRate
 ============  ====================================  ==========================================
 
 ``centred_mask`` is not a reading of the paper but a choice for a real sensor: the mask shifted
@@ -21,6 +22,15 @@ arithmetic (:func:`centre_shift`). The paper's rule of proper actions depends on
 only, which does not depend on where the contact lies; the simulated contacts lie where the flat
 board meets the domed gel, while a real press may lie anywhere on the gel (chapter 8 measures
 both), and a network that has only seen contacts in one place does not read them elsewhere.
+
+``disc`` goes one step further, for the same reason: it keeps only the mask's pixel count
+(Eq. 1's ContactRate times 3.072) and draws that many pixels as a disc on the centre, the pixels
+nearest :data:`CENTRE` first (:data:`DISC_RANK`). Two masks of the same area give the same disc,
+whatever their shape: the simulated contact is a set of the gel's bright stripes spread over the
+contact patch, a real ball press one compact blob (chapter 8), and a network trained on the one
+does not read the other. A network on the disc sees ContactRate and the joints, nothing of the
+contact's shape or place; that is all the paper's rule of proper actions and its reward (Eq. 2)
+read, and less than a network could use to choose between the two joints.
 
 ``I`` and ``B`` are uint8 (48, 64) images; the subtraction is exact on integers, as
 :func:`sfdqn.contact.subtract_background`; the mask's non-zero pixels are exactly those Eq. 1
@@ -43,6 +53,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CENTRE",
+    "DISC_RANK",
     "INPUT_KINDS",
     "INPUT_META_KEY",
     "InputKind",
@@ -52,7 +63,7 @@ __all__ = [
     "network_input",
 ]
 
-InputKind = Literal["raw", "difference", "mask", "centred_mask"]
+InputKind = Literal["raw", "difference", "mask", "centred_mask", "disc"]
 """The type of ``NetworkConfig.image_input`` (the command line offers its values as choices)."""
 
 INPUT_KINDS: tuple[str, ...] = get_args(InputKind)
@@ -91,8 +102,9 @@ def network_input(
             but checked all the same.
         kind: One of :data:`INPUT_KINDS`: ``raw`` (the image itself), ``difference`` (the
             subtraction image ``|I - B|``), ``mask`` (255 where ``|I - B| > threshold``, else
-            0: the threshold filter of Sec. III-A, binarised) or ``centred_mask`` (the mask
-            moved so its centroid lies on the centre pixel: :func:`centre_shift`).
+            0: the threshold filter of Sec. III-A, binarised), ``centred_mask`` (the mask
+            moved so its centroid lies on the centre pixel: :func:`centre_shift`) or ``disc``
+            (as many pixels as the mask, the nearest to the centre: :data:`DISC_RANK`).
         threshold: The threshold filter's grey levels, an integer in [0, 255) (the ContactRate
             threshold of Eq. 1, ``ContactConfig.threshold``). Unused by ``raw`` and
             ``difference`` but checked all the same.
@@ -137,6 +149,9 @@ def network_input(
     mask = np.where(threshold_filter(diff, int(threshold)) > 0, 255, 0).astype(np.uint8)
     if kind == "mask":
         return mask
+    if kind == "disc":
+        counts = np.count_nonzero(mask, axis=(-2, -1))
+        return np.where(DISC_RANK < np.asarray(counts)[..., None, None], 255, 0).astype(np.uint8)
     if mask.ndim == 2:
         return _centred(mask)
     return np.stack([_centred(m) for m in mask])
@@ -144,6 +159,21 @@ def network_input(
 
 CENTRE: tuple[int, int] = (_IMAGE_SHAPE[0] // 2, _IMAGE_SHAPE[1] // 2)
 """The pixel (row, column) the centred mask's centroid lands on: (24, 32)."""
+
+
+def _disc_rank() -> NDArray[np.int64]:
+    rows, cols = np.indices(_IMAGE_SHAPE)
+    dist2 = (rows - CENTRE[0]) ** 2 + (cols - CENTRE[1]) ** 2
+    order = np.argsort(dist2.ravel(), kind="stable")  # ties: row by row, left to right
+    rank = np.empty(order.size, dtype=np.int64)
+    rank[order] = np.arange(order.size)
+    return rank.reshape(_IMAGE_SHAPE)
+
+
+DISC_RANK: NDArray[np.int64] = _disc_rank()
+"""(48, 64): each pixel's place in the order of squared distance to :data:`CENTRE` (ties row by
+row, left to right). The ``disc`` of a mask with n pixels is the n pixels of rank below n."""
+DISC_RANK.flags.writeable = False
 
 
 def centre_shift(mask: NDArray[np.uint8]) -> tuple[int, int]:

@@ -170,7 +170,7 @@ class SFDQNPolicy:
 
     @property
     def image_input(self) -> str:
-        """The image the network reads (``NetworkConfig.image_input``): raw, difference, mask."""
+        """The image the network reads (``NetworkConfig.image_input``, :mod:`sfdqn.inputs`)."""
         return self.q_net.cfg.image_input
 
     # ------------------------------------------------------------ decisions
@@ -331,7 +331,8 @@ class SFDQNPolicy:
         The network reads the image of :attr:`image_input`: the module makes the difference or
         the mask from the preprocessed frame and ``background`` as :meth:`network_images` does
         (integer ``|I - B|``; 255 where it exceeds the threshold, else 0; the centred mask's
-        shift in the same integer arithmetic, :func:`sfdqn.inputs.centre_shift`), so the Q
+        shift in the same integer arithmetic, :func:`sfdqn.inputs.centre_shift`; the disc from
+        the mask's pixel count and :data:`sfdqn.inputs.DISC_RANK`), so the Q
         values and the action equal :meth:`decide`'s for every input choice.
 
         With ``pipeline=False`` the module maps the network's images to Q values only:
@@ -403,7 +404,7 @@ class _Pipeline(torch.nn.Module):
 
     def __init__(self, net: torch.nn.Module, cfg: ContactConfig, image_input: str = "raw") -> None:
         super().__init__()
-        from sfdqn.inputs import CENTRE, INPUT_KINDS
+        from sfdqn.inputs import CENTRE, DISC_RANK, INPUT_KINDS
 
         if image_input not in INPUT_KINDS:
             raise ValueError(f"unknown network input {image_input!r}: choose one of {INPUT_KINDS}")
@@ -425,8 +426,9 @@ class _Pipeline(torch.nn.Module):
         # OpenCV: float scale = 1.f / area; a float32 value, held exactly by a Python float
         self.area_scale = float(np.float32(1.0) / np.float32(rows * cols))
         self.threshold = cfg.threshold
-        self.input_kind = INPUT_KINDS.index(image_input)  # 0 raw, 1 diff, 2 mask, 3 centred
+        self.input_kind = INPUT_KINDS.index(image_input)  # 0 raw, 1 diff, 2 mask, 3 centred, 4 disc
         self.centre_row, self.centre_col = CENTRE
+        self.register_buffer("disc_rank", torch.from_numpy(np.array(DISC_RANK)), persistent=False)
         self.pixels = float(cfg.image_height * cfg.image_width)
         self.scale = float(cfg.scale)
         self.weight_b, self.weight_g, self.weight_r = _GRAY_WEIGHTS
@@ -467,6 +469,8 @@ class _Pipeline(torch.nn.Module):
                 seen = torch.where(diff > self.threshold, 255, 0).to(torch.uint8)
             if self.input_kind == 3:
                 seen = self.centred(seen)
+            if self.input_kind == 4:
+                seen = self.disc(seen)
         with torch.no_grad():  # a deployed policy: no autograd graph for the caller to free
             q = self.net(seen, joints)
         return q, torch.argmax(q, dim=1), rate
@@ -491,6 +495,12 @@ class _Pipeline(torch.nn.Module):
                 plane = out[b]
                 plane[rows[keep], cols[keep]] = 255
         return out
+
+    @torch.jit.export
+    def disc(self, mask: torch.Tensor) -> torch.Tensor:
+        """:func:`sfdqn.inputs.network_input`'s ``disc`` of masks (B, 48, 64), uint8."""
+        counts = (mask > 0).sum(dim=(1, 2)).view(-1, 1, 1)
+        return torch.where(self.disc_rank.unsqueeze(0) < counts, 255, 0).to(torch.uint8)
 
     @torch.jit.export
     def grayscale(self, frame: torch.Tensor) -> torch.Tensor:

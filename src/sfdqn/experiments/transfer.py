@@ -13,8 +13,10 @@ The goal, written down before the study it judges (:data:`TRANSFER_RULE_HISTORY`
   in and above the band: the real set is mostly in-band, and a constant "unchanged" action
   already scores 0.83 plain precision on it) is at least :attr:`TransferRules.real_target`;
 * it is no more than :attr:`TransferRules.max_gap` below the same policy's class-balanced
-  precision on simulated states of the same ContactRate (the benchmark's ``simulated`` set), so
-  the real score is not a lucky match of a policy that is poor everywhere.
+  precision on simulated states of the same ContactRate, so
+  the real score is not a lucky match of a policy that is poor everywhere. The simulated states
+  are the D_test states nearest to each press in ContactRate, with their own joints (the
+  benchmark's ``simulated-real`` set).
 
 Both are read over training seeds with the house's percentile bootstrap interval
 (:func:`sfdqn.metrics.bootstrap_interval`; the gap paired by seed,
@@ -43,6 +45,7 @@ from sfdqn.metrics import (
 from sfdqn.seeding import rng as child_rng
 
 __all__ = [
+    "SIMULATED_SET",
     "TRANSFER_RULE_HISTORY",
     "TRANSFER_VERDICTS",
     "TransferRules",
@@ -52,6 +55,9 @@ __all__ = [
 
 TRANSFER_VERDICTS: tuple[str, ...] = ("met", "met on average", "not met", "too few seeds")
 """The verdicts of :func:`transfer_verdict`, strongest first."""
+
+SIMULATED_SET: str = "simulated-real"
+"""The benchmark set the gap is measured against: D_test states matched to the real presses."""
 
 
 @dataclass(frozen=True)
@@ -88,8 +94,8 @@ class TransferRules:
         check_reals(self, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)
 
 
-def transfer_rule(rules: TransferRules = TransferRules()) -> str:
-    """The rule of :func:`transfer_verdict` in words, with the values of ``rules``."""
+def _first_rule(rules: TransferRules = TransferRules()) -> str:
+    """The rule as first written (its code read the set matched to the semi-real frames)."""
     return (
         f"over at least {rules.min_seeds} training seeds, {rules.weights} weights: met when the "
         f"{rules.confidence:.0%} interval of the mean class-balanced precision on the real "
@@ -99,7 +105,20 @@ def transfer_rule(rules: TransferRules = TransferRules()) -> str:
     )
 
 
+def transfer_rule(rules: TransferRules = TransferRules()) -> str:
+    """The rule of :func:`transfer_verdict` in words, with the values of ``rules``."""
+    return (
+        f"over at least {rules.min_seeds} training seeds, {rules.weights} weights: met when the "
+        f"{rules.confidence:.0%} interval of the mean class-balanced precision on the real "
+        f"presses lies at or above {rules.real_target:g} and the interval of its paired gap "
+        f"below the simulated D_test states matched to the 48 presses by ContactRate (their own "
+        f"joints: the benchmark's {SIMULATED_SET} set) lies at or below {rules.max_gap:g}; met "
+        f"on average when only the means do; not met otherwise"
+    )
+
+
 _FIRST = "(none: first written)"
+_NOW = "(this change's commit)"
 
 TRANSFER_RULE_HISTORY: tuple[RuleChange, ...] = (
     RuleChange(
@@ -107,9 +126,20 @@ TRANSFER_RULE_HISTORY: tuple[RuleChange, ...] = (
         "13d5a82",
         "transfer",
         _FIRST,
-        transfer_rule(),
+        _first_rule(),
         "First written before the study of the default input over ten seeds; the earlier "
         "three-seed study is read against it but too few to judge.",
+    ),
+    RuleChange(
+        "2026-12-15",
+        _NOW,
+        "transfer",
+        _first_rule(),
+        transfer_rule(),
+        "The words named the states of the presses' ContactRate, but the code read the "
+        "benchmark's simulated set, matched to the 384 semi-real frames. It now reads the set "
+        "the words name. Found on reading the first ten-seed result (the centred mask), whose "
+        "verdict, not met by its real-frame mean of 0.67, is the same under either set.",
     ),
 )
 """Every change of the goal's rule, oldest first; the newest is the rule now."""
@@ -122,7 +152,7 @@ def _scores(runs: Sequence[dict[str, Any]], weights: str) -> tuple[np.ndarray, n
         try:
             scores = run["real"][weights]
             real.append(float(scores["balanced_precision"]))
-            sim.append(float(scores["sets"]["simulated"]["balanced_precision"]))
+            sim.append(float(scores["sets"][SIMULATED_SET]["balanced_precision"]))
         except (KeyError, TypeError) as err:
             raise ValueError(
                 f"run {i} holds no real-frame scores of its {weights} weights (an input study's "
@@ -149,7 +179,7 @@ def transfer_verdict(
     Args:
         runs: One dict per training seed, as :func:`sfdqn.experiments.inputs.input_study`
             stores them: ``run["real"][weights]["balanced_precision"]`` and
-            ``run["real"][weights]["sets"]["simulated"]["balanced_precision"]``.
+            ``run["real"][weights]["sets"]["simulated-real"]["balanced_precision"]``.
         rules: The goal's values.
         seed: Seeds the bootstrap's generator (the same seed gives the same interval).
 
