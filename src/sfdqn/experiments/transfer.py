@@ -118,7 +118,7 @@ def transfer_rule(rules: TransferRules = TransferRules()) -> str:
 
 
 _FIRST = "(none: first written)"
-_NOW = "(this change's commit)"
+_NOW = "5d3033b"
 
 TRANSFER_RULE_HISTORY: tuple[RuleChange, ...] = (
     RuleChange(
