@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import re
 
 import pytest
@@ -123,7 +124,7 @@ def test_verdict_follows_the_bounds(reals, shift):
 def test_history_records_the_rule_now():
     assert TRANSFER_RULE_HISTORY[0].old_rule == "(none: first written)"
     assert TRANSFER_RULE_HISTORY[-1].new_rule == transfer_rule()
-    for before, after in zip(TRANSFER_RULE_HISTORY, TRANSFER_RULE_HISTORY[1:], strict=False):
+    for before, after in itertools.pairwise(TRANSFER_RULE_HISTORY):
         assert after.old_rule == before.new_rule
         assert after.new_rule != before.new_rule
     assert "simulated-real" in transfer_rule()
