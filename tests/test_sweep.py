@@ -239,6 +239,7 @@ def test_the_conditions_map_spec_checks():
         "difference",
         "mask",
         "centred_mask",
+        "disc",
     }
     assert {c.env.arm.position_noise for c in spec.configs} == {0.0, 2e-5, 1e-4, 3e-4}
     assert spec.varying == [

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sfdqn.experiments.transfer import (
+    TRANSFER_GOAL,
     TRANSFER_RULE_HISTORY,
     TRANSFER_VERDICTS,
     TransferRules,
@@ -128,10 +129,71 @@ def test_history_records_the_rule_now():
         assert after.old_rule == before.new_rule
         assert after.new_rule != before.new_rule
     assert "simulated-real" in transfer_rule()
+    from sfdqn.claims import rule_history_table
+
+    rows = rule_history_table(TRANSFER_RULE_HISTORY)
+    assert [r["claim"] for r in rows] == [TRANSFER_GOAL] * len(TRANSFER_RULE_HISTORY)
+    assert rows[-1]["new rule"] == transfer_rule()
     for h in TRANSFER_RULE_HISTORY:
         assert re.fullmatch(r"\d{4}-\d{2}-\d{2}", h.date)
         assert re.fullmatch(r"[0-9a-f]{7}", h.commit), h.commit
-        assert h.claim == "transfer"
+        assert h.claim == TRANSFER_GOAL
         assert h.why.strip()
     assert "at or above 0.8" in transfer_rule()
     assert "at or below 0.05" in transfer_rule()
+
+
+def _study(kind_scores):
+    """An input study's result with, per kind, (real, simulated, plain real precision) per seed."""
+    runs = {}
+    for kind, rows in kind_scores.items():
+        runs[kind] = []
+        for seed, (real, sim, plain) in enumerate(rows):
+            run = _run(real, sim)
+            run["real"]["final"]["precision"] = plain
+            run["seed"] = seed
+            runs[kind].append(run)
+    return {"kinds": list(kind_scores), "runs": runs}
+
+
+def test_transfer_findings_read_each_verdict():
+    from sfdqn.config import RewardConfig
+    from sfdqn.experiments.findings import transfer_findings
+
+    study = _study(
+        {
+            "centred_mask": [(0.85, 0.8, 0.9)] * 3 + [(0.33, 0.8, 0.06)] * 2,
+            "disc": [(0.84, 0.85, 0.9)] * 5,
+        }
+    )
+    rates = [15.0, 19.0, 30.0, 30.0, 41.0]
+    text = transfer_findings(study, rates, RewardConfig())
+    lines = text.splitlines()
+    assert lines[0].startswith("- **centred_mask** (the default, `NetworkConfig().image_input`)")
+    assert "not met: class-balanced precision 0.64" in lines[0]
+    assert "2 of 5 seeds fail on the real presses outright" in lines[0]
+    assert "seeds 3, 4)" in lines[0]
+    assert lines[1].startswith("- **disc**: met: class-balanced precision 0.84")
+    assert "No seed fails" in lines[1]
+    assert "the 2 presses below and the 1 above the band as much as the 2 in it" in lines[2]
+    assert "by up to 0.33" in lines[2]
+    assert "the 2 below at ContactRate 15.0-19.0 (bound 20)" in lines[2]
+    assert "the 1 above at 41.0-41.0 (bound 40)" in lines[2]
+    assert "has not run here" in transfer_findings(None)
+    assert len(transfer_findings(study).splitlines()) == 2  # no rates: no make-up line
+
+
+def test_plot_transfer_draws_one_marker_per_seed():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sfdqn.plotting.closed_loop import plot_transfer
+
+    study = _study({"a": [(0.8, 0.9, 0.9)] * 4, "b": [(0.3, 0.7, 0.1)] * 2})
+    fig = plot_transfer(study)
+    ax = fig.axes[0]
+    assert [len(c.get_offsets()) for c in ax.collections[1:]] == [4, 2]
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["a (4 seeds)", "b (2 seeds)"]
+    plt.close(fig)

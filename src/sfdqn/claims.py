@@ -568,8 +568,13 @@ def rules_table(rules: ClaimRules = ClaimRules()) -> list[dict[str, str]]:
     ]
 
 
-def rule_history_table() -> list[dict[str, str]]:
-    """:data:`RULE_HISTORY` as rows for the book, oldest first."""
+def rule_history_table(history: tuple[RuleChange, ...] | None = None) -> list[dict[str, str]]:
+    """A rule history as rows for the book, oldest first: :data:`RULE_HISTORY` when None.
+
+    The goal for real frames keeps its own history
+    (:data:`sfdqn.experiments.transfer.TRANSFER_RULE_HISTORY`); its rows name the goal where a
+    claim's rows name the claim.
+    """
     return [
         {
             "date": h.date,
@@ -579,7 +584,7 @@ def rule_history_table() -> list[dict[str, str]]:
             "new rule": h.new_rule,
             "why": h.why,
         }
-        for h in RULE_HISTORY
+        for h in (RULE_HISTORY if history is None else history)
     ]
 
 

@@ -46,6 +46,7 @@ __all__ = [
     "real_frame_findings",
     "sensor_findings",
     "training_run_findings",
+    "transfer_findings",
 ]
 
 _MODEL_NAMES = {"shallow": "2-conv", "deep": "10-conv"}
@@ -1163,7 +1164,7 @@ def learner_findings(summary: Any) -> str:
     return "\n".join(lines) if lines else "- The sweep holds no DQN point to compare with."
 
 
-_NOT_PAPER = {"centred_mask"}
+_NOT_PAPER = {"centred_mask", "disc"}
 """Inputs that are remedies for a real sensor, not readings of the paper's "preprocessed image"."""
 
 _INPUT_NAMES = {
@@ -1171,6 +1172,7 @@ _INPUT_NAMES = {
     "difference": "the background-subtracted image |I - B|",
     "mask": "the thresholded mask",
     "centred_mask": "the thresholded mask centred on its contact",
+    "disc": "the mask's area drawn as a disc",
 }
 
 
@@ -1226,14 +1228,9 @@ def input_findings(study: dict[str, Any] | None, rules: ClaimRules = ClaimRules(
         "- **On the real presses** (class-balanced precision of the final weights, the mean of "
         "the per-class precisions): "
         + "; ".join(f"{k} {iv(value(k, 'real', 'final', 'balanced_precision'))}" for k in kinds)
-        + f". The best transfer comes with {_INPUT_NAMES.get(real_top, real_top)}; the goal of "
-        f"{_pct(rules.precision_target)} on real frames is "
-        + (
-            "met."
-            if value(real_top, "real", "final", "balanced_precision")["estimate"]
-            >= rules.precision_target
-            else "not met."
-        ),
+        + f". The best transfer comes with {_INPUT_NAMES.get(real_top, real_top)}. With "
+        f"{n} seed{'s' if n != 1 else ''} these are readings, not the goal's verdict: its rule "
+        "asks for more seeds (the next section).",
     ]
     if all("sets" in s[k] for k in kinds):
 
@@ -1255,11 +1252,11 @@ def input_findings(study: dict[str, Any] | None, rules: ClaimRules = ClaimRules(
             + ". On the semi-real set (each press scaled toward and away from the real "
             "background, which adds states below and above the band): "
             + "; ".join(f"{k} {iv(balanced(k, 'semi-real'))}" for k in kinds)
-            + ". The goal asks for real within 5 points of simulated: "
+            + ". Within 5 points of simulated: "
             + (
-                "met by " + ", ".join(k for k in kinds if gaps[k] <= 0.05)
+                ", ".join(k for k in kinds if gaps[k] <= 0.05)
                 if any(gaps[k] <= 0.05 for k in kinds)
-                else "met by none"
+                else "none"
             )
             + "."
         )
@@ -1269,6 +1266,77 @@ def input_findings(study: dict[str, Any] | None, rules: ClaimRules = ClaimRules(
             "input hands the network the very quantity the paper's rule of proper actions is "
             "defined on, free of the sensor's own background; the raw frame carries it only as "
             "a faint change of shading against one gel's look."
+        )
+    return "\n".join(lines)
+
+
+def transfer_findings(
+    study: dict[str, Any] | None,
+    real_rates: Any = None,
+    reward: Any = None,
+    rules: Any = None,
+) -> str:
+    """Chapter 8: the real-frame goal's verdict for each input of the longer input study.
+
+    ``study`` is :func:`sfdqn.experiments.inputs.input_study`'s result over many seeds; each
+    input is judged by :func:`sfdqn.experiments.transfer.transfer_verdict` with ``rules``
+    (:class:`~sfdqn.experiments.transfer.TransferRules`, the defaults when None). Names the
+    verdict, the seeds whose policy fails on the real presses outright (plain precision below
+    a random policy's third) and what the default input is. With ``real_rates`` (the presses'
+    ContactRates) and ``reward`` (the :class:`~sfdqn.config.RewardConfig` of the band), it also
+    says how close the presses outside the band lie to its edges.
+    """
+    from sfdqn.experiments.transfer import TransferRules, transfer_verdict
+    from sfdqn.networks import NetworkConfig
+
+    rules = TransferRules() if rules is None else rules
+    if study is None:
+        return (
+            "- The longer study has not run here: `python -m sfdqn.experiments.inputs --preset "
+            "companion --kinds centred_mask disc --seeds 0 1 2 3 4 5 6 7 8 9` (about 10 minutes "
+            "on the 2-core machine) fills this part."
+        )
+    default = NetworkConfig().image_input
+    lines = []
+    for kind in study["kinds"]:
+        runs = study["runs"][kind]
+        out = transfer_verdict(runs, rules)
+        failed = [r["seed"] for r in runs if r["real"][rules.weights]["precision"] < 1 / 3]
+        tail = (
+            f" {len(failed)} of {len(runs)} seeds fail on the real presses outright (plain "
+            f"precision below a random policy's 33 %: seed{'s' if len(failed) != 1 else ''} "
+            + ", ".join(str(x) for x in failed)
+            + "), though their simulated scores are like the others'."
+            if failed
+            else " No seed fails on the real presses outright."
+        )
+        mark = " (the default, `NetworkConfig().image_input`)" if kind == default else ""
+        lines.append(f"- **{kind}**{mark}: {out['reading']}.{tail}")
+    if real_rates is not None and reward is not None:
+        rates = np.asarray(real_rates, dtype=np.float64)
+        below = rates[rates < reward.cr_min]
+        above = rates[rates > reward.cr_max]
+        inside = len(rates) - len(below) - len(above)
+        parts = []
+        if len(below):
+            parts.append(
+                f"the {len(below)} below at ContactRate {below.min():.1f}-{below.max():.1f} "
+                f"(bound {reward.cr_min:g})"
+            )
+        if len(above):
+            parts.append(
+                f"the {len(above)} above at {above.min():.1f}-{above.max():.1f} (bound "
+                f"{reward.cr_max:g})"
+            )
+        steps = [1 / (3 * n) for n in (len(below), len(above)) if n]
+        lines.append(
+            f"- Read the scores with the real set's make-up in mind: the class-balanced precision "
+            f"weighs the {len(below)} presses below and the {len(above)} above the band as much "
+            f"as the {inside} in it, so one press moves a seed's score by up to "
+            f"{max(steps):.2f}; "
+            + " and ".join(parts)
+            + ". The presses outside the band lie close to its edges, where a policy must tell "
+            "ContactRate 41 from 39."
         )
     return "\n".join(lines)
 

@@ -46,6 +46,7 @@ from sfdqn.seeding import rng as child_rng
 
 __all__ = [
     "SIMULATED_SET",
+    "TRANSFER_GOAL",
     "TRANSFER_RULE_HISTORY",
     "TRANSFER_VERDICTS",
     "TransferRules",
@@ -55,6 +56,9 @@ __all__ = [
 
 TRANSFER_VERDICTS: tuple[str, ...] = ("met", "met on average", "not met", "too few seeds")
 """The verdicts of :func:`transfer_verdict`, strongest first."""
+
+TRANSFER_GOAL: str = "policy on real frames (goal, not a claim of the paper)"
+"""The name of the goal in rule-history rows (``RuleChange.claim``)."""
 
 SIMULATED_SET: str = "simulated-real"
 """The benchmark set the gap is measured against: D_test states matched to the real presses."""
@@ -124,7 +128,7 @@ TRANSFER_RULE_HISTORY: tuple[RuleChange, ...] = (
     RuleChange(
         "2026-12-15",
         "13d5a82",
-        "transfer",
+        TRANSFER_GOAL,
         _FIRST,
         _first_rule(),
         "First written before the study of the default input over ten seeds; the earlier "
@@ -133,7 +137,7 @@ TRANSFER_RULE_HISTORY: tuple[RuleChange, ...] = (
     RuleChange(
         "2026-12-15",
         _NOW,
-        "transfer",
+        TRANSFER_GOAL,
         _first_rule(),
         transfer_rule(),
         "The words named the states of the presses' ContactRate, but the code read the "
