@@ -197,3 +197,28 @@ def test_plot_transfer_draws_one_marker_per_seed():
     assert [len(c.get_offsets()) for c in ax.collections[1:]] == [4, 2]
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["a (4 seeds)", "b (2 seeds)"]
     plt.close(fig)
+
+
+def test_plot_network_inputs_pairs_each_press_with_its_state():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from sfdqn.plotting.closed_loop import plot_network_inputs
+
+    bg = np.full((48, 64), 100, np.uint8)
+    real = np.stack([bg, bg])
+    real[0, 20:25, 30:35] = 160
+    sim = real.copy()
+    fig = plot_network_inputs(real, bg, sim, np.stack([bg, bg]), [8.1, 0.0], [8.1, 0.0], 10)
+    assert len(fig.axes) == 2 * 2 * 4
+    assert [ax.get_title() for ax in fig.axes[:4]] == ["raw", "mask", "centred_mask", "disc"]
+    assert fig.axes[0].get_ylabel() == "real\nCR 8.1"
+    assert fig.axes[4].get_ylabel() == "sim\nCR 8.1"
+    disc = fig.axes[3].get_images()[0].get_array()
+    assert int(np.count_nonzero(disc)) == 25
+    with pytest.raises(ValueError, match="pair up"):
+        plot_network_inputs(real, bg, sim[:1], bg[None], [1, 2], [1], 10)
+    plt.close(fig)

@@ -21,6 +21,7 @@ __all__ = [
     "plot_closed_loop_traces",
     "plot_curves",
     "plot_input_study",
+    "plot_network_inputs",
     "plot_real_frames",
     "plot_speed_limit",
     "plot_transfer",
@@ -275,4 +276,46 @@ def plot_transfer(
     ax.set_xlabel("simulated, same ContactRate (class-balanced)")
     ax.set_ylabel("real presses (class-balanced)")
     ax.legend(fontsize=FONT_SIZE - 1, loc="lower right")
+    return fig
+
+
+def plot_network_inputs(
+    real_images: NDArray[np.uint8],
+    real_background: NDArray[np.uint8],
+    sim_images: NDArray[np.uint8],
+    sim_backgrounds: NDArray[np.uint8],
+    real_rates: NDArray[np.float64],
+    sim_rates: NDArray[np.float64],
+    threshold: int,
+    kinds: tuple[str, ...] = ("raw", "mask", "centred_mask", "disc"),
+) -> Figure:
+    """What the network reads: real presses beside simulated states of the same ContactRate.
+
+    Two rows per pair (the real press, then the simulated state), one column per input of
+    :func:`sfdqn.inputs.network_input`. ``real_images`` (n, 48, 64) share ``real_background``;
+    ``sim_images`` (n, 48, 64) each have their own row of ``sim_backgrounds``.
+    """
+    from sfdqn.inputs import network_input
+
+    n = len(real_images)
+    if len(sim_images) != n or len(real_rates) != n or len(sim_rates) != n:
+        raise ValueError("real and simulated images and rates must pair up one to one")
+    fig, axes = plt.subplots(
+        2 * n, len(kinds), figsize=(PAGE_WIDTH, 1.05 * 2 * n), layout="constrained", squeeze=False
+    )
+    for i in range(n):
+        pairs = (
+            ("real", real_images[i], real_background, real_rates[i]),
+            ("sim", sim_images[i], sim_backgrounds[i], sim_rates[i]),
+        )
+        for r, (label, image, background, rate) in enumerate(pairs):
+            for c, kind in enumerate(kinds):
+                ax = axes[2 * i + r, c]
+                ax.imshow(network_input(image, background, kind, threshold), cmap="gray")
+                ax.set_xticks([])
+                ax.set_yticks([])
+                if c == 0:
+                    ax.set_ylabel(f"{label}\nCR {rate:.1f}", fontsize=FONT_SIZE - 1)
+                if i == 0 and r == 0:
+                    ax.set_title(kind, fontsize=FONT_SIZE)
     return fig
