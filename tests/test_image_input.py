@@ -53,7 +53,7 @@ _PARENTS = {"network": NetworkConfig, "arm": ArmConfig, "gelsight": GelSightConf
 
 
 # the neutral value each field had before it existed; only the network input's default moved
-_MOVED_DEFAULTS = {("network", "image_input"): "centred_mask"}
+_MOVED_DEFAULTS = {("network", "image_input"): "disc"}
 
 
 @pytest.mark.parametrize("entry", sorted(KEY_NEUTRAL_DEFAULTS), ids=lambda e: ".".join(e))
@@ -67,9 +67,9 @@ def test_each_neutral_value_is_the_fields_default_or_the_presets(entry):
             assert getattr(preset.network, name) == KEY_NEUTRAL_DEFAULTS[entry]
 
 
-def test_default_input_is_the_centred_mask_and_the_presets_read_raw():
-    assert NetworkConfig().image_input == "centred_mask"
-    assert DQNConfig().network.image_input == "centred_mask"
+def test_default_input_is_the_disc_and_the_presets_read_raw():
+    assert NetworkConfig().image_input == "disc"
+    assert DQNConfig().network.image_input == "disc"
     assert DQNConfig.paper("deep").network.image_input == PAPER_IMAGE_INPUT == "raw"
     for name in ("companion", "paper", "smoke"):
         assert ReproduceConfig.named(name).dqn.network.image_input == "raw"

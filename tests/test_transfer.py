@@ -151,6 +151,8 @@ def _study(kind_scores):
         for seed, (real, sim, plain) in enumerate(rows):
             run = _run(real, sim)
             run["real"]["final"]["precision"] = plain
+            run["real"]["final"]["class_precision"] = [1.0, plain, None]
+            run["real"]["best"] = run["real"]["final"]
             run["seed"] = seed
             runs[kind].append(run)
     return {"kinds": list(kind_scores), "runs": runs}
@@ -169,12 +171,20 @@ def test_transfer_findings_read_each_verdict():
     rates = [15.0, 19.0, 30.0, 30.0, 41.0]
     text = transfer_findings(study, rates, RewardConfig())
     lines = text.splitlines()
-    assert lines[0].startswith("- **centred_mask** (the default, `NetworkConfig().image_input`)")
+    assert lines[0].startswith("- **centred_mask**: not met")
     assert "not met: class-balanced precision 0.64" in lines[0]
     assert "2 of 5 seeds fail on the real presses outright" in lines[0]
     assert "seeds 3, 4)" in lines[0]
-    assert lines[1].startswith("- **disc**: met: class-balanced precision 0.84")
+    assert lines[1].startswith("- **disc** (the default, `NetworkConfig().image_input`): met: ")
+    assert "met: class-balanced precision 0.84" in lines[1]
     assert "No seed fails" in lines[1]
+    assert "below 100 %, in 90 %, above –" in lines[1]
+    assert "plain precision 90 % (seeds 90 % to 90 %)" in lines[1]
+    assert (
+        "on the simulated states of the same ContactRate they score 80 % against 80 %" in lines[0]
+    )
+    assert "A reading, not the verdict: with the best weights" in lines[0]
+    assert "plain precision of 40 % on this set and a class-balanced one of 33 %" in lines[2]
     assert "the 2 presses below and the 1 above the band as much as the 2 in it" in lines[2]
     assert "by up to 0.33" in lines[2]
     assert "the 2 below at ContactRate 15.0-19.0 (bound 20)" in lines[2]

@@ -179,7 +179,7 @@ retrain every stored run although, at this value, nothing it computes changes; s
 :func:`key_view` leaves each of these fields out of the fingerprint while it holds this value,
 and puts it in as soon as it differs. ``tests/test_image_input.py`` checks that each value is the
 value the field had before it existed (the default of every field but
-``NetworkConfig.image_input``, whose default since became ``centred_mask``; the paper presets
+``NetworkConfig.image_input``, whose default since became ``disc``; the paper presets
 keep ``raw``); the tests of each field check that this value reproduces the earlier data. A
 stored config that lacks one of these fields was made before it existed, so
 :func:`stored_config` reads it at this value, not at today's default."""

@@ -123,7 +123,7 @@ class DQNConfig:
         adam_beta1: Adam's first-moment decay. Assumption: torch's default 0.9.
         adam_beta2: Adam's second-moment decay. Assumption: torch's default 0.999.
         adam_eps: Adam's epsilon. Assumption: torch's default 1e-8.
-        network: The Q-network (Fig. 5). The default reads the centred mask
+        network: The Q-network (Fig. 5). The default reads the disc
             (``NetworkConfig.image_input``); :meth:`paper` and :meth:`smoke` read the raw
             image. A dict is read as a stored config (:func:`sfdqn.config.stored_config`:
             a field it lacks takes the value it had before the field existed).
@@ -180,7 +180,7 @@ class DQNConfig:
         """The paper's protocol: M=20,000, T=10, C=500, E=100, lr=1e-4 (Sec. IV-C, V-B).
 
         The network reads the raw image (``NetworkConfig.image_input = "raw"``, the reading of
-        Sec. III-A), where the default is the centred mask.
+        Sec. III-A), where the default is the disc.
         """
         network = NetworkConfig(model=model, image_input=PAPER_IMAGE_INPUT)  # type: ignore[arg-type]
         return cls(network=network, **overrides)

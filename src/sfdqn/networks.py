@@ -125,7 +125,7 @@ def conv_specs(model: str) -> tuple[ConvSpec, ...]:
 PAPER_IMAGE_INPUT: InputKind = "raw"
 """The network input of the paper presets: the 64x48 grayscale image, the reading of Sec. III-A
 ("prior to feeding these images into the SFDQN", the colour is removed and the image resized).
-``NetworkConfig``'s default is another (``centred_mask``, chosen by chapter 8's numbers)."""
+``NetworkConfig``'s default is another (``disc``, chosen by chapter 8's numbers)."""
 
 
 @dataclass(frozen=True)
@@ -159,23 +159,25 @@ class NetworkConfig:
         image_input: Which image the network reads, one of
             :data:`sfdqn.inputs.INPUT_KINDS`: ``raw`` (the 64x48 grayscale image),
             ``difference`` (``|I - B|`` against the stored no-contact image), ``mask`` (the
-            threshold filter's pixels, 255 or 0) or ``centred_mask`` (the mask moved so that
-            its centroid lies on the image centre: not a reading of the paper, a choice for a
-            real sensor whose contacts lie anywhere on the gel; :mod:`sfdqn.inputs`).
-            Sec. III-D feeds "the preprocessed image" without saying which stage. The paper
-            presets (:meth:`sfdqn.dqn.DQNConfig.paper`, ``smoke``, and so every
+            threshold filter's pixels, 255 or 0), ``centred_mask`` (the mask moved so that its
+            centroid lies on the image centre) or ``disc`` (the mask's pixel count drawn as a
+            disc on the centre: ContactRate as an image). The last two are not readings of
+            the paper but choices for a real sensor, whose contacts lie anywhere on the gel and
+            look unlike the simulated ones (:mod:`sfdqn.inputs`). Sec. III-D feeds "the
+            preprocessed image" without saying which stage. The paper presets
+            (:meth:`sfdqn.dqn.DQNConfig.paper`, ``smoke``, and so every
             :class:`~sfdqn.reproduce.ReproduceConfig` preset) read ``raw``, because Sec. III-A
             says that "prior to feeding these images into the SFDQN" it removes the colour and
             resizes to 64x48, and only then turns to the background and ContactRate: the
-            reading chapters 5-7 and the claims are judged on. The default is
-            ``centred_mask``, the input for a policy of one's own and for a real sensor: chapter
-            8 measures every choice (:mod:`sfdqn.experiments.inputs`): on the real presses
-            the centred mask's policies score a class-balanced precision of 0.67 over 10 seeds
-            (``raw``: 0.33, a constant action's level) and in closed loop they keep about 96 %
-            of steps in the band (``raw``: 41 %). Assumption: chosen by those numbers, not by
-            the paper. Training needs the datasets' backgrounds
-            (:func:`sfdqn.inputs.dataset_input`) and deployment a captured background
-            (:class:`sfdqn.policy.SFDQNPolicy`).
+            reading chapters 5-7 and the claims are judged on. The default is ``disc``, the
+            input for a policy of one's own and for a real sensor. Assumption, chosen by
+            chapter 8's numbers (:mod:`sfdqn.experiments.inputs`, 10 seeds, final weights): on
+            the 48 real presses its policies score a class-balanced precision of 0.81 (the
+            centred mask 0.67, ``raw`` 0.33, a constant action's level), as they do on
+            simulated states of the same ContactRate, and in simulation a final paper
+            precision of 0.75 (the centred mask 0.69, ``raw`` 0.48). Training needs the
+            datasets' backgrounds (:func:`sfdqn.inputs.dataset_input`) and deployment a
+            captured background (:class:`sfdqn.policy.SFDQNPolicy`).
     """
 
     model: ModelName = "shallow"
@@ -185,7 +187,7 @@ class NetworkConfig:
     joint_scale: float = 1.0
     center_images: bool = True
     standardize_inputs: bool = True
-    image_input: InputKind = "centred_mask"
+    image_input: InputKind = "disc"
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, str):

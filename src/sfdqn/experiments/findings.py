@@ -1296,22 +1296,60 @@ def transfer_findings(
             "companion --kinds centred_mask disc --seeds 0 1 2 3 4 5 6 7 8 9` (about 10 minutes "
             "on the 2-core machine) fills this part."
         )
+    from dataclasses import replace
+
+    from sfdqn.metrics import BAND_CLASSES
+
     default = NetworkConfig().image_input
+    other = "best" if rules.weights == "final" else "final"
     lines = []
     for kind in study["kinds"]:
         runs = study["runs"][kind]
         out = transfer_verdict(runs, rules)
-        failed = [r["seed"] for r in runs if r["real"][rules.weights]["precision"] < 1 / 3]
-        tail = (
-            f" {len(failed)} of {len(runs)} seeds fail on the real presses outright (plain "
-            f"precision below a random policy's 33 %: seed{'s' if len(failed) != 1 else ''} "
-            + ", ".join(str(x) for x in failed)
-            + "), though their simulated scores are like the others'."
-            if failed
-            else " No seed fails on the real presses outright."
-        )
+        scores = [r["real"][rules.weights] for r in runs]
+        sim = [s["sets"]["simulated-real"]["balanced_precision"] for s in scores]
+        failed = [i for i, s in enumerate(scores) if s["precision"] < 1 / 3]
+        if failed:
+            rest = [i for i in range(len(runs)) if i not in failed]
+            seeds = ", ".join(str(runs[i]["seed"]) for i in failed)
+            s_fail = float(np.mean([sim[i] for i in failed]))
+            tail = (
+                f" {len(failed)} of {len(runs)} seeds {'fails' if len(failed) == 1 else 'fail'} "
+                f"on the real presses outright (plain precision below a random policy's 33 %: "
+                f"seed{'s' if len(failed) != 1 else ''} {seeds}); on the simulated states of "
+                f"the same ContactRate {'it scores' if len(failed) == 1 else 'they score'} "
+                f"{_pct(s_fail)}"
+                + (
+                    f" against {_pct(float(np.mean([sim[i] for i in rest])))} for the others."
+                    if rest
+                    else "."
+                )
+            )
+        else:
+            tail = " No seed fails on the real presses outright."
+        per_class = []
+        for c in range(len(BAND_CLASSES)):
+            values = [
+                s["class_precision"][c] for s in scores if s["class_precision"][c] is not None
+            ]
+            per_class.append(_pct(float(np.mean(values))) if values else "–")
+        classes = ", ".join(f"{n} {p}" for n, p in zip(BAND_CLASSES, per_class, strict=True))
+        has_other = all(other in r["real"] for r in runs)
+        alt = transfer_verdict(runs, replace(rules, weights=other)) if has_other else None
         mark = " (the default, `NetworkConfig().image_input`)" if kind == default else ""
-        lines.append(f"- **{kind}**{mark}: {out['reading']}.{tail}")
+        plain = [float(s["precision"]) for s in scores]
+        lines.append(
+            f"- **{kind}**{mark}: {out['reading']}. Per class on the real presses (mean over "
+            f"seeds): {classes}; plain precision {_pct(float(np.mean(plain)))} (seeds "
+            f"{_pct(min(plain))} to {_pct(max(plain))}).{tail}"
+            + (
+                f" A reading, not the verdict: with the {other} weights"
+                + (" (chosen on the simulated D_val)" if other == "best" else "")
+                + f", {alt['reading']}."
+                if alt is not None
+                else ""
+            )
+        )
     if real_rates is not None and reward is not None:
         rates = np.asarray(real_rates, dtype=np.float64)
         below = rates[rates < reward.cr_min]
@@ -1336,7 +1374,11 @@ def transfer_findings(
             f"{max(steps):.2f}; "
             + " and ".join(parts)
             + ". The presses outside the band lie close to its edges, where a policy must tell "
-            "ContactRate 41 from 39."
+            f"ContactRate 41 from 39. A constant action proper in the band scores a plain "
+            f"precision of {_pct(inside / len(rates))} on this set and a class-balanced one of "
+            f"{_pct(1 / sum(n > 0 for n in (len(below), inside, len(above))))}: a policy "
+            "below that plain precision chooses worse than it inside the band, whatever its "
+            "class-balanced score."
         )
     return "\n".join(lines)
 
