@@ -3,9 +3,10 @@ r"""Which image should the network read: raw, subtracted or thresholded? Sec. II
 Sec. III-D feeds SFDQN "the preprocessed image"; Sec. III-A's pipeline has three candidates
 (:data:`sfdqn.inputs.INPUT_KINDS`): the raw 64x48 grayscale image ``I``, the subtraction image
 ``|I - B|`` against the stored no-contact image ``B``, and the threshold filter's mask
-``255 * (|I - B| > threshold)`` (:func:`sfdqn.inputs.network_input`). This module trains the first
-model of the preset (the 2-conv ``shallow`` of Fig. 5, Algorithm 2 with ``cfg.dqn``) on each and
-asks two questions:
+``255 * (|I - B| > threshold)`` (:func:`sfdqn.inputs.network_input`); two more are choices for a
+real sensor, the mask centred on its contact and the mask's area drawn as a disc. This module
+trains the first model of the preset (the 2-conv ``shallow`` of Fig. 5, Algorithm 2 with
+``cfg.dqn``) on each and asks two questions:
 
 * **simulation** -- the paper precision (Sec. V-B) and the true precision on D_test, of the final
   weights and of the best ones (chosen on D_val), with a 95 % bootstrap interval over seeds
@@ -652,7 +653,9 @@ _METHOD = {
     "inputs": (
         "raw: the 64x48 grayscale image I; difference: |I - B| with B the episode's stored "
         "no-contact image (the background of Eq. 1); mask: 255 where |I - B| > threshold, else "
-        "0 (the threshold filter of Sec. III-A, binarised). The network's own input scaling "
+        "0 (the threshold filter of Sec. III-A, binarised); centred_mask: the mask moved so its "
+        "centroid lies on the image centre; disc: as many pixels as the mask, the nearest to "
+        "the centre (its area, ContactRate, as an image). The network's own input scaling "
         "(centring and gain from D_train) applies to each."
     ),
     "backgrounds": (
