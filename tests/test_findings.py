@@ -390,9 +390,26 @@ def test_bottom_line_reads_the_input_study_when_it_has_run():
     }
     text = findings.bottom_line(r, [], study)
     assert "from 43 % to 72 % final and 83 % with the weights chosen on D_val" in text
-    assert "67 % class-balanced (3 seeds, chapter 8)" in text
+    assert "67 % class-balanced on the real presses (3 seeds, chapter 8)" in text
     assert "thresholded mask" not in findings.bottom_line(r, [])
     assert "thresholded mask" not in findings.bottom_line(r, [], {**study, "kinds": ["raw"]})
+
+    def run(real, sim):
+        scores = {
+            "balanced_precision": real,
+            "sets": {"simulated-real": {"balanced_precision": sim}},
+        }
+        return {"real": {"final": scores}}
+
+    longer = {"kinds": ["disc"], "runs": {"disc": [run(0.9, 0.9)] * 3 + [run(0.7, 0.7)] * 2}}
+    text = findings.bottom_line(r, [], study, longer)
+    assert "the default input (the mask's area drawn as a disc) scores 0.82 [" in text
+    assert "over 5 seeds, 0.82 on simulated states of the same ContactRate" in text
+    assert "the goal of at least 0.8 is met on average (its interval reaches below)" in text
+    few = {"kinds": ["disc"], "runs": {"disc": [run(0.9, 0.9)] * 3}}
+    assert "is not judged (too few seeds)" in findings.bottom_line(r, [], study, few)
+    other = {"kinds": ["mask"], "runs": {"mask": [run(0.9, 0.9)] * 5}}
+    assert "For a real sensor" not in findings.bottom_line(r, [], study, other)
 
 
 def test_factor_findings_by_hand():

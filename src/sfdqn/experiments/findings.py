@@ -570,12 +570,18 @@ def real_frame_findings(real: dict[str, Any] | None) -> str:
 
 # ------------------------------------------------------------------------------ intro
 def bottom_line(
-    results: dict[str, Any], table: list[dict[str, str]], inputs: dict[str, Any] | None = None
+    results: dict[str, Any],
+    table: list[dict[str, str]],
+    inputs: dict[str, Any] | None = None,
+    transfer: dict[str, Any] | None = None,
 ) -> str:
     """The introduction's bottom line, from the results and the claims table.
 
     With ``inputs`` (:func:`sfdqn.experiments.inputs.stored_input_study`, when it has run), a
-    last sentence on what the thresholded mask as the network's input changes.
+    sentence on what the thresholded mask as the network's input changes; with ``transfer``
+    (the longer input study of chapter 8's goal, when it has run and holds the default input),
+    the goal's verdict for ``NetworkConfig()``'s default input
+    (:func:`sfdqn.experiments.transfer.transfer_verdict`).
     """
     verdicts = [row["verdict"] for row in table if not row["claim"].startswith("reading")]
     testable = [v for v in verdicts if v != "not testable in simulation"]
@@ -657,10 +663,29 @@ def bottom_line(
             f'image" lifts the 2-conv network from {_pct(est("raw", "sim", "final", "precision"))}'
             f" to {_pct(est('mask', 'sim', 'final', 'precision'))} final and "
             f"{_pct(est('mask', 'sim', 'best', 'precision'))} with the weights chosen on D_val, "
-            "and gives the best transfer to the real presses, "
-            f"{_pct(est('mask', 'real', 'final', 'balanced_precision'))} class-balanced "
-            f"({len(inputs['seeds'])} seeds, chapter 8)."
+            "and scores "
+            f"{_pct(est('mask', 'real', 'final', 'balanced_precision'))} class-balanced on the "
+            f"real presses ({len(inputs['seeds'])} seeds, chapter 8)."
         )
+    if transfer is not None:
+        from sfdqn.experiments.transfer import TransferRules, transfer_verdict
+        from sfdqn.networks import NetworkConfig
+
+        default, goal = NetworkConfig().image_input, TransferRules()
+        if default in transfer["kinds"]:
+            out = transfer_verdict(transfer["runs"][default], goal)
+            real = out["real"]
+            verdict = {
+                "met on average": "met on average (its interval reaches below)",
+                "too few seeds": "not judged (too few seeds)",
+            }.get(out["verdict"], out["verdict"])
+            text += (
+                f" For a real sensor, the default input ({_INPUT_NAMES.get(default, default)}) "
+                f"scores {real['estimate']:.2f} [{real['low']:.2f}, {real['high']:.2f}] "
+                f"class-balanced on the real presses over {real['n']} seeds, "
+                f"{out['simulated']['estimate']:.2f} on simulated states of the same ContactRate: "
+                f"the goal of at least {goal.real_target:g} is {verdict} (chapter 8's rule)."
+            )
     return text
 
 
