@@ -259,7 +259,8 @@ def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
         assert first["summary"][kind]["sim"]["final"]["precision"]["estimate"] == pytest.approx(
             np.mean(final)
         )
-    assert store.path("inputs.json").is_file()
+    assert store.path("inputs-seeds-0-1.json").is_file()  # not the default seeds: its own file
+    assert not store.path("inputs.json").exists()
     # the inputs differ, so do the datasets the runs trained on; the raw runs are the book's
     assert len({first["datasets"][k]["train"] for k in INPUT_KINDS}) == len(INPUT_KINDS)
     train_ds, test_ds = get_split(SMOKE, ds)
@@ -329,9 +330,11 @@ def test_the_chapter_reads_the_study_from_its_numbers():
     text = input_findings(_study(0.43, 0.80, 0.67))
     assert "raw 43 % [42 %, 44 %]; mask 80 % [79 %, 81 %]" in text
     assert "accepts mask." in text  # 80 % [79 %, 81 %] lies in 80 % +- 5 %
-    assert "the goal of 80 % on real frames is not met" in text
+    assert "these are readings, not the goal's verdict" in text  # 3 seeds: the next section
     assert "accepts none of the inputs" in input_findings(_study(0.43, 0.70, 0.85))
-    assert "is met." in input_findings(_study(0.43, 0.70, 0.85))
+    assert "The best transfer comes with the thresholded mask" in input_findings(
+        _study(0.43, 0.70, 0.85)
+    )
     assert "has not run here" in input_findings(None)
     results = json.loads(json.dumps({"learning_curves": {}}))
     assert "a large part of the gap" in gap_answer(results, None, _study(0.43, 0.72, 0.6))

@@ -245,7 +245,12 @@ def test_current_results_follow_the_files_the_config_and_the_source(tmp_path, mo
     # neither the sweeps' folder, the input study, chapter 7's animation, a lock or temporary
     # file, nor the workers count
     (tmp_path / "sweep" / "grid.csv").write_text("a,b\n")
-    for name in ("inputs.json", "inputs-image-only.json", "closed_loop.gif"):
+    for name in (
+        "inputs.json",
+        "inputs-image-only.json",
+        "inputs-seeds-0-9.json",
+        "closed_loop.gif",
+    ):
         (tmp_path / name).write_bytes(b"not read by any stage")
     (tmp_path / ".x.tmp").write_bytes(b"partial")
     assert rp.current_results(replace(cfg, workers=7), store) is not None

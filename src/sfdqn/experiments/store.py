@@ -181,14 +181,18 @@ class Store:
     def content_digest(self, skip: tuple[str, ...] = ()) -> str:
         """A SHA-256 over the path and bytes of every file of the store but those under ``skip``.
 
-        ``skip`` holds top-level names (files or folders); lock and temporary files never count.
-        Reading a few hundred megabytes costs a fraction of a second.
+        ``skip`` holds top-level names (files or folders) or shell-style patterns of them
+        (``fnmatch``: ``inputs*.json``); lock and temporary files never count. Reading a few
+        hundred megabytes costs a fraction of a second.
         """
+        from fnmatch import fnmatchcase
+
         digest = hashlib.sha256()
         files = sorted(self.root.rglob("*")) if self.root.is_dir() else []
         for path in files:
             rel = path.relative_to(self.root)
-            if rel.parts[0] in skip or rel.name == ".lock" or rel.name.startswith("."):
+            top = rel.parts[0]
+            if any(fnmatchcase(top, pattern) for pattern in skip) or rel.name.startswith("."):
                 continue
             if path.is_file():
                 digest.update(f"{rel.as_posix()}\0{path.stat().st_size}\0".encode())
@@ -261,12 +265,12 @@ def source_digest() -> str:
 NOT_STAGE_INPUTS: tuple[str, ...] = (
     "results.json",
     "sweep",
-    "inputs.json",
-    "inputs-image-only.json",
+    "inputs*.json",
     "closed_loop.gif",
 )
 """The store's files that no stage of ``reproduce`` reads: ``results.json`` itself, the sweeps'
-folder, the standalone input study and chapter 7's animation (drawn while the book renders)."""
+folder, the standalone input study's files (``inputs.json``, its image-only and other-seeds
+variants) and chapter 7's animation (drawn while the book renders). Shell-style patterns."""
 
 
 def results_key(cfg: ReproduceConfig, store: Store) -> str:
