@@ -138,7 +138,9 @@ def test_a_network_given_as_a_dict_still_works():
     from sfdqn.networks import NetworkConfig
 
     cfg = DQNConfig(network={"model": "deep", "hidden_units": 16})
-    assert cfg.network == NetworkConfig(model="deep", hidden_units=16)
+    # a dict is read as a stored config: a field it lacks takes the value it had before the
+    # field existed (the raw image), not today's default (the disc)
+    assert cfg.network == NetworkConfig(model="deep", hidden_units=16, image_input="raw")
     with pytest.raises(TypeError, match=r"NetworkConfig\.hidden_units"):
         DQNConfig(network={"model": "deep", "hidden_units": "16"})
 

@@ -106,6 +106,7 @@ def all_configs() -> list[type]:
     from sfdqn.experiments.ceiling import CeilingConfig
     from sfdqn.experiments.real_frames import RealBenchmarkConfig
     from sfdqn.experiments.tabular import TabularConfig
+    from sfdqn.experiments.transfer import TransferRules
     from sfdqn.networks import NetworkConfig
     from sfdqn.reproduce import ReproduceConfig
     from sfdqn.sim.gelsight import GelSightConfig
@@ -133,6 +134,7 @@ def all_configs() -> list[type]:
         RealBenchmarkConfig,
         ReproduceConfig,
         ClaimRules,
+        TransferRules,
     ]
 
 
