@@ -175,7 +175,10 @@ class NetworkConfig:
             the 48 real presses its policies score a class-balanced precision of 0.81 (the
             centred mask 0.67, ``raw`` 0.33, a constant action's level), as they do on
             simulated states of the same ContactRate, and in simulation a final paper
-            precision of 0.75 (the centred mask 0.69, ``raw`` 0.48). Training needs the
+            precision of 0.75 (the centred mask 0.69, ``raw`` 0.48); in closed loop (3 seeds)
+            96 % of steps in the band beside the proportional controller's 97 % (``raw``: 41 %).
+            At the larger step delta = 0.001 it does worse than the mask (the conditions map).
+            Training needs the
             datasets' backgrounds (:func:`sfdqn.inputs.dataset_input`) and deployment a
             captured background (:class:`sfdqn.policy.SFDQNPolicy`).
     """
