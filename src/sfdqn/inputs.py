@@ -12,7 +12,7 @@ raw           ``I``                                 grayscale, resized to 64x48
 difference    ``|I - B|``                           after background subtraction
 mask          ``255 * (|I - B| > threshold)``       after the threshold filter, binarised
 centred_mask  the mask, moved to the image centre   the mask, wherever the contact lies
-disc          as many pixels as the mask, as a disc  the mask's area only: its ContactRate
+disc          the mask's pixel count, as a disc     the mask's area only: its ContactRate
 ============  ====================================  ==========================================
 
 ``centred_mask`` is not a reading of the paper but a choice for a real sensor: the mask shifted
