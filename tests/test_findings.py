@@ -405,7 +405,7 @@ def test_bottom_line_reads_the_input_study_when_it_has_run():
     text = findings.bottom_line(r, [], study, longer)
     assert "the default input (the mask's area drawn as a disc) scores 0.82 [" in text
     assert "over 5 seeds, 0.82 on simulated states of the same ContactRate" in text
-    assert "the goal of at least 0.8 is met on average (its interval reaches below)" in text
+    assert "the goal of at least 0.8 is met on average, its interval reaching below it" in text
     few = {"kinds": ["disc"], "runs": {"disc": [run(0.9, 0.9)] * 3}}
     assert "is not judged (too few seeds)" in findings.bottom_line(r, [], study, few)
     other = {"kinds": ["mask"], "runs": {"mask": [run(0.9, 0.9)] * 5}}
@@ -459,7 +459,7 @@ def _study(real_balanced: float, sim: float) -> dict:
         "sim": {"final": {"precision": s, "true_precision": s}, "best": {"precision": s}},
         "real": {"final": {"precision": iv, "balanced_precision": iv}},
     }
-    return {"kinds": ["mask"], "summary": {"mask": summary}}
+    return {"kinds": ["mask"], "seeds": [0, 1, 2], "summary": {"mask": summary}}
 
 
 def test_sensor_findings_by_hand():
@@ -468,9 +468,9 @@ def test_sensor_findings_by_hand():
         "mask: simulation 72 % → 70 %, real (class-balanced) 67 % → 84 % [79 %, 89 %] "
         "(+17.0 points)" in text
     )
-    assert "84 %, which meets the goal of 80 %" in text
+    assert "84 %, at or above the goal's 80 % (3 seeds: a reading, not the goal's verdict" in text
     short = findings.sensor_findings(_study(0.67, 0.72), _study(0.70, 0.70))
-    assert "10 points short of the goal of 80 %" in short
+    assert "10 points short of the goal's 80 %" in short
     assert "has not run" in findings.sensor_findings(_study(0.67, 0.72), None)
 
 

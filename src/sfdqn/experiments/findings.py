@@ -676,7 +676,7 @@ def bottom_line(
             out = transfer_verdict(transfer["runs"][default], goal)
             real = out["real"]
             verdict = {
-                "met on average": "met on average (its interval reaches below)",
+                "met on average": "met on average, its interval reaching below it",
                 "too few seeds": "not judged (too few seeds)",
             }.get(out["verdict"], out["verdict"])
             text += (
@@ -1477,11 +1477,13 @@ def sensor_findings(
             f"- The best real-frame score with the randomised sensor comes with "
             f"{_INPUT_NAMES.get(best, best)}: {_pct(top)}, "
             + (
-                "which meets"
+                "at or above"
                 if top >= rules.precision_target
                 else f"{(rules.precision_target - top) * 100:.0f} points short of"
             )
-            + f" the goal of {_pct(rules.precision_target)}.",
+            + f" the goal's {_pct(rules.precision_target)} ({len(randomized['seeds'])} seeds: a "
+            "reading, not the goal's verdict, which the next section gives for the preset's "
+            "sensor).",
         ]
     )
 
