@@ -184,13 +184,15 @@ def test_transfer_findings_read_each_verdict():
         "on the simulated states of the same ContactRate they score 80 % against 80 %" in lines[0]
     )
     assert "A reading, not the verdict: with the best weights" in lines[0]
-    assert "plain precision of 40 % on this set and a class-balanced one of 33 %" in lines[2]
-    assert "the 2 presses below and the 1 above the band as much as the 2 in it" in lines[2]
-    assert "by up to 0.33" in lines[2]
-    assert "the 2 below at ContactRate 15.0-19.0 (bound 20)" in lines[2]
-    assert "the 1 above at 41.0-41.0 (bound 40)" in lines[2]
+    assert "What a hardware user should expect" in lines[2]
+    assert "class-balanced precision of 84 % on these presses with the weights chosen" in lines[2]
+    assert "plain precision of 40 % on this set and a class-balanced one of 33 %" in lines[3]
+    assert "the 2 presses below and the 1 above the band as much as the 2 in it" in lines[3]
+    assert "by up to 0.33" in lines[3]
+    assert "the 2 below at ContactRate 15.0-19.0 (bound 20)" in lines[3]
+    assert "the 1 above at 41.0-41.0 (bound 40)" in lines[3]
     assert "has not run here" in transfer_findings(None)
-    assert len(transfer_findings(study).splitlines()) == 2  # no rates: no make-up line
+    assert len(transfer_findings(study).splitlines()) == 3  # no rates: no make-up line
 
 
 def test_plot_transfer_draws_one_marker_per_seed():

@@ -1375,6 +1375,24 @@ def transfer_findings(
                 else ""
             )
         )
+    if default in study["kinds"] and all("best" in r["real"] for r in study["runs"][default]):
+        final = transfer_verdict(study["runs"][default], replace(rules, weights="final"))
+        best = transfer_verdict(study["runs"][default], replace(rules, weights="best"))
+        lines.append(
+            f"- **What a hardware user should expect**: a policy on the default input "
+            f"({_INPUT_NAMES.get(default, default)}) scores a class-balanced precision of "
+            f"{_pct(best['real']['estimate'])} on these presses with the weights chosen on the "
+            f"simulated D_val, and {_pct(final['real']['estimate'])} with the final ones; "
+            "deploy the former. "
+            + (
+                "It sees ContactRate and the joints and nothing of the contact's shape, so it "
+                "cannot use the shape to choose between the two joints. An input that keeps the "
+                "shape needs a simulated contact that looks like a real press, which this "
+                "simulator's does not: that is what is still open."
+                if default == "disc"
+                else ""
+            )
+        )
     if real_rates is not None and reward is not None:
         rates = np.asarray(real_rates, dtype=np.float64)
         below = rates[rates < reward.cr_min]
