@@ -13,10 +13,9 @@ The goal, written down before the study it judges (:data:`TRANSFER_RULE_HISTORY`
   in and above the band: the real set is mostly in-band, and a constant "unchanged" action
   already scores 0.83 plain precision on it) is at least :attr:`TransferRules.real_target`;
 * it is no more than :attr:`TransferRules.max_gap` below the same policy's class-balanced
-  precision on simulated states of the same ContactRate, so
-  the real score is not a lucky match of a policy that is poor everywhere. The simulated states
-  are the D_test states nearest to each press in ContactRate, with their own joints (the
-  benchmark's ``simulated-real`` set).
+  precision on simulated states of the same ContactRate, so the real score is not a lucky match
+  of a policy that is poor everywhere. The simulated states are the D_test states nearest to
+  each press in ContactRate, with their own joints (the benchmark's ``simulated-real`` set).
 
 Both are read over training seeds with the house's percentile bootstrap interval
 (:func:`sfdqn.metrics.bootstrap_interval`; the gap paired by seed,
