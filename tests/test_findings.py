@@ -537,10 +537,27 @@ def test_map_real_findings_by_hand():
     text = findings.map_real_findings(result)
     assert "real presses: 84 % [79 %, 89 %] at env.arm.delta = 0.001" in text
     assert "simulated states of the same ContactRate 86 % [81 %, 91 %] (2 cells" in text
-    assert "is met in: env.arm.delta = 0.001." in text
+    assert "see the input section): env.arm.delta = 0.001." in text
+    assert "Joints away" not in text  # an older result without the joints
     result = {"cells": [cell(0, 0.0003, 0.67, 0.81), cell(1, 0.001, 0.84, 0.95)]}
-    assert "is met in: no cell." in findings.map_real_findings(result)
+    assert "see the input section): no cell." in findings.map_real_findings(result)
     assert "have not run" in findings.map_real_findings(None)
+    # with each cell's sensitivity to its joints: the best cell's figures are named
+    for c, keep in zip(result["cells"], (0.9, 0.6), strict=True):
+        c["joints"] = [
+            {
+                "offset": 0.0,
+                "agreement": iv(1.0),
+                "balanced_precision": c["real"]["balanced_precision"],
+            },
+            {"offset": 0.05, "agreement": iv(keep), "balanced_precision": iv(0.7)},
+        ]
+    text = findings.map_real_findings(result)
+    assert "env.arm.delta = 0.001 (0.05 rad: 60 % of the actions kept, class-balanced 70 %)" in text
+    assert "env.arm.delta = 0.0003 (" not in text  # neither best nor at the goal
+    assert "Most actions survive even the largest offset." in text  # 60 % kept
+    result["cells"][1]["joints"][1]["agreement"] = iv(0.4)
+    assert "they lean on the joints" in findings.map_real_findings(result)
 
 
 def test_contact_location_findings_by_hand():

@@ -445,3 +445,31 @@ def test_real_frame_study_summarises_the_seeds_and_caches(tmp_path, monkeypatch)
     assert rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="k") == out
     with pytest.raises(ZeroDivisionError):
         rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="other")
+
+
+class _JointPolicy:
+    """Proper actions (by ContactRate) while joint 3 reads below 0.03; action 0 above it."""
+
+    def __init__(self, rates: np.ndarray) -> None:
+        self.rates = rates
+
+    def greedy_actions(self, images, joints, backgrounds=None):
+        proper = np.where(self.rates < 20, 7, np.where(self.rates > 40, 1, 4))
+        return np.where(np.asarray(joints)[:, 2] < 0.03, proper, 0)
+
+
+def test_joint_sensitivity_by_hand() -> None:
+    from sfdqn.experiments.real_frames import joint_sensitivity
+
+    rates = np.array([10.0, 30.0, 30.0, 50.0])
+    images = np.zeros((4, 48, 64), np.uint8)
+    policy = _JointPolicy(rates)
+    out = joint_sensitivity(policy, images, rates, np.zeros(10), PAPER, offsets=(0.01, 0.05))  # type: ignore[arg-type]
+    assert [r["offset"] for r in out] == [0.0, 0.01, 0.05]
+    # at the reference and 0.01 away every action is the proper one
+    assert out[0] == {"offset": 0.0, "agreement": 1.0, "balanced_precision": 1.0}
+    assert out[1]["agreement"] == 1.0
+    # 0.05 away: joint 3 up changes every action (to 0, proper only above the band), the other
+    # three readings none: agreement 3/4; the class-balanced precision (1 + 1 + 1 + 1/3) / 4
+    assert out[2]["agreement"] == pytest.approx(0.75)
+    assert out[2]["balanced_precision"] == pytest.approx((3 + 1 / 3) / 4)

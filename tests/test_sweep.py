@@ -343,6 +343,14 @@ def test_map_closed_loop_on_the_smoke_grid(local_sweep):
             values = [s[name]["balanced_precision"] for s in cell["seeds"]]
             assert all(0.0 <= v <= 1.0 for v in values)
             assert cell[name]["balanced_precision"]["estimate"] == pytest.approx(np.mean(values))
+        # the joints moved from the D_train mean: offset 0 is the benchmark's own reading
+        assert [j["offset"] for j in cell["joints"]] == [0.0, 0.01, 0.05, 0.2]
+        for s in cell["seeds"]:
+            assert s["joints"][0]["agreement"] == 1.0
+            assert s["joints"][0]["balanced_precision"] == pytest.approx(
+                s["real"]["balanced_precision"]
+            )
+            assert all(0.0 <= j["agreement"] <= 1.0 for j in s["joints"])
     assert stored_map_real_frames(spec, data_dir=root)["cells"] == real["cells"]
 
 

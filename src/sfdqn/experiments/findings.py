@@ -930,17 +930,49 @@ def map_real_findings(result: dict[str, Any] | None, rules: ClaimRules = ClaimRu
         if real(c)["estimate"] >= rules.precision_target
         and sim(c)["estimate"] - real(c)["estimate"] <= 0.05
     ]
-    return "\n".join(
-        [
-            f"- Highest class-balanced precision on the real presses: {iv(real(best))} at "
-            f"{where(best)}; the same policies on simulated states of the same ContactRate "
-            f"{iv(sim(best))} ({len(cells)} cells, final weights).",
-            "- The real-frame goal (at least "
-            f"{_pct(rules.precision_target)}, and within 5 points of simulation) is met in: "
-            + ("; ".join(where(c) for c in met) if met else "no cell")
-            + ".",
-        ]
-    )
+    lines = [
+        f"- Highest class-balanced precision on the real presses: {iv(real(best))} at "
+        f"{where(best)}; the same policies on simulated states of the same ContactRate "
+        f"{iv(sim(best))} ({len(cells)} cells, final weights).",
+        f"- At or above {_pct(rules.precision_target)} on the real presses and within 5 points "
+        "of simulation, on the means of the cells' seeds (readings: the goal's verdict needs "
+        "more seeds, see the input section): "
+        + ("; ".join(where(c) for c in met) if met else "no cell")
+        + ".",
+    ]
+    with_joints = [c for c in cells if c.get("joints")]
+    if with_joints:
+
+        def at(c: dict[str, Any], offset: float) -> dict[str, Any] | None:
+            rows = [j for j in c["joints"] if np.isclose(j["offset"], offset)]
+            return rows[0] if rows else None
+
+        offsets = [j["offset"] for j in with_joints[0]["joints"] if j["offset"] > 0]
+        shown = [c for c in with_joints if c is best or c in met]
+        parts = []
+        for c in shown:
+            steps = "; ".join(
+                f"{o:g} rad: {_pct(r['agreement']['estimate'])} of the actions kept, "
+                f"class-balanced {_pct(r['balanced_precision']['estimate'])}"
+                for o in offsets
+                if (r := at(c, o)) is not None
+            )
+            parts.append(f"{where(c)} ({steps})")
+        far = at(best, max(offsets)) if offsets else None
+        leans = far is not None and far["agreement"]["estimate"] < 0.5
+        lines.append(
+            "- **Joints away from the training mean** (joint 3 or 4 moved up or down by each "
+            "offset; the joints' training spread is about 0.01 rad): "
+            + "; ".join(parts)
+            + (
+                ". The best cell's policies change most of their actions when the joints read "
+                f"{max(offsets):g} rad away: they lean on the joints, and a robot whose readings "
+                "lie far outside the training range should expect the lower figures."
+                if leans
+                else ". Most actions survive even the largest offset."
+            )
+        )
+    return "\n".join(lines)
 
 
 def gap_answer(

@@ -34,6 +34,7 @@ import numpy as np
 
 __all__ = [
     "MAP_CLOSED_LOOP_VERSION",
+    "MAP_REAL_FRAMES_VERSION",
     "REAL_SETS",
     "main",
     "map_closed_loop",
@@ -47,6 +48,9 @@ __all__ = [
 
 MAP_CLOSED_LOOP_VERSION: int = 1
 """Part of the result's key; bump it when the study's arithmetic or output changes."""
+
+MAP_REAL_FRAMES_VERSION: int = 2
+"""Version of :func:`map_real_frames`' result (2: each policy's sensitivity to its joints)."""
 
 _REFERENCES: tuple[str, ...] = ("proportional", "oracle")
 _NAMES = {"proportional": "proportional", "one-step oracle": "oracle"}
@@ -109,7 +113,7 @@ def _config_of(spec: Any, values: dict[str, Any]) -> Any:
     return None
 
 
-def _key(spec: Any, cells: list[dict[str, Any]]) -> str:
+def _key(spec: Any, cells: list[dict[str, Any]], version: int = -1) -> str:
     from dataclasses import asdict
 
     from sfdqn.experiments.store import fingerprint
@@ -123,7 +127,7 @@ def _key(spec: Any, cells: list[dict[str, Any]]) -> str:
     base = spec.configs[0]
     return fingerprint(
         {
-            "version": MAP_CLOSED_LOOP_VERSION,
+            "version": MAP_CLOSED_LOOP_VERSION if version < 0 else version,
             "spec": spec.name,
             "envs": [asdict(cell["cfg"].env) for cell in cells],
             "loop": asdict(base.closed_loop),
@@ -255,16 +259,25 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
 
     Returns:
         JSON-able dict: ``cells`` (per cell: its point, varying fields, per training seed the
-        precision and class-balanced precision on each of :data:`REAL_SETS`, and per set the
-        mean over seeds of each with its 95 % bootstrap interval). Cached in the sweep's store
-        while the policy files and the cells' worlds hold.
+        precision and class-balanced precision on each of :data:`REAL_SETS` and the policy's
+        sensitivity to its joints on the real presses
+        (:func:`sfdqn.experiments.real_frames.joint_sensitivity`), and per set and per joint
+        offset the mean over seeds of each with its 95 % bootstrap interval). Cached in the
+        sweep's store while the policy files and the cells' worlds hold.
 
     Raises:
         FileNotFoundError: The map has not run.
         ValueError: No cell of the map has a stored policy.
     """
     from sfdqn.dataset import OfflineDataset
-    from sfdqn.experiments.real_frames import RealBenchmarkConfig, real_frame_benchmark
+    from sfdqn.experiments.inputs import real_inputs
+    from sfdqn.experiments.real_frames import (
+        RealBenchmarkConfig,
+        joint_sensitivity,
+        mean_joints,
+        real_frame_benchmark,
+        subsets_of,
+    )
     from sfdqn.experiments.store import get_split
     from sfdqn.experiments.sweep import _dataset_name
     from sfdqn.policy import SFDQNPolicy
@@ -283,6 +296,7 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
             ds = OfflineDataset.load(store.path(f"{_dataset_name(cfg)[0]}.npz"))
             train_ds, test_ds = get_split(cfg, ds)
             bench_cfg = RealBenchmarkConfig(contact=cfg.env.contact)
+            presses = real_inputs(cfg, real)
             seeds = []
             for seed, path in cell["policies"]:
                 policy = SFDQNPolicy.load(path, contact_cfg=cfg.env.contact)
@@ -295,6 +309,15 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
                     reward_cfg=cfg.env.reward,
                 )
                 rows = bench.table[bench.table["policy"] == "policy"].set_index("set")
+                joints = joint_sensitivity(
+                    policy,
+                    presses["images"],
+                    presses["rates"],
+                    mean_joints(train_ds),
+                    subsets_of(train_ds),
+                    cfg.env.reward,
+                    presses["background"],
+                )
                 seeds.append(
                     {"seed": seed}
                     | {
@@ -303,6 +326,7 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
                         }
                         for name in REAL_SETS
                     }
+                    | {"joints": joints}
                 )
             summary = {}
             for name in REAL_SETS:
@@ -311,17 +335,32 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
                     summary[name][m] = _interval(
                         [s[name][m] for s in seeds], 0, f"map-real/{cell['point']}/{name}/{m}"
                     )
+            summary["joints"] = [
+                {
+                    "offset": row["offset"],
+                    **{
+                        m: _interval(
+                            [s["joints"][k][m] for s in seeds],
+                            0,
+                            f"map-real/{cell['point']}/joints/{row['offset']}/{m}",
+                        )
+                        for m in ("agreement", "balanced_precision")
+                    },
+                }
+                for k, row in enumerate(seeds[0]["joints"])
+            ]
             out.append(
                 {"point": cell["point"], "fields": cell["fields"], "seeds": seeds, **summary}
             )
-        return {"version": MAP_CLOSED_LOOP_VERSION, "spec": spec.name, "cells": out}
+        return {"version": MAP_REAL_FRAMES_VERSION, "spec": spec.name, "cells": out}
 
-    return store.cached_json(map_real_frames_file(spec), _key(spec, cells), compute)
+    key = _key(spec, cells, MAP_REAL_FRAMES_VERSION)
+    return store.cached_json(map_real_frames_file(spec), key, compute)
 
 
 def stored_map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any] | None:
     """:func:`map_real_frames`' stored result for the map as it stands, or None: never runs."""
-    return _stored(spec, data_dir, map_real_frames_file)
+    return _stored(spec, data_dir, map_real_frames_file, MAP_REAL_FRAMES_VERSION)
 
 
 def stored_map_closed_loop(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any] | None:
@@ -347,14 +386,16 @@ def _map_cells(spec: Any, data_dir: Path | None) -> tuple[Any, Any, list[dict[st
     return spec, store, _cells(spec, table, store)
 
 
-def _stored(spec: Any, data_dir: Path | None, file_of: Any) -> dict[str, Any] | None:
+def _stored(
+    spec: Any, data_dir: Path | None, file_of: Any, version: int = -1
+) -> dict[str, Any] | None:
     try:
         spec, store, cells = _map_cells(spec, data_dir)
     except FileNotFoundError:
         return None
     if not cells or not store.path(file_of(spec)).is_file():
         return None
-    return store.stored_json(file_of(spec), _key(spec, cells))
+    return store.stored_json(file_of(spec), _key(spec, cells, version))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

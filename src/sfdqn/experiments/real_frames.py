@@ -77,6 +77,7 @@ __all__ = [
     "Scores",
     "constant_scores",
     "joint_agreement",
+    "joint_sensitivity",
     "matched_set",
     "mean_joints",
     "nearest_rate_indices",
@@ -903,6 +904,51 @@ def _offset_joints(joints: NDArray[np.float32], offset: float) -> NDArray[np.flo
     for k, (j, sign) in enumerate(((2, 1), (2, -1), (3, 1), (3, -1))):
         rows[k, j] += sign * offset
     return rows
+
+
+def joint_sensitivity(
+    policy: SFDQNPolicy,
+    images: NDArray[np.uint8],
+    contact_rates: ArrayLike,
+    joints: ArrayLike,
+    subsets: ActionSubsets,
+    reward_cfg: RewardConfig | None = None,
+    backgrounds: NDArray[np.uint8] | None = None,
+    offsets: Sequence[float] = JOINT_OFFSETS,
+) -> list[dict[str, float]]:
+    """What joint readings away from ``joints`` do to a policy's actions and its score.
+
+    For each offset, joint 3 and joint 4 (one at a time, each up and down: four readings,
+    :func:`_offset_joints`) are moved from ``joints`` (e.g. the D_train mean); every image gets
+    that reading. Returns per offset, offset 0 first: ``agreement``, the share of images whose
+    greedy action equals the one with ``joints`` (mean over the four readings,
+    :func:`joint_agreement`), and ``balanced_precision``, the class-balanced precision of the
+    actions (:func:`score_actions`, mean over the four). The training spread of the joints is
+    about 0.01 rad, so :data:`JOINT_OFFSETS` reach one, five and twenty spreads.
+    """
+    base = np.asarray(joints, dtype=np.float32)
+    rates = _check_rates(contact_rates)
+    out = []
+    for offset in (0.0, *(float(o) for o in offsets)):
+        readings = base[None].astype(np.float64) if offset == 0.0 else _offset_joints(base, offset)
+        agree = joint_agreement(policy, images, base, readings, backgrounds)
+        scores = [
+            score_actions(
+                policy.greedy_actions(images, _joint_rows(r, len(images)), backgrounds),
+                rates,
+                subsets,
+                reward_cfg,
+            ).balanced_precision
+            for r in readings
+        ]
+        out.append(
+            {
+                "offset": offset,
+                "agreement": float(np.mean(agree)),
+                "balanced_precision": float(np.mean(scores)),
+            }
+        )
+    return out
 
 
 def _best_constant_action(refs: pd.DataFrame) -> int:
