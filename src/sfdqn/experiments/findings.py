@@ -1359,10 +1359,12 @@ def transfer_findings(
 
     default = NetworkConfig().image_input
     other = "best" if rules.weights == "final" else "final"
+    verdicts: dict[str, dict[str, dict[str, Any]]] = {}  # kind -> weights -> verdict
     lines = []
     for kind in study["kinds"]:
         runs = study["runs"][kind]
         out = transfer_verdict(runs, rules)
+        verdicts[kind] = {rules.weights: out}
         scores = [r["real"][rules.weights] for r in runs]
         sim = [s["sets"]["simulated-real"]["balanced_precision"] for s in scores]
         failed = [i for i, s in enumerate(scores) if s["precision"] < 1 / 3]
@@ -1393,6 +1395,8 @@ def transfer_findings(
         classes = ", ".join(f"{n} {p}" for n, p in zip(BAND_CLASSES, per_class, strict=True))
         has_other = all(other in r["real"] for r in runs)
         alt = transfer_verdict(runs, replace(rules, weights=other)) if has_other else None
+        if alt is not None:
+            verdicts[kind][other] = alt
         mark = " (the default, `NetworkConfig().image_input`)" if kind == default else ""
         plain = [float(s["precision"]) for s in scores]
         lines.append(
@@ -1407,9 +1411,8 @@ def transfer_findings(
                 else ""
             )
         )
-    if default in study["kinds"] and all("best" in r["real"] for r in study["runs"][default]):
-        final = transfer_verdict(study["runs"][default], replace(rules, weights="final"))
-        best = transfer_verdict(study["runs"][default], replace(rules, weights="best"))
+    if {"final", "best"} <= set(verdicts.get(default, {})):
+        final, best = verdicts[default]["final"], verdicts[default]["best"]
         lines.append(
             f"- **What a hardware user should expect**: a policy on the default input "
             f"({_INPUT_NAMES.get(default, default)}) scores a class-balanced precision of "

@@ -297,6 +297,7 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
             train_ds, test_ds = get_split(cfg, ds)
             bench_cfg = RealBenchmarkConfig(contact=cfg.env.contact)
             presses = real_inputs(cfg, real)
+            joints_of, subsets = mean_joints(train_ds), subsets_of(train_ds)
             seeds = []
             for seed, path in cell["policies"]:
                 policy = SFDQNPolicy.load(path, contact_cfg=cfg.env.contact)
@@ -313,8 +314,8 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
                     policy,
                     presses["images"],
                     presses["rates"],
-                    mean_joints(train_ds),
-                    subsets_of(train_ds),
+                    joints_of,
+                    subsets,
                     cfg.env.reward,
                     presses["background"],
                 )

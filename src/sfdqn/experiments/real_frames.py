@@ -921,31 +921,32 @@ def joint_sensitivity(
     For each offset, joint 3 and joint 4 (one at a time, each up and down: four readings,
     :func:`_offset_joints`) are moved from ``joints`` (e.g. the D_train mean); every image gets
     that reading. Returns per offset, offset 0 first: ``agreement``, the share of images whose
-    greedy action equals the one with ``joints`` (mean over the four readings,
-    :func:`joint_agreement`), and ``balanced_precision``, the class-balanced precision of the
-    actions (:func:`score_actions`, mean over the four). The training spread of the joints is
-    about 0.01 rad, so :data:`JOINT_OFFSETS` reach one, five and twenty spreads.
+    greedy action equals the one with ``joints`` (mean over the four readings, as
+    :func:`joint_agreement` measures it), and ``balanced_precision``, the class-balanced
+    precision of the actions (:func:`score_actions`, mean over the four). The training spread
+    of the joints is about 0.01 rad, so :data:`JOINT_OFFSETS` reach one, five and twenty
+    spreads.
     """
     base = np.asarray(joints, dtype=np.float32)
     rates = _check_rates(contact_rates)
+    n = len(images)
+    ref = policy.greedy_actions(images, _joint_rows(base, n), backgrounds)
     out = []
     for offset in (0.0, *(float(o) for o in offsets)):
         readings = base[None].astype(np.float64) if offset == 0.0 else _offset_joints(base, offset)
-        agree = joint_agreement(policy, images, base, readings, backgrounds)
-        scores = [
-            score_actions(
-                policy.greedy_actions(images, _joint_rows(r, len(images)), backgrounds),
-                rates,
-                subsets,
-                reward_cfg,
-            ).balanced_precision
-            for r in readings
-        ]
+        actions = [policy.greedy_actions(images, _joint_rows(r, n), backgrounds) for r in readings]
         out.append(
             {
                 "offset": offset,
-                "agreement": float(np.mean(agree)),
-                "balanced_precision": float(np.mean(scores)),
+                "agreement": float(np.mean([np.mean(a == ref) for a in actions])),
+                "balanced_precision": float(
+                    np.mean(
+                        [
+                            score_actions(a, rates, subsets, reward_cfg).balanced_precision
+                            for a in actions
+                        ]
+                    )
+                ),
             }
         )
     return out

@@ -97,26 +97,28 @@ class TransferRules:
         check_reals(self, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)
 
 
-def _first_rule(rules: TransferRules = TransferRules()) -> str:
-    """The rule as first written (its code read the set matched to the semi-real frames)."""
+def _rule_words(rules: TransferRules, against: str) -> str:
+    """The rule in words, the gap measured ``against`` the simulated states it names."""
     return (
         f"over at least {rules.min_seeds} training seeds, {rules.weights} weights: met when the "
         f"{rules.confidence:.0%} interval of the mean class-balanced precision on the real "
         f"presses lies at or above {rules.real_target:g} and the interval of its paired gap "
-        f"below the simulated states of the same ContactRate lies at or below "
-        f"{rules.max_gap:g}; met on average when only the means do; not met otherwise"
+        f"below {against} lies at or below {rules.max_gap:g}; met on average when only the "
+        "means do; not met otherwise"
     )
+
+
+def _first_rule(rules: TransferRules = TransferRules()) -> str:
+    """The rule as first written (its code read the set matched to the semi-real frames)."""
+    return _rule_words(rules, "the simulated states of the same ContactRate")
 
 
 def transfer_rule(rules: TransferRules = TransferRules()) -> str:
     """The rule of :func:`transfer_verdict` in words, with the values of ``rules``."""
-    return (
-        f"over at least {rules.min_seeds} training seeds, {rules.weights} weights: met when the "
-        f"{rules.confidence:.0%} interval of the mean class-balanced precision on the real "
-        f"presses lies at or above {rules.real_target:g} and the interval of its paired gap "
-        f"below the simulated D_test states matched to the 48 presses by ContactRate (their own "
-        f"joints: the benchmark's {SIMULATED_SET} set) lies at or below {rules.max_gap:g}; met "
-        f"on average when only the means do; not met otherwise"
+    return _rule_words(
+        rules,
+        "the simulated D_test states matched to the 48 presses by ContactRate (their own "
+        f"joints: the benchmark's {SIMULATED_SET} set)",
     )
 
 
