@@ -32,7 +32,6 @@ same world seeds the interval of their difference over the pairs
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -41,6 +40,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from sfdqn.actions import NUM_ACTIONS, ActionSubsets
 from sfdqn.config import RewardConfig
+from sfdqn.intervals import (
+    CONFIDENCE,
+    N_RESAMPLES,
+    Interval,
+    bootstrap_interval,
+    paired_bootstrap_interval,
+    two_sample_bootstrap_interval,
+)
 
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
@@ -83,13 +90,6 @@ FINAL_EVALUATIONS: int = 10
 Assumption: the paper reads its curves by eye (Fig. 7); 10 evaluations average out the
 evaluation-to-evaluation flips of the greedy policy while staying at the end of training.
 """
-
-CONFIDENCE: float = 0.95
-"""Coverage of the bootstrap intervals (:func:`bootstrap_interval`). Assumption: the usual 95 %."""
-
-N_RESAMPLES: int = 10_000
-"""Bootstrap resamples per interval. Assumption: enough that the interval's ends move by well
-under a percentage point between generator seeds, at a fraction of a second per interval."""
 
 
 def _rates(contact_rates: ArrayLike) -> NDArray[np.float64]:
@@ -453,182 +453,3 @@ def curve_final(curve: ArrayLike, last: int = FINAL_EVALUATIONS) -> float | NDAr
         raise ValueError(f"last must be at least 1, got {last}")
     out = _quiet_nanmean(values[..., -min(last, values.shape[-1]) :], axis=-1)
     return float(out) if values.ndim == 1 else out
-
-
-@dataclass(frozen=True)
-class Interval:
-    """A statistic and its percentile bootstrap interval.
-
-    Attributes:
-        estimate: The statistic of the data themselves.
-        low: Lower end of the interval; NaN when there is no interval (fewer than 2 values).
-        high: Upper end of the interval; NaN when there is no interval.
-        n: Number of values (seeds, or pairs of seeds) the interval resamples.
-        confidence: Its nominal coverage, e.g. 0.95.
-    """
-
-    estimate: float
-    low: float
-    high: float
-    n: int
-    confidence: float
-
-    @property
-    def has_interval(self) -> bool:
-        """False when there were too few values to resample (the ends are NaN)."""
-        return bool(np.isfinite(self.low) and np.isfinite(self.high))
-
-    @property
-    def width(self) -> float:
-        """``high - low``; NaN without an interval."""
-        return self.high - self.low
-
-
-def _check_bootstrap(n_resamples: int, confidence: float) -> None:
-    if n_resamples < 1:
-        raise ValueError(f"n_resamples must be at least 1, got {n_resamples}")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
-
-
-def _sample(values: ArrayLike, name: str, finite: bool) -> NDArray[np.float64]:
-    x = np.asarray(values, dtype=np.float64)
-    if x.ndim == 0 or x.shape[0] == 0:
-        raise ValueError(f"{name} must hold at least one value (along its first axis)")
-    if finite and not np.all(np.isfinite(x)):
-        raise ValueError(f"{name} contains NaN or infinite values (drop unfinished seeds first)")
-    return x
-
-
-def _ends(boot: NDArray[np.float64], confidence: float) -> tuple[float, float]:
-    tail = (1.0 - confidence) / 2
-    low, high = np.quantile(boot, [tail, 1.0 - tail])
-    return float(low), float(high)
-
-
-def _resampled(
-    x: NDArray[np.float64],
-    idx: NDArray[np.int64],
-    statistic: Callable[[NDArray[np.float64]], float] | None,
-) -> NDArray[np.float64]:
-    if statistic is None:
-        return x[idx].mean(axis=1)
-    return np.array([statistic(x[row]) for row in idx], dtype=np.float64)
-
-
-def bootstrap_interval(
-    values: ArrayLike,
-    rng: np.random.Generator,
-    *,
-    statistic: Callable[[NDArray[np.float64]], float] | None = None,
-    n_resamples: int = N_RESAMPLES,
-    confidence: float = CONFIDENCE,
-) -> Interval:
-    """Percentile bootstrap interval of a statistic over seeds.
-
-    The n values (one per seed) are resampled with replacement ``n_resamples`` times; the
-    interval is the ``(1 - confidence) / 2`` and ``(1 + confidence) / 2`` quantiles of the
-    statistic over the resamples. With the same generator state the result is the same, to the
-    bit. With 3 seeds there are only 10 distinct resamples, so the interval is coarse and narrower
-    than the truth: it shows the spread of the seeds, not a guarantee of coverage.
-
-    With one value there is nothing to resample: the estimate is that value and ``low`` and
-    ``high`` are NaN (:attr:`Interval.has_interval` is False); ``rng`` is not drawn from.
-
-    Args:
-        values: (n, ...) one entry per seed along the first axis; finite when ``statistic`` is
-            None, passed as they are to a custom ``statistic``.
-        rng: The generator the resamples are drawn from (pass it explicitly, seeded).
-        statistic: Maps a resample, shape (n, ...), to a number; the mean over the first axis
-            (vectorised) when None.
-        n_resamples: Number of bootstrap resamples; :data:`N_RESAMPLES` by default.
-        confidence: Coverage of the interval; :data:`CONFIDENCE` (0.95) by default.
-    """
-    _check_bootstrap(n_resamples, confidence)
-    x = _sample(values, "values", finite=statistic is None)
-    if statistic is None and x.ndim != 1:
-        raise ValueError(f"values must be 1-D for the mean, got shape {x.shape}")
-    n = x.shape[0]
-    estimate = float(x.mean()) if statistic is None else float(statistic(x))
-    if n < 2:
-        return Interval(estimate, np.nan, np.nan, n, confidence)
-    idx = rng.integers(0, n, size=(n_resamples, n))
-    low, high = _ends(_resampled(x, idx, statistic), confidence)
-    return Interval(estimate, low, high, n, confidence)
-
-
-def paired_bootstrap_interval(
-    a: ArrayLike,
-    b: ArrayLike,
-    rng: np.random.Generator,
-    *,
-    statistic: Callable[[NDArray[np.float64]], float] | None = None,
-    n_resamples: int = N_RESAMPLES,
-    confidence: float = CONFIDENCE,
-) -> Interval:
-    """Percentile bootstrap interval of ``statistic(a) - statistic(b)`` over pairs.
-
-    ``a[i]`` and ``b[i]`` are two controllers measured on the same world seed i; a resample draws
-    pairs, not values, so what the seeds share (the same surface, the same noise) cancels in
-    the difference. For the mean this is the interval of the mean of ``a - b``. One pair gives
-    the difference and no interval (NaN ends), as in :func:`bootstrap_interval`.
-
-    Args:
-        a: (n,) the first controller, one value per seed.
-        b: (n,) the second, on the same seeds in the same order.
-        rng: The generator the resamples are drawn from.
-        statistic: As for :func:`bootstrap_interval`; the mean when None.
-        n_resamples: Number of bootstrap resamples.
-        confidence: Coverage of the interval.
-    """
-    _check_bootstrap(n_resamples, confidence)
-    x = _sample(a, "a", finite=True)
-    y = _sample(b, "b", finite=True)
-    if x.ndim != 1 or x.shape != y.shape:
-        raise ValueError(f"a and b must be 1-D and paired (same length), got {x.shape}, {y.shape}")
-    if statistic is None:
-        return bootstrap_interval(x - y, rng, n_resamples=n_resamples, confidence=confidence)
-    n = x.shape[0]
-    estimate = float(statistic(x) - statistic(y))
-    if n < 2:
-        return Interval(estimate, np.nan, np.nan, n, confidence)
-    idx = rng.integers(0, n, size=(n_resamples, n))
-    boot = _resampled(x, idx, statistic) - _resampled(y, idx, statistic)
-    low, high = _ends(boot, confidence)
-    return Interval(estimate, low, high, n, confidence)
-
-
-def two_sample_bootstrap_interval(
-    a: ArrayLike,
-    b: ArrayLike,
-    rng: np.random.Generator,
-    *,
-    n_resamples: int = N_RESAMPLES,
-    confidence: float = CONFIDENCE,
-) -> Interval:
-    """Percentile bootstrap interval of ``mean(a) - mean(b)`` for two unpaired sets of seeds.
-
-    Each set is resampled on its own (``a`` first, then ``b``, from the same generator), as for
-    two models trained from their own seeds. NaN ends when either set has a single value;
-    :attr:`Interval.n` is the smaller of the two sizes.
-
-    Args:
-        a: (n_a,) values of the first, finite.
-        b: (n_b,) values of the second, finite.
-        rng: The generator the resamples are drawn from.
-        n_resamples: Number of bootstrap resamples.
-        confidence: Coverage of the interval.
-    """
-    _check_bootstrap(n_resamples, confidence)
-    x = _sample(a, "a", finite=True)
-    y = _sample(b, "b", finite=True)
-    if x.ndim != 1 or y.ndim != 1:
-        raise ValueError("a and b must be 1-D")
-    estimate = float(x.mean() - y.mean())
-    n = min(x.shape[0], y.shape[0])
-    if n < 2:
-        return Interval(estimate, np.nan, np.nan, n, confidence)
-    ia = rng.integers(0, x.shape[0], size=(n_resamples, x.shape[0]))
-    ib = rng.integers(0, y.shape[0], size=(n_resamples, y.shape[0]))
-    low, high = _ends(x[ia].mean(axis=1) - y[ib].mean(axis=1), confidence)
-    return Interval(estimate, low, high, n, confidence)
