@@ -14,6 +14,12 @@ from typing import Any
 import numpy as np
 
 from sfdqn.claims import ClaimRules
+from sfdqn.experiments.reading import (
+    compare_words,
+    final_interval,
+    model_label,
+    ordered_models,
+)
 from sfdqn.metrics import (
     BAND_CLASSES,
     FINAL_EVALUATIONS,
@@ -49,8 +55,6 @@ __all__ = [
     "transfer_findings",
 ]
 
-_MODEL_NAMES = {"shallow": "2-conv", "deep": "10-conv"}
-
 _DEGENERATE_NO_CONTACT = 0.5
 """A dataset most of whose units have no contact is called degenerate in the text: its precision
 is mostly a judgement of states where the sensor touches nothing."""
@@ -76,31 +80,13 @@ def _diff(iv: Interval) -> str:
     return f"{signed(iv.estimate)} [{100 * iv.low:+.0f}, {100 * iv.high:+.0f}]"
 
 
-def _compare(iv: Interval, value: float) -> str:
-    """Where ``value`` lies against the interval, in words."""
-    if not iv.has_interval:
-        return "above" if iv.estimate > value else "at or below"
-    if iv.low > value:
-        return "above"
-    if iv.high < value:
-        return "below"
-    return "indistinguishable from"
-
-
-def final_interval(curves: Any, name: str, seed: int = 0) -> Interval:
-    """95 % bootstrap interval over seeds of the final precision (mean of the last evaluations)."""
-    finals = np.atleast_1d(curve_final(np.asarray(curves, dtype=np.float64)))
-    return bootstrap_interval(finals[np.isfinite(finals)], rng(seed, f"findings/{name}"))
-
-
-def _model(m: str) -> str:
-    return _MODEL_NAMES.get(m, m)
+_compare = compare_words
+_model = model_label
 
 
 def _models(curves: dict[str, Any]) -> list[str]:
     """The models of ``curves``, the 2-conv one first (the paper's order)."""
-    order = list(_MODEL_NAMES)
-    return sorted(curves, key=lambda m: order.index(m) if m in order else len(order))
+    return ordered_models(curves)
 
 
 # ------------------------------------------------------------------------------ chapter 4
