@@ -41,9 +41,12 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks notebooks
 	$(BIN)/ruff format --check src tests benchmarks
 
+# pytest-xdist: one worker per core (TEST_WORKERS), each test file on one worker (its
+# module-scoped fixtures are built once); the notebooks likewise, each in its own kernel.
+TEST_WORKERS ?= auto
 test: lint
-	$(BIN)/pytest
-	SFDQN_PRESET=smoke $(BIN)/pytest --nbval-lax notebooks/
+	$(BIN)/pytest -n $(TEST_WORKERS) --dist loadfile
+	SFDQN_PRESET=smoke $(BIN)/pytest -n $(TEST_WORKERS) --dist loadfile --nbval-lax notebooks/
 
 # PRESET=smoke builds the same book from the small preset in a few minutes (for checking).
 # --all: Sphinx would otherwise skip (and not re-execute) pages whose source did not change.
