@@ -1,15 +1,26 @@
 """The claim rules and the metric each claim reads, pinned; their history cannot drift from them.
 
 A change of a rule value, a metric or a rule makes a test here fail until both this file and
-``sfdqn.claims.RULE_HISTORY`` record it.
+``sfdqn.claims.RULE_HISTORY`` record it: the history is a list of literal records, and the rule the
+code applies now must read as its newest record.
 """
 
 import re
 from dataclasses import asdict, fields
 from itertools import pairwise
 
+import pytest
+
 from sfdqn.assumptions import field_docs
-from sfdqn.claims import CLAIMS, RULE_HISTORY, ClaimRules, rule_history_table, rules_table
+from sfdqn.claims import (
+    CLAIMS,
+    RULE_HISTORY,
+    ClaimRules,
+    RuleChange,
+    history_problems,
+    rule_history_table,
+    rules_table,
+)
 
 PINNED_RULE_VALUES = {
     "peak_tolerance": 0.02,
@@ -130,10 +141,52 @@ def test_every_rule_value_is_an_assumption_with_a_reason():
 def test_the_newest_history_entry_of_each_claim_is_its_rule_now():
     keys = [c.key for c in CLAIMS]
     assert len(set(keys)) == len(keys)
-    assert {h.claim for h in RULE_HISTORY} == set(keys)
+    live = {c.key: c.rule_for(ClaimRules()) for c in CLAIMS}
+    assert history_problems(RULE_HISTORY, live) == []
+
+
+def test_a_rule_changed_without_a_record_is_found():
+    first = RuleChange("2026-01-01", "abcdef0", "x", "(none: first written)", "rule a", "first")
+    second = RuleChange("2026-01-02", "abcdef1", "x", "rule a", "rule b", "changed")
+    assert history_problems((first, second), {"x": "rule b"}) == []
+    (unrecorded,) = history_problems((first, second), {"x": "rule c"})
+    assert unrecorded.startswith("x: the rule now differs from its newest record (abcdef1)")
+    assert history_problems((first,), {"x": "rule a", "y": "rule"}) == ["y: the rule has no record"]
+    assert history_problems((first,), {}) == ["x: records of no rule the code has"]
+    broken = RuleChange("2026-01-02", "abcdef1", "x", "rule z", "rule a", "changed")
+    assert history_problems((first, broken), {"x": "rule a"}) == [
+        "x: the record of abcdef1 starts from another rule",
+        "x: the record of abcdef1 changes nothing",
+    ]
+    assert history_problems((second, first), {"x": "rule a"})[-1] == (
+        "the records are not in date order"
+    )
+
+
+def test_a_record_is_literal_text():
+    with pytest.raises(ValueError, match="placeholder"):
+        RuleChange("2026-01-01", "abcdef0", "x", "(none: first written)", "{model} rule", "why")
+    with pytest.raises(ValueError, match="date"):
+        RuleChange("15.12.2026", "abcdef0", "x", "(none: first written)", "rule", "why")
+    with pytest.raises(ValueError, match="commit"):
+        RuleChange("2026-12-15", "(this commit)", "x", "(none: first written)", "rule", "why")
+    with pytest.raises(ValueError, match="why"):
+        RuleChange("2026-12-15", "abcdef0", "x", "(none: first written)", "rule", " ")
+
+
+def test_history_rows_name_the_claims_without_placeholders():
+    for row in rule_history_table() + rules_table():
+        for value in row.values():
+            assert "{" not in value, row
+            assert "}" not in value, row
+    titles = {c.key: c.title for c in CLAIMS}
     for c in CLAIMS:
-        newest = [h for h in RULE_HISTORY if h.claim == c.key][-1]
-        assert newest.new_rule == c.rule_for(ClaimRules()), c.key
+        if "{" not in c.claim:
+            assert c.title == c.claim, c.key
+        assert c.title.startswith("reading:") == (c.key in READINGS), c.key
+    assert titles["precision"] == "shallow and deep model: share of proper actions"
+    rows = rule_history_table()
+    assert rows[0]["claim"] == titles["precision"]
 
 
 def test_each_change_starts_from_the_rule_before():

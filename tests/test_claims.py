@@ -95,14 +95,14 @@ def test_precision_interval_over_seeds():
         }
     }
     row = _by_claim(results)["shallow model: share of proper actions"]
-    assert row["companion"].startswith("70.0% [60.0%, 90.0%] (final, 4 seeds)")
+    assert row["companion"].startswith("70.0 % [60.0 %, 90.0 %] (final, 4 seeds)")
     # the point estimate is 0.05 away from the band 0.75-0.85, the interval overlaps it
     assert row["verdict"] == "reproduced"
     assert row["metric"].startswith("paper precision on D_test")
     # all seeds at 0.6: the interval [0.6, 0.6] excludes the band
     results["learning_curves"]["shallow"]["precision"] = _flat_curves([0.6] * 3)
     row = _by_claim(results)["shallow model: share of proper actions"]
-    assert row["companion"].startswith("60.0% [60.0%, 60.0%] (final, 3 seeds)")
+    assert row["companion"].startswith("60.0 % [60.0 %, 60.0 %] (final, 3 seeds)")
     assert row["verdict"] == "differs"
 
 
@@ -111,7 +111,9 @@ def test_one_seed_is_judged_on_the_value_and_says_so():
         "learning_curves": {"deep": {"eval_steps": STEPS, "precision": _flat_curves([0.78])}}
     }
     row = _by_claim(results)["deep model: share of proper actions"]
-    assert row["companion"].startswith("78.0% (no interval) (final, 1 seed: judged on the value)")
+    assert row["companion"].startswith(
+        "78.0 % (1 seed, no interval) (final, 1 seed: judged on the value)"
+    )
     assert row["verdict"] == "reproduced"
 
 
@@ -121,7 +123,7 @@ def test_unfinished_seeds_are_left_out_and_counted():
     results = {"learning_curves": {"deep": {"eval_steps": STEPS, "precision": curves}}}
     row = _by_claim(results)["deep model: share of proper actions"]
     assert "(final, 2 of 3 seeds finished)" in row["companion"]
-    assert row["companion"].startswith("80.0% [80.0%, 80.0%]")
+    assert row["companion"].startswith("80.0 % [80.0 %, 80.0 %]")
 
 
 def test_final_is_the_mean_of_the_last_evaluations_of_each_seed():
@@ -130,11 +132,11 @@ def test_final_is_the_mean_of_the_last_evaluations_of_each_seed():
     curve = [0.1] * 10 + [0.9] * 10
     results = {"learning_curves": {"deep": {"eval_steps": STEPS, "precision": [curve, curve]}}}
     row = _by_claim(results)["deep model: share of proper actions"]
-    assert row["companion"].startswith("90.0% [90.0%, 90.0%]")
+    assert row["companion"].startswith("90.0 % [90.0 %, 90.0 %]")
     row = _by_claim(results, rules=replace(ClaimRules(), final_evaluations=20))[
         "deep model: share of proper actions"
     ]
-    assert row["companion"].startswith("50.0% [50.0%, 50.0%]")
+    assert row["companion"].startswith("50.0 % [50.0 %, 50.0 %]")
 
 
 def test_theoretical_maximum_reads_the_paper_precision_over_the_paper_ceiling():
@@ -148,17 +150,17 @@ def test_theoretical_maximum_reads_the_paper_precision_over_the_paper_ceiling():
     # no "oracle_paper": the ceiling of the paper's metric is 1.0
     main = rows["shallow model: share of the theoretical maximum"]
     assert main["companion"].startswith(
-        "45.0% [45.0%, 45.0%] (final paper precision over its ceiling 100.0%"
+        "45.0 % [45.0 %, 45.0 %] (final paper precision over its ceiling 100.0 %"
     )
     assert main["verdict"] == "differs"
     assert main["metric"].startswith("final paper precision")
     # the true-precision reading is its own, labelled row: 0.7 / 0.8 = 87.5 %
     reading = rows["reading: shallow model: share of the theoretical maximum, true precision"]
-    assert reading["companion"].startswith("87.5% [87.5%, 87.5%] (final true precision 70.0%")
+    assert reading["companion"].startswith("87.5 % [87.5 %, 87.5 %] (final true precision 70.0 %")
     assert reading["verdict"] == "reproduced"
     results["references"]["oracle_paper"] = 0.5
     main = _by_claim(results)["shallow model: share of the theoretical maximum"]
-    assert main["companion"].startswith("90.0% [90.0%, 90.0%]")
+    assert main["companion"].startswith("90.0 % [90.0 %, 90.0 %]")
     assert main["verdict"] == "reproduced"
 
 
@@ -276,9 +278,10 @@ def test_wood_surface_paired_intervals():
     row = _by_claim(results)["SFDQN (deep) follows a wood surface, leaving it occasionally"]
     # SFDQN per world seed 0.50, 0.51, 0.52; each end with probability 1/27
     assert row["companion"] == (
-        "51.0% [50.0%, 52.0%] of steps in band, 1.0 contact losses per run; "
-        "minus random +30.0% [+30.0%, +30.0%], minus behaviour policy +20.0% [+20.0%, +20.0%], "
-        "minus proportional -20.0% [-20.0%, -20.0%] (not judged) "
+        "51.0 % [50.0 %, 52.0 %] of steps in band, 1.0 contact losses per run; "
+        "minus random +30.0 points [+30.0 points, +30.0 points], "
+        "minus behaviour policy +20.0 points [+20.0 points, +20.0 points], "
+        "minus proportional -20.0 points [-20.0 points, -20.0 points] (not judged) "
         "(paired over 3 world seeds; 2 policy seeds)"
     )
     # SFDQN is below the proportional controller: not part of the rule
@@ -290,14 +293,14 @@ def test_wood_surface_differs_when_an_interval_reaches_0():
     # reproduced), but a resample of three -0.1 (probability 1/27) puts the lower end at -0.1
     results = {"closed_loop": _loop([-0.1, -0.1, 0.3])}
     row = _by_claim(results)["SFDQN (deep) follows a wood surface, leaving it occasionally"]
-    assert "minus behaviour policy +16.7% [-10.0%, +30.0%]" in row["companion"]
+    assert "minus behaviour policy +16.7 points [-10.0 points, +30.0 points]" in row["companion"]
     assert row["verdict"] == "differs"
 
 
 def test_wood_surface_one_world_seed_and_missing_references():
     results = {"closed_loop": _loop([0.0], worlds=(100,))}
     row = _by_claim(results)["SFDQN (deep) follows a wood surface, leaving it occasionally"]
-    assert "minus random +30.0% (no interval)" in row["companion"]
+    assert "minus random +30.0 points (1 seed, no interval)" in row["companion"]
     assert "(paired over 1 world seed: judged on the value; 2 policy seeds)" in row["companion"]
     assert row["verdict"] == "reproduced"
     # without the behaviour policy the rule cannot be applied: no row
@@ -361,10 +364,13 @@ def test_chance_corrected_and_class_decomposition_in_the_precision_row():
     }
     row = _by_claim(results)["deep model: share of proper actions"]
     # chance-corrected (p - 0.2) / 0.8 per seed: 0.625, 0.75, 0.875
-    assert "; best constant action 50.0%; chance-corrected 75.0% [62.5%, 87.5%]" in row["companion"]
     assert (
-        "below / in / above the band: 80.0% / 80.0% / 80.0% on 25.0% / 50.0% / 25.0% of D_test "
-        "(weighted sum 80.0%)" in row["companion"]
+        "; best constant action 50.0 %; chance-corrected 75.0 % [62.5 %, 87.5 %]"
+        in row["companion"]
+    )
+    assert (
+        "below / in / above the band: 80.0 % / 80.0 % / 80.0 % on 25.0 % / 50.0 % / 25.0 % of "
+        "D_test (weighted sum 80.0 %)" in row["companion"]
     )
     # without the optional keys the row is still there, shorter
     del results["test_class_shares"]

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import itertools
 import re
+from dataclasses import asdict, fields
 
 import pytest
 from hypothesis import given, settings
@@ -122,25 +122,65 @@ def test_verdict_follows_the_bounds(reals, shift):
         assert real["estimate"] < 0.8 or gap["estimate"] > 0.05
 
 
-def test_history_records_the_rule_now():
-    assert TRANSFER_RULE_HISTORY[0].old_rule == "(none: first written)"
-    assert TRANSFER_RULE_HISTORY[-1].new_rule == transfer_rule()
-    for before, after in itertools.pairwise(TRANSFER_RULE_HISTORY):
-        assert after.old_rule == before.new_rule
-        assert after.new_rule != before.new_rule
-    assert "simulated-real" in transfer_rule()
-    from sfdqn.claims import rule_history_table
+PINNED_TRANSFER_VALUES = {
+    "real_target": 0.8,
+    "max_gap": 0.05,
+    "min_seeds": 5,
+    "weights": "final",
+    "confidence": 0.95,
+    "n_resamples": 10_000,
+}
 
+PINNED_TRANSFER_RULE = (
+    "over at least 5 training seeds, final weights: met when the 95% interval of the mean "
+    "class-balanced precision on the real presses lies at or above 0.8 and the interval of its "
+    "paired gap below the simulated D_test states matched to the 48 presses by ContactRate (their "
+    "own joints: the benchmark's simulated-real set) lies at or below 0.05; met on average when "
+    "only the means do; not met otherwise"
+)
+
+
+def test_rule_values_and_words_are_pinned():
+    from sfdqn.assumptions import field_docs
+
+    assert asdict(TransferRules()) == PINNED_TRANSFER_VALUES
+    assert transfer_rule() == PINNED_TRANSFER_RULE
+    docs = field_docs(TransferRules)
+    assert set(docs) == {f.name for f in fields(TransferRules)}
+    assert all("Assumption" in text for text in docs.values())
+
+
+def test_history_records_the_rule_now():
+    from sfdqn.claims import history_problems, rule_history_table
+
+    assert history_problems(TRANSFER_RULE_HISTORY, {TRANSFER_GOAL: transfer_rule()}) == []
+    assert TRANSFER_RULE_HISTORY[0].old_rule == "(none: first written)"
+    assert TRANSFER_RULE_HISTORY[-1].new_rule == PINNED_TRANSFER_RULE
+    # the first rule, as 13d5a82 wrote it: the gap against the states of the same ContactRate
+    assert "gap below the simulated states of the same ContactRate lies" in (
+        TRANSFER_RULE_HISTORY[0].new_rule
+    )
     rows = rule_history_table(TRANSFER_RULE_HISTORY)
     assert [r["claim"] for r in rows] == [TRANSFER_GOAL] * len(TRANSFER_RULE_HISTORY)
-    assert rows[-1]["new rule"] == transfer_rule()
-    for h in TRANSFER_RULE_HISTORY:
-        assert re.fullmatch(r"\d{4}-\d{2}-\d{2}", h.date)
-        assert re.fullmatch(r"[0-9a-f]{7}", h.commit), h.commit
-        assert h.claim == TRANSFER_GOAL
-        assert h.why.strip()
-    assert "at or above 0.8" in transfer_rule()
-    assert "at or below 0.05" in transfer_rule()
+    assert [r["commit"] for r in rows] == ["13d5a82", "5d3033b"]
+    for row in rows:
+        assert re.fullmatch(r"\d{4}-\d{2}-\d{2}", row["date"])
+        assert row["why"].strip()
+
+
+def test_the_verdict_stores_intervals_and_reads_them_in_one_style():
+    runs = [_run(r, r + 0.02) for r in (0.82, 0.84, 0.86, 0.84, 0.84)]
+    out = transfer_verdict(runs)
+    assert set(out["real"]) == {"estimate", "low", "high", "n", "confidence"}
+    assert out["real"]["n"] == 5
+    assert out["real"]["confidence"] == 0.95
+    real = f"{out['real']['estimate']:.2f} [{out['real']['low']:.2f}, {out['real']['high']:.2f}]"
+    assert f"class-balanced precision {real} on the real presses" in out["reading"]
+    assert "a gap of +0.02 [+0.02, +0.02] (goal at most 0.05)" in out["reading"]
+    one = transfer_verdict([_run(0.9, 0.9)])
+    assert one["verdict"] == "too few seeds"
+    assert one["real"]["low"] is None  # no interval from one seed, stored as null
+    assert "precision 0.90 (1 seed, no interval) on the real presses" in one["reading"]
 
 
 def _study(kind_scores):

@@ -34,10 +34,10 @@ import numpy as np
 
 from sfdqn.claims import RuleChange
 from sfdqn.config import check_choice, check_ints, check_reals
+from sfdqn.intervals import format_interval, format_value
 from sfdqn.metrics import (
     CONFIDENCE,
     N_RESAMPLES,
-    Interval,
     bootstrap_interval,
     paired_bootstrap_interval,
 )
@@ -97,57 +97,54 @@ class TransferRules:
         check_reals(self, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)
 
 
-def _rule_words(rules: TransferRules, against: str) -> str:
-    """The rule in words, the gap measured ``against`` the simulated states it names."""
+def transfer_rule(rules: TransferRules = TransferRules()) -> str:
+    """The rule of :func:`transfer_verdict` in words, with the values of ``rules``."""
     return (
         f"over at least {rules.min_seeds} training seeds, {rules.weights} weights: met when the "
         f"{rules.confidence:.0%} interval of the mean class-balanced precision on the real "
         f"presses lies at or above {rules.real_target:g} and the interval of its paired gap "
-        f"below {against} lies at or below {rules.max_gap:g}; met on average when only the "
-        "means do; not met otherwise"
+        "below the simulated D_test states matched to the 48 presses by ContactRate (their own "
+        f"joints: the benchmark's {SIMULATED_SET} set) lies at or below {rules.max_gap:g}; met "
+        "on average when only the means do; not met otherwise"
     )
 
 
-def _first_rule(rules: TransferRules = TransferRules()) -> str:
-    """The rule as first written (its code read the set matched to the semi-real frames)."""
-    return _rule_words(rules, "the simulated states of the same ContactRate")
-
-
-def transfer_rule(rules: TransferRules = TransferRules()) -> str:
-    """The rule of :func:`transfer_verdict` in words, with the values of ``rules``."""
-    return _rule_words(
-        rules,
-        "the simulated D_test states matched to the 48 presses by ContactRate (their own "
-        f"joints: the benchmark's {SIMULATED_SET} set)",
-    )
-
-
-_FIRST = "(none: first written)"
-_NOW = "5d3033b"
+_FIRST_RULE = (
+    "over at least 5 training seeds, final weights: met when the 95% interval of the mean "
+    "class-balanced precision on the real presses lies at or above 0.8 and the interval of its "
+    "paired gap below the simulated states of the same ContactRate lies at or below 0.05; met "
+    "on average when only the means do; not met otherwise"
+)
+"""The rule as first written in 13d5a82 (its code read the set matched to the semi-real frames)."""
 
 TRANSFER_RULE_HISTORY: tuple[RuleChange, ...] = (
     RuleChange(
         "2026-12-15",
         "13d5a82",
         TRANSFER_GOAL,
-        _FIRST,
-        _first_rule(),
+        "(none: first written)",
+        _FIRST_RULE,
         "First written before the study of the default input over ten seeds; the earlier "
         "three-seed study is read against it but too few to judge.",
     ),
     RuleChange(
         "2026-12-15",
-        _NOW,
+        "5d3033b",
         TRANSFER_GOAL,
-        _first_rule(),
-        transfer_rule(),
+        _FIRST_RULE,
+        "over at least 5 training seeds, final weights: met when the 95% interval of the mean "
+        "class-balanced precision on the real presses lies at or above 0.8 and the interval of "
+        "its paired gap below the simulated D_test states matched to the 48 presses by "
+        "ContactRate (their own joints: the benchmark's simulated-real set) lies at or below "
+        "0.05; met on average when only the means do; not met otherwise",
         "The words named the states of the presses' ContactRate, but the code read the "
         "benchmark's simulated set, matched to the 384 semi-real frames. It now reads the set "
         "the words name. Found on reading the first ten-seed result (the centred mask), whose "
         "verdict, not met by its real-frame mean of 0.67, is the same under either set.",
     ),
 )
-"""Every change of the goal's rule, oldest first; the newest is the rule now."""
+"""Every change of the goal's rule, oldest first, each text as it read then (typed, never
+generated from the code); the newest is the rule now (a test compares them)."""
 
 
 def _scores(runs: Sequence[dict[str, Any]], weights: str) -> tuple[np.ndarray, np.ndarray]:
@@ -167,10 +164,6 @@ def _scores(runs: Sequence[dict[str, Any]], weights: str) -> tuple[np.ndarray, n
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(s))):
         raise ValueError("the real-frame scores must be finite")
     return r, s
-
-
-def _iv(iv: Interval) -> dict[str, float | int]:
-    return {"estimate": iv.estimate, "low": iv.low, "high": iv.high, "n": iv.n}
 
 
 def transfer_verdict(
@@ -217,18 +210,18 @@ def transfer_verdict(
         verdict = "not met"
     pct = f"{rules.confidence:.0%}"
     reading = (
-        f"{verdict}: class-balanced precision {real_iv.estimate:.2f} [{real_iv.low:.2f}, "
-        f"{real_iv.high:.2f}] on the real presses (goal at least {rules.real_target:g}), "
-        f"{sim_iv.estimate:.2f} on simulated states of the same ContactRate, a gap of "
-        f"{gap_iv.estimate:+.2f} [{gap_iv.low:+.2f}, {gap_iv.high:+.2f}] (goal at most "
+        f"{verdict}: class-balanced precision {format_interval(real_iv, 'number', 2)} on the "
+        f"real presses (goal at least {rules.real_target:g}), "
+        f"{format_value(sim_iv.estimate, 'number', 2)} on simulated states of the same "
+        f"ContactRate, a gap of {format_interval(gap_iv, 'signed', 2)} (goal at most "
         f"{rules.max_gap:g}); {n} seed{'s' if n != 1 else ''}, {rules.weights} weights, "
         f"{pct} intervals"
     )
     return {
         "verdict": verdict,
-        "real": _iv(real_iv),
-        "simulated": _iv(sim_iv),
-        "gap": _iv(gap_iv),
+        "real": real_iv.to_json(),
+        "simulated": sim_iv.to_json(),
+        "gap": gap_iv.to_json(),
         "per_seed": real.tolist(),
         "rule": transfer_rule(rules),
         "reading": reading,

@@ -1,0 +1,368 @@
+"""The "paper vs companion" table of the introduction: each claim's metric read off the results.
+
+Each reader below measures one claim of :data:`sfdqn.claims.rules.CLAIMS` on the ``results`` dict of
+:func:`sfdqn.reproduce.reproduce` and returns :class:`Reading` s: the measurement in words and
+the value the claim's :attr:`~sfdqn.claims.rules.Claim.judge` reads. :func:`claims_table` composes
+them into rows, in the order of the book's table: per model its learning-curve claims, then the
+comparison of the models, the dataset, the closed loop, the speed sweep, the membrane, the robot.
+Every interval and share is written by :func:`sfdqn.intervals.format_interval` and
+:func:`sfdqn.intervals.format_value`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sfdqn.claims.holds import MAP_CLAIMS, NOT_A_MAP_CLAIM
+from sfdqn.claims.measures import Bootstrap, mean_curve, peak_step, seed_stability
+from sfdqn.claims.rules import BY_KEY, ClaimRules
+from sfdqn.intervals import Interval, format_interval, format_value
+from sfdqn.metrics import chance_corrected, curve_final, weighted_precision
+
+__all__ = ["Reading", "claims_table"]
+
+_UNTRAINED = ("proportional", "one-step oracle")
+"""The controllers of the velocity bound's labelled reading, in the order of its rows."""
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One row's measurement of a claim.
+
+    Attributes:
+        key: The claim's key in :data:`sfdqn.claims.rules.CLAIMS`.
+        companion: The measurement in words, the row's ``companion`` entry.
+        measured: What the claim's judge reads (an interval, a pair of them, a ratio, a count).
+        model: The model of the row, for the claims whose label names one.
+        controller: The controller of the row, for the claims whose label names one.
+    """
+
+    key: str
+    companion: str
+    measured: Any
+    model: str | None = None
+    controller: str | None = None
+
+
+def _pct(x: float) -> str:
+    return format_value(x, "percent")
+
+
+def _seeds(n: int, total: int | None = None, what: str = "seeds") -> str:
+    """``"3 seeds"``, ``"2 of 3 seeds finished"``, ``"1 seed: judged on the value"``."""
+    if total is not None and total != n:
+        out = f"{n} of {total} {what} finished"
+    else:
+        out = f"{n} {what.removesuffix('s') if n == 1 else what}"
+    if n < 2:
+        out += ": judged on the value"
+    return out
+
+
+# ------------------------------------------------------------------ the learning curves
+def _precision(
+    model: str,
+    c: Mapping[str, Any],
+    done: np.ndarray,
+    results: Mapping[str, Any],
+    seeds: str,
+    boot: Bootstrap,
+) -> Reading:
+    """Final paper precision over the finished seeds (``done``), its references, its classes."""
+    refs = results.get("references", {})
+    last = boot.rules.final_evaluations
+    prec = np.atleast_2d(np.asarray(c["precision"], dtype=np.float64))
+    finals = np.atleast_1d(curve_final(prec, last))[done]
+    final = boot.interval(finals, f"{model}/precision")
+    extra = ""
+    if "constant" in refs:
+        extra += f"; best constant action {_pct(refs['constant'])}"
+    oracle_paper = float(refs.get("oracle_paper", 1.0))
+    if "random" in refs and oracle_paper > float(refs["random"]):
+        cc = chance_corrected(finals, float(refs["random"]), oracle_paper)
+        extra += f"; chance-corrected {format_interval(boot.interval(cc, f'{model}/chance'))}"
+    if "class_precision" in c and "test_class_shares" in results:
+        per = np.asarray(c["class_precision"], dtype=np.float64)  # (S, K, 3)
+        if per.ndim == 3 and per.shape[:2] == prec.shape:
+            k = per.shape[2]
+            by_seed = curve_final(per.transpose(0, 2, 1).reshape(-1, per.shape[1]), last)
+            p_k = mean_curve(np.asarray(by_seed).reshape(-1, k)[done])
+            w_k = np.asarray(results["test_class_shares"], dtype=np.float64)
+            total_k = weighted_precision(w_k, p_k)
+            extra += (
+                "; below / in / above the band: "
+                + " / ".join(_pct(p) for p in p_k)
+                + " on "
+                + " / ".join(_pct(w) for w in w_k)
+                + f" of D_test (weighted sum {_pct(total_k)})"
+            )
+    text = f"{format_interval(final)} (final, {seeds}){extra}"
+    return Reading("precision", text, final, model=model)
+
+
+def _peak(model: str, steps: np.ndarray, prec: np.ndarray, seeds: str, boot: Bootstrap) -> Reading:
+    """Step of the peak of the mean curve, seeds resampled and the mean curve recomputed."""
+
+    def peak_of(sample: np.ndarray) -> float:
+        return float(peak_step(steps, mean_curve(sample), boot.rules.peak_tolerance))
+
+    peak = boot.interval(prec, f"{model}/peak", statistic=peak_of)
+    text = f"{format_interval(peak, 'count')} steps (mean curve, {seeds})"
+    return Reading("peak", text, peak, model=model)
+
+
+def _maximum(
+    model: str, finals: np.ndarray, ceiling: float, seeds: str, boot: Bootstrap
+) -> Reading:
+    """Final paper precision over the paper metric's ceiling."""
+    share = boot.interval(finals / ceiling, f"{model}/maximum")
+    text = (
+        f"{format_interval(share)} (final paper precision over its ceiling {_pct(ceiling)}, "
+        f"{seeds})"
+    )
+    return Reading("theoretical_maximum", text, share, model=model)
+
+
+def _maximum_true(
+    model: str, c: Mapping[str, Any], ceiling: float, boot: Bootstrap
+) -> list[Reading]:
+    """Final true precision over the true metric's ceiling (a labelled reading)."""
+    true = np.atleast_2d(np.asarray(c["true_precision"], dtype=np.float64))
+    true_finals = np.atleast_1d(curve_final(true, boot.rules.final_evaluations))
+    ok = np.isfinite(true_finals)
+    if not ok.any():
+        return []
+    share = boot.interval(true_finals[ok] / ceiling, f"{model}/maximum-true")
+    text = (
+        f"{format_interval(share)} (final true precision {_pct(float(np.mean(true_finals[ok])))}"
+        f" over the true ceiling {_pct(ceiling)}, {_seeds(int(ok.sum()), len(ok))})"
+    )
+    return [Reading("theoretical_maximum_true", text, share, model=model)]
+
+
+def _model_readings(
+    model: str, c: Mapping[str, Any], results: Mapping[str, Any], boot: Bootstrap
+) -> list[Reading]:
+    """The learning-curve claims of one model, its finished seeds only."""
+    refs = results.get("references", {})
+    prec = np.atleast_2d(np.asarray(c["precision"], dtype=np.float64))
+    finals = np.atleast_1d(curve_final(prec, boot.rules.final_evaluations))
+    done = np.isfinite(finals)
+    if not done.any():
+        return []
+    seeds = _seeds(int(done.sum()), len(finals))
+    out = [
+        _precision(model, c, done, results, seeds, boot),
+        _peak(model, np.asarray(c["eval_steps"]), prec[done], seeds, boot),
+    ]
+    oracle_paper = float(refs.get("oracle_paper", 1.0))
+    if oracle_paper > 0:
+        out.append(_maximum(model, finals[done], oracle_paper, seeds, boot))
+    if "true_precision" in c and float(refs.get("oracle", 0.0)) > 0:
+        out += _maximum_true(model, c, refs["oracle"], boot)
+    return out
+
+
+def _stability(curves: Mapping[str, Any], boot: Bootstrap) -> list[Reading]:
+    """Shallow minus deep standard deviation of late precision, each model's seeds on their own."""
+    if not {"shallow", "deep"} <= set(curves):
+        return []
+    after = boot.rules.stable_after
+    s = {}
+    for m in ("shallow", "deep"):
+        per_seed = seed_stability(curves[m]["eval_steps"], curves[m]["precision"], after)
+        s[m] = per_seed[np.isfinite(per_seed)]
+    if not (len(s["shallow"]) and len(s["deep"])):
+        return []
+    diff = boot.two_sample(s["shallow"], s["deep"], "stability")
+    text = (
+        f"std of precision after step {format_value(after, 'count')}: shallow "
+        f"{format_value(float(s['shallow'].mean()), 'number')}, deep "
+        f"{format_value(float(s['deep'].mean()), 'number')}; shallow - deep "
+        f"{format_interval(diff, 'signed')} ({len(s['shallow'])} and {len(s['deep'])} seeds"
+        + (": judged on the value)" if not diff.has_interval else ")")
+    )
+    return [Reading("stability", text, diff)]
+
+
+# ------------------------------------------------------------------ the dataset
+def _dataset(ds: Mapping[str, Any] | None) -> list[Reading]:
+    """The behaviour policy's action counts and the dataset's highest ContactRates."""
+    if ds is None:
+        return []
+    counts = np.asarray(ds["action_counts"], dtype=np.float64)
+    ratio = counts.max() / max(counts.min(), 1.0)
+    above = ds["states_above_300"]
+    return [
+        Reading(
+            "even_actions",
+            f"most / least frequent action = {format_value(ratio, 'number', 2)} (one dataset)",
+            ratio,
+        ),
+        Reading(
+            "no_high_contact",
+            f"{above} of {format_value(ds['num_units'], 'count')} "
+            f"(max {format_value(ds['max_contact_rate'], 'number', 0)})",
+            above,
+        ),
+    ]
+
+
+# ------------------------------------------------------------------ the closed loop
+def _per_world(
+    loop: list[dict[str, Any]], controller: str, surface: str, key: str = "share_in_band"
+) -> dict[int, float]:
+    """World seed -> the controller's mean ``key`` on ``surface`` (mean over policy seeds)."""
+    by: dict[int, list[float]] = {}
+    for r in loop:
+        if r["controller"] == controller and r["surface"] == surface:
+            value = float(r[key])
+            if np.isfinite(value):
+                by.setdefault(int(r["seed"]), []).append(value)
+    return {w: float(np.mean(v)) for w, v in sorted(by.items())}
+
+
+def _minus(ours: dict[int, float], ref: dict[int, float], name: str, boot: Bootstrap) -> Interval:
+    """``ours - ref`` over the world seeds both ran, paired by world seed."""
+    common = sorted(set(ours) & set(ref))
+    return boot.paired([ours[w] for w in common], [ref[w] for w in common], name)
+
+
+def _wood_surface(loop: list[dict[str, Any]], boot: Bootstrap) -> list[Reading]:
+    """Each SFDQN controller on the plank, paired by world seed with the references."""
+    surface = "plank"
+    names = sorted({r["controller"] for r in loop if r["controller"].startswith("SFDQN")})
+    rand = _per_world(loop, "random", surface)
+    behave = _per_world(loop, "behaviour policy", surface)
+    prop = _per_world(loop, "proportional", surface)
+    out = []
+    for name in names:
+        ours = _per_world(loop, name, surface)
+        if not set(ours) & set(rand) or not set(ours) & set(behave):
+            continue
+        share = boot.interval(list(ours.values()), f"{name}/plank")
+        d_r = _minus(ours, rand, f"{name}/random", boot)
+        d_b = _minus(ours, behave, f"{name}/behaviour", boot)
+        losses = np.mean(list(_per_world(loop, name, surface, "contact_losses").values()))
+        text = (
+            f"{format_interval(share)} of steps in band, "
+            f"{format_value(float(losses), 'number', 1)} contact losses per run; minus random "
+            f"{format_interval(d_r, 'points')}, minus behaviour policy "
+            f"{format_interval(d_b, 'points')}"
+        )
+        if set(ours) & set(prop):
+            d_p = _minus(ours, prop, f"{name}/proportional", boot)
+            text += f", minus proportional {format_interval(d_p, 'points')} (not judged)"
+        policy_seeds = {
+            r.get("policy_seed")
+            for r in loop
+            if r["controller"] == name and r["surface"] == surface and "policy_seed" in r
+        }
+        text += f" (paired over {_seeds(len(ours), what='world seeds')}"
+        text += f"; {len(policy_seeds)} policy seeds)" if policy_seeds else ")"
+        out.append(Reading("wood_surface", text, (d_r, d_b), controller=name))
+    return out
+
+
+def _velocity(speed: Mapping[str, Any]) -> list[Reading]:
+    """Share in band at the slowest and the fastest base speed: SFDQN, then the untrained."""
+    out = []
+    for key, selected in (
+        ("velocity_bound", [k for k in speed if k.startswith("SFDQN")]),
+        ("velocity_bound_untrained", [k for k in _UNTRAINED if k in speed]),
+    ):
+        for name in selected:
+            slowest, fastest = speed[name][0], speed[name][-1]
+            text = (
+                f"share in band {_pct(slowest)} at the slowest base speed, {_pct(fastest)} at "
+                "the fastest (means over world seeds, no interval)"
+            )
+            out.append(Reading(key, text, (slowest, fastest), controller=name))
+    return out
+
+
+# ------------------------------------------------------------------ the sensor and the robot
+def _membrane(rows: list[dict[str, Any]]) -> list[Reading]:
+    """No-contact ContactRate after the largest sideways shift of the membrane at gain 1."""
+    moved = [r for r in rows if r["shift_px"] > 0 and r["gain"] == 1.0]
+    if not moved:
+        return []
+    worst = max(moved, key=lambda r: r["shift_px"])
+    rate = worst["no_contact_rate"]
+    text = (
+        f"no-contact ContactRate {format_value(rate, 'number', 0)} after a {worst['shift_px']} "
+        "px shift of the membrane (real frames, one measurement)"
+    )
+    return [Reading("membrane", text, rate)]
+
+
+_REAL_ROBOT = Reading(
+    "real_robot", "simulated youBot and sensor, calibrated on real GelSight frames", None
+)
+
+
+def _row(r: Reading, rules: ClaimRules, holds: Mapping[str, str] | None) -> dict[str, str]:
+    """A reading as a row of the table, judged by its claim's rule."""
+    c = BY_KEY[r.key]
+    names = {k: v for k, v in (("model", r.model), ("controller", r.controller)) if v}
+    row = {
+        "claim": c.claim.format(**names),
+        "paper": f"{c.paper} ({c.where})",
+        "metric": c.metric_for(rules),
+        "companion": r.companion,
+        "verdict": c.verdict(r.measured, rules),
+    }
+    if holds is not None:
+        if r.key not in MAP_CLAIMS:
+            row["holds under"] = NOT_A_MAP_CLAIM
+        elif r.model == holds.get("model"):
+            row["holds under"] = holds.get(r.key, "no cell")
+        else:
+            row["holds under"] = f"the map trains the {holds.get('model')} model only"
+    return row
+
+
+def claims_table(
+    results: dict[str, Any],
+    rules: ClaimRules = ClaimRules(),
+    rng_seed: int = 0,
+    *,
+    holds: dict[str, str] | None = None,
+) -> list[dict[str, str]]:
+    """The paper's claims beside the companion's measurements, with a verdict per claim.
+
+    Each row reads the metric of its :class:`~sfdqn.claims.rules.Claim` in
+    :data:`~sfdqn.claims.rules.CLAIMS` and applies its rule with the values of ``rules``.
+    Headline numbers carry their percentile bootstrap interval over seeds at
+    ``rules.confidence`` and the number of seeds. Rows whose data are absent from ``results``
+    (older stores, unfinished runs) are left out; optional keys (``oracle_paper``,
+    ``test_class_shares``, ``class_precision``, ``policy_seed``) only add to a row.
+
+    Args:
+        results: The ``results`` dict of :func:`sfdqn.reproduce.reproduce`.
+        rules: The values of the rules.
+        rng_seed: Seed of the bootstrap; each interval draws from its own named child stream
+            (:func:`sfdqn.seeding.rng`), so a row's interval does not depend on the other rows.
+        holds: :func:`~sfdqn.claims.holds.holds_under` of the conditions map: adds a ``holds under``
+            entry to each row (the cells where the claim holds, "no cell", or
+            :data:`~sfdqn.claims.holds.NOT_A_MAP_CLAIM`).
+
+    Returns:
+        One dict per row: ``claim``, ``paper``, ``metric``, ``companion``, ``verdict`` (one of
+        ``reproduced``, ``differs``, ``not testable in simulation``), and ``holds under`` with
+        ``holds``.
+    """
+    boot = Bootstrap(rules, rng_seed)
+    curves = results.get("learning_curves", {})
+    readings = [r for m, c in curves.items() for r in _model_readings(m, c, results, boot)]
+    readings += _stability(curves, boot)
+    readings += _dataset(results.get("dataset"))
+    readings += _wood_surface(results.get("closed_loop", []), boot)
+    readings += _velocity(results.get("speed_limit", {}).get("vs_base_speed", {}))
+    readings += _membrane(results.get("background", {}).get("rows", []))
+    readings.append(_REAL_ROBOT)
+    return [_row(r, rules, holds) for r in readings]
