@@ -293,7 +293,10 @@ RULE_HISTORY: tuple[RuleChange, ...] = (
         "The untrained controllers' rows, kept as a labelled reading of the claim.",
     ),
 )
-"""Every change of a claim's rule, oldest first; the newest entry of a claim is its rule now."""
+"""Every change of a claim's rule, oldest first, each text as written then; the newest entry of
+a claim is its rule now (a test compares them). Before fc86ec6 the rules were code without words
+(891ba08 to 9ddafd7): their texts were written in fc86ec6, from that code, and are kept as
+written there."""
 
 
 def rule_history_table(history: Sequence[RuleChange] | None = None) -> list[dict[str, str]]:
