@@ -206,3 +206,216 @@ def test_ctrl_c_is_status_130_and_one_line(tmp_path):
         "sfdqn collect: interrupted; run the same command again to resume (finished work is kept)"
     ]
     assert not Path(tmp_path / "companion" / "dataset.npz").exists()
+
+
+# ------------------------------------------------------------- the studies that run on their own
+def flat(out):
+    """tyro's ``--help`` as one line of words (the boxes' text, joined)."""
+    return " ".join(" ".join(line.strip("│╭╮╰╯─ ").split()) for line in out.splitlines())
+
+
+def test_the_studies_help_names_every_field(tmp_path):
+    from sfdqn.experiments.inputs import InputStudyConfig
+    from sfdqn.experiments.map_closed_loop import MapClosedLoopConfig
+
+    out = run("input-study", "--help", data_dir=tmp_path).stdout
+    for f in dataclasses.fields(InputStudyConfig):
+        assert f"--{f.name.replace('_', '-')}" in out, f.name
+    for flag in ("--preset", "--data-dir", "--quiet", "--debug"):
+        assert flag in out
+    text = flat(out)
+    assert "--steps {None}|INT M of every run (default: the preset's dqn.num_steps)" in text
+    assert "--kinds [{raw,difference,mask,centred_mask,disc} [...]] The network inputs" in text
+    assert "--sensor {default,randomized} The simulated sensor to collect with" in text
+    assert "--config" not in out  # the config's fields are top-level
+    assert "--study" not in out
+
+    out = run("map-closed-loop", "--help", data_dir=tmp_path).stdout
+    assert "SPEC" in out
+    assert "--workers" in out
+    assert "--preset" not in out  # the spec names its preset
+    for flag in ("--data-dir", "--quiet", "--debug"):
+        assert flag in out
+    assert "--workers INT Processes for the closed-loop runs" in flat(out)
+    assert "SPEC The map's sweep spec" in flat(out)
+    assert [f.name for f in dataclasses.fields(MapClosedLoopConfig)] == ["spec", "workers"]
+
+    out = run("--help", data_dir=tmp_path).stdout
+    assert "input-study" in out
+    assert "map-closed-loop" in out
+
+
+@pytest.mark.parametrize(
+    ("args", "matches"),
+    [
+        (("input-study", "--preset", "smoke", "--seeds", "0", "0"), ("seeds must be distinct",)),
+        (
+            ("input-study", "--preset", "smoke", "--steps", "0"),
+            ("error: steps must be a positive integer (M), got 0",),
+        ),
+        (("input-study", "--kinds", "edges"), ("invalid choice 'edges'", "--kinds")),
+        (("input-study", "--sensor", "nope"), ("invalid choice 'nope'", "--sensor")),
+        (("input-study", "--preset", "nope"), ("invalid choice",)),
+        (("map-closed-loop", "--workers", "0"), ("workers must be a positive integer, got 0",)),
+        (("map-closed-loop", "--workers", "x"), ("--workers",)),
+        (("map-closed-loop", "--preset", "smoke"), ("Unrecognized options: --preset",)),
+    ],
+)
+def test_a_bad_study_value_is_one_line_and_status_2(args, matches, tmp_path, capsys, monkeypatch):
+    from sfdqn.cli import main
+
+    monkeypatch.setenv("SFDQN_DATA_DIR", str(tmp_path / "data"))
+    try:
+        status = main(list(args))
+    except SystemExit as exc:  # the first parser's errors exit, as `sfdqn` does
+        status = exc.code
+    err = capsys.readouterr().err
+    proc = types.SimpleNamespace(returncode=status, stderr=err)
+    line = one_line_error(proc, *matches)
+    assert line.startswith(f"sfdqn {args[0]}: error: ")
+    assert not (tmp_path / "data").exists()  # refused before anything ran
+
+
+def fake_input_study(monkeypatch):
+    """Replace the study by a recorder; its result is what the command prints from."""
+    import sfdqn.experiments.inputs as inputs
+
+    calls = []
+
+    def input_study(cfg, store, *, kinds, seeds, num_steps, image_only, progress):
+        calls.append(
+            dict(cfg=cfg, root=store.root, kinds=kinds, seeds=seeds, num_steps=num_steps,
+                 image_only=image_only, progress=progress)
+        )  # fmt: skip
+        return {
+            "model": "shallow", "update": "per_unit", "num_steps": 20, "seeds": list(seeds),
+            "threshold": 10, "real_frames": {"n": 48, "class_counts": [16, 16, 16]},
+        }  # fmt: skip
+
+    monkeypatch.setattr(inputs, "input_study", input_study)
+    monkeypatch.setattr(inputs, "format_table", lambda result: "TABLE")
+    monkeypatch.setattr(inputs, "stored_raw_runs", lambda store, result: [(0, 0.5, 0.25)])
+    return calls
+
+
+def test_input_study_passes_its_flags_to_the_study(monkeypatch, tmp_path, capsys):
+    from sfdqn.cli import main
+    from sfdqn.experiments.inputs import DEFAULT_SEEDS, sensor_variant
+    from sfdqn.experiments.store import Store
+    from sfdqn.inputs import INPUT_KINDS
+
+    calls = fake_input_study(monkeypatch)
+    assert main(["input-study", "--preset", "smoke", "--data-dir", str(tmp_path)]) == 0
+    assert calls.pop() == dict(
+        cfg=ReproduceConfig.smoke(), root=tmp_path / "smoke", kinds=INPUT_KINDS,
+        seeds=DEFAULT_SEEDS, num_steps=None, image_only=False, progress=True,
+    )  # fmt: skip
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == (
+        "network inputs: model shallow (per_unit), M = 20, seeds [0, 1, 2], threshold 10; "
+        "48 real presses [16, 16, 16]"
+    )
+    assert out[1:3] == [
+        "TABLE",
+        "raw final precision, this study / the stored learning-curve run: s0: 0.5000 / 0.2500",
+    ]
+    assert out[3].endswith(f"s; results in {tmp_path / 'smoke' / 'inputs.json'})")
+
+    argv = ["input-study", "--preset", "smoke", "--data-dir", str(tmp_path), "--steps", "30",
+            "--seeds", "3", "4", "--kinds", "mask", "disc", "--image-only", "--sensor",
+            "randomized", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    randomized, _ = sensor_variant(ReproduceConfig.smoke(), Store(tmp_path / "smoke"), "randomized")
+    assert calls.pop() == dict(
+        cfg=randomized, root=tmp_path / "smoke" / "sensor-randomized", kinds=("mask", "disc"),
+        seeds=(3, 4), num_steps=30, image_only=True, progress=False,
+    )  # fmt: skip
+    where = tmp_path / "smoke" / "sensor-randomized" / "inputs-image-only-seeds-3-4.json"
+    assert capsys.readouterr().out.splitlines()[-1].endswith(f"s; results in {where})")
+
+
+def test_map_closed_loop_passes_its_flags_to_the_study(monkeypatch, tmp_path, capsys):
+    import sfdqn.experiments.map_closed_loop as mcl
+    from sfdqn.cli import main
+
+    calls = []
+
+    def iv(estimate, low, high):
+        return {"estimate": estimate, "low": low, "high": high}
+
+    def map_closed_loop(spec, *, data_dir, workers, progress):
+        calls.append(("closed loop", spec, data_dir, workers, progress))
+        cell = {
+            "fields": {"delta": 0.002},
+            "sfdqn": iv(0.5, 0.25, 0.75),
+            "proportional": iv(0.875, 0.75, 1.0),
+            "difference": iv(-0.375, -0.5, -0.125),
+        }
+        return {"cells": [cell], "seconds": 1.25}  # fmt: skip
+
+    def map_real_frames(spec, *, data_dir):
+        calls.append(("real frames", spec, data_dir))
+        cell = {
+            "fields": {"delta": 0.002},
+            "real": {"balanced_precision": iv(0.5, 0.25, 0.75)},
+            "simulated-real": {"balanced_precision": iv(0.625, 0.5, 0.75)},
+        }
+        return {"cells": [cell]}  # fmt: skip
+
+    monkeypatch.setattr(mcl, "map_closed_loop", map_closed_loop)
+    monkeypatch.setattr(mcl, "map_real_frames", map_real_frames)
+    assert main(["map-closed-loop"]) == 0
+    default = Path("sweeps/conditions-map.toml")
+    assert calls == [("closed loop", default, None, 1, True), ("real frames", default, None)]
+    assert capsys.readouterr().out.splitlines() == [
+        "delta = 0.002: SFDQN 0.500 [0.250, 0.750], proportional 0.875 [0.750, 1.000], "
+        "difference -0.375 [-0.500, -0.125]",
+        "delta = 0.002: real class-balanced 0.500 [0.250, 0.750], "
+        "simulated-real 0.625 [0.500, 0.750]",
+        "(closed loop 1.2 s)",
+    ]
+    calls.clear()
+    spec = tmp_path / "map.toml"
+    argv = ["map-closed-loop", str(spec), "--workers", "2", "--quiet", "--data-dir", str(tmp_path)]
+    assert main(argv) == 0
+    assert calls == [("closed loop", spec, tmp_path, 2, False), ("real frames", spec, tmp_path)]
+
+
+def test_a_study_interrupted_or_failing_is_one_line(monkeypatch, tmp_path, capsys):
+    import sfdqn.experiments.map_closed_loop as mcl
+    from sfdqn.cli import main
+
+    def interrupted(spec, **kwargs):
+        raise KeyboardInterrupt
+
+    def missing(spec, **kwargs):
+        raise FileNotFoundError(f"{spec}: the map has not run")
+
+    monkeypatch.setattr(mcl, "map_closed_loop", interrupted)
+    assert main(["map-closed-loop"]) == 130
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "sfdqn map-closed-loop: interrupted; run the same command again (its runs start over)"
+    ]
+    monkeypatch.setattr(mcl, "map_closed_loop", missing)
+    assert main(["map-closed-loop", "x.toml"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "sfdqn map-closed-loop: error: x.toml: the map has not run"
+    ]
+    with pytest.raises(FileNotFoundError):
+        main(["map-closed-loop", "x.toml", "--debug"])
+
+
+def test_no_study_has_a_command_line_of_its_own():
+    import sfdqn
+    import sfdqn.experiments.inputs as inputs
+    import sfdqn.experiments.map_closed_loop as mcl
+
+    for module in (inputs, mcl):
+        assert not hasattr(module, "main"), module.__name__
+    package = Path(sfdqn.__file__).parent
+    for path in package.rglob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        if path.name != "cli.py":
+            assert "argparse" not in text, path
+            assert 'if __name__ == "__main__"' not in text, path
+        assert "python -m sfdqn.experiments" not in text, path

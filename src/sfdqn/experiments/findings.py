@@ -843,8 +843,8 @@ def map_closed_loop_findings(result: dict[str, Any] | None, summary: Any = None)
     """
     if result is None:
         return (
-            "- The map's closed loop has not run here: `python -m "
-            "sfdqn.experiments.map_closed_loop --workers 2` (after the map) fills this part."
+            "- The map's closed loop has not run here: `sfdqn map-closed-loop --workers 2` "
+            "(after the map) fills this part."
         )
     cells = result["cells"]
 
@@ -893,8 +893,8 @@ def map_real_findings(result: dict[str, Any] | None, rules: ClaimRules = ClaimRu
     """
     if result is None:
         return (
-            "- The map's real-frame scores have not run here: `python -m "
-            "sfdqn.experiments.map_closed_loop` (after the map) fills this part."
+            "- The map's real-frame scores have not run here: `sfdqn map-closed-loop` (after "
+            "the map) fills this part."
         )
     cells = result["cells"]
 
@@ -1229,7 +1229,7 @@ def input_findings(study: dict[str, Any] | None, rules: ClaimRules = ClaimRules(
     """
     if study is None:
         return (
-            "- The input study has not run here: `python -m sfdqn.experiments.inputs --preset "
+            "- The input study has not run here: `sfdqn input-study --preset "
             "companion` (about 6 minutes on the 2-core machine) fills this section."
         )
     s, kinds = study["summary"], list(study["kinds"])
@@ -1335,7 +1335,7 @@ def transfer_findings(
     rules = TransferRules() if rules is None else rules
     if study is None:
         return (
-            "- The longer study has not run here: `python -m sfdqn.experiments.inputs --preset "
+            "- The longer study has not run here: `sfdqn input-study --preset "
             "companion --kinds centred_mask disc --seeds 0 1 2 3 4 5 6 7 8 9` (about 10 minutes "
             "on the 2-core machine) fills this part."
         )
@@ -1484,7 +1484,7 @@ def sensor_findings(
     """
     if randomized is None or study is None:
         return (
-            "- The randomised-sensor study has not run here: `python -m sfdqn.experiments.inputs "
+            "- The randomised-sensor study has not run here: `sfdqn input-study "
             "--preset companion --sensor randomized` (a new dataset, then the same runs, about "
             "7 minutes on the 2-core machine) fills this part."
         )
@@ -1540,7 +1540,7 @@ def image_only_findings(
     """
     if image_only is None:
         return (
-            "- The image-only variant has not run here: `python -m sfdqn.experiments.inputs "
+            "- The image-only variant has not run here: `sfdqn input-study "
             "--preset companion --kinds raw mask centred_mask --image-only` (about 5 minutes) "
             "fills it."
         )

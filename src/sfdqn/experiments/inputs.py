@@ -32,24 +32,23 @@ again (:func:`sfdqn.experiments.ceiling.recollect`), and the tests check that bo
 :mod:`sfdqn.experiments.learning_curves` (same data, config, runtime and seeds, so the same
 training key, ``runs[kind][i]["training_key"]``), a check of the study.
 
-Run it with ``python -m sfdqn.experiments.inputs --preset companion [--steps M] [--seeds 0 1 2]``.
+Run it with ``sfdqn input-study --preset companion [--steps M] [--seeds 0 1 2]``
+(:class:`InputStudyConfig`: every flag).
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import math
-import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, replace
-from typing import TYPE_CHECKING, Any
+from dataclasses import asdict, dataclass, replace
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sfdqn.inputs import INPUT_KINDS
+from sfdqn.inputs import INPUT_KINDS, InputKind
 
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
@@ -63,13 +62,13 @@ __all__ = [
     "INPUTS_VERSION",
     "SENSORS",
     "STUDY_FILE",
+    "InputStudyConfig",
     "check_backgrounds",
     "contact_centroids",
     "episode_backgrounds",
     "format_table",
     "frame_episodes",
     "input_study",
-    "main",
     "real_inputs",
     "sensor_variant",
     "stored_input_study",
@@ -630,9 +629,9 @@ def stored_input_study(
 ) -> dict[str, Any] | None:
     """:func:`input_study`'s stored result for these arguments, or None: never trains.
 
-    For a chapter that shows the study when it has run (``python -m
-    sfdqn.experiments.inputs``) and says so when it has not. None also when the store holds no
-    dataset of ``cfg`` yet, or a result made from other data, code or arguments.
+    For a chapter that shows the study when it has run (``sfdqn input-study``) and says so
+    when it has not. None also when the store holds no dataset of ``cfg`` yet, or a result
+    made from other data, code or arguments.
     """
     from sfdqn.dataset import OfflineDataset
 
@@ -814,63 +813,43 @@ def stored_raw_runs(store: Store, result: dict[str, Any]) -> list[tuple[int, flo
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m sfdqn.experiments.inputs``: run :func:`input_study` and print its table."""
-    from sfdqn.experiments.store import Store
-    from sfdqn.reproduce import ReproduceConfig
+@dataclass(frozen=True)
+class InputStudyConfig:
+    """The arguments of :func:`input_study` that ``sfdqn input-study`` takes as flags.
 
-    parser = argparse.ArgumentParser(
-        prog="python -m sfdqn.experiments.inputs",
-        description="Train the first model on the raw, background-subtracted or thresholded "
-        "image (Sec. III-A) and score it in simulation and on real GelSight frames.",
-    )
-    parser.add_argument("--preset", default="companion", choices=("companion", "paper", "smoke"))
-    parser.add_argument("--steps", type=int, default=None, help="M of every run (default: preset)")
-    parser.add_argument(
-        "--seeds", type=int, nargs="+", default=list(DEFAULT_SEEDS), help="training seeds"
-    )
-    parser.add_argument(
-        "--kinds", nargs="+", default=list(INPUT_KINDS), choices=INPUT_KINDS, help="inputs"
-    )
-    parser.add_argument(
-        "--image-only", action="store_true", help="the network without its joint input"
-    )
-    parser.add_argument(
-        "--sensor",
-        default="default",
-        choices=SENSORS,
-        help="the simulated sensor to collect with (randomized: its own store folder)",
-    )
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    args = parser.parse_args(argv)
+    The command runs :func:`input_study` with them on the preset's config and store (the store's
+    ``sensor-randomized`` folder for ``sensor = "randomized"``, :func:`sensor_variant`).
 
-    cfg, store = sensor_variant(
-        ReproduceConfig.named(args.preset), Store.for_preset(args.preset), args.sensor
-    )
-    t0 = time.perf_counter()
-    result = input_study(
-        cfg,
-        store,
-        kinds=tuple(args.kinds),
-        seeds=tuple(args.seeds),
-        num_steps=args.steps,
-        image_only=args.image_only,
-        progress=not args.quiet,
-    )
-    print(
-        f"network inputs: model {result['model']} ({result['update']}), M = "
-        f"{result['num_steps']}, seeds {result['seeds']}, threshold {result['threshold']}; "
-        f"{result['real_frames']['n']} real presses {result['real_frames']['class_counts']}"
-    )
-    print(format_table(result))
-    stored = stored_raw_runs(store, result)
-    if stored:
-        pairs = ", ".join(f"s{seed}: {mine:.4f} / {theirs:.4f}" for seed, mine, theirs in stored)
-        print(f"raw final precision, this study / the stored learning-curve run: {pairs}")
-    where = store.path(study_file(args.image_only, result["seeds"]))
-    print(f"({time.perf_counter() - t0:.1f} s; results in {where})")
-    return 0
+    Attributes:
+        steps: M of every run (default: the preset's dqn.num_steps).
+        seeds: Training seeds, distinct and non-negative; seeds other than 0 1 2 write a file
+            of their own (inputs-seeds-0-9.json for 0 to 9).
+        kinds: The network inputs to compare, distinct (Sec. III-A): the raw image I,
+            the difference |I - B|, the threshold mask, the mask centred on its contact, or its
+            area drawn as a disc.
+        image_only: Train the image-only network (joint_units = 0: the joints are ignored)
+            instead of Fig. 5's; its own file (inputs-image-only.json).
+        sensor: The simulated sensor to collect with: default, the preset's; randomized, each
+            episode's camera drawn from a shifted, re-lit real background, its dataset and
+            results in the results folder's sensor-randomized/.
+    """
 
+    steps: int | None = None
+    seeds: tuple[int, ...] = DEFAULT_SEEDS
+    kinds: tuple[InputKind, ...] = INPUT_KINDS  # type: ignore[assignment]
+    image_only: bool = False
+    sensor: Literal["default", "randomized"] = "default"
 
-if __name__ == "__main__":
-    sys.exit(main())
+    def __post_init__(self) -> None:
+        steps = self.steps
+        if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int)):
+            raise TypeError(f"steps must be an int or None, got {steps!r}")
+        if steps is not None and steps < 1:
+            raise ValueError(f"steps must be a positive integer (M), got {steps}")
+        kinds, seeds = _check_args(self.kinds, self.seeds, steps)
+        if self.sensor not in SENSORS:
+            raise ValueError(f"unknown sensor {self.sensor!r}: choose one of {SENSORS}")
+        if not isinstance(self.image_only, bool):
+            raise TypeError(f"image_only must be a bool, got {self.image_only!r}")
+        object.__setattr__(self, "kinds", kinds)
+        object.__setattr__(self, "seeds", seeds)

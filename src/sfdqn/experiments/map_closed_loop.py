@@ -16,27 +16,26 @@ interval over the pairs, and the paired difference SFDQN − proportional.
 set and the D_test states of the cell's own data nearest in ContactRate), so that a cell's
 transfer to a real sensor can be read beside its simulated score.
 
-Run both with ``python -m sfdqn.experiments.map_closed_loop [--workers N]`` after the map
+Run both with ``sfdqn map-closed-loop [SPEC] [--workers N]`` after the map
 (``sfdqn sweep sweeps/conditions-map.toml``); the results are cached beside the map's table.
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
-import sys
 import time
-from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 __all__ = [
+    "DEFAULT_SPEC",
     "MAP_CLOSED_LOOP_VERSION",
     "MAP_REAL_FRAMES_VERSION",
     "REAL_SETS",
-    "main",
+    "MapClosedLoopConfig",
     "map_closed_loop",
     "map_closed_loop_file",
     "map_real_frames",
@@ -399,38 +398,27 @@ def _stored(
     return store.stored_json(file_of(spec), _key(spec, cells, version))
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m sfdqn.experiments.map_closed_loop``: run the study and print its table."""
-    parser = argparse.ArgumentParser(
-        prog="python -m sfdqn.experiments.map_closed_loop",
-        description="Each cell of the conditions map in closed loop, against the proportional "
-        "controller on the same worlds.",
-    )
-    parser.add_argument("spec", nargs="?", default="sweeps/conditions-map.toml")
-    parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    args = parser.parse_args(argv)
-    result = map_closed_loop(args.spec, workers=args.workers, progress=not args.quiet)
-    real = map_real_frames(args.spec)
-
-    def shown(d: dict[str, Any]) -> str:
-        return f"{d['estimate']:.3f} [{d['low']:.3f}, {d['high']:.3f}]"
-
-    for cell in result["cells"]:
-        where = ", ".join(f"{k} = {v}" for k, v in cell["fields"].items())
-        print(
-            f"{where}: SFDQN {shown(cell['sfdqn'])}, proportional {shown(cell['proportional'])}, "
-            f"difference {shown(cell['difference'])}"
-        )
-    for cell in real["cells"]:
-        where = ", ".join(f"{k} = {v}" for k, v in cell["fields"].items())
-        print(
-            f"{where}: real class-balanced {shown(cell['real']['balanced_precision'])}, "
-            f"simulated-real {shown(cell['simulated-real']['balanced_precision'])}"
-        )
-    print(f"(closed loop {result['seconds']:.1f} s)")
-    return 0
+DEFAULT_SPEC: Path = Path("sweeps/conditions-map.toml")
+"""The map's spec, relative to the checkout (chapter 8's conditions map)."""
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+@dataclass(frozen=True)
+class MapClosedLoopConfig:
+    """What ``sfdqn map-closed-loop`` runs: :func:`map_closed_loop`, then :func:`map_real_frames`.
+
+    Attributes:
+        spec: The map's sweep spec (a TOML file), after the map has run (sfdqn sweep SPEC).
+        workers: Processes for the closed-loop runs (the result does not depend on them).
+    """
+
+    spec: Path = DEFAULT_SPEC
+    workers: int = 1
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.spec, str | Path):
+            raise TypeError(f"spec must be a path, got {self.spec!r}")
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int):
+            raise TypeError(f"workers must be an int, got {self.workers!r}")
+        if self.workers < 1:
+            raise ValueError(f"workers must be a positive integer, got {self.workers}")
+        object.__setattr__(self, "spec", Path(self.spec))
