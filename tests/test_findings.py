@@ -79,28 +79,6 @@ def results(final_shallow=0.5, rising=False):
     }
 
 
-def test_learning_curve_text_reads_the_numbers():
-    text = findings.learning_curve_findings(results(0.5))
-    assert "final paper precision 50 %" in text
-    assert "indistinguishable from the best constant action's 51 %" in text
-    assert "below the paper's 80 %" in text
-    assert "flat within the seeds' spread" in text
-    assert "By band class: below 20 % (weight 20 %), in 80 % (weight 50 %)" in text
-    assert "more than the run ends with" in text  # best 62 % against a final of 50 %
-    high = findings.learning_curve_findings(results(0.8))
-    assert "above the best constant action's" in high
-    assert "indistinguishable from the paper's 80 %" in high
-    assert "still rising" in findings.learning_curve_findings(results(0.5, rising=True))
-
-
-def test_closed_loop_text_is_paired_and_honest():
-    text = findings.closed_loop_findings(results())
-    assert "On the flat board they trained on, SFDQN (shallow) (2 policy seeds)" in text
-    assert "proportional 96 % (difference -46 points [-47, -45])" in text
-    assert "does no better than the behaviour policy" in text
-    assert "does better still" in text
-
-
 def test_bottom_line_counts_the_verdicts():
     r = results()
     table = claims_table(r)
@@ -116,11 +94,7 @@ def test_bottom_line_counts_the_verdicts():
     assert "a proportional controller 96 %" in text
 
 
-def test_dataset_and_deviation_text():
-    text = findings.dataset_findings(results())
-    assert "12,000 units in 40 episodes" in text
-    assert "as even as the paper's Fig. 6 shows" in text
-    assert "0 states lie above ContactRate 300" in text
+def test_deviation_text():
     r = results()
     r["ablations"] = {
         "delta 0.2 rad (paper)": {
@@ -156,19 +130,6 @@ def _tabular_results(fitted: float, seeds_final: list[float]) -> dict:
             ],
         },
     }
-
-
-def test_tabular_reading_follows_the_numbers():
-    text = findings.deviation_findings(_tabular_results(0.82, [0.48, 0.50, 0.52, 0.49, 0.51]))
-    assert "ends at 82 % paper precision (true 98 %)" in text
-    assert "from the probes (every action of every state) 83 %" in text
-    assert "the gap lies with the network" in text
-    assert "for 67 % of the states" in text
-    text = findings.deviation_findings(_tabular_results(0.50, [0.48, 0.50, 0.52, 0.49, 0.51]))
-    assert "the table and the network do not clearly differ" in text
-    text = findings.deviation_findings(_tabular_results(0.30, [0.48, 0.50, 0.52, 0.49, 0.51]))
-    assert "the network does better than a table" in text
-    assert findings._tabular_lines({"learning_curves": {}}) == []
 
 
 def test_map_findings_by_hand():
@@ -346,28 +307,6 @@ def test_gap_answer_by_hand():
     assert "its interval reaches the paper's ~80 %" in findings.gap_answer(res, summary)
     res["ceiling"]["eq2_greedy"]["paper"]["expected"]["precision"] = 0.85
     assert "Eq. 2 allows the paper's ~80 %" in findings.gap_answer(res)
-
-
-def test_learner_findings_by_hand():
-    import pandas as pd
-
-    summary = pd.DataFrame(
-        {
-            "dqn.cql_alpha": [0.0, 1.0, 0.0, 1.0],
-            "dqn.update": ["per_unit", "per_unit", "minibatch", "minibatch"],
-            "final_precision": [0.48, 0.53, 0.41, 0.60],
-            "final_precision low": [0.44, 0.48, 0.39, 0.57],
-            "final_precision high": [0.52, 0.57, 0.43, 0.63],
-            "final_true_precision": [0.7, 0.75, 0.65, 0.81],
-            "best_precision": [0.6, 0.62, 0.5, 0.68],
-        }
-    )
-    text = findings.learner_findings(summary)
-    assert "per unit updates: CQL (alpha 1) ends at 53 % [48 %, 57 %]" in text
-    assert "CQL is not clearly different from DQN" in text
-    assert "minibatch updates: CQL (alpha 1) ends at 60 % [57 %, 63 %] (true 81 %)" in text
-    assert "CQL is clearly above DQN; its best evaluation (chosen on D_val) 68 %" in text
-    assert "has not run" in findings.learner_findings(None)
 
 
 def test_bottom_line_reads_the_input_study_when_it_has_run():
@@ -658,3 +597,25 @@ def test_gap_answer_data_line_above_the_paper():
     text = findings.gap_answer({"test_class_shares": [0.2, 0.5, 0.3]}, summary)
     assert "(delta = 0.001 rad, gamma = 0.9, input mask)" in text
     assert "its interval lies above the paper's ~80 %." in text
+
+
+def test_deviation_text_reads_the_tabular_study():
+    row = {
+        "bin_width": 2.0,
+        "sweeps": 3,
+        "true_precision": 0.98,
+        "class_precision": [1, 0.67, 0.96],
+    }
+    row["action_counts"] = [0] * 9
+    r = results()
+    r["tabular"] = {
+        "gamma": 0.9,
+        "rows": [
+            {**row, "learner": "fitted Q iteration (the units)", "precision": 0.82},
+            {**row, "learner": "Q iteration on the probes (every action)", "precision": 0.83},
+        ],
+    }
+    text = findings.deviation_findings(r)
+    assert "ends at 82 % paper precision (true 98 %)" in text
+    assert "the gap lies with the network" in text
+    assert findings._tabular_lines({"learning_curves": {}}) == []

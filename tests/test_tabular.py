@@ -5,12 +5,16 @@ import pytest
 
 from sfdqn.dataset import synthetic_dataset
 from sfdqn.experiments.tabular import (
+    FITTED,
+    PROBES,
     QTable,
     TabularConfig,
+    TabularResult,
     fitted_q_iteration,
     probe_q_iteration,
     q_iteration,
     score_table,
+    tabular_lines,
 )
 
 UP, STAY, DOWN = 0, 1, 2
@@ -100,3 +104,60 @@ def test_both_tables_on_a_synthetic_dataset():
         assert sum(score["action_counts"]) == np.unique(ds.obs_index).size
     probe = probe_q_iteration(ds)
     assert not np.isnan(probe.q[probe.bins(ds.contact_rates[ds.obs_index])]).any()
+
+
+# ----------------------------------------------------------- the study typed, and its reading
+def _tabular(fitted: float) -> dict:
+    row = {
+        "bin_width": 2.0,
+        "sweeps": 12,
+        "true_precision": 0.98,
+        "class_precision": [1.0, 0.67, 0.96],
+        "action_counts": [1, 0, 0, 0, 3, 0, 0, 0, 1],
+    }
+    return {
+        "gamma": 0.9,
+        "rows": [
+            {**row, "learner": FITTED, "precision": fitted},
+            {**row, "learner": PROBES, "precision": 0.83},
+            {**row, "learner": FITTED, "bin_width": 4.0, "precision": 0.1},
+        ],
+    }
+
+
+NETWORK = [[x] * 10 for x in (0.48, 0.50, 0.52, 0.49, 0.51)]  # final 50 % [49 %, 51 %]
+
+
+def test_the_tabular_study_writes_the_layout_it_reads():
+    stored = _tabular(0.82)
+    typed = TabularResult.from_json(stored)
+    assert typed.to_json() == stored
+    assert typed.row(FITTED).precision == 0.82
+    assert typed.row(FITTED, 4.0).precision == 0.1
+    assert typed.row(PROBES, 1.0) is None
+    bad = _tabular(0.82)
+    bad["rows"][1]["sweeps"] = "twelve"
+    with pytest.raises(ValueError, match="tabular row 1: 'sweeps' must be a whole number"):
+        TabularResult.from_json(bad)
+    with pytest.raises(ValueError, match="tabular: 'rows' must be a list"):
+        TabularResult.from_json({"gamma": 0.9, "rows": None})
+
+
+def test_tabular_reading_follows_the_numbers():
+    text = " ".join(tabular_lines(TabularResult.from_json(_tabular(0.82)), NETWORK))
+    assert "bins of 2 (fitted Q iteration on the networks' D_train units, gamma = 0.9)" in text
+    assert "ends at 82 % paper precision (true 98 %)" in text
+    assert "from the probes (every action of every state) 83 %" in text
+    assert "the 2-conv network's final precision is 50 % [49 %, 51 %]" in text
+    assert "the gap lies with the network" in text
+    assert "for 67 % of the states" in text
+    text = " ".join(tabular_lines(TabularResult.from_json(_tabular(0.50)), NETWORK))
+    assert "the table and the network do not clearly differ" in text
+    # 0.45 is 4 points below the interval's low end of 49 %: within CLEAR_GAP
+    text = " ".join(tabular_lines(TabularResult.from_json(_tabular(0.45)), NETWORK))
+    assert "do not clearly differ" in text
+    text = " ".join(tabular_lines(TabularResult.from_json(_tabular(0.30)), NETWORK))
+    assert "the network does better than a table" in text
+    no_probes = _tabular(0.82)
+    no_probes["rows"] = no_probes["rows"][::2]
+    assert tabular_lines(TabularResult.from_json(no_probes), NETWORK) == []

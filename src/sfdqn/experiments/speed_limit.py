@@ -8,11 +8,14 @@ controllers that need no training, against the size of the action step.
 
 from __future__ import annotations
 
-from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
+from sfdqn.experiments import result_json as rj
 from sfdqn.experiments.closed_loop import controllers
 from sfdqn.experiments.pool import parallel_map
 from sfdqn.experiments.store import Store, fingerprint, science_of
@@ -21,13 +24,89 @@ if TYPE_CHECKING:
     from sfdqn.experiments.store import TrainRecord
     from sfdqn.reproduce import ReproduceConfig
 
-__all__ = ["DELTA_FACTORS", "speed_limit_study", "speed_task"]
+__all__ = [
+    "DELTA_FACTORS",
+    "SpeedLimitResult",
+    "speed_limit_result",
+    "speed_limit_study",
+    "speed_task",
+]
 
 DELTA_FACTORS: tuple[float, ...] = (0.25, 1.0, 4.0)
 """Action steps of the sweep, as factors of the world's delta: a quarter, the same, four times."""
 
 _UNTRAINED = ("proportional", "one-step oracle")
 """The controllers that follow the surface without training (the references of the sweep)."""
+
+
+@dataclass(frozen=True, eq=False)
+class SpeedLimitResult:
+    """The speed sweep of chapter 7: share of steps in the band against speed and step.
+
+    Attributes:
+        base_speeds: (V,) base speeds of the sine surface, mm per action.
+        finger_periods: (P,) periods of the moving finger, actions per cycle.
+        vs_base_speed: Controller -> (V,) share in band, mean over the world seeds.
+        vs_finger_period: Controller -> (P,) share in band against the finger's period.
+        delta_factors: (F,) action steps as factors of the world's delta.
+        vs_delta: Untrained controller -> (F, V) share in band per step and base speed.
+    """
+
+    base_speeds: NDArray[np.float64]
+    finger_periods: NDArray[np.float64]
+    vs_base_speed: Mapping[str, NDArray[np.float64]]
+    vs_finger_period: Mapping[str, NDArray[np.float64]]
+    delta_factors: NDArray[np.float64]
+    vs_delta: Mapping[str, NDArray[np.float64]]
+
+    SCHEMA = 1
+    """The version of :meth:`to_json`'s layout that :meth:`from_json` reads."""
+
+    def __post_init__(self) -> None:
+        v, p, f = len(self.base_speeds), len(self.finger_periods), len(self.delta_factors)
+        for sweep, shape in (
+            (self.vs_base_speed, (v,)),
+            (self.vs_finger_period, (p,)),
+            (self.vs_delta, (f, v)),
+        ):
+            for name, curve in sweep.items():
+                if np.shape(curve) != shape:
+                    raise ValueError(f"the curve of {name!r} must have shape {shape}")
+
+    def to_json(self) -> dict[str, object]:
+        """The layout of ``speed_limit.json`` and ``results.json``'s ``speed_limit``."""
+        return {
+            "base_speeds": self.base_speeds.tolist(),
+            "finger_periods": self.finger_periods.tolist(),
+            "vs_base_speed": {k: v.tolist() for k, v in self.vs_base_speed.items()},
+            "vs_finger_period": {k: v.tolist() for k, v in self.vs_finger_period.items()},
+            "delta_factors": self.delta_factors.tolist(),
+            "vs_delta": {k: v.tolist() for k, v in self.vs_delta.items()},
+        }
+
+    @classmethod
+    def from_json(cls, d: object, where: str = "speed limit") -> SpeedLimitResult:
+        """The sweep from :meth:`to_json`'s layout; ValueError naming a bad field."""
+        d = rj.record(d, where)
+        rj.check_schema(d, cls.SCHEMA, where)
+
+        def curves(key: str, ndim: int) -> dict[str, NDArray[np.float64]]:
+            found = rj.mapping(d, key, where)
+            return {k: rj.array(found, k, f"{where}: {key!r}", ndim) for k in found}
+
+        return cls(
+            base_speeds=rj.array(d, "base_speeds", where, 1),
+            finger_periods=rj.array(d, "finger_periods", where, 1),
+            vs_base_speed=curves("vs_base_speed", 1),
+            vs_finger_period=curves("vs_finger_period", 1),
+            delta_factors=rj.array(d, "delta_factors", where, 1),
+            vs_delta=curves("vs_delta", 2),
+        )
+
+
+def speed_limit_result(found: dict[str, object]) -> SpeedLimitResult:
+    """:func:`speed_limit_study`'s JSON as the typed sweep (:meth:`SpeedLimitResult.from_json`)."""
+    return SpeedLimitResult.from_json(found)
 
 
 def speed_limit_study(
@@ -37,16 +116,16 @@ def speed_limit_study(
     *,
     key: str,
     progress: bool = True,
-) -> dict[str, Any]:
+) -> dict[str, object]:
     """Share in band against base speed (sine surface), finger frequency and action step.
 
     ``policies`` maps a model to the training run whose final policy is swept (the first
     seed). Each curve is the mean over the closed-loop world seeds; ``key`` is a fingerprint of
     the policies, as for :func:`sfdqn.experiments.closed_loop.closed_loop_study`. The runs go
-    to ``cfg.workers`` processes.
+    to ``cfg.workers`` processes. The result is :class:`SpeedLimitResult`'s JSON.
     """
 
-    def compute() -> dict[str, Any]:
+    def compute() -> dict[str, object]:
         sfdqn = [("sfdqn", m, str(r.policy_path)) for m, r in policies.items()]
         refs = [("reference", name, "") for name in _UNTRAINED]
         base = (cfg.closed_loop, cfg.runtime)
@@ -77,24 +156,26 @@ def speed_limit_study(
         )
         found = dict(zip(keys, shares, strict=True))
 
-        def curve(sweep: str, name: str, i: int, n: int) -> list[float]:
+        def curve(sweep: str, name: str, i: int, n: int) -> NDArray[np.float64]:
             grid = [[found[sweep, name, i, w, j] for j in range(n)] for w in worlds]
-            return np.mean(grid, axis=0).tolist()
+            return np.mean(grid, axis=0)
 
         names = [c[1] for c in refs + sfdqn]
         label = {c[1]: c[1] if c[0] == "reference" else f"SFDQN ({c[1]})" for c in refs + sfdqn}
         n_speed, n_finger = len(cfg.base_speeds), len(cfg.finger_periods)
-        return {
-            "base_speeds": list(cfg.base_speeds),
-            "finger_periods": list(cfg.finger_periods),
-            "vs_base_speed": {label[n]: curve("speed", n, 0, n_speed) for n in names},
-            "vs_finger_period": {label[n]: curve("finger", n, 0, n_finger) for n in names},
-            "delta_factors": list(DELTA_FACTORS),
-            "vs_delta": {
-                c[1]: [curve("delta", c[1], i, n_speed) for i in range(len(DELTA_FACTORS))]
+        return SpeedLimitResult(
+            base_speeds=np.asarray(cfg.base_speeds, dtype=np.float64),
+            finger_periods=np.asarray(cfg.finger_periods, dtype=np.float64),
+            vs_base_speed={label[n]: curve("speed", n, 0, n_speed) for n in names},
+            vs_finger_period={label[n]: curve("finger", n, 0, n_finger) for n in names},
+            delta_factors=np.asarray(DELTA_FACTORS, dtype=np.float64),
+            vs_delta={
+                c[1]: np.array(
+                    [curve("delta", c[1], i, n_speed) for i in range(len(DELTA_FACTORS))]
+                )
                 for c in refs
             },
-        }
+        ).to_json()
 
     return store.cached_json(
         "speed_limit.json", fingerprint({"cfg": science_of(cfg), "policies": key}), compute

@@ -23,12 +23,15 @@ precision, true precision and the precision per band class.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sfdqn.config import check_ints, check_reals
+from sfdqn.experiments import result_json as rj
+from sfdqn.experiments.reading import final_interval
+from sfdqn.intervals import format_interval, format_value
 
 if TYPE_CHECKING:
     from sfdqn.config import RewardConfig
@@ -36,13 +39,18 @@ if TYPE_CHECKING:
     from sfdqn.reproduce import ReproduceConfig
 
 __all__ = [
+    "CLEAR_GAP",
     "TABULAR_BIN_WIDTHS",
     "QTable",
     "TabularConfig",
+    "TabularResult",
+    "TabularRow",
     "fitted_q_iteration",
     "probe_q_iteration",
     "q_iteration",
     "score_table",
+    "tabular_lines",
+    "tabular_result",
     "tabular_study",
 ]
 
@@ -231,7 +239,7 @@ def probe_q_iteration(
 
 def score_table(
     table: QTable, test_ds: OfflineDataset, reward_cfg: RewardConfig | None = None
-) -> dict[str, Any]:
+) -> dict[str, float | list[float] | list[int]]:
     """The table's greedy policy on D_test's distinct states, scored as a network is.
 
     Returns ``precision`` (the paper's rule), ``true_precision`` (the probes), ``class_precision``
@@ -262,15 +270,115 @@ TABULAR_BIN_WIDTHS: tuple[float, ...] = (1.0, 2.0, 4.0)
 how much the answer depends on the discretisation."""
 
 
+FITTED = "fitted Q iteration (the units)"
+"""The row name of :func:`fitted_q_iteration` in :func:`tabular_study`."""
+
+PROBES = "Q iteration on the probes (every action)"
+"""The row name of :func:`probe_q_iteration` in :func:`tabular_study`."""
+
+
+@dataclass(frozen=True, eq=False)
+class TabularRow:
+    """One learner at one bin width, scored on D_test (:func:`score_table`).
+
+    Attributes:
+        learner: :data:`FITTED` or :data:`PROBES`.
+        bin_width: The ContactRate bin width.
+        sweeps: Value-iteration sweeps to convergence.
+        precision: Paper precision of the table's greedy policy (Sec. V-B).
+        true_precision: Its true precision (the probes).
+        class_precision: (3,) precision below, in and above the band.
+        action_counts: (9,) how often each action is the table's choice on D_test.
+    """
+
+    learner: str
+    bin_width: float
+    sweeps: int
+    precision: float
+    true_precision: float
+    class_precision: NDArray[np.float64]
+    action_counts: NDArray[np.int64]
+
+    def to_json(self) -> dict[str, object]:
+        """The row as ``results.json``'s ``tabular`` holds it."""
+        return {
+            "learner": self.learner,
+            "bin_width": self.bin_width,
+            "sweeps": self.sweeps,
+            "precision": self.precision,
+            "true_precision": self.true_precision,
+            "class_precision": self.class_precision.tolist(),
+            "action_counts": self.action_counts.tolist(),
+        }
+
+    @classmethod
+    def from_json(cls, d: object, where: str = "tabular row") -> TabularRow:
+        """A row from :meth:`to_json`'s layout; ValueError naming a bad field."""
+        d = rj.record(d, where)
+        return cls(
+            learner=rj.text(d, "learner", where),
+            bin_width=rj.number(d, "bin_width", where),
+            sweeps=rj.integer(d, "sweeps", where),
+            precision=rj.number(d, "precision", where),
+            true_precision=rj.number(d, "true_precision", where),
+            class_precision=rj.array(d, "class_precision", where, 1),
+            action_counts=rj.array(d, "action_counts", where, 1, integers=True),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class TabularResult:
+    """The study of chapter 8's "a table, not a network" (:func:`tabular_study`).
+
+    Attributes:
+        gamma: The discount the tables were iterated with (the networks').
+        rows: A :class:`TabularRow` per learner and bin width.
+    """
+
+    gamma: float
+    rows: tuple[TabularRow, ...]
+
+    SCHEMA = 1
+    """The version of :meth:`to_json`'s layout that :meth:`from_json` reads."""
+
+    def to_json(self) -> dict[str, object]:
+        """The layout of ``results.json``'s ``tabular``."""
+        return {"gamma": self.gamma, "rows": [r.to_json() for r in self.rows]}
+
+    @classmethod
+    def from_json(cls, d: object, where: str = "tabular") -> TabularResult:
+        """The study from :meth:`to_json`'s layout; ValueError naming a bad row or field."""
+        d = rj.record(d, where)
+        rj.check_schema(d, cls.SCHEMA, where)
+        rows = rj.records(d.get("rows"), f"{where}: 'rows'")
+        return cls(
+            gamma=rj.number(d, "gamma", where),
+            rows=tuple(TabularRow.from_json(r, f"{where} row {i}") for i, r in enumerate(rows)),
+        )
+
+    def row(self, learner: str, bin_width: float = TabularConfig.bin_width) -> TabularRow | None:
+        """The row of ``learner`` (a prefix of its name will do) at ``bin_width``, if it ran."""
+        return next(
+            (r for r in self.rows if r.bin_width == bin_width and r.learner.startswith(learner)),
+            None,
+        )
+
+
+def tabular_result(found: dict[str, object]) -> TabularResult:
+    """:func:`tabular_study`'s JSON as the typed study (:meth:`TabularResult.from_json`)."""
+    return TabularResult.from_json(found)
+
+
 def tabular_study(
     cfg: ReproduceConfig, train_ds: OfflineDataset, test_ds: OfflineDataset
-) -> dict[str, Any]:
+) -> dict[str, object]:
     """Both tables on the networks' data, scored on D_test: chapter 8's "a table, not a network".
 
     The tables fit on D_train less D_val (the units every network fits on; a table selects
     nothing, so D_val is left out) with the preset's gamma and band, for each of
     :data:`TABULAR_BIN_WIDTHS`. Returns ``{"gamma": ..., "rows": [...]}``, a row per learner and
-    width with :func:`score_table`'s numbers and the sweeps to convergence.
+    width with :func:`score_table`'s numbers and the sweeps to convergence: the JSON of
+    :class:`TabularResult`.
     """
     from sfdqn.experiments.store import validation_split
 
@@ -279,12 +387,71 @@ def tabular_study(
     for width in TABULAR_BIN_WIDTHS:
         tab = TabularConfig(bin_width=width, gamma=cfg.dqn.gamma)
         learners = {
-            "fitted Q iteration (the units)": fitted_q_iteration(fit_ds, tab),
-            "Q iteration on the probes (every action)": probe_q_iteration(
-                fit_ds, tab, cfg.env.reward
-            ),
+            FITTED: fitted_q_iteration(fit_ds, tab),
+            PROBES: probe_q_iteration(fit_ds, tab, cfg.env.reward),
         }
         for name, table in learners.items():
             score = score_table(table, test_ds, cfg.env.reward)
-            rows.append({"learner": name, "bin_width": width, "sweeps": table.iterations, **score})
-    return {"gamma": cfg.dqn.gamma, "rows": rows}
+            rows.append(
+                TabularRow(
+                    learner=name,
+                    bin_width=width,
+                    sweeps=table.iterations,
+                    precision=score["precision"],  # type: ignore[arg-type]
+                    true_precision=score["true_precision"],  # type: ignore[arg-type]
+                    class_precision=np.asarray(score["class_precision"], dtype=np.float64),
+                    action_counts=np.asarray(score["action_counts"], dtype=np.int64),
+                )
+            )
+    return TabularResult(gamma=cfg.dqn.gamma, rows=tuple(rows)).to_json()
+
+
+# ------------------------------------------------------------------------------- reading
+CLEAR_GAP: float = 0.05
+"""A difference of precision this large (5 points) is read as a difference."""
+
+
+def _pct(x: float) -> str:
+    return format_value(x, "percent", 0)
+
+
+def tabular_lines(tab: TabularResult, network_curves: ArrayLike) -> list[str]:
+    """Chapter 8's reading of the tabular learners beside the 2-conv network's final precision.
+
+    Args:
+        tab: The tabular study.
+        network_curves: (S, K) the 2-conv network's paper-precision curves over seeds
+            (:attr:`sfdqn.experiments.learning_curves.CurveSummary.precision`).
+
+    Returns:
+        One Markdown bullet, or none where the study lacks either learner at the default
+        bin width.
+    """
+    width = TabularConfig.bin_width
+    fitted, probe = tab.row(FITTED, width), tab.row(PROBES, width)
+    if fitted is None or probe is None:
+        return []
+    net = final_interval(network_curves, "tabular/shallow")
+    low, high = (net.low, net.high) if net.has_interval else (net.estimate, net.estimate)
+    if fitted.precision > high + CLEAR_GAP:
+        reading = (
+            "the same data and Eq. 2 allow a far better paper precision than the network "
+            "reaches, so the gap lies with the network (its input or its training), not with "
+            "the objective or the data"
+        )
+    elif fitted.precision < low - CLEAR_GAP:
+        reading = "the network does better than a table of ContactRate alone"
+    else:
+        reading = (
+            "the table and the network do not clearly differ (within 5 points of the network's "
+            "interval)"
+        )
+    return [
+        f"- A table of Q over ContactRate bins of {width:g} (fitted Q iteration on the "
+        f"networks' D_train units, gamma = {tab.gamma:g}) ends at {_pct(fitted.precision)} "
+        f"paper precision (true {_pct(fitted.true_precision)}); from the probes (every "
+        f"action of every state) {_pct(probe.precision)}; the 2-conv network's final "
+        f"precision is {format_interval(net, 'percent', 0)}: {reading}. In the band the table "
+        f'picks a paper-good ("unchanged") action for {_pct(fitted.class_precision[1])} of the '
+        "states: Eq. 2 pays the same for any action that stays in the band."
+    ]

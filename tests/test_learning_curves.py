@@ -1,0 +1,150 @@
+"""Chapter 6's study typed (sfdqn.experiments.learning_curves) and its readings, by hand."""
+
+import json
+
+import numpy as np
+import pytest
+
+from sfdqn.experiments.learning_curves import (
+    CurveSummary,
+    LearningCurvesResult,
+    References,
+    learning_curve_findings,
+    training_run_findings,
+)
+
+REFERENCES = {
+    "random": 0.33,
+    "behaviour": 0.41,
+    "constant": 0.51,
+    "random_true": 0.59,
+    "behaviour_true": 0.7,
+    "constant_true": 0.73,
+    "oracle": 1.0,
+    "oracle_paper": 1.0,
+}
+
+
+def curve_json(final=0.5, rising=False, k=40):
+    """Three seeds at ``final`` +- 2 points, evaluated every 100 steps (flat or rising)."""
+    steps = list(range(100, 100 * k + 1, 100))
+    base = np.full(k, final)
+    if rising:
+        base = base - np.linspace(0.2, 0.0, k)
+    seeds = [base + d for d in (-0.02, 0.0, 0.02)]
+    return {
+        "eval_steps": steps,
+        "seeds": [0, 1, 2],
+        "precision": [s.tolist() for s in seeds],
+        "true_precision": [(s + 0.2).tolist() for s in seeds],
+        "val_precision": [s.tolist() for s in seeds],
+        "class_precision": [np.tile([0.2, 0.8, 0.1], (k, 1)).tolist() for _ in seeds],
+        "best_step": [1000, 1000, 1000],
+        "best_precision": [0.6, 0.62, 0.64],
+        "best_true_precision": [0.8, 0.8, float("nan")],
+        "seconds": [1.0, 1.0, 1.0],
+    }
+
+
+def results(final=0.5, rising=False):
+    return {
+        "references": dict(REFERENCES),
+        "test_class_shares": [0.2, 0.5, 0.3],
+        "learning_curves": {"shallow": curve_json(final, rising)},
+    }
+
+
+def test_the_typed_study_writes_the_layout_it_reads():
+    r = results()
+    typed = LearningCurvesResult.from_json(r)
+    assert typed.curves["shallow"].precision.shape == (3, 40)
+    assert typed.curves["shallow"].eval_steps.dtype == np.int64
+    # the same JSON, value for value (NaN as NaN)
+    assert json.dumps(typed.to_json(), sort_keys=True) == json.dumps(r, sort_keys=True)
+    assert References.from_json(REFERENCES) == References(**REFERENCES)
+
+
+def test_older_results_without_the_paper_oracle_or_the_shares():
+    refs = {k: v for k, v in REFERENCES.items() if k != "oracle_paper"}
+    typed = LearningCurvesResult.from_json({"references": refs, "learning_curves": {}})
+    assert typed.references.oracle_paper == 1.0
+    assert typed.class_shares is None
+    assert "test_class_shares" not in typed.to_json()
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (lambda r: r.pop("references"), "missing 'references'"),
+        (lambda r: r["references"].update(random="a third"), "'random' must be a number"),
+        (lambda r: r["references"].update(random=True), "'random' must be a number"),
+        (
+            lambda r: r["learning_curves"]["shallow"].update(precision=[[0.1, "x"]]),
+            "learning curve 'shallow': 'precision' must be a 2-D list of numbers",
+        ),
+        (
+            lambda r: r["learning_curves"]["shallow"].update(best_step=[1.5, 2, 3]),
+            "'best_step' must hold whole numbers",
+        ),
+        (
+            lambda r: r["learning_curves"]["shallow"].update(seeds=[0, 1]),
+            "learning curve 'shallow': precision must have shape \\(2, 40\\)",
+        ),
+        (lambda r: r["learning_curves"]["shallow"].pop("seconds"), "missing 'seconds'"),
+        (lambda r: r.update(test_class_shares=[0.5, 0.5]), "'test_class_shares' must hold 3"),
+        (lambda r: r.update(schema=2), "schema 2"),
+    ],
+)
+def test_from_json_names_the_bad_field(change, match):
+    r = results()
+    change(r)
+    with pytest.raises(ValueError, match=match):
+        LearningCurvesResult.from_json(r)
+
+
+def test_a_curve_summary_checks_its_shapes():
+    c = CurveSummary.from_json(curve_json())
+    with pytest.raises(ValueError, match="class_precision must have shape"):
+        CurveSummary(**{**vars(c), "class_precision": c.class_precision[..., :2]})
+
+
+def test_learning_curve_text_reads_the_numbers():
+    text = learning_curve_findings(LearningCurvesResult.from_json(results(0.5)))
+    assert "**2-conv** (3 seeds): final paper precision 50 % [48 %, 52 %]" in text
+    assert "indistinguishable from the best constant action's 51 %" in text
+    assert "below the paper's 80 %" in text
+    # (0.50 - 0.33) / (1 - 0.33) = 0.25
+    assert "Corrected for chance (0 = random, 1 = every action proper) that is 0.25." in text
+    assert "flat within the seeds' spread" in text
+    assert "(last 10 minus the 10 before: +0 points [+0 points, +0 points])" in text
+    assert "By band class: below 20 % (weight 20 %), in 80 % (weight 50 %)" in text
+    assert "Weights chosen on D_val score 62 % [60 %, 64 %]" in text
+    assert "more than the run ends with" in text  # best 62 % against a final of 50 %
+    high = learning_curve_findings(LearningCurvesResult.from_json(results(0.8)))
+    assert "above the best constant action's" in high
+    assert "indistinguishable from the paper's 80 %" in high
+    rising = learning_curve_findings(LearningCurvesResult.from_json(results(0.5, rising=True)))
+    assert "still rising" in rising
+    assert "the protocol's M ends before learning does" in rising
+
+
+def test_one_seed_prints_without_an_interval():
+    r = results()
+    c = r["learning_curves"]["shallow"]
+    for key in ("precision", "true_precision", "val_precision", "class_precision"):
+        c[key] = c[key][:1]
+    for key in ("seeds", "best_step", "best_precision", "best_true_precision", "seconds"):
+        c[key] = c[key][:1]
+    text = learning_curve_findings(LearningCurvesResult.from_json(r))
+    assert "final paper precision 48 % (1 seed, no interval)" in text
+    assert "Over its last" not in text  # no trend over one seed
+
+
+def test_training_run_text_reads_the_first_seed():
+    text = training_run_findings(LearningCurvesResult.from_json(results(0.5)))
+    assert "The 2-conv model's first seed ends at a paper precision of 48 %" in text
+    assert "at step 1,000, scores 60 % on D_test" in text
+    assert "the best constant action 51 %; the run ends at or below" in text
+    assert "The curve has 40 evaluations, one every 100 timeSteps" in text
+    with pytest.raises(ValueError, match="no learning curve of 'deep'"):
+        training_run_findings(LearningCurvesResult.from_json(results()), "deep")
