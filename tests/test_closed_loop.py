@@ -131,6 +131,9 @@ def test_the_speed_sweep_writes_the_layout_it_reads():
     bad = {**SPEED, "vs_base_speed": {"proportional": [0.9]}}
     with pytest.raises(ValueError, match="the curve of 'proportional' must have shape \\(2,\\)"):
         SpeedLimitResult.from_json(bad)
+    bad = {**SPEED, "vs_delta": {"proportional": [[0.7, 0.4], [0.9, 0.8]]}}
+    with pytest.raises(ValueError, match="'proportional' must have shape \\(3, 2\\)"):
+        SpeedLimitResult.from_json(bad)
     with pytest.raises(ValueError, match="speed limit: missing 'vs_delta'"):
         SpeedLimitResult.from_json({k: v for k, v in SPEED.items() if k != "vs_delta"})
     bad = {**SPEED, "vs_finger_period": {"proportional": ["fast", "slow"]}}

@@ -119,10 +119,12 @@ def test_learning_curve_text_reads_the_numbers():
     assert "(last 10 minus the 10 before: +0 points [+0 points, +0 points])" in text
     assert "By band class: below 20 % (weight 20 %), in 80 % (weight 50 %)" in text
     assert "Weights chosen on D_val score 62 % [60 %, 64 %]" in text
-    assert "more than the run ends with" in text  # best 62 % against a final of 50 %
+    # best 62 % against a final of 50 %
+    assert "more than the run ends with: the curve passes through a peak" in text
     high = learning_curve_findings(LearningCurvesResult.from_json(results(0.8)))
     assert "above the best constant action's" in high
     assert "indistinguishable from the paper's 80 %" in high
+    assert "score 62 % [60 %, 64 %] on D_test, no more than the run ends with." in high
     rising = learning_curve_findings(LearningCurvesResult.from_json(results(0.5, rising=True)))
     assert "still rising" in rising
     assert "the protocol's M ends before learning does" in rising
@@ -148,3 +150,29 @@ def test_training_run_text_reads_the_first_seed():
     assert "The curve has 40 evaluations, one every 100 timeSteps" in text
     with pytest.raises(ValueError, match="no learning curve of 'deep'"):
         training_run_findings(LearningCurvesResult.from_json(results()), "deep")
+
+
+def test_a_summary_of_training_records():
+    from types import SimpleNamespace
+
+    def record(seed, best_step):
+        curves = {
+            "eval_steps": np.array([10, 20]),
+            "precision": np.array([0.25, 0.5], dtype=np.float32),
+            "true_precision": np.array([0.5, 0.75], dtype=np.float32),
+            "val_precision": np.array([0.0, 1.0], dtype=np.float32),
+            "class_precision": np.zeros((2, 3), dtype=np.float32),
+        }
+        meta = {"seed": seed, "best_step": best_step, "best_precision": 0.5}
+        return SimpleNamespace(curves=curves, meta=meta | {"seconds_this_call": 2.0})
+
+    c = CurveSummary.from_records([record(0, 20), record(1, 0)])
+    js = c.to_json()
+    assert js["seeds"] == [0, 1]
+    assert js["precision"] == [[0.25, 0.5], [0.25, 0.5]]
+    # the true precision at the step chosen on D_val; none chosen (step 0): NaN
+    assert js["best_true_precision"][0] == 0.75
+    assert np.isnan(js["best_true_precision"][1])
+    assert js["seconds"] == [2.0, 2.0]
+    with pytest.raises(ValueError, match="at least one training run"):
+        CurveSummary.from_records([])
