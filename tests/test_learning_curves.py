@@ -9,6 +9,7 @@ from sfdqn.experiments.learning_curves import (
     CurveSummary,
     LearningCurvesResult,
     References,
+    curve_table,
     learning_curve_findings,
     training_run_findings,
 )
@@ -176,3 +177,21 @@ def test_a_summary_of_training_records():
     assert js["seconds"] == [2.0, 2.0]
     with pytest.raises(ValueError, match="at least one training run"):
         CurveSummary.from_records([])
+
+
+def test_the_curve_table_by_hand():
+    from sfdqn.claims import ClaimRules
+
+    typed = LearningCurvesResult.from_json(results(0.5, rising=True))
+    table = curve_table({"2-conv": typed.curves["shallow"]}, typed.references, ClaimRules())
+    col = table["2-conv"]
+    # the last 10 evaluations of the rising curve: 0.5 - 0.2 (k/39) for k = 30..39, seeds +-0.02
+    final = np.mean(0.5 - np.linspace(0.2, 0.0, 40)[-10:])
+    assert col["final precision (last 10 evaluations)"].startswith(f"{final:.3f} [")
+    assert col["best precision (chosen on D_val)"].startswith("0.620 [0.600, ")
+    # 0.5 - 0.2 (39 - i) / 39 is within 0.02 of its maximum from i = 36 on: step 3,700
+    assert col["peak step (mean curve)"] == 3700
+    assert col["peak step per seed"] == [3700, 3700, 3700]
+    assert col["true precision / true oracle"] == f"{final + 0.2:.0%}"
+    assert col["seconds per run"] == "1"
+    assert "stability (std after 5,000)" in table.index

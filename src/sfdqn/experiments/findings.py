@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from sfdqn.claims import ClaimRules
+from sfdqn.experiments.ablations import learner_findings  # chapter 8 imports it from here
 from sfdqn.experiments.closed_loop import closed_loop_pairs
 from sfdqn.experiments.reading import (
     compare_words,
@@ -36,6 +37,7 @@ __all__ = [
     "gap_answer",
     "image_only_findings",
     "input_findings",
+    "learner_findings",
     "map_closed_loop_findings",
     "map_findings",
     "map_real_findings",

@@ -29,6 +29,9 @@ from sfdqn.metrics import (
 from sfdqn.seeding import rng
 
 if TYPE_CHECKING:
+    import pandas as pd
+
+    from sfdqn.claims import ClaimRules
     from sfdqn.config import RewardConfig
     from sfdqn.dataset import OfflineDataset
     from sfdqn.experiments.store import Store, TrainRecord
@@ -42,6 +45,7 @@ __all__ = [
     "class_shares",
     "curve_specs",
     "curve_summary",
+    "curve_table",
     "learning_curve_findings",
     "learning_curves",
     "learning_curves_result",
@@ -409,6 +413,56 @@ def learning_curves_result(
         references=References(**reference_precisions(test_ds, reward_cfg)),
         class_shares=np.asarray(class_shares(test_ds, reward_cfg), dtype=np.float64),
     )
+
+
+def curve_table(
+    curves: Mapping[str, CurveSummary], references: References, rules: ClaimRules
+) -> pd.DataFrame:
+    """Chapter 6's table of Fig. 7 over seeds: one column per run, its statistics in rows.
+
+    Final paper and true precision (the mean of the last :data:`FINAL_EVALUATIONS`
+    evaluations, :func:`sfdqn.experiments.reading.final_interval`) and the best precision
+    (chosen on D_val, read on D_test) with their 95 % bootstrap intervals over seeds; the peak
+    step of the mean curve and of each seed, and the stability after ``rules.stable_after``
+    (:func:`sfdqn.claims.peak_step`, :func:`sfdqn.claims.stability`: the rules' readings of
+    Sec. V-B's "peak after 5,000 time steps" and "more stable"); the final true precision as a
+    share of the true oracle; seconds per run.
+
+    Args:
+        curves: Run name (the column) -> its curves over seeds; each name seeds its bootstraps.
+        references: The floors and ceilings (the true oracle divides the true precision).
+        rules: The claim rules (peak tolerance, stability's start).
+    """
+    import pandas as pd
+
+    from sfdqn.claims import peak_step, stability
+
+    def with_interval(iv: Interval) -> str:
+        return format_interval(iv, "number", 3)
+
+    rows = []
+    for name, c in curves.items():
+        steps, prec, true = c.eval_steps, c.precision, c.true_precision
+        best = bootstrap_interval(c.best_precision, rng(0, f"chapter6/best/{name}"))
+        last = true[:, -FINAL_EVALUATIONS:].mean() / references.oracle
+        rows.append(
+            {
+                "model": name,
+                f"final precision (last {FINAL_EVALUATIONS} evaluations)": with_interval(
+                    final_interval(prec, name)
+                ),
+                "best precision (chosen on D_val)": with_interval(best),
+                "peak step (mean curve)": peak_step(steps, prec.mean(axis=0), rules.peak_tolerance),
+                "peak step per seed": [peak_step(steps, p, rules.peak_tolerance) for p in prec],
+                f"stability (std after {rules.stable_after:,.0f})": round(
+                    stability(steps, prec, rules.stable_after), 4
+                ),
+                "final true precision": with_interval(final_interval(true, f"{name}/true")),
+                "true precision / true oracle": f"{last:.0%}",
+                "seconds per run": f"{np.mean(c.seconds):.0f}",
+            }
+        )
+    return pd.DataFrame(rows).set_index("model").T
 
 
 # ------------------------------------------------------------------------------- readings
