@@ -1,8 +1,19 @@
-"""Chapter 8's reading of the learner sweep (sfdqn.experiments.ablations), by hand."""
+"""Chapter 8's ablations typed (sfdqn.experiments.ablations, band_probe, background) and the
+learner sweep's reading, by hand."""
 
 import pandas as pd
+import pytest
 
-from sfdqn.experiments.ablations import learner_findings
+from sfdqn.experiments.ablations import (
+    NetworkRow,
+    ScalingRow,
+    SeedRuns,
+    ThresholdDeltaRow,
+    learner_findings,
+    study_rows,
+)
+from sfdqn.experiments.background import BackgroundResult
+from sfdqn.experiments.band_probe import BandProbeResult
 
 
 def test_learner_findings_by_hand():
@@ -29,3 +40,76 @@ def test_learner_findings_by_hand():
     assert "CQL is clearly below DQN" in learner_findings(summary)
     assert "has not run" in learner_findings(None)
     assert "no DQN point" in learner_findings(summary[summary["dqn.cql_alpha"] > 0])
+
+
+# --------------------------------------------------------------- the ablation rows typed
+RUNS = {
+    "seeds": [0, 1],
+    "best_precision": [0.5, 0.25],
+    "best_step": [100, 200],
+    "final_precision": [0.25, 0.75],
+    "final_true_precision": [0.5, 1.0],
+    "best_precision_mean": 0.375,
+    "final_precision_mean": 0.5,
+    "final_true_precision_mean": 0.75,
+}
+
+
+def test_the_ablation_rows_write_the_layout_they_read():
+    threshold = {
+        "share_in_band": 0.05,
+        "share_no_contact": 0.64,
+        "unsafe": 636,
+        "episodes": 41,
+        "max_contact_rate": 301.1,
+        **RUNS,
+    }
+    network = {"parameters": 53505, "seconds": 0.06, "steps": 20, **RUNS}
+    scaling = {
+        **RUNS,
+        "final_class_precision": [1.0, 0.0, 0.5],
+        "greedy_actions_used": [1, 2],
+        "top_action_share": [1.0, 0.5],
+    }
+    for row, stored in (
+        (ThresholdDeltaRow, threshold),
+        (NetworkRow, network),
+        (ScalingRow, scaling),
+    ):
+        typed = study_rows({"a variant": stored}, row, "ablation")
+        assert typed["a variant"].to_json() == stored
+        assert list(typed["a variant"].to_json()) == list(stored)  # the stored order
+
+
+def test_the_means_are_the_seeds_means_and_bad_fields_are_named():
+    runs = SeedRuns.from_json({**RUNS, "final_precision": [0.0, 0.5]}, "t")
+    # (0.0 + 0.5) / 2, whatever the stored mean said
+    assert runs.to_json()["final_precision_mean"] == 0.25
+    with pytest.raises(ValueError, match="final_precision must have one value per seed"):
+        SeedRuns.from_json({**RUNS, "final_precision": [0.5]}, "t")
+    bad = {"parameters": "many", "seconds": 0.06, "steps": 20, **RUNS}
+    with pytest.raises(
+        ValueError, match="network ablation 'shallow': 'parameters' must be a whole"
+    ):
+        study_rows({"shallow": bad}, NetworkRow, "network ablation")
+
+
+def test_the_band_probe_and_the_background_write_the_layout_they_read():
+    probe = {"accuracy": 0.7125, "majority": 0.55, "steps": 300, "lr": 0.001}
+    assert BandProbeResult.from_json(probe).to_json() == probe
+    with pytest.raises(ValueError, match="band probe: 'steps' must be a whole number"):
+        BandProbeResult.from_json({**probe, "steps": 1.5})
+    row = {
+        "shift_px": 5,
+        "gain": 1.0,
+        "no_contact_rate": 0.0,
+        "median_press_rate": 35.3,
+        "precision": 0.275,
+        "true_precision": 0.6375,
+    }
+    stored = {"rows": [row, {**row, "shift_px": 0, "gain": 0.9}]}
+    typed = BackgroundResult.from_json(stored)
+    assert typed.to_json() == stored
+    assert typed.rows[1].gain == 0.9
+    with pytest.raises(ValueError, match="background row 1: 'precision' must be a number"):
+        BackgroundResult.from_json({"rows": [row, {**row, "precision": None}]})

@@ -12,11 +12,14 @@ them in its pool and the chapter reads them back.
 
 from __future__ import annotations
 
-from dataclasses import asdict, replace
-from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
+from sfdqn.experiments import result_json as rj
 from sfdqn.experiments.pool import Spec, train_many
 from sfdqn.experiments.store import (
     Store,
@@ -36,6 +39,10 @@ if TYPE_CHECKING:
 
 __all__ = [
     "AblationRun",
+    "NetworkRow",
+    "ScalingRow",
+    "SeedRuns",
+    "ThresholdDeltaRow",
     "ablation_runs",
     "alternative_specs",
     "input_scaling_ablation",
@@ -44,6 +51,7 @@ __all__ = [
     "network_specs",
     "offline_alternatives",
     "scaling_specs",
+    "study_rows",
     "threshold_delta_ablation",
 ]
 
@@ -52,6 +60,199 @@ AblationRun = tuple[
 ]
 """A variant of :func:`threshold_delta_ablation`: its world, its dataset's name in the store, the
 dataset, D_train, D_test and the runs."""
+
+
+# ------------------------------------------------------------------------- the rows typed
+_MEANS = ("best_precision", "final_precision", "final_true_precision")
+
+
+@dataclass(frozen=True, eq=False)
+class SeedRuns:
+    """Best and final precisions of the seeds of one ablation variant (Algorithm 2's protocol).
+
+    Attributes:
+        seeds: (S,) training seeds.
+        best_precision: (S,) paper precision on D_test at the step chosen on D_val.
+        best_step: (S,) that step.
+        final_precision: (S,) paper precision of the last evaluation.
+        final_true_precision: (S,) true precision of the last evaluation.
+    """
+
+    seeds: NDArray[np.int64]
+    best_precision: NDArray[np.float64]
+    best_step: NDArray[np.int64]
+    final_precision: NDArray[np.float64]
+    final_true_precision: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        for name in ("best_precision", "best_step", "final_precision", "final_true_precision"):
+            if np.shape(getattr(self, name)) != np.shape(self.seeds):
+                raise ValueError(f"{name} must have one value per seed ({len(self.seeds)})")
+
+    @classmethod
+    def from_records(cls, recs: list[TrainRecord]) -> SeedRuns:
+        """The runs of ``recs``, one per seed."""
+        return cls(
+            seeds=np.array([int(r.meta["seed"]) for r in recs], dtype=np.int64),
+            best_precision=np.array([float(r.meta["best_precision"]) for r in recs]),
+            best_step=np.array([int(r.meta["best_step"]) for r in recs], dtype=np.int64),
+            final_precision=np.array([float(r.curves["precision"][-1]) for r in recs]),
+            final_true_precision=np.array([float(r.curves["true_precision"][-1]) for r in recs]),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The per-seed lists and their means (``<name>_mean``), as the ablation rows hold them."""
+        out: dict[str, object] = {
+            "seeds": self.seeds.tolist(),
+            "best_precision": self.best_precision.tolist(),
+            "best_step": self.best_step.tolist(),
+            "final_precision": self.final_precision.tolist(),
+            "final_true_precision": self.final_true_precision.tolist(),
+        }
+        for k in _MEANS:
+            out[f"{k}_mean"] = float(np.mean(out[k]))
+        return out
+
+    @classmethod
+    def from_json(cls, d: Mapping[str, object], where: str) -> SeedRuns:
+        """The runs from :meth:`to_json`'s keys (the stored means are recomputed, not read)."""
+        return cls(
+            seeds=rj.array(d, "seeds", where, 1, integers=True),
+            best_precision=rj.array(d, "best_precision", where, 1),
+            best_step=rj.array(d, "best_step", where, 1, integers=True),
+            final_precision=rj.array(d, "final_precision", where, 1),
+            final_true_precision=rj.array(d, "final_true_precision", where, 1),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class ThresholdDeltaRow:
+    """A variant of :func:`threshold_delta_ablation`: its own dataset, and its runs on it.
+
+    Attributes:
+        share_in_band: Share of the dataset's states in the band of Eq. 2.
+        share_no_contact: Share at or below the contact floor.
+        unsafe: Unsafe contacts (terminated units).
+        episodes: Episodes of the collection.
+        max_contact_rate: The largest ContactRate.
+        runs: The variant's training runs.
+    """
+
+    share_in_band: float
+    share_no_contact: float
+    unsafe: int
+    episodes: int
+    max_contact_rate: float
+    runs: SeedRuns
+
+    def to_json(self) -> dict[str, object]:
+        """The row as ``results.json``'s ``ablations`` holds it."""
+        return {
+            "share_in_band": self.share_in_band,
+            "share_no_contact": self.share_no_contact,
+            "unsafe": self.unsafe,
+            "episodes": self.episodes,
+            "max_contact_rate": self.max_contact_rate,
+            **self.runs.to_json(),
+        }
+
+    @classmethod
+    def from_json(cls, d: object, where: str = "ablation") -> ThresholdDeltaRow:
+        """A row from :meth:`to_json`'s layout; ValueError naming a bad field."""
+        d = rj.record(d, where)
+        return cls(
+            share_in_band=rj.number(d, "share_in_band", where),
+            share_no_contact=rj.number(d, "share_no_contact", where),
+            unsafe=rj.integer(d, "unsafe", where),
+            episodes=rj.integer(d, "episodes", where),
+            max_contact_rate=rj.number(d, "max_contact_rate", where),
+            runs=SeedRuns.from_json(d, where),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class NetworkRow:
+    """A network of :func:`network_ablation` (strided or literal) and its short runs.
+
+    Attributes:
+        parameters: Trainable weights of the network.
+        seconds: Mean training seconds of a run (NaN where unknown).
+        steps: timeSteps each run trained.
+        runs: The runs.
+    """
+
+    parameters: int
+    seconds: float
+    steps: int
+    runs: SeedRuns
+
+    def to_json(self) -> dict[str, object]:
+        """The row as ``results.json``'s ``network_ablation`` holds it."""
+        return {
+            "parameters": self.parameters,
+            "seconds": self.seconds,
+            "steps": self.steps,
+            **self.runs.to_json(),
+        }
+
+    @classmethod
+    def from_json(cls, d: object, where: str = "network ablation") -> NetworkRow:
+        """A row from :meth:`to_json`'s layout; ValueError naming a bad field."""
+        d = rj.record(d, where)
+        return cls(
+            parameters=rj.integer(d, "parameters", where),
+            seconds=rj.number(d, "seconds", where),
+            steps=rj.integer(d, "steps", where),
+            runs=SeedRuns.from_json(d, where),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class ScalingRow:
+    """An input scaling of :func:`input_scaling_ablation` and what its greedy policies do.
+
+    Attributes:
+        runs: The runs.
+        final_class_precision: (3,) mean over seeds of the last precision below, in and above
+            the band.
+        greedy_actions_used: (S,) distinct actions the final greedy policy takes on D_test.
+        top_action_share: (S,) share of D_test's states given its most frequent action.
+    """
+
+    runs: SeedRuns
+    final_class_precision: NDArray[np.float64]
+    greedy_actions_used: NDArray[np.int64]
+    top_action_share: NDArray[np.float64]
+
+    def to_json(self) -> dict[str, object]:
+        """The row as ``results.json``'s ``input_scaling`` holds it."""
+        return {
+            **self.runs.to_json(),
+            "final_class_precision": self.final_class_precision.tolist(),
+            "greedy_actions_used": self.greedy_actions_used.tolist(),
+            "top_action_share": self.top_action_share.tolist(),
+        }
+
+    @classmethod
+    def from_json(cls, d: object, where: str = "input scaling") -> ScalingRow:
+        """A row from :meth:`to_json`'s layout; ValueError naming a bad field."""
+        d = rj.record(d, where)
+        return cls(
+            runs=SeedRuns.from_json(d, where),
+            final_class_precision=rj.array(d, "final_class_precision", where, 1),
+            greedy_actions_used=rj.array(d, "greedy_actions_used", where, 1, integers=True),
+            top_action_share=rj.array(d, "top_action_share", where, 1),
+        )
+
+
+def study_rows(
+    found: object,
+    row: type[ThresholdDeltaRow] | type[NetworkRow] | type[ScalingRow],
+    where: str,
+) -> dict[str, ThresholdDeltaRow | NetworkRow | ScalingRow]:
+    """An ablation study's stored JSON (label -> row) typed: ``row.from_json`` of each entry."""
+    found = rj.record(found, where)
+    return {label: row.from_json(r, f"{where} {label!r}") for label, r in found.items()}
 
 
 # ------------------------------------------------------------------- threshold and delta
@@ -92,13 +293,13 @@ def threshold_delta_ablation(
     *,
     runs: dict[str, AblationRun] | None = None,
     progress: bool = True,
-) -> dict[str, Any]:
+) -> dict[str, dict[str, object]]:
     """The dataset and the paper's protocol under other thresholds and the paper's delta.
 
     Per variant: the dataset's statistics, and per seed the best (chosen on D_val, reported on
     D_test) and final paper precision and the final true precision; ``*_mean`` over the seeds.
     ``runs`` is :func:`ablation_runs`'s result when the caller has it already (else it is built
-    here).
+    here). The rows are :class:`ThresholdDeltaRow`'s JSON.
     """
     from sfdqn.reward import in_band
 
@@ -110,29 +311,15 @@ def threshold_delta_ablation(
             for dqn, seed, name in specs
         ]
         cr = ds.contact_rates
-        rows[label] = {
-            "share_in_band": float(np.mean(in_band(cr.astype(np.float64), env.reward))),
-            "share_no_contact": float(np.mean(cr <= cfg.closed_loop.contact_floor)),
-            "unsafe": int(ds.terminated.sum()),
-            "episodes": int(ds.num_episodes),
-            "max_contact_rate": float(cr.max()),
-            **_per_seed(recs),
-        }
+        rows[label] = ThresholdDeltaRow(
+            share_in_band=float(np.mean(in_band(cr.astype(np.float64), env.reward))),
+            share_no_contact=float(np.mean(cr <= cfg.closed_loop.contact_floor)),
+            unsafe=int(ds.terminated.sum()),
+            episodes=int(ds.num_episodes),
+            max_contact_rate=float(cr.max()),
+            runs=SeedRuns.from_records(recs),
+        ).to_json()
     return rows
-
-
-def _per_seed(recs: list[TrainRecord]) -> dict[str, Any]:
-    """Best and final precisions of the seeds of one variant, and their means."""
-    out: dict[str, Any] = {
-        "seeds": [int(r.meta["seed"]) for r in recs],
-        "best_precision": [float(r.meta["best_precision"]) for r in recs],
-        "best_step": [int(r.meta["best_step"]) for r in recs],
-        "final_precision": [float(r.curves["precision"][-1]) for r in recs],
-        "final_true_precision": [float(r.curves["true_precision"][-1]) for r in recs],
-    }
-    for k in ("best_precision", "final_precision", "final_true_precision"):
-        out[f"{k}_mean"] = float(np.mean(out[k]))
-    return out
 
 
 # ------------------------------------------------------------------------- the networks
@@ -159,13 +346,14 @@ def network_ablation(
     test_ds: OfflineDataset,
     *,
     progress: bool = True,
-) -> dict[str, Any]:
+) -> dict[str, dict[str, object]]:
     """The literal stride-1 networks against the strided defaults, on a short protocol.
 
     Minibatch updates, ``literal_steps`` timeSteps and an evaluation every
     ``literal_eval_every`` for both, ``ablation_seeds`` seeds: the
     literal networks' first dense layer holds millions of weights and costs tens of
     milliseconds a step, so the full M of 20,000 would cost more than the rest of the book.
+    The rows are :class:`NetworkRow`'s JSON.
     """
     from sfdqn.networks import build_q_net, count_parameters
 
@@ -178,12 +366,12 @@ def network_ablation(
     rows = {}
     for model, recs in by_model.items():
         network = replace(cfg.dqn.network, model=model)
-        rows[model] = {
-            "parameters": count_parameters(build_q_net(network)),
-            "seconds": float(np.mean([r.meta.get("seconds_this_call", np.nan) for r in recs])),
-            "steps": int(recs[0].meta["steps_done"]),
-            **_per_seed(recs),
-        }
+        rows[model] = NetworkRow(
+            parameters=count_parameters(build_q_net(network)),
+            seconds=float(np.mean([r.meta.get("seconds_this_call", np.nan) for r in recs])),
+            steps=int(recs[0].meta["steps_done"]),
+            runs=SeedRuns.from_records(recs),
+        ).to_json()
     return rows
 
 
@@ -206,28 +394,27 @@ def input_scaling_ablation(
     standardised: list[TrainRecord],
     *,
     progress: bool = True,
-) -> dict[str, dict[str, Any]]:
+) -> dict[str, dict[str, object]]:
     """The paper's protocol with the raw inputs (``standardize_inputs`` off) beside the default.
 
     The first model of the learning curves, trained again for the ablation seeds with the image
     only centred and the joints as they are; ``standardised`` are the learning-curve runs of the
-    same model and seeds. The gain the assumption buys (chapter 8).
+    same model and seeds. The gain the assumption buys (chapter 8). The rows are
+    :class:`ScalingRow`'s JSON.
     """
     raw = [
         get_training(cfg, store, train_ds, test_ds, dqn, seed=seed, name=name, progress=progress)
         for dqn, seed, name in scaling_specs(cfg)
     ]
 
-    def row(recs: list[TrainRecord]) -> dict[str, Any]:
+    def row(recs: list[TrainRecord]) -> dict[str, object]:
         counts = np.stack([r.curves["action_counts"][-1] for r in recs])
-        return {
-            **_per_seed(recs),
-            "final_class_precision": np.mean(
-                [r.curves["class_precision"][-1] for r in recs], axis=0
-            ).tolist(),
-            "greedy_actions_used": [int(np.count_nonzero(c)) for c in counts],
-            "top_action_share": [float(c.max() / max(c.sum(), 1)) for c in counts],
-        }
+        return ScalingRow(
+            runs=SeedRuns.from_records(recs),
+            final_class_precision=np.mean([r.curves["class_precision"][-1] for r in recs], axis=0),
+            greedy_actions_used=np.array([int(np.count_nonzero(c)) for c in counts]),
+            top_action_share=np.array([float(c.max() / max(c.sum(), 1)) for c in counts]),
+        ).to_json()
 
     return {"standardised (default)": row(standardised), "raw inputs": row(raw)}
 

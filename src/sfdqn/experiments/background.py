@@ -10,11 +10,12 @@ on tilted surfaces.
 
 from __future__ import annotations
 
-from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sfdqn.experiments import result_json as rj
 from sfdqn.experiments.learning_curves import policy_precision
 
 if TYPE_CHECKING:
@@ -23,7 +24,14 @@ if TYPE_CHECKING:
     from sfdqn.policy import SFDQNPolicy
     from sfdqn.reproduce import ReproduceConfig
 
-__all__ = ["BACKGROUND_CHANGES", "background_shift_study", "background_study", "slope_response"]
+__all__ = [
+    "BACKGROUND_CHANGES",
+    "BackgroundResult",
+    "BackgroundRow",
+    "background_shift_study",
+    "background_study",
+    "slope_response",
+]
 
 BACKGROUND_CHANGES: tuple[tuple[int, float], ...] = (
     (0, 1.0),
@@ -39,12 +47,82 @@ BACKGROUND_CHANGES: tuple[tuple[int, float], ...] = (
 40 px, the light dimmed or brightened by up to 10 %; ``(0, 1.0)`` is the unchanged sensor."""
 
 
+@dataclass(frozen=True)
+class BackgroundRow:
+    """One change of the sensor against its stale background (Sec. V-D).
+
+    Attributes:
+        shift_px: Pixels the membrane moved sideways.
+        gain: Factor on the light's brightness.
+        no_contact_rate: ContactRate (Eq. 1) of the changed no-contact frame.
+        median_press_rate: Median ContactRate of the changed real presses.
+        precision: Paper precision of the trained SFDQN on the changed test images.
+        true_precision: Its true precision there.
+    """
+
+    shift_px: int
+    gain: float
+    no_contact_rate: float
+    median_press_rate: float
+    precision: float
+    true_precision: float
+
+    def to_json(self) -> dict[str, float | int]:
+        """The row as ``background.json`` holds it."""
+        return {
+            "shift_px": self.shift_px,
+            "gain": self.gain,
+            "no_contact_rate": self.no_contact_rate,
+            "median_press_rate": self.median_press_rate,
+            "precision": self.precision,
+            "true_precision": self.true_precision,
+        }
+
+    @classmethod
+    def from_json(cls, d: object, where: str = "background row") -> BackgroundRow:
+        """A row from :meth:`to_json`'s layout; ValueError naming a bad field."""
+        d = rj.record(d, where)
+        names = ("gain", "no_contact_rate", "median_press_rate", "precision", "true_precision")
+        return cls(
+            shift_px=rj.integer(d, "shift_px", where), **{k: rj.number(d, k, where) for k in names}
+        )
+
+
+@dataclass(frozen=True)
+class BackgroundResult:
+    """:func:`background_shift_study`'s rows, one per :data:`BACKGROUND_CHANGES` entry.
+
+    Attributes:
+        rows: A :class:`BackgroundRow` per change, ``(0, 1.0)`` the unchanged sensor.
+    """
+
+    rows: tuple[BackgroundRow, ...]
+
+    SCHEMA = 1
+    """The version of :meth:`to_json`'s layout that :meth:`from_json` reads."""
+
+    def to_json(self) -> dict[str, list[dict[str, float | int]]]:
+        """The layout of ``background.json`` and ``results.json``'s ``background``."""
+        return {"rows": [r.to_json() for r in self.rows]}
+
+    @classmethod
+    def from_json(cls, d: object, where: str = "background") -> BackgroundResult:
+        """The study from :meth:`to_json`'s layout; ValueError naming a bad row or field."""
+        d = rj.record(d, where)
+        rj.check_schema(d, cls.SCHEMA, where)
+        rows = rj.records(d.get("rows"), f"{where}: 'rows'")
+        return cls(
+            tuple(BackgroundRow.from_json(r, f"{where} row {i}") for i, r in enumerate(rows))
+        )
+
+
 def background_study(
     cfg: ReproduceConfig, store: Store, policy: TrainRecord, test_ds: OfflineDataset, *, key: str
-) -> dict[str, Any]:
+) -> dict[str, list[dict[str, float | int]]]:
     """:func:`background_shift_study` of ``policy``'s final weights, cached.
 
-    Stored as ``background.json`` while ``key`` (the runs' fingerprints) and D_test hold.
+    Stored as ``background.json`` while ``key`` (the runs' fingerprints) and D_test hold;
+    :meth:`BackgroundResult.from_json` types it.
     """
     from sfdqn.experiments.store import fingerprint
 
@@ -57,7 +135,7 @@ def background_study(
 
 def background_shift_study(
     cfg: ReproduceConfig, policy: SFDQNPolicy, test_ds: OfflineDataset
-) -> dict[str, Any]:
+) -> dict[str, list[dict[str, float | int]]]:
     """A background that is no longer right (Sec. V-D): the membrane moved or the light changed.
 
     On the real taxim frames: the stored background stays, the sensor's own no-contact image
@@ -89,16 +167,16 @@ def background_shift_study(
         moved_test = np.clip(test_images + change, 0, 255).astype(np.uint8)
         prec = policy_precision(policy, test_ds, images=moved_test)
         rows.append(
-            {
-                "shift_px": shift_px,
-                "gain": gain,
-                "no_contact_rate": float(stale.contact_rate(idle)),
-                "median_press_rate": float(np.median(stale.contact_rate(presses))),
-                "precision": prec["precision"],
-                "true_precision": prec["true_precision"],
-            }
+            BackgroundRow(
+                shift_px=shift_px,
+                gain=gain,
+                no_contact_rate=float(stale.contact_rate(idle)),
+                median_press_rate=float(np.median(stale.contact_rate(presses))),
+                precision=prec["precision"],
+                true_precision=prec["true_precision"],
+            )
         )
-    return {"rows": rows}
+    return BackgroundResult(tuple(rows)).to_json()
 
 
 def slope_response(

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sfdqn.config import check_ints, check_reals
+from sfdqn.experiments import result_json as rj
 
 if TYPE_CHECKING:
     import torch
@@ -21,7 +22,7 @@ if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.experiments.store import Store
 
-__all__ = ["BandProbeConfig", "band_class_probe", "band_probe_study"]
+__all__ = ["BandProbeConfig", "BandProbeResult", "band_class_probe", "band_probe_study"]
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,47 @@ class BandProbeConfig:
         return cls(steps=300)
 
 
+@dataclass(frozen=True)
+class BandProbeResult:
+    """What the supervised probe found (:func:`band_class_probe`). Chapter 6.
+
+    Attributes:
+        accuracy: Test accuracy of the band class (below, in, above) on D_test's states.
+        majority: Share of the most frequent class there: the accuracy of a constant guess.
+        steps: Gradient steps trained.
+        lr: Adam's learning rate.
+    """
+
+    accuracy: float
+    majority: float
+    steps: int
+    lr: float
+
+    SCHEMA = 1
+    """The version of :meth:`to_json`'s layout that :meth:`from_json` reads."""
+
+    def to_json(self) -> dict[str, float | int]:
+        """The layout of ``band_probe.json`` and ``results.json``'s ``band_probe``."""
+        return {
+            "accuracy": self.accuracy,
+            "majority": self.majority,
+            "steps": self.steps,
+            "lr": self.lr,
+        }
+
+    @classmethod
+    def from_json(cls, d: object, where: str = "band probe") -> BandProbeResult:
+        """The result from :meth:`to_json`'s layout; ValueError naming a bad field."""
+        d = rj.record(d, where)
+        rj.check_schema(d, cls.SCHEMA, where)
+        return cls(
+            accuracy=rj.number(d, "accuracy", where),
+            majority=rj.number(d, "majority", where),
+            steps=rj.integer(d, "steps", where),
+            lr=rj.number(d, "lr", where),
+        )
+
+
 def band_class_probe(
     train_ds: OfflineDataset,
     test_ds: OfflineDataset,
@@ -58,7 +100,7 @@ def band_class_probe(
     *,
     model: str = "shallow",
     seed: int = 0,
-) -> dict[str, float]:
+) -> dict[str, float | int]:
     """Can the Q-network's architecture see the contact at all? A supervised diagnostic.
 
     The same network (its first 3 outputs) is trained with cross-entropy to tell from the image
@@ -68,8 +110,9 @@ def band_class_probe(
     (the small Q-value gaps between actions), not in perception.
 
     Returns:
-        ``accuracy`` on D_test's states, ``majority`` (the share of the most frequent class
-        there: the accuracy of a constant guess), and the ``steps`` and ``lr`` used.
+        :class:`BandProbeResult`'s JSON: ``accuracy`` on D_test's states, ``majority`` (the
+        share of the most frequent class there: the accuracy of a constant guess), and the
+        ``steps`` and ``lr`` used.
     """
     import torch
 
@@ -104,20 +147,21 @@ def band_class_probe(
     with torch.no_grad():
         pred = net(t_images, t_joints)[:, :3].argmax(dim=1)
     counts = np.bincount(t_labels.numpy(), minlength=3)
-    return {
-        "accuracy": float((pred == t_labels).float().mean()),
-        "majority": float(counts.max() / counts.sum()),
-        "steps": cfg.steps,
-        "lr": cfg.lr,
-    }
+    return BandProbeResult(
+        accuracy=float((pred == t_labels).float().mean()),
+        majority=float(counts.max() / counts.sum()),
+        steps=cfg.steps,
+        lr=cfg.lr,
+    ).to_json()
 
 
 def band_probe_study(
     cfg: BandProbeConfig, store: Store, train_ds: OfflineDataset, test_ds: OfflineDataset
-) -> dict[str, float]:
+) -> dict[str, float | int]:
     """:func:`band_class_probe` of the 2-conv network, stored (``band_probe.json``). Chapter 6.
 
     Keyed by both datasets and ``cfg``: a second call with the same ones reads the file.
+    :meth:`BandProbeResult.from_json` types the result.
     """
     from dataclasses import asdict
 
