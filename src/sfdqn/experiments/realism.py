@@ -17,9 +17,9 @@ pressed into a real GelSight gel, each with its contact centre and radius
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +38,8 @@ from sfdqn.sim.gelsight import (
 )
 
 __all__ = [
+    "GainHalf",
+    "HeldOutGain",
     "RealismConfig",
     "RealismReport",
     "compare_presses",
@@ -217,11 +219,73 @@ def fit_response_gain(
     return 0.5 * (lo + hi)
 
 
+@dataclass(frozen=True, eq=False)
+class GainHalf:
+    """One half of the presses of :func:`held_out_gain`, simulated with the fitted gain.
+
+    Attributes:
+        index: (n,) the real presses of the half.
+        real: (n,) their real ContactRate (Eq. 1).
+        sim: (n,) the simulated presses' ContactRate.
+        mean_abs_error: Mean of ``|sim - real|``.
+        mean_error: Mean of ``sim - real``.
+        correlation: Pearson correlation of real and simulated ContactRate.
+    """
+
+    index: NDArray[np.int64]
+    real: NDArray[np.float64]
+    sim: NDArray[np.float64]
+    mean_abs_error: float
+    mean_error: float
+    correlation: float
+
+    @classmethod
+    def of(cls, rep: RealismReport) -> GainHalf:
+        """The half's numbers from its :func:`compare_presses` report."""
+        err = rep.sim_contact_rate - rep.real_contact_rate
+        return cls(
+            index=np.asarray(rep.index, dtype=np.int64),
+            real=np.asarray(rep.real_contact_rate, dtype=np.float64),
+            sim=np.asarray(rep.sim_contact_rate, dtype=np.float64),
+            mean_abs_error=float(np.abs(err).mean()),
+            mean_error=float(err.mean()),
+            correlation=float(np.corrcoef(rep.real_contact_rate, rep.sim_contact_rate)[0, 1]),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The half as :func:`held_out_gain` returns it."""
+        return {
+            "index": self.index.tolist(),
+            "real": self.real.tolist(),
+            "sim": self.sim.tolist(),
+            "mean_abs_error": self.mean_abs_error,
+            "mean_error": self.mean_error,
+            "correlation": self.correlation,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class HeldOutGain:
+    """:func:`held_out_gain` typed: the gain fitted on one half, both halves simulated with it.
+
+    Attributes:
+        gain: The optical response gain fitted on ``halves["fit"]``.
+        halves: ``"fit"`` and ``"held_out"`` -> :class:`GainHalf`.
+    """
+
+    gain: float
+    halves: Mapping[str, GainHalf]
+
+    def to_json(self) -> dict[str, object]:
+        """``{"gain": ..., "fit": {...}, "held_out": {...}}``."""
+        return {"gain": self.gain} | {name: h.to_json() for name, h in self.halves.items()}
+
+
 def held_out_gain(
     cfg: RealismConfig = RealismConfig(),
     gelsight: GelSightConfig | None = None,
     rng: np.random.Generator | None = None,
-) -> dict[str, Any]:
+) -> dict[str, object]:
     """The response gain fitted on half of the real presses, its error on the other half.
 
     The presses (every ``press_stride``-th) are split at random into a fitting half and a
@@ -235,8 +299,9 @@ def held_out_gain(
         rng: Draws the split; pass it seeded (``np.random.default_rng(0)`` when None).
 
     Returns:
-        ``gain``, ``fit`` and ``held_out`` (each: press ``index``, ``real`` and ``sim``
-        ContactRate lists, ``mean_abs_error``, ``mean_error`` (sim - real) and ``correlation``).
+        :class:`HeldOutGain`'s JSON: ``gain``, ``fit`` and ``held_out`` (each: press ``index``,
+        ``real`` and ``sim`` ContactRate lists, ``mean_abs_error``, ``mean_error`` (sim - real)
+        and ``correlation``).
     """
     rng = np.random.default_rng(0) if rng is None else rng
     if not isinstance(rng, np.random.Generator):
@@ -251,19 +316,14 @@ def held_out_gain(
     }
     base = gelsight or GelSightConfig()
     gain = fit_response_gain(cfg, base, indices=halves["fit"].tolist())
-    out: dict[str, Any] = {"gain": gain}
-    for name, idx in halves.items():
-        rep = compare_presses(cfg, replace(base, response_gain=gain), indices=idx.tolist())
-        err = rep.sim_contact_rate - rep.real_contact_rate
-        out[name] = {
-            "index": rep.index.tolist(),
-            "real": rep.real_contact_rate.tolist(),
-            "sim": rep.sim_contact_rate.tolist(),
-            "mean_abs_error": float(np.abs(err).mean()),
-            "mean_error": float(err.mean()),
-            "correlation": float(np.corrcoef(rep.real_contact_rate, rep.sim_contact_rate)[0, 1]),
-        }
-    return out
+    sensor = replace(base, response_gain=gain)
+    return HeldOutGain(
+        gain=gain,
+        halves={
+            name: GainHalf.of(compare_presses(cfg, sensor, indices=idx.tolist()))
+            for name, idx in halves.items()
+        },
+    ).to_json()
 
 
 def rate_vs_penetration(
