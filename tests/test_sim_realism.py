@@ -54,16 +54,16 @@ def test_a_gain_half_by_hand():
         radius=np.ones(3),
         depth=np.ones(3),
         real_contact_rate=np.array([1.0, 2.0, 3.0]),
-        sim_contact_rate=np.array([2.0, 2.0, 4.0]),
+        sim_contact_rate=np.array([2.0, 1.0, 4.0]),
         pixel_error=np.zeros(3),
         baseline_error=np.zeros(3),
     )
     half = realism.GainHalf.of(rep)
-    assert half.mean_abs_error == pytest.approx(2 / 3)  # |1| + |0| + |1| over 3
-    assert half.mean_error == pytest.approx(2 / 3)
-    # cov 2 over sqrt(var 2 x var 24/9): sqrt(3) / 2
-    assert half.correlation == pytest.approx(np.sqrt(3) / 2)
+    assert half.mean_abs_error == pytest.approx(1.0)  # |1| + |-1| + |1| over 3
+    assert half.mean_error == pytest.approx(1 / 3)
+    # cov 2 over sqrt(var 2 x var 42/9): 3 / sqrt(21)
+    assert half.correlation == pytest.approx(3 / np.sqrt(21))
     held = realism.HeldOutGain(1.5, {"fit": half, "held_out": half}).to_json()
     assert list(held) == ["gain", "fit", "held_out"]
     assert held["fit"]["index"] == [0, 4, 8]
-    assert held["fit"]["sim"] == [2.0, 2.0, 4.0]
+    assert held["fit"]["sim"] == [2.0, 1.0, 4.0]
