@@ -441,7 +441,9 @@ def test_real_frame_study_summarises_the_seeds_and_caches(tmp_path, monkeypatch)
     assert set(out["joint_offsets"]["shallow/best"]) == {f"{o:g}" for o in rf.JOINT_OFFSETS}
     assert out["references"]["real"]["random"]["precision"] == pytest.approx(1 / 3)
     # reused while the key holds; recomputed when it changes
-    monkeypatch.setattr(rf, "real_frame_benchmark", lambda *a, **k: 1 / 0)
+    from sfdqn.experiments.real_frames import study as rf_study
+
+    monkeypatch.setattr(rf_study, "real_frame_benchmark", lambda *a, **k: 1 / 0)
     assert rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="k") == out
     with pytest.raises(ZeroDivisionError):
         rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="other")
