@@ -50,6 +50,16 @@ from sfdqn.experiments.ceiling.greedy import (
     strict_good,
     tie_break_hits,
 )
+from sfdqn.experiments.ceiling.reading import ceiling_findings
+from sfdqn.experiments.ceiling.result import (
+    CeilingResult,
+    CeilingState,
+    ClassScores,
+    InBandGaps,
+    ShareForTarget,
+    ShareSolveRecord,
+    TieBreaks,
+)
 from sfdqn.experiments.ceiling.rollouts import (
     QEstimate,
     RolloutQ,
@@ -70,10 +80,18 @@ __all__ = [
     "CEILING_VERSION",
     "RECOLLECTED_ARRAYS",
     "CeilingConfig",
+    "CeilingResult",
+    "CeilingState",
+    "ClassScores",
+    "InBandGaps",
     "QEstimate",
     "RolloutQ",
+    "ShareForTarget",
     "ShareSolve",
+    "ShareSolveRecord",
     "TieBreakHits",
+    "TieBreaks",
+    "ceiling_findings",
     "ceiling_study",
     "class_summary",
     "horizon_for_bound",

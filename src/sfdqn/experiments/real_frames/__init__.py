@@ -54,6 +54,17 @@ from sfdqn.experiments.real_frames.benchmark import (
     joint_sensitivity,
     real_frame_benchmark,
 )
+from sfdqn.experiments.real_frames.reading import (
+    real_frame_findings,
+    real_frame_table,
+    real_reference_table,
+)
+from sfdqn.experiments.real_frames.result import (
+    RealFrameResult,
+    RealReferences,
+    RealSummaryRow,
+    ReferenceScore,
+)
 from sfdqn.experiments.real_frames.scores import (
     DEFAULT_ALPHAS,
     MEAN_JOINTS,
@@ -88,6 +99,10 @@ __all__ = [
     "FrameSet",
     "RealBenchmarkConfig",
     "RealFrameBenchmark",
+    "RealFrameResult",
+    "RealReferences",
+    "RealSummaryRow",
+    "ReferenceScore",
     "Scores",
     "constant_scores",
     "joint_agreement",
@@ -97,7 +112,10 @@ __all__ = [
     "nearest_rate_indices",
     "random_scores",
     "real_frame_benchmark",
+    "real_frame_findings",
     "real_frame_study",
+    "real_frame_table",
+    "real_reference_table",
     "real_set",
     "reference_scores",
     "scale_toward_background",

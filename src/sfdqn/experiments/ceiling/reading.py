@@ -1,0 +1,95 @@
+"""The ceiling study in words: what a perfect learner of Eq. 2 scores on the paper's metric."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from sfdqn.experiments.ceiling.result import CeilingResult
+from sfdqn.experiments.reading import compare_words, final_interval
+from sfdqn.intervals import Interval, format_interval, format_value
+
+__all__ = ["ceiling_findings", "network_final"]
+
+
+def _pct(x: float | None) -> str:
+    return format_value(x, digits=0)
+
+
+def network_final(results: Mapping[str, object] | None, name: str) -> Interval | None:
+    """The 2-conv network's final precision in ``results`` (``results.json``), or None.
+
+    ``name`` names the bootstrap's generator (:func:`~sfdqn.experiments.reading.final_interval`).
+    """
+    curves = (results or {}).get("learning_curves", {})
+    if not isinstance(curves, Mapping) or "shallow" not in curves:
+        return None
+    shallow = curves["shallow"]
+    if not isinstance(shallow, Mapping) or "precision" not in shallow:
+        raise ValueError("results.learning_curves.shallow.precision is missing")
+    return final_interval(np.asarray(shallow["precision"], dtype=np.float64), name)
+
+
+def ceiling_findings(
+    ceiling: CeilingResult | None, results: Mapping[str, object] | None = None
+) -> str:
+    """Chapter 8: what a perfect learner of Eq. 2 scores on the paper's metric (the ceiling).
+
+    ``results`` (``results.json``, for the 2-conv network's final precision beside it) is
+    optional. Empty without a ceiling.
+    """
+    if ceiling is None:
+        return ""
+    if not isinstance(ceiling, CeilingResult):
+        raise TypeError(f"ceiling must be a CeilingResult, got {type(ceiling).__name__}")
+    greedy = ceiling.paper
+    exp, best, worst = greedy.expected, greedy.best, greedy.worst
+    cls = exp.class_precision
+    counts = ceiling.subset_class_counts
+    cc = ceiling.config
+    gaps = ceiling.in_band_gaps
+    ties = ceiling.strict_set_size.class_precision.get("in")  # mean tied actions
+    share = ceiling.share_for_target
+    solve = share.solves.get("expected")
+    n = ceiling.num_states
+    text = (
+        f"- **The optimal-Q ceiling.** Q(s, a) of Eq. 2 (gamma = {cc.gamma:g}) by the "
+        f"simulator's own rollouts: {n} exact D_test states ({counts['below']} below, "
+        f"{counts['in']} in, {counts['above']} above the band, weighted back by D_test's class "
+        f"shares), each action followed by the one-step oracle for {cc.horizon} steps "
+        f"(truncation bound {ceiling.truncation_bound:.2f}), {cc.rollouts} camera-noise "
+        f"rollouts shared by the 9 actions. Its greedy policy, ties within eps = {cc.eps:g} "
+        f"broken at random, scores {_pct(exp.precision)} on the paper's metric (best "
+        f"tie-breaking {_pct(best.precision)}, worst {_pct(worst.precision)}): "
+        f"{_pct(cls.get('below'))} below the band, {_pct(cls.get('above'))} above it, "
+        f"{_pct(cls.get('in'))} in it."
+    )
+    if gaps.values:
+        text += (
+            f" In the band the best 'unchanged' action is within eps of the best action for "
+            f"{_pct(gaps.share_within_eps)} of the states (median gap "
+            f"{gaps.median:.2f}): Eq. 2 never asks to move there, but it does not prefer "
+            "staying still either"
+        )
+        if ties is not None:
+            text += f" ({ties:.1f} actions tie on average)"
+        text += "."
+    if solve is not None and solve.share is not None:
+        text += (
+            f" With that in-band precision a policy perfect outside the band reaches "
+            f"{_pct(share.target)} only if at most {_pct(solve.share)} of the test states "
+            f"are in the band; D_test has {_pct(share.test_in_band_share)}."
+        )
+    net = network_final(results, "ceiling/shallow")
+    if net is not None:
+        text += (
+            f" The 2-conv network's final precision, {format_interval(net, digits=0)}, is "
+            f"{compare_words(net, exp.precision)} this ceiling."
+        )
+    if counts["in"] < 30:
+        text += (
+            f" With {counts['in']} in-band states the in-band figure is a coarse estimate "
+            "(`CeilingConfig.states_per_class` sets the subset)."
+        )
+    return text

@@ -1,0 +1,368 @@
+"""The ceiling study's result, typed: what ``ceiling.json`` and ``results.json``'s ``ceiling`` hold.
+
+:meth:`CeilingResult.from_json` reads :func:`~sfdqn.experiments.ceiling.ceiling_study`'s JSON
+and checks every field (a ValueError names the one it rejects); :meth:`CeilingResult.to_json`
+writes the same JSON back, key for key.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+
+from sfdqn.experiments.ceiling.config import CeilingConfig
+from sfdqn.experiments.stored import (
+    Number,
+    count,
+    counts,
+    mapping,
+    number,
+    numbers,
+    optional_number,
+    record,
+    text,
+    value,
+)
+
+__all__ = [
+    "CeilingResult",
+    "CeilingState",
+    "ClassScores",
+    "InBandGaps",
+    "ShareForTarget",
+    "ShareSolveRecord",
+    "TieBreaks",
+]
+
+_CLASSES = ("below", "in", "above")
+
+
+@dataclass(frozen=True)
+class ClassScores:
+    """:func:`~sfdqn.experiments.ceiling.class_summary`'s scores of a set of states.
+
+    ``precision`` weighted by D_test's class shares, ``class_precision`` per band class (None
+    for a class without a state) and ``subset_mean`` unweighted.
+    """
+
+    precision: Number
+    class_precision: Mapping[str, Number | None]
+    subset_mean: Number
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> ClassScores:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        per = record(value(d, "class_precision", where), f"{where}.class_precision")
+        return cls(
+            number(d, "precision", where),
+            {k: optional_number(per, k, f"{where}.class_precision") for k in _CLASSES},
+            number(d, "subset_mean", where),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON this part is stored as."""
+        return {
+            "precision": self.precision,
+            "class_precision": dict(self.class_precision),
+            "subset_mean": self.subset_mean,
+        }
+
+
+@dataclass(frozen=True)
+class TieBreaks:
+    """The Eq. 2-greedy policy's scores with its near-ties broken uniformly, at best, at worst."""
+
+    expected: ClassScores
+    best: ClassScores
+    worst: ClassScores
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> TieBreaks:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        return cls(
+            *(ClassScores.from_json(value(d, k, where), f"{where}.{k}") for k in _TIE_BREAKS)
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON this part is stored as."""
+        return {k: getattr(self, k).to_json() for k in _TIE_BREAKS}
+
+
+_TIE_BREAKS = ("expected", "best", "worst")
+
+
+@dataclass(frozen=True)
+class InBandGaps:
+    """``max_a Q - max_{a in A_uc} Q`` on the in-band states, their errors and histogram."""
+
+    values: tuple[Number, ...]
+    se: tuple[Number, ...]
+    edges: tuple[Number, ...]
+    counts: tuple[int, ...]
+    share_within_eps: Number | None
+    min: Number | None
+    median: Number | None
+    mean: Number | None
+    max: Number | None
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> InBandGaps:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        return cls(
+            numbers(d, "values", where),
+            numbers(d, "se", where),
+            numbers(d, "edges", where),
+            counts(d, "counts", where),
+            *(optional_number(d, k, where) for k in _GAP_STATS),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON this part is stored as."""
+        out: dict[str, object] = {
+            "values": list(self.values),
+            "se": list(self.se),
+            "edges": list(self.edges),
+            "counts": list(self.counts),
+        }
+        return out | {k: getattr(self, k) for k in _GAP_STATS}
+
+
+_GAP_STATS = ("share_within_eps", "min", "median", "mean", "max")
+
+
+@dataclass(frozen=True)
+class ShareSolveRecord:
+    """The in-band share of test states at which the target precision is reached (or None)."""
+
+    p_in: Number | None
+    share: Number | None
+    note: str
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> ShareSolveRecord:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        return cls(
+            optional_number(d, "p_in", where),
+            optional_number(d, "share", where),
+            text(d, "note", where),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON this part is stored as."""
+        return {"p_in": self.p_in, "share": self.share, "note": self.note}
+
+
+@dataclass(frozen=True)
+class ShareForTarget:
+    """:func:`~sfdqn.experiments.ceiling.share_for_precision` for each tie-breaking."""
+
+    target: Number
+    p_in: Number | None
+    solves: Mapping[str, ShareSolveRecord]
+    test_in_band_share: Number
+    precision_at_test_share: Number | None
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> ShareForTarget:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        return cls(
+            number(d, "target", where),
+            optional_number(d, "p_in", where),
+            mapping(d, "solves", where, ShareSolveRecord.from_json),
+            number(d, "test_in_band_share", where),
+            optional_number(d, "precision_at_test_share", where),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON this part is stored as."""
+        return {
+            "target": self.target,
+            "p_in": self.p_in,
+            "solves": {k: v.to_json() for k, v in self.solves.items()},
+            "test_in_band_share": self.test_in_band_share,
+            "precision_at_test_share": self.precision_at_test_share,
+        }
+
+
+@dataclass(frozen=True)
+class CeilingState:
+    """One studied state: its frame of the dataset, Q of each action and its good sets."""
+
+    frame: int
+    contact_rate: Number
+    band_class: str
+    q: tuple[Number, ...]
+    se: tuple[Number, ...]
+    strict: tuple[int, ...]
+    paper: tuple[int, ...]
+    true: tuple[int, ...]
+    oracle_first: int
+    probe: tuple[Number, ...]
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> CeilingState:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        band = text(d, "class", where)
+        if band not in _CLASSES:
+            raise ValueError(f"{where}.class must be one of {_CLASSES}, got {band!r}")
+        return cls(
+            count(d, "frame", where),
+            number(d, "contact_rate", where),
+            band,
+            numbers(d, "q", where),
+            numbers(d, "se", where),
+            counts(d, "strict", where),
+            counts(d, "paper", where),
+            counts(d, "true", where),
+            count(d, "oracle_first", where),
+            numbers(d, "probe", where),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON this part is stored as."""
+        return {
+            "frame": self.frame,
+            "contact_rate": self.contact_rate,
+            "class": self.band_class,
+            "q": list(self.q),
+            "se": list(self.se),
+            "strict": list(self.strict),
+            "paper": list(self.paper),
+            "true": list(self.true),
+            "oracle_first": self.oracle_first,
+            "probe": list(self.probe),
+        }
+
+
+def _config(d: object, where: str) -> CeilingConfig:
+    d = record(d, where)
+    try:
+        return CeilingConfig(
+            **{
+                k: tuple(v) if isinstance(v, list) else v
+                for k, v in d.items()
+                if k in CeilingConfig.__dataclass_fields__
+            }
+        )
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from exc
+
+
+def _listed(d: dict[str, object]) -> dict[str, object]:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+@dataclass(frozen=True)
+class CeilingResult:
+    """The optimal-Q ceiling of D_test (chapter 8), as :func:`~.ceiling_study` stores it.
+
+    ``eq2_greedy`` holds the Eq. 2-greedy policy's scores judged by the paper's rule (``paper``)
+    and by the true good sets (``true``); ``references`` each reference policy's scores on the
+    strict, true and paper good sets.
+    """
+
+    config: CeilingConfig
+    truncation_bound: Number
+    r_max: Number
+    gamma_networks: Number
+    num_test_states: int
+    num_states: int
+    test_class_shares: Mapping[str, Number]
+    subset_class_counts: Mapping[str, int]
+    eq2_greedy: Mapping[str, TieBreaks]
+    strict_set_size: ClassScores
+    references: Mapping[str, Mapping[str, ClassScores]]
+    in_band_gaps: InBandGaps
+    share_for_target: ShareForTarget
+    monte_carlo: Mapping[str, Number | None]
+    cost: Mapping[str, Number]
+    states: tuple[CeilingState, ...]
+    method: Mapping[str, str]
+
+    @property
+    def paper(self) -> TieBreaks:
+        """The Eq. 2-greedy policy judged by the paper's rule (Sec. V-B)."""
+        return self.eq2_greedy["paper"]
+
+    @classmethod
+    def from_json(cls, d: object) -> CeilingResult:
+        """The typed result of ``ceiling_study``'s JSON; ValueError names a bad field."""
+        w = "ceiling"
+        d = record(d, w)
+        states = value(d, "states", w)
+        if not isinstance(states, list):
+            raise ValueError(f"{w}.states must be a list, got {type(states).__name__}")
+        if "paper" not in record(value(d, "eq2_greedy", w), f"{w}.eq2_greedy"):
+            raise ValueError(f"{w}.eq2_greedy.paper is missing")
+
+        def refs(v: object, where: str) -> dict[str, ClassScores]:
+            return mapping({"x": v}, "x", where, ClassScores.from_json)
+
+        def nums(v: object, where: str) -> Number:
+            return number({"x": v}, "x", where)
+
+        def opt(v: object, where: str) -> Number | None:
+            return optional_number({"x": v}, "x", where)
+
+        def ints(v: object, where: str) -> int:
+            return count({"x": v}, "x", where)
+
+        def words(v: object, where: str) -> str:
+            return text({"x": v}, "x", where)
+
+        return cls(
+            config=_config(value(d, "config", w), f"{w}.config"),
+            truncation_bound=number(d, "truncation_bound", w),
+            r_max=number(d, "r_max", w),
+            gamma_networks=number(d, "gamma_networks", w),
+            num_test_states=count(d, "num_test_states", w),
+            num_states=count(d, "num_states", w),
+            test_class_shares=mapping(d, "test_class_shares", w, nums),
+            subset_class_counts=mapping(d, "subset_class_counts", w, ints),
+            eq2_greedy=mapping(d, "eq2_greedy", w, TieBreaks.from_json),
+            strict_set_size=ClassScores.from_json(
+                value(d, "strict_set_size", w), f"{w}.strict_set_size"
+            ),
+            references=mapping(d, "references", w, refs),
+            in_band_gaps=InBandGaps.from_json(value(d, "in_band_gaps", w), f"{w}.in_band_gaps"),
+            share_for_target=ShareForTarget.from_json(
+                value(d, "share_for_target", w), f"{w}.share_for_target"
+            ),
+            monte_carlo=mapping(d, "monte_carlo", w, opt),
+            cost=mapping(d, "cost", w, nums),
+            states=tuple(
+                CeilingState.from_json(s, f"{w}.states[{i}]") for i, s in enumerate(states)
+            ),
+            method=mapping(d, "method", w, words),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON ``ceiling_study`` stores: ``from_json(d).to_json() == d``."""
+        return {
+            "config": _listed(asdict(self.config)),
+            "truncation_bound": self.truncation_bound,
+            "r_max": self.r_max,
+            "gamma_networks": self.gamma_networks,
+            "num_test_states": self.num_test_states,
+            "num_states": self.num_states,
+            "test_class_shares": dict(self.test_class_shares),
+            "subset_class_counts": dict(self.subset_class_counts),
+            "eq2_greedy": {k: v.to_json() for k, v in self.eq2_greedy.items()},
+            "strict_set_size": self.strict_set_size.to_json(),
+            "references": {
+                name: {k: v.to_json() for k, v in ref.items()}
+                for name, ref in self.references.items()
+            },
+            "in_band_gaps": self.in_band_gaps.to_json(),
+            "share_for_target": self.share_for_target.to_json(),
+            "monte_carlo": dict(self.monte_carlo),
+            "cost": dict(self.cost),
+            "states": [s.to_json() for s in self.states],
+            "method": dict(self.method),
+        }

@@ -1,0 +1,135 @@
+"""The real-frame study in words: the trained policies on real GelSight presses (chapter 7)."""
+
+from __future__ import annotations
+
+from sfdqn.experiments.reading import model_label
+from sfdqn.experiments.real_frames.result import RealFrameResult, RealSummaryRow
+from sfdqn.experiments.stored import StoredInterval
+from sfdqn.intervals import Unit, format_interval, format_value
+from sfdqn.metrics import BAND_CLASSES
+
+__all__ = ["BALANCED_GOAL", "real_frame_findings", "real_frame_table", "real_reference_table"]
+
+BALANCED_GOAL: float = 0.8
+"""The class-balanced precision on the real presses a hardware user would need (the paper's
+~80 % of Sec. V-B, read on every band class alike)."""
+
+
+def _pct(x: float | None) -> str:
+    return format_value(x, digits=0)
+
+
+def _shown(v: StoredInterval, seeds: int, unit: Unit = "percent", digits: int = 0) -> str:
+    """A summary score in the book's interval style; ``n/a`` where the set had no such state."""
+    if v.estimate is None:
+        return "n/a"
+    return format_interval(v.interval(seeds), unit, digits)
+
+
+def _est(row: RealSummaryRow, col: str) -> str:
+    """Score ``col`` of ``row`` in whole percents with its interval over the row's seeds."""
+    return _shown(row.scores[col], row.seeds)
+
+
+def real_frame_table(real: RealFrameResult) -> list[dict[str, object]]:
+    """Chapter 7's table: per model, weights and set, each score and its interval (fractions)."""
+    labels = {
+        "precision": "precision",
+        "balanced_precision": "class-balanced",
+        "precision_below": "below",
+        "precision_in": "in band",
+        "precision_above": "above",
+    }
+    return [
+        {"model": r.model, "weights": r.weights, "set": r.set, "seeds": r.seeds}
+        | {label: _shown(r.scores[col], r.seeds, "number", 2) for col, label in labels.items()}
+        for r in real.summary
+    ]
+
+
+def real_reference_table(real: RealFrameResult) -> list[dict[str, object]]:
+    """Chapter 7's references: a random policy and the best constant action on every set."""
+    return [
+        {
+            "set": s,
+            "reference": name,
+            "precision": round(float(v.precision), 3),
+            "class-balanced": round(float(v.balanced_precision), 3),
+        }
+        for s, refs in real.references.items()
+        for name, v in (("random", refs.random), ("best-constant", refs.best_constant))
+    ]
+
+
+def real_frame_findings(real: RealFrameResult | None) -> str:
+    """Chapter 7: the trained policies on real GelSight frames, beside matched simulated states.
+
+    ``real`` is :func:`sfdqn.experiments.real_frames.real_frame_study`'s result, typed; empty
+    without one.
+    """
+    if real is None:
+        return ""
+    if not isinstance(real, RealFrameResult):
+        raise TypeError(f"real must be a RealFrameResult, got {type(real).__name__}")
+    refs = real.references["real"]
+    counts = dict(zip(BAND_CLASSES, real.class_counts["real"], strict=True))
+    lines = [
+        f"- The real set: {sum(counts.values())} presses, {counts['below']} below, "
+        f"{counts['in']} in and {counts['above']} above the band (ContactRate "
+        f"{real.real_rates[0]:.0f}-{real.real_rates[1]:.0f}); a random policy scores "
+        f"{_pct(refs.random.precision)} on it and the best constant action "
+        f"(action {refs.best_constant_action}) "
+        f"{_pct(refs.best_constant.precision)}, while any constant action's "
+        f"class-balanced precision is 33 %."
+    ]
+    for model in dict.fromkeys(r.model for r in real.summary):
+        for weights in ("final", "best"):
+            r_real = real.row(model, weights, "real")
+            r_sim = real.row(model, weights, "simulated-real")
+            r_semi = real.row(model, weights, "semi-real")
+            r_simall = real.row(model, weights, "simulated")
+            if not (r_real and r_sim and r_semi and r_simall):
+                continue
+
+            lines.append(
+                f"- {model_label(model)}, {weights} weights ({r_real.seeds} seeds): on the real "
+                f"presses precision {_est(r_real, 'precision')}, class-balanced "
+                f"{_est(r_real, 'balanced_precision')}; on simulated states of the same "
+                f"ContactRate {_est(r_sim, 'precision')} (balanced "
+                f"{_est(r_sim, 'balanced_precision')}). Above the band, semi-real "
+                f"{_est(r_semi, 'precision_above')} against simulated "
+                f"{_est(r_simall, 'precision_above')}; in the band, semi-real "
+                f"{_est(r_semi, 'precision_in')} against simulated "
+                f"{_est(r_simall, 'precision_in')}."
+            )
+    for group, shares in real.joint_offsets.items():
+        model, weights = group.split("/")
+        if not shares or weights != "final":
+            continue
+        spread = real.joint_spread
+        changed = ", ".join(f"{_pct(1 - v)} at {k} rad" for k, v in shares.items())
+        lines.append(
+            f"- The joints' weight ({model_label(model)}, final weights): moving joint 3 or 4 "
+            f"away from the D_train mean changes the action on {changed} of the real presses"
+            + (
+                f" (the training spread of those joints is {spread[0]:.3f} and {spread[1]:.3f} "
+                "rad)."
+                if spread
+                else "."
+            )
+        )
+    balanced = real.real_balanced()
+    if balanced:
+        top = max(balanced)
+        verdict = (
+            "none reaches the 0.8 class-balanced precision a hardware user would need"
+            if top < BALANCED_GOAL
+            else "at least one reaches 0.8 class-balanced precision"
+        )
+        lines.append(
+            f"- The highest class-balanced precision on the real presses is {_pct(top)}: "
+            f"{verdict}. Where a policy fails in the band it fails there in simulation too (the "
+            "learning curves' in-band precision); where it fails above the band only on "
+            "real-textured frames, the gap is the simulated sensor's."
+        )
+    return "\n".join(lines)
