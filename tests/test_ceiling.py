@@ -11,10 +11,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from hand_results import ceiling_json, results
 from sfdqn.behaviour import collect
 from sfdqn.dataset import DatasetConfig
 from sfdqn.experiments.ceiling import (
     CeilingConfig,
+    CeilingResult,
+    ceiling_findings,
     ceiling_study,
     class_summary,
     horizon_for_bound,
@@ -442,3 +445,43 @@ def test_the_q_table_is_the_same_in_one_process_or_two(smoke_store, tmp_path):
         )
         tables.append(np.array([s["q"] for s in out["states"]]))
     assert tables[0].tobytes() == tables[1].tobytes()
+
+
+def test_ceiling_reading_by_hand():
+    text = ceiling_findings(CeilingResult.from_json(ceiling_json()), results())
+    assert "16 exact D_test states (3 below, 10 in, 3 above the band" in text
+    assert "scores 75 % on the paper's metric (best tie-breaking 100 %, worst 55 %)" in text
+    assert "100 % below the band, 100 % above it, 50 % in it" in text
+    assert "(6.0 actions tie on average)" in text
+    assert "reaches 80 % only if at most 43 % of the test states are in the band" in text
+    assert "D_test has 51 %" in text
+    assert "is above this ceiling" in text or "below this ceiling" in text
+    assert "coarse estimate" in text
+    many = ceiling_findings(
+        CeilingResult.from_json(ceiling_json(in_states=40, share=None)), results()
+    )
+    assert "coarse estimate" not in many
+    assert "only if at most" not in many
+    assert ceiling_findings(None) == ""
+    from sfdqn.experiments.summary import deviation_findings
+
+    line = deviation_findings({"ceiling": ceiling_json()})
+    assert "scores 75 % on the paper's metric with ties broken at random, 50 % in the band" in line
+
+
+def test_ceiling_result_reads_and_writes_its_json():
+    d = ceiling_json()
+    r = CeilingResult.from_json(d)
+    assert r.to_json() == d
+    assert r.paper.expected.precision == 0.75
+    assert r.config.states_per_class == (3, 10, 3)
+    assert r.states[0].band_class == "in"
+    bad = ceiling_json()
+    bad["share_for_target"]["solves"]["expected"]["share"] = "most"
+    with pytest.raises(ValueError, match=r"ceiling.share_for_target.solves.expected.share"):
+        CeilingResult.from_json(bad)
+    del bad["in_band_gaps"]
+    with pytest.raises(ValueError, match=r"ceiling.in_band_gaps is missing"):
+        CeilingResult.from_json(bad)
+    with pytest.raises(TypeError, match="CeilingResult"):
+        ceiling_findings(d)

@@ -325,7 +325,8 @@ def _study(raw, mask, real_mask):
 def test_the_chapter_reads_the_study_from_its_numbers():
     import json
 
-    from sfdqn.experiments.findings import gap_answer, input_findings
+    from sfdqn.experiments.input_reading import input_findings
+    from sfdqn.experiments.summary import gap_answer
 
     text = input_findings(_study(0.43, 0.80, 0.67))
     assert "raw 43 % [42 %, 44 %]; mask 80 % [79 %, 81 %]" in text
@@ -356,7 +357,7 @@ def test_the_input_figure_draws_every_kind():
 
 
 def test_the_image_only_study_has_its_own_network_and_file():
-    from sfdqn.experiments.findings import image_only_findings
+    from sfdqn.experiments.input_reading import image_only_findings
     from sfdqn.experiments.inputs import STUDY_FILE, study_dqn, study_file
 
     assert study_dqn(SMOKE).network.joint_units == SMOKE.dqn.network.joint_units

@@ -14,6 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hand_results import real_json
 from sfdqn.actions import ActionSubsets
 from sfdqn.config import ContactConfig, RewardConfig
 from sfdqn.contact import Background, preprocess
@@ -22,12 +23,16 @@ from sfdqn.dataset import synthetic_dataset
 from sfdqn.experiments.real_frames import (
     SETS,
     RealBenchmarkConfig,
+    RealFrameResult,
     constant_scores,
     matched_set,
     mean_joints,
     nearest_rate_indices,
     random_scores,
     real_frame_benchmark,
+    real_frame_findings,
+    real_frame_table,
+    real_reference_table,
     real_set,
     reference_scores,
     scale_toward_background,
@@ -475,3 +480,46 @@ def test_joint_sensitivity_by_hand() -> None:
     # three readings none: agreement 3/4; the class-balanced precision (1 + 1 + 1 + 1/3) / 4
     assert out[2]["agreement"] == pytest.approx(0.75)
     assert out[2]["balanced_precision"] == pytest.approx((3 + 1 / 3) / 4)
+
+
+def test_real_frame_reading_by_hand():
+    text = real_frame_findings(RealFrameResult.from_json(real_json()))
+    assert "48 presses, 3 below, 40 in and 5 above the band (ContactRate 16-42)" in text
+    assert "a random policy scores 33 %" in text
+    assert "the best constant action (action 4) 83 %" in text
+    assert "2-conv, final weights (3 seeds): on the real presses precision 7 % [6 %, 8 %]" in text
+    assert "on simulated states of the same ContactRate 23 % [22 %, 24 %]" in text
+    assert (
+        "Above the band, semi-real 16 % (3 seeds, no interval) against simulated 95 % "
+        "(3 seeds, no interval)" in text
+    )
+    assert "none reaches the 0.8 class-balanced precision" in text
+    assert "changes the action on 10 % at 0.01 rad, 75 % at 0.2 rad of the real presses" in text
+    assert "(the training spread of those joints is 0.011 and 0.009 rad)" in text
+    high = RealFrameResult.from_json(real_json(balanced=0.85))
+    assert "at least one reaches" in real_frame_findings(high)
+    assert real_frame_findings(None) == ""
+
+
+def test_real_frame_result_reads_and_writes_its_json():
+    d = real_json()
+    r = RealFrameResult.from_json(d)
+    assert r.to_json() == d
+    assert r.row("shallow", "final", "real").scores["precision"].estimate == 0.07
+    assert r.row("deep", "final", "real") is None
+    assert r.real_balanced() == [0.4]
+    table = real_frame_table(r)
+    assert table[0]["precision"] == "0.07 [0.06, 0.08]"
+    assert table[0]["class-balanced"] == "0.40 (3 seeds, no interval)"
+    assert real_reference_table(r)[1] == {
+        "set": "real",
+        "reference": "best-constant",
+        "precision": 0.833,
+        "class-balanced": 0.333,
+    }
+    bad = real_json()
+    bad["summary"][2]["precision_in"]["low"] = "low"
+    with pytest.raises(ValueError, match=r"real_frames.summary\[2\].precision_in.low"):
+        RealFrameResult.from_json(bad)
+    with pytest.raises(TypeError, match="RealFrameResult"):
+        real_frame_findings(d)

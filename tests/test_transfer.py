@@ -160,7 +160,7 @@ def _study(kind_scores):
 
 def test_transfer_findings_read_each_verdict():
     from sfdqn.config import RewardConfig
-    from sfdqn.experiments.findings import transfer_findings
+    from sfdqn.experiments.input_reading import transfer_findings
 
     study = _study(
         {

@@ -7,16 +7,18 @@ read and written again is equal to what was stored, byte for byte once dumped.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TypeVar
 
-from sfdqn.intervals import CONFIDENCE, Interval
+from sfdqn.intervals import CONFIDENCE, Interval, format_value
 
 __all__ = [
     "StoredInterval",
     "count",
     "counts",
+    "format_stored",
     "mapping",
     "number",
     "numbers",
@@ -126,3 +128,16 @@ class StoredInterval:
             return nan if x is None else float(x)
 
         return Interval(f(self.estimate), f(self.low), f(self.high), n, CONFIDENCE)
+
+
+def format_stored(d: Mapping[str, object]) -> str:
+    """A stored interval (``estimate``, ``low``, ``high``) in whole percents: "50 % [40 %, 60 %]".
+
+    The estimate alone where the interval is missing (None, or NaN: one seed).
+    """
+    iv = StoredInterval.from_json(d)
+    lo, hi = iv.low, iv.high
+    est = format_value(iv.estimate, digits=0)
+    if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)):
+        return est
+    return f"{est} [{format_value(lo, digits=0)}, {format_value(hi, digits=0)}]"

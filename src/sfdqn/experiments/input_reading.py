@@ -1,0 +1,418 @@
+"""The network-input study of chapter 8 in words (:mod:`sfdqn.experiments.inputs`).
+
+Its inputs in simulation and on the real presses (:func:`input_findings`), without the joints
+(:func:`image_only_findings`), on the randomised sensor (:func:`sensor_findings`), where the
+contacts lie (:func:`contact_location_findings`) and the real-frame goal's verdict over many
+seeds (:func:`transfer_findings`, by :func:`sfdqn.experiments.transfer.transfer_verdict`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sfdqn.claims import ClaimRules
+from sfdqn.experiments.stored import format_stored
+from sfdqn.intervals import format_value
+
+__all__ = [
+    "INPUT_NAMES",
+    "contact_location_findings",
+    "image_only_findings",
+    "input_findings",
+    "sensor_findings",
+    "transfer_findings",
+]
+
+_CLEAR_GAP = 0.05  # a difference of precision this large is read as a difference
+
+
+def _pct(x: float | None) -> str:
+    return format_value(x, digits=0)
+
+
+_NOT_PAPER = {"centred_mask", "disc"}
+"""Inputs that are remedies for a real sensor, not readings of the paper's "preprocessed image"."""
+
+
+INPUT_NAMES = {
+    "raw": "the raw gray frame",
+    "difference": "the background-subtracted image |I - B|",
+    "mask": "the thresholded mask",
+    "centred_mask": "the thresholded mask centred on its contact",
+    "disc": "the mask's area drawn as a disc",
+}
+
+
+def input_findings(study: dict[str, Any] | None, rules: ClaimRules = ClaimRules()) -> str:
+    """Chapter 8's reading of the network-input study (:mod:`sfdqn.experiments.inputs`).
+
+    Names, for each input, the final and the best (chosen on D_val) paper precision on D_test
+    with their intervals over seeds, which input the precision claim's own rule (final within
+    ``precision_target`` ± ``precision_tolerance``) accepts, and the class-balanced precision on
+    the real presses; or says how to run the study when it has not run.
+    """
+    if study is None:
+        return (
+            "- The input study has not run here: `python -m sfdqn.experiments.inputs --preset "
+            "companion` (about 6 minutes on the 2-core machine) fills this section."
+        )
+    s, kinds = study["summary"], list(study["kinds"])
+
+    iv = format_stored
+
+    def value(kind: str, where: str, when: str, metric: str) -> dict[str, Any]:
+        return s[kind][where][when][metric]
+
+    lo = rules.precision_target - rules.precision_tolerance
+    hi = rules.precision_target + rules.precision_tolerance
+    passes = [
+        k
+        for k in kinds
+        if (d := value(k, "sim", "final", "precision"))["low"] is not None
+        and d["low"] <= hi
+        and d["high"] >= lo
+    ]
+    top = max(kinds, key=lambda k: value(k, "sim", "final", "precision")["estimate"])
+    real_top = max(kinds, key=lambda k: value(k, "real", "final", "balanced_precision")["estimate"])
+    n, steps = len(study["seeds"]), int(study["num_steps"])
+    lines = [
+        f"- **In simulation** ({n} seeds each, M = {steps:,}), final paper precision on D_test: "
+        + "; ".join(f"{k} {iv(value(k, 'sim', 'final', 'precision'))}" for k in kinds)
+        + ". With the best weights (chosen on D_val): "
+        + "; ".join(f"{k} {iv(value(k, 'sim', 'best', 'precision'))}" for k in kinds)
+        + ".",
+        f"- The highest final precision comes with {INPUT_NAMES.get(top, top)}. The precision "
+        f"claim's rule (final within {_pct(rules.precision_target)} ± "
+        f"{_pct(rules.precision_tolerance)}) accepts "
+        + (
+            ", ".join(
+                k + (" (not a reading of the paper)" if k in _NOT_PAPER else "") for k in passes
+            )
+            if passes
+            else "none of the inputs"
+        )
+        + ".",
+        "- **On the real presses** (class-balanced precision of the final weights, the mean of "
+        "the per-class precisions): "
+        + "; ".join(f"{k} {iv(value(k, 'real', 'final', 'balanced_precision'))}" for k in kinds)
+        + f". The best transfer comes with {INPUT_NAMES.get(real_top, real_top)}. With "
+        f"{n} seed{'s' if n != 1 else ''} these are readings, not the goal's verdict: its rule "
+        "asks for more seeds (the next section).",
+    ]
+    if all("sets" in s[k] for k in kinds):
+
+        def balanced(k: str, where: str) -> dict[str, Any]:
+            return s[k]["sets"][where]["final"]["balanced_precision"]
+
+        gaps = {
+            k: balanced(k, "simulated-real")["estimate"] - balanced(k, "real")["estimate"]
+            for k in kinds
+        }
+        lines.append(
+            "- **Real against simulated states of the same ContactRate** (the D_test state "
+            "nearest to each press, class-balanced, final weights): "
+            + "; ".join(
+                f"{k} {iv(balanced(k, 'simulated-real'))} in simulation, "
+                f"{gaps[k] * 100:+.1f} points above real"
+                for k in kinds
+            )
+            + ". On the semi-real set (each press scaled toward and away from the real "
+            "background, which adds states below and above the band): "
+            + "; ".join(f"{k} {iv(balanced(k, 'semi-real'))}" for k in kinds)
+            + ". Within 5 points of simulated: "
+            + (
+                ", ".join(k for k in kinds if gaps[k] <= 0.05)
+                if any(gaps[k] <= 0.05 for k in kinds)
+                else "none"
+            )
+            + "."
+        )
+    if "mask" in kinds:
+        lines.append(
+            "- Why the mask helps: its non-zero pixels are ContactRate itself (Eq. 1), so that "
+            "input hands the network the very quantity the paper's rule of proper actions is "
+            "defined on, free of the sensor's own background; the raw frame carries it only as "
+            "a faint change of shading against one gel's look."
+        )
+    return "\n".join(lines)
+
+
+def transfer_findings(
+    study: dict[str, Any] | None,
+    real_rates: Any = None,
+    reward: Any = None,
+    rules: Any = None,
+) -> str:
+    """Chapter 8: the real-frame goal's verdict for each input of the longer input study.
+
+    ``study`` is :func:`sfdqn.experiments.inputs.input_study`'s result over many seeds; each
+    input is judged by :func:`sfdqn.experiments.transfer.transfer_verdict` with ``rules``
+    (:class:`~sfdqn.experiments.transfer.TransferRules`, the defaults when None). Names the
+    verdict, the seeds whose policy fails on the real presses outright (plain precision below
+    a random policy's third) and what the default input is. With ``real_rates`` (the presses'
+    ContactRates) and ``reward`` (the :class:`~sfdqn.config.RewardConfig` of the band), it also
+    says how close the presses outside the band lie to its edges.
+    """
+    from sfdqn.experiments.transfer import TransferRules, transfer_verdict
+    from sfdqn.networks import NetworkConfig
+
+    rules = TransferRules() if rules is None else rules
+    if study is None:
+        return (
+            "- The longer study has not run here: `python -m sfdqn.experiments.inputs --preset "
+            "companion --kinds centred_mask disc --seeds 0 1 2 3 4 5 6 7 8 9` (about 10 minutes "
+            "on the 2-core machine) fills this part."
+        )
+    from dataclasses import replace
+
+    from sfdqn.metrics import BAND_CLASSES
+
+    default = NetworkConfig().image_input
+    other = "best" if rules.weights == "final" else "final"
+    verdicts: dict[str, dict[str, dict[str, Any]]] = {}  # kind -> weights -> verdict
+    lines = []
+    for kind in study["kinds"]:
+        runs = study["runs"][kind]
+        out = transfer_verdict(runs, rules)
+        verdicts[kind] = {rules.weights: out}
+        scores = [r["real"][rules.weights] for r in runs]
+        sim = [s["sets"]["simulated-real"]["balanced_precision"] for s in scores]
+        failed = [i for i, s in enumerate(scores) if s["precision"] < 1 / 3]
+        if failed:
+            rest = [i for i in range(len(runs)) if i not in failed]
+            seeds = ", ".join(str(runs[i]["seed"]) for i in failed)
+            s_fail = float(np.mean([sim[i] for i in failed]))
+            tail = (
+                f" {len(failed)} of {len(runs)} seeds {'fails' if len(failed) == 1 else 'fail'} "
+                f"on the real presses outright (plain precision below a random policy's 33 %: "
+                f"seed{'s' if len(failed) != 1 else ''} {seeds}); on the simulated states of "
+                f"the same ContactRate {'it scores' if len(failed) == 1 else 'they score'} "
+                f"{_pct(s_fail)}"
+                + (
+                    f" against {_pct(float(np.mean([sim[i] for i in rest])))} for the others."
+                    if rest
+                    else "."
+                )
+            )
+        else:
+            tail = " No seed fails on the real presses outright."
+        per_class = []
+        for c in range(len(BAND_CLASSES)):
+            values = [
+                s["class_precision"][c] for s in scores if s["class_precision"][c] is not None
+            ]
+            per_class.append(_pct(float(np.mean(values))) if values else "–")
+        classes = ", ".join(f"{n} {p}" for n, p in zip(BAND_CLASSES, per_class, strict=True))
+        has_other = all(other in r["real"] for r in runs)
+        alt = transfer_verdict(runs, replace(rules, weights=other)) if has_other else None
+        if alt is not None:
+            verdicts[kind][other] = alt
+        mark = " (the default, `NetworkConfig().image_input`)" if kind == default else ""
+        plain = [float(s["precision"]) for s in scores]
+        lines.append(
+            f"- **{kind}**{mark}: {out['reading']}. Per class on the real presses (mean over "
+            f"seeds): {classes}; plain precision {_pct(float(np.mean(plain)))} (seeds "
+            f"{_pct(min(plain))} to {_pct(max(plain))}).{tail}"
+            + (
+                f" A reading, not the verdict: with the {other} weights"
+                + (" (chosen on the simulated D_val)" if other == "best" else "")
+                + f", {alt['reading']}."
+                if alt is not None
+                else ""
+            )
+        )
+    if {"final", "best"} <= set(verdicts.get(default, {})):
+        final, best = verdicts[default]["final"], verdicts[default]["best"]
+        lines.append(
+            f"- **What a hardware user should expect**: a policy on the default input "
+            f"({INPUT_NAMES.get(default, default)}) scores a class-balanced precision of "
+            f"{_pct(best['real']['estimate'])} on these presses with the weights chosen on the "
+            f"simulated D_val, and {_pct(final['real']['estimate'])} with the final ones; "
+            "deploy the former. "
+            + (
+                "It sees ContactRate and the joints and nothing of the contact's shape, so it "
+                "cannot use the shape to choose between the two joints. An input that keeps the "
+                "shape needs a simulated contact that looks like a real press, which this "
+                "simulator's does not: that is what is still open."
+                if default == "disc"
+                else ""
+            )
+        )
+    if real_rates is not None and reward is not None:
+        rates = np.asarray(real_rates, dtype=np.float64)
+        below = rates[rates < reward.cr_min]
+        above = rates[rates > reward.cr_max]
+        inside = len(rates) - len(below) - len(above)
+        parts = []
+        if len(below):
+            parts.append(
+                f"the {len(below)} below at ContactRate {below.min():.1f}-{below.max():.1f} "
+                f"(bound {reward.cr_min:g})"
+            )
+        if len(above):
+            parts.append(
+                f"the {len(above)} above at {above.min():.1f}-{above.max():.1f} (bound "
+                f"{reward.cr_max:g})"
+            )
+        steps = [1 / (3 * n) for n in (len(below), len(above)) if n]
+        lines.append(
+            f"- Read the scores with the real set's make-up in mind: the class-balanced precision "
+            f"weighs the {len(below)} presses below and the {len(above)} above the band as much "
+            f"as the {inside} in it, so one press moves a seed's score by up to "
+            f"{max(steps):.2f}; "
+            + " and ".join(parts)
+            + ". The presses outside the band lie close to its edges, where a policy must tell "
+            f"ContactRate 41 from 39. A constant action proper in the band scores a plain "
+            f"precision of {_pct(inside / len(rates))} on this set and a class-balanced one of "
+            f"{_pct(1 / sum(n > 0 for n in (len(below), inside, len(above))))}: a policy "
+            "below that plain precision chooses worse than it inside the band, whatever its "
+            "class-balanced score."
+        )
+    return "\n".join(lines)
+
+
+def contact_location_findings(real: Any, sim: Any) -> str:
+    """Chapter 8: where the real and the simulated contacts lie on the 48 x 64 image.
+
+    ``real`` and ``sim`` are the (n, 2) mask centroids of
+    :func:`sfdqn.experiments.inputs.contact_centroids`. Names both ranges and how many real
+    presses lie outside the simulated range.
+    """
+    real, sim = np.asarray(real, dtype=np.float64), np.asarray(sim, dtype=np.float64)
+    if len(real) == 0 or len(sim) == 0:
+        return "- No contact to locate."
+    lo, hi = sim.min(axis=0), sim.max(axis=0)
+    outside = int(np.sum(np.any((real < lo) | (real > hi), axis=1)))
+    return (
+        f"- **Where the contacts lie** (the mask's centroid, row and column of the 48 x 64 "
+        f"image): the {len(real)} real presses at rows {real[:, 0].min():.0f}-"
+        f"{real[:, 0].max():.0f}, columns {real[:, 1].min():.0f}-{real[:, 1].max():.0f}; the "
+        f"{len(sim):,} simulated states near the band at rows {lo[0]:.0f}-{hi[0]:.0f}, columns "
+        f"{lo[1]:.0f}-{hi[1]:.0f}. {outside} of the {len(real)} real presses lie outside the "
+        "simulated range: there the network reads a contact where it has never seen one, which "
+        "the centred mask removes by construction."
+    )
+
+
+def sensor_findings(
+    study: dict[str, Any] | None,
+    randomized: dict[str, Any] | None,
+    rules: ClaimRules = ClaimRules(),
+) -> str:
+    """Chapter 8: the input study on the randomised simulated sensor, beside the preset's.
+
+    For each input both studies hold, the final paper precision on D_test (each on its own
+    simulated data) and the class-balanced precision on the real presses, from the preset's
+    sensor and from :meth:`~sfdqn.sim.gelsight.GelSightConfig.randomized`; or how to run the
+    randomised study when it has not run.
+    """
+    if randomized is None or study is None:
+        return (
+            "- The randomised-sensor study has not run here: `python -m sfdqn.experiments.inputs "
+            "--preset companion --sensor randomized` (a new dataset, then the same runs, about "
+            "7 minutes on the 2-core machine) fills this part."
+        )
+    kinds = [k for k in study["kinds"] if k in randomized["kinds"]]
+
+    def est(result: dict[str, Any], kind: str, where: str, metric: str) -> float:
+        return float(result["summary"][kind][where]["final"][metric]["estimate"])
+
+    iv = format_stored
+
+    rows = []
+    for k in kinds:
+        real = randomized["summary"][k]["real"]["final"]["balanced_precision"]
+        delta = est(randomized, k, "real", "balanced_precision") - est(
+            study, k, "real", "balanced_precision"
+        )
+        rows.append(
+            f"{k}: simulation {_pct(est(study, k, 'sim', 'precision'))} → "
+            f"{_pct(est(randomized, k, 'sim', 'precision'))}, real (class-balanced) "
+            f"{_pct(est(study, k, 'real', 'balanced_precision'))} → {iv(real)} "
+            f"({delta * 100:+.1f} points)"
+        )
+    best = max(kinds, key=lambda k: est(randomized, k, "real", "balanced_precision"))
+    top = est(randomized, best, "real", "balanced_precision")
+    return "\n".join(
+        [
+            "- **Trained on the randomised sensor** (final weights, preset's sensor → "
+            "randomised): " + "; ".join(rows) + ".",
+            f"- The best real-frame score with the randomised sensor comes with "
+            f"{INPUT_NAMES.get(best, best)}: {_pct(top)}, "
+            + (
+                "at or above"
+                if top >= rules.precision_target
+                else f"{(rules.precision_target - top) * 100:.0f} points short of"
+            )
+            + f" the goal's {_pct(rules.precision_target)} ({len(randomized['seeds'])} seeds: a "
+            "reading, not the goal's verdict, which the next section gives for the preset's "
+            "sensor).",
+        ]
+    )
+
+
+def image_only_findings(
+    study: dict[str, Any] | None,
+    image_only: dict[str, Any] | None,
+    rules: ClaimRules = ClaimRules(),
+) -> str:
+    """Chapter 8: the input study's networks without their joint input, beside Fig. 5's.
+
+    For each input both studies hold, the final paper precision on D_test and the
+    class-balanced precision on the real presses with and without the joints; or how to run the
+    image-only study when it has not run.
+    """
+    if image_only is None:
+        return (
+            "- The image-only variant has not run here: `python -m sfdqn.experiments.inputs "
+            "--preset companion --kinds raw mask centred_mask --image-only` (about 5 minutes) "
+            "fills it."
+        )
+    kinds = [k for k in image_only["kinds"] if study is not None and k in study["kinds"]]
+    if not kinds:
+        return "- The image-only study holds no input that the input study also holds."
+
+    def est(result: dict[str, Any], kind: str, where: str, metric: str) -> float:
+        return float(result["summary"][kind][where]["final"][metric]["estimate"])
+
+    parts, changes = [], []
+    for k in kinds:
+        sim_with, sim_without = (
+            est(study, k, "sim", "precision"),
+            est(image_only, k, "sim", "precision"),
+        )
+        real_with = est(study, k, "real", "balanced_precision")
+        real_without = est(image_only, k, "real", "balanced_precision")
+        parts.append(
+            f"{k}: D_test {_pct(sim_without)} without the joints against {_pct(sim_with)} with "
+            f"them, real presses (class-balanced) {_pct(real_without)} against {_pct(real_with)}"
+        )
+        changes.append(real_without - real_with)
+    verdict = (
+        "dropping the joints helps the transfer"
+        if min(changes) > _CLEAR_GAP
+        else "dropping the joints hurts the transfer"
+        if max(changes) < -_CLEAR_GAP
+        else "the joints make no clear difference on the real presses"
+    )
+    lo = rules.precision_target - rules.precision_tolerance
+    hi = rules.precision_target + rules.precision_tolerance
+    accepted = [
+        k
+        for k in image_only["kinds"]
+        if (d := image_only["summary"][k]["sim"]["final"]["precision"])["low"] is not None
+        and d["low"] <= hi
+        and d["high"] >= lo
+    ]
+    rule = (
+        f" The precision claim's rule (final within {_pct(rules.precision_target)} ± "
+        f"{_pct(rules.precision_tolerance)}) accepts the image-only " + ", ".join(accepted) + "."
+        if accepted
+        else ""
+    )
+    return (
+        f"- **Without the joints** (the image-only network, `joint_units = 0`, "
+        f"{len(image_only['seeds'])} seeds): " + "; ".join(parts) + f". So {verdict}." + rule
+    )

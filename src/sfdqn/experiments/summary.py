@@ -1,0 +1,361 @@
+"""What the book's studies say together: the introduction's bottom line and chapter 8's answers.
+
+:func:`bottom_line` opens the introduction, :func:`gap_answer` reads chapter 8's question (which
+of objective, representation, data and learner the gap to the paper's ~80 % lies in) and
+:func:`deviation_findings` closes chapter 8. Each reads ``results.json`` (:func:`sfdqn.reproduce
+.reproduce`) through the studies' own typed results where a study has one
+(:class:`~sfdqn.experiments.ceiling.CeilingResult`,
+:class:`~sfdqn.experiments.real_frames.RealFrameResult`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from sfdqn.experiments.ceiling import CeilingResult
+from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, control_line
+from sfdqn.experiments.findings import _CLEAR_GAP, _TABLE_WIDTH, _tabular_lines, closed_loop_pairs
+from sfdqn.experiments.input_reading import INPUT_NAMES
+from sfdqn.experiments.reading import final_interval, model_label, ordered_models
+from sfdqn.experiments.real_frames import RealFrameResult
+from sfdqn.intervals import Interval, format_interval, format_value
+
+__all__ = ["bottom_line", "deviation_findings", "gap_answer"]
+
+
+def _ceiling(results: Mapping[str, Any]) -> CeilingResult | None:
+    """The ceiling study of ``results``, typed, or None where it did not run."""
+    found = results.get("ceiling")
+    return CeilingResult.from_json(found) if found else None
+
+
+def _real_frames(results: Mapping[str, Any]) -> RealFrameResult | None:
+    """The real-frame study of ``results``, typed, or None where it did not run."""
+    found = results.get("real_frames")
+    return RealFrameResult.from_json(found) if found else None
+
+
+def _pct(x: float | None) -> str:
+    return format_value(x, digits=0)
+
+
+def _iv(iv: Interval) -> str:
+    return format_interval(iv, digits=0)
+
+
+_DEGENERATE_NO_CONTACT = 0.5
+"""A dataset most of whose units have no contact is called degenerate in the text: its precision
+is mostly a judgement of states where the sensor touches nothing."""
+
+
+def deviation_findings(results: dict[str, Any]) -> str:
+    """Chapter 8: what the ablations and the offline alternatives did to precision."""
+    lines = []
+    abl = results.get("ablations", {})
+    for label, row in abl.items():
+        best, final = row.get("best_precision_mean"), row.get("final_precision_mean")
+        if best is None:
+            continue
+        note = ""
+        if row["share_no_contact"] > _DEGENERATE_NO_CONTACT:
+            note = (
+                f" on degenerate data ({_pct(row['share_no_contact'])} of units without "
+                f"contact, {row['unsafe']} unsafe contacts): a precision on such data says "
+                "little about following a surface"
+            )
+        lines.append(
+            f"- {label}: in-band share of the data {_pct(row['share_in_band'])}; best "
+            f"(chosen on D_val) {_pct(best)}, final {_pct(final)}, final true precision "
+            f"{_pct(row['final_true_precision_mean'])} (means over {len(row['seeds'])} seeds)"
+            f"{note}."
+        )
+    scaling = results.get("input_scaling", {})
+    if {"standardised (default)", "raw inputs"} <= set(scaling):
+        s, r = scaling["standardised (default)"], scaling["raw inputs"]
+        lines.append(
+            f"- Input standardisation: final precision {_pct(s['final_precision_mean'])} with it, "
+            f"{_pct(r['final_precision_mean'])} on raw inputs, whose greedy policy uses "
+            f"{np.mean(r['greedy_actions_used']):.1f} actions on average against "
+            f"{np.mean(s['greedy_actions_used']):.1f}."
+        )
+    alts = results.get("offline_alternatives", {})
+    if alts:
+        parts = []
+        for name, c in alts.items():
+            iv = final_interval(c["precision"], f"alt/{name}")
+            parts.append(f"{name} {_iv(iv)}")
+        lines.append(
+            "- Offline alternatives, final paper precision over the ablation seeds: "
+            + "; ".join(parts)
+            + "."
+        )
+    lines += _tabular_lines(results)
+    ceiling = _ceiling(results)
+    if ceiling is not None:
+        exp = ceiling.paper.expected
+        lines.append(
+            f"- The optimal-Q ceiling ({ceiling.num_states} exact D_test states): the "
+            f"Eq. 2-greedy policy scores {_pct(exp.precision)} on the paper's metric with "
+            f"ties broken at random, {_pct(exp.class_precision.get('in'))} in the band."
+        )
+    return "\n".join(lines) if lines else "- No ablations in these results."
+
+
+def _fitted_row(results: dict[str, Any]) -> dict[str, Any] | None:
+    """The fitted-Q-iteration row of the tabular study at the default bin width, if it ran."""
+    rows = results.get("tabular", {}).get("rows", [])
+    return next(
+        (r for r in rows if r["bin_width"] == _TABLE_WIDTH and r["learner"].startswith("fitted")),
+        None,
+    )
+
+
+def bottom_line(
+    results: dict[str, Any],
+    table: list[dict[str, str]],
+    inputs: dict[str, Any] | None = None,
+    transfer: dict[str, Any] | None = None,
+) -> str:
+    """The introduction's bottom line, from the results and the claims table.
+
+    With ``inputs`` (:func:`sfdqn.experiments.inputs.stored_input_study`, when it has run), a
+    sentence on what the thresholded mask as the network's input changes; with ``transfer``
+    (the longer input study of chapter 8's goal, when it has run and holds the default input),
+    the goal's verdict for ``NetworkConfig()``'s default input
+    (:func:`sfdqn.experiments.transfer.transfer_verdict`).
+    """
+    verdicts = [row["verdict"] for row in table if not row["claim"].startswith("reading")]
+    testable = [v for v in verdicts if v != "not testable in simulation"]
+    reproduced = sum(v == "reproduced" for v in testable)
+    headline = all(
+        final_interval(c["precision"], f"final/{m}").high < 0.75
+        for m, c in results["learning_curves"].items()
+    )
+    refs = results["references"]
+    parts = []
+    for model in ordered_models(results["learning_curves"]):
+        c = results["learning_curves"][model]
+        iv = final_interval(c["precision"], f"final/{model}")
+        parts.append(f"the {model_label(model)} model ends at {_iv(iv)}")
+    text = (
+        f"**Bottom line.** Of the {len(testable)} rows of the claims table that a simulation can "
+        f"test (a claim per model counts once per model), {reproduced} "
+        f"{'is' if reproduced == 1 else 'are'} reproduced here. The headline, '80 % of the "
+        f"actions are proper', {'is not' if headline else 'may be'}: {', '.join(parts)} (95 % "
+        f"intervals over seeds), against {_pct(refs['constant'])} for the best single action "
+        f"repeated everywhere and {_pct(refs['random'])} for a random policy."
+    )
+    rows = results.get("closed_loop", [])
+    sfdqn = sorted(
+        {r["controller"] for r in rows if r["controller"].startswith("SFDQN")},
+        key=lambda n: ("deep" in n, n),  # the 2-conv model first
+    )
+    unseen = sorted({r["surface"] for r in rows} - {"flat"})
+    if sfdqn and unseen:
+        a, b = closed_loop_pairs(rows, sfdqn[0], "behaviour policy", unseen)
+        _, p = closed_loop_pairs(rows, sfdqn[0], "proportional", unseen)
+        text += (
+            f" In closed loop on unseen surfaces, {sfdqn[0]} keeps {_pct(float(np.mean(a)))} of "
+            f"steps in the contact band, the behaviour policy {_pct(float(np.mean(b)))} and a "
+            f"proportional controller {_pct(float(np.mean(p)))}."
+        )
+    fitted = _fitted_row(results)
+    if fitted is not None:
+        finals = [
+            final_interval(c["precision"], f"final/{m}").estimate
+            for m, c in results["learning_curves"].items()
+        ]
+        above = fitted["precision"] > max(finals) + _CLEAR_GAP
+        text += (
+            f" A table of Q over ContactRate bins, fitted on the same data with the same Eq. 2 "
+            f"and discount, ends at {_pct(fitted['precision'])} (chapter 8): "
+            + (
+                "what the data and the objective allow is not what the networks learn."
+                if above
+                else "no more than the networks reach."
+            )
+        )
+    ceiling = _ceiling(results)
+    if ceiling is not None:
+        exp = ceiling.paper.expected.precision
+        text += (
+            f" Yet a perfect learner of Eq. 2 itself, Q measured by the simulator, scores "
+            f"{_pct(exp)} on the paper's metric when it breaks its ties at random: inside the "
+            "band Eq. 2 pays moving and staying alike, and the paper counts only staying."
+        )
+    real_frames = _real_frames(results)
+    if real_frames is not None:
+        balanced = real_frames.real_balanced()
+        if balanced:
+            text += (
+                f" On the 48 real GelSight presses the highest class-balanced precision of a "
+                f"trained policy is {_pct(max(balanced))}, against 33 % for a random policy or "
+                "any single action"
+            )
+            text += " (chapter 7)."
+    if inputs is not None and {"raw", "mask"} <= set(inputs["kinds"]):
+        summary = inputs["summary"]
+
+        def est(kind: str, where: str, when: str, metric: str) -> float:
+            return float(summary[kind][where][when][metric]["estimate"])
+
+        text += (
+            " Read as the thresholded mask instead of the gray frame, the paper's \"preprocessed "
+            f'image" lifts the 2-conv network from {_pct(est("raw", "sim", "final", "precision"))}'
+            f" to {_pct(est('mask', 'sim', 'final', 'precision'))} final and "
+            f"{_pct(est('mask', 'sim', 'best', 'precision'))} with the weights chosen on D_val, "
+            "and scores "
+            f"{_pct(est('mask', 'real', 'final', 'balanced_precision'))} class-balanced on the "
+            f"real presses ({len(inputs['seeds'])} seeds, chapter 8)."
+        )
+    if transfer is not None:
+        from sfdqn.experiments.transfer import TransferRules, transfer_verdict
+        from sfdqn.networks import NetworkConfig
+
+        default, goal = NetworkConfig().image_input, TransferRules()
+        if default in transfer["kinds"]:
+            out = transfer_verdict(transfer["runs"][default], goal)
+            real = out["real"]
+            verdict = {
+                "met on average": "met on average, its interval reaching below it",
+                "too few seeds": "not judged (too few seeds)",
+            }.get(out["verdict"], out["verdict"])
+            text += (
+                f" For a real sensor, the default input ({INPUT_NAMES.get(default, default)}) "
+                f"scores {real['estimate']:.2f} [{real['low']:.2f}, {real['high']:.2f}] "
+                f"class-balanced on the real presses over {real['n']} seeds, "
+                f"{out['simulated']['estimate']:.2f} on simulated states of the same ContactRate: "
+                f"the goal of at least {goal.real_target:g} is {verdict} (chapter 8's rule)."
+            )
+    return text
+
+
+def gap_answer(
+    results: dict[str, Any], summary: Any = None, inputs: Any = None, loop: Any = None
+) -> str:
+    """Chapter 8: which of objective, representation, data and learner the gap to ~80 % is in.
+
+    Reads the optimal-Q ceiling (objective), the tabular learner against the 2-conv network
+    (representation), the offline alternatives (learner) and, when ``summary`` (the conditions
+    map's :func:`~sfdqn.experiments.sweep.summarise_sweep`) is given, the map's best cell
+    (data); with ``inputs`` (:func:`sfdqn.experiments.inputs.stored_input_study`), what the
+    network's input changes (representation); with ``loop`` (the map in closed loop,
+    :func:`sfdqn.experiments.map_closed_loop.map_closed_loop`), what it changes in control.
+    Each line says what its numbers show on this run; nothing is asserted without one.
+    """
+    lines = []
+    curves = results.get("learning_curves", {})
+    net = (
+        final_interval(curves["shallow"]["precision"], "answer/shallow")
+        if "shallow" in curves
+        else None
+    )
+    ceiling = _ceiling(results)
+    if ceiling is not None:
+        exp, best = ceiling.paper.expected, ceiling.paper.best
+        caps = exp.precision < PAPER_PRECISION
+        lines.append(
+            f"- **Objective.** A perfect learner of Eq. 2 scores {_pct(exp.precision)} on the "
+            f"paper's metric when it breaks its ties at random and {_pct(best.precision)} only "
+            "if every tie goes to an 'unchanged' action: "
+            + (
+                "Eq. 2 alone does not lead to the paper's ~80 % on this D_test; a learner must "
+                "also prefer staying still among actions Eq. 2 pays the same."
+                if caps
+                else "Eq. 2 allows the paper's ~80 % on this D_test."
+            )
+        )
+    fitted = _fitted_row(results)
+    if net is not None and fitted is not None:
+        gap = fitted["precision"] - net.estimate
+        lines.append(
+            f"- **Representation.** On the same D_train units, a table over ContactRate "
+            f"reaches {_pct(fitted['precision'])} and the 2-conv network {_iv(net)}: "
+            + (
+                f"the network loses {100 * gap:.0f} points that the objective and the data allow."
+                if gap > _CLEAR_GAP
+                else "the network is not the limit."
+            )
+        )
+    if inputs is not None and {"raw", "mask"} <= set(inputs["kinds"]):
+        sim = {k: inputs["summary"][k]["sim"] for k in ("raw", "mask")}
+
+        def est(kind: str, when: str) -> float:
+            return float(sim[kind][when]["precision"]["estimate"])
+
+        lines.append(
+            f"- **Input.** The same network and schedule on the thresholded mask instead of the "
+            f"raw frame ({len(inputs['seeds'])} seeds): final {_pct(est('mask', 'final'))} "
+            f"against {_pct(est('raw', 'final'))}, best weights {_pct(est('mask', 'best'))} "
+            f"against {_pct(est('raw', 'best'))}: "
+            + (
+                'how the paper\'s "preprocessed image" is read is a large part of the gap.'
+                if est("mask", "final") - est("raw", "final") > _CLEAR_GAP
+                else "the input is not what holds the network back."
+            )
+        )
+    alts = results.get("offline_alternatives", {})
+    if alts:
+        finals = {
+            name: final_interval(c["precision"], f"answer/{name}") for name, c in alts.items()
+        }
+        top = max(finals, key=lambda k: finals[k].estimate)
+        parts = "; ".join(f"{n} {_iv(iv)}" for n, iv in finals.items())
+        others = [iv for n, iv in finals.items() if n != top]
+        clear = all(
+            finals[top].has_interval and iv.has_interval and finals[top].low > iv.high
+            for iv in others
+        )
+        lines.append(
+            f"- **Learner.** The offline alternatives on the same data end at {parts}: "
+            + (
+                f"{top} is clearly above the others."
+                if clear and others
+                else f"{top} is highest, but the intervals overlap: no update rule is clearly "
+                "better."
+            )
+        )
+    if summary is not None and len(summary):
+        row = summary.loc[summary["final_precision"].idxmax()]
+        hi = row["final_precision high"]
+        reach = np.isfinite(hi) and hi >= PAPER_PRECISION
+        share = row.get("test_share_in_band", np.nan)
+        ours = results.get("test_class_shares", [np.nan, np.nan, np.nan])[1]
+
+        def one(x: float) -> str:
+            return f"{100 * x:.1f} %"
+
+        text = (
+            f"- **Data.** Across the map shown above the highest final precision is "
+            f"{one(row['final_precision'])} [{one(row['final_precision low'])}, {one(hi)}] "
+            f"({cell_label(row)}), with "
+            f"{_pct(share)} of its D_test in the band (the book's D_test: {_pct(ours)}): "
+        )
+        if reach:
+            low = row["final_precision low"]
+            text += (
+                "its interval lies above the paper's ~80 %."
+                if np.isfinite(low) and low > PAPER_PRECISION
+                else "its interval reaches the paper's ~80 %."
+            )
+        else:
+            text += "no cell's interval reaches the paper's ~80 %"
+            if np.isfinite(share) and np.isfinite(ours) and share < ours - _CLEAR_GAP:
+                text += (
+                    "; the best cell holds fewer in-band states, the class the paper's rule "
+                    "judges hardest."
+                )
+            else:
+                text += "."
+        lines.append(text)
+    elif summary is None:
+        lines.append(
+            "- **Data.** The conditions map has not run here (`sfdqn sweep "
+            "sweeps/conditions-map.toml`)."
+        )
+    if loop is not None:
+        lines.append(control_line(loop))
+    return "\n".join(lines) if lines else "- Nothing to read in these results."

@@ -1,0 +1,210 @@
+"""Hand-built results for the readers' tests: ``results.json`` and the studies' own JSON."""
+
+import numpy as np
+
+
+def results(final_shallow=0.5, rising=False):
+    k = 40
+    steps = list(range(100, 100 * k + 1, 100))
+    base = np.full(k, final_shallow)
+    if rising:
+        base = base - np.linspace(0.2, 0.0, k)
+    seeds = [base + d for d in (-0.02, 0.0, 0.02)]
+    curves = {
+        "eval_steps": steps,
+        "seeds": [0, 1, 2],
+        "precision": [s.tolist() for s in seeds],
+        "true_precision": [(s + 0.2).tolist() for s in seeds],
+        "val_precision": [s.tolist() for s in seeds],
+        "class_precision": [np.tile([0.2, 0.8, 0.1], (k, 1)).tolist() for _ in seeds],
+        "best_step": [1000, 1000, 1000],
+        "best_precision": [0.6, 0.62, 0.64],
+        "best_true_precision": [0.8, 0.8, 0.8],
+        "seconds": [1.0, 1.0, 1.0],
+    }
+    loop = []
+    for surface in ("flat", "plank"):
+        for world in (100, 101, 102):
+            for name, share in (("random", 0.1), ("behaviour policy", 0.5), ("proportional", 0.96)):
+                loop.append(
+                    {
+                        "controller": name,
+                        "surface": surface,
+                        "seed": world,
+                        "policy_seed": None,
+                        "share_in_band": share,
+                        "contact_losses": 1.0,
+                    }
+                )
+            for ps in (0, 1):
+                loop.append(
+                    {
+                        "controller": "SFDQN (shallow)",
+                        "surface": surface,
+                        "seed": world,
+                        "policy_seed": ps,
+                        "share_in_band": 0.5 + 0.01 * (world - 101),
+                        "contact_losses": 1.0,
+                    }
+                )
+    return {
+        "references": {
+            "random": 0.33,
+            "behaviour": 0.41,
+            "constant": 0.51,
+            "random_true": 0.59,
+            "behaviour_true": 0.7,
+            "constant_true": 0.73,
+            "oracle": 1.0,
+            "oracle_paper": 1.0,
+        },
+        "test_class_shares": [0.2, 0.5, 0.3],
+        "dataset": {
+            "num_units": 12000,
+            "num_episodes": 40,
+            "action_counts": [100] * 9,
+            "max_contact_rate": 120.0,
+            "states_above_300": 0,
+            "share_reward": 0.45,
+            "train_units": 9600,
+            "test_units": 2400,
+            "val_units": 960,
+        },
+        "learning_curves": {"shallow": curves},
+        "closed_loop": loop,
+        "speed_limit": {"vs_base_speed": {"SFDQN (shallow)": [0.5, 0.2]}},
+    }
+
+
+def tabular_results(fitted: float, seeds_final: list[float]) -> dict:
+    row = {"bin_width": 2.0, "true_precision": 0.98, "class_precision": [1.0, 0.67, 0.96]}
+    return {
+        "learning_curves": {"shallow": {"precision": [[x] * 10 for x in seeds_final]}},
+        "tabular": {
+            "gamma": 0.9,
+            "rows": [
+                {**row, "learner": "fitted Q iteration (the units)", "precision": fitted},
+                {**row, "learner": "Q iteration on the probes (every action)", "precision": 0.83},
+                {
+                    **row,
+                    "learner": "fitted Q iteration (the units)",
+                    "bin_width": 4.0,
+                    "precision": 0.1,
+                },
+            ],
+        },
+    }
+
+
+def _scores(precision, cls, subset_mean=0.5):
+    return {"precision": precision, "class_precision": dict(cls), "subset_mean": subset_mean}
+
+
+def ceiling_json(p_in_expected=0.5, in_states=10, share=0.43):
+    """A whole ``ceiling.json`` result: 3 states below, ``in_states`` in and 3 above the band."""
+    cls = {"below": 1.0, "in": p_in_expected, "above": 1.0}
+    greedy = {
+        "expected": _scores(0.75, cls),
+        "best": _scores(1.0, cls),
+        "worst": _scores(0.55, cls),
+    }
+    state = {
+        "frame": 7,
+        "contact_rate": 30.0,
+        "class": "in",
+        "q": [1.0] * 9,
+        "se": [0.0] * 9,
+        "strict": list(range(9)),
+        "paper": [3, 4, 5],
+        "true": list(range(9)),
+        "oracle_first": 4,
+        "probe": [30.0] * 9,
+    }
+    return {
+        "config": {
+            "gamma": 0.9,
+            "horizon": 59,
+            "rollouts": 2,
+            "states_per_class": [3, in_states, 3],
+            "eps": 1.0,
+            "subset_seed": 0,
+            "rollout_seed": 0,
+            "target_precision": 0.8,
+            "gap_edges": [0.0, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0],
+        },
+        "truncation_bound": 0.1997,
+        "r_max": 10.0,
+        "gamma_networks": 0.9,
+        "num_test_states": 80,
+        "num_states": in_states + 6,
+        "test_class_shares": {"below": 0.2, "in": 0.51, "above": 0.29},
+        "subset_class_counts": {"below": 3, "in": in_states, "above": 3},
+        "eq2_greedy": {"paper": greedy, "true": greedy},
+        "strict_set_size": _scores(5.0, {"below": 3.0, "in": 6.0, "above": 3.0}),
+        "references": {"random": {"paper": _scores(1 / 3, cls)}},
+        "in_band_gaps": {
+            "values": [0.0] * in_states,
+            "se": [0.0] * in_states,
+            "edges": [0.0, 1.0],
+            "counts": [in_states, 0],
+            "share_within_eps": 1.0,
+            "min": 0.0,
+            "median": 0.0,
+            "mean": 0.0,
+            "max": 0.0,
+        },
+        "share_for_target": {
+            "target": 0.8,
+            "p_in": p_in_expected,
+            "solves": {"expected": {"p_in": p_in_expected, "share": share, "note": ""}},
+            "test_in_band_share": 0.51,
+            "precision_at_test_share": 0.7,
+        },
+        "monte_carlo": {"q_se_mean": 0.0, "gap_se_max": None},
+        "cost": {"rollouts": 54, "q_seconds": 1.5},
+        "states": [state],
+        "method": {"q": "Q by rollouts"},
+    }
+
+
+def real_json(balanced=0.4):
+    """A whole ``real_frames.json`` result for the 2-conv model's final weights."""
+
+    def v(x, lo=None, hi=None):
+        return {"estimate": x, "low": lo, "high": hi}
+
+    def row(s, p, b, below, inside, above):
+        return {
+            "model": "shallow",
+            "weights": "final",
+            "set": s,
+            "seeds": 3,
+            "precision": v(p, p - 0.01, p + 0.01),
+            "balanced_precision": v(b),
+            "precision_below": v(below),
+            "precision_in": v(inside),
+            "precision_above": v(above),
+        }
+
+    ref = {
+        "random": {"precision": 1 / 3, "balanced_precision": 1 / 3},
+        "best-constant": {"precision": 40 / 48, "balanced_precision": 1 / 3},
+        "best_constant_action": 4,
+    }
+    return {
+        "summary": [
+            row("real", 0.07, balanced, 1.0, 0.01, 0.06),
+            row("semi-real", 0.5, 0.39, 1.0, 0.01, 0.16),
+            row("simulated", 0.85, 0.68, 0.99, 0.1, 0.95),
+            row("simulated-real", 0.23, 0.58, 1.0, 0.12, 0.62),
+        ],
+        "references": {"real": ref},
+        "class_counts": {"real": [3, 40, 5]},
+        "real_actions": {"shallow/final": [0, 0, 0, 0, 144, 0, 0, 0, 0]},
+        "rate_gaps": {"real": [0.0, 0.0]},
+        "real_rates": [16.2, 42.4],
+        "alphas": [0.0, 1.0],
+        "joints": "D_train mean",
+        "joint_offsets": {"shallow/final": {"0.01": 0.9, "0.2": 0.25}},
+        "joint_spread": [0.011, 0.009],
+    }

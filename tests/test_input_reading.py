@@ -1,0 +1,42 @@
+"""The input study's readers, on hand-built studies."""
+
+import numpy as np
+
+from sfdqn.experiments.input_reading import contact_location_findings, sensor_findings
+
+
+def _study(real_balanced: float, sim: float) -> dict:
+    iv = {
+        "estimate": real_balanced,
+        "low": real_balanced - 0.05,
+        "high": real_balanced + 0.05,
+        "n": 3,
+    }
+    s = {"estimate": sim, "low": sim - 0.02, "high": sim + 0.02, "n": 3}
+    summary = {
+        "sim": {"final": {"precision": s, "true_precision": s}, "best": {"precision": s}},
+        "real": {"final": {"precision": iv, "balanced_precision": iv}},
+    }
+    return {"kinds": ["mask"], "seeds": [0, 1, 2], "summary": {"mask": summary}}
+
+
+def test_sensor_findings_by_hand():
+    text = sensor_findings(_study(0.67, 0.72), _study(0.84, 0.70))
+    assert (
+        "mask: simulation 72 % → 70 %, real (class-balanced) 67 % → 84 % [79 %, 89 %] "
+        "(+17.0 points)" in text
+    )
+    assert "84 %, at or above the goal's 80 % (3 seeds: a reading, not the goal's verdict" in text
+    short = sensor_findings(_study(0.67, 0.72), _study(0.70, 0.70))
+    assert "10 points short of the goal's 80 %" in short
+    assert "has not run" in sensor_findings(_study(0.67, 0.72), None)
+
+
+def test_contact_location_findings_by_hand():
+    real = np.array([[30.0, 10.0], [15.0, 30.0], [20.0, 25.0]])
+    sim = np.array([[10.0, 22.0], [24.0, 37.0]])
+    text = contact_location_findings(real, sim)
+    assert "the 3 real presses at rows 15-30, columns 10-30" in text
+    assert "the 2 simulated states near the band at rows 10-24, columns 22-37" in text
+    assert "1 of the 3 real presses lie outside the simulated range" in text
+    assert "No contact" in contact_location_findings(real[:0], sim)

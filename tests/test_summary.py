@@ -1,0 +1,226 @@
+"""The readers across the studies: the introduction's bottom line, chapter 8's answer and close."""
+
+import copy
+
+import pytest
+
+from hand_results import ceiling_json, real_json, results, tabular_results
+from sfdqn.claims import claims_table
+from sfdqn.experiments.summary import bottom_line, deviation_findings, gap_answer
+
+
+def test_bottom_line_counts_the_verdicts():
+    r = results()
+    table = claims_table(r)
+    text = bottom_line(r, table)
+    testable = [
+        t["verdict"]
+        for t in table
+        if not t["claim"].startswith("reading") and t["verdict"] != "not testable in simulation"
+    ]
+    assert f"Of the {len(testable)} rows" in text
+    assert f"{sum(v == 'reproduced' for v in testable)} " in text
+    assert "is not: the 2-conv model ends at 50 %" in text
+    assert "a proportional controller 96 %" in text
+
+
+def test_deviation_text():
+    r = results()
+    r["ablations"] = {
+        "delta 0.2 rad (paper)": {
+            "share_in_band": 0.05,
+            "share_no_contact": 0.64,
+            "unsafe": 636,
+            "seeds": [0, 1, 2],
+            "best_precision_mean": 0.81,
+            "final_precision_mean": 0.22,
+            "final_true_precision_mean": 0.3,
+        }
+    }
+    text = deviation_findings(r)
+    assert "best (chosen on D_val) 81 %, final 22 %" in text
+    assert "on degenerate data (64 % of units without contact, 636 unsafe contacts)" in text
+
+
+def test_bottom_line_names_the_table_when_it_ran():
+    r = tabular_results(0.82, [0.48, 0.50, 0.52])
+    r["references"] = {"constant": 0.51, "random": 1 / 3}
+    text = bottom_line(r, [])
+    assert "A table of Q over ContactRate bins" in text
+    assert "ends at 82 % (chapter 8): what the data and the objective allow" in text
+    low = tabular_results(0.50, [0.48, 0.50, 0.52])
+    low["references"] = r["references"]
+    assert "no more than the networks reach" in bottom_line(low, [])
+    del r["tabular"]
+    assert "ContactRate bins" not in bottom_line(r, [])
+
+
+def test_gap_answer_by_hand():
+    import pandas as pd
+
+    res = results()
+    res["ceiling"] = ceiling_json()
+    res["test_class_shares"] = [0.2, 0.5, 0.3]
+    res["tabular"] = {
+        "rows": [{"learner": "fitted Q iteration", "bin_width": 2.0, "precision": 0.82}]
+    }
+    text = gap_answer(res)
+    assert "scores 75 % on the paper's metric when it breaks its ties at random and 100 %" in text
+    assert "Eq. 2 alone does not lead to the paper's ~80 %" in text
+    assert "a table over ContactRate reaches 82 %" in text
+    assert "the network loses" in text
+    assert "The conditions map has not run here" in text
+    summary = pd.DataFrame(
+        {
+            "env.arm.delta": [0.0003, 0.001],
+            "dqn.gamma": [0.9, 0.9],
+            "final_precision": [0.5, 0.789],
+            "final_precision low": [0.48, 0.774],
+            "final_precision high": [0.52, 0.797],
+            "test_share_in_band": [0.5, 0.25],
+        }
+    )
+    text = gap_answer(res, summary)
+    assert "78.9 % [77.4 %, 79.7 %] (delta = 0.001 rad, gamma = 0.9)" in text
+    assert "no cell's interval reaches the paper's ~80 %; the best cell holds fewer" in text
+    summary.loc[1, "final_precision high"] = 0.81
+    assert "its interval reaches the paper's ~80 %" in gap_answer(res, summary)
+    res["ceiling"]["eq2_greedy"]["paper"]["expected"]["precision"] = 0.85
+    assert "Eq. 2 allows the paper's ~80 %" in gap_answer(res)
+
+
+def test_bottom_line_reads_the_input_study_when_it_has_run():
+    r = tabular_results(0.82, [0.48, 0.50, 0.52])
+    r["references"] = {"constant": 0.51, "random": 1 / 3}
+
+    def iv(x):
+        return {"estimate": x, "low": x - 0.01, "high": x + 0.01, "n": 3}
+
+    def kind(final, best, real):
+        return {
+            "sim": {"final": {"precision": iv(final)}, "best": {"precision": iv(best)}},
+            "real": {"final": {"balanced_precision": iv(real)}},
+        }
+
+    study = {
+        "kinds": ["raw", "mask"],
+        "seeds": [0, 1, 2],
+        "summary": {"raw": kind(0.43, 0.52, 0.33), "mask": kind(0.72, 0.83, 0.67)},
+    }
+    text = bottom_line(r, [], study)
+    assert "from 43 % to 72 % final and 83 % with the weights chosen on D_val" in text
+    assert "67 % class-balanced on the real presses (3 seeds, chapter 8)" in text
+    assert "thresholded mask" not in bottom_line(r, [])
+    assert "thresholded mask" not in bottom_line(r, [], {**study, "kinds": ["raw"]})
+
+    def run(real, sim):
+        scores = {
+            "balanced_precision": real,
+            "sets": {"simulated-real": {"balanced_precision": sim}},
+        }
+        return {"real": {"final": scores}}
+
+    longer = {"kinds": ["disc"], "runs": {"disc": [run(0.9, 0.9)] * 3 + [run(0.7, 0.7)] * 2}}
+    text = bottom_line(r, [], study, longer)
+    assert "the default input (the mask's area drawn as a disc) scores 0.82 [" in text
+    assert "over 5 seeds, 0.82 on simulated states of the same ContactRate" in text
+    assert "the goal of at least 0.8 is met on average, its interval reaching below it" in text
+    few = {"kinds": ["disc"], "runs": {"disc": [run(0.9, 0.9)] * 3}}
+    assert "is not judged (too few seeds)" in bottom_line(r, [], study, few)
+    other = {"kinds": ["mask"], "runs": {"mask": [run(0.9, 0.9)] * 5}}
+    assert "For a real sensor" not in bottom_line(r, [], study, other)
+
+
+def test_gap_answer_control_line_by_hand():
+    def iv(e):
+        return {"estimate": e, "low": e - 0.05, "high": e + 0.05}
+
+    def cell(kind, share, delta=0.0003):
+        return {
+            "fields": {
+                "env.arm.delta": delta,
+                "dqn.gamma": 0.9,
+                "dqn.network.image_input": kind,
+                "env.arm.position_noise": 0.0,
+            },
+            "sfdqn": iv(share),
+            "proportional": iv(0.97),
+            "difference": iv(share - 0.97),
+        }
+
+    loop = {"cells": [cell("raw", 0.41), cell("mask", 0.91), cell("raw", 0.5, delta=0.002)]}
+    text = gap_answer({}, None, None, loop)
+    assert "**Control.** In closed loop at delta = 0.0003 rad" in text
+    assert "raw 41 % [36 %, 46 %]; mask 91 % [86 %, 96 %]; the proportional controller 97 %" in text
+    assert "comes 6 points below it, 50 points above the raw frame's network" in text
+    loop = {"cells": [cell("raw", 0.41), cell("mask", 0.43)]}
+    assert "the input decides" not in gap_answer({}, None, None, loop)
+
+
+def test_gap_answer_reads_the_reduced_map():
+    import pandas as pd
+
+    nan = float("nan")
+    reduced = pd.DataFrame(
+        {
+            "point": [0, 1, 2],
+            "env.arm.delta": [0.0003, 0.001, 0.0003],
+            "dqn.network.image_input": ["raw", "raw", "mask"],
+            "seeds": [1, 1, 1],
+            "failed": [0, 0, 0],
+            "final_precision": [0.41, 0.78, 0.72],
+            "final_precision low": [nan] * 3,
+            "final_precision high": [nan] * 3,
+            "test_share_in_band": [0.5, 0.3, 0.5],
+        }
+    )
+    text = gap_answer({"test_class_shares": [0.2, 0.5, 0.3]}, reduced)
+    assert "**Data.** Across the map shown above the highest final precision is 78.0 %" in text
+    assert "(delta = 0.001 rad)" in text
+
+
+def test_gap_answer_data_line_above_the_paper():
+    import pandas as pd
+
+    summary = pd.DataFrame(
+        {
+            "point": [0, 1],
+            "env.arm.delta": [0.0003, 0.001],
+            "dqn.gamma": [0.9, 0.9],
+            "dqn.network.image_input": ["raw", "mask"],
+            "seeds": [3, 3],
+            "failed": [0, 0],
+            "final_precision": [0.48, 0.958],
+            "final_precision low": [0.44, 0.95],
+            "final_precision high": [0.52, 0.97],
+            "test_share_in_band": [0.5, 0.25],
+        }
+    )
+    text = gap_answer({"test_class_shares": [0.2, 0.5, 0.3]}, summary)
+    assert "(delta = 0.001 rad, gamma = 0.9, input mask)" in text
+    assert "its interval lies above the paper's ~80 %." in text
+
+
+def test_tabular_reading_follows_the_numbers():
+    text = deviation_findings(tabular_results(0.82, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    assert "ends at 82 % paper precision (true 98 %)" in text
+    assert "from the probes (every action of every state) 83 %" in text
+    assert "the gap lies with the network" in text
+    assert "for 67 % of the states" in text
+    text = deviation_findings(tabular_results(0.50, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    assert "the table and the network do not clearly differ" in text
+    text = deviation_findings(tabular_results(0.30, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    assert "the network does better than a table" in text
+
+
+def test_bottom_line_reads_the_ceiling_and_the_real_presses():
+    r = results()
+    r["ceiling"] = ceiling_json()
+    r["real_frames"] = real_json(balanced=0.47)
+    text = bottom_line(r, claims_table(r))
+    assert "scores 75 % on the paper's metric when it breaks its ties at random" in text
+    assert "highest class-balanced precision of a trained policy is 47 %" in text
+    bad = copy.deepcopy(r)
+    del bad["ceiling"]["eq2_greedy"]["paper"]["best"]["precision"]
+    with pytest.raises(ValueError, match=r"ceiling.eq2_greedy.paper.best.precision"):
+        bottom_line(bad, [])
