@@ -208,3 +208,43 @@ def real_json(balanced=0.4):
         "joint_offsets": {"shallow/final": {"0.01": 0.9, "0.2": 0.25}},
         "joint_spread": [0.011, 0.009],
     }
+
+
+def loop_result(cells):
+    """A whole map closed-loop result around ``cells`` (each with at least its point, fields,
+    and the ``sfdqn``, ``proportional`` and ``difference`` intervals)."""
+    from sfdqn.experiments.map_results import MapClosedLoopResult
+
+    def whole(c):
+        iv = {"estimate": 0.99, "low": 0.98, "high": 1.0}
+        return {"policy_seeds": [0, 1, 2], "pairs": 15, "oracle": iv} | c | {"cell": c["point"]}
+
+    return MapClosedLoopResult.from_json(
+        {
+            "version": 1,
+            "spec": "conditions-map",
+            "surfaces": ["flat", "plank"],
+            "worlds": [100, 101],
+            "cells": [whole(c) for c in cells],
+            "rows": [],
+            "seconds": 1.0,
+        }
+    )
+
+
+def real_map_result(cells):
+    """A whole map real-frame result around ``cells`` (each with its point, fields, and the
+    ``real`` and ``simulated-real`` class-balanced precisions)."""
+    from sfdqn.experiments.map_results import MapRealResult
+
+    def whole(c):
+        iv = {"estimate": 0.5, "low": 0.4, "high": 0.6}
+        sets = {
+            s: {"precision": iv} | c.get(s, {"balanced_precision": iv})
+            for s in ("real", "semi-real", "simulated-real")
+        }
+        return {"seeds": []} | c | sets
+
+    return MapRealResult.from_json(
+        {"version": 2, "spec": "conditions-map", "cells": [whole(c) for c in cells]}
+    )

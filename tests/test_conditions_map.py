@@ -1,5 +1,8 @@
 """The conditions map's readers, on hand-built sweep tables and map studies."""
 
+import pytest
+
+from hand_results import loop_result, real_map_result
 from sfdqn.experiments.conditions_map import (
     factor_findings,
     map_closed_loop_findings,
@@ -107,7 +110,7 @@ def test_map_closed_loop_findings_by_hand():
             },
         ]
     }
-    text = map_closed_loop_findings(result)
+    text = map_closed_loop_findings(loop_result(result["cells"]))
     assert (
         "Highest closed-loop share in band of SFDQN: 80 % [70 %, 90 %] at env.arm.delta = 0.002"
         in text
@@ -117,7 +120,7 @@ def test_map_closed_loop_findings_by_hand():
     )
     assert "not measurably behind the proportional controller: env.arm.delta = 0.002 (of 2)" in text
     summary = pd.DataFrame({"point": [0, 1], "final_precision": [0.72, 0.60]})
-    text = map_closed_loop_findings(result, summary)
+    text = map_closed_loop_findings(loop_result(result["cells"]), summary)
     assert (
         "highest offline precision (env.arm.delta = 0.0003, final 72 %) keeps 50 % [40 %, 60 %]"
         in text
@@ -139,13 +142,13 @@ def test_map_real_findings_by_hand():
         }
 
     result = {"cells": [cell(0, 0.0003, 0.67, 0.81), cell(1, 0.001, 0.84, 0.86)]}
-    text = map_real_findings(result)
+    text = map_real_findings(real_map_result(result["cells"]))
     assert "real presses: 84 % [79 %, 89 %] at env.arm.delta = 0.001" in text
     assert "simulated states of the same ContactRate 86 % [81 %, 91 %] (2 cells" in text
     assert "see the input section): env.arm.delta = 0.001." in text
     assert "Joints away" not in text  # an older result without the joints
     result = {"cells": [cell(0, 0.0003, 0.67, 0.81), cell(1, 0.001, 0.84, 0.95)]}
-    assert "see the input section): no cell." in map_real_findings(result)
+    assert "see the input section): no cell." in map_real_findings(real_map_result(result["cells"]))
     assert "have not run" in map_real_findings(None)
     # with each cell's sensitivity to its joints: the best cell's figures are named
     for c, keep in zip(result["cells"], (0.9, 0.6), strict=True):
@@ -157,12 +160,12 @@ def test_map_real_findings_by_hand():
             },
             {"offset": 0.05, "agreement": iv(keep), "balanced_precision": iv(0.7)},
         ]
-    text = map_real_findings(result)
+    text = map_real_findings(real_map_result(result["cells"]))
     assert "env.arm.delta = 0.001 (0.05 rad: 60 % of the actions kept, class-balanced 70 %)" in text
     assert "env.arm.delta = 0.0003 (" not in text  # neither best nor at the goal
     assert "Most actions survive even the largest offset." in text  # 60 % kept
     result["cells"][1]["joints"][1]["agreement"] = iv(0.4)
-    assert "they lean on the joints" in map_real_findings(result)
+    assert "they lean on the joints" in map_real_findings(real_map_result(result["cells"]))
 
 
 def test_factor_findings_on_the_reduced_map():
@@ -183,3 +186,40 @@ def test_factor_findings_on_the_reduced_map():
     text = factor_findings(reduced, delta=0.0003, gamma=0.9)
     assert "δ = 0.0003 rad: raw 41 %; mask 72 % (+31.0 points, one seed: no interval)" in text
     assert "position noise" not in text
+
+
+def test_map_results_read_and_write_their_json():
+    from sfdqn.experiments.map_results import MapClosedLoopResult, MapRealResult
+
+    def iv(e):
+        return {"estimate": e, "low": e - 0.05, "high": e + 0.05}
+
+    loop = loop_result(
+        [
+            {
+                "point": 3,
+                "fields": {"env.arm.delta": 0.001, "dqn.network.image_input": "mask"},
+                "sfdqn": iv(0.5),
+                "proportional": iv(0.9),
+                "difference": iv(-0.4),
+            }
+        ]
+    )
+    d = loop.to_json()
+    assert MapClosedLoopResult.from_json(d) == loop
+    assert d["cells"][0]["cell"] == 3
+    assert loop.cells[0].difference.estimate == -0.4
+    d["cells"][0]["pairs"] = 1.5
+    with pytest.raises(ValueError, match=r"map_closed_loop.cells\[0\].pairs"):
+        MapClosedLoopResult.from_json(d)
+    real = real_map_result([{"point": 1, "fields": {"env.arm.delta": 0.001}}])
+    d = real.to_json()
+    assert MapRealResult.from_json(d) == real
+    assert "joints" not in d["cells"][0]
+    assert real.cell(1).balanced("real").estimate == 0.5
+    assert real.cell(2) is None
+    del d["cells"][0]["semi-real"]
+    with pytest.raises(ValueError, match=r"map_real_frames.cells\[0\].semi-real is missing"):
+        MapRealResult.from_json(d)
+    with pytest.raises(TypeError, match="MapRealResult"):
+        map_real_findings(real.to_json())

@@ -4,7 +4,7 @@ import copy
 
 import pytest
 
-from hand_results import ceiling_json, real_json, results, tabular_results
+from hand_results import ceiling_json, loop_result, real_json, results, tabular_results
 from sfdqn.claims import claims_table
 from sfdqn.experiments.summary import bottom_line, deviation_findings, gap_answer
 
@@ -137,6 +137,7 @@ def test_gap_answer_control_line_by_hand():
 
     def cell(kind, share, delta=0.0003):
         return {
+            "point": 0,
             "fields": {
                 "env.arm.delta": delta,
                 "dqn.gamma": 0.9,
@@ -149,12 +150,12 @@ def test_gap_answer_control_line_by_hand():
         }
 
     loop = {"cells": [cell("raw", 0.41), cell("mask", 0.91), cell("raw", 0.5, delta=0.002)]}
-    text = gap_answer({}, None, None, loop)
+    text = gap_answer({}, None, None, loop_result(loop["cells"]))
     assert "**Control.** In closed loop at delta = 0.0003 rad" in text
     assert "raw 41 % [36 %, 46 %]; mask 91 % [86 %, 96 %]; the proportional controller 97 %" in text
     assert "comes 6 points below it, 50 points above the raw frame's network" in text
     loop = {"cells": [cell("raw", 0.41), cell("mask", 0.43)]}
-    assert "the input decides" not in gap_answer({}, None, None, loop)
+    assert "the input decides" not in gap_answer({}, None, None, loop_result(loop["cells"]))
 
 
 def test_gap_answer_reads_the_reduced_map():

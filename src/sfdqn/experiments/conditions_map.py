@@ -8,14 +8,24 @@ results.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from sfdqn.claims import ClaimRules
 from sfdqn.experiments.input_reading import INPUT_NAMES
+from sfdqn.experiments.map_results import (
+    MapClosedLoopResult,
+    MapLoopCell,
+    MapRealCell,
+    MapRealResult,
+    fields_in_words,
+)
 from sfdqn.experiments.stored import format_stored
 from sfdqn.intervals import format_value
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "PAPER_PRECISION",
@@ -197,7 +207,9 @@ def factor_findings(
     return "\n".join(lines) if lines else "- The map holds no crossed cells yet."
 
 
-def map_closed_loop_findings(result: dict[str, Any] | None, summary: Any = None) -> str:
+def map_closed_loop_findings(
+    result: MapClosedLoopResult | None, summary: pd.DataFrame | None = None
+) -> str:
     """Chapter 8: the map's cells in closed loop (:mod:`sfdqn.experiments.map_closed_loop`).
 
     Names the cell whose SFDQN keeps the largest share of steps in the band, its paired
@@ -210,106 +222,105 @@ def map_closed_loop_findings(result: dict[str, Any] | None, summary: Any = None)
             "- The map's closed loop has not run here: `python -m "
             "sfdqn.experiments.map_closed_loop --workers 2` (after the map) fills this part."
         )
-    cells = result["cells"]
-
-    def where(cell: dict[str, Any]) -> str:
-        return _fields_in_words(cell["fields"])
-
+    if not isinstance(result, MapClosedLoopResult):
+        raise TypeError(f"result must be a MapClosedLoopResult, got {type(result).__name__}")
+    cells = result.cells
     iv = format_stored
 
-    best = max(cells, key=lambda c: c["sfdqn"]["estimate"])
-    level = [c for c in cells if c["difference"]["high"] >= 0.0]
+    def where(cell: MapLoopCell) -> str:
+        return fields_in_words(cell.fields)
+
+    best = max(cells, key=lambda c: _value(c.sfdqn.estimate))
+    level = [c for c in cells if _value(c.difference.high) >= 0.0]
     lines = [
-        f"- Highest closed-loop share in band of SFDQN: {iv(best['sfdqn'])} at {where(best)}; "
-        f"the proportional controller there {iv(best['proportional'])}, the paired difference "
-        f"{iv(best['difference'])} ({best['pairs']} surface-world pairs, "
-        f"{len(best['policy_seeds'])} training seeds).",
+        f"- Highest closed-loop share in band of SFDQN: {iv(best.sfdqn)} at {where(best)}; "
+        f"the proportional controller there {iv(best.proportional)}, the paired difference "
+        f"{iv(best.difference)} ({best.pairs} surface-world pairs, "
+        f"{len(best.policy_seeds)} training seeds).",
         "- Cells where SFDQN is not measurably behind the proportional controller: "
         + ("; ".join(where(c) for c in level) if level else "none")
         + f" (of {len(cells)}).",
     ]
     if summary is not None and len(summary):
         top = summary.loc[summary["final_precision"].idxmax()]
-        match = [c for c in cells if c["point"] == int(top["point"])]
+        match = [c for c in cells if c.point == int(top["point"])]
         if match:
             c = match[0]
             lines.append(
                 f"- The cell with the highest offline precision ({where(c)}, final "
-                f"{_pct(top['final_precision'])}) keeps {iv(c['sfdqn'])} of its steps in the "
-                f"band in closed loop, {c['difference']['estimate'] * 100:+.1f} points against "
+                f"{_pct(top['final_precision'])}) keeps {iv(c.sfdqn)} of its steps in the "
+                f"band in closed loop, {_value(c.difference.estimate) * 100:+.1f} points against "
                 "the proportional controller: "
                 + (
                     "a higher offline score does not make a better controller."
-                    if c["difference"]["high"] < 0
+                    if _value(c.difference.high) < 0
                     else "there it matches the simple controller."
                 )
             )
     return "\n".join(lines)
 
 
-def map_real_findings(result: dict[str, Any] | None, rules: ClaimRules = ClaimRules()) -> str:
+def _value(x: float | None) -> float:
+    """A stored estimate or end as a float: NaN for None."""
+    return float("nan") if x is None else float(x)
+
+
+def map_real_findings(result: MapRealResult | None, rules: ClaimRules = ClaimRules()) -> str:
     """Chapter 8: the map's cells on the real presses (``map_closed_loop.map_real_frames``).
 
     Names the cell whose final policies score the highest class-balanced precision on the real
     presses, that score's interval, the same policies on simulated states of the same
     ContactRate, and whether the real-frame goal (``precision_target``, within 5 points of the
-    simulated figure) is met in any cell; or how to run the study.
+    simulated figure) is met in any cell; with each cell's sensitivity to its joints, what the
+    best cell's policies do with the joints away from the training mean; or how to run the
+    study.
     """
     if result is None:
         return (
             "- The map's real-frame scores have not run here: `python -m "
             "sfdqn.experiments.map_closed_loop` (after the map) fills this part."
         )
-    cells = result["cells"]
-
-    def where(cell: dict[str, Any]) -> str:
-        return _fields_in_words(cell["fields"])
-
+    if not isinstance(result, MapRealResult):
+        raise TypeError(f"result must be a MapRealResult, got {type(result).__name__}")
+    cells = result.cells
     iv = format_stored
 
-    def real(c: dict[str, Any]) -> dict[str, Any]:
-        return c["real"]["balanced_precision"]
+    def where(cell: MapRealCell) -> str:
+        return fields_in_words(cell.fields)
 
-    def sim(c: dict[str, Any]) -> dict[str, Any]:
-        return c["simulated-real"]["balanced_precision"]
+    def real(c: MapRealCell) -> float:
+        return _value(c.balanced("real").estimate)
 
-    best = max(cells, key=lambda c: real(c)["estimate"])
-    met = [
-        c
-        for c in cells
-        if real(c)["estimate"] >= rules.precision_target
-        and sim(c)["estimate"] - real(c)["estimate"] <= 0.05
-    ]
+    def sim(c: MapRealCell) -> float:
+        return _value(c.balanced("simulated-real").estimate)
+
+    best = max(cells, key=real)
+    met = [c for c in cells if real(c) >= rules.precision_target and sim(c) - real(c) <= 0.05]
     lines = [
-        f"- Highest class-balanced precision on the real presses: {iv(real(best))} at "
-        f"{where(best)}; the same policies on simulated states of the same ContactRate "
-        f"{iv(sim(best))} ({len(cells)} cells, final weights).",
+        f"- Highest class-balanced precision on the real presses: {iv(best.balanced('real'))} "
+        f"at {where(best)}; the same policies on simulated states of the same ContactRate "
+        f"{iv(best.balanced('simulated-real'))} ({len(cells)} cells, final weights).",
         f"- At or above {_pct(rules.precision_target)} on the real presses and within 5 points "
         "of simulation, on the means of the cells' seeds (readings: the goal's verdict needs "
         "more seeds, see the input section): "
         + ("; ".join(where(c) for c in met) if met else "no cell")
         + ".",
     ]
-    with_joints = [c for c in cells if c.get("joints")]
+    with_joints = [c for c in cells if c.joints]
     if with_joints:
-
-        def at(c: dict[str, Any], offset: float) -> dict[str, Any] | None:
-            rows = [j for j in c["joints"] if np.isclose(j["offset"], offset)]
-            return rows[0] if rows else None
-
-        offsets = [j["offset"] for j in with_joints[0]["joints"] if j["offset"] > 0]
+        offsets = [j.offset for j in with_joints[0].joints if j.offset > 0]
         shown = [c for c in with_joints if c is best or c in met]
         parts = []
         for c in shown:
             steps = "; ".join(
-                f"{o:g} rad: {_pct(r['agreement']['estimate'])} of the actions kept, "
-                f"class-balanced {_pct(r['balanced_precision']['estimate'])}"
+                f"{o:g} rad: {_pct(r.agreement.estimate)} of the actions kept, "
+                f"class-balanced {_pct(r.balanced_precision.estimate)}"
                 for o in offsets
-                if (r := at(c, o)) is not None
+                if (r := c.joints_at(o)) is not None
             )
             parts.append(f"{where(c)} ({steps})")
-        far = at(best, max(offsets)) if offsets else None
-        leans = far is not None and far["agreement"]["estimate"] < 0.5
+        far = best.joints_at(max(offsets)) if offsets else None
+        leans = far is not None and _value(far.agreement.estimate) < 0.5
         lines.append(
             "- **Joints away from the training mean** (joint 3 or 4 moved up or down by each "
             "offset; the joints' training spread is about 0.01 rad): "
@@ -323,13 +334,6 @@ def map_real_findings(result: dict[str, Any] | None, rules: ClaimRules = ClaimRu
             )
         )
     return "\n".join(lines)
-
-
-def _fields_in_words(fields: dict[str, Any]) -> str:
-    """A map cell's varying fields as "env.arm.delta = 0.001, dqn.network.image_input = mask"."""
-    return ", ".join(
-        f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in fields.items()
-    )
 
 
 def _points(x: float) -> str:
@@ -350,44 +354,41 @@ def cell_label(row: Any) -> str:
     return ", ".join(parts)
 
 
-def control_line(loop: dict[str, Any]) -> str:
+def control_line(loop: MapClosedLoopResult) -> str:
     """The gap answer's control line: each input at the map's most common step, in closed loop."""
-    cells = [c for c in loop["cells"] if c["fields"].get(_NOISE_FIELD, 0.0) == 0.0]
-    deltas = [c["fields"].get(_DELTA_FIELD) for c in cells]
+    cells = [c for c in loop.cells if c.fields.get(_NOISE_FIELD, 0.0) == 0.0]
+    deltas = [c.fields.get(_DELTA_FIELD) for c in cells]
     delta = max(set(deltas), key=deltas.count)
-    gammas = [
-        c["fields"].get(_GAMMA_FIELD) for c in cells if c["fields"].get(_DELTA_FIELD) == delta
-    ]
+    gammas = [c.fields.get(_GAMMA_FIELD) for c in cells if c.fields.get(_DELTA_FIELD) == delta]
     gamma = max(set(gammas), key=gammas.count)
     here = [
         c
         for c in cells
-        if c["fields"].get(_DELTA_FIELD) == delta and c["fields"].get(_GAMMA_FIELD) == gamma
+        if c.fields.get(_DELTA_FIELD) == delta and c.fields.get(_GAMMA_FIELD) == gamma
     ]
-    by_input = {c["fields"].get(_INPUT_FIELD, "raw"): c for c in here}
+    by_input = {str(c.fields.get(_INPUT_FIELD, "raw")): c for c in here}
     if not by_input:
         return "- **Control.** The map's closed loop holds no cell at one step to compare."
-
-    def share(c: dict[str, Any]) -> str:
-        return format_stored(c["sfdqn"])
-
-    prop = next(iter(by_input.values()))["proportional"]["estimate"]
-    best = max(by_input, key=lambda k: by_input[k]["sfdqn"]["estimate"])
+    prop = next(iter(by_input.values())).proportional.estimate
+    best = max(by_input, key=lambda k: _value(by_input[k].sfdqn.estimate))
+    gap = _value(by_input[best].difference.estimate)
+    lift = (
+        _value(by_input[best].sfdqn.estimate) - _value(by_input["raw"].sfdqn.estimate)
+        if "raw" in by_input
+        else float("nan")
+    )
     return (
         f"- **Control.** In closed loop at delta = {delta:g} rad (share of steps in the band, "
         "chapter 7's surfaces and worlds): "
-        + "; ".join(f"{k} {share(c)}" for k, c in by_input.items())
+        + "; ".join(f"{k} {format_stored(c.sfdqn)}" for k, c in by_input.items())
         + f"; the proportional controller {_pct(prop)}. The network that reads "
-        f"{INPUT_NAMES.get(best, best)} comes "
-        f"{_points(by_input[best]['difference']['estimate'])} "
-        + ("below" if by_input[best]["difference"]["estimate"] < 0 else "above")
+        f"{INPUT_NAMES.get(best, best)} comes {_points(gap)} "
+        + ("below" if gap < 0 else "above")
         + " it"
         + (
             f", {_points(lift)} above the raw frame's network: the input decides the "
             "control as well as the offline score."
-            if "raw" in by_input
-            and (lift := by_input[best]["sfdqn"]["estimate"] - by_input["raw"]["sfdqn"]["estimate"])
-            > _CLEAR_GAP
+            if lift > _CLEAR_GAP
             else "."
         )
     )

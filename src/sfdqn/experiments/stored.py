@@ -130,12 +130,12 @@ class StoredInterval:
         return Interval(f(self.estimate), f(self.low), f(self.high), n, CONFIDENCE)
 
 
-def format_stored(d: Mapping[str, object]) -> str:
+def format_stored(d: StoredInterval | Mapping[str, object]) -> str:
     """A stored interval (``estimate``, ``low``, ``high``) in whole percents: "50 % [40 %, 60 %]".
 
     The estimate alone where the interval is missing (None, or NaN: one seed).
     """
-    iv = StoredInterval.from_json(d)
+    iv = d if isinstance(d, StoredInterval) else StoredInterval.from_json(d)
     lo, hi = iv.low, iv.high
     est = format_value(iv.estimate, digits=0)
     if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)):

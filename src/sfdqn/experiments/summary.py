@@ -11,7 +11,7 @@ of objective, representation, data and learner the gap to the paper's ~80 % lies
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,9 +19,13 @@ from sfdqn.experiments.ceiling import CeilingResult
 from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, control_line
 from sfdqn.experiments.findings import _CLEAR_GAP, _TABLE_WIDTH, _tabular_lines, closed_loop_pairs
 from sfdqn.experiments.input_reading import INPUT_NAMES
+from sfdqn.experiments.map_results import MapClosedLoopResult
 from sfdqn.experiments.reading import final_interval, model_label, ordered_models
 from sfdqn.experiments.real_frames import RealFrameResult
 from sfdqn.intervals import Interval, format_interval, format_value
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["bottom_line", "deviation_findings", "gap_answer"]
 
@@ -234,7 +238,10 @@ def bottom_line(
 
 
 def gap_answer(
-    results: dict[str, Any], summary: Any = None, inputs: Any = None, loop: Any = None
+    results: Mapping[str, Any],
+    summary: pd.DataFrame | None = None,
+    inputs: Mapping[str, Any] | None = None,
+    loop: MapClosedLoopResult | None = None,
 ) -> str:
     """Chapter 8: which of objective, representation, data and learner the gap to ~80 % is in.
 
