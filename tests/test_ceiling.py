@@ -485,3 +485,21 @@ def test_ceiling_result_reads_and_writes_its_json():
         CeilingResult.from_json(bad)
     with pytest.raises(TypeError, match="CeilingResult"):
         ceiling_findings(d)
+
+
+def test_ceiling_tables_by_hand():
+    from sfdqn.experiments.ceiling import ceiling_cost, ceiling_tables
+
+    ceiling = CeilingResult.from_json(ceiling_json())
+    greedy, references = ceiling_tables(ceiling)
+    assert len(greedy) == 6
+    assert greedy[1] == {
+        "judged by": "paper",
+        "ties broken": "best",
+        "precision": 1.0,
+        "below": 1.0,
+        "in": 0.5,
+        "above": 1.0,
+    }
+    assert references == [{"policy": "random", "paper precision": 1 / 3}]
+    assert ceiling_cost(ceiling).startswith("16 states, 54 rollouts: ")

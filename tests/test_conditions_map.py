@@ -223,3 +223,77 @@ def test_map_results_read_and_write_their_json():
         MapRealResult.from_json(d)
     with pytest.raises(TypeError, match="MapRealResult"):
         map_real_findings(real.to_json())
+
+
+def test_the_sweeps_that_have_not_run_say_so(tmp_path):
+    from pathlib import Path
+
+    from sfdqn.experiments.conditions_map import load_map, load_summary
+
+    sweeps = Path(__file__).resolve().parents[1] / "sweeps"
+    learners = load_summary(sweeps / "learner-readings.toml", tmp_path)
+    assert learners.summary is None
+    assert learners.note.startswith("The sweep learner-readings has not run on this machine: ")
+    conditions = load_map(sweeps, tmp_path)
+    assert conditions.summary is None
+    assert conditions.spec.name == "conditions-map"
+    assert conditions.note.startswith("The full map has not run on this machine: ")
+    assert conditions.note.endswith("Nor has the reduced map.")
+
+
+def test_one_factor_cells_and_the_map_table():
+    import pandas as pd
+
+    from sfdqn.experiments.conditions_map import map_table, one_factor_cells
+
+    summary = pd.DataFrame(
+        {
+            "env.arm.delta": [0.0003, 0.001, 0.0003, 0.0003, 0.0003],
+            "dqn.gamma": [0.9, 0.9, 0.5, 0.9, 0.9],
+            "dqn.network.image_input": ["raw", "raw", "raw", "mask", "raw"],
+            "env.arm.position_noise": [0.0, 0.0, 0.0, 0.0, 1e-4],
+        }
+        | {c: [0.5] * 5 for c in ("seeds", "final_precision", "final_precision low")}
+        | {c: [0.5] * 5 for c in ("final_precision high", "final_true_precision")}
+        | {c: [0.5] * 5 for c in ("best_precision", "test_share_in_band", "final_precision_in")}
+    )
+    by_delta, by_gamma = one_factor_cells(summary, delta=0.0003, gamma=0.9)
+    assert by_delta.index.tolist() == [0, 1]  # raw, exact arm, gamma 0.9
+    assert by_gamma.index.tolist() == [0, 2]  # raw, exact arm, delta 0.0003
+    assert one_factor_cells(summary.drop(columns=["dqn.gamma"]), 0.0003, 0.9) is None
+
+    from types import SimpleNamespace
+
+    spec = SimpleNamespace(varying=["env.arm.delta", "dqn.gamma", "not in the table"])
+    table = map_table(summary, spec)
+    assert table.index.names == ["env.arm.delta", "dqn.gamma"]
+    assert list(table.columns)[-2:] == ["D_test in band", "final precision in band"]
+
+
+def test_map_loop_table_by_hand():
+    from sfdqn.experiments.conditions_map import map_loop_table
+
+    def iv(e):
+        return {"estimate": e, "low": e - 0.05, "high": e + 0.05}
+
+    loop = loop_result(
+        [
+            {
+                "point": p,
+                "fields": {"env.arm.delta": d},
+                "sfdqn": iv(0.5),
+                "proportional": iv(0.9),
+                "difference": iv(-0.4),
+            }
+            for p, d in ((0, 0.0003), (1, 0.001))
+        ]
+    )
+    joints = [{"offset": 0.05, "agreement": iv(0.8), "balanced_precision": iv(0.6)}]
+    real = real_map_result([{"point": 1, "fields": {"env.arm.delta": 0.001}, "joints": joints}])
+    rows = map_loop_table(loop, real)
+    assert rows[0]["SFDQN − proportional"] == "-0.40 [-0.45, -0.35]"
+    assert rows[0]["real presses: class-balanced"] == "–"
+    assert rows[1]["real presses: class-balanced"] == "0.50 [0.40, 0.60]"
+    assert rows[1]["real, joints ±0.05 rad: actions kept"] == "0.80"
+    assert rows[1]["env.arm.delta"] == 0.001
+    assert map_loop_table(loop, None)[1]["simulated, same ContactRate"] == "–"

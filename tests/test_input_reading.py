@@ -40,3 +40,14 @@ def test_contact_location_findings_by_hand():
     assert "the 2 simulated states near the band at rows 10-24, columns 22-37" in text
     assert "1 of the 3 real presses lie outside the simulated range" in text
     assert "No contact" in contact_location_findings(real[:0], sim)
+
+
+def test_input_table_by_hand():
+    from sfdqn.experiments.input_reading import input_table
+
+    study = _study(0.67, 0.72)
+    rows = input_table(study, None, _study(0.84, 0.70))
+    assert [r["input"] for r in rows] == ["mask", "mask, randomised sensor"]
+    assert rows[0]["final precision"] == "0.72 [0.70, 0.74]"
+    assert rows[1]["real presses: class-balanced"] == "0.84 [0.79, 0.89]"
+    assert rows[0]["semi-real: class-balanced"] == "–"  # a study without the matched sets

@@ -8,12 +8,13 @@ seeds (:func:`transfer_findings`, by :func:`sfdqn.experiments.transfer.transfer_
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from sfdqn.claims import ClaimRules
-from sfdqn.experiments.stored import format_stored
+from sfdqn.experiments.stored import StoredInterval, format_stored
 from sfdqn.intervals import format_value
 
 __all__ = [
@@ -21,6 +22,7 @@ __all__ = [
     "contact_location_findings",
     "image_only_findings",
     "input_findings",
+    "input_table",
     "sensor_findings",
     "transfer_findings",
 ]
@@ -43,6 +45,49 @@ INPUT_NAMES = {
     "centred_mask": "the thresholded mask centred on its contact",
     "disc": "the mask's area drawn as a disc",
 }
+
+
+def _fraction(d: Mapping[str, object]) -> str:
+    """A stored interval as fractions, "0.72 [0.70, 0.74]"."""
+    iv = StoredInterval.from_json(d)
+    ends = (format_value(x, "number", 2) for x in (iv.low, iv.high))
+    return f"{format_value(iv.estimate, 'number', 2)} [{', '.join(ends)}]"
+
+
+def input_table(
+    study: Mapping[str, Any],
+    image_only: Mapping[str, Any] | None = None,
+    randomized: Mapping[str, Any] | None = None,
+) -> list[dict[str, str]]:
+    """Chapter 8's table of the input study: one row per input (and per variant that ran).
+
+    ``study``, ``image_only`` and ``randomized`` are
+    :func:`~sfdqn.experiments.inputs.stored_input_study`'s results for the preset's sensor,
+    without the joints, and on the randomised sensor. Each score of the final weights (and the
+    best weights' precision) as fractions with the interval over seeds; "–" for a set a result
+    does not hold.
+    """
+    runs = [(k, study["summary"][k]) for k in study["kinds"]]
+    for label, other in (("image only", image_only), ("randomised sensor", randomized)):
+        if other is not None:
+            runs += [(f"{k}, {label}", other["summary"][k]) for k in other["kinds"]]
+
+    def sets(s: Mapping[str, Any], name: str) -> str:
+        return _fraction(s["sets"][name]["final"]["balanced_precision"]) if "sets" in s else "–"
+
+    return [
+        {
+            "input": kind,
+            "final precision": _fraction(s["sim"]["final"]["precision"]),
+            "best precision (on D_val)": _fraction(s["sim"]["best"]["precision"]),
+            "final true precision": _fraction(s["sim"]["final"]["true_precision"]),
+            "real presses: precision": _fraction(s["real"]["final"]["precision"]),
+            "real presses: class-balanced": _fraction(s["real"]["final"]["balanced_precision"]),
+            "simulated, same ContactRate: class-balanced": sets(s, "simulated-real"),
+            "semi-real: class-balanced": sets(s, "semi-real"),
+        }
+        for kind, s in runs
+    ]
 
 
 def input_findings(study: dict[str, Any] | None, rules: ClaimRules = ClaimRules()) -> str:

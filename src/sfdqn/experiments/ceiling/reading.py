@@ -10,7 +10,7 @@ from sfdqn.experiments.ceiling.result import CeilingResult
 from sfdqn.experiments.reading import compare_words, final_interval
 from sfdqn.intervals import Interval, format_interval, format_value
 
-__all__ = ["ceiling_findings", "network_final"]
+__all__ = ["ceiling_cost", "ceiling_findings", "ceiling_tables", "network_final"]
 
 
 def _pct(x: float | None) -> str:
@@ -93,3 +93,38 @@ def ceiling_findings(
             "(`CeilingConfig.states_per_class` sets the subset)."
         )
     return text
+
+
+def ceiling_tables(
+    ceiling: CeilingResult,
+) -> tuple[list[dict[str, object]], list[dict[str, object]]]:
+    """Chapter 8's two tables of the ceiling: the Eq. 2-greedy policy, and the references.
+
+    The first: per rule (paper's, true) and tie-breaking, the precision overall and per band
+    class; the second: per reference policy, its precision on the strict, true and paper sets.
+    """
+    greedy = [
+        {"judged by": label, "ties broken": name, "precision": scores.precision}
+        | {k: scores.class_precision[k] for k in ("below", "in", "above")}
+        for label, ties in ceiling.eq2_greedy.items()
+        for name, scores in (
+            ("expected", ties.expected),
+            ("best", ties.best),
+            ("worst", ties.worst),
+        )
+    ]
+    references = [
+        {"policy": name} | {f"{metric} precision": v.precision for metric, v in ref.items()}
+        for name, ref in ceiling.references.items()
+    ]
+    return greedy, references
+
+
+def ceiling_cost(ceiling: CeilingResult) -> str:
+    """What the study cost: its states, rollouts and seconds."""
+    cost = ceiling.cost
+    return (
+        f"{ceiling.num_states} states, {cost.rollouts} rollouts: "
+        f"{cost.q_cpu_seconds:.0f} s of CPU for Q, {cost.recollect_seconds:.0f} s to "
+        "collect again"
+    )

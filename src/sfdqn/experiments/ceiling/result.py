@@ -25,10 +25,12 @@ from sfdqn.experiments.stored import (
 )
 
 __all__ = [
+    "CeilingCost",
     "CeilingResult",
     "CeilingState",
     "ClassScores",
     "InBandGaps",
+    "MonteCarlo",
     "ShareForTarget",
     "ShareSolveRecord",
     "TieBreaks",
@@ -240,6 +242,67 @@ class CeilingState:
         }
 
 
+@dataclass(frozen=True)
+class CeilingCost:
+    """What the study cost: seconds (wall and CPU) to collect again and to estimate Q."""
+
+    recollect_seconds: Number
+    recollect_cpu_seconds: Number
+    q_seconds: Number
+    q_cpu_seconds: Number
+    rollouts: int
+    steps: int
+    seconds_per_state_action_rollout: Number
+    cpu_seconds_per_state_action_rollout: Number
+    seconds_per_step: Number
+    total_seconds: Number
+    total_cpu_seconds: Number
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> CeilingCost:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        return cls(
+            **{
+                f: count(d, f, where) if f in ("rollouts", "steps") else number(d, f, where)
+                for f in cls.__dataclass_fields__
+            }
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON this part is stored as."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class MonteCarlo:
+    """The Monte-Carlo errors of Q and of the in-band gaps, and the decisions they could flip."""
+
+    q_se_mean: Number
+    q_se_max: Number
+    gap_se_mean: Number | None
+    gap_se_max: Number | None
+    decisions_within_2se_of_eps: int
+    terminated_rollouts: int
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> MonteCarlo:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        return cls(
+            number(d, "q_se_mean", where),
+            number(d, "q_se_max", where),
+            optional_number(d, "gap_se_mean", where),
+            optional_number(d, "gap_se_max", where),
+            count(d, "decisions_within_2se_of_eps", where),
+            count(d, "terminated_rollouts", where),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON this part is stored as."""
+        return asdict(self)
+
+
 def _config(d: object, where: str) -> CeilingConfig:
     d = record(d, where)
     try:
@@ -280,8 +343,8 @@ class CeilingResult:
     references: Mapping[str, Mapping[str, ClassScores]]
     in_band_gaps: InBandGaps
     share_for_target: ShareForTarget
-    monte_carlo: Mapping[str, Number | None]
-    cost: Mapping[str, Number]
+    monte_carlo: MonteCarlo
+    cost: CeilingCost
     states: tuple[CeilingState, ...]
     method: Mapping[str, str]
 
@@ -334,8 +397,8 @@ class CeilingResult:
             share_for_target=ShareForTarget.from_json(
                 value(d, "share_for_target", w), f"{w}.share_for_target"
             ),
-            monte_carlo=mapping(d, "monte_carlo", w, opt),
-            cost=mapping(d, "cost", w, nums),
+            monte_carlo=MonteCarlo.from_json(value(d, "monte_carlo", w), f"{w}.monte_carlo"),
+            cost=CeilingCost.from_json(value(d, "cost", w), f"{w}.cost"),
             states=tuple(
                 CeilingState.from_json(s, f"{w}.states[{i}]") for i, s in enumerate(states)
             ),
@@ -361,8 +424,8 @@ class CeilingResult:
             },
             "in_band_gaps": self.in_band_gaps.to_json(),
             "share_for_target": self.share_for_target.to_json(),
-            "monte_carlo": dict(self.monte_carlo),
-            "cost": dict(self.cost),
+            "monte_carlo": self.monte_carlo.to_json(),
+            "cost": self.cost.to_json(),
             "states": [s.to_json() for s in self.states],
             "method": dict(self.method),
         }
