@@ -267,3 +267,12 @@ def real_map_result(cells):
     return MapRealResult.from_json(
         {"version": 2, "spec": "conditions-map", "cells": [whole(c) for c in cells]}
     )
+
+
+def input_result(d):
+    """An input study around ``d`` (at least its ``kinds``): seeds and summary filled in."""
+    from sfdqn.experiments.input_result import InputStudyResult
+
+    empty = {"sim": {}, "real": {}}
+    summary = {k: d.get("summary", {}).get(k, empty) for k in d["kinds"]}
+    return InputStudyResult.from_json({"seeds": []} | d | {"summary": summary})

@@ -3,6 +3,9 @@
 import numpy as np
 
 from sfdqn.experiments.input_reading import contact_location_findings, sensor_findings
+from sfdqn.experiments.input_result import InputStudyResult
+
+typed = InputStudyResult.from_json
 
 
 def _study(real_balanced: float, sim: float) -> dict:
@@ -21,15 +24,15 @@ def _study(real_balanced: float, sim: float) -> dict:
 
 
 def test_sensor_findings_by_hand():
-    text = sensor_findings(_study(0.67, 0.72), _study(0.84, 0.70))
+    text = sensor_findings(typed(_study(0.67, 0.72)), typed(_study(0.84, 0.70)))
     assert (
         "mask: simulation 72 % → 70 %, real (class-balanced) 67 % → 84 % [79 %, 89 %] "
         "(+17.0 points)" in text
     )
     assert "84 %, at or above the goal's 80 % (3 seeds: a reading, not the goal's verdict" in text
-    short = sensor_findings(_study(0.67, 0.72), _study(0.70, 0.70))
+    short = sensor_findings(typed(_study(0.67, 0.72)), typed(_study(0.70, 0.70)))
     assert "10 points short of the goal's 80 %" in short
-    assert "has not run" in sensor_findings(_study(0.67, 0.72), None)
+    assert "has not run" in sensor_findings(typed(_study(0.67, 0.72)), None)
 
 
 def test_contact_location_findings_by_hand():
@@ -45,9 +48,30 @@ def test_contact_location_findings_by_hand():
 def test_input_table_by_hand():
     from sfdqn.experiments.input_reading import input_table
 
-    study = _study(0.67, 0.72)
-    rows = input_table(study, None, _study(0.84, 0.70))
+    study = typed(_study(0.67, 0.72))
+    rows = input_table(study, None, typed(_study(0.84, 0.70)))
     assert [r["input"] for r in rows] == ["mask", "mask, randomised sensor"]
     assert rows[0]["final precision"] == "0.72 [0.70, 0.74]"
     assert rows[1]["real presses: class-balanced"] == "0.84 [0.79, 0.89]"
     assert rows[0]["semi-real: class-balanced"] == "–"  # a study without the matched sets
+
+
+def test_input_result_reads_and_writes_its_json():
+    import pytest
+
+    d = _study(0.67, 0.72) | {"num_steps": 800, "runs": {"mask": [{"seed": 0}]}, "method": {}}
+    r = typed(d)
+    assert r.to_json() == d
+    assert r.estimate("mask", "real", "final", "balanced_precision") == 0.67
+    assert r.score("mask", "sim", "best", "precision").n == 3
+    assert r.runs["mask"][0]["seed"] == 0
+    with pytest.raises(ValueError, match=r"no sets\.final\.precision"):
+        r.score("mask", "sets", "final", "precision")
+    bad = _study(0.67, 0.72)
+    bad["summary"]["mask"]["real"]["final"]["precision"]["n"] = "three"
+    with pytest.raises(ValueError, match=r"inputs.summary.mask.real.final.precision.n"):
+        typed(bad)
+    with pytest.raises(ValueError, match="lacks the inputs"):
+        typed(bad | {"kinds": ["mask", "raw"]})
+    with pytest.raises(TypeError, match="InputStudyResult"):
+        sensor_findings(d, d)

@@ -278,6 +278,10 @@ def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
     assert input_study(SMOKE, store, seeds=(0, 1), num_steps=20) == first
     # the book's reader: the stored result for the same question, None for another; no training
     assert stored_input_study(SMOKE, store, seeds=(0, 1), num_steps=20) == first
+    # the typed result reads the stored JSON and writes it back unchanged
+    from sfdqn.experiments.input_result import InputStudyResult
+
+    assert InputStudyResult.from_json(first).to_json() == first
     assert stored_input_study(SMOKE, store, seeds=(0, 2), num_steps=20) is None
     assert stored_input_study(SMOKE, Store(tmp_path / "empty"), seeds=(0, 1), num_steps=20) is None
     # a different question is not answered from the cache
@@ -326,20 +330,25 @@ def test_the_chapter_reads_the_study_from_its_numbers():
     import json
 
     from sfdqn.experiments.input_reading import input_findings
+    from sfdqn.experiments.input_result import InputStudyResult
     from sfdqn.experiments.summary import gap_answer
 
-    text = input_findings(_study(0.43, 0.80, 0.67))
+    typed = InputStudyResult.from_json
+
+    text = input_findings(typed(_study(0.43, 0.80, 0.67)))
     assert "raw 43 % [42 %, 44 %]; mask 80 % [79 %, 81 %]" in text
     assert "accepts mask." in text  # 80 % [79 %, 81 %] lies in 80 % +- 5 %
     assert "these are readings, not the goal's verdict" in text  # 3 seeds: the next section
-    assert "accepts none of the inputs" in input_findings(_study(0.43, 0.70, 0.85))
+    assert "accepts none of the inputs" in input_findings(typed(_study(0.43, 0.70, 0.85)))
     assert "The best transfer comes with the thresholded mask" in input_findings(
-        _study(0.43, 0.70, 0.85)
+        typed(_study(0.43, 0.70, 0.85))
     )
     assert "has not run here" in input_findings(None)
     results = json.loads(json.dumps({"learning_curves": {}}))
-    assert "a large part of the gap" in gap_answer(results, None, _study(0.43, 0.72, 0.6))
-    assert "not what holds the network back" in gap_answer(results, None, _study(0.43, 0.45, 0.6))
+    assert "a large part of the gap" in gap_answer(results, None, typed(_study(0.43, 0.72, 0.6)))
+    assert "not what holds the network back" in gap_answer(
+        results, None, typed(_study(0.43, 0.45, 0.6))
+    )
     assert "**Input.**" not in gap_answer(results, None, None)
 
 
@@ -358,6 +367,7 @@ def test_the_input_figure_draws_every_kind():
 
 def test_the_image_only_study_has_its_own_network_and_file():
     from sfdqn.experiments.input_reading import image_only_findings
+    from sfdqn.experiments.input_result import InputStudyResult
     from sfdqn.experiments.inputs import STUDY_FILE, study_dqn, study_file
 
     assert study_dqn(SMOKE).network.joint_units == SMOKE.dqn.network.joint_units
@@ -371,16 +381,18 @@ def test_the_image_only_study_has_its_own_network_and_file():
     with pytest.raises(ValueError, match="empty"):
         study_file(seeds=())
     with_joints, without = _study(0.43, 0.72, 0.60), _study(0.43, 0.70, 0.75)
-    text = image_only_findings(with_joints, without)
+    typed = InputStudyResult.from_json
+    text = image_only_findings(typed(with_joints), typed(without))
     assert "mask: D_test 70 % without the joints against 72 % with them" in text
     assert "real presses (class-balanced) 75 % against 60 %" in text
     assert "no clear difference" in text  # raw does not move: not every input gains
     assert "accepts the image-only" not in text  # 70 % [69 %, 71 %] is outside 80 % +- 5 %
     assert "accepts the image-only mask." in image_only_findings(
-        with_joints, _study(0.43, 0.76, 0.6)
+        typed(with_joints), typed(_study(0.43, 0.76, 0.6))
     )
     both = _study(0.43, 0.72, 0.60)
     both["summary"]["raw"]["real"]["final"]["balanced_precision"]["estimate"] = 0.5
-    assert "dropping the joints helps" in image_only_findings(with_joints, without | {"summary": {
-        "raw": both["summary"]["raw"], "mask": without["summary"]["mask"]}})  # fmt: skip
+    mixed = {"raw": both["summary"]["raw"], "mask": without["summary"]["mask"]}
+    helps = image_only_findings(typed(with_joints), typed(without | {"summary": mixed}))
+    assert "dropping the joints helps" in helps
     assert "has not run here" in image_only_findings(with_joints, None)

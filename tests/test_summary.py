@@ -4,7 +4,14 @@ import copy
 
 import pytest
 
-from hand_results import ceiling_json, loop_result, real_json, results, tabular_results
+from hand_results import (
+    ceiling_json,
+    input_result,
+    loop_result,
+    real_json,
+    results,
+    tabular_results,
+)
 from sfdqn.claims import claims_table
 from sfdqn.experiments.summary import bottom_line, deviation_findings, gap_answer
 
@@ -107,11 +114,11 @@ def test_bottom_line_reads_the_input_study_when_it_has_run():
         "seeds": [0, 1, 2],
         "summary": {"raw": kind(0.43, 0.52, 0.33), "mask": kind(0.72, 0.83, 0.67)},
     }
-    text = bottom_line(r, [], study)
+    text = bottom_line(r, [], input_result(study))
     assert "from 43 % to 72 % final and 83 % with the weights chosen on D_val" in text
     assert "67 % class-balanced on the real presses (3 seeds, chapter 8)" in text
     assert "thresholded mask" not in bottom_line(r, [])
-    assert "thresholded mask" not in bottom_line(r, [], {**study, "kinds": ["raw"]})
+    assert "thresholded mask" not in bottom_line(r, [], input_result({**study, "kinds": ["raw"]}))
 
     def run(real, sim):
         scores = {
@@ -121,14 +128,16 @@ def test_bottom_line_reads_the_input_study_when_it_has_run():
         return {"real": {"final": scores}}
 
     longer = {"kinds": ["disc"], "runs": {"disc": [run(0.9, 0.9)] * 3 + [run(0.7, 0.7)] * 2}}
-    text = bottom_line(r, [], study, longer)
+    text = bottom_line(r, [], input_result(study), input_result(longer))
     assert "the default input (the mask's area drawn as a disc) scores 0.82 [" in text
     assert "over 5 seeds, 0.82 on simulated states of the same ContactRate" in text
     assert "the goal of at least 0.8 is met on average, its interval reaching below it" in text
     few = {"kinds": ["disc"], "runs": {"disc": [run(0.9, 0.9)] * 3}}
-    assert "is not judged (too few seeds)" in bottom_line(r, [], study, few)
+    assert "is not judged (too few seeds)" in bottom_line(
+        r, [], input_result(study), input_result(few)
+    )
     other = {"kinds": ["mask"], "runs": {"mask": [run(0.9, 0.9)] * 5}}
-    assert "For a real sensor" not in bottom_line(r, [], study, other)
+    assert "For a real sensor" not in bottom_line(r, [], input_result(study), input_result(other))
 
 
 def test_gap_answer_control_line_by_hand():

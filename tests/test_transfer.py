@@ -159,14 +159,17 @@ def _study(kind_scores):
 
 
 def test_transfer_findings_read_each_verdict():
+    from hand_results import input_result
     from sfdqn.config import RewardConfig
     from sfdqn.experiments.input_reading import transfer_findings
 
-    study = _study(
-        {
-            "centred_mask": [(0.85, 0.8, 0.9)] * 3 + [(0.33, 0.8, 0.06)] * 2,
-            "disc": [(0.84, 0.85, 0.9)] * 5,
-        }
+    study = input_result(
+        _study(
+            {
+                "centred_mask": [(0.85, 0.8, 0.9)] * 3 + [(0.33, 0.8, 0.06)] * 2,
+                "disc": [(0.84, 0.85, 0.9)] * 5,
+            }
+        )
     )
     rates = [15.0, 19.0, 30.0, 30.0, 41.0]
     text = transfer_findings(study, rates, RewardConfig())

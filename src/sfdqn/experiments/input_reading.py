@@ -8,12 +8,12 @@ seeds (:func:`transfer_findings`, by :func:`sfdqn.experiments.transfer.transfer_
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from sfdqn.claims import ClaimRules
+from sfdqn.experiments.input_result import InputStudyResult, InputSummary
 from sfdqn.experiments.stored import StoredInterval, format_stored
 from sfdqn.intervals import format_value
 
@@ -47,17 +47,28 @@ INPUT_NAMES = {
 }
 
 
-def _fraction(d: Mapping[str, object]) -> str:
+def _fraction(iv: StoredInterval) -> str:
     """A stored interval as fractions, "0.72 [0.70, 0.74]"."""
-    iv = StoredInterval.from_json(d)
     ends = (format_value(x, "number", 2) for x in (iv.low, iv.high))
     return f"{format_value(iv.estimate, 'number', 2)} [{', '.join(ends)}]"
 
 
+def _check(result: object, name: str) -> None:
+    if not isinstance(result, InputStudyResult):
+        raise TypeError(f"{name} must be an InputStudyResult, got {type(result).__name__}")
+
+
+def _accepted(final: StoredInterval, rules: ClaimRules) -> bool:
+    """Whether the precision claim's rule accepts ``final``: its interval meets target ± tol."""
+    lo = rules.precision_target - rules.precision_tolerance
+    hi = rules.precision_target + rules.precision_tolerance
+    return final.low is not None and final.high is not None and final.low <= hi and final.high >= lo
+
+
 def input_table(
-    study: Mapping[str, Any],
-    image_only: Mapping[str, Any] | None = None,
-    randomized: Mapping[str, Any] | None = None,
+    study: InputStudyResult,
+    image_only: InputStudyResult | None = None,
+    randomized: InputStudyResult | None = None,
 ) -> list[dict[str, str]]:
     """Chapter 8's table of the input study: one row per input (and per variant that ran).
 
@@ -67,22 +78,24 @@ def input_table(
     best weights' precision) as fractions with the interval over seeds; "–" for a set a result
     does not hold.
     """
-    runs = [(k, study["summary"][k]) for k in study["kinds"]]
+    runs = [(k, study.summary[k]) for k in study.kinds]
     for label, other in (("image only", image_only), ("randomised sensor", randomized)):
         if other is not None:
-            runs += [(f"{k}, {label}", other["summary"][k]) for k in other["kinds"]]
+            runs += [(f"{k}, {label}", other.summary[k]) for k in other.kinds]
 
-    def sets(s: Mapping[str, Any], name: str) -> str:
-        return _fraction(s["sets"][name]["final"]["balanced_precision"]) if "sets" in s else "–"
+    def sets(s: InputSummary, name: str) -> str:
+        return _fraction(s.score(name, "final", "balanced_precision")) if s.sets else "–"
 
     return [
         {
             "input": kind,
-            "final precision": _fraction(s["sim"]["final"]["precision"]),
-            "best precision (on D_val)": _fraction(s["sim"]["best"]["precision"]),
-            "final true precision": _fraction(s["sim"]["final"]["true_precision"]),
-            "real presses: precision": _fraction(s["real"]["final"]["precision"]),
-            "real presses: class-balanced": _fraction(s["real"]["final"]["balanced_precision"]),
+            "final precision": _fraction(s.score("sim", "final", "precision")),
+            "best precision (on D_val)": _fraction(s.score("sim", "best", "precision")),
+            "final true precision": _fraction(s.score("sim", "final", "true_precision")),
+            "real presses: precision": _fraction(s.score("real", "final", "precision")),
+            "real presses: class-balanced": _fraction(
+                s.score("real", "final", "balanced_precision")
+            ),
             "simulated, same ContactRate: class-balanced": sets(s, "simulated-real"),
             "semi-real: class-balanced": sets(s, "semi-real"),
         }
@@ -90,7 +103,7 @@ def input_table(
     ]
 
 
-def input_findings(study: dict[str, Any] | None, rules: ClaimRules = ClaimRules()) -> str:
+def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRules()) -> str:
     """Chapter 8's reading of the network-input study (:mod:`sfdqn.experiments.inputs`).
 
     Names, for each input, the final and the best (chosen on D_val) paper precision on D_test
@@ -103,25 +116,16 @@ def input_findings(study: dict[str, Any] | None, rules: ClaimRules = ClaimRules(
             "- The input study has not run here: `python -m sfdqn.experiments.inputs --preset "
             "companion` (about 6 minutes on the 2-core machine) fills this section."
         )
-    s, kinds = study["summary"], list(study["kinds"])
-
+    _check(study, "study")
+    kinds = list(study.kinds)
     iv = format_stored
-
-    def value(kind: str, where: str, when: str, metric: str) -> dict[str, Any]:
-        return s[kind][where][when][metric]
-
-    lo = rules.precision_target - rules.precision_tolerance
-    hi = rules.precision_target + rules.precision_tolerance
-    passes = [
-        k
-        for k in kinds
-        if (d := value(k, "sim", "final", "precision"))["low"] is not None
-        and d["low"] <= hi
-        and d["high"] >= lo
-    ]
-    top = max(kinds, key=lambda k: value(k, "sim", "final", "precision")["estimate"])
-    real_top = max(kinds, key=lambda k: value(k, "real", "final", "balanced_precision")["estimate"])
-    n, steps = len(study["seeds"]), int(study["num_steps"])
+    value = study.score
+    passes = [k for k in kinds if _accepted(value(k, "sim", "final", "precision"), rules)]
+    top = max(kinds, key=lambda k: study.estimate(k, "sim", "final", "precision"))
+    real_top = max(kinds, key=lambda k: study.estimate(k, "real", "final", "balanced_precision"))
+    if study.num_steps is None:
+        raise ValueError("inputs.num_steps is missing")
+    n, steps = len(study.seeds), study.num_steps
     lines = [
         f"- **In simulation** ({n} seeds each, M = {steps:,}), final paper precision on D_test: "
         + "; ".join(f"{k} {iv(value(k, 'sim', 'final', 'precision'))}" for k in kinds)
@@ -146,13 +150,14 @@ def input_findings(study: dict[str, Any] | None, rules: ClaimRules = ClaimRules(
         f"{n} seed{'s' if n != 1 else ''} these are readings, not the goal's verdict: its rule "
         "asks for more seeds (the next section).",
     ]
-    if all("sets" in s[k] for k in kinds):
+    if all(study.summary[k].sets for k in kinds):
 
-        def balanced(k: str, where: str) -> dict[str, Any]:
-            return s[k]["sets"][where]["final"]["balanced_precision"]
+        def balanced(k: str, where: str) -> StoredInterval:
+            return study.score(k, where, "final", "balanced_precision")
 
         gaps = {
-            k: balanced(k, "simulated-real")["estimate"] - balanced(k, "real")["estimate"]
+            k: study.estimate(k, "simulated-real", "final", "balanced_precision")
+            - study.estimate(k, "real", "final", "balanced_precision")
             for k in kinds
         }
         lines.append(
@@ -185,7 +190,7 @@ def input_findings(study: dict[str, Any] | None, rules: ClaimRules = ClaimRules(
 
 
 def transfer_findings(
-    study: dict[str, Any] | None,
+    study: InputStudyResult | None,
     real_rates: Any = None,
     reward: Any = None,
     rules: Any = None,
@@ -218,8 +223,9 @@ def transfer_findings(
     other = "best" if rules.weights == "final" else "final"
     verdicts: dict[str, dict[str, dict[str, Any]]] = {}  # kind -> weights -> verdict
     lines = []
-    for kind in study["kinds"]:
-        runs = study["runs"][kind]
+    _check(study, "study")
+    for kind in study.kinds:
+        runs = [dict(r) for r in study.runs.get(kind, ())]
         out = transfer_verdict(runs, rules)
         verdicts[kind] = {rules.weights: out}
         scores = [r["real"][rules.weights] for r in runs]
@@ -342,8 +348,8 @@ def contact_location_findings(real: Any, sim: Any) -> str:
 
 
 def sensor_findings(
-    study: dict[str, Any] | None,
-    randomized: dict[str, Any] | None,
+    study: InputStudyResult | None,
+    randomized: InputStudyResult | None,
     rules: ClaimRules = ClaimRules(),
 ) -> str:
     """Chapter 8: the input study on the randomised simulated sensor, beside the preset's.
@@ -359,16 +365,18 @@ def sensor_findings(
             "--preset companion --sensor randomized` (a new dataset, then the same runs, about "
             "7 minutes on the 2-core machine) fills this part."
         )
-    kinds = [k for k in study["kinds"] if k in randomized["kinds"]]
+    _check(study, "study")
+    _check(randomized, "randomized")
+    kinds = [k for k in study.kinds if k in randomized.kinds]
 
-    def est(result: dict[str, Any], kind: str, where: str, metric: str) -> float:
-        return float(result["summary"][kind][where]["final"][metric]["estimate"])
+    def est(result: InputStudyResult, kind: str, where: str, metric: str) -> float:
+        return result.estimate(kind, where, "final", metric)
 
     iv = format_stored
 
     rows = []
     for k in kinds:
-        real = randomized["summary"][k]["real"]["final"]["balanced_precision"]
+        real = randomized.score(k, "real", "final", "balanced_precision")
         delta = est(randomized, k, "real", "balanced_precision") - est(
             study, k, "real", "balanced_precision"
         )
@@ -391,7 +399,7 @@ def sensor_findings(
                 if top >= rules.precision_target
                 else f"{(rules.precision_target - top) * 100:.0f} points short of"
             )
-            + f" the goal's {_pct(rules.precision_target)} ({len(randomized['seeds'])} seeds: a "
+            + f" the goal's {_pct(rules.precision_target)} ({len(randomized.seeds)} seeds: a "
             "reading, not the goal's verdict, which the next section gives for the preset's "
             "sensor).",
         ]
@@ -399,8 +407,8 @@ def sensor_findings(
 
 
 def image_only_findings(
-    study: dict[str, Any] | None,
-    image_only: dict[str, Any] | None,
+    study: InputStudyResult | None,
+    image_only: InputStudyResult | None,
     rules: ClaimRules = ClaimRules(),
 ) -> str:
     """Chapter 8: the input study's networks without their joint input, beside Fig. 5's.
@@ -415,12 +423,15 @@ def image_only_findings(
             "--preset companion --kinds raw mask centred_mask --image-only` (about 5 minutes) "
             "fills it."
         )
-    kinds = [k for k in image_only["kinds"] if study is not None and k in study["kinds"]]
+    _check(image_only, "image_only")
+    kinds = [k for k in image_only.kinds if study is not None and k in study.kinds]
     if not kinds:
         return "- The image-only study holds no input that the input study also holds."
 
-    def est(result: dict[str, Any], kind: str, where: str, metric: str) -> float:
-        return float(result["summary"][kind][where]["final"][metric]["estimate"])
+    assert study is not None  # kinds is empty without it
+
+    def est(result: InputStudyResult, kind: str, where: str, metric: str) -> float:
+        return result.estimate(kind, where, "final", metric)
 
     parts, changes = [], []
     for k in kinds:
@@ -442,14 +453,10 @@ def image_only_findings(
         if max(changes) < -_CLEAR_GAP
         else "the joints make no clear difference on the real presses"
     )
-    lo = rules.precision_target - rules.precision_tolerance
-    hi = rules.precision_target + rules.precision_tolerance
     accepted = [
         k
-        for k in image_only["kinds"]
-        if (d := image_only["summary"][k]["sim"]["final"]["precision"])["low"] is not None
-        and d["low"] <= hi
-        and d["high"] >= lo
+        for k in image_only.kinds
+        if _accepted(image_only.score(k, "sim", "final", "precision"), rules)
     ]
     rule = (
         f" The precision claim's rule (final within {_pct(rules.precision_target)} ± "
@@ -459,5 +466,5 @@ def image_only_findings(
     )
     return (
         f"- **Without the joints** (the image-only network, `joint_units = 0`, "
-        f"{len(image_only['seeds'])} seeds): " + "; ".join(parts) + f". So {verdict}." + rule
+        f"{len(image_only.seeds)} seeds): " + "; ".join(parts) + f". So {verdict}." + rule
     )

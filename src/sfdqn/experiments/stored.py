@@ -103,22 +103,26 @@ def mapping(
 class StoredInterval:
     """An interval as a study stores it: ``estimate``, ``low``, ``high``, each a number or None.
 
-    None (or NaN) ends mean no interval (one seed); a None estimate, no value at all.
+    None (or NaN) ends mean no interval (one seed); a None estimate, no value at all. ``n``, the
+    number of values resampled, where the study stores it.
     """
 
     estimate: Number | None
     low: Number | None
     high: Number | None
+    n: int | None = None
 
     @classmethod
     def from_json(cls, d: object, where: str = "interval") -> StoredInterval:
         """Raises ValueError naming the field that is missing or not a number."""
         d = record(d, where)
-        return cls(*(optional_number(d, k, where) for k in ("estimate", "low", "high")))
+        n = count(d, "n", where) if "n" in d else None
+        return cls(*(optional_number(d, k, where) for k in ("estimate", "low", "high")), n)
 
     def to_json(self) -> dict[str, Number | None]:
         """The JSON this part is stored as."""
-        return {"estimate": self.estimate, "low": self.low, "high": self.high}
+        out = {"estimate": self.estimate, "low": self.low, "high": self.high}
+        return out if self.n is None else out | {"n": self.n}
 
     def interval(self, n: int) -> Interval:
         """As an :class:`~sfdqn.intervals.Interval` over ``n`` values (NaN for None)."""

@@ -19,6 +19,7 @@ from sfdqn.experiments.ceiling import CeilingResult
 from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, control_line
 from sfdqn.experiments.findings import _CLEAR_GAP, _TABLE_WIDTH, _tabular_lines, closed_loop_pairs
 from sfdqn.experiments.input_reading import INPUT_NAMES
+from sfdqn.experiments.input_result import InputStudyResult
 from sfdqn.experiments.map_results import MapClosedLoopResult
 from sfdqn.experiments.reading import final_interval, model_label, ordered_models
 from sfdqn.experiments.real_frames import RealFrameResult
@@ -120,8 +121,8 @@ def _fitted_row(results: dict[str, Any]) -> dict[str, Any] | None:
 def bottom_line(
     results: dict[str, Any],
     table: list[dict[str, str]],
-    inputs: dict[str, Any] | None = None,
-    transfer: dict[str, Any] | None = None,
+    inputs: InputStudyResult | None = None,
+    transfer: InputStudyResult | None = None,
 ) -> str:
     """The introduction's bottom line, from the results and the claims table.
 
@@ -200,11 +201,8 @@ def bottom_line(
                 "any single action"
             )
             text += " (chapter 7)."
-    if inputs is not None and {"raw", "mask"} <= set(inputs["kinds"]):
-        summary = inputs["summary"]
-
-        def est(kind: str, where: str, when: str, metric: str) -> float:
-            return float(summary[kind][where][when][metric]["estimate"])
+    if inputs is not None and inputs.has(("raw", "mask")):
+        est = inputs.estimate
 
         text += (
             " Read as the thresholded mask instead of the gray frame, the paper's \"preprocessed "
@@ -213,15 +211,15 @@ def bottom_line(
             f"{_pct(est('mask', 'sim', 'best', 'precision'))} with the weights chosen on D_val, "
             "and scores "
             f"{_pct(est('mask', 'real', 'final', 'balanced_precision'))} class-balanced on the "
-            f"real presses ({len(inputs['seeds'])} seeds, chapter 8)."
+            f"real presses ({len(inputs.seeds)} seeds, chapter 8)."
         )
     if transfer is not None:
         from sfdqn.experiments.transfer import TransferRules, transfer_verdict
         from sfdqn.networks import NetworkConfig
 
         default, goal = NetworkConfig().image_input, TransferRules()
-        if default in transfer["kinds"]:
-            out = transfer_verdict(transfer["runs"][default], goal)
+        if default in transfer.kinds:
+            out = transfer_verdict([dict(r) for r in transfer.runs.get(default, ())], goal)
             real = out["real"]
             verdict = {
                 "met on average": "met on average, its interval reaching below it",
@@ -240,7 +238,7 @@ def bottom_line(
 def gap_answer(
     results: Mapping[str, Any],
     summary: pd.DataFrame | None = None,
-    inputs: Mapping[str, Any] | None = None,
+    inputs: InputStudyResult | None = None,
     loop: MapClosedLoopResult | None = None,
 ) -> str:
     """Chapter 8: which of objective, representation, data and learner the gap to ~80 % is in.
@@ -287,15 +285,14 @@ def gap_answer(
                 else "the network is not the limit."
             )
         )
-    if inputs is not None and {"raw", "mask"} <= set(inputs["kinds"]):
-        sim = {k: inputs["summary"][k]["sim"] for k in ("raw", "mask")}
+    if inputs is not None and inputs.has(("raw", "mask")):
 
         def est(kind: str, when: str) -> float:
-            return float(sim[kind][when]["precision"]["estimate"])
+            return inputs.estimate(kind, "sim", when, "precision")
 
         lines.append(
             f"- **Input.** The same network and schedule on the thresholded mask instead of the "
-            f"raw frame ({len(inputs['seeds'])} seeds): final {_pct(est('mask', 'final'))} "
+            f"raw frame ({len(inputs.seeds)} seeds): final {_pct(est('mask', 'final'))} "
             f"against {_pct(est('raw', 'final'))}, best weights {_pct(est('mask', 'best'))} "
             f"against {_pct(est('raw', 'best'))}: "
             + (
