@@ -18,6 +18,7 @@ from sfdqn.experiments.ceiling import (
     CeilingConfig,
     CeilingResult,
     ceiling_findings,
+    ceiling_result,
     ceiling_study,
     class_summary,
     horizon_for_bound,
@@ -425,6 +426,8 @@ def test_ceiling_study_on_the_smoke_preset(smoke_store):
     assert set(out["references"]) >= {"random", "constant 4", "one-step oracle"}
     assert out["cost"]["rollouts"] == n * 9 * cc.rollouts
     again = ceiling_study(SMOKE, store, test_ds, cc, ds=ds, progress=False)
+    typed = ceiling_result(SMOKE, store, test_ds, cc, ds=ds, progress=False)
+    assert typed.to_json() == json.loads(json.dumps(again))
     assert again == json.loads(json.dumps(out))  # read back from ceiling.json
     with pytest.raises(ValueError, match="not the D_test"):
         ceiling_study(SMOKE, store, train_ds, replace(cc, subset_seed=1), ds=ds, progress=False)

@@ -450,6 +450,8 @@ def test_real_frame_study_summarises_the_seeds_and_caches(tmp_path, monkeypatch)
 
     monkeypatch.setattr(rf_study, "real_frame_benchmark", lambda *a, **k: 1 / 0)
     assert rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="k") == out
+    typed = rf.real_frame_result(cfg, store, {"shallow": recs}, train, test, key="k")
+    assert typed.to_json() == json.loads(json.dumps(out))
     with pytest.raises(ZeroDivisionError):
         rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="other")
 

@@ -16,6 +16,7 @@ from sfdqn.actions import NUM_ACTIONS
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.env import EnvSnapshot
+    from sfdqn.experiments.ceiling.result import CeilingResult
     from sfdqn.experiments.store import Store
     from sfdqn.reproduce import ReproduceConfig
 from sfdqn.experiments.ceiling.config import CEILING_VERSION, CeilingConfig, _check_count
@@ -444,3 +445,19 @@ def _ceiling(
         ],
         "method": dict(_METHOD),
     }
+
+
+def ceiling_result(
+    cfg: ReproduceConfig,
+    store: Store,
+    test_ds: OfflineDataset,
+    ceiling_cfg: CeilingConfig | None = None,
+    *,
+    ds: OfflineDataset | None = None,
+    progress: bool = True,
+) -> CeilingResult:
+    """:func:`ceiling_study`, typed (:class:`~sfdqn.experiments.ceiling.CeilingResult`)."""
+    from sfdqn.experiments.ceiling.result import CeilingResult
+
+    found = ceiling_study(cfg, store, test_ds, ceiling_cfg, ds=ds, progress=progress)
+    return CeilingResult.from_json(found)

@@ -86,7 +86,12 @@ from sfdqn.experiments.real_frames.sets import (
     semi_real_set,
     subsets_of,
 )
-from sfdqn.experiments.real_frames.study import REAL_FRAMES_VERSION, STUDY_SETS, real_frame_study
+from sfdqn.experiments.real_frames.study import (
+    REAL_FRAMES_VERSION,
+    STUDY_SETS,
+    real_frame_result,
+    real_frame_study,
+)
 
 __all__ = [
     "DEFAULT_ALPHAS",
@@ -113,6 +118,7 @@ __all__ = [
     "random_scores",
     "real_frame_benchmark",
     "real_frame_findings",
+    "real_frame_result",
     "real_frame_study",
     "real_frame_table",
     "real_reference_table",

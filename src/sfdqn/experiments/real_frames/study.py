@@ -15,6 +15,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from sfdqn.dataset import OfflineDataset
+    from sfdqn.experiments.real_frames.result import RealFrameResult
     from sfdqn.experiments.store import Store, TrainRecord
     from sfdqn.reproduce import ReproduceConfig
 from sfdqn.experiments.real_frames.benchmark import (
@@ -177,3 +178,19 @@ def real_frame_study(
 def _best_constant_action(refs: pd.DataFrame) -> int:
     constants = refs.loc[[f"constant-{a}" for a in range(NUM_ACTIONS)], "precision"]
     return int(np.argmax(constants.to_numpy()))
+
+
+def real_frame_result(
+    cfg: ReproduceConfig,
+    store: Store,
+    curves: Mapping[str, Sequence[TrainRecord]],
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    *,
+    key: str,
+) -> RealFrameResult:
+    """:func:`real_frame_study`, typed (:class:`~sfdqn.experiments.real_frames.RealFrameResult`)."""
+    from sfdqn.experiments.real_frames.result import RealFrameResult
+
+    found = real_frame_study(cfg, store, curves, train_ds, test_ds, key=key)
+    return RealFrameResult.from_json(found)
