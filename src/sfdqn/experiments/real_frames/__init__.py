@@ -37,11 +37,12 @@ joint input with come from the same frames, less D_val), and each row of the tab
 joints it used. :func:`joint_agreement` measures how much the greedy action on the real frames
 depends on that choice.
 
-Scores (:func:`score_actions`): the precision of Sec. V-B, the precision in each ContactRate
-class (below / in / above the band; NaN for an empty class), the class-balanced precision (the
-mean of the non-empty classes' precisions), class counts and the chosen-action histogram. The
-references (:func:`reference_scores`) are a uniformly random policy (its exact expectation,
-:math:`\frac{1}{n}\sum_i |G(s_i)| / 9`, per class likewise) and every constant action.
+Scores (:func:`score_actions`): the precision of Sec. V-B, the precision in each
+ContactRate class (below / in / above the band; NaN for an empty class), the class-balanced
+precision (the mean of the non-empty classes' precisions), class counts and the chosen-action
+histogram. The references (:func:`reference_scores`) are a uniformly random policy (its exact
+expectation, :math:`\frac{1}{n}\sum_i |G(s_i)| / 9`, per class likewise) and every constant
+action.
 """
 
 from __future__ import annotations
