@@ -159,7 +159,7 @@ def test_resolve_engine():
     with pytest.raises(ValueError, match="unknown engine"):
         engine_version("numpy")
     with pytest.raises(ValueError, match="unknown engine"):
-        make_engine("numpy", None)
+        make_engine("numpy", None, None, None)
 
 
 def test_compiled_kernel_refuses_bad_inputs():

@@ -5,24 +5,31 @@ format tag, a fingerprint of the run (config, runtime, seed, datasets) that a re
 match, and a SHA-256 of its content (:mod:`sfdqn.fileio`) that loading checks: PyTorch's zip
 reader does not verify its records, and a flipped byte would make a resumed run diverge
 silently from an uninterrupted one.
+
+:func:`resume_run` continues a learner and its evaluation log from a checkpoint (refusing one
+of another run); :func:`save_run` writes them.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import torch
 
+from sfdqn.evaluator import EvaluationLog
 from sfdqn.fileio import atomic_write, nonfinite_entries, verify_digest, with_digest
 
 __all__ = [
     "CHECKPOINT_FORMAT",
     "CheckpointError",
     "CheckpointMismatchError",
+    "Resumable",
     "load_checkpoint",
+    "resume_run",
     "save_checkpoint",
+    "save_run",
 ]
 
 CHECKPOINT_FORMAT: str = "sfdqn-dqn-checkpoint-v3"
@@ -53,6 +60,62 @@ class CheckpointError(ValueError):
 
 class CheckpointMismatchError(CheckpointError):
     """A checkpoint belongs to another run (config, runtime, seed or datasets differ)."""
+
+
+class Resumable(Protocol):
+    """A learner a checkpoint can continue (:class:`sfdqn.dqn.OfflineDQN` is one)."""
+
+    def state(self) -> dict[str, Any]:
+        """Everything needed to continue (tensors, numbers and strings only)."""
+        ...
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state`'s output."""
+        ...
+
+
+def save_run(
+    path: str | os.PathLike[str], fingerprint: str, learner: Resumable, log: EvaluationLog
+) -> None:
+    """Checkpoint a run: its fingerprint, the learner's state and the evaluation log."""
+    save_checkpoint({"fingerprint": fingerprint, "learner": learner.state(), **log.state()}, path)
+
+
+def resume_run(
+    path: str | os.PathLike[str], fingerprint: str, learner: Resumable
+) -> EvaluationLog | None:
+    """Continue ``learner`` from the checkpoint at ``path``; returns its evaluation log.
+
+    None (and ``learner`` untouched) where there is no file at ``path``. The result of the
+    resumed run is bit-identical to an uninterrupted one on the same device and thread count.
+
+    Raises:
+        CheckpointMismatchError: The checkpoint's fingerprint is not ``fingerprint``.
+        CheckpointError: The checkpoint is damaged, incomplete, of another format, or does not
+            fit the learner.
+    """
+    path = Path(path)
+    if not path.exists():
+        return None
+    ckpt = load_checkpoint(path)
+    if ckpt["fingerprint"] != fingerprint:
+        raise CheckpointMismatchError(
+            f"{path}: checkpoint of another run (config, runtime, seed or datasets "
+            "differ); delete it or pass resume=False"
+        )
+    try:
+        learner.load_state(ckpt["learner"])
+        return EvaluationLog.from_checkpoint(ckpt)
+    except (KeyError, RuntimeError, TypeError, ValueError) as exc:
+        raise CheckpointError(
+            f"{path}: checkpoint does not fit this run: {_one_line(exc)}"
+        ) from exc
+
+
+def _one_line(exc: BaseException) -> str:
+    """The first line of an exception's message (its type when it has none)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def save_checkpoint(obj: dict[str, Any], path: str | os.PathLike[str]) -> None:

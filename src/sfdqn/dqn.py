@@ -12,6 +12,10 @@ Algorithm 2, next to the code::
         every C steps theta^- = theta                                    OfflineDQN.sync_target
         every E steps record theta for evaluation on D_test              train, PrecisionEvaluator
 
+The update functions (:func:`td_target`, :func:`td_loss`, :func:`gradient_step`,
+:func:`timestep`) are those of :mod:`sfdqn.updates`, re-exported here; this module is the outer
+loop (:class:`OfflineDQN`) and :func:`train`.
+
 ``update="per_unit"`` (the default) takes one gradient step per sampled unit, as the box reads
 (T gradient steps per timeStep); ``update="minibatch"`` takes one step on the mean loss of the T
 units, the common reading. A terminal unit (unsafe contact) does not bootstrap: the target is
@@ -47,25 +51,19 @@ test states      distinct frames of s in    each state counted once
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal, NamedTuple, Protocol
+from typing import Any, Literal
 
 import numpy as np
 import torch
-from torch import nn
 
 from sfdqn.actions import ActionSubsets
-from sfdqn.checkpoint import (
-    CheckpointError,
-    CheckpointMismatchError,
-    load_checkpoint,
-    save_checkpoint,
-)
+from sfdqn.checkpoint import resume_run, save_run
 from sfdqn.config import (
     RewardConfig,
     check_bools,
@@ -76,10 +74,20 @@ from sfdqn.config import (
 )
 from sfdqn.dataset import OfflineDataset
 from sfdqn.engines import make_engine, resolve_engine
-from sfdqn.evaluator import EvaluationLog, PrecisionEvaluator, mkldnn
+from sfdqn.engines.base import Batch, DataTensors
+from sfdqn.evaluator import EvaluationLog, PrecisionEvaluator
 from sfdqn.networks import PAPER_IMAGE_INPUT, NetworkConfig, QNetwork, build_q_net
 from sfdqn.runtime import RuntimeConfig, run_settings
 from sfdqn.seeding import child_seed
+from sfdqn.updates import (
+    Optimiser,
+    bootstrap,
+    gradient_step,
+    make_optimizer,
+    td_loss,
+    td_target,
+    timestep,
+)
 
 __all__ = [
     "Batch",
@@ -87,9 +95,11 @@ __all__ = [
     "DataTensors",
     "NonFiniteTrainingError",
     "OfflineDQN",
+    "Optimiser",
     "TrainHistory",
     "gradient_step",
     "make_optimizer",
+    "measure_step_seconds",
     "td_loss",
     "td_target",
     "timestep",
@@ -208,169 +218,7 @@ def with_model(cfg: DQNConfig, model: str) -> DQNConfig:
     return replace(cfg, network=replace(cfg.network, model=model))
 
 
-# ------------------------------------------------------------------ the update, in plain autograd
-def td_target(
-    target_net: QNetwork,
-    reward: torch.Tensor,
-    next_image: torch.Tensor,
-    next_joints: torch.Tensor,
-    not_terminal: torch.Tensor,
-    gamma: float,
-    online_net: QNetwork | None = None,
-) -> torch.Tensor:
-    """The Q-learning target of Eq. 5: ``r + gamma * max_a' Q^(s', a'; theta^-)``.
-
-    Where s' is terminal the target is ``r``. No gradient flows into ``theta^-``. With
-    ``online_net`` (Double DQN), ``a* = argmax_a' Q(s', a'; theta)`` and the target is
-    ``r + gamma * Q^(s', a*; theta^-)``.
-
-    Args:
-        target_net: Q^ with weights theta^-.
-        reward: (T,) r.
-        next_image: (T, 1, 48, 64) s' images, scaled (see :meth:`QNetwork.prepare`).
-        next_joints: (T, 10) s' joints.
-        not_terminal: (T,) 1.0 where s' bootstraps, 0.0 where it is terminal.
-        gamma: Discount factor.
-        online_net: Q with weights theta, for Double DQN targets; None for Eq. 5's max.
-    """
-    with torch.no_grad():
-        target_q = target_net.q_values(next_image, next_joints)
-        if online_net is None:
-            next_q = target_q.amax(dim=1)  # max_a' Q^(s', a')
-        else:
-            best = online_net.q_values(next_image, next_joints).argmax(dim=1, keepdim=True)
-            next_q = target_q.gather(1, best).squeeze(1)  # Q^(s', argmax_a' Q(s', a'))
-        return reward + gamma * not_terminal * next_q
-
-
-def td_loss(
-    q_net: QNetwork,
-    obs_image: torch.Tensor,
-    obs_joints: torch.Tensor,
-    action: torch.Tensor,
-    target: torch.Tensor,
-    cfg: DQNConfig,
-) -> torch.Tensor:
-    """Eq. 5: the mean over the units of ``(y_target - Q(s, a; theta))^2`` (or Huber).
-
-    With ``cfg.cql_alpha > 0`` the CQL(H) penalty ``alpha * mean(logsumexp_a Q(s, a) - Q(s, a))``
-    is added.
-    """
-    all_q = q_net.q_values(obs_image, obs_joints)
-    q = all_q.gather(1, action.unsqueeze(1)).squeeze(1)  # y = Q(s, a; theta)
-    if cfg.loss == "huber":
-        loss = nn.functional.smooth_l1_loss(q, target, beta=cfg.huber_delta)
-    else:
-        loss = (target - q).square().mean()
-    if cfg.cql_alpha > 0.0:
-        loss = loss + cfg.cql_alpha * (torch.logsumexp(all_q, dim=1) - q).mean()
-    return loss
-
-
-class Optimiser(Protocol):
-    """Anything that takes one step of the parameters from their gradients (Adam here)."""
-
-    def step(self, grads: tuple[torch.Tensor, ...]) -> None:
-        """Update the parameters with ``grads``, one per parameter, in order."""
-        ...
-
-
-def make_optimizer(params: list[nn.Parameter], cfg: DQNConfig) -> torch.optim.Adam:
-    """Adam with ``cfg``'s settings (fused), its state set up as its first step would."""
-    opt = torch.optim.Adam(
-        params, lr=cfg.lr, betas=(cfg.adam_beta1, cfg.adam_beta2), eps=cfg.adam_eps, fused=True
-    )
-    for p in params:
-        opt.state[p] = {
-            "step": torch.zeros((), dtype=torch.float32, device=p.device),
-            "exp_avg": torch.zeros_like(p, memory_format=torch.preserve_format),
-            "exp_avg_sq": torch.zeros_like(p, memory_format=torch.preserve_format),
-        }
-    return opt
-
-
-def gradient_step(
-    q_net: QNetwork,
-    adam: Optimiser,
-    image: torch.Tensor,
-    joints: torch.Tensor,
-    action: torch.Tensor,
-    target: torch.Tensor,
-    cfg: DQNConfig,
-) -> torch.Tensor:
-    """One gradient descent step on the loss of Eq. 5 over the given units; returns the loss."""
-    loss = td_loss(q_net, image, joints, action, target, cfg)
-    adam.step(torch.autograd.grad(loss, list(q_net.parameters())))
-    return loss.detach()
-
-
-def timestep(
-    q_net: QNetwork,
-    adam: Optimiser,
-    image: torch.Tensor,
-    joints: torch.Tensor,
-    action: torch.Tensor,
-    target: torch.Tensor,
-    cfg: DQNConfig,
-) -> torch.Tensor:
-    """The update of one timeStep on its T sampled units; returns their mean loss.
-
-    ``per_unit``: for t = 1..T, one gradient step on unit t with the weights left by unit t-1
-    (Algorithm 2's inner loop). ``minibatch``: one step on the mean loss of the T units.
-    """
-    if cfg.update == "minibatch":
-        return gradient_step(q_net, adam, image, joints, action, target, cfg)
-    total = torch.zeros((), device=target.device)
-    for t in range(len(target)):
-        unit = slice(t, t + 1)
-        total += gradient_step(
-            q_net, adam, image[unit], joints[unit], action[unit], target[unit], cfg
-        )
-    return total / len(target)
-
-
-# ------------------------------------------------------------------ the learner
-class DataTensors(NamedTuple):
-    """A dataset preloaded on one device: frames once, units as indices into them."""
-
-    images: torch.Tensor  # (F, 1, 48, 64) uint8
-    joints: torch.Tensor  # (F, 10) float32
-    obs_index: torch.Tensor  # (N,) int64
-    next_obs_index: torch.Tensor  # (N,) int64
-    action: torch.Tensor  # (N,) int64
-    reward: torch.Tensor  # (N,) float32
-    not_terminal: torch.Tensor  # (N,) float32, 0 where s' is terminal
-
-    @classmethod
-    def from_dataset(cls, ds: OfflineDataset, device: torch.device | str) -> DataTensors:
-        """Copy ``ds`` to ``device`` once, as contiguous tensors."""
-
-        def put(x: np.ndarray) -> torch.Tensor:
-            return torch.from_numpy(np.array(x, copy=True)).to(device)
-
-        return cls(
-            images=put(ds.images).unsqueeze(1).contiguous(),
-            joints=put(ds.joints),
-            obs_index=put(ds.obs_index),
-            next_obs_index=put(ds.next_obs_index),
-            action=put(ds.action),
-            reward=put(ds.reward),
-            not_terminal=put((~ds.terminated).astype(np.float32)),
-        )
-
-
-class Batch(NamedTuple):
-    """T sampled units, inputs scaled for the network."""
-
-    obs_image: torch.Tensor  # (T, 1, 48, 64) float
-    obs_joints: torch.Tensor  # (T, 10)
-    action: torch.Tensor  # (T,) int64
-    reward: torch.Tensor  # (T,)
-    next_image: torch.Tensor  # (T, 1, 48, 64) float
-    next_joints: torch.Tensor  # (T, 10)
-    not_terminal: torch.Tensor  # (T,) 1.0, or 0.0 where s' is terminal
-
-
+# ------------------------------------------------------------------ the learner: the outer loop
 class OfflineDQN:
     """The learner of Algorithm 2: Q, Q^, the data, the sampling plan and an engine.
 
@@ -393,22 +241,16 @@ class OfflineDQN:
         self.device = _device(device)
         with torch.random.fork_rng(devices=[]):  # seeded, and the global RNG is left alone
             torch.manual_seed(child_seed(seed, "q_net_init"))
-            self.q_net = build_q_net(cfg.network).to(self.device)
-            self.target_net = build_q_net(cfg.network).to(self.device)
+            self.q_net = build_q_net(cfg.network).to(self.device)  # Q with random weights theta
+            target_net = build_q_net(cfg.network).to(self.device)
         self.data = DataTensors.from_dataset(dataset_train, self.device)
         # the input centring and standardisation of NetworkConfig, from D_train's frames
         self.q_net.set_input_stats(self.data.images, self.data.joints)
-        self.target_net.requires_grad_(False)
-        self.target_net.load_state_dict(self.q_net.state_dict())  # theta^- = theta
+        target_net.requires_grad_(False)
+        target_net.load_state_dict(self.q_net.state_dict())  # Q^ with theta^- = theta
         self.engine_name = resolve_engine(cfg.update, self.runtime, self.device, cfg.network.model)
-        self.backend = "native" if self.engine_name == "numba" else self._torch_backend()
-        self._eval_net: QNetwork | None = None
-        if self.backend == "onednn":  # speed only (RuntimeConfig.conv_backend)
-            self._eval_net = build_q_net(cfg.network).to(self.device).requires_grad_(False)
-            self._eval_net.load_state_dict(self.q_net.state_dict())
-            self.q_net.to(memory_format=torch.channels_last)
-            self.target_net.to(memory_format=torch.channels_last)
-        self.engine = make_engine(self.engine_name, self)
+        self.engine = make_engine(self.engine_name, self.q_net, cfg, self.data, self.runtime)
+        self.target_net = self.engine.prepare(target_net)
         self.params = list(self.q_net.parameters())  # after the engine: they may be views
         self.target_params = list(self.target_net.parameters())
         generator = torch.Generator(device="cpu")
@@ -418,127 +260,20 @@ class OfflineDQN:
         ).to(self.device)
         self.steps_done = 0
         self.losses = torch.zeros(cfg.num_steps, dtype=torch.float32, device=self.device)
-        self._window: tuple[int, torch.Tensor] | None = None  # (first step, its TD targets)
-        self._window_q: tuple[int, torch.Tensor] | None = None  # (first step, Q^ of its s')
+        self._window: tuple[int, torch.Tensor] | None = None  # (first step, Q^ of its s')
 
-    def _torch_backend(self) -> str:
-        """The convolution kernels of the ``torch`` engine (RuntimeConfig.conv_backend)."""
-        if self.device.type != "cpu":
-            return "native"
-        if self.runtime.conv_backend != "auto":
-            return self.runtime.conv_backend
-        minibatch_deep = self.cfg.update == "minibatch" and self.cfg.network.model != "shallow"
-        return "onednn" if minibatch_deep else "native"
+    @property
+    def backend(self) -> str:
+        """The convolution kernels of the updates (``native`` or ``onednn``)."""
+        return self.engine.backend
 
     def frames(self, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Images and joints of the frames ``index``, scaled for the network."""
-        d, net = self.data, self.cfg.network
-        joints = d.joints[index]
-        if net.joint_scale != 1.0:
-            joints = joints * net.joint_scale
-        return d.images[index].float().mul_(net.image_scale), joints
+        """Images and joints of D_train's frames ``index``, scaled for the network."""
+        return self.data.frames(index, self.cfg.network)
 
     def batch(self, units: torch.Tensor) -> Batch:
         """Gather the sampled units and scale their inputs."""
-        d = self.data
-        obs_image, obs_joints = self.frames(d.obs_index[units])
-        next_image, next_joints = self.frames(d.next_obs_index[units])
-        return Batch(
-            obs_image,
-            obs_joints,
-            d.action[units],
-            d.reward[units],
-            next_image,
-            next_joints,
-            d.not_terminal[units],
-        )
-
-    def window_targets(self, k: int, stop: int | None = None) -> torch.Tensor:
-        """TD targets (T,) of the units of timeStep ``k``, from the targets of its C-window.
-
-        With ``stop``, the targets (stop - k, T) of timeSteps k..stop-1 (one window). The
-        targets of a whole window are computed at its first step, in chunks of
-        ``runtime.eval_chunk`` units from the window's start (the same chunks after a resume).
-        """
-        cfg = self.cfg
-        start = k - k % cfg.target_sync_every
-        if self._window is None or self._window[0] != start:
-            d = self.data
-
-            def targets(u: torch.Tensor, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
-                return td_target(
-                    self.target_net, d.reward[u], image, joints, d.not_terminal[u], cfg.gamma
-                )
-
-            self._window = (start, self._over_window(start, targets))
-        if stop is None:
-            return self._window[1][k - start]
-        if not k < stop <= start + cfg.target_sync_every:
-            raise ValueError(f"timeSteps {k}..{stop - 1} are not in one C-window")
-        return self._window[1][k - start : stop - start]
-
-    def double_q_targets(self, k: int) -> torch.Tensor:
-        """Double DQN targets (1, T) of timeStep ``k``, from the online weights of this step.
-
-        ``r + gamma * Q^(s', argmax_a' Q(s', a'; theta); theta^-)``. On the compiled engine the
-        online choice is its forward pass and ``Q^(s', .; theta^-)`` comes from the C-window's
-        table (:meth:`window_target_q`, fixed until the next sync); on autograd both are
-        :func:`td_target` on the step's units.
-        """
-        if self.engine_name != "numba":
-            b = self.batch(self.plan[k])
-            target = td_target(
-                self.target_net,
-                b.reward,
-                b.next_image,
-                b.next_joints,
-                b.not_terminal,
-                self.cfg.gamma,
-                online_net=self.q_net,
-            )
-            return target.unsqueeze(0)
-        d, units = self.data, self.plan[k]
-        best = self.engine.greedy_actions(d.next_obs_index[units])
-        next_q = self.window_target_q(k).gather(1, best.unsqueeze(1)).squeeze(1)
-        return (d.reward[units] + self.cfg.gamma * d.not_terminal[units] * next_q).unsqueeze(0)
-
-    def window_target_q(self, k: int) -> torch.Tensor:
-        """``Q^(s', .; theta^-)`` (T, 9) of timeStep ``k``'s units, from its C-window's table.
-
-        The table of the whole window is computed at its first use, in chunks of
-        ``runtime.eval_chunk`` units from the window's start, as :meth:`window_targets`.
-        """
-        start = k - k % self.cfg.target_sync_every
-        if self._window_q is None or self._window_q[0] != start:
-            table = self._over_window(
-                start, lambda u, image, joints: self.target_net.q_values(image, joints)
-            )
-            self._window_q = (start, table)
-        return self._window_q[1][k - start]
-
-    def _over_window(
-        self,
-        start: int,
-        fn: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor],
-    ) -> torch.Tensor:
-        """``fn(units, image, joints)`` of s' for the units of the C-window from ``start``.
-
-        In chunks of ``runtime.eval_chunk`` units from the window's start (the same chunks after
-        a resume), without gradients, on oneDNN (faster for batches, as in evaluations); the
-        results are stacked to (timeSteps, T, ...).
-        """
-        cfg = self.cfg
-        units = self.plan[start : min(start + cfg.target_sync_every, cfg.num_steps)]
-        flat = units.reshape(-1)
-        chunk = self.runtime.eval_chunk or len(flat)
-        parts = []
-        with torch.no_grad(), mkldnn(True):
-            for first in range(0, len(flat), chunk):
-                u = flat[first : first + chunk]
-                image, joints = self.frames(self.data.next_obs_index[u])
-                parts.append(fn(u, image, joints))
-        out = torch.cat(parts)
-        return out.view(*units.shape, *out.shape[1:])
+        return self.data.batch(units, self.cfg.network)
 
     def run(self, n: int) -> None:
         """``n`` timeSteps of Algorithm 2, a C-window (or, for Double DQN, a step) at a time."""
@@ -549,13 +284,13 @@ class OfflineDQN:
             )
         while self.steps_done < end:
             k = self.steps_done
-            with mkldnn(self.backend == "onednn"):
-                if cfg.double_q:
-                    stop, targets = k + 1, self.double_q_targets(k)
-                else:  # up to the end of the window: its targets are fixed
-                    stop = min(end, k - k % cfg.target_sync_every + cfg.target_sync_every)
-                    targets = self.window_targets(k, stop)
-                self.losses[k:stop] = self.engine.run(self.plan[k:stop], targets)
+            if cfg.double_q:  # the online choice moves with theta: one step at a time
+                stop, targets = k + 1, self.double_q_targets(k)
+            else:  # up to the end of the window: its targets are fixed
+                stop = min(end, k - k % cfg.target_sync_every + cfg.target_sync_every)
+                targets = self.window_targets(k, stop)
+            # for t = 1 to T: a gradient step on Eq. 5 (the engine runs the window's steps)
+            self.losses[k:stop] = self.engine.run(self.plan[k:stop], targets)
             self.steps_done = stop
             if stop % cfg.target_sync_every == 0:  # every C steps theta^- = theta
                 self.sync_target()
@@ -567,20 +302,63 @@ class OfflineDQN:
         self.run(1)
         return self.losses[self.steps_done - 1].clone()
 
+    def window_targets(self, k: int, stop: int | None = None) -> torch.Tensor:
+        """Eq. 5's targets ``r + gamma max_a' Q^(s', a'; theta^-)`` (T,) of timeStep ``k``.
+
+        With ``stop``, the targets (stop - k, T) of timeSteps k..stop-1 (one C-window), from the
+        window's table of Q^ values (:meth:`window_values`).
+        """
+        start = k - k % self.cfg.target_sync_every
+        last = k + 1 if stop is None else stop
+        if not k < last <= start + self.cfg.target_sync_every:
+            raise ValueError(f"timeSteps {k}..{last - 1} are not in one C-window")
+        units = self.plan[k:last]
+        next_q = self.window_values(k)[: last - k].amax(dim=-1)  # y^ = max_a' Q^(s', a')
+        d = self.data
+        targets = bootstrap(d.reward[units], d.not_terminal[units], next_q, self.cfg.gamma)
+        return targets[0] if stop is None else targets
+
+    def double_q_targets(self, k: int) -> torch.Tensor:
+        """Double DQN targets (1, T) of timeStep ``k``, from the online weights of this step.
+
+        ``r + gamma * Q^(s', argmax_a' Q(s', a'; theta); theta^-)``: the online choice is the
+        engine's forward pass; ``Q^(s', .; theta^-)`` comes from the C-window's table or from
+        this step's own pass, as the engine computes it (``Engine.double_q_table``).
+        """
+        d, units = self.data, self.plan[k]
+        frames = d.next_obs_index[units]
+        best = self.engine.greedy_actions(frames)
+        if self.engine.double_q_table:
+            values = self.window_values(k)[0]
+        else:
+            values = self.engine.target_values(self.target_net, frames, batched=False)
+        next_q = values.gather(1, best.unsqueeze(1)).squeeze(1)
+        return bootstrap(d.reward[units], d.not_terminal[units], next_q, self.cfg.gamma)[None]
+
+    def window_values(self, k: int) -> torch.Tensor:
+        """``Q^(s', .; theta^-)`` (n, T, 9) of the units of timeSteps k..k+n-1 to the window's end.
+
+        The table of the whole C-window is computed at its first use, in chunks of
+        ``runtime.eval_chunk`` units from the window's start (the same chunks after a resume).
+        """
+        cfg = self.cfg
+        start = k - k % cfg.target_sync_every
+        if self._window is None or self._window[0] != start:
+            units = self.plan[start : min(start + cfg.target_sync_every, cfg.num_steps)]
+            frames = self.data.next_obs_index[units.reshape(-1)]
+            table = self.engine.target_values(self.target_net, frames)
+            self._window = (start, table.view(*units.shape, *table.shape[1:]))
+        return self._window[1][k - start :]
+
     @torch.no_grad()
     def sync_target(self) -> None:
         """theta^- = theta (and the targets of the next window are computed anew)."""
         torch._foreach_copy_(self.target_params, self.params)
         self._window = None
-        self._window_q = None
 
-    @torch.no_grad()
     def eval_net(self) -> QNetwork:
-        """The live weights theta in a network laid out for evaluation (contiguous tensors)."""
-        if self._eval_net is None:
-            return self.q_net
-        torch._foreach_copy_(list(self._eval_net.parameters()), self.params)
-        return self._eval_net
+        """The live weights theta in a network laid out for evaluation."""
+        return self.engine.eval_net()
 
     def state(self) -> dict[str, Any]:
         """Everything needed to continue: weights, optimiser, step, losses (tensors only)."""
@@ -598,12 +376,39 @@ class OfflineDQN:
         self.q_net.load_state_dict(state["q_net"])
         self.target_net.load_state_dict(state["target_net"])
         self.engine.optimizer.load_state_dict(state["optimizer"])
-        self.engine.refresh()
         self.steps_done = int(state["steps_done"])
         self._window = None
-        self._window_q = None
         self.losses.copy_(state["losses"].to(self.device))
         torch.set_rng_state(state["torch_rng_state"])
+
+
+def measure_step_seconds(
+    dataset_train: OfflineDataset,
+    cfg: DQNConfig,
+    *,
+    steps: int,
+    warmup: int,
+    seed: int = 0,
+    device: str = "cpu",
+    runtime: RuntimeConfig | None = None,
+) -> float:
+    """Mean wall time of one timeStep of Algorithm 2 (``cfg.update`` mode), in seconds.
+
+    Runs ``warmup`` untimed steps first, then ``steps`` as :func:`train` runs them. Short runs
+    never reach the point where denormals slow a CPU without ``flush_denormal`` (DESIGN.md);
+    ``benchmarks/bench_train.py`` measures past it.
+    """
+    runtime = RuntimeConfig() if runtime is None else runtime
+    total = warmup + steps  # no evaluation runs here: E only has to fit in M
+    cfg = dataclasses.replace(cfg, num_steps=total, eval_every=min(cfg.eval_every, total))
+    with run_settings(runtime):
+        learner = OfflineDQN(dataset_train, cfg, seed=seed, runtime=runtime, device=device)
+        learner.run(warmup)
+        start = time.perf_counter()
+        learner.run(steps)
+        if learner.device.type == "cuda":
+            torch.cuda.synchronize()
+        return (time.perf_counter() - start) / steps
 
 
 # ------------------------------------------------------------------ train()
@@ -725,27 +530,14 @@ def train(
             if dataset_val is None
             else PrecisionEvaluator(dataset_val, subsets, reward_cfg, dev, runtime.eval_chunk)
         )
-        run = EvaluationLog.start(cfg.num_steps // cfg.eval_every, learner.q_net.state_dict())
         key = _fingerprint(
             dataset_train, dataset_test, cfg, runtime, seed, learner.engine_name, dataset_val
         )
         path = None if checkpoint_path is None else Path(checkpoint_path)
-        resumed_from = 0
-        if path is not None and resume and path.exists():
-            ckpt = load_checkpoint(path)
-            if ckpt["fingerprint"] != key:
-                raise CheckpointMismatchError(
-                    f"{path}: checkpoint of another run (config, runtime, seed or datasets "
-                    "differ); delete it or pass resume=False"
-                )
-            try:
-                learner.load_state(ckpt["learner"])
-                run = EvaluationLog.from_checkpoint(ckpt)
-            except (KeyError, RuntimeError, TypeError, ValueError) as exc:
-                raise CheckpointError(
-                    f"{path}: checkpoint does not fit this run: {_one_line(exc)}"
-                ) from exc
-            resumed_from = learner.steps_done
+        run = None if path is None or not resume else resume_run(path, key, learner)
+        if run is None:
+            run = EvaluationLog.start(cfg.num_steps // cfg.eval_every, learner.q_net.state_dict())
+        resumed_from = learner.steps_done
         end = cfg.num_steps if stop_after is None else min(cfg.num_steps, resumed_from + stop_after)
         started = time.perf_counter()
         bar = tqdm(total=cfg.num_steps, initial=resumed_from, disable=not progress, desc="SFDQN")
@@ -765,33 +557,28 @@ def train(
                 run.record(k // cfg.eval_every - 1, k, result, val, learner.q_net.state_dict)
                 bar.set_postfix(precision=f"{result['precision']:.3f}", refresh=False)
             if path is not None and (k % runtime.checkpoint_every == 0 or k == end):
-                save_checkpoint(
-                    {"fingerprint": key, "learner": learner.state(), **run.state()}, path
-                )
+                save_run(path, key, learner, run)
             bar.update(k - first)
         bar.close()
-        return _history(
-            run,
-            learner,
-            {
-                "seed": seed,
-                "config": cfg.to_dict(),
-                "runtime": runtime.to_dict(),
-                "engine": learner.engine_name,
-                "device": str(dev),
-                "num_threads": torch.get_num_threads(),
-                "torch_version": torch.__version__,
-                "num_train_units": dataset_train.num_units,
-                "num_test_states": evaluator.num_states,
-                "num_val_states": 0 if selector is None else selector.num_states,
-                "selected_on": "test" if selector is None else "validation",
-                "resumed_from_step": resumed_from,
-                "seconds_this_call": time.perf_counter() - started,
-                "subsets": {
-                    k: sorted(getattr(subsets, k)) for k in ("increase", "decrease", "unchanged")
-                },
+        meta = {
+            "seed": seed,
+            "config": cfg.to_dict(),
+            "runtime": runtime.to_dict(),
+            "engine": learner.engine_name,
+            "device": str(dev),
+            "num_threads": torch.get_num_threads(),
+            "torch_version": torch.__version__,
+            "num_train_units": dataset_train.num_units,
+            "num_test_states": evaluator.num_states,
+            "num_val_states": 0 if selector is None else selector.num_states,
+            "selected_on": "test" if selector is None else "validation",
+            "resumed_from_step": resumed_from,
+            "seconds_this_call": time.perf_counter() - started,
+            "subsets": {
+                k: sorted(getattr(subsets, k)) for k in ("increase", "decrease", "unchanged")
             },
-        )
+        }
+        return _history(run, learner, meta)
 
 
 def _history(run: EvaluationLog, learner: OfflineDQN, meta: dict[str, Any]) -> TrainHistory:
@@ -835,12 +622,6 @@ def _check_finite(learner: OfflineDQN, first: int, stop: int) -> None:
                     f"training diverged: weight {name} holds NaN or infinite values after "
                     f"timeStep {stop} (lr = {learner.cfg.lr}); no weights of this run were kept"
                 )
-
-
-def _one_line(exc: BaseException) -> str:
-    """The first line of an exception's message (its type when it has none)."""
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _check_image_input(kind: str, **datasets: OfflineDataset | None) -> None:

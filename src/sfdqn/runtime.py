@@ -5,26 +5,22 @@ The scientific configs (:class:`~sfdqn.dqn.DQNConfig`, :class:`~sfdqn.networks.N
 knobs is the paper's, and none changes the algorithm, but several change the low digits of the
 weights (the order of float32 sums), so a stored run records its runtime and is keyed by it.
 The assumptions table of chapter 8 lists the science only and points here.
+
+:func:`sfdqn.dqn.measure_step_seconds` times a timeStep under a runtime.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from sfdqn.config import check_bools, check_ints
 
-if TYPE_CHECKING:
-    from sfdqn.dataset import OfflineDataset
-    from sfdqn.dqn import DQNConfig
-
-__all__ = ["ENGINES", "RuntimeConfig", "measure_step_seconds", "run_settings"]
+__all__ = ["ENGINES", "RuntimeConfig", "flushes_denormals", "run_settings"]
 
 ENGINES: tuple[str, ...] = ("auto", "torch", "numba")
 """``RuntimeConfig.engine`` values: ``auto`` resolves to ``numba`` or ``torch``."""
@@ -126,39 +122,6 @@ def run_settings(runtime: RuntimeConfig) -> Iterator[None]:
             limits.restore_original_limits()
         torch.set_num_threads(threads)
         torch.set_flush_denormal(flushes)
-
-
-def measure_step_seconds(
-    dataset_train: OfflineDataset,
-    cfg: DQNConfig,
-    *,
-    steps: int,
-    warmup: int,
-    seed: int = 0,
-    device: str = "cpu",
-    runtime: RuntimeConfig | None = None,
-) -> float:
-    """Mean wall time of one timeStep of Algorithm 2 (``cfg.update`` mode), in seconds.
-
-    Runs ``warmup`` untimed steps first, then ``steps`` as :func:`train` runs them. Short runs
-    never reach the point where denormals slow a CPU without ``flush_denormal`` (DESIGN.md);
-    ``benchmarks/bench_train.py`` measures past it.
-    """
-    import torch
-
-    from sfdqn.dqn import OfflineDQN
-
-    runtime = RuntimeConfig() if runtime is None else runtime
-    total = warmup + steps  # no evaluation runs here: E only has to fit in M
-    cfg = dataclasses.replace(cfg, num_steps=total, eval_every=min(cfg.eval_every, total))
-    with run_settings(runtime):
-        learner = OfflineDQN(dataset_train, cfg, seed=seed, runtime=runtime, device=device)
-        learner.run(warmup)
-        start = time.perf_counter()
-        learner.run(steps)
-        if learner.device.type == "cuda":
-            torch.cuda.synchronize()
-        return (time.perf_counter() - start) / steps
 
 
 def flushes_denormals() -> bool:

@@ -1,96 +1,122 @@
 """The reference engine (``torch``): Algorithm 2's updates in plain autograd. Chapter 5.
 
-Each timeStep is :func:`sfdqn.dqn.timestep`, the update as the algorithm box reads it: the loss
-of Eq. 5 on the sampled units, its gradient by autograd, one Adam step (per unit, or once for the
-minibatch). Runs on the CPU and on CUDA. The only speed-up is Adam's: :class:`FusedAdam` calls
-the fused kernel that ``torch.optim.Adam(fused=True).step()`` calls, on tensor lists gathered
-once (bit-identical, tested), skipping the per-step Python bookkeeping that dominates for small
-networks.
+Each timeStep is :func:`sfdqn.updates.timestep`, the update as the algorithm box reads it: the
+loss of Eq. 5 on the sampled units, its gradient by autograd, one step of
+``torch.optim.Adam(fused=True)`` (per unit, or once for the minibatch). Runs on the CPU and on
+CUDA. On the CPU the updates' convolutions are torch's own kernels or oneDNN's with
+channels-last weights (:func:`sfdqn.engines.base.conv_backend`).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import torch
 from torch import nn
 
-__all__ = ["AutogradEngine", "FusedAdam"]
+from sfdqn.engines.base import DataTensors, conv_backend, target_values
+from sfdqn.evaluator import mkldnn
+from sfdqn.networks import QNetwork, build_q_net
+from sfdqn.updates import LearningSettings, make_optimizer, timestep
+
+if TYPE_CHECKING:
+    from sfdqn.runtime import RuntimeConfig
+
+__all__ = ["AdamOnGradients", "AutogradEngine"]
 
 
-class FusedAdam:
-    """``torch.optim.Adam(fused=True)`` whose step is called on gradients directly.
+class AdamOnGradients:
+    """A ``torch.optim.Adam`` stepped with given gradients (:class:`sfdqn.updates.Optimiser`).
 
-    The optimiser object keeps the state (so ``state_dict`` and checkpoints are the standard
-    ones); :meth:`step` calls the same fused kernel ``Adam.step`` calls.
+    :meth:`step` sets each parameter's ``.grad`` and calls ``optimizer.step()``; the optimiser
+    keeps its standard state (``state_dict``, checkpoints).
     """
 
     def __init__(self, optimizer: torch.optim.Adam) -> None:
-        group = optimizer.param_groups[0]
-        if len(optimizer.param_groups) != 1 or not group["fused"]:
-            raise ValueError("FusedAdam needs a fused torch.optim.Adam with one parameter group")
+        if len(optimizer.param_groups) != 1:
+            raise ValueError("AdamOnGradients needs a torch.optim.Adam with one parameter group")
         self.opt = optimizer
-        self.params: list[nn.Parameter] = list(group["params"])
-        self.refresh()
+        self.params: list[nn.Parameter] = list(optimizer.param_groups[0]["params"])
 
-    def refresh(self) -> None:
-        """Gather the state tensors again (after ``load_state_dict``)."""
-        state = [self.opt.state[p] for p in self.params]
-        self.steps = [s["step"] for s in state]
-        self.exp_avgs = [s["exp_avg"] for s in state]
-        self.exp_avg_sqs = [s["exp_avg_sq"] for s in state]
-
-    @torch.no_grad()
     def step(self, grads: tuple[torch.Tensor, ...]) -> None:
         """One Adam step of the parameters with ``grads`` (one per parameter, in order)."""
-        group = self.opt.param_groups[0]
-        beta1, beta2 = group["betas"]
-        torch._foreach_add_(self.steps, 1)
-        torch._fused_adam_(
-            self.params,
-            list(grads),
-            self.exp_avgs,
-            self.exp_avg_sqs,
-            [],
-            self.steps,
-            amsgrad=False,
-            lr=group["lr"],
-            beta1=beta1,
-            beta2=beta2,
-            weight_decay=0.0,
-            eps=group["eps"],
-            maximize=False,
-            grad_scale=None,
-            found_inf=None,
-        )
+        if len(grads) != len(self.params):
+            raise ValueError(f"{len(grads)} gradients for {len(self.params)} parameters")
+        for p, g in zip(self.params, grads, strict=True):
+            p.grad = g
+        self.opt.step()
 
 
 class AutogradEngine:
-    """The ``torch`` engine of :mod:`sfdqn.engines`: :func:`sfdqn.dqn.timestep`, step by step."""
+    """The ``torch`` engine of :mod:`sfdqn.engines`: :func:`sfdqn.updates.timestep`, step by step.
+
+    Built from the Q-network whose weights it updates, the learning settings, D_train on the
+    device and the runtime (its convolution kernels and chunks). With oneDNN kernels the
+    network's weights are laid out channels-last and evaluations read a contiguous copy.
+    """
 
     name = "torch"
+    double_q_table = False
 
-    def __init__(self, learner: Any) -> None:
-        from sfdqn.dqn import make_optimizer
+    def __init__(
+        self,
+        q_net: QNetwork,
+        cfg: LearningSettings,
+        data: DataTensors,
+        runtime: RuntimeConfig,
+        device: torch.device,
+    ) -> None:
+        self.q_net, self.cfg, self.data, self.device = q_net, cfg, data, device
+        self.eval_chunk = runtime.eval_chunk
+        self.backend = conv_backend(runtime, cfg, device)
+        self._eval_net: QNetwork | None = None
+        if self.backend == "onednn":  # speed only (RuntimeConfig.conv_backend)
+            self._eval_net = build_q_net(cfg.network).to(device).requires_grad_(False)
+            self._eval_net.load_state_dict(q_net.state_dict())
+            self.prepare(q_net)
+        self.optimizer = make_optimizer(list(q_net.parameters()), cfg)
+        self.adam = AdamOnGradients(self.optimizer)
 
-        self.learner = learner
-        self.optimizer = make_optimizer(list(learner.q_net.parameters()), learner.cfg)
-        self.adam = FusedAdam(self.optimizer)
+    def prepare(self, net: QNetwork) -> QNetwork:
+        """Lay out another network (Q^) for this engine's kernels: channels-last for oneDNN."""
+        if self.backend == "onednn":
+            net.to(memory_format=torch.channels_last)
+        return net
 
     def run(self, units: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         """The updates of the timeSteps ``units`` (k, T) with TD targets ``targets`` (k, T)."""
-        from sfdqn.dqn import timestep
-
-        learner = self.learner
-        d = learner.data
-        losses = torch.empty(len(units), dtype=torch.float32, device=learner.device)
-        for i in range(len(units)):
-            image, joints = learner.frames(d.obs_index[units[i]])
-            losses[i] = timestep(
-                learner.q_net, self.adam, image, joints, d.action[units[i]], targets[i], learner.cfg
-            )
+        d = self.data
+        losses = torch.empty(len(units), dtype=torch.float32, device=self.device)
+        with mkldnn(self.backend == "onednn"):
+            for i in range(len(units)):
+                image, joints = d.frames(d.obs_index[units[i]], self.cfg.network)
+                losses[i] = timestep(
+                    self.q_net, self.adam, image, joints, d.action[units[i]], targets[i], self.cfg
+                )
         return losses
 
-    def refresh(self) -> None:
-        """Re-read Adam's state tensors (after the optimiser's state was loaded)."""
-        self.adam.refresh()
+    def greedy_actions(self, frames: torch.Tensor) -> torch.Tensor:
+        """argmax_a Q(s, a; theta) (n,) of D_train's frames ``frames`` (n,), live weights."""
+        with torch.no_grad(), mkldnn(self.backend == "onednn"):
+            image, joints = self.data.frames(frames, self.cfg.network)
+            return self.q_net.q_values(image, joints).argmax(dim=1)
+
+    def target_values(
+        self, net: QNetwork, frames: torch.Tensor, *, batched: bool = True
+    ) -> torch.Tensor:
+        """``Q(s, .; net)`` (n, 9) of D_train's frames, without gradients.
+
+        ``batched``: in chunks of ``runtime.eval_chunk`` on oneDNN (a C-window's targets);
+        otherwise in one pass on the updates' kernels (one timeStep's Double DQN targets).
+        """
+        if batched:
+            return target_values(net, self.data, frames, self.eval_chunk)
+        return target_values(net, self.data, frames, 0, onednn=self.backend == "onednn")
+
+    @torch.no_grad()
+    def eval_net(self) -> QNetwork:
+        """The live weights theta in a network laid out for evaluation (contiguous tensors)."""
+        if self._eval_net is None:
+            return self.q_net
+        torch._foreach_copy_(list(self._eval_net.parameters()), list(self.q_net.parameters()))
+        return self._eval_net

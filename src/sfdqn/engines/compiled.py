@@ -20,7 +20,7 @@ units) runs the same unit gradients at fixed weights and one Adam step on their 
   those of ``torch.optim``.
 
 The loss, the input standardisation and Adam are written here a second time, in compiled form;
-:func:`sfdqn.dqn.td_loss`, :meth:`sfdqn.networks.QNetwork.q_values` and ``torch.optim.Adam`` are
+:func:`sfdqn.updates.td_loss`, :meth:`sfdqn.networks.QNetwork.q_values` and ``torch.optim.Adam`` are
 the reference, and ``tests/test_engines.py`` checks this engine against them. Loops may sum in
 any order (``fastmath`` reassociation, which lets the compiler use vector instructions): the
 gradients agree with autograd to float32 rounding and a run gives the same bytes every time on
@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -42,7 +43,12 @@ from torch import nn
 
 from sfdqn.actions import NUM_ACTIONS
 from sfdqn.dataset import IMAGE_SHAPE, NUM_JOINT_FEATURES
+from sfdqn.engines.base import DataTensors, target_values
 from sfdqn.networks import ConvSpec, QNetwork, conv_specs
+from sfdqn.updates import LearningSettings, make_optimizer
+
+if TYPE_CHECKING:
+    from sfdqn.runtime import RuntimeConfig
 
 __all__ = ["CompiledEngine", "FlatParameters", "UnitKernel"]
 
@@ -325,7 +331,7 @@ def _loss_gradient(theta, grad, conv, dense, s, action, target, loss_kind, delta
 
 @numba.njit(**_JIT)
 def _load_inputs(conv, dense, s, image, joints, norm, scale):  # type: ignore[no-untyped-def]
-    """The scaling of OfflineDQN.frames and QNetwork.q_values, into the scratch buffer.
+    """The scaling of DataTensors.frames and QNetwork.q_values, into the scratch buffer.
 
     ``norm`` holds the mean image, the joint means and the joint gains; ``scale`` the image
     scale, the image gain and the joint scale (identities where a step is off). The image goes
@@ -566,7 +572,7 @@ class UnitKernel:
         obs_index: NDArray[np.int64],
         action: NDArray[np.int64],
     ) -> None:
-        """D_train as :class:`~sfdqn.dqn.DataTensors` holds it (NumPy views, not copies).
+        """D_train as :class:`~sfdqn.engines.base.DataTensors` holds it (NumPy views, not copies).
 
         Args:
             images: uint8 frames (F, 48, 64).
@@ -715,32 +721,45 @@ class UnitKernel:
 class CompiledEngine:
     """The ``numba`` engine of :mod:`sfdqn.engines`: per-unit or minibatch updates, by C-window.
 
-    Built for an :class:`~sfdqn.dqn.OfflineDQN` on the CPU: the Q-network's parameters become
-    views of the kernel's flat buffer and D_train's frames are handed to the kernel once (views,
-    not copies). Adam is a ``torch.optim.Adam`` on the flat parameter (``fused=True``, as the
-    reference's), whose state tensors the compiled loop updates in place.
+    Built from the Q-network whose weights it updates, the learning settings, D_train on the
+    CPU and the runtime (its chunks): the network's parameters become views of the kernel's flat
+    buffer and D_train's frames are handed to the kernel once (views, not copies). Adam is a
+    ``torch.optim.Adam`` on the flat parameter (``fused=True``, as the reference's), whose state
+    tensors the compiled loop updates in place. Double DQN's online choice is the compiled
+    forward pass; the target network's values come from one table per C-window
+    (:attr:`double_q_table`).
     """
 
     name = "numba"
+    backend = "native"
+    double_q_table = True
 
-    def __init__(self, learner) -> None:  # type: ignore[no-untyped-def]
-        from sfdqn.dqn import make_optimizer
-
-        cfg = learner.cfg
-        self.minibatch = cfg.update == "minibatch"
-        if learner.device.type != "cpu":
+    def __init__(
+        self,
+        q_net: QNetwork,
+        cfg: LearningSettings,
+        data: DataTensors,
+        runtime: RuntimeConfig,
+        device: torch.device,
+    ) -> None:
+        if device.type != "cpu" or data.device.type != "cpu":
             raise ValueError("the numba engine runs on the CPU only: use engine='torch'")
+        self.q_net, self.data, self.eval_chunk = q_net, data, runtime.eval_chunk
+        self.minibatch = cfg.update == "minibatch"
         self.kernel = UnitKernel(
-            learner.q_net, loss=cfg.loss, huber_delta=cfg.huber_delta, cql_alpha=cfg.cql_alpha
+            q_net, loss=cfg.loss, huber_delta=cfg.huber_delta, cql_alpha=cfg.cql_alpha
         )
-        d = learner.data
         self.kernel.set_data(
-            d.images.numpy().reshape(len(d.images), *IMAGE_SHAPE),
-            d.joints.numpy(),
-            d.obs_index.numpy(),
-            d.action.numpy(),
+            data.images.numpy().reshape(len(data.images), *IMAGE_SHAPE),
+            data.joints.numpy(),
+            data.obs_index.numpy(),
+            data.action.numpy(),
         )
         self.optimizer = make_optimizer([self.kernel.flat.flat], cfg)
+
+    def prepare(self, net: QNetwork) -> QNetwork:
+        """Another network (Q^) for this engine: it runs on torch's own layout, unchanged."""
+        return net
 
     def run(self, units: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         """The updates of the timeSteps ``units`` (k, T) with TD targets ``targets`` (k, T)."""
@@ -753,5 +772,16 @@ class CompiledEngine:
         """argmax_a Q(s, a; theta) of D_train's frames ``frames`` (n,) (Double DQN's choice)."""
         return torch.from_numpy(self.kernel.greedy_actions(frames.numpy()))
 
-    def refresh(self) -> None:
-        """Nothing to re-read: the kernel reads the optimiser's state at every call."""
+    def target_values(
+        self, net: QNetwork, frames: torch.Tensor, *, batched: bool = True
+    ) -> torch.Tensor:
+        """``Q(s, .; net)`` (n, 9) of D_train's frames, without gradients, by torch.
+
+        ``batched``: in chunks of ``runtime.eval_chunk`` on oneDNN (a C-window's targets);
+        otherwise in one pass on torch's own kernels.
+        """
+        return target_values(net, self.data, frames, self.eval_chunk if batched else 0, batched)
+
+    def eval_net(self) -> QNetwork:
+        """The live weights theta (the network reads the kernel's flat buffer)."""
+        return self.q_net
