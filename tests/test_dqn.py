@@ -1,4 +1,3 @@
-import copy
 from dataclasses import replace
 
 import numpy as np
@@ -9,8 +8,7 @@ from sfdqn.actions import ActionSubsets
 from sfdqn.checkpoint import CheckpointMismatchError, load_checkpoint
 from sfdqn.config import RewardConfig
 from sfdqn.dataset import synthetic_action_subsets, synthetic_dataset
-from sfdqn.dqn import DQNConfig, OfflineDQN, make_optimizer, td_loss, td_target, train
-from sfdqn.engines.autograd import AdamOnGradients
+from sfdqn.dqn import DQNConfig, OfflineDQN, td_loss, td_target, train
 from sfdqn.evaluator import PrecisionEvaluator
 from sfdqn.metrics import paper_good_actions, precision
 from sfdqn.networks import NetworkConfig, build_q_net
@@ -72,67 +70,6 @@ def test_terminal_flags_reach_the_batch(data):
     b = learner.batch(units)
     np.testing.assert_array_equal(b.not_terminal.numpy(), (~train_ds.terminated).astype(np.float32))
     np.testing.assert_array_equal(b.reward.numpy(), train_ds.reward)
-
-
-def test_adam_on_gradients_matches_torch_adam():
-    torch.manual_seed(0)
-    net_a = build_q_net("shallow")
-    net_b = copy.deepcopy(net_a)
-    cfg = DQNConfig.smoke()
-    fast = AdamOnGradients(make_optimizer(list(net_a.parameters()), cfg))
-    ref = torch.optim.Adam(net_b.parameters(), lr=cfg.lr, fused=True)
-    image, joints = torch.rand(4, 1, 48, 64), torch.rand(4, 10)
-    for _ in range(5):
-        grads = torch.autograd.grad(net_a(image, joints).square().sum(), list(net_a.parameters()))
-        fast.step(grads)
-        ref.zero_grad()
-        net_b(image, joints).square().sum().backward()
-        ref.step()
-    for pa, pb in zip(net_a.parameters(), net_b.parameters(), strict=True):
-        assert torch.equal(pa, pb)
-    with pytest.raises(ValueError, match="gradients for"):
-        fast.step(grads[:1])
-
-
-def test_adam_on_gradients_gives_the_bits_of_the_fused_kernel_called_directly():
-    """The public ``Adam(fused=True).step()`` is the fused kernel on the same tensors, bit for bit.
-
-    (Stored runs were trained with ``torch._fused_adam_`` called on gradient lists directly.)
-    """
-    torch.manual_seed(1)
-    net_a = build_q_net("deep")
-    net_b = copy.deepcopy(net_a)
-    cfg = DQNConfig.smoke(lr=1e-3)
-    public = AdamOnGradients(make_optimizer(list(net_a.parameters()), cfg))
-    opt_b = make_optimizer(list(net_b.parameters()), cfg)
-    params = list(net_b.parameters())
-    state = [opt_b.state[p] for p in params]
-    image, joints = torch.rand(3, 1, 48, 64), torch.rand(3, 10)
-    for _ in range(4):
-        grads = torch.autograd.grad(net_a(image, joints).sum(), list(net_a.parameters()))
-        public.step(grads)
-        grads_b = torch.autograd.grad(net_b(image, joints).sum(), params)
-        with torch.no_grad():
-            torch._foreach_add_([s["step"] for s in state], 1)
-            torch._fused_adam_(
-                params,
-                list(grads_b),
-                [s["exp_avg"] for s in state],
-                [s["exp_avg_sq"] for s in state],
-                [],
-                [s["step"] for s in state],
-                amsgrad=False,
-                lr=cfg.lr,
-                beta1=cfg.adam_beta1,
-                beta2=cfg.adam_beta2,
-                weight_decay=0.0,
-                eps=cfg.adam_eps,
-                maximize=False,
-                grad_scale=None,
-                found_inf=None,
-            )
-    for pa, pb in zip(net_a.parameters(), params, strict=True):
-        assert torch.equal(pa, pb)
 
 
 @pytest.mark.parametrize("engine", ["torch", "numba"])

@@ -1,17 +1,24 @@
 """Every engine of sfdqn.engines against the reference: autograd's gradients and trajectory."""
 
+import ast
 import copy
+import inspect
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
+import sfdqn.dqn
 from sfdqn.dqn import DQNConfig, OfflineDQN, td_loss
-from sfdqn.engines import ENGINE_VERSIONS, engine_version, make_engine, resolve_engine
+from sfdqn.engines import ENGINE_VERSIONS, Engine, engine_version, make_engine, resolve_engine
+from sfdqn.engines.autograd import AdamOnGradients
+from sfdqn.engines.base import DataTensors
 from sfdqn.engines.compiled import UnitKernel
 from sfdqn.networks import build_q_net
 from sfdqn.runtime import RuntimeConfig
+from sfdqn.updates import make_optimizer
 from unit_helpers import LOSS_SETTINGS, random_unit, small_split, standardised_net
 
 ENGINES = sorted(ENGINE_VERSIONS)
@@ -278,3 +285,114 @@ def test_the_image_only_variant_ignores_the_joints_in_both_engines(data):
     run, ref = (learner(train_ds, cfg, e) for e in ("numba", "torch"))
     for _ in range(5):
         assert run.step().item() == pytest.approx(ref.step().item(), rel=1e-3, abs=1e-6)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("update", ["per_unit", "minibatch"])
+def test_an_engine_is_built_from_a_network_settings_and_data_alone(data, engine, update):
+    """No learner: a Q-network, the config and D_train's tensors run the learner's steps."""
+    train_ds, _ = data
+    cfg = DQNConfig.smoke(update=update)
+    runtime = RuntimeConfig(engine=engine)
+    run = learner(train_ds, cfg, engine)
+    net = build_q_net(cfg.network)
+    net.load_state_dict(run.q_net.state_dict())  # the learner's initial weights
+    alone = make_engine(engine, net, cfg, DataTensors.from_dataset(train_ds, "cpu"), runtime)
+    assert alone.name == engine
+    assert not any(isinstance(v, OfflineDQN) for v in vars(alone).values())
+    units, targets = run.plan[:4], run.window_targets(0, 4)
+    losses = alone.run(units, targets)
+    run.run(4)
+    assert torch.equal(losses, run.losses[:4])
+    for p, q in zip(net.parameters(), run.params, strict=True):
+        assert torch.equal(p, q)
+    frames = torch.arange(6)
+    assert torch.equal(alone.greedy_actions(frames), run.engine.greedy_actions(frames))
+    assert torch.equal(
+        alone.target_values(net, frames), run.engine.target_values(run.q_net, frames)
+    )
+
+
+def _protocol_members() -> set[str]:
+    return {name for name in (*Engine.__annotations__, *vars(Engine)) if not name.startswith("_")}
+
+
+def test_the_engine_protocol_has_everything_the_learner_asks_of_an_engine(data):
+    """Every ``.engine.<name>`` the learner reads is in the protocol; every engine has them all."""
+    tree = ast.parse(Path(inspect.getfile(sfdqn.dqn)).read_text())
+    used = {
+        node.attr
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Attribute)
+        and isinstance(node.value, ast.Attribute)
+        and node.value.attr == "engine"
+    }
+    members = _protocol_members()
+    assert used, "the learner reaches its engine through .engine"
+    assert used <= members, f"not in the Engine protocol: {sorted(used - members)}"
+    train_ds, _ = data
+    for engine in ENGINES:
+        built = learner(train_ds, DQNConfig.smoke(), engine).engine
+        missing = [m for m in members if not hasattr(built, m)]
+        assert not missing, f"{engine} lacks {missing}"
+
+
+def test_adam_on_gradients_matches_torch_adam():
+    torch.manual_seed(0)
+    net_a = build_q_net("shallow")
+    net_b = copy.deepcopy(net_a)
+    cfg = DQNConfig.smoke()
+    fast = AdamOnGradients(make_optimizer(list(net_a.parameters()), cfg))
+    ref = torch.optim.Adam(net_b.parameters(), lr=cfg.lr, fused=True)
+    image, joints = torch.rand(4, 1, 48, 64), torch.rand(4, 10)
+    for _ in range(5):
+        grads = torch.autograd.grad(net_a(image, joints).square().sum(), list(net_a.parameters()))
+        fast.step(grads)
+        ref.zero_grad()
+        net_b(image, joints).square().sum().backward()
+        ref.step()
+    for pa, pb in zip(net_a.parameters(), net_b.parameters(), strict=True):
+        assert torch.equal(pa, pb)
+    with pytest.raises(ValueError, match="gradients for"):
+        fast.step(grads[:1])
+
+
+def test_adam_on_gradients_gives_the_bits_of_the_fused_kernel_called_directly():
+    """The public ``Adam(fused=True).step()`` is the fused kernel on the same tensors, bit for bit.
+
+    (Stored runs were trained with ``torch._fused_adam_`` called on gradient lists directly.)
+    """
+    torch.manual_seed(1)
+    net_a = build_q_net("deep")
+    net_b = copy.deepcopy(net_a)
+    cfg = DQNConfig.smoke(lr=1e-3)
+    public = AdamOnGradients(make_optimizer(list(net_a.parameters()), cfg))
+    opt_b = make_optimizer(list(net_b.parameters()), cfg)
+    params = list(net_b.parameters())
+    state = [opt_b.state[p] for p in params]
+    image, joints = torch.rand(3, 1, 48, 64), torch.rand(3, 10)
+    for _ in range(4):
+        grads = torch.autograd.grad(net_a(image, joints).sum(), list(net_a.parameters()))
+        public.step(grads)
+        grads_b = torch.autograd.grad(net_b(image, joints).sum(), params)
+        with torch.no_grad():
+            torch._foreach_add_([s["step"] for s in state], 1)
+            torch._fused_adam_(
+                params,
+                list(grads_b),
+                [s["exp_avg"] for s in state],
+                [s["exp_avg_sq"] for s in state],
+                [],
+                [s["step"] for s in state],
+                amsgrad=False,
+                lr=cfg.lr,
+                beta1=cfg.adam_beta1,
+                beta2=cfg.adam_beta2,
+                weight_decay=0.0,
+                eps=cfg.adam_eps,
+                maximize=False,
+                grad_scale=None,
+                found_inf=None,
+            )
+    for pa, pb in zip(net_a.parameters(), params, strict=True):
+        assert torch.equal(pa, pb)

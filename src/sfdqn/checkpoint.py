@@ -12,14 +12,19 @@ of another run); :func:`save_run` writes them.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import torch
 
 from sfdqn.evaluator import EvaluationLog
 from sfdqn.fileio import atomic_write, nonfinite_entries, verify_digest, with_digest
+
+if TYPE_CHECKING:
+    from sfdqn.dataset import OfflineDataset
+    from sfdqn.runtime import RuntimeConfig
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -28,6 +33,7 @@ __all__ = [
     "Resumable",
     "load_checkpoint",
     "resume_run",
+    "run_fingerprint",
     "save_checkpoint",
     "save_run",
 ]
@@ -60,6 +66,38 @@ class CheckpointError(ValueError):
 
 class CheckpointMismatchError(CheckpointError):
     """A checkpoint belongs to another run (config, runtime, seed or datasets differ)."""
+
+
+class Recorded(Protocol):
+    """A config with a JSON-able form (:class:`sfdqn.dqn.DQNConfig` is one)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        ...
+
+
+def run_fingerprint(
+    cfg: Recorded,
+    runtime: RuntimeConfig,
+    engine: str,
+    seed: int,
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    val_ds: OfflineDataset | None = None,
+) -> str:
+    """What a checkpoint must match to be resumed (engines differ in the low digits)."""
+    return json.dumps(
+        {
+            "config": cfg.to_dict(),
+            "runtime": runtime.to_dict(),
+            "engine": engine,
+            "seed": seed,
+            "train": train_ds.checksum(),
+            "test": test_ds.checksum(),
+            "val": None if val_ds is None else val_ds.checksum(),
+        },
+        sort_keys=True,
+    )
 
 
 class Resumable(Protocol):

@@ -52,7 +52,6 @@ test states      distinct frames of s in    each state counted once
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -63,7 +62,7 @@ import numpy as np
 import torch
 
 from sfdqn.actions import ActionSubsets
-from sfdqn.checkpoint import resume_run, save_run
+from sfdqn.checkpoint import resume_run, run_fingerprint, save_run
 from sfdqn.config import (
     RewardConfig,
     check_bools,
@@ -260,7 +259,7 @@ class OfflineDQN:
         ).to(self.device)
         self.steps_done = 0
         self.losses = torch.zeros(cfg.num_steps, dtype=torch.float32, device=self.device)
-        self._window: tuple[int, torch.Tensor] | None = None  # (first step, Q^ of its s')
+        self._window: tuple[int, torch.Tensor, torch.Tensor] | None = None  # (start, Q^, y)
 
     @property
     def backend(self) -> str:
@@ -306,17 +305,14 @@ class OfflineDQN:
         """Eq. 5's targets ``r + gamma max_a' Q^(s', a'; theta^-)`` (T,) of timeStep ``k``.
 
         With ``stop``, the targets (stop - k, T) of timeSteps k..stop-1 (one C-window), from the
-        window's table of Q^ values (:meth:`window_values`).
+        window's table (:meth:`window`).
         """
-        start = k - k % self.cfg.target_sync_every
-        last = k + 1 if stop is None else stop
-        if not k < last <= start + self.cfg.target_sync_every:
-            raise ValueError(f"timeSteps {k}..{last - 1} are not in one C-window")
-        units = self.plan[k:last]
-        next_q = self.window_values(k)[: last - k].amax(dim=-1)  # y^ = max_a' Q^(s', a')
-        d = self.data
-        targets = bootstrap(d.reward[units], d.not_terminal[units], next_q, self.cfg.gamma)
-        return targets[0] if stop is None else targets
+        start, _, targets = self.window(k)
+        if stop is None:
+            return targets[k - start]
+        if not k < stop <= start + self.cfg.target_sync_every:
+            raise ValueError(f"timeSteps {k}..{stop - 1} are not in one C-window")
+        return targets[k - start : stop - start]
 
     def double_q_targets(self, k: int) -> torch.Tensor:
         """Double DQN targets (1, T) of timeStep ``k``, from the online weights of this step.
@@ -329,26 +325,31 @@ class OfflineDQN:
         frames = d.next_obs_index[units]
         best = self.engine.greedy_actions(frames)
         if self.engine.double_q_table:
-            values = self.window_values(k)[0]
+            start, values, _ = self.window(k)
+            values = values[k - start]
         else:
             values = self.engine.target_values(self.target_net, frames, batched=False)
         next_q = values.gather(1, best.unsqueeze(1)).squeeze(1)
         return bootstrap(d.reward[units], d.not_terminal[units], next_q, self.cfg.gamma)[None]
 
-    def window_values(self, k: int) -> torch.Tensor:
-        """``Q^(s', .; theta^-)`` (n, T, 9) of the units of timeSteps k..k+n-1 to the window's end.
+    def window(self, k: int) -> tuple[int, torch.Tensor, torch.Tensor]:
+        """The C-window of timeStep ``k``: its first step, ``Q^(s', .; theta^-)`` and targets.
 
-        The table of the whole C-window is computed at its first use, in chunks of
+        ``Q^`` (n, T, 9) and Eq. 5's targets (n, T) of the units of the window's n timeSteps
+        are computed at its first use (theta^- is fixed until the next sync), in chunks of
         ``runtime.eval_chunk`` units from the window's start (the same chunks after a resume).
         """
         cfg = self.cfg
         start = k - k % cfg.target_sync_every
         if self._window is None or self._window[0] != start:
             units = self.plan[start : min(start + cfg.target_sync_every, cfg.num_steps)]
-            frames = self.data.next_obs_index[units.reshape(-1)]
-            table = self.engine.target_values(self.target_net, frames)
-            self._window = (start, table.view(*units.shape, *table.shape[1:]))
-        return self._window[1][k - start :]
+            d = self.data
+            table = self.engine.target_values(self.target_net, d.next_obs_index[units.reshape(-1)])
+            values = table.view(*units.shape, *table.shape[1:])
+            next_q = values.amax(dim=-1)  # y^ = max_a' Q^(s', a'; theta^-)
+            targets = bootstrap(d.reward[units], d.not_terminal[units], next_q, cfg.gamma)
+            self._window = (start, values, targets)
+        return self._window
 
     @torch.no_grad()
     def sync_target(self) -> None:
@@ -530,8 +531,8 @@ def train(
             if dataset_val is None
             else PrecisionEvaluator(dataset_val, subsets, reward_cfg, dev, runtime.eval_chunk)
         )
-        key = _fingerprint(
-            dataset_train, dataset_test, cfg, runtime, seed, learner.engine_name, dataset_val
+        key = run_fingerprint(
+            cfg, runtime, learner.engine_name, seed, dataset_train, dataset_test, dataset_val
         )
         path = None if checkpoint_path is None else Path(checkpoint_path)
         run = None if path is None or not resume else resume_run(path, key, learner)
@@ -663,27 +664,3 @@ def _subsets_from(ds: OfflineDataset) -> ActionSubsets:
 
 def _cpu_state(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {k: v.detach().to("cpu", copy=True).contiguous() for k, v in state.items()}
-
-
-def _fingerprint(
-    train_ds: OfflineDataset,
-    test_ds: OfflineDataset,
-    cfg: DQNConfig,
-    runtime: RuntimeConfig,
-    seed: int,
-    engine: str,
-    val_ds: OfflineDataset | None = None,
-) -> str:
-    """What a checkpoint must match to be resumed (engines differ in the low digits)."""
-    return json.dumps(
-        {
-            "config": cfg.to_dict(),
-            "runtime": runtime.to_dict(),
-            "engine": engine,
-            "seed": seed,
-            "train": train_ds.checksum(),
-            "test": test_ds.checksum(),
-            "val": None if val_ds is None else val_ds.checksum(),
-        },
-        sort_keys=True,
-    )
