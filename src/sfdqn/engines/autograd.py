@@ -2,9 +2,9 @@
 
 Each timeStep is :func:`sfdqn.updates.timestep`, the update as the algorithm box reads it: the
 loss of Eq. 5 on the sampled units, its gradient by autograd, one step of
-``torch.optim.Adam(fused=True)`` (per unit, or once for the minibatch). Runs on the CPU and on
-CUDA. On the CPU the updates' convolutions are torch's own kernels or oneDNN's with
-channels-last weights (:func:`sfdqn.engines.base.conv_backend`).
+``torch.optim.Adam(fused=True)`` per unit, or once for the minibatch (:class:`AdamOnGradients`).
+Runs on the CPU and on CUDA. On the CPU the updates' convolutions are torch's own kernels or
+oneDNN's with channels-last weights (:func:`sfdqn.engines.base.conv_backend`).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import torch
 from torch import nn
+from torch.optim.adam import adam
 
 from sfdqn.engines.base import DataTensors, conv_backend, target_values
 from sfdqn.evaluator import mkldnn
@@ -28,23 +29,51 @@ __all__ = ["AdamOnGradients", "AutogradEngine"]
 class AdamOnGradients:
     """A ``torch.optim.Adam`` stepped with given gradients (:class:`sfdqn.updates.Optimiser`).
 
-    :meth:`step` sets each parameter's ``.grad`` and calls ``optimizer.step()``; the optimiser
-    keeps its standard state (``state_dict``, checkpoints).
+    :meth:`step` is ``Adam.step()``'s update: the public functional ``torch.optim.adam.adam``
+    with the group's settings on the optimiser's own state tensors (``fused=True``: the same
+    fused kernel, the same bits, tested), without ``Adam.step``'s per-call bookkeeping (hooks,
+    the profiler, gathering the gradients from ``.grad``), which costs more than the update
+    for small networks. The optimiser keeps its standard state (``state_dict``, checkpoints).
     """
 
     def __init__(self, optimizer: torch.optim.Adam) -> None:
-        if len(optimizer.param_groups) != 1:
-            raise ValueError("AdamOnGradients needs a torch.optim.Adam with one parameter group")
+        group = optimizer.param_groups[0]
+        if len(optimizer.param_groups) != 1 or group["amsgrad"] or group["differentiable"]:
+            raise ValueError(
+                "AdamOnGradients needs a torch.optim.Adam with one parameter group, "
+                "without amsgrad or differentiable"
+            )
         self.opt = optimizer
-        self.params: list[nn.Parameter] = list(optimizer.param_groups[0]["params"])
+        self.params: list[nn.Parameter] = list(group["params"])
 
+    @torch.no_grad()
     def step(self, grads: tuple[torch.Tensor, ...]) -> None:
         """One Adam step of the parameters with ``grads`` (one per parameter, in order)."""
         if len(grads) != len(self.params):
             raise ValueError(f"{len(grads)} gradients for {len(self.params)} parameters")
-        for p, g in zip(self.params, grads, strict=True):
-            p.grad = g
-        self.opt.step()
+        group = self.opt.param_groups[0]
+        state = [self.opt.state[p] for p in self.params]  # as loaded, after load_state_dict
+        beta1, beta2 = group["betas"]
+        adam(
+            self.params,
+            list(grads),
+            [s["exp_avg"] for s in state],
+            [s["exp_avg_sq"] for s in state],
+            [],
+            [s["step"] for s in state],
+            amsgrad=False,
+            beta1=beta1,
+            beta2=beta2,
+            lr=group["lr"],
+            weight_decay=group["weight_decay"],
+            eps=group["eps"],
+            maximize=group["maximize"],
+            foreach=group["foreach"],
+            capturable=group["capturable"],
+            differentiable=False,
+            fused=group["fused"],
+            decoupled_weight_decay=group["decoupled_weight_decay"],
+        )
 
 
 class AutogradEngine:
