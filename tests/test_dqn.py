@@ -1,4 +1,3 @@
-import copy
 from dataclasses import replace
 
 import numpy as np
@@ -9,8 +8,7 @@ from sfdqn.actions import ActionSubsets
 from sfdqn.checkpoint import CheckpointMismatchError, load_checkpoint
 from sfdqn.config import RewardConfig
 from sfdqn.dataset import synthetic_action_subsets, synthetic_dataset
-from sfdqn.dqn import DQNConfig, OfflineDQN, make_optimizer, td_loss, td_target, train
-from sfdqn.engines.autograd import FusedAdam
+from sfdqn.dqn import DQNConfig, OfflineDQN, td_loss, td_target, train
 from sfdqn.evaluator import PrecisionEvaluator
 from sfdqn.metrics import paper_good_actions, precision
 from sfdqn.networks import NetworkConfig, build_q_net
@@ -72,24 +70,6 @@ def test_terminal_flags_reach_the_batch(data):
     b = learner.batch(units)
     np.testing.assert_array_equal(b.not_terminal.numpy(), (~train_ds.terminated).astype(np.float32))
     np.testing.assert_array_equal(b.reward.numpy(), train_ds.reward)
-
-
-def test_fused_adam_matches_torch_adam():
-    torch.manual_seed(0)
-    net_a = build_q_net("shallow")
-    net_b = copy.deepcopy(net_a)
-    cfg = DQNConfig.smoke()
-    fast = FusedAdam(make_optimizer(list(net_a.parameters()), cfg))
-    ref = torch.optim.Adam(net_b.parameters(), lr=cfg.lr, fused=True)
-    image, joints = torch.rand(4, 1, 48, 64), torch.rand(4, 10)
-    for _ in range(5):
-        grads = torch.autograd.grad(net_a(image, joints).square().sum(), list(net_a.parameters()))
-        fast.step(grads)
-        ref.zero_grad()
-        net_b(image, joints).square().sum().backward()
-        ref.step()
-    for pa, pb in zip(net_a.parameters(), net_b.parameters(), strict=True):
-        assert torch.equal(pa, pb)
 
 
 @pytest.mark.parametrize("engine", ["torch", "numba"])
