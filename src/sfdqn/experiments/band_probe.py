@@ -8,12 +8,11 @@ with plain labels: the band class (below, in or above the band of Eq. 2) of each
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sfdqn.config import check_ints, check_reals
+from sfdqn.experiments.study_configs import BandProbeConfig
 
 if TYPE_CHECKING:
     import torch
@@ -22,33 +21,6 @@ if TYPE_CHECKING:
     from sfdqn.experiments.store import Store
 
 __all__ = ["BandProbeConfig", "band_class_probe", "band_probe_study"]
-
-
-@dataclass(frozen=True)
-class BandProbeConfig:
-    """The supervised training of :func:`band_class_probe`. Chapter 6.
-
-    Attributes:
-        steps: Gradient steps. Assumption: 3,000, about 190,000 sampled states, many passes
-            over D_train's states for a 3-class label.
-        batch_size: States per gradient step, drawn with replacement. Assumption: 64, a usual
-            minibatch for a small CNN.
-        lr: Adam's learning rate. Assumption: 1e-3, Adam's usual rate for fixed labels (ten
-            times the paper's 1e-4 for bootstrapped TD targets).
-    """
-
-    steps: int = 3_000
-    batch_size: int = 64
-    lr: float = 1e-3
-
-    def __post_init__(self) -> None:
-        check_ints(self, "steps", "batch_size", low=1)
-        check_reals(self, "lr", low=0.0, low_open=True)
-
-    @classmethod
-    def smoke(cls) -> BandProbeConfig:
-        """A tenth of the steps, for tests and ``SFDQN_PRESET=smoke`` notebooks."""
-        return cls(steps=300)
 
 
 def band_class_probe(
