@@ -108,7 +108,7 @@ def all_configs() -> list[type]:
     from sfdqn.experiments.tabular import TabularConfig
     from sfdqn.experiments.transfer import TransferRules
     from sfdqn.networks import NetworkConfig
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
     from sfdqn.sim.gelsight import GelSightConfig
     from sfdqn.sim.surface import SurfaceConfig
     from sfdqn.sim.youbot import ArmConfig

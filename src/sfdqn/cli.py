@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, NoReturn
 
 if TYPE_CHECKING:  # the heavy imports wait for a subcommand: `sfdqn --help` stays fast
     from sfdqn.experiments.store import Store
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = ["build_parser", "main"]
 
@@ -74,7 +74,7 @@ def _make_classes() -> dict[str, type]:
     import tyro
 
     from sfdqn.networks import NetworkConfig
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
     Config = Annotated[ReproduceConfig, tyro.conf.arg(name="")]
     Flag = tyro.conf.FlagCreatePairsOff
@@ -223,7 +223,7 @@ def _registry():  # type: ignore[no-untyped-def]
     from tyro.constructors._struct_spec_dataclass import dataclass_rule
 
     from sfdqn.dqn import DQNConfig
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
     hidden = {ReproduceConfig: {"preset"}, DQNConfig: {"network"}}
     registry = ConstructorRegistry()
@@ -480,8 +480,8 @@ def _dataset_flags(cfg: "ReproduceConfig", preset: "ReproduceConfig", name: str)
 
 # ---------------------------------------------------------------------- subcommands
 def _collect(args: Any) -> int:
-    from sfdqn.experiments.store import get_dataset
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.experiments.stages import get_dataset
+    from sfdqn.presets import ReproduceConfig
 
     preset = ReproduceConfig.named(args.preset)
     cfg = _config(args)
@@ -505,8 +505,8 @@ def _collect(args: Any) -> int:
 
 
 def _train(args: Any) -> int:
-    from sfdqn.experiments.store import get_dataset, get_split, get_training
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.experiments.stages import get_dataset, get_split, get_training
+    from sfdqn.presets import ReproduceConfig
 
     preset = ReproduceConfig.named(args.preset)
     cfg = _config(args)
@@ -564,7 +564,7 @@ def _train(args: Any) -> int:
 def _evaluate(args: Any) -> int:
     from sfdqn.evaluate import SFDQNController, run_closed_loop
     from sfdqn.policy import SFDQNPolicy
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
     preset = ReproduceConfig.named(args.preset)
     cfg = _config(args)
@@ -592,7 +592,8 @@ def _evaluate(args: Any) -> int:
 def _reproduce(args: Any) -> int:
     from sfdqn.executors import make_executor
     from sfdqn.experiments.store import Store
-    from sfdqn.reproduce import ReproduceConfig, current_results, reproduce
+    from sfdqn.presets import ReproduceConfig
+    from sfdqn.reproduce import current_results, reproduce
 
     preset = ReproduceConfig.named(args.preset)
     cfg = _config(args)
@@ -660,7 +661,7 @@ def _defaults(command: str, preset_name: str) -> Any:
     cls = _make_classes()[command]
     if command == "sweep":
         return cls(spec=tyro.MISSING)
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
     cfg = ReproduceConfig.named(preset_name)
     extra = {"policy": tyro.MISSING} if command == "evaluate" else {}

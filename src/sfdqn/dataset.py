@@ -68,7 +68,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sfdqn.actions import NUM_ACTIONS, ActionSubsets, joint_steps
-from sfdqn.behaviour import BehaviourConfig, select_action
+from sfdqn.behaviour_rules import BehaviourConfig, select_action
 from sfdqn.config import ContactConfig, RewardConfig, check_ints, check_reals
 from sfdqn.fileio import atomic_write
 from sfdqn.reward import MAX_CONTACT_RATE

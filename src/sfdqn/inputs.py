@@ -60,6 +60,7 @@ __all__ = [
     "centre_shift",
     "dataset_input",
     "dataset_input_kind",
+    "network_datasets",
     "network_input",
 ]
 
@@ -242,3 +243,15 @@ def dataset_input(ds: OfflineDataset, kind: str, threshold: int) -> OfflineDatas
         raise ValueError(f"the dataset holds {held!r} images, not raw ones to make {kind!r} of")
     images = network_input(ds.images, ds.frame_backgrounds(), kind, threshold)
     return replace(ds, images=images, meta={**ds.meta, INPUT_META_KEY: kind})
+
+
+def network_datasets(
+    kind: str, threshold: int, *datasets: OfflineDataset
+) -> tuple[OfflineDataset, ...]:
+    """``datasets`` as a network that reads ``kind`` images reads them (``image_input``).
+
+    :func:`dataset_input` of each, against each episode's background, at ``threshold`` (the
+    threshold of Eq. 1, ``ContactConfig.threshold``); raw images (the default kind) and
+    datasets that hold ``kind`` already are returned as they are.
+    """
+    return tuple(dataset_input(ds, kind, threshold) for ds in datasets)

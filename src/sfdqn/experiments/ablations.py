@@ -18,19 +18,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sfdqn.experiments.pool import Spec, train_many
-from sfdqn.experiments.store import (
-    Store,
-    TrainRecord,
-    fingerprint,
-    get_dataset,
-    get_split,
-    get_training,
-)
+from sfdqn.experiments.stages import get_dataset, get_split, get_training
+from sfdqn.experiments.store import Store, TrainRecord, fingerprint
 
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.env import EnvConfig
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "AblationRun",

@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.experiments.store import Store, TrainRecord
     from sfdqn.policy import SFDQNPolicy
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = ["BACKGROUND_CHANGES", "background_shift_study", "background_study", "slope_response"]
 

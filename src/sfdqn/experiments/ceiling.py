@@ -600,7 +600,7 @@ def split_frame_origins(
     reads only episodes and its generator, so it picks the same units), and the test copy's
     images and units are checked against ``test_ds`` (``ValueError`` if they differ).
     """
-    from sfdqn.experiments.store import get_split
+    from sfdqn.experiments.stages import get_split
 
     if ds.num_frames >= 2**24:
         raise ValueError("too many frames to tag exactly in float32")
@@ -758,7 +758,8 @@ def ceiling_study(
         (:data:`CEILING_VERSION`, the world, the data, D_test and ``ceiling_cfg``) holds.
     """
     from sfdqn.dataset import OfflineDataset
-    from sfdqn.experiments.store import fingerprint, get_dataset
+    from sfdqn.experiments.stages import get_dataset
+    from sfdqn.experiments.store import fingerprint
     from sfdqn.presets import ReproduceConfig
 
     ceiling_cfg = CeilingConfig() if ceiling_cfg is None else ceiling_cfg

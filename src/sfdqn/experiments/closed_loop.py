@@ -20,7 +20,7 @@ if TYPE_CHECKING:
     from sfdqn.env import EnvConfig
     from sfdqn.evaluate import Controller
     from sfdqn.policy import SFDQNPolicy
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = ["closed_loop_study", "closed_loop_task", "controllers"]
 

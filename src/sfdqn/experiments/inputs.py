@@ -55,7 +55,7 @@ if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.dqn import DQNConfig
     from sfdqn.experiments.store import Store
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "BENCHMARK_SETS",
@@ -382,16 +382,11 @@ def input_study(
     from sfdqn.data import real_gelsight
     from sfdqn.dqn import train
     from sfdqn.experiments.real_frames import RealBenchmarkConfig, real_frame_benchmark
-    from sfdqn.experiments.store import (
-        Store,
-        get_dataset,
-        get_split,
-        training_key,
-        validation_split,
-    )
+    from sfdqn.experiments.stages import get_dataset, get_split, training_key, validation_split
+    from sfdqn.experiments.store import Store
     from sfdqn.metrics import BAND_CLASSES, band_class, curve_final
     from sfdqn.policy import SFDQNPolicy
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
     if not isinstance(cfg, ReproduceConfig):
         raise TypeError(f"cfg must be a ReproduceConfig, got {type(cfg).__name__}")
@@ -817,7 +812,7 @@ def stored_raw_runs(store: Store, result: dict[str, Any]) -> list[tuple[int, flo
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m sfdqn.experiments.inputs``: run :func:`input_study` and print its table."""
     from sfdqn.experiments.store import Store
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
     parser = argparse.ArgumentParser(
         prog="python -m sfdqn.experiments.inputs",

@@ -278,7 +278,7 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
         real_frame_benchmark,
         subsets_of,
     )
-    from sfdqn.experiments.store import get_split
+    from sfdqn.experiments.stages import get_split
     from sfdqn.experiments.sweep import _dataset_name
     from sfdqn.policy import SFDQNPolicy
 

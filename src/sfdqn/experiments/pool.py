@@ -19,17 +19,17 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sfdqn.experiments.store import Store, TrainRecord, get_training, load_record, run_key
+from sfdqn.experiments.stages import TrainingRun, get_split, train_run
+from sfdqn.experiments.store import Store, TrainRecord, load_record
 
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.dqn import DQNConfig
     from sfdqn.executors import Executor
     from sfdqn.networks import NetworkConfig
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
-    "Job",
     "Spec",
     "TrainTask",
     "forward_macs",
@@ -43,10 +43,6 @@ __all__ = [
 
 Spec = tuple["DQNConfig", int, str]
 """One training run: its configuration, seed and name in the store."""
-
-Job = tuple[str, "OfflineDataset", "OfflineDataset", "DQNConfig", int, str]
-"""A training run with its data: ``(dataset, D_train, D_test, dqn, seed, name)``, ``dataset``
-the name in the store of the file D_train and D_test were split from."""
 
 _PASSES_PER_UNIT = 4
 """Forward-pass equivalents per sampled unit of a timeStep: the update's forward and backward
@@ -99,7 +95,8 @@ class TrainTask:
     The datasets travel by path rather than inside each task (tens of MB, a copy per task) or
     scattered from the client (its memory, and an upload to every worker): every worker must see
     the results folder anyway, to write its run there. A split that is not the one of a file in
-    the store (a caller's own datasets) travels inside the task, as ``data``.
+    the store (a caller's own datasets) travels inside the task, as ``data``. The run's key
+    travels too: a worker whose run has another key (other data, another engine) refuses it.
     """
 
     cfg: ReproduceConfig
@@ -110,6 +107,7 @@ class TrainTask:
     dqn: DQNConfig
     seed: int
     name: str
+    key: str
     data: tuple[OfflineDataset, OfflineDataset] | None = None
 
 
@@ -122,7 +120,6 @@ _MAX_SPLITS = 8
 def _split_of(task: TrainTask) -> tuple[OfflineDataset, OfflineDataset]:
     """D_train and D_test of ``task``'s dataset, read and split once per process."""
     from sfdqn.dataset import OfflineDataset
-    from sfdqn.experiments.store import get_split
 
     if task.data is not None:
         return task.data
@@ -153,7 +150,6 @@ def remember_split(
     Returns whether the store's file ``dataset`` splits into it (then workers may read it).
     """
     from sfdqn.dataset import OfflineDataset
-    from sfdqn.experiments.store import get_split
 
     path = store.path(f"{dataset}.npz")
     key = (str(path), train_ds.checksum(), test_ds.checksum())
@@ -169,24 +165,33 @@ def remember_split(
 
 
 def train_task(task: TrainTask) -> str:
-    """Run (or reuse) ``task``'s training run in this process; returns its name."""
+    """Run (or reuse) ``task``'s training run in this process; returns its name.
+
+    Raises:
+        ValueError: The run this process makes of the task has another key than the client's.
+    """
     train_ds, test_ds = _split_of(task)
-    store = Store(Path(task.store_root))
-    get_training(
-        task.cfg, store, train_ds, test_ds, task.dqn, seed=task.seed, name=task.name, progress=False
+    run = TrainingRun.of(
+        task.cfg, train_ds, test_ds, task.dqn, seed=task.seed, name=task.name, dataset=task.dataset
     )
+    if run.key != task.key:
+        raise ValueError(
+            f"{task.name}: this worker's run has key {run.key}, the client's {task.key} (the "
+            "same data, the same version of sfdqn and the same engines?)"
+        )
+    train_run(run, Store(Path(task.store_root)), progress=False)
     return task.name
 
 
 def run_pool(
     cfg: ReproduceConfig,
     store: Store,
-    jobs: list[Job],
+    runs: Sequence[TrainingRun],
     *,
     progress: bool = True,
     executor: Executor | None = None,
 ) -> list[str]:
-    """Train the runs of ``jobs`` that are not complete and current, on ``executor``.
+    """Train the ``runs`` that are not complete and current, on ``executor``.
 
     The default executor is ``cfg.workers`` single-threaded local processes
     (:class:`sfdqn.executors.LocalExecutor`). The missing runs go longest first
@@ -200,18 +205,18 @@ def run_pool(
     """
     from sfdqn.executors import local_executor, raise_failures
 
-    missing = [
-        job
-        for job in jobs
-        if load_record(store, job[5], run_key(cfg, *job[3:5], *job[1:3])) is None
-    ]
-    missing.sort(key=lambda job: -run_cost(job[3], np.unique(job[2].obs_index).size))
+    missing = [run for run in runs if load_record(store, run.name, run.key) is None]
+    missing.sort(key=lambda run: -run_cost(run.dqn, np.unique(run.test_ds.obs_index).size))
     tasks = []
-    for dataset, train_ds, test_ds, dqn, seed, name in missing:
-        stored = remember_split(cfg, store, dataset, train_ds, test_ds)
-        sums = train_ds.checksum(), test_ds.checksum()
-        data = None if stored else (train_ds, test_ds)  # not a file's: inside the task
-        tasks.append(TrainTask(cfg, str(store.root), dataset, *sums, dqn, seed, name, data))
+    for run in missing:
+        stored = remember_split(cfg, store, run.dataset, run.train_ds, run.test_ds)
+        sums = run.train_ds.checksum(), run.test_ds.checksum()
+        data = None if stored else (run.train_ds, run.test_ds)  # not a file's: inside the task
+        tasks.append(
+            TrainTask(
+                cfg, str(store.root), run.dataset, *sums, run.dqn, run.seed, run.name, run.key, data
+            )
+        )
     with contextlib.ExitStack() as stack:
         if executor is None:
             workers = max(1, min(cfg.workers, os.cpu_count() or 1))
@@ -239,15 +244,16 @@ def train_many(
 ) -> list[TrainRecord]:
     """Several training runs ``(dqn, seed, name)`` on one split, the missing ones in parallel.
 
-    ``dataset`` is the split's dataset's name in the store. See :func:`run_pool`; returns the
-    records in the order of ``specs``.
+    ``dataset`` is the split's dataset's name in the store. Each run is made once
+    (:meth:`~sfdqn.experiments.stages.TrainingRun.of`: its data and key); see :func:`run_pool`.
+    Returns the records in the order of ``specs``.
     """
-    jobs = [(dataset, train_ds, test_ds, d, s, n) for d, s, n in specs]
-    run_pool(cfg, store, jobs, progress=progress)
-    return [
-        get_training(cfg, store, train_ds, test_ds, d, seed=s, name=n, progress=progress)
+    runs = [
+        TrainingRun.of(cfg, train_ds, test_ds, d, seed=s, name=n, dataset=dataset)
         for d, s, n in specs
     ]
+    run_pool(cfg, store, runs, progress=progress)
+    return [train_run(run, store, progress=progress) for run in runs]
 
 
 def parallel_map(

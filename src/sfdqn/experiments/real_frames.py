@@ -66,7 +66,7 @@ if TYPE_CHECKING:
     from sfdqn.data import RealGelSight
     from sfdqn.dataset import OfflineDataset
     from sfdqn.experiments.store import Store, TrainRecord
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "DEFAULT_ALPHAS",

@@ -19,7 +19,7 @@ from sfdqn.experiments.store import Store, fingerprint, science_of
 
 if TYPE_CHECKING:
     from sfdqn.experiments.store import TrainRecord
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = ["DELTA_FACTORS", "speed_limit_study", "speed_task"]
 

@@ -1,5 +1,9 @@
 """The results folder: every stage's output, reused while its fingerprint holds. Chapters 4-8.
 
+This module keeps the files, their keys and records, checks their integrity and holds the lock;
+it runs no stage and imports no learner. :mod:`sfdqn.experiments.stages` collects the dataset
+and trains the runs, and stores them here.
+
 Each stage (the dataset of Algorithm 1, Sec. III-C; each training run of Algorithm 2, Sec. III-D
 and IV-C; the closed-loop tests and ablations) writes its result under ``data/<preset>/`` with a
 fingerprint of what made it. A stage whose file exists, loads cleanly and carries the same
@@ -26,7 +30,7 @@ import os
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -35,12 +39,10 @@ import numpy as np
 from sfdqn.fileio import atomic_write
 
 if TYPE_CHECKING:
-    from sfdqn.dataset import OfflineDataset
-    from sfdqn.dqn import DQNConfig, TrainHistory
+    from sfdqn.dqn import TrainHistory
     from sfdqn.env import EnvConfig
     from sfdqn.policy import SFDQNPolicy
-    from sfdqn.reproduce import ReproduceConfig
-    from sfdqn.runtime import RuntimeConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "CURVES",
@@ -51,23 +53,15 @@ __all__ = [
     "TrainRecord",
     "data_root",
     "dataset_key",
-    "dataset_summary",
     "fingerprint",
-    "get_dataset",
-    "get_split",
-    "get_training",
     "json_default",
     "load_record",
-    "network_datasets",
     "read_record",
     "recompute_notice",
     "results_key",
-    "run_key",
     "save_record",
     "science_of",
     "source_digest",
-    "training_key",
-    "validation_split",
 ]
 
 STORE_FORMAT_VERSION: int = 4
@@ -292,7 +286,7 @@ def results_key(cfg: ReproduceConfig, store: Store) -> str:
 
 
 RUNTIME_FIELDS: tuple[str, ...] = ("runtime", "workers")
-"""The fields of :class:`~sfdqn.reproduce.ReproduceConfig` that say how fast it runs, not what."""
+"""The fields of :class:`~sfdqn.presets.ReproduceConfig` that say how fast it runs, not what."""
 
 
 def science_of(cfg: ReproduceConfig) -> dict[str, Any]:
@@ -316,100 +310,6 @@ def dataset_key(num_units: int, seed: int, env: EnvConfig, collect_cfg: Any) -> 
             "store_format": STORE_FORMAT_VERSION,
         }
     )
-
-
-def get_dataset(
-    cfg: ReproduceConfig,
-    store: Store,
-    *,
-    env: EnvConfig | None = None,
-    name: str = "dataset",
-    progress: bool = True,
-    workers: int | None = None,
-) -> OfflineDataset:
-    """The offline dataset of Algorithm 1: loaded if valid and current, else collected and saved.
-
-    ``workers`` are the collection's processes (:func:`sfdqn.behaviour.collect`; its result does
-    not depend on them): pass 1 inside a worker process, which may not start processes of its
-    own.
-    """
-    from sfdqn.behaviour import CollectConfig, collect
-    from sfdqn.dataset import OfflineDataset
-
-    env = cfg.env if env is None else env
-    collect_cfg = CollectConfig()
-    key = dataset_key(cfg.dataset.num_units, cfg.data_seed, env, collect_cfg)
-    path = store.path(f"{name}.npz")
-    if path.is_file():
-        try:
-            ds = OfflineDataset.load(path)
-            if ds.meta.get("fingerprint") == key:
-                return ds
-        except ValueError as exc:  # damaged, or of another format version: collect again
-            recompute_notice(exc)
-    ds = collect(
-        cfg.dataset.num_units,
-        seed=cfg.data_seed,
-        env_cfg=env,
-        cfg=collect_cfg,
-        progress=progress,
-        workers=workers,
-    )
-    ds = replace(ds, meta={**ds.meta, "fingerprint": key})
-    path.parent.mkdir(parents=True, exist_ok=True)
-    ds.save(path)
-    return ds
-
-
-def get_split(cfg: ReproduceConfig, ds: OfflineDataset) -> tuple[OfflineDataset, OfflineDataset]:
-    """D_train and D_test (Algorithm 2, line 3), by episodes, from the data seed."""
-    from sfdqn.seeding import rng
-
-    return ds.split(
-        cfg.dataset.test_fraction,
-        rng(cfg.data_seed, "split"),
-        block_units=cfg.dataset.split_block_units,
-    )
-
-
-def validation_split(
-    cfg: ReproduceConfig, train_ds: OfflineDataset
-) -> tuple[OfflineDataset, OfflineDataset]:
-    """D_train less D_val, and D_val: the validation set carved from D_train by episodes.
-
-    The same grouped split as :func:`get_split` (whole episodes, cut into blocks of
-    ``split_block_units``), ``cfg.dataset.val_fraction`` of D_train's units, from the data
-    seed: every training run on one D_train fits on the same units and is selected on the same
-    D_val. "Best" weights are chosen on D_val and reported on D_test.
-    """
-    from sfdqn.seeding import rng
-
-    return train_ds.split(
-        cfg.dataset.val_fraction,
-        rng(cfg.data_seed, "validation"),
-        block_units=cfg.dataset.split_block_units,
-    )
-
-
-def dataset_summary(
-    ds: OfflineDataset, train_ds: OfflineDataset, test_ds: OfflineDataset
-) -> dict[str, Any]:
-    """The numbers of a dataset that chapter 4 and the claims read (Sec. V-A), as JSON.
-
-    Its size, episodes and collection time, the action counts (Fig. 6), the largest ContactRate
-    and the states above 300, the share of units with a reward, and the sizes of the split.
-    """
-    return {
-        "num_units": ds.num_units,
-        "num_episodes": ds.num_episodes,
-        "collect_seconds": ds.meta.get("collect_seconds"),
-        "action_counts": np.bincount(ds.action, minlength=9).tolist(),
-        "max_contact_rate": float(ds.contact_rates.max()),
-        "states_above_300": int(np.sum(ds.contact_rates > 300)),
-        "share_reward": float(np.mean(ds.reward > 0)),
-        "train_units": train_ds.num_units,
-        "test_units": test_ds.num_units,
-    }
 
 
 # ---------------------------------------------------------------------- training runs
@@ -557,7 +457,7 @@ def load_record(store: Store, name: str, key: str, *, report: bool = False) -> T
     Args:
         store: The results folder.
         name: The run's name in the store.
-        key: Its :func:`training_key`.
+        key: Its key (:func:`sfdqn.experiments.stages.training_key`).
         report: Print one line (:func:`recompute_notice`) when a file is damaged.
     """
     from sfdqn.policy import SFDQNPolicy
@@ -580,122 +480,29 @@ def load_record(store: Store, name: str, key: str, *, report: bool = False) -> T
     return TrainRecord(name, curves, meta, policy_path, best_path)
 
 
-def training_key(
-    dqn: DQNConfig,
-    runtime: RuntimeConfig,
-    seed: int,
-    train_ds: OfflineDataset,
-    test_ds: OfflineDataset,
-    val_ds: OfflineDataset | None = None,
-) -> str:
-    """What a stored training run must have been made with to be reused.
+_STAGES: frozenset[str] = frozenset(
+    {
+        "dataset_summary",
+        "get_dataset",
+        "get_split",
+        "get_training",
+        "run_key",
+        "training_key",
+        "validation_split",
+    }
+)
+"""The stage runners this module held before :mod:`sfdqn.experiments.stages` (which see)."""
 
-    The science (``dqn``, the conv layers its model names, the seed, both datasets), the runtime
-    (it moves the low digits of the weights) and the version of the engine that ``runtime``
-    resolves to on the CPU (:func:`sfdqn.engines.engine_version`).
+
+def __getattr__(name: str) -> Any:
+    """The stage runners under their old address, for the notebooks and old scripts.
+
+    The store runs no stage and imports no learner: :mod:`sfdqn.experiments.stages` is loaded
+    only when one of :data:`_STAGES` is asked for here. No module of the package asks for one
+    here (``tests/test_import_graph.py`` checks it).
     """
-    from sfdqn.engines import engine_version, resolve_engine
-    from sfdqn.networks import conv_specs
+    if name in _STAGES:
+        from importlib import import_module
 
-    engine = resolve_engine(dqn.update, runtime, "cpu", dqn.network.model)  # what "auto" runs
-    return fingerprint(
-        {
-            "dqn": dqn.to_dict(),
-            "runtime": runtime.to_dict(),
-            "engine": engine_version(engine, dqn.double_q),
-            "convs": [asdict(spec) for spec in conv_specs(dqn.network.model)],
-            "seed": seed,
-            "train": train_ds.checksum(),
-            "test": test_ds.checksum(),
-            "val": None if val_ds is None else val_ds.checksum(),
-            "store_format": STORE_FORMAT_VERSION,
-        }
-    )
-
-
-def network_datasets(
-    cfg: ReproduceConfig, dqn: DQNConfig, *datasets: OfflineDataset
-) -> tuple[OfflineDataset, ...]:
-    """``datasets`` as the network of ``dqn`` reads them (``dqn.network.image_input``).
-
-    :func:`sfdqn.inputs.dataset_input` against each episode's background, at the threshold of
-    Eq. 1 (``cfg.env.contact.threshold``); raw images (the default) are returned as they are.
-    """
-    from sfdqn.inputs import dataset_input
-
-    kind, threshold = dqn.network.image_input, cfg.env.contact.threshold
-    return tuple(dataset_input(ds, kind, threshold) for ds in datasets)
-
-
-def run_key(
-    cfg: ReproduceConfig,
-    dqn: DQNConfig,
-    seed: int,
-    train_ds: OfflineDataset,
-    test_ds: OfflineDataset,
-) -> str:
-    """The :func:`training_key` of the run :func:`get_training` makes on this split."""
-    train_ds, test_ds = network_datasets(cfg, dqn, train_ds, test_ds)
-    fit_ds, val_ds = validation_split(cfg, train_ds)
-    return training_key(dqn, cfg.runtime, seed, fit_ds, test_ds, val_ds)
-
-
-def get_training(
-    cfg: ReproduceConfig,
-    store: Store,
-    train_ds: OfflineDataset,
-    test_ds: OfflineDataset,
-    dqn: DQNConfig,
-    *,
-    seed: int,
-    name: str,
-    progress: bool = True,
-) -> TrainRecord:
-    """One run of Algorithm 2 under ``cfg.runtime``, reused if complete and current.
-
-    ``train_ds`` and ``test_ds`` hold raw images; a network that reads another image
-    (``dqn.network.image_input``) gets them transformed (:func:`network_datasets`). The run
-    fits on ``train_ds`` less its validation split and chooses its best weights on that split
-    (:func:`validation_split`); precision is reported on ``test_ds``. A missing or
-    damaged run is trained (resuming from its checkpoint if one of the same run is there; a
-    checkpoint of another run, or a damaged one, is deleted) and saved. A damaged file is named
-    on one line of stderr (:func:`recompute_notice`).
-
-    Raises:
-        NonFiniteTrainingError: The run diverged (:func:`sfdqn.dqn.train`); nothing is saved.
-    """
-    from sfdqn.checkpoint import CheckpointError, CheckpointMismatchError
-    from sfdqn.dqn import train
-
-    train_ds, test_ds = network_datasets(cfg, dqn, train_ds, test_ds)
-    fit_ds, val_ds = validation_split(cfg, train_ds)
-    key = run_key(cfg, dqn, seed, train_ds, test_ds)
-    found = load_record(store, name, key, report=True)
-    if found is not None:
-        return found
-    ckpt = store.path(f"{name}.ckpt.pt")
-    ckpt.parent.mkdir(parents=True, exist_ok=True)
-
-    def run(resume: bool) -> TrainHistory:
-        return train(
-            fit_ds,
-            test_ds,
-            dqn,
-            seed=seed,
-            runtime=cfg.runtime,
-            dataset_val=val_ds,
-            progress=progress,
-            checkpoint_path=ckpt,
-            resume=resume,
-        )
-
-    try:
-        history = run(resume=True)
-    except CheckpointError as exc:  # of another run, damaged, or of another format
-        if not isinstance(exc, CheckpointMismatchError):
-            recompute_notice(exc)
-        ckpt.unlink(missing_ok=True)
-        history = run(resume=False)
-    record = save_record(store, name, history, key)
-    ckpt.unlink(missing_ok=True)
-    return record
+        return getattr(import_module("sfdqn.experiments.stages"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

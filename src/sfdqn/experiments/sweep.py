@@ -3,7 +3,7 @@
 A spec names a base preset, the seeds, and the points: a grid (config field -> list of values,
 crossed) or an explicit list of points. For example::
 
-    preset = "smoke"           # the base: sfdqn.reproduce.ReproduceConfig.named(preset)
+    preset = "smoke"           # the base: sfdqn.presets.ReproduceConfig.named(preset)
     seeds = [0, 1]             # training seeds of every point
     # name = "gamma-delta"     # the table's name (default: the file's stem)
 
@@ -12,7 +12,7 @@ crossed) or an explicit list of points. For example::
     "env.arm.delta" = [0.0003, 0.002]
 
 or, instead of ``[grid]``, any number of ``[[points]]`` tables (``"dqn.gamma" = 0.5``). Fields
-are dotted paths into :class:`~sfdqn.reproduce.ReproduceConfig` under ``dataset``, ``env``,
+are dotted paths into :class:`~sfdqn.presets.ReproduceConfig` under ``dataset``, ``env``,
 ``dqn`` and ``runtime``, and ``data_seed``: what a training run and its dataset depend on. The
 command line's spelling works too (``network.model`` for ``dqn.network.model``, dashes for
 underscores).
@@ -41,17 +41,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sfdqn.experiments.stages import TrainingRun, get_dataset, get_split, train_run
 from sfdqn.experiments.store import (
     STORE_FORMAT_VERSION,
     Store,
     data_root,
     dataset_key,
     fingerprint,
-    get_dataset,
-    get_split,
-    get_training,
     load_record,
-    run_key,
 )
 
 if TYPE_CHECKING:
@@ -59,7 +56,7 @@ if TYPE_CHECKING:
 
     from sfdqn.dataset import OfflineDataset
     from sfdqn.executors import Executor, TaskFailure
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "METRICS",
@@ -78,7 +75,7 @@ __all__ = [
 ]
 
 SWEEP_ROOTS: tuple[str, ...] = ("dataset", "env", "dqn", "runtime", "data_seed")
-"""The parts of :class:`~sfdqn.reproduce.ReproduceConfig` a sweep may vary: what a training run
+"""The parts of :class:`~sfdqn.presets.ReproduceConfig` a sweep may vary: what a training run
 and its dataset are made from (the closed-loop and book settings are not a run's)."""
 
 METRICS: tuple[str, ...] = (
@@ -257,7 +254,7 @@ def load_spec(path: str | Path) -> SweepSpec:
             has the wrong type or is refused by its config, the grid is empty, or two points
             are the same; the message names the file and the problem.
     """
-    from sfdqn.reproduce import PRESETS, ReproduceConfig
+    from sfdqn.presets import PRESETS, ReproduceConfig
 
     path = Path(path)
 
@@ -456,11 +453,17 @@ def _train(task: _RunTask) -> dict[str, Any]:
 
     ds, train_ds, test_ds = _data_of(task)
     store = Store(Path(task.store_root))
-    dqn = task.cfg.dqn
-    done = load_record(store, task.name, run_key(task.cfg, dqn, task.seed, train_ds, test_ds))
-    rec = done or get_training(
-        task.cfg, store, train_ds, test_ds, dqn, seed=task.seed, name=task.name, progress=False
+    run = TrainingRun.of(
+        task.cfg,
+        train_ds,
+        test_ds,
+        task.cfg.dqn,
+        seed=task.seed,
+        name=task.name,
+        dataset=task.dataset,
     )
+    done = load_record(store, run.name, run.key)
+    rec = done or train_run(run, store, progress=False)
     c = rec.curves
     best = int(rec.meta["best_step"])
     row = int(np.searchsorted(c["eval_steps"], best))

@@ -33,7 +33,7 @@ from sfdqn.config import check_ints, check_reals
 if TYPE_CHECKING:
     from sfdqn.config import RewardConfig
     from sfdqn.dataset import OfflineDataset
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "TABULAR_BIN_WIDTHS",
@@ -272,7 +272,7 @@ def tabular_study(
     :data:`TABULAR_BIN_WIDTHS`. Returns ``{"gamma": ..., "rows": [...]}``, a row per learner and
     width with :func:`score_table`'s numbers and the sweeps to convergence.
     """
-    from sfdqn.experiments.store import validation_split
+    from sfdqn.experiments.stages import validation_split
 
     fit_ds, _ = validation_split(cfg, train_ds)
     rows = []
