@@ -14,7 +14,8 @@ import pytest
 from sfdqn.executors import LocalExecutor
 from sfdqn.experiments.store import Store
 from sfdqn.experiments.sweep import run_sweep
-from sfdqn.reproduce import ReproduceConfig, reproduce
+from sfdqn.presets import ReproduceConfig
+from sfdqn.reproduce import reproduce
 
 pytestmark = pytest.mark.slow
 

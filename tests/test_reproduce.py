@@ -10,8 +10,9 @@ from sfdqn.experiments.learning_curves import (
     policy_precision,
     reference_precisions,
 )
-from sfdqn.experiments.store import Store, data_root, fingerprint, get_dataset, get_split
-from sfdqn.reproduce import ReproduceConfig
+from sfdqn.experiments.stages import get_dataset, get_split
+from sfdqn.experiments.store import Store, data_root, fingerprint
+from sfdqn.presets import ReproduceConfig
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +97,7 @@ def test_unknown_preset():
 def test_the_store_format_enters_every_key(cfg, tmp_path, monkeypatch):
     """A new store format recomputes every stage: dataset, training runs, cached studies."""
     from sfdqn.behaviour import CollectConfig
+    from sfdqn.experiments import stages
     from sfdqn.experiments import store as store_mod
 
     ds = get_dataset(cfg, Store(tmp_path), progress=False)
@@ -103,7 +105,7 @@ def test_the_store_format_enters_every_key(cfg, tmp_path, monkeypatch):
 
     def keys():
         return (
-            store_mod.training_key(cfg.dqn, cfg.runtime, 0, train, test),
+            stages.training_key(cfg.dqn, cfg.runtime, 0, train, test),
             store_mod.dataset_key(cfg.dataset.num_units, cfg.data_seed, cfg.env, CollectConfig()),
         )
 
@@ -119,7 +121,7 @@ def test_the_store_format_enters_every_key(cfg, tmp_path, monkeypatch):
 
 def test_the_training_key_covers_runtime_and_engine(cfg, tmp_path, monkeypatch):
     from sfdqn import engines
-    from sfdqn.experiments.store import training_key
+    from sfdqn.experiments.stages import training_key
     from sfdqn.runtime import RuntimeConfig
 
     ds = get_dataset(cfg, Store(tmp_path), progress=False)
@@ -164,7 +166,7 @@ def test_reproduce_is_orchestration_only():
 
 def test_presets_are_named_for_what_they_are():
     import sfdqn.cli
-    from sfdqn.reproduce import PRESETS
+    from sfdqn.presets import PRESETS
     from sfdqn.sim.youbot import ArmConfig
 
     book, paper, smoke = (ReproduceConfig.named(p) for p in ("companion", "paper", "smoke"))
@@ -188,7 +190,7 @@ def test_presets_are_named_for_what_they_are():
 
 
 def test_validation_split_is_disjoint_by_episode(cfg, tmp_path):
-    from sfdqn.experiments.store import validation_split
+    from sfdqn.experiments.stages import validation_split
 
     ds = get_dataset(cfg, Store(tmp_path), progress=False)
     train, test = get_split(cfg, ds)
@@ -286,3 +288,42 @@ def test_a_path_and_its_bytes_enter_the_content_digest(tmp_path):
     (tmp_path / "b").rename(tmp_path / "a")
     assert store.content_digest() == first
     assert Store(tmp_path / "missing").content_digest() != first
+
+
+def test_a_training_run_is_split_and_keyed_once(cfg, tmp_path, monkeypatch):
+    """Runs on one D_train share one D_val; each run's key is computed once, where it is made."""
+    from sfdqn.experiments import stages
+    from sfdqn.experiments.pool import train_many
+
+    ds = get_dataset(cfg, Store(tmp_path), progress=False)
+    train, test = get_split(cfg, ds)
+    calls = {"split": 0, "key": 0}
+    split, key = stages.validation_split, stages.training_key
+
+    def counted_split(*args, **kwargs):
+        calls["split"] += 1
+        return split(*args, **kwargs)
+
+    def counted_key(*args, **kwargs):
+        calls["key"] += 1
+        return key(*args, **kwargs)
+
+    monkeypatch.setattr(stages, "validation_split", counted_split)
+    monkeypatch.setattr(stages, "training_key", counted_key)
+    monkeypatch.setattr(stages, "_PREPARED", {})
+    specs = [(cfg.dqn, seed, f"run-{seed}") for seed in cfg.seeds]
+    one = replace(cfg, workers=1)
+    records = train_many(one, Store(tmp_path / "runs"), train, test, specs, progress=False)
+    # once where each run is made, once in the task that trains it (one worker: this process),
+    # which checks it against the client's
+    assert calls == {"split": 1, "key": 2 * len(specs)}
+    calls.update(split=0, key=0)
+    again = train_many(one, Store(tmp_path / "runs"), train, test, specs, progress=False)
+    assert calls == {"split": 0, "key": len(specs)}  # all stored: no task, the split kept
+    assert [r.meta["fingerprint"] for r in again] == [r.meta["fingerprint"] for r in records]
+    fit, val = split(cfg, train)
+    for (dqn, seed, _), rec in zip(specs, records, strict=True):
+        assert rec.meta["fingerprint"] == key(dqn, cfg.runtime, seed, fit, test, val)
+    run = stages.TrainingRun.of(cfg, train, test, cfg.dqn, seed=0, name="run-0")
+    assert (run.fit_ds.checksum(), run.val_ds.checksum()) == (fit.checksum(), val.checksum())
+    assert run.net_test_ds is test  # raw images: the network reads D_test as it is

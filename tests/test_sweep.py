@@ -18,7 +18,7 @@ from sfdqn.experiments.sweep import (
     run_sweep,
     set_field,
 )
-from sfdqn.reproduce import ReproduceConfig
+from sfdqn.presets import ReproduceConfig
 
 SMOKE_2X2 = Path(__file__).parents[1] / "sweeps" / "smoke-2x2.toml"
 
@@ -372,7 +372,8 @@ def test_the_reduced_map_is_part_of_the_full_map():
 def test_a_point_in_the_presets_world_reuses_its_dataset(tmp_path):
     from dataclasses import replace as dc_replace
 
-    from sfdqn.experiments.store import Store, get_dataset
+    from sfdqn.experiments.stages import get_dataset
+    from sfdqn.experiments.store import Store
     from sfdqn.experiments.sweep import _dataset_name, _DatasetTask, _reuse_preset_dataset
 
     cfg = ReproduceConfig.smoke()

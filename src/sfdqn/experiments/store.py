@@ -32,14 +32,13 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from sfdqn.fileio import atomic_write
 
 if TYPE_CHECKING:
-    from sfdqn.dqn import TrainHistory
     from sfdqn.env import EnvConfig
     from sfdqn.policy import SFDQNPolicy
     from sfdqn.presets import ReproduceConfig
@@ -49,6 +48,7 @@ __all__ = [
     "RECORD_FORMAT_VERSION",
     "RUNTIME_FIELDS",
     "STORE_FORMAT_VERSION",
+    "FinishedRun",
     "Store",
     "TrainRecord",
     "data_root",
@@ -358,7 +358,22 @@ class TrainRecord:
         return SFDQNPolicy.load(self.policy_path)
 
 
-def save_record(store: Store, name: str, history: TrainHistory, key: str) -> TrainRecord:
+class FinishedRun(Protocol):
+    """What :func:`save_record` reads of a finished run (:class:`sfdqn.dqn.TrainHistory`).
+
+    Its :data:`CURVES` as attributes, its meta (with ``meta["config"]["network"]``), both sets
+    of weights, the best step and precision, and the steps done.
+    """
+
+    meta: dict[str, Any]
+    last_state_dict: dict[str, Any]
+    best_state_dict: dict[str, Any]
+    best_step: int
+    best_precision: float
+    steps_done: int
+
+
+def save_record(store: Store, name: str, history: FinishedRun, key: str) -> TrainRecord:
     """Store a finished run's curves, meta (with its ``key``) and weights as ``name``.
 
     The weights go to two policy files (final and best), then the curves and meta to
