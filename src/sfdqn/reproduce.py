@@ -5,6 +5,10 @@ and writes their results to ``data/<preset>/results.json``. Every stage is store
 fingerprint of what made it (:mod:`sfdqn.experiments.store`), so a second run reuses what is
 complete and current, and a killed run resumes where it stopped. The notebooks call the same
 functions, so the book and the CLI agree.
+
+What it runs, :class:`~sfdqn.presets.ReproduceConfig` and its :data:`~sfdqn.presets.PRESETS`,
+lives in :mod:`sfdqn.presets` and is re-exported here; no module of the package imports this
+one but the command line (:mod:`sfdqn.cli`).
 """
 
 from __future__ import annotations
