@@ -21,21 +21,15 @@ from numpy.typing import NDArray
 
 from sfdqn.experiments import result_json as rj
 from sfdqn.experiments.pool import Spec, train_many
-from sfdqn.experiments.store import (
-    Store,
-    TrainRecord,
-    fingerprint,
-    get_dataset,
-    get_split,
-    get_training,
-)
+from sfdqn.experiments.stages import get_dataset, get_split, get_training
+from sfdqn.experiments.store import Store, TrainRecord, fingerprint
 
 if TYPE_CHECKING:
     import pandas as pd
 
     from sfdqn.dataset import OfflineDataset
     from sfdqn.env import EnvConfig
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "AblationRun",

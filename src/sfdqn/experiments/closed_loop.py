@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,9 +26,8 @@ from sfdqn.seeding import rng
 if TYPE_CHECKING:
     from sfdqn.env import EnvConfig
     from sfdqn.evaluate import Controller
-    from sfdqn.experiments.speed_limit import SpeedLimitResult
     from sfdqn.policy import SFDQNPolicy
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "REFERENCES",
@@ -287,7 +286,16 @@ def _pct(x: float) -> str:
     return format_value(x, "percent", 0)
 
 
-def closed_loop_findings(loop: ClosedLoopResult, speed: SpeedLimitResult | None = None) -> str:
+class SpeedCurves(Protocol):
+    """The part of the speed sweep the reader takes (a :class:`~.speed_limit.SpeedLimitResult`)."""
+
+    @property
+    def vs_base_speed(self) -> Mapping[str, Sequence[float]]:
+        """Share of steps in band per controller, one value per base speed, slowest first."""
+        ...
+
+
+def closed_loop_findings(loop: ClosedLoopResult, speed: SpeedCurves | None = None) -> str:
     """Chapter 7: SFDQN against its references, paired on the same worlds, flat and unseen.
 
     Args:

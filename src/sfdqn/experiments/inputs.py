@@ -54,7 +54,7 @@ if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.dqn import DQNConfig
     from sfdqn.experiments.store import Store
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "BENCHMARK_SETS",
@@ -381,16 +381,11 @@ def input_study(
     from sfdqn.data import real_gelsight
     from sfdqn.dqn import train
     from sfdqn.experiments.real_frames import RealBenchmarkConfig, real_frame_benchmark
-    from sfdqn.experiments.store import (
-        Store,
-        get_dataset,
-        get_split,
-        training_key,
-        validation_split,
-    )
+    from sfdqn.experiments.stages import get_dataset, get_split, training_key, validation_split
+    from sfdqn.experiments.store import Store
     from sfdqn.metrics import BAND_CLASSES, band_class, curve_final
     from sfdqn.policy import SFDQNPolicy
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
     if not isinstance(cfg, ReproduceConfig):
         raise TypeError(f"cfg must be a ReproduceConfig, got {type(cfg).__name__}")

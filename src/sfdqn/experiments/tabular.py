@@ -36,7 +36,7 @@ from sfdqn.intervals import format_interval, format_value
 if TYPE_CHECKING:
     from sfdqn.config import RewardConfig
     from sfdqn.dataset import OfflineDataset
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "CLEAR_GAP",
@@ -380,7 +380,7 @@ def tabular_study(
     width with :func:`score_table`'s numbers and the sweeps to convergence: the JSON of
     :class:`TabularResult`.
     """
-    from sfdqn.experiments.store import validation_split
+    from sfdqn.experiments.stages import validation_split
 
     fit_ds, _ = validation_split(cfg, train_ds)
     rows = []

@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from sfdqn.env import EnvSnapshot
     from sfdqn.experiments.ceiling.result import CeilingResult
     from sfdqn.experiments.store import Store
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 from sfdqn.experiments.ceiling.config import CEILING_VERSION, CeilingConfig, _check_count
 from sfdqn.experiments.ceiling.greedy import (
     class_summary,
@@ -76,7 +76,7 @@ def split_frame_origins(
     reads only episodes and its generator, so it picks the same units), and the test copy's
     images and units are checked against ``test_ds`` (``ValueError`` if they differ).
     """
-    from sfdqn.experiments.store import get_split
+    from sfdqn.experiments.stages import get_split
 
     if ds.num_frames >= 2**24:
         raise ValueError("too many frames to tag exactly in float32")
@@ -234,8 +234,9 @@ def ceiling_study(
         (:data:`CEILING_VERSION`, the world, the data, D_test and ``ceiling_cfg``) holds.
     """
     from sfdqn.dataset import OfflineDataset
-    from sfdqn.experiments.store import fingerprint, get_dataset
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.experiments.stages import get_dataset
+    from sfdqn.experiments.store import fingerprint
+    from sfdqn.presets import ReproduceConfig
 
     ceiling_cfg = CeilingConfig() if ceiling_cfg is None else ceiling_cfg
     if not isinstance(cfg, ReproduceConfig):

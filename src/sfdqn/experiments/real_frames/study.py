@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.experiments.real_frames.result import RealFrameResult
     from sfdqn.experiments.store import Store, TrainRecord
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 from sfdqn.experiments.real_frames.benchmark import (
     JOINT_OFFSETS,
     RealBenchmarkConfig,
