@@ -279,7 +279,7 @@ def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
     # the book's reader: the stored result for the same question, None for another; no training
     assert stored_input_study(SMOKE, store, seeds=(0, 1), num_steps=20) == first
     # the typed result reads the stored JSON and writes it back unchanged
-    from sfdqn.experiments.input_result import InputStudyResult
+    from sfdqn.experiments.inputs.result import InputStudyResult
 
     assert InputStudyResult.from_json(first).to_json() == first
     assert stored_input_study(SMOKE, store, seeds=(0, 2), num_steps=20) is None
@@ -329,8 +329,8 @@ def _study(raw, mask, real_mask):
 def test_the_chapter_reads_the_study_from_its_numbers():
     import json
 
-    from sfdqn.experiments.input_reading import input_findings
-    from sfdqn.experiments.input_result import InputStudyResult
+    from sfdqn.experiments.inputs.reading import input_findings
+    from sfdqn.experiments.inputs.result import InputStudyResult
     from sfdqn.experiments.summary import gap_answer
 
     typed = InputStudyResult.from_json
@@ -366,9 +366,9 @@ def test_the_input_figure_draws_every_kind():
 
 
 def test_the_image_only_study_has_its_own_network_and_file():
-    from sfdqn.experiments.input_reading import image_only_findings
-    from sfdqn.experiments.input_result import InputStudyResult
     from sfdqn.experiments.inputs import STUDY_FILE, study_dqn, study_file
+    from sfdqn.experiments.inputs.reading import image_only_findings
+    from sfdqn.experiments.inputs.result import InputStudyResult
 
     assert study_dqn(SMOKE).network.joint_units == SMOKE.dqn.network.joint_units
     assert study_dqn(SMOKE, image_only=True).network.joint_units == 0

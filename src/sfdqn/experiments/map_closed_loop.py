@@ -26,15 +26,21 @@ import hashlib
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from sfdqn.data import RealGelSight
+    from sfdqn.experiments.store import Store
+    from sfdqn.presets import ReproduceConfig
 
 __all__ = [
     "DEFAULT_SPEC",
     "MAP_CLOSED_LOOP_VERSION",
     "MAP_REAL_FRAMES_VERSION",
     "REAL_SETS",
+    "MapCell",
     "MapClosedLoopConfig",
     "map_closed_loop",
     "map_closed_loop_file",
@@ -69,7 +75,24 @@ REAL_SETS: tuple[str, ...] = ("real", "semi-real", "simulated-real")
 """The benchmark's sets :func:`map_real_frames` keeps."""
 
 
-def _cells(spec: Any, table: Any, store: Any) -> list[dict[str, Any]]:
+@dataclass(frozen=True)
+class MapCell:
+    """One point of the map that ran, with its final policies.
+
+    Attributes:
+        point: The point's index in the sweep's table.
+        cfg: The spec's config of the point.
+        fields: The varying fields' values at the point (a table row's).
+        policies: ``(training seed, policy file)`` of each stored final policy.
+    """
+
+    point: int
+    cfg: ReproduceConfig
+    fields: dict[str, object]
+    policies: tuple[tuple[int, str], ...]
+
+
+def _cells(spec: Any, table: Any, store: Store) -> list[MapCell]:
     """Per point that ran: its index, config, varying fields and final policy files."""
     cells = []
     fields = [f for f in spec.varying if f in table.columns]
@@ -84,17 +107,17 @@ def _cells(spec: Any, table: Any, store: Any) -> list[dict[str, Any]]:
         if cfg is None:  # a table of an older spec: its point is not in this one
             continue
         cells.append(
-            {
-                "point": int(point),
-                "cfg": cfg,
-                "fields": {f: row[f].item() if hasattr(row[f], "item") else row[f] for f in fields},
-                "policies": [(int(s), str(f)) for s, f in zip(ok["seed"], files, strict=False)],
-            }
+            MapCell(
+                point=int(point),
+                cfg=cfg,
+                fields={f: row[f].item() if hasattr(row[f], "item") else row[f] for f in fields},
+                policies=tuple((int(s), str(f)) for s, f in zip(ok["seed"], files, strict=False)),
+            )
         )
     return cells
 
 
-def _config_of(spec: Any, values: dict[str, Any]) -> Any:
+def _config_of(spec: Any, values: dict[str, object]) -> ReproduceConfig | None:
     """The spec's config whose varying fields hold ``values`` (a table row's), or None."""
     from functools import reduce
 
@@ -112,23 +135,21 @@ def _config_of(spec: Any, values: dict[str, Any]) -> Any:
     return None
 
 
-def _key(spec: Any, cells: list[dict[str, Any]], version: int = -1) -> str:
+def _key(spec: Any, cells: list[MapCell], version: int = -1) -> str:
     from dataclasses import asdict
 
     from sfdqn.experiments.store import fingerprint
 
     digests = []
     for cell in cells:
-        for seed, path in cell["policies"]:
-            digests.append(
-                (cell["point"], seed, hashlib.sha256(Path(path).read_bytes()).hexdigest())
-            )
+        for seed, path in cell.policies:
+            digests.append((cell.point, seed, hashlib.sha256(Path(path).read_bytes()).hexdigest()))
     base = spec.configs[0]
     return fingerprint(
         {
             "version": MAP_CLOSED_LOOP_VERSION if version < 0 else version,
             "spec": spec.name,
-            "envs": [asdict(cell["cfg"].env) for cell in cells],
+            "envs": [asdict(cell.cfg.env) for cell in cells],
             "loop": asdict(base.closed_loop),
             "worlds": list(base.closed_loop_seeds),
             "policies": digests,
@@ -200,57 +221,62 @@ def map_closed_loop(
         FileNotFoundError: The map has not run (:func:`sfdqn.experiments.sweep.read_sweep`).
         ValueError: No cell of the map has a stored policy.
     """
-    from sfdqn.experiments.closed_loop import closed_loop_task
-    from sfdqn.experiments.pool import parallel_map
-
     spec, store, cells = _map_cells(spec, data_dir)
     if not cells:
         raise ValueError(f"no cell of {spec.name} has a stored policy: run the sweep first")
+    return store.cached_json(
+        map_closed_loop_file(spec),
+        _key(spec, cells),
+        lambda: _closed_loop_json(spec, cells, workers, progress),
+    )
+
+
+def _closed_loop_json(
+    spec: Any, cells: list[MapCell], workers: int, progress: bool
+) -> dict[str, Any]:
+    """:func:`map_closed_loop`'s JSON: every cell's policies and references run, summarised."""
+    from sfdqn.experiments.closed_loop import closed_loop_task
+    from sfdqn.experiments.pool import parallel_map
+
     base = spec.configs[0]
-
-    def compute() -> dict[str, Any]:
-        t0 = time.perf_counter()
-        tasks, owners = [], []
-        for cell in cells:
-            cfg = cell["cfg"]
-            loop = (cfg.env, cfg.closed_loop, cfg.runtime)
-            for surface in cfg.closed_loop.surfaces:
-                for world in cfg.closed_loop_seeds:
-                    tasks.append((*loop, surface, world, None))
-                    owners.append(cell["point"])
-                    for seed, path in cell["policies"]:
-                        tasks.append((*loop, surface, world, ("cell", seed, path)))
-                        owners.append(cell["point"])
-        out = parallel_map(
-            closed_loop_task, tasks, workers, desc="map closed loop", progress=progress
-        )
-        rows = []
-        for point, task_rows in zip(owners, out, strict=True):
-            for row in task_rows:
-                name = _NAMES.get(row["controller"], row["controller"])
-                if name in _REFERENCES or row["policy_seed"] is not None:
-                    keep = {k: v for k, v in row.items() if k != "trace"}
-                    rows.append(keep | {"cell": point, "controller": name})
-        summary = {s["cell"]: s for s in summarise_cells(rows)}
-        return {
-            "version": MAP_CLOSED_LOOP_VERSION,
-            "spec": spec.name,
-            "surfaces": list(base.closed_loop.surfaces),
-            "worlds": list(base.closed_loop_seeds),
-            "cells": [
-                {
-                    "point": c["point"],
-                    "fields": c["fields"],
-                    "policy_seeds": [s for s, _ in c["policies"]],
-                    **summary[c["point"]],
-                }
-                for c in cells
-            ],
-            "rows": rows,
-            "seconds": time.perf_counter() - t0,
-        }
-
-    return store.cached_json(map_closed_loop_file(spec), _key(spec, cells), compute)
+    t0 = time.perf_counter()
+    tasks, owners = [], []
+    for cell in cells:
+        cfg = cell.cfg
+        loop = (cfg.env, cfg.closed_loop, cfg.runtime)
+        for surface in cfg.closed_loop.surfaces:
+            for world in cfg.closed_loop_seeds:
+                tasks.append((*loop, surface, world, None))
+                owners.append(cell.point)
+                for seed, path in cell.policies:
+                    tasks.append((*loop, surface, world, ("cell", seed, path)))
+                    owners.append(cell.point)
+    out = parallel_map(closed_loop_task, tasks, workers, desc="map closed loop", progress=progress)
+    rows = []
+    for point, task_rows in zip(owners, out, strict=True):
+        for row in task_rows:
+            name = _NAMES.get(row["controller"], row["controller"])
+            if name in _REFERENCES or row["policy_seed"] is not None:
+                keep = {k: v for k, v in row.items() if k != "trace"}
+                rows.append(keep | {"cell": point, "controller": name})
+    summary = {s["cell"]: s for s in summarise_cells(rows)}
+    return {
+        "version": MAP_CLOSED_LOOP_VERSION,
+        "spec": spec.name,
+        "surfaces": list(base.closed_loop.surfaces),
+        "worlds": list(base.closed_loop_seeds),
+        "cells": [
+            {
+                "point": c.point,
+                "fields": c.fields,
+                "policy_seeds": [s for s, _ in c.policies],
+                **summary[c.point],
+            }
+            for c in cells
+        ],
+        "rows": rows,
+        "seconds": time.perf_counter() - t0,
+    }
 
 
 def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any]:
@@ -268,6 +294,26 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
         FileNotFoundError: The map has not run.
         ValueError: No cell of the map has a stored policy.
     """
+    spec, store, cells = _map_cells(spec, data_dir)
+    if not cells:
+        raise ValueError(f"no cell of {spec.name} has a stored policy: run the sweep first")
+    key = _key(spec, cells, MAP_REAL_FRAMES_VERSION)
+    return store.cached_json(
+        map_real_frames_file(spec), key, lambda: _real_json(spec, store, cells)
+    )
+
+
+def _real_json(spec: Any, store: Store, cells: list[MapCell]) -> dict[str, Any]:
+    """:func:`map_real_frames`' JSON: every cell on the real-frame benchmark."""
+    from sfdqn.data import real_gelsight
+
+    real = real_gelsight()
+    out = [_real_cell(cell, store, real) for cell in cells]
+    return {"version": MAP_REAL_FRAMES_VERSION, "spec": spec.name, "cells": out}
+
+
+def _real_cell(cell: MapCell, store: Store, real: RealGelSight) -> dict[str, Any]:
+    """One cell's policies on the benchmark, per seed, with the mean over seeds of each score."""
     from sfdqn.dataset import OfflineDataset
     from sfdqn.experiments.inputs import real_inputs
     from sfdqn.experiments.real_frames import (
@@ -281,81 +327,73 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
     from sfdqn.experiments.sweep import _dataset_name
     from sfdqn.policy import SFDQNPolicy
 
-    spec, store, cells = _map_cells(spec, data_dir)
-    if not cells:
-        raise ValueError(f"no cell of {spec.name} has a stored policy: run the sweep first")
+    cfg = cell.cfg
+    ds = OfflineDataset.load(store.path(f"{_dataset_name(cfg)[0]}.npz"))
+    train_ds, test_ds = get_split(cfg, ds)
+    bench_cfg = RealBenchmarkConfig(contact=cfg.env.contact)
+    presses = real_inputs(cfg, real)
+    joints_of, subsets = mean_joints(train_ds), subsets_of(train_ds)
+    seeds = []
+    for seed, path in cell.policies:
+        policy = SFDQNPolicy.load(path, contact_cfg=cfg.env.contact)
+        bench = real_frame_benchmark(
+            {"policy": policy},
+            train_ds,
+            test_ds,
+            real=real,
+            cfg=bench_cfg,
+            reward_cfg=cfg.env.reward,
+        )
+        rows = bench.table[bench.table["policy"] == "policy"].set_index("set")
+        joints = joint_sensitivity(
+            policy,
+            presses.images,
+            presses.rates,
+            joints_of,
+            subsets,
+            cfg.env.reward,
+            presses.background,
+        )
+        seeds.append(
+            {"seed": seed}
+            | {
+                name: {m: float(rows.loc[name, m]) for m in ("precision", "balanced_precision")}
+                for name in REAL_SETS
+            }
+            | {"joints": joints}
+        )
+    return {
+        "point": cell.point,
+        "fields": cell.fields,
+        "seeds": seeds,
+        **_real_summary(cell, seeds),
+    }
 
-    def compute() -> dict[str, Any]:
-        from sfdqn.data import real_gelsight
 
-        real = real_gelsight()
-        out = []
-        for cell in cells:
-            cfg = cell["cfg"]
-            ds = OfflineDataset.load(store.path(f"{_dataset_name(cfg)[0]}.npz"))
-            train_ds, test_ds = get_split(cfg, ds)
-            bench_cfg = RealBenchmarkConfig(contact=cfg.env.contact)
-            presses = real_inputs(cfg, real)
-            joints_of, subsets = mean_joints(train_ds), subsets_of(train_ds)
-            seeds = []
-            for seed, path in cell["policies"]:
-                policy = SFDQNPolicy.load(path, contact_cfg=cfg.env.contact)
-                bench = real_frame_benchmark(
-                    {"policy": policy},
-                    train_ds,
-                    test_ds,
-                    real=real,
-                    cfg=bench_cfg,
-                    reward_cfg=cfg.env.reward,
-                )
-                rows = bench.table[bench.table["policy"] == "policy"].set_index("set")
-                joints = joint_sensitivity(
-                    policy,
-                    presses["images"],
-                    presses["rates"],
-                    joints_of,
-                    subsets,
-                    cfg.env.reward,
-                    presses["background"],
-                )
-                seeds.append(
-                    {"seed": seed}
-                    | {
-                        name: {
-                            m: float(rows.loc[name, m]) for m in ("precision", "balanced_precision")
-                        }
-                        for name in REAL_SETS
-                    }
-                    | {"joints": joints}
-                )
-            summary = {}
-            for name in REAL_SETS:
-                summary[name] = {}
-                for m in ("precision", "balanced_precision"):
-                    summary[name][m] = _interval(
-                        [s[name][m] for s in seeds], 0, f"map-real/{cell['point']}/{name}/{m}"
-                    )
-            summary["joints"] = [
-                {
-                    "offset": row["offset"],
-                    **{
-                        m: _interval(
-                            [s["joints"][k][m] for s in seeds],
-                            0,
-                            f"map-real/{cell['point']}/joints/{row['offset']}/{m}",
-                        )
-                        for m in ("agreement", "balanced_precision")
-                    },
-                }
-                for k, row in enumerate(seeds[0]["joints"])
-            ]
-            out.append(
-                {"point": cell["point"], "fields": cell["fields"], "seeds": seeds, **summary}
+def _real_summary(cell: MapCell, seeds: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per set and per joint offset, the mean over the seeds with its 95 % bootstrap interval."""
+    summary: dict[str, Any] = {}
+    for name in REAL_SETS:
+        summary[name] = {}
+        for m in ("precision", "balanced_precision"):
+            summary[name][m] = _interval(
+                [s[name][m] for s in seeds], 0, f"map-real/{cell.point}/{name}/{m}"
             )
-        return {"version": MAP_REAL_FRAMES_VERSION, "spec": spec.name, "cells": out}
-
-    key = _key(spec, cells, MAP_REAL_FRAMES_VERSION)
-    return store.cached_json(map_real_frames_file(spec), key, compute)
+    summary["joints"] = [
+        {
+            "offset": row["offset"],
+            **{
+                m: _interval(
+                    [s["joints"][k][m] for s in seeds],
+                    0,
+                    f"map-real/{cell.point}/joints/{row['offset']}/{m}",
+                )
+                for m in ("agreement", "balanced_precision")
+            },
+        }
+        for k, row in enumerate(seeds[0]["joints"])
+    ]
+    return summary
 
 
 def stored_map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any] | None:
@@ -372,7 +410,7 @@ def stored_map_closed_loop(spec: Any, *, data_dir: Path | None = None) -> dict[s
     return _stored(spec, data_dir, map_closed_loop_file)
 
 
-def _map_cells(spec: Any, data_dir: Path | None) -> tuple[Any, Any, list[dict[str, Any]]]:
+def _map_cells(spec: Any, data_dir: Path | None) -> tuple[Any, Store, list[MapCell]]:
     """The spec (loaded when a path), the sweep's store and the cells of its table.
 
     Raises:

@@ -18,8 +18,8 @@ import numpy as np
 from sfdqn.experiments.ceiling import CeilingResult
 from sfdqn.experiments.closed_loop import closed_loop_pairs
 from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, control_line
-from sfdqn.experiments.input_reading import INPUT_NAMES
-from sfdqn.experiments.input_result import InputStudyResult
+from sfdqn.experiments.inputs.reading import INPUT_NAMES
+from sfdqn.experiments.inputs.result import InputStudyResult
 from sfdqn.experiments.map_results import MapClosedLoopResult
 from sfdqn.experiments.reading import final_interval, model_label, ordered_models
 from sfdqn.experiments.real_frames import RealFrameResult

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from sfdqn.claims import ClaimRules
-from sfdqn.experiments.input_result import InputStudyResult, InputSummary
+from sfdqn.experiments.inputs.result import InputStudyResult, InputSummary
 from sfdqn.experiments.stored import StoredInterval, format_stored
 from sfdqn.intervals import format_value
 
@@ -113,7 +113,7 @@ def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRule
     """
     if study is None:
         return (
-            "- The input study has not run here: `python -m sfdqn.experiments.inputs --preset "
+            "- The input study has not run here: `sfdqn input-study --preset "
             "companion` (about 6 minutes on the 2-core machine) fills this section."
         )
     _check(study, "study")
@@ -211,7 +211,7 @@ def transfer_findings(
     rules = TransferRules() if rules is None else rules
     if study is None:
         return (
-            "- The longer study has not run here: `python -m sfdqn.experiments.inputs --preset "
+            "- The longer study has not run here: `sfdqn input-study --preset "
             "companion --kinds centred_mask disc --seeds 0 1 2 3 4 5 6 7 8 9` (about 10 minutes "
             "on the 2-core machine) fills this part."
         )
@@ -361,7 +361,7 @@ def sensor_findings(
     """
     if randomized is None or study is None:
         return (
-            "- The randomised-sensor study has not run here: `python -m sfdqn.experiments.inputs "
+            "- The randomised-sensor study has not run here: `sfdqn input-study "
             "--preset companion --sensor randomized` (a new dataset, then the same runs, about "
             "7 minutes on the 2-core machine) fills this part."
         )
@@ -419,7 +419,7 @@ def image_only_findings(
     """
     if image_only is None:
         return (
-            "- The image-only variant has not run here: `python -m sfdqn.experiments.inputs "
+            "- The image-only variant has not run here: `sfdqn input-study "
             "--preset companion --kinds raw mask centred_mask --image-only` (about 5 minutes) "
             "fills it."
         )
