@@ -421,7 +421,7 @@ def tabular_lines(tab: TabularResult, network_curves: ArrayLike) -> list[str]:
     Args:
         tab: The tabular study.
         network_curves: (S, K) the 2-conv network's paper-precision curves over seeds
-            (:attr:`sfdqn.experiments.learning_curves.CurveSummary.precision`).
+            (:attr:`sfdqn.experiments.learning_result.CurveSummary.precision`).
 
     Returns:
         One Markdown bullet, or none where the study lacks either learner at the default
