@@ -22,46 +22,32 @@ name (a fingerprint of that config), never over the preset's.
 Every error is one line on stderr and exit status 2, a bad value with the config's own message
 (``--debug`` shows the traceback, or tyro's full message, instead). Ctrl-C exits with status 130
 and one line saying how to resume.
+
+This module holds the top-level parser, ``main`` and ``reproduce``; each subcommand's flags,
+errors and body are in :mod:`sfdqn.commands`.
 """
 
 import argparse
-import json
-import os
-import re
 import sys
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
-from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Literal, NoReturn
+from collections.abc import Callable
+from dataclasses import asdict, replace
+from typing import Any, NoReturn
 
-if TYPE_CHECKING:  # the heavy imports wait for a subcommand: `sfdqn --help` stays fast
-    from sfdqn.experiments.store import Store
-    from sfdqn.presets import ReproduceConfig
+from sfdqn.commands.errors import UsageError, one_line
+from sfdqn.commands.flags import (
+    DESCRIPTIONS,
+    FLAGS_NOTE,
+    HELPS,
+    NO_PRESET,
+    PRESET_HELP,
+    defaults,
+    parse,
+)
+from sfdqn.commands.options import checked_store, parsed_config, short_fingerprint
+from sfdqn.commands.runs import collect_command, evaluate_command, train_command
+from sfdqn.commands.studies import input_study_command, map_closed_loop_command, sweep_command
 
 __all__ = ["build_parser", "main"]
-
-Preset = Literal["companion", "paper", "smoke"]  # sfdqn.presets.PRESETS (tested)
-Model = Literal["shallow", "deep", "shallow_literal", "deep_literal"]  # sfdqn.networks
-Update = Literal["per_unit", "minibatch"]
-ExecutorKind = Literal["local", "dask"]  # sfdqn.executors.EXECUTORS
-
-_PRESET_HELP = (
-    "companion: the book, the paper's protocol with delta = 0.0003 rad (default); "
-    "paper: the paper's values wherever it gives them, delta = 0.2 rad included; "
-    "smoke: seconds, for tests"
-)
-
-_FLAGS_NOTE = (
-    "Every config field is a flag, --<section>.<field> with dashes for underscores "
-    "(--dqn.gamma, --dqn.eval-every, --env.arm.delta, --dataset.num-units, --runtime.engine; "
-    "the Q-network is --network.*, e.g. --network.model deep; a boolean x is --x / --no-x); "
-    "--preset picks their defaults. An error is one line and exit status 2."
-)
-
-
-class UsageError(Exception):
-    """A bad command line: printed as ``sfdqn <command>: error: ... (see ... --help)``."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -70,267 +56,6 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         """Print the error on one line with a pointer to ``--help`` and exit with status 2."""
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
-# ------------------------------------------------------------------ the subcommands' flags
-def _make_classes() -> dict[str, type]:
-    """The dataclass of each subcommand's flags (built on first use: tyro is imported here)."""
-    import tyro
-
-    from sfdqn.experiments.inputs import InputStudyConfig
-    from sfdqn.experiments.map_closed_loop import MapClosedLoopConfig
-    from sfdqn.networks import NetworkConfig
-    from sfdqn.presets import ReproduceConfig
-
-    Config = Annotated[ReproduceConfig, tyro.conf.arg(name="")]
-    Flag = tyro.conf.FlagCreatePairsOff
-    Positional = tyro.conf.Positional
-
-    @dataclass(frozen=True)
-    class _Common:
-        """The flags of every subcommand that runs a preset.
-
-        Attributes:
-            preset: companion: the book, the paper's protocol with delta = 0.0003 rad
-                (default); paper: the paper's values wherever it gives them, delta = 0.2 rad
-                included; smoke: seconds, for tests. It sets the defaults of every config flag.
-            data_dir: Results folder root (default: $SFDQN_DATA_DIR or the checkout's data/).
-            quiet: No progress bars.
-            debug: Show the traceback of an error (and tyro's full message for a bad flag).
-        """
-
-        preset: Preset = "companion"
-        data_dir: Path | None = None
-        quiet: Flag[bool] = False
-        debug: Flag[bool] = False
-
-    @dataclass(frozen=True)
-    class Collect(_Common):
-        """Collect the offline dataset with the behaviour policy (Algorithm 1).
-
-        Attributes:
-            units: N units: an alias of --dataset.num-units (default: the preset's).
-            seed: Collection seed: an alias of --data-seed (default: the preset's, 0).
-            network: The Q-network of Fig. 5 (``dqn.network``). Chapter 5.
-            config: Every field of ReproduceConfig.
-        """
-
-        units: int | None = None
-        seed: int | None = None
-        network: NetworkConfig = field(default_factory=NetworkConfig)
-        config: Config = field(default_factory=ReproduceConfig)
-
-    @dataclass(frozen=True)
-    class Train(_Common):
-        """Train an SFDQN Q-network offline (Algorithm 2).
-
-        Attributes:
-            model: Q-network of Fig. 5, the same as --network.model (default: the
-                preset's, shallow).
-            seed: Training seed.
-            update: One gradient step per unit (the algorithm box) or per minibatch of T,
-                the same as --dqn.update (default: the preset's).
-            steps: M timeSteps, at least one evaluation period E; the same as
-                the flag --dqn.num-steps (default: the preset's).
-            units: Train on the dataset of N units that `collect --units N` wrote; the same
-                as the flag --dataset.num-units (default: the preset's dataset).
-            network: The Q-network of Fig. 5 (``dqn.network``). Chapter 5.
-            config: Every field of ReproduceConfig.
-        """
-
-        model: Model | None = None
-        seed: int = 0
-        update: Update | None = None
-        steps: int | None = None
-        units: int | None = None
-        network: NetworkConfig = field(default_factory=NetworkConfig)
-        config: Config = field(default_factory=ReproduceConfig)
-
-    @dataclass(frozen=True)
-    class Evaluate(_Common):
-        """Run a trained policy in closed loop.
-
-        Attributes:
-            policy: A policy file written by train.
-            surfaces: Surfaces: an alias of --closed-loop.surfaces (default: the test set).
-            steps: Actions per run: an alias of --closed-loop.steps (default: the preset's).
-            network: The Q-network of Fig. 5 (``dqn.network``). Chapter 5.
-            config: Every field of ReproduceConfig.
-        """
-
-        policy: Annotated[Positional[Path], tyro.conf.arg(metavar="POLICY")] = Path()
-        surfaces: tuple[str, ...] | None = None
-        steps: int | None = None
-        network: NetworkConfig = field(default_factory=NetworkConfig)
-        config: Config = field(default_factory=ReproduceConfig)
-
-    @dataclass(frozen=True)
-    class Reproduce(_Common):
-        """Regenerate every number and figure.
-
-        Attributes:
-            executor: Where the tasks run: local, worker processes on this machine (as many
-                as --workers); dask, a Dask cluster (see --scheduler).
-            scheduler: For --executor dask: local (the default) starts a LocalCluster, as
-                many workers as --workers; tcp://host:8786 submits to a running cluster, whose
-                workers must see the same results folder.
-            network: The Q-network of Fig. 5 (``dqn.network``). Chapter 5.
-            config: Every field of ReproduceConfig.
-        """
-
-        executor: ExecutorKind = "local"
-        scheduler: str | None = None
-        network: NetworkConfig = field(default_factory=NetworkConfig)
-        config: Config = field(default_factory=ReproduceConfig)
-
-    @dataclass(frozen=True)
-    class Sweep:
-        """Run the grid of training runs a TOML file describes and write one table.
-
-        Attributes:
-            spec: The sweep's TOML file.
-            executor: Where the runs go: local, worker processes on this machine; dask, a Dask
-                cluster (see --scheduler).
-            scheduler: For --executor dask: local (the default) starts a LocalCluster;
-                tcp://host:8786 submits to a running cluster, whose workers must see the same
-                results folder.
-            workers: Runs at a time (local), or the workers of a dask LocalCluster (default:
-                the cores).
-            data_dir: Results folder root (default: $SFDQN_DATA_DIR or the checkout's data/).
-            quiet: No progress bars.
-            debug: Show the traceback of an error (and tyro's full message for a bad flag).
-        """
-
-        spec: Annotated[Positional[Path], tyro.conf.arg(metavar="SPEC")] = Path()
-        executor: ExecutorKind = "local"
-        scheduler: str | None = None
-        workers: int | None = None
-        data_dir: Path | None = None
-        quiet: Flag[bool] = False
-        debug: Flag[bool] = False
-
-    @dataclass(frozen=True)
-    class InputStudy(_Common):
-        """Train the first model on each network input and score it on real frames.
-
-        Attributes:
-            study: The study's arguments (:class:`InputStudyConfig`).
-        """
-
-        study: Annotated[InputStudyConfig, tyro.conf.arg(name="")] = field(
-            default_factory=InputStudyConfig
-        )
-
-    @dataclass(frozen=True)
-    class MapClosedLoop:
-        """Each cell of a conditions map in closed loop and on the real-frame benchmark.
-
-        Attributes:
-            data_dir: Results folder root the map wrote to (default: $SFDQN_DATA_DIR or the
-                checkout's data/).
-            quiet: No progress bar.
-            debug: Show the traceback of an error (and tyro's full message for a bad flag).
-            study: The study's arguments (:class:`MapClosedLoopConfig`).
-        """
-
-        data_dir: Path | None = None
-        quiet: Flag[bool] = False
-        debug: Flag[bool] = False
-        study: Annotated[MapClosedLoopConfig, tyro.conf.arg(name="")] = field(
-            default_factory=MapClosedLoopConfig
-        )
-
-    return {
-        "collect": Collect,
-        "train": Train,
-        "evaluate": Evaluate,
-        "reproduce": Reproduce,
-        "sweep": Sweep,
-        "input-study": InputStudy,
-        "map-closed-loop": MapClosedLoop,
-    }
-
-
-def _registry():  # type: ignore[no-untyped-def]
-    """A tyro registry that hides two fields the subcommands give other flags; one positional.
-
-    ``ReproduceConfig.preset`` is the subcommand's ``--preset``; ``DQNConfig.network`` is
-    ``--network.*``; ``MapClosedLoopConfig.spec`` is ``map-closed-loop``'s ``SPEC``.
-    """
-    import tyro
-    from tyro.constructors import ConstructorRegistry, StructTypeInfo
-    from tyro.constructors._struct_spec_dataclass import dataclass_rule
-
-    from sfdqn.dqn import DQNConfig
-    from sfdqn.experiments.map_closed_loop import MapClosedLoopConfig
-    from sfdqn.presets import ReproduceConfig
-
-    hidden = {ReproduceConfig: {"preset"}, DQNConfig: {"network"}}
-    positional = {MapClosedLoopConfig: {"spec"}}
-    registry = ConstructorRegistry()
-
-    def retyped(f: Any, cls: type) -> Any:
-        if f.name in hidden.get(cls, ()):
-            return replace(f, type=tyro.conf.Suppress[f.type])
-        if f.name in positional.get(cls, ()):
-            metavar = tyro.conf.arg(metavar=f.name.upper())
-            return replace(f, type=Annotated[tyro.conf.Positional[f.type], metavar])
-        return f
-
-    @registry.struct_rule
-    def hide(info: StructTypeInfo):  # type: ignore[no-untyped-def]
-        cls = info.type
-        known = cls in hidden or cls in positional  # type: ignore[operator]
-        spec = dataclass_rule(info) if known else None
-        if spec is None:
-            return None
-        return replace(spec, fields=tuple(retyped(f, cls) for f in spec.fields))  # type: ignore[arg-type]
-
-    return registry
-
-
-# ------------------------------------------------------------------------ parsing
-_DESCRIPTIONS = {
-    "collect": "Collect the offline dataset with the behaviour policy (Algorithm 1) in the "
-    "simulated world. The preset's is data/<preset>/dataset.npz; another N or seed "
-    "(--units, --seed) writes dataset-n<N>-s<S>.npz, any other --env.* / --dataset.* "
-    "dataset-<fingerprint>.npz, never over the preset's.",
-    "train": "Train an SFDQN Q-network offline (Algorithm 2) on the preset's dataset (or the "
-    "one the --env.* / --dataset.* / --units / --data-seed flags select, collected if "
-    "missing); resumes an interrupted run. The run is train/<model>-<update>-s<seed>, with "
-    "-m<M>, the dataset's name and a fingerprint of any other --dqn.* / --network.* / "
-    "--runtime.* flags appended.",
-    "evaluate": "Let a trained policy follow the test surfaces in the simulator and print "
-    "the closed-loop metrics (JSON).",
-    "reproduce": "Run every stage (dataset, training runs, closed loop, ablations) and write "
-    "results.json; complete and valid stages are reused. A config other than the preset's "
-    "(any flag but --workers) goes to data/<preset>-<fingerprint>/.",
-    "sweep": "Run the grid of training runs (and seeds) that the TOML file SPEC describes, "
-    "on the chosen executor, and write one table of their results; a run that fails is named "
-    "on stderr and the others go on (exit status 1 if any failed).",
-    "input-study": "Train the first model of the preset on the raw, background-subtracted or "
-    "thresholded image (Sec. III-A) and the two real-sensor choices, score it in simulation "
-    "and on the real GelSight presses, and print the table; the result is inputs.json (or "
-    "its variant's file) in the preset's results folder.",
-    "map-closed-loop": "Run each cell of the conditions map SPEC (after `sfdqn sweep SPEC`) in "
-    "closed loop, against the proportional controller on the same worlds, and on the "
-    "real-frame benchmark; print one line per cell; the results are cached beside the map's "
-    "table.",
-}
-
-_HELPS = {
-    "collect": "collect the offline dataset with Algorithm 1",
-    "train": "train SFDQN offline with Algorithm 2",
-    "evaluate": "run a trained policy in closed loop",
-    "reproduce": "regenerate every number and figure",
-    "sweep": "run a grid of training runs described by a TOML file",
-    "input-study": "compare the network's inputs in simulation and on real frames",
-    "map-closed-loop": "run the conditions map's cells in closed loop and on real frames",
-}
-
-_NO_PRESET = ("sweep", "map-closed-loop")  # the commands without --preset
-_NO_CONFIG = ("sweep", "input-study", "map-closed-loop")  # without ReproduceConfig's flags
-_NOTE = "An error is one line and exit status 2."
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -342,312 +67,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="sfdqn",
         description="Surface following with deep RL and a (simulated) GelSight sensor. "
-        + _FLAGS_NOTE
+        + FLAGS_NOTE
         + " See `sfdqn <command> --help`.",
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in _DESCRIPTIONS:
+    for name in DESCRIPTIONS:
         p = sub.add_parser(
             name,
-            help=_HELPS[name],
-            description=_DESCRIPTIONS[name],
+            help=HELPS[name],
+            description=DESCRIPTIONS[name],
             add_help=False,  # tyro prints the subcommand's help
             allow_abbrev=False,
         )
-        if name not in _NO_PRESET:
+        if name not in NO_PRESET:
             p.add_argument(
                 "--preset", choices=("companion", "paper", "smoke"), default="companion",
-                help=_PRESET_HELP,
+                help=PRESET_HELP,
             )  # fmt: skip
         p.add_argument("--debug", action="store_true")
     return parser
-
-
-@contextmanager
-def _captured_wide_stderr() -> Iterator[list[str]]:
-    """Capture stderr, with a terminal too wide for tyro to wrap an error message."""
-    import io
-    from contextlib import redirect_stderr
-
-    buffer = io.StringIO()
-    out: list[str] = []
-    old = os.environ.get("COLUMNS")
-    os.environ["COLUMNS"] = "100000"
-    try:
-        with redirect_stderr(buffer):
-            yield out
-    finally:
-        if old is None:
-            del os.environ["COLUMNS"]
-        else:
-            os.environ["COLUMNS"] = old
-        out.append(buffer.getvalue())
-
-
-_ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
-_RULE = re.compile(r"^[\s─━-]*$")
-
-
-def _condense(text: str) -> str:
-    """Condense tyro's boxed error to one line: the box's first paragraph (its title if empty)."""
-    lines = [_ANSI.sub("", line).strip() for line in text.splitlines() if line.strip()]
-    title = ""
-    body: list[str] = []
-    if len(lines) > 1 and not _RULE.match(lines[0]) and _RULE.match(lines[1]):
-        title, lines = lines[0], lines[2:]  # the box drawn in ASCII (not a UTF-8 stream)
-    for line in lines:
-        if line.startswith("╭"):
-            title = line.strip("╭╮─ ")
-            continue
-        if line.startswith("╰"):
-            break
-        inner = line.strip("│").strip()
-        if _RULE.match(inner):
-            if body:
-                break
-            continue
-        body.append(inner)
-    message = " ".join(body) or title or " ".join(" ".join(lines).split())
-    # "Error parsing dqn: DQNConfig.gamma must be ..." -> the config's own message
-    return re.sub(r"^Error parsing (?!-)[\w.]+: ", "", message) or "invalid arguments"
-
-
-def _parse(command: str, argv: Sequence[str], default: Any, debug: bool) -> Any:
-    """``argv`` parsed by tyro into ``command``'s flags, from the defaults in ``default``.
-
-    A parse error (a wrong type, an unknown flag, a value a config's ``__post_init__``
-    refuses) becomes a :class:`UsageError` with tyro's message on one line; with ``debug``
-    tyro prints its own message.
-    """
-    import tyro
-
-    cls = type(default)
-    kwargs: dict[str, Any] = {
-        "default": default,
-        "args": list(argv),
-        "prog": f"sfdqn {command}",
-        "description": f"{_DESCRIPTIONS[command]} "
-        + (_NOTE if command in _NO_CONFIG else _FLAGS_NOTE),
-        "registry": _registry(),
-    }
-    if debug or "-h" in argv or "--help" in argv:
-        return tyro.cli(cls, **kwargs)
-    try:
-        with _captured_wide_stderr() as captured:
-            parsed = tyro.cli(cls, **kwargs)
-    except SystemExit as exc:
-        if exc.code in (0, None):
-            raise
-        raise UsageError(_condense(captured[0])) from None
-    if captured[0]:  # warnings: let them through
-        sys.stderr.write(captured[0])
-    return parsed
-
-
-# ------------------------------------------------------------------------- helpers
-def _positive(value: int | None, flag: str) -> None:
-    if value is not None and value < 1:
-        raise UsageError(f"argument {flag}: must be a positive integer, got {value}")
-
-
-def _non_negative(value: int | None, flag: str) -> None:
-    if value is not None and value < 0:
-        raise UsageError(f"argument {flag}: must be an integer >= 0, got {value}")
-
-
-def _alias(alias: Any, alias_flag: str, value: Any, preset_value: Any, flag: str) -> Any:
-    """The value of a field that has two flags (``--steps`` and ``--dqn.num-steps``, say)."""
-    if alias is None:
-        return value
-    if value != preset_value and value != alias:
-        raise UsageError(f"{alias_flag} {alias} and {flag} {value} disagree: give one of them")
-    return alias
-
-
-def _config(args: Any) -> "ReproduceConfig":
-    """The parsed config with ``--network.*`` in ``dqn.network`` (validated once more)."""
-    cfg = args.config
-    return replace(cfg, dqn=replace(cfg.dqn, network=args.network))
-
-
-def _store(args: Any, preset: str) -> "Store":
-    from sfdqn.experiments.store import Store
-
-    store = Store.for_preset(preset, args.data_dir)
-    for folder in (store.root.parent, store.root):
-        if folder.exists() and not folder.is_dir():
-            raise ValueError(f"{folder} is a file, not a folder: pass a folder as --data-dir")
-    return store
-
-
-def _short(obj: Any) -> str:
-    """An 8-hex fingerprint of a JSON-able description of a config."""
-    from sfdqn.experiments.store import fingerprint
-
-    return fingerprint(obj)[:8]
-
-
-def _dataset_name(cfg: "ReproduceConfig", preset: "ReproduceConfig") -> str:
-    """The store name of the dataset ``cfg`` collects and splits.
-
-    ``dataset``: the preset's. ``dataset-n<units>-s<seed>``: the preset's world and split with
-    another N or data seed. ``dataset-<fingerprint>``: any other ``env`` or ``dataset``
-    (the fingerprint covers both and the data seed). So no config overwrites another's file.
-    """
-    if (
-        cfg.env == preset.env
-        and cfg.dataset == preset.dataset
-        and cfg.data_seed == preset.data_seed
-    ):
-        return "dataset"
-    same_world = cfg.env == preset.env and (
-        replace(cfg.dataset, num_units=preset.dataset.num_units) == preset.dataset
-    )
-    if same_world:
-        return f"dataset-n{cfg.dataset.num_units}-s{cfg.data_seed}"
-    key = {"env": asdict(cfg.env), "dataset": asdict(cfg.dataset), "data_seed": cfg.data_seed}
-    return f"dataset-{_short(key)}"
-
-
-def _flag_values(obj: Any, path: tuple[str, ...], other: Any) -> Iterator[str]:
-    """The flags that turn ``other`` into ``obj`` (both configs of one class)."""
-    if is_dataclass(obj):
-        for f in fields(obj):
-            yield from _flag_values(getattr(obj, f.name), (*path, f.name), getattr(other, f.name))
-        return
-    if obj == other:
-        return
-    names = [p.replace("_", "-") for p in path]
-    if isinstance(obj, bool):
-        names[-1] = names[-1] if obj else f"no-{names[-1]}"
-        yield "--" + ".".join(names)
-        return
-    flat = obj
-    while isinstance(flat, tuple) and any(isinstance(x, tuple) for x in flat):
-        flat = tuple(y for x in flat for y in (x if isinstance(x, tuple) else (x,)))
-    text = " ".join(map(str, flat)) if isinstance(flat, tuple) else str(flat)
-    yield f"--{'.'.join(names)} {text}"
-
-
-def _dataset_flags(cfg: "ReproduceConfig", preset: "ReproduceConfig", name: str) -> str:
-    """The ``train`` flags that select the dataset ``name`` of ``cfg``."""
-    if name.startswith("dataset-n"):
-        return f"--units {cfg.dataset.num_units} --data-seed {cfg.data_seed}"
-    flags = [*_flag_values(cfg.env, ("env",), preset.env)]
-    flags += _flag_values(cfg.dataset, ("dataset",), preset.dataset)
-    flags += _flag_values(cfg.data_seed, ("data_seed",), preset.data_seed)
-    return " ".join(flags)
-
-
-# ---------------------------------------------------------------------- subcommands
-def _collect(args: Any) -> int:
-    from sfdqn.experiments.stages import get_dataset
-    from sfdqn.presets import ReproduceConfig
-
-    preset = ReproduceConfig.named(args.preset)
-    cfg = _config(args)
-    _positive(args.units, "--units")
-    _non_negative(args.seed, "--seed")
-    units = _alias(
-        args.units, "--units", cfg.dataset.num_units, preset.dataset.num_units,
-        "--dataset.num-units",
-    )  # fmt: skip
-    seed = _alias(args.seed, "--seed", cfg.data_seed, preset.data_seed, "--data-seed")
-    cfg = replace(cfg, dataset=replace(cfg.dataset, num_units=units), data_seed=seed)
-    store = _store(args, cfg.preset)
-    name = _dataset_name(cfg, preset)
-    ds = get_dataset(cfg, store, name=name, progress=not args.quiet)
-    path = store.path(f"{name}.npz")
-    print(f"{path}: {ds.num_units} units, {ds.num_frames} frames, {ds.num_episodes} episodes")
-    if name != "dataset":
-        flags = _dataset_flags(cfg, preset, name)
-        print(f"train on it with: sfdqn train --preset {args.preset} {flags}")
-    return 0
-
-
-def _train(args: Any) -> int:
-    from sfdqn.experiments.stages import get_dataset, get_split, get_training
-    from sfdqn.presets import ReproduceConfig
-
-    preset = ReproduceConfig.named(args.preset)
-    cfg = _config(args)
-    _positive(args.steps, "--steps")
-    _positive(args.units, "--units")
-    _non_negative(args.seed, "--seed")
-    dqn, base = cfg.dqn, preset.dqn
-    model = _alias(args.model, "--model", dqn.network.model, base.network.model, "--network.model")
-    update = _alias(args.update, "--update", dqn.update, base.update, "--dqn.update")
-    steps = _alias(args.steps, "--steps", dqn.num_steps, base.num_steps, "--dqn.num-steps")
-    if steps < dqn.eval_every:
-        raise ValueError(
-            f"--steps {steps} is shorter than one evaluation period of the "
-            f"{cfg.preset} preset (E = {dqn.eval_every} timeSteps): no evaluation would run"
-        )
-    dqn = replace(dqn, network=replace(dqn.network, model=model), update=update, num_steps=steps)
-    units = _alias(
-        args.units, "--units", cfg.dataset.num_units, preset.dataset.num_units,
-        "--dataset.num-units",
-    )  # fmt: skip
-    cfg = replace(cfg, dqn=dqn, dataset=replace(cfg.dataset, num_units=units))
-    dataset = _dataset_name(cfg, preset)
-
-    name = f"train/{model}-{update}-s{args.seed}"
-    if args.steps is not None or steps != base.num_steps:
-        name += f"-m{steps}"
-    if dataset != "dataset":
-        name += f"-{dataset}"
-    same = replace(base, network=replace(base.network, model=model), update=update, num_steps=steps)
-    if dqn != same or cfg.runtime != preset.runtime:  # another science or runtime: its own run
-        name += f"-{_short({'dqn': dqn.to_dict(), 'runtime': cfg.runtime.to_dict()})}"
-
-    store = _store(args, cfg.preset)
-    ds = get_dataset(cfg, store, name=dataset, progress=not args.quiet)
-    train_ds, test_ds = get_split(cfg, ds)
-    rec = get_training(
-        cfg, store, train_ds, test_ds, dqn, seed=args.seed, name=name, progress=not args.quiet
-    )
-    print(
-        json.dumps(
-            {
-                "run": name,
-                "best_step": rec.meta["best_step"],
-                "best_precision": rec.meta["best_precision"],
-                "final_precision": float(rec.curves["precision"][-1]),
-                "final_true_precision": float(rec.curves["true_precision"][-1]),
-                "policy": str(rec.policy_path),
-            },
-            indent=1,
-        )
-    )
-    return 0
-
-
-def _evaluate(args: Any) -> int:
-    from sfdqn.evaluate import SFDQNController, run_closed_loop
-    from sfdqn.policy import SFDQNPolicy
-    from sfdqn.presets import ReproduceConfig
-
-    preset = ReproduceConfig.named(args.preset)
-    cfg = _config(args)
-    _positive(args.steps, "--steps")
-    _store(args, cfg.preset)  # the same check of --data-dir as elsewhere
-    loop, base = cfg.closed_loop, preset.closed_loop
-    steps = _alias(args.steps, "--steps", loop.steps, base.steps, "--closed-loop.steps")
-    surfaces = _alias(
-        tuple(args.surfaces) if args.surfaces else None, "--surfaces", loop.surfaces,
-        base.surfaces, "--closed-loop.surfaces",
-    )  # fmt: skip
-    loop = replace(loop, steps=steps, surfaces=tuple(surfaces))
-    policy = SFDQNPolicy.load(args.policy)
-    rows = []
-    for surface in loop.surfaces:
-        for seed in cfg.closed_loop_seeds:
-            run = run_closed_loop(
-                SFDQNController(policy), surface=surface, seed=seed, env_cfg=cfg.env, cfg=loop
-            )
-            rows.append({"surface": surface, "seed": seed} | run.metrics.as_dict())
-    print(json.dumps(rows, indent=1))
-    return 0
 
 
 def _reproduce(args: Any) -> int:
@@ -657,12 +95,12 @@ def _reproduce(args: Any) -> int:
     from sfdqn.reproduce import current_results, reproduce
 
     preset = ReproduceConfig.named(args.preset)
-    cfg = _config(args)
-    store = _store(args, cfg.preset)
+    cfg = parsed_config(args)
+    store = checked_store(args, cfg.preset)
     if replace(cfg, workers=preset.workers) != preset:  # another config: its own folder
         key = {k: v for k, v in asdict(cfg).items() if k != "workers"}
-        store = Store(store.root.with_name(f"{cfg.preset}-{_short(key)}"))
-        _store(argparse.Namespace(data_dir=store.root.parent), store.root.name)
+        store = Store(store.root.with_name(f"{cfg.preset}-{short_fingerprint(key)}"))
+        checked_store(argparse.Namespace(data_dir=store.root.parent), store.root.name)
     remote = args.executor == "dask" and args.scheduler not in (None, "local")
     # a remote cluster has its own workers: only an explicit --workers goes to it
     workers = None if remote and cfg.workers == preset.workers else cfg.workers
@@ -682,105 +120,14 @@ def _reproduce(args: Any) -> int:
     return 0
 
 
-def _sweep(args: Any) -> int:
-    from sfdqn.executors import make_executor
-    from sfdqn.experiments.sweep import run_sweep
-
-    _positive(args.workers, "--workers")
-    if not args.spec.is_file():
-        raise FileNotFoundError(f"{args.spec}: no sweep file there")
-    executor = make_executor(args.executor, workers=args.workers, scheduler=args.scheduler)
-    try:
-        result = run_sweep(
-            args.spec, data_dir=args.data_dir, executor=executor, progress=not args.quiet
-        )
-    finally:
-        executor.close()
-    print(f"{result.table_path}: {len(result.table)} rows")
-    for failure in result.failures:
-        print(f"sfdqn sweep: failed: {failure.label}: {failure.error}", file=sys.stderr)
-    return 1 if result.failures else 0
-
-
-def _input_study(args: Any) -> int:
-    import time
-
-    from sfdqn.experiments.inputs import (
-        format_table,
-        input_study,
-        sensor_variant,
-        stored_raw_runs,
-        study_file,
-    )
-    from sfdqn.presets import ReproduceConfig
-
-    study = args.study
-    preset = ReproduceConfig.named(args.preset)
-    cfg, store = sensor_variant(preset, _store(args, args.preset), study.sensor)
-    t0 = time.perf_counter()
-    result = input_study(
-        cfg,
-        store,
-        kinds=study.kinds,
-        seeds=study.seeds,
-        num_steps=study.steps,
-        image_only=study.image_only,
-        progress=not args.quiet,
-    )
-    print(
-        f"network inputs: model {result['model']} ({result['update']}), M = "
-        f"{result['num_steps']}, seeds {result['seeds']}, threshold {result['threshold']}; "
-        f"{result['real_frames']['n']} real presses {result['real_frames']['class_counts']}"
-    )
-    print(format_table(result))
-    stored = stored_raw_runs(store, result)
-    if stored:
-        pairs = ", ".join(f"s{seed}: {mine:.4f} / {theirs:.4f}" for seed, mine, theirs in stored)
-        print(f"raw final precision, this study / the stored learning-curve run: {pairs}")
-    where = store.path(study_file(study.image_only, result["seeds"]))
-    print(f"({time.perf_counter() - t0:.1f} s; results in {where})")
-    return 0
-
-
-def _map_closed_loop(args: Any) -> int:
-    from sfdqn.experiments.map_closed_loop import map_closed_loop, map_real_frames
-    from sfdqn.intervals import Interval, format_interval
-
-    study = args.study
-    if args.data_dir is not None and Path(args.data_dir).is_file():
-        raise ValueError(f"{args.data_dir} is a file, not a folder: pass a folder as --data-dir")
-    result = map_closed_loop(
-        study.spec, data_dir=args.data_dir, workers=study.workers, progress=not args.quiet
-    )
-    real = map_real_frames(study.spec, data_dir=args.data_dir)
-
-    def shown(d: dict[str, Any]) -> str:
-        return format_interval(Interval.from_json(d), "number", 3)
-
-    for cell in result["cells"]:
-        where = ", ".join(f"{k} = {v}" for k, v in cell["fields"].items())
-        print(
-            f"{where}: SFDQN {shown(cell['sfdqn'])}, proportional {shown(cell['proportional'])}, "
-            f"difference {shown(cell['difference'])}"
-        )
-    for cell in real["cells"]:
-        where = ", ".join(f"{k} = {v}" for k, v in cell["fields"].items())
-        print(
-            f"{where}: real class-balanced {shown(cell['real']['balanced_precision'])}, "
-            f"simulated-real {shown(cell['simulated-real']['balanced_precision'])}"
-        )
-    print(f"(closed loop {result['seconds']:.1f} s)")
-    return 0
-
-
 _RUN: dict[str, Callable[[Any], int]] = {
-    "collect": _collect,
-    "train": _train,
-    "evaluate": _evaluate,
+    "collect": collect_command,
+    "train": train_command,
+    "evaluate": evaluate_command,
     "reproduce": _reproduce,
-    "sweep": _sweep,
-    "input-study": _input_study,
-    "map-closed-loop": _map_closed_loop,
+    "sweep": sweep_command,
+    "input-study": input_study_command,
+    "map-closed-loop": map_closed_loop_command,
 }
 
 _RESUME = {
@@ -788,24 +135,6 @@ _RESUME = {
     "input-study": "run the same command again (its dataset is kept, its runs start over)",
     "map-closed-loop": "run the same command again (its runs start over)",
 }
-
-
-def _defaults(command: str, preset_name: str) -> Any:
-    """The default flags of ``command``: the preset's config and the subcommand's defaults."""
-    import tyro
-
-    cls = _make_classes()[command]
-    if command == "sweep":
-        return cls(spec=tyro.MISSING)
-    if command == "map-closed-loop":
-        return cls()
-    if command == "input-study":
-        return cls(preset=preset_name)
-    from sfdqn.presets import ReproduceConfig
-
-    cfg = ReproduceConfig.named(preset_name)
-    extra = {"policy": tyro.MISSING} if command == "evaluate" else {}
-    return cls(preset=preset_name, network=cfg.dqn.network, config=cfg, **extra)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -821,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     command, debug = pre.command, pre.debug
     rest = argv[argv.index(command) + 1 :]
     try:
-        args = _parse(command, rest, _defaults(command, getattr(pre, "preset", "companion")), debug)
+        args = parse(command, rest, defaults(command, getattr(pre, "preset", "companion")), debug)
         return int(_RUN[command](args))
     except KeyboardInterrupt:
         if debug:
@@ -835,16 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         if debug:
             raise
-        print(f"sfdqn {command}: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"sfdqn {command}: error: {one_line(exc)}", file=sys.stderr)
         return 2
-
-
-def _one_line(exc: BaseException) -> str:
-    """An exception as one line: its message (the type's name too, for unexpected kinds)."""
-    text = " ".join(str(exc).split()) or "no message"
-    if isinstance(exc, ValueError | FileNotFoundError | TypeError):
-        return text
-    return f"{type(exc).__name__}: {text} (--debug for the traceback)"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,133 @@
+"""``sfdqn collect``, ``train`` and ``evaluate``: one stage each (Algorithms 1 and 2, Sec. V-C).
+
+Each takes the parsed flags (:mod:`sfdqn.commands.flags`), prints its result and returns the exit
+status.
+"""
+
+import json
+from dataclasses import replace
+from typing import Any
+
+from sfdqn.commands.options import (
+    aliased,
+    checked_store,
+    dataset_flags,
+    dataset_name,
+    non_negative,
+    parsed_config,
+    positive,
+    short_fingerprint,
+)
+
+
+def collect_command(args: Any) -> int:
+    """``sfdqn collect``: the offline dataset of Algorithm 1, named by its config."""
+    from sfdqn.experiments.stages import get_dataset
+    from sfdqn.presets import ReproduceConfig
+
+    preset = ReproduceConfig.named(args.preset)
+    cfg = parsed_config(args)
+    positive(args.units, "--units")
+    non_negative(args.seed, "--seed")
+    units = aliased(
+        args.units, "--units", cfg.dataset.num_units, preset.dataset.num_units,
+        "--dataset.num-units",
+    )  # fmt: skip
+    seed = aliased(args.seed, "--seed", cfg.data_seed, preset.data_seed, "--data-seed")
+    cfg = replace(cfg, dataset=replace(cfg.dataset, num_units=units), data_seed=seed)
+    store = checked_store(args, cfg.preset)
+    name = dataset_name(cfg, preset)
+    ds = get_dataset(cfg, store, name=name, progress=not args.quiet)
+    path = store.path(f"{name}.npz")
+    print(f"{path}: {ds.num_units} units, {ds.num_frames} frames, {ds.num_episodes} episodes")
+    if name != "dataset":
+        flags = dataset_flags(cfg, preset, name)
+        print(f"train on it with: sfdqn train --preset {args.preset} {flags}")
+    return 0
+
+
+def train_command(args: Any) -> int:
+    """``sfdqn train``: one run of Algorithm 2, resumed if interrupted."""
+    from sfdqn.experiments.stages import get_dataset, get_split, get_training
+    from sfdqn.presets import ReproduceConfig
+
+    preset = ReproduceConfig.named(args.preset)
+    cfg = parsed_config(args)
+    positive(args.steps, "--steps")
+    positive(args.units, "--units")
+    non_negative(args.seed, "--seed")
+    dqn, base = cfg.dqn, preset.dqn
+    model = aliased(args.model, "--model", dqn.network.model, base.network.model, "--network.model")
+    update = aliased(args.update, "--update", dqn.update, base.update, "--dqn.update")
+    steps = aliased(args.steps, "--steps", dqn.num_steps, base.num_steps, "--dqn.num-steps")
+    if steps < dqn.eval_every:
+        raise ValueError(
+            f"--steps {steps} is shorter than one evaluation period of the "
+            f"{cfg.preset} preset (E = {dqn.eval_every} timeSteps): no evaluation would run"
+        )
+    dqn = replace(dqn, network=replace(dqn.network, model=model), update=update, num_steps=steps)
+    units = aliased(
+        args.units, "--units", cfg.dataset.num_units, preset.dataset.num_units,
+        "--dataset.num-units",
+    )  # fmt: skip
+    cfg = replace(cfg, dqn=dqn, dataset=replace(cfg.dataset, num_units=units))
+    dataset = dataset_name(cfg, preset)
+
+    name = f"train/{model}-{update}-s{args.seed}"
+    if args.steps is not None or steps != base.num_steps:
+        name += f"-m{steps}"
+    if dataset != "dataset":
+        name += f"-{dataset}"
+    same = replace(base, network=replace(base.network, model=model), update=update, num_steps=steps)
+    if dqn != same or cfg.runtime != preset.runtime:  # another science or runtime: its own run
+        name += f"-{short_fingerprint({'dqn': dqn.to_dict(), 'runtime': cfg.runtime.to_dict()})}"
+
+    store = checked_store(args, cfg.preset)
+    ds = get_dataset(cfg, store, name=dataset, progress=not args.quiet)
+    train_ds, test_ds = get_split(cfg, ds)
+    rec = get_training(
+        cfg, store, train_ds, test_ds, dqn, seed=args.seed, name=name, progress=not args.quiet
+    )
+    print(
+        json.dumps(
+            {
+                "run": name,
+                "best_step": rec.meta["best_step"],
+                "best_precision": rec.meta["best_precision"],
+                "final_precision": float(rec.curves["precision"][-1]),
+                "final_true_precision": float(rec.curves["true_precision"][-1]),
+                "policy": str(rec.policy_path),
+            },
+            indent=1,
+        )
+    )
+    return 0
+
+
+def evaluate_command(args: Any) -> int:
+    """``sfdqn evaluate POLICY``: the policy in closed loop on each surface and seed (JSON)."""
+    from sfdqn.evaluate import SFDQNController, run_closed_loop
+    from sfdqn.policy import SFDQNPolicy
+    from sfdqn.presets import ReproduceConfig
+
+    preset = ReproduceConfig.named(args.preset)
+    cfg = parsed_config(args)
+    positive(args.steps, "--steps")
+    checked_store(args, cfg.preset)  # the same check of --data-dir as elsewhere
+    loop, base = cfg.closed_loop, preset.closed_loop
+    steps = aliased(args.steps, "--steps", loop.steps, base.steps, "--closed-loop.steps")
+    surfaces = aliased(
+        tuple(args.surfaces) if args.surfaces else None, "--surfaces", loop.surfaces,
+        base.surfaces, "--closed-loop.surfaces",
+    )  # fmt: skip
+    loop = replace(loop, steps=steps, surfaces=tuple(surfaces))
+    policy = SFDQNPolicy.load(args.policy)
+    rows = []
+    for surface in loop.surfaces:
+        for seed in cfg.closed_loop_seeds:
+            run = run_closed_loop(
+                SFDQNController(policy), surface=surface, seed=seed, env_cfg=cfg.env, cfg=loop
+            )
+            rows.append({"surface": surface, "seed": seed} | run.metrics.as_dict())
+    print(json.dumps(rows, indent=1))
+    return 0

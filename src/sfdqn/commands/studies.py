@@ -1,0 +1,105 @@
+"""``sfdqn sweep``, ``input-study`` and ``map-closed-loop``: the studies beside ``reproduce``.
+
+Each takes the parsed flags (:mod:`sfdqn.commands.flags`), prints one table or one line per
+cell and returns the exit status (``sweep``: 1 when some runs failed).
+"""
+
+import sys
+from pathlib import Path
+from typing import Any
+
+from sfdqn.commands.options import checked_store, positive
+
+
+def sweep_command(args: Any) -> int:
+    """``sfdqn sweep SPEC``: the grid of runs the TOML file describes, one table."""
+    from sfdqn.executors import make_executor
+    from sfdqn.experiments.sweep import run_sweep
+
+    positive(args.workers, "--workers")
+    if not args.spec.is_file():
+        raise FileNotFoundError(f"{args.spec}: no sweep file there")
+    executor = make_executor(args.executor, workers=args.workers, scheduler=args.scheduler)
+    try:
+        result = run_sweep(
+            args.spec, data_dir=args.data_dir, executor=executor, progress=not args.quiet
+        )
+    finally:
+        executor.close()
+    print(f"{result.table_path}: {len(result.table)} rows")
+    for failure in result.failures:
+        print(f"sfdqn sweep: failed: {failure.label}: {failure.error}", file=sys.stderr)
+    return 1 if result.failures else 0
+
+
+def input_study_command(args: Any) -> int:
+    """``sfdqn input-study``: the network's inputs in simulation and on real frames."""
+    import time
+
+    from sfdqn.experiments.inputs import (
+        format_table,
+        input_study,
+        sensor_variant,
+        stored_raw_runs,
+        study_file,
+    )
+    from sfdqn.presets import ReproduceConfig
+
+    study = args.study
+    preset = ReproduceConfig.named(args.preset)
+    cfg, store = sensor_variant(preset, checked_store(args, args.preset), study.sensor)
+    t0 = time.perf_counter()
+    result = input_study(
+        cfg,
+        store,
+        kinds=study.kinds,
+        seeds=study.seeds,
+        num_steps=study.steps,
+        image_only=study.image_only,
+        progress=not args.quiet,
+    )
+    print(
+        f"network inputs: model {result['model']} ({result['update']}), M = "
+        f"{result['num_steps']}, seeds {result['seeds']}, threshold {result['threshold']}; "
+        f"{result['real_frames']['n']} real presses {result['real_frames']['class_counts']}"
+    )
+    print(format_table(result))
+    stored = stored_raw_runs(store, result)
+    if stored:
+        pairs = ", ".join(f"s{seed}: {mine:.4f} / {theirs:.4f}" for seed, mine, theirs in stored)
+        print(f"raw final precision, this study / the stored learning-curve run: {pairs}")
+    where = store.path(study_file(study.image_only, result["seeds"]))
+    print(f"({time.perf_counter() - t0:.1f} s; results in {where})")
+    return 0
+
+
+def map_closed_loop_command(args: Any) -> int:
+    """``sfdqn map-closed-loop SPEC``: the map's cells in closed loop and on real frames."""
+    from sfdqn.experiments.map_closed_loop import map_closed_loop, map_real_frames
+    from sfdqn.intervals import Interval, format_interval
+
+    study = args.study
+    if args.data_dir is not None and Path(args.data_dir).is_file():
+        raise ValueError(f"{args.data_dir} is a file, not a folder: pass a folder as --data-dir")
+    result = map_closed_loop(
+        study.spec, data_dir=args.data_dir, workers=study.workers, progress=not args.quiet
+    )
+    real = map_real_frames(study.spec, data_dir=args.data_dir)
+
+    def shown(d: dict[str, Any]) -> str:
+        return format_interval(Interval.from_json(d), "number", 3)
+
+    for cell in result["cells"]:
+        where = ", ".join(f"{k} = {v}" for k, v in cell["fields"].items())
+        print(
+            f"{where}: SFDQN {shown(cell['sfdqn'])}, proportional {shown(cell['proportional'])}, "
+            f"difference {shown(cell['difference'])}"
+        )
+    for cell in real["cells"]:
+        where = ", ".join(f"{k} = {v}" for k, v in cell["fields"].items())
+        print(
+            f"{where}: real class-balanced {shown(cell['real']['balanced_precision'])}, "
+            f"simulated-real {shown(cell['simulated-real']['balanced_precision'])}"
+        )
+    print(f"(closed loop {result['seconds']:.1f} s)")
+    return 0
