@@ -39,7 +39,8 @@ from sfdqn.behaviour import CollectConfig
 from sfdqn.dataset import OfflineDataset
 from sfdqn.experiments.real_frames import DEFAULT_ALPHAS, SETS, RealBenchmarkConfig
 from sfdqn.experiments.real_frames import real_frame_benchmark as benchmark
-from sfdqn.experiments.store import Store, dataset_key, get_split
+from sfdqn.experiments.stages import get_split
+from sfdqn.experiments.store import Store, dataset_key
 from sfdqn.fileio import atomic_write
 from sfdqn.policy import SFDQNPolicy
 from sfdqn.reproduce import PRESETS, ReproduceConfig

@@ -333,7 +333,7 @@ def probe_configs() -> None:
                     lambda c=cls, n=f.name, b=bad: c(**{n: b}) and None,
                 )
     from sfdqn.evaluate import ClosedLoopConfig
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
     case("configs", "ClosedLoopConfig.steps = 0", lambda: ClosedLoopConfig(steps=0) and None)
     case(

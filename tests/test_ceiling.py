@@ -33,8 +33,9 @@ from sfdqn.experiments.ceiling import (
     tie_break_hits,
     truncation_bound,
 )
-from sfdqn.experiments.store import Store, get_dataset, get_split
-from sfdqn.reproduce import ReproduceConfig
+from sfdqn.experiments.stages import get_dataset, get_split
+from sfdqn.experiments.store import Store
+from sfdqn.presets import ReproduceConfig
 
 DOWN, STAY, UP = 0, 4, 8  # the chain moves by the first joint's step: a // 3 -> -1, 0, +1
 

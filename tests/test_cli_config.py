@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from sfdqn.reproduce import ReproduceConfig
+from sfdqn.presets import ReproduceConfig
 from unit_helpers import run_cli as run
 
 

@@ -202,7 +202,7 @@ def _env(**kw):
 
 
 def _reproduce(**kw):
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
     return dataclasses.replace(ReproduceConfig.smoke(), **kw)
 
@@ -212,7 +212,7 @@ def test_presets_stay_valid():
     from sfdqn.dqn import DQNConfig
     from sfdqn.env import EnvConfig
     from sfdqn.experiments.band_probe import BandProbeConfig
-    from sfdqn.reproduce import PRESETS, ReproduceConfig
+    from sfdqn.presets import PRESETS, ReproduceConfig
     from sfdqn.sim.youbot import ArmConfig
 
     for preset in PRESETS:

@@ -21,19 +21,13 @@ from sfdqn.dataset import OfflineDataset, synthetic_dataset
 from sfdqn.dqn import DQNConfig, train
 from sfdqn.env import EnvConfig
 from sfdqn.experiments.inputs import check_backgrounds, episode_backgrounds
-from sfdqn.experiments.store import (
-    Store,
-    fingerprint,
-    get_dataset,
-    get_split,
-    get_training,
-    run_key,
-)
+from sfdqn.experiments.stages import get_dataset, get_split, get_training, run_key
+from sfdqn.experiments.store import Store, fingerprint
 from sfdqn.fileio import with_digest
 from sfdqn.inputs import INPUT_META_KEY, dataset_input, dataset_input_kind, network_input
 from sfdqn.networks import PAPER_IMAGE_INPUT, NetworkConfig, QNetwork
 from sfdqn.policy import SFDQNPolicy
-from sfdqn.reproduce import ReproduceConfig
+from sfdqn.presets import ReproduceConfig
 from sfdqn.sim.gelsight import GelSightConfig
 from sfdqn.sim.youbot import ArmConfig
 

@@ -134,13 +134,20 @@ def test_no_module_of_the_package_reads_the_orchestrator():
     "name",
     ["get_dataset", "get_split", "get_training", "validation_split", "run_key", "training_key"],
 )
-def test_the_package_gets_the_stages_from_the_stages(name):
-    """The store forwards the stage runners for the notebooks; no module of the package uses it."""
+def test_the_stages_have_one_address(name):
+    """The store holds no stage runner, not even as a forward; nothing asks the store for one."""
     import sfdqn.experiments.stages as stages
     import sfdqn.experiments.store as store
 
-    assert getattr(store, name) is getattr(stages, name)
-    for path in sorted(ROOT.rglob("*.py")):
+    assert callable(getattr(stages, name))
+    assert not hasattr(store, name)
+    repo = ROOT.parents[1]
+    paths = [
+        *ROOT.rglob("*.py"),
+        *(repo / "tests").glob("*.py"),
+        *(repo / "benchmarks").glob("*.py"),
+    ]
+    for path in sorted(paths):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module == "sfdqn.experiments.store":
                 assert name not in {alias.name for alias in node.names}, path

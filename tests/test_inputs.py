@@ -18,9 +18,10 @@ from sfdqn.experiments.inputs import (
     stored_input_study,
     with_network_input,
 )
-from sfdqn.experiments.store import Store, get_dataset, get_split, run_key, validation_split
+from sfdqn.experiments.stages import get_dataset, get_split, run_key, validation_split
+from sfdqn.experiments.store import Store
 from sfdqn.inputs import INPUT_KINDS, network_input
-from sfdqn.reproduce import ReproduceConfig
+from sfdqn.presets import ReproduceConfig
 from sfdqn.seeding import child_seed
 
 SHAPE = (48, 64)

@@ -409,7 +409,7 @@ def test_real_frame_study_summarises_the_seeds_and_caches(tmp_path, monkeypatch)
 
     from sfdqn.experiments import real_frames as rf
     from sfdqn.experiments.store import Store
-    from sfdqn.reproduce import ReproduceConfig
+    from sfdqn.presets import ReproduceConfig
 
     ds = synthetic_dataset(200, np.random.default_rng(0))
     train, test = ds.split(0.3, np.random.default_rng(1), block_units=20)

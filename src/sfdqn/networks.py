@@ -166,7 +166,7 @@ class NetworkConfig:
             look unlike the simulated ones (:mod:`sfdqn.inputs`). Sec. III-D feeds "the
             preprocessed image" without saying which stage. The paper presets
             (:meth:`sfdqn.dqn.DQNConfig.paper`, ``smoke``, and so every
-            :class:`~sfdqn.reproduce.ReproduceConfig` preset) read ``raw``, because Sec. III-A
+            :class:`~sfdqn.presets.ReproduceConfig` preset) read ``raw``, because Sec. III-A
             says that "prior to feeding these images into the SFDQN" it removes the colour and
             resizes to 64x48, and only then turns to the background and ContactRate: the
             reading chapters 5-7 and the claims are judged on. The default is ``disc``, the

@@ -1,6 +1,6 @@
 """The book's dataset in numbers and in words: Algorithm 1's data against Sec. V-A. Chapter 4.
 
-:func:`sfdqn.experiments.store.dataset_summary` stores the numbers of the dataset
+:func:`sfdqn.experiments.stages.dataset_summary` stores the numbers of the dataset
 (``results.json``'s ``dataset``); :class:`DatasetSummary` is that record typed, and
 :func:`dataset_findings` reads it in words.
 """

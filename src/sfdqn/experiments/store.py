@@ -493,31 +493,3 @@ def load_record(store: Store, name: str, key: str, *, report: bool = False) -> T
             recompute_notice(exc)
         return None
     return TrainRecord(name, curves, meta, policy_path, best_path)
-
-
-_STAGES: frozenset[str] = frozenset(
-    {
-        "dataset_summary",
-        "get_dataset",
-        "get_split",
-        "get_training",
-        "run_key",
-        "training_key",
-        "validation_split",
-    }
-)
-"""The stage runners this module held before :mod:`sfdqn.experiments.stages` (which see)."""
-
-
-def __getattr__(name: str) -> Any:
-    """The stage runners under their old address, for the notebooks and old scripts.
-
-    The store runs no stage and imports no learner: :mod:`sfdqn.experiments.stages` is loaded
-    only when one of :data:`_STAGES` is asked for here. No module of the package asks for one
-    here (``tests/test_import_graph.py`` checks it).
-    """
-    if name in _STAGES:
-        from importlib import import_module
-
-        return getattr(import_module("sfdqn.experiments.stages"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

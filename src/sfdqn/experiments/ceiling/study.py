@@ -71,7 +71,7 @@ def split_frame_origins(
 ) -> NDArray[np.int64]:
     """For each frame of ``test_ds``, its frame in ``ds``.
 
-    ``test_ds`` must be D_test of :func:`~sfdqn.experiments.store.get_split`. The split is
+    ``test_ds`` must be D_test of :func:`~sfdqn.experiments.stages.get_split`. The split is
     made again on a copy of ``ds`` whose penetration column holds the frame index (the split
     reads only episodes and its generator, so it picks the same units), and the test copy's
     images and units are checked against ``test_ds`` (``ValueError`` if they differ).

@@ -87,11 +87,11 @@ def input_study(
     """Train the first model on each network input; score it in simulation and on real frames.
 
     For each kind of :data:`~sfdqn.inputs.INPUT_KINDS` in ``kinds``: the dataset
-    (:func:`~sfdqn.experiments.store.get_dataset`) with every image replaced by
+    (:func:`~sfdqn.experiments.stages.get_dataset`) with every image replaced by
     :func:`~sfdqn.inputs.network_input` against its episode's background
     (:func:`episode_backgrounds`, :func:`with_network_input`), split as the book splits it
-    (:func:`~sfdqn.experiments.store.get_split`, then
-    :func:`~sfdqn.experiments.store.validation_split`: the split depends on the episodes only, so
+    (:func:`~sfdqn.experiments.stages.get_split`, then
+    :func:`~sfdqn.experiments.stages.validation_split`: the split depends on the episodes only, so
     every kind has the same units in D_train, D_val and D_test); then for each seed one run of
     :func:`sfdqn.dqn.train` (:func:`study_dqn`, ``cfg.runtime``), fitted on D_train less D_val,
     best weights chosen on D_val, reported on D_test; and both weights scored on the real
