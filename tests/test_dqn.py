@@ -491,3 +491,22 @@ def test_nonfinite_weights_stop_training_by_name(data):
         learner.q_net.head[0].weight[0, 0] = float("inf")
     with pytest.raises(NonFiniteTrainingError, match=r"weight head\.0\.weight .* timeStep 10"):
         _check_finite(learner, 0, 10)
+
+
+def test_step_costs_time_every_mode_of_a_model(data):
+    from sfdqn.experiments.step_cost import StepCost, step_cost_rows, step_costs
+
+    costs = step_costs(data[0], ["shallow"], steps=1)
+    assert [(c.update, c.engine) for c in costs] == [
+        ("minibatch", "torch"),
+        ("per_unit", "numba"),
+        ("per_unit", "torch"),
+    ]
+    assert all(c.seconds > 0 and c.num_steps == DQNConfig.paper().num_steps for c in costs)
+    by_hand = StepCost("m", "per_unit", "torch", seconds=0.03, num_steps=20_000)
+    assert by_hand.paper_minutes == pytest.approx(10.0)  # 0.03 s x 20,000 / 60
+    assert step_cost_rows([by_hand])[0]["ms per timeStep"] == pytest.approx(30.0)
+    with pytest.raises(ValueError, match="steps must be a positive integer"):
+        step_costs(data[0], ["shallow"], steps=0)
+    with pytest.raises(ValueError, match="models is empty"):
+        step_costs(data[0], [], steps=1)

@@ -67,3 +67,22 @@ def test_a_gain_half_by_hand():
     assert list(held) == ["gain", "fit", "held_out"]
     assert held["fit"]["index"] == [0, 4, 8]
     assert held["fit"]["sim"] == [2.0, 1.0, 4.0]
+
+
+def test_the_summary_row_by_hand():
+    rep = realism.RealismReport(
+        index=np.array([0, 4, 8]),
+        radius=np.ones(3),
+        depth=np.ones(3),
+        real_contact_rate=np.array([1.0, 2.0, 3.0]),
+        sim_contact_rate=np.array([2.0, 1.0, 4.0]),
+        pixel_error=np.array([1.0, 2.0, 6.0]),
+        baseline_error=np.array([3.0, 3.0, 6.0]),
+    )
+    row = rep.summary_row()
+    assert row["per-pixel error in contact, sim"] == pytest.approx(3.0)
+    assert row["same, no-contact frame"] == pytest.approx(4.0)
+    assert row["ContactRate real (mean)"] == pytest.approx(2.0)
+    assert row["ContactRate sim (mean)"] == pytest.approx(7 / 3)
+    assert row["mean |sim - real| ContactRate"] == pytest.approx(1.0)
+    assert row["correlation"] == pytest.approx(3 / np.sqrt(21))

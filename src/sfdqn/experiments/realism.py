@@ -103,6 +103,18 @@ class RealismReport(NamedTuple):
     pixel_error: NDArray[np.float64]
     baseline_error: NDArray[np.float64]
 
+    def summary_row(self) -> dict[str, float]:
+        """Chapter 3's one-row table: mean errors, mean ContactRates and their correlation."""
+        real, sim = self.real_contact_rate, self.sim_contact_rate
+        return {
+            "per-pixel error in contact, sim": float(self.pixel_error.mean()),
+            "same, no-contact frame": float(self.baseline_error.mean()),
+            "ContactRate real (mean)": float(real.mean()),
+            "ContactRate sim (mean)": float(sim.mean()),
+            "mean |sim - real| ContactRate": float(np.abs(sim - real).mean()),
+            "correlation": float(np.corrcoef(real, sim)[0, 1]),
+        }
+
 
 def noiseless_camera(real: RealGelSight, optics: Optics) -> EpisodeCamera:
     """A camera whose only frame is the real no-contact frame: no gain, offset or noise."""
