@@ -249,12 +249,12 @@ def test_the_conditions_map_spec_checks():
         "env.arm.position_noise",
     ]
     # nine points vary delta or gamma alone, on the raw image and an exact arm
-    from sfdqn.experiments.sweep import _point_key
+    from sfdqn.experiments.sweep_spec import point_key
 
     old = [c for c in spec.configs if c.dqn.network.image_input == "raw"]
     old = [c for c in old if c.env.arm.position_noise == 0.0]
     assert len(old) == 9
-    assert len({_point_key(c) for c in old}) == 9
+    assert len({point_key(c) for c in old}) == 9
 
 
 def test_every_spec_in_the_repository_checks():
@@ -355,7 +355,7 @@ def test_map_closed_loop_on_the_smoke_grid(local_sweep):
 
 
 def test_the_reduced_map_is_part_of_the_full_map():
-    from sfdqn.experiments.sweep import _point_key
+    from sfdqn.experiments.sweep_spec import point_key
 
     sweeps = Path(__file__).parents[1] / "sweeps"
     reduced, full = (
@@ -365,7 +365,7 @@ def test_the_reduced_map_is_part_of_the_full_map():
     assert reduced.preset == full.preset
     assert set(reduced.seeds) <= set(full.seeds)
     # the same cells, so the same stored runs (a run is named by its cell's config)
-    assert {_point_key(c) for c in reduced.configs} <= {_point_key(c) for c in full.configs}
+    assert {point_key(c) for c in reduced.configs} <= {point_key(c) for c in full.configs}
     assert reduced.num_runs <= 3  # inside make book's budget
 
 
