@@ -18,7 +18,6 @@ from sfdqn.experiments.ceiling import (
     CeilingConfig,
     CeilingResult,
     ceiling_findings,
-    ceiling_result,
     ceiling_study,
     class_summary,
     horizon_for_bound,
@@ -400,9 +399,12 @@ def test_ceiling_study_on_the_smoke_preset(smoke_store):
     store, ds = smoke_store
     train_ds, test_ds = get_split(SMOKE, ds)
     cc = CeilingConfig.smoke()
-    out = ceiling_study(SMOKE, store, test_ds, cc, ds=ds, progress=False)
+    typed = ceiling_study(SMOKE, store, test_ds, cc, ds=ds, progress=False)
+    assert isinstance(typed, CeilingResult)
+    out = typed.to_json()
     json.dumps(out)
     assert store.path("ceiling.json").is_file()
+    assert store.read_json("ceiling.json")["result"] == out  # the typed result is what is stored
     n = out["num_states"]
     assert 1 <= n <= 3
     assert len(out["states"]) == n
@@ -426,9 +428,7 @@ def test_ceiling_study_on_the_smoke_preset(smoke_store):
     assert greedy["expected"]["subset_mean"] == pytest.approx(np.mean(expected))
     assert set(out["references"]) >= {"random", "constant 4", "one-step oracle"}
     assert out["cost"]["rollouts"] == n * 9 * cc.rollouts
-    again = ceiling_study(SMOKE, store, test_ds, cc, ds=ds, progress=False)
-    typed = ceiling_result(SMOKE, store, test_ds, cc, ds=ds, progress=False)
-    assert typed.to_json() == json.loads(json.dumps(again))
+    again = ceiling_study(SMOKE, store, test_ds, cc, ds=ds, progress=False).to_json()
     assert again == json.loads(json.dumps(out))  # read back from ceiling.json
     with pytest.raises(ValueError, match="not the D_test"):
         ceiling_study(SMOKE, store, train_ds, replace(cc, subset_seed=1), ds=ds, progress=False)
@@ -447,7 +447,7 @@ def test_the_q_table_is_the_same_in_one_process_or_two(smoke_store, tmp_path):
         out = ceiling_study(
             replace(SMOKE, workers=workers), store, test_ds, cc, ds=ds, progress=False
         )
-        tables.append(np.array([s["q"] for s in out["states"]]))
+        tables.append(np.array([s["q"] for s in out.to_json()["states"]]))
     assert tables[0].tobytes() == tables[1].tobytes()
 
 

@@ -279,6 +279,7 @@ def test_a_bad_study_value_is_one_line_and_status_2(args, matches, tmp_path, cap
 def fake_input_study(monkeypatch):
     """Replace the study by a recorder; its result is what the command prints from."""
     import sfdqn.experiments.inputs as inputs
+    from sfdqn.experiments.inputs import InputStudyResult
 
     calls = []
 
@@ -287,10 +288,11 @@ def fake_input_study(monkeypatch):
             dict(cfg=cfg, root=store.root, kinds=kinds, seeds=seeds, num_steps=num_steps,
                  image_only=image_only, progress=progress)
         )  # fmt: skip
-        return {
+        return InputStudyResult.from_json({
             "model": "shallow", "update": "per_unit", "num_steps": 20, "seeds": list(seeds),
             "threshold": 10, "real_frames": {"n": 48, "class_counts": [16, 16, 16]},
-        }  # fmt: skip
+            "kinds": [], "summary": {},
+        })  # fmt: skip
 
     monkeypatch.setattr(inputs, "input_study", input_study)
     monkeypatch.setattr(inputs, "format_table", lambda result: "TABLE")
@@ -337,6 +339,7 @@ def test_input_study_passes_its_flags_to_the_study(monkeypatch, tmp_path, capsys
 def test_map_closed_loop_passes_its_flags_to_the_study(monkeypatch, tmp_path, capsys):
     import sfdqn.experiments.map_closed_loop as mcl
     from sfdqn.cli import main
+    from sfdqn.experiments.map_results import MapClosedLoopResult, MapRealResult
 
     calls = []
 
@@ -346,21 +349,28 @@ def test_map_closed_loop_passes_its_flags_to_the_study(monkeypatch, tmp_path, ca
     def map_closed_loop(spec, *, data_dir, workers, progress):
         calls.append(("closed loop", spec, data_dir, workers, progress))
         cell = {
-            "fields": {"delta": 0.002},
+            "point": 0, "cell": 0, "fields": {"delta": 0.002}, "policy_seeds": [0], "pairs": 4,
             "sfdqn": iv(0.5, 0.25, 0.75),
             "proportional": iv(0.875, 0.75, 1.0),
+            "oracle": iv(1.0, 1.0, 1.0),
             "difference": iv(-0.375, -0.5, -0.125),
-        }
-        return {"cells": [cell], "seconds": 1.25}  # fmt: skip
+        }  # fmt: skip
+        return MapClosedLoopResult.from_json({
+            "version": 1, "spec": "map", "surfaces": [], "worlds": [], "cells": [cell],
+            "rows": [], "seconds": 1.25,
+        })  # fmt: skip
 
     def map_real_frames(spec, *, data_dir):
         calls.append(("real frames", spec, data_dir))
         cell = {
-            "fields": {"delta": 0.002},
-            "real": {"balanced_precision": iv(0.5, 0.25, 0.75)},
-            "simulated-real": {"balanced_precision": iv(0.625, 0.5, 0.75)},
-        }
-        return {"cells": [cell]}  # fmt: skip
+            "point": 0, "fields": {"delta": 0.002}, "seeds": [],
+            "real": {"precision": iv(0.5, 0.25, 0.75), "balanced_precision": iv(0.5, 0.25, 0.75)},
+            "semi-real": {"precision": iv(0.5, 0.5, 0.5), "balanced_precision": iv(0.5, 0.5, 0.5)},
+            "simulated-real": {
+                "precision": iv(0.625, 0.5, 0.75), "balanced_precision": iv(0.625, 0.5, 0.75)
+            },
+        }  # fmt: skip
+        return MapRealResult.from_json({"version": 2, "spec": "map", "cells": [cell]})
 
     monkeypatch.setattr(mcl, "map_closed_loop", map_closed_loop)
     monkeypatch.setattr(mcl, "map_real_frames", map_real_frames)

@@ -230,7 +230,12 @@ def test_with_network_input_uses_each_frames_episode(smoke_store):
 # ----------------------------------------------------------------------- the study
 def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
     store, ds = smoke_store
-    first = input_study(SMOKE, store, seeds=(0, 1), num_steps=20)
+    from sfdqn.experiments.inputs.result import InputStudyResult
+
+    typed = input_study(SMOKE, store, seeds=(0, 1), num_steps=20)
+    assert isinstance(typed, InputStudyResult)
+    assert typed.kinds == INPUT_KINDS
+    first = typed.to_json()
     assert first["kinds"] == list(INPUT_KINDS)
     assert first["seeds"] == [0, 1]
     assert first["model"] == SMOKE.models[0]
@@ -261,6 +266,7 @@ def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
             np.mean(final)
         )
     assert store.path("inputs-seeds-0-1.json").is_file()  # not the default seeds: its own file
+    assert store.read_json("inputs-seeds-0-1.json")["result"] == first  # what is stored
     assert not store.path("inputs.json").exists()
     # the inputs differ, so do the datasets the runs trained on; the raw runs are the book's
     assert len({first["datasets"][k]["train"] for k in INPUT_KINDS}) == len(INPUT_KINDS)
@@ -272,21 +278,21 @@ def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
         assert run["training_key"] == run_key(SMOKE, dqn, run["seed"], train_ds, test_ds)
 
     # deterministic: the same numbers from scratch in another store, and from the cache
-    again = input_study(SMOKE, Store(tmp_path / "again"), seeds=(0, 1), num_steps=20)
+    again = input_study(SMOKE, Store(tmp_path / "again"), seeds=(0, 1), num_steps=20).to_json()
     assert {k: v for k, v in again.items() if k != "cost"} == {
         k: v for k, v in first.items() if k != "cost"
     }
-    assert input_study(SMOKE, store, seeds=(0, 1), num_steps=20) == first
+    assert input_study(SMOKE, store, seeds=(0, 1), num_steps=20).to_json() == first
     # the book's reader: the stored result for the same question, None for another; no training
-    assert stored_input_study(SMOKE, store, seeds=(0, 1), num_steps=20) == first
+    stored = stored_input_study(SMOKE, store, seeds=(0, 1), num_steps=20)
+    assert isinstance(stored, InputStudyResult)
+    assert stored.to_json() == first
     # the typed result reads the stored JSON and writes it back unchanged
-    from sfdqn.experiments.inputs.result import InputStudyResult
-
     assert InputStudyResult.from_json(first).to_json() == first
     assert stored_input_study(SMOKE, store, seeds=(0, 2), num_steps=20) is None
     assert stored_input_study(SMOKE, Store(tmp_path / "empty"), seeds=(0, 1), num_steps=20) is None
     # a different question is not answered from the cache
-    other = input_study(SMOKE, store, kinds=("mask",), seeds=(0, 1), num_steps=20)
+    other = input_study(SMOKE, store, kinds=("mask",), seeds=(0, 1), num_steps=20).to_json()
     assert other["kinds"] == ["mask"]
     assert other["runs"]["mask"] == first["runs"]["mask"]
 

@@ -426,8 +426,11 @@ def test_real_frame_study_summarises_the_seeds_and_caches(tmp_path, monkeypatch)
         )
     store = Store(tmp_path / "store")
     cfg = ReproduceConfig.smoke()
-    out = rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="k")
+    typed = rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="k")
+    assert isinstance(typed, rf.RealFrameResult)
+    out = typed.to_json()
     json.dumps(out)
+    assert store.read_json("real_frames.json")["result"] == out  # the typed result is stored
     assert len(out["summary"]) == 2 * len(rf.STUDY_SETS)
     row = next(r for r in out["summary"] if r["weights"] == "final" and r["set"] == "real")
     assert row["seeds"] == 3
@@ -449,9 +452,9 @@ def test_real_frame_study_summarises_the_seeds_and_caches(tmp_path, monkeypatch)
     from sfdqn.experiments.real_frames import study as rf_study
 
     monkeypatch.setattr(rf_study, "real_frame_benchmark", lambda *a, **k: 1 / 0)
-    assert rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="k") == out
-    typed = rf.real_frame_result(cfg, store, {"shallow": recs}, train, test, key="k")
-    assert typed.to_json() == json.loads(json.dumps(out))
+    again = rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="k")
+    assert again.to_json() == out
+    assert again.to_json() == json.loads(json.dumps(out))
     with pytest.raises(ZeroDivisionError):
         rf.real_frame_study(cfg, store, {"shallow": recs}, train, test, key="other")
 

@@ -307,7 +307,12 @@ def test_map_closed_loop_on_the_smoke_grid(local_sweep):
     root, _ = local_sweep
     spec = load_spec(SMOKE_2X2)
     assert stored_map_closed_loop(spec, data_dir=root) is None  # not run yet
-    out = map_closed_loop(spec, data_dir=root, workers=1)
+    from sfdqn.experiments.map_results import MapClosedLoopResult, MapRealResult
+
+    typed = map_closed_loop(spec, data_dir=root, workers=1)
+    assert isinstance(typed, MapClosedLoopResult)
+    assert [c.point for c in typed.cells] == [0, 1, 2, 3]
+    out = typed.to_json()
     assert [c["point"] for c in out["cells"]] == [0, 1, 2, 3]
     base = ReproduceConfig.smoke()
     runs = len(base.closed_loop.surfaces) * len(base.closed_loop_seeds)
@@ -331,12 +336,16 @@ def test_map_closed_loop_on_the_smoke_grid(local_sweep):
         for b in prop_of:
             if deltas[a] == deltas[b]:
                 assert prop_of[a] == prop_of[b]
-    assert stored_map_closed_loop(spec, data_dir=root)["cells"] == out["cells"]
+    stored = stored_map_closed_loop(spec, data_dir=root)
+    assert isinstance(stored, MapClosedLoopResult)
+    assert stored.to_json()["cells"] == out["cells"]
     # the same policies on the real-frame benchmark, one score per training seed and set
     from sfdqn.experiments.map_closed_loop import map_real_frames, stored_map_real_frames
 
     assert stored_map_real_frames(spec, data_dir=root) is None
-    real = map_real_frames(spec, data_dir=root)
+    typed_real = map_real_frames(spec, data_dir=root)
+    assert isinstance(typed_real, MapRealResult)
+    real = typed_real.to_json()
     for cell in real["cells"]:
         assert [s["seed"] for s in cell["seeds"]] == [0, 1]
         for name in ("real", "semi-real", "simulated-real"):
@@ -351,7 +360,9 @@ def test_map_closed_loop_on_the_smoke_grid(local_sweep):
                 s["real"]["balanced_precision"]
             )
             assert all(0.0 <= j["agreement"] <= 1.0 for j in s["joints"])
-    assert stored_map_real_frames(spec, data_dir=root)["cells"] == real["cells"]
+    stored_real = stored_map_real_frames(spec, data_dir=root)
+    assert isinstance(stored_real, MapRealResult)
+    assert stored_real.to_json()["cells"] == real["cells"]
 
 
 def test_the_reduced_map_is_part_of_the_full_map():

@@ -58,17 +58,18 @@ def input_study_command(args: Any) -> int:
         image_only=study.image_only,
         progress=not args.quiet,
     )
+    held, frames = result.stored, result.stored["real_frames"]
     print(
-        f"network inputs: model {result['model']} ({result['update']}), M = "
-        f"{result['num_steps']}, seeds {result['seeds']}, threshold {result['threshold']}; "
-        f"{result['real_frames']['n']} real presses {result['real_frames']['class_counts']}"
+        f"network inputs: model {held['model']} ({held['update']}), M = "
+        f"{result.num_steps}, seeds {list(result.seeds)}, threshold {held['threshold']}; "
+        f"{frames['n']} real presses {frames['class_counts']}"
     )
     print(format_table(result))
     stored = stored_raw_runs(store, result)
     if stored:
         pairs = ", ".join(f"s{seed}: {mine:.4f} / {theirs:.4f}" for seed, mine, theirs in stored)
         print(f"raw final precision, this study / the stored learning-curve run: {pairs}")
-    where = store.path(study_file(study.image_only, result["seeds"]))
+    where = store.path(study_file(study.image_only, result.seeds))
     print(f"({time.perf_counter() - t0:.1f} s; results in {where})")
     return 0
 
@@ -76,6 +77,7 @@ def input_study_command(args: Any) -> int:
 def map_closed_loop_command(args: Any) -> int:
     """``sfdqn map-closed-loop SPEC``: the map's cells in closed loop and on real frames."""
     from sfdqn.experiments.map_closed_loop import map_closed_loop, map_real_frames
+    from sfdqn.experiments.stored import StoredInterval
     from sfdqn.intervals import Interval, format_interval
 
     study = args.study
@@ -86,20 +88,20 @@ def map_closed_loop_command(args: Any) -> int:
     )
     real = map_real_frames(study.spec, data_dir=args.data_dir)
 
-    def shown(d: dict[str, Any]) -> str:
-        return format_interval(Interval.from_json(d), "number", 3)
+    def shown(iv: StoredInterval) -> str:
+        return format_interval(Interval.from_json(iv.to_json()), "number", 3)
 
-    for cell in result["cells"]:
-        where = ", ".join(f"{k} = {v}" for k, v in cell["fields"].items())
+    for cell in result.cells:
+        where = ", ".join(f"{k} = {v}" for k, v in cell.fields.items())
         print(
-            f"{where}: SFDQN {shown(cell['sfdqn'])}, proportional {shown(cell['proportional'])}, "
-            f"difference {shown(cell['difference'])}"
+            f"{where}: SFDQN {shown(cell.sfdqn)}, proportional {shown(cell.proportional)}, "
+            f"difference {shown(cell.difference)}"
         )
-    for cell in real["cells"]:
-        where = ", ".join(f"{k} = {v}" for k, v in cell["fields"].items())
+    for on_real in real.cells:
+        where = ", ".join(f"{k} = {v}" for k, v in on_real.fields.items())
         print(
-            f"{where}: real class-balanced {shown(cell['real']['balanced_precision'])}, "
-            f"simulated-real {shown(cell['simulated-real']['balanced_precision'])}"
+            f"{where}: real class-balanced {shown(on_real.balanced('real'))}, "
+            f"simulated-real {shown(on_real.balanced('simulated-real'))}"
         )
-    print(f"(closed loop {result['seconds']:.1f} s)")
+    print(f"(closed loop {result.seconds:.1f} s)")
     return 0

@@ -30,6 +30,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sfdqn.experiments.map_results import MapClosedLoopResult, MapRealResult
+
 if TYPE_CHECKING:
     from sfdqn.data import RealGelSight
     from sfdqn.experiments.store import Store
@@ -202,7 +204,7 @@ def map_closed_loop(
     data_dir: Path | None = None,
     workers: int = 1,
     progress: bool = False,
-) -> dict[str, Any]:
+) -> MapClosedLoopResult:
     """Every cell of a map that ran, in closed loop (see the module docstring).
 
     Args:
@@ -212,10 +214,11 @@ def map_closed_loop(
         progress: Show a progress bar over the runs.
 
     Returns:
-        JSON-able dict: ``cells`` (per cell: its point, varying fields, policy seeds and the
-        summary of :func:`summarise_cells`), ``rows`` (one per closed-loop run, without traces),
-        the surfaces and worlds, and ``seconds``. Cached in the sweep's store while the policy
-        files, the worlds and the closed-loop config hold.
+        The typed result (:class:`~sfdqn.experiments.map_results.MapClosedLoopResult`):
+        ``cells`` (per cell: its point, varying fields, policy seeds and the summary of
+        :func:`summarise_cells`), ``rows`` (one per closed-loop run, without traces), the
+        surfaces and worlds, and ``seconds``. Its JSON (``to_json()``) is cached in the sweep's
+        store while the policy files, the worlds and the closed-loop config hold.
 
     Raises:
         FileNotFoundError: The map has not run (:func:`sfdqn.experiments.sweep.read_sweep`).
@@ -224,16 +227,17 @@ def map_closed_loop(
     spec, store, cells = _map_cells(spec, data_dir)
     if not cells:
         raise ValueError(f"no cell of {spec.name} has a stored policy: run the sweep first")
-    return store.cached_json(
+    found = store.cached_json(
         map_closed_loop_file(spec),
         _key(spec, cells),
         lambda: _closed_loop_json(spec, cells, workers, progress),
     )
+    return MapClosedLoopResult.from_json(found)
 
 
 def _closed_loop_json(
     spec: Any, cells: list[MapCell], workers: int, progress: bool
-) -> dict[str, Any]:
+) -> dict[str, object]:
     """:func:`map_closed_loop`'s JSON: every cell's policies and references run, summarised."""
     from sfdqn.experiments.closed_loop import closed_loop_task
     from sfdqn.experiments.pool import parallel_map
@@ -279,16 +283,17 @@ def _closed_loop_json(
     }
 
 
-def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any]:
+def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> MapRealResult:
     """Every cell's final policies on the real-frame benchmark (see the module docstring).
 
     Returns:
-        JSON-able dict: ``cells`` (per cell: its point, varying fields, per training seed the
-        precision and class-balanced precision on each of :data:`REAL_SETS` and the policy's
-        sensitivity to its joints on the real presses
-        (:func:`sfdqn.experiments.real_frames.joint_sensitivity`), and per set and per joint
-        offset the mean over seeds of each with its 95 % bootstrap interval). Cached in the
-        sweep's store while the policy files and the cells' worlds hold.
+        The typed result (:class:`~sfdqn.experiments.map_results.MapRealResult`): ``cells``
+        (per cell: its point, varying fields, per training seed the precision and
+        class-balanced precision on each of :data:`REAL_SETS` and the policy's sensitivity to
+        its joints on the real presses (:func:`sfdqn.experiments.real_frames.joint_sensitivity`),
+        and per set and per joint offset the mean over seeds of each with its 95 % bootstrap
+        interval). Its JSON is cached in the sweep's store while the policy files and the
+        cells' worlds hold.
 
     Raises:
         FileNotFoundError: The map has not run.
@@ -298,12 +303,13 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any
     if not cells:
         raise ValueError(f"no cell of {spec.name} has a stored policy: run the sweep first")
     key = _key(spec, cells, MAP_REAL_FRAMES_VERSION)
-    return store.cached_json(
+    found = store.cached_json(
         map_real_frames_file(spec), key, lambda: _real_json(spec, store, cells)
     )
+    return MapRealResult.from_json(found)
 
 
-def _real_json(spec: Any, store: Store, cells: list[MapCell]) -> dict[str, Any]:
+def _real_json(spec: Any, store: Store, cells: list[MapCell]) -> dict[str, object]:
     """:func:`map_real_frames`' JSON: every cell on the real-frame benchmark."""
     from sfdqn.data import real_gelsight
 
@@ -396,18 +402,25 @@ def _real_summary(cell: MapCell, seeds: list[dict[str, Any]]) -> dict[str, Any]:
     return summary
 
 
-def stored_map_real_frames(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any] | None:
-    """:func:`map_real_frames`' stored result for the map as it stands, or None: never runs."""
-    return _stored(spec, data_dir, map_real_frames_file, MAP_REAL_FRAMES_VERSION)
+def stored_map_real_frames(spec: Any, *, data_dir: Path | None = None) -> MapRealResult | None:
+    """:func:`map_real_frames`' stored result for the map as it stands (typed), or None.
 
-
-def stored_map_closed_loop(spec: Any, *, data_dir: Path | None = None) -> dict[str, Any] | None:
-    """:func:`map_closed_loop`'s stored result for the map as it stands, or None: never runs.
-
-    None when the map has not run, no cell has a policy, or the result was made from other
-    policies or settings.
+    Never runs; None as for :func:`stored_map_closed_loop`.
     """
-    return _stored(spec, data_dir, map_closed_loop_file)
+    found = _stored(spec, data_dir, map_real_frames_file, MAP_REAL_FRAMES_VERSION)
+    return None if found is None else MapRealResult.from_json(found)
+
+
+def stored_map_closed_loop(
+    spec: Any, *, data_dir: Path | None = None
+) -> MapClosedLoopResult | None:
+    """:func:`map_closed_loop`'s stored result for the map as it stands (typed), or None.
+
+    Never runs. None when the map has not run, no cell has a policy, or the result was made
+    from other policies or settings.
+    """
+    found = _stored(spec, data_dir, map_closed_loop_file)
+    return None if found is None else MapClosedLoopResult.from_json(found)
 
 
 def _map_cells(spec: Any, data_dir: Path | None) -> tuple[Any, Store, list[MapCell]]:
@@ -426,7 +439,7 @@ def _map_cells(spec: Any, data_dir: Path | None) -> tuple[Any, Store, list[MapCe
 
 def _stored(
     spec: Any, data_dir: Path | None, file_of: Any, version: int = -1
-) -> dict[str, Any] | None:
+) -> dict[str, object] | None:
     try:
         spec, store, cells = _map_cells(spec, data_dir)
     except FileNotFoundError:

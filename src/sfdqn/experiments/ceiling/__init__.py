@@ -71,7 +71,6 @@ from sfdqn.experiments.ceiling.rollouts import (
 )
 from sfdqn.experiments.ceiling.study import (
     RECOLLECTED_ARRAYS,
-    ceiling_result,
     ceiling_study,
     recollect,
     recollect_snapshots,
@@ -98,7 +97,6 @@ __all__ = [
     "TieBreaks",
     "ceiling_cost",
     "ceiling_findings",
-    "ceiling_result",
     "ceiling_study",
     "ceiling_tables",
     "class_summary",

@@ -16,7 +16,6 @@ from sfdqn.actions import NUM_ACTIONS
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.env import EnvSnapshot
-    from sfdqn.experiments.ceiling.result import CeilingResult
     from sfdqn.experiments.store import Store
     from sfdqn.presets import ReproduceConfig
 from sfdqn.experiments.ceiling.config import CEILING_VERSION, CeilingConfig, _check_count
@@ -27,6 +26,7 @@ from sfdqn.experiments.ceiling.greedy import (
     strict_good,
     tie_break_hits,
 )
+from sfdqn.experiments.ceiling.result import CeilingResult
 from sfdqn.experiments.ceiling.rollouts import _q_table, rollout_rng_states
 
 
@@ -214,7 +214,7 @@ def ceiling_study(
     *,
     ds: OfflineDataset | None = None,
     progress: bool = True,
-) -> dict[str, Any]:
+) -> CeilingResult:
     """The optimal-Q ceiling of D_test's states (chapter 8), cached as ``ceiling.json``.
 
     Args:
@@ -226,12 +226,14 @@ def ceiling_study(
         progress: Show progress bars.
 
     Returns:
-        JSON-able dict: the Eq. 2-greedy policy's attainable paper (and true) precision under
-        expected, best and worst tie-breaking, overall and per band class; the references'
-        strict, true and paper precisions; the in-band Q gaps and their histogram; the in-band
-        share for the target precision; Monte-Carlo errors, the truncation bound, costs in
-        seconds, the states with their Q table, and the method in words. Reused while the key
-        (:data:`CEILING_VERSION`, the world, the data, D_test and ``ceiling_cfg``) holds.
+        The typed result (:class:`~sfdqn.experiments.ceiling.CeilingResult`; its ``to_json()``
+        is the JSON cached as ``ceiling.json``): the Eq. 2-greedy policy's attainable paper
+        (and true) precision under expected, best and worst tie-breaking, overall and per band
+        class; the references' strict, true and paper precisions; the in-band Q gaps and their
+        histogram; the in-band share for the target precision; Monte-Carlo errors, the
+        truncation bound, costs in seconds, the states with their Q table, and the method in
+        words. Reused while the key (:data:`CEILING_VERSION`, the world, the data, D_test and
+        ``ceiling_cfg``) holds.
     """
     from sfdqn.dataset import OfflineDataset
     from sfdqn.experiments.stages import get_dataset
@@ -257,18 +259,20 @@ def ceiling_study(
             "ceiling": asdict(ceiling_cfg),
         }
     )
-    return store.cached_json(
-        "ceiling.json", key, lambda: _ceiling(cfg, ds, test_ds, ceiling_cfg, progress)
+    found = store.cached_json(
+        "ceiling.json", key, lambda: _ceiling_json(cfg, ds, test_ds, ceiling_cfg, progress)
     )
+    return CeilingResult.from_json(found)
 
 
-def _ceiling(
+def _ceiling_json(
     cfg: ReproduceConfig,
     ds: OfflineDataset,
     test_ds: OfflineDataset,
     cc: CeilingConfig,
     progress: bool,
-) -> dict[str, Any]:
+) -> dict[str, object]:
+    """:func:`ceiling_study`'s JSON: the states collected again, their Q table, the scores."""
     from sfdqn.actions import ActionSubsets
     from sfdqn.behaviour import analytic_penetration_change
     from sfdqn.dataset import true_good_actions
@@ -446,19 +450,3 @@ def _ceiling(
         ],
         "method": dict(_METHOD),
     }
-
-
-def ceiling_result(
-    cfg: ReproduceConfig,
-    store: Store,
-    test_ds: OfflineDataset,
-    ceiling_cfg: CeilingConfig | None = None,
-    *,
-    ds: OfflineDataset | None = None,
-    progress: bool = True,
-) -> CeilingResult:
-    """:func:`ceiling_study`, typed (:class:`~sfdqn.experiments.ceiling.CeilingResult`)."""
-    from sfdqn.experiments.ceiling.result import CeilingResult
-
-    found = ceiling_study(cfg, store, test_ds, ceiling_cfg, ds=ds, progress=progress)
-    return CeilingResult.from_json(found)

@@ -134,11 +134,7 @@ def stored_map_studies(spec: SweepSpec) -> tuple[MapClosedLoopResult | None, Map
     """The map's closed-loop and real-frame studies where they have run here, typed."""
     from sfdqn.experiments.map_closed_loop import stored_map_closed_loop, stored_map_real_frames
 
-    loop, real = stored_map_closed_loop(spec), stored_map_real_frames(spec)
-    return (
-        None if loop is None else MapClosedLoopResult.from_json(loop),
-        None if real is None else MapRealResult.from_json(real),
-    )
+    return stored_map_closed_loop(spec), stored_map_real_frames(spec)
 
 
 def _shown(iv: StoredInterval) -> str:

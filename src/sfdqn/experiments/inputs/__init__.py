@@ -71,7 +71,7 @@ from sfdqn.experiments.inputs.reading import (
     sensor_findings,
     transfer_findings,
 )
-from sfdqn.experiments.inputs.result import InputStudyResult, InputSummary, input_result
+from sfdqn.experiments.inputs.result import InputStudyResult, InputSummary
 from sfdqn.experiments.inputs.sensor import (
     RealInputs,
     contact_centroids,
@@ -100,7 +100,6 @@ __all__ = [
     "frame_episodes",
     "image_only_findings",
     "input_findings",
-    "input_result",
     "input_study",
     "input_table",
     "real_inputs",

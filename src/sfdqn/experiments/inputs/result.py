@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from sfdqn.experiments.stored import StoredInterval, count, counts, record, text, value
 
-__all__ = ["InputStudyResult", "InputSummary", "input_result"]
+__all__ = ["InputStudyResult", "InputSummary"]
 
 Scores = Mapping[str, Mapping[str, StoredInterval]]
 """Weights ("final", "best") -> metric -> its interval over the seeds."""
@@ -156,8 +156,3 @@ def _list(d: Mapping[str, object], key: str, where: str) -> list[object]:
     if not isinstance(v, list):
         raise ValueError(f"{where}.{key} must be a list, got {type(v).__name__}")
     return v
-
-
-def input_result(d: Mapping[str, object] | None) -> InputStudyResult | None:
-    """:meth:`InputStudyResult.from_json` of a stored study, None where it has not run."""
-    return None if d is None else InputStudyResult.from_json(d)

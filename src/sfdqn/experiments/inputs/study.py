@@ -25,6 +25,7 @@ from sfdqn.experiments.inputs.config import (
     study_dqn,
     study_file,
 )
+from sfdqn.experiments.inputs.result import InputStudyResult
 from sfdqn.experiments.inputs.sensor import RealInputs, real_inputs
 from sfdqn.inputs import INPUT_KINDS
 
@@ -83,7 +84,7 @@ def input_study(
     num_steps: int | None = None,
     image_only: bool = False,
     progress: bool = False,
-) -> dict[str, Any]:
+) -> InputStudyResult:
     """Train the first model on each network input; score it in simulation and on real frames.
 
     For each kind of :data:`~sfdqn.inputs.INPUT_KINDS` in ``kinds``: the dataset
@@ -108,15 +109,16 @@ def input_study(
         progress: Show progress bars (the re-collection and one bar over the runs).
 
     Returns:
-        JSON-able dict: ``runs[kind]`` (per seed: final and best paper, true and per-class
-        precision on D_test, best step, the scores on the real presses, the training key),
-        ``summary[kind]`` (the mean over seeds of each with its 95 % bootstrap interval: ``sim``
-        and ``real``, each ``final`` and ``best``), the real presses' class counts and
+        The typed result (:class:`~sfdqn.experiments.inputs.result.InputStudyResult`), whose
+        JSON (``to_json()``) holds ``runs[kind]`` (per seed: final and best paper, true and
+        per-class precision on D_test, best step, the scores on the real presses, the training
+        key), ``summary[kind]`` (the mean over seeds of each with its 95 % bootstrap interval:
+        ``sim`` and ``real``, each ``final`` and ``best``), the real presses' class counts and
         ContactRate range, the backgrounds' counts, the datasets' checksums, ``cost`` (wall
         seconds: the only entries that vary between identical calls) and the method in words.
-        Cached as ``inputs.json`` while its key holds: :data:`INPUTS_VERSION`, the kinds, the
-        seeds, the DQN config, the runtime and the engine it resolves to, the conv layers, the
-        dataset's checksum, the world, the split, and a digest of the real frames.
+        The JSON is cached as ``inputs.json`` while its key holds: :data:`INPUTS_VERSION`, the
+        kinds, the seeds, the DQN config, the runtime and the engine it resolves to, the conv
+        layers, the dataset's checksum, the world, the split, and a digest of the real frames.
     """
     from sfdqn.data import real_gelsight
     from sfdqn.experiments.stages import get_dataset
@@ -134,10 +136,11 @@ def input_study(
     real = real_inputs(cfg, real_frames)
     key = _study_key(cfg, dqn, kinds, seeds, ds.checksum(), real.digest)
     plan = _Plan(cfg, ds, real_frames, real, kinds, seeds, num_steps, image_only, progress)
-    return store.cached_json(study_file(image_only, seeds), key, lambda: _compute(plan, dqn))
+    found = store.cached_json(study_file(image_only, seeds), key, lambda: _compute(plan, dqn))
+    return InputStudyResult.from_json(found)
 
 
-def _compute(plan: _Plan, dqn: DQNConfig) -> dict[str, Any]:
+def _compute(plan: _Plan, dqn: DQNConfig) -> dict[str, object]:
     """The study's JSON (:func:`input_study`): the backgrounds checked, the runs, the summary."""
     from tqdm.auto import tqdm
 
@@ -391,8 +394,8 @@ def stored_input_study(
     seeds: Sequence[int] = DEFAULT_SEEDS,
     num_steps: int | None = None,
     image_only: bool = False,
-) -> dict[str, Any] | None:
-    """:func:`input_study`'s stored result for these arguments, or None: never trains.
+) -> InputStudyResult | None:
+    """:func:`input_study`'s stored result for these arguments, typed, or None: never trains.
 
     For a chapter that shows the study when it has run (``sfdqn input-study``) and says so
     when it has not. None also when the store holds no dataset of ``cfg`` yet, or a result
@@ -410,7 +413,8 @@ def stored_input_study(
         return None
     real = real_inputs(cfg).digest
     dqn = study_dqn(cfg, num_steps, image_only=image_only)
-    return store.stored_json(name, _study_key(cfg, dqn, kinds, seeds, checksum, real))
+    found = store.stored_json(name, _study_key(cfg, dqn, kinds, seeds, checksum, real))
+    return None if found is None else InputStudyResult.from_json(found)
 
 
 _METHOD = {

@@ -6,25 +6,30 @@ What ``sfdqn input-study`` prints: :func:`format_table` (one row per input) and
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from sfdqn.experiments.inputs.result import InputStudyResult
     from sfdqn.experiments.store import Store
+    from sfdqn.experiments.stored import StoredInterval
 
 __all__ = ["format_table", "stored_raw_runs"]
 
 
-def _fmt(iv: dict[str, Any], with_interval: bool = True) -> str:
-    if iv["estimate"] is None:
+def _fmt(iv: StoredInterval, with_interval: bool = True) -> str:
+    if iv.estimate is None:
         return "-"
-    text = f"{iv['estimate']:.3f}"
-    if with_interval and iv["low"] is not None:
-        text += f" [{iv['low']:.3f}, {iv['high']:.3f}]"
+    text = f"{iv.estimate:.3f}"
+    if with_interval and iv.low is not None:
+        text += f" [{iv.low:.3f}, {iv.high:.3f}]"
     return text
 
 
-def format_table(result: dict[str, Any]) -> str:
-    """The study's plain-text table: one row per input kind (means over seeds, 95 % intervals)."""
+def format_table(result: InputStudyResult) -> str:
+    """The study's plain-text table: one row per input kind (means over seeds, 95 % intervals).
+
+    ``result`` is :func:`~sfdqn.experiments.inputs.input_study`'s typed result.
+    """
     header = (
         "kind",
         "sim final precision",
@@ -35,17 +40,17 @@ def format_table(result: dict[str, Any]) -> str:
         "real balanced (best)",
     )
     rows = [header]
-    for kind in result["kinds"]:
-        s = result["summary"][kind]
+    for kind in result.kinds:
+        s = result.summary[kind]
         rows.append(
             (
                 kind,
-                _fmt(s["sim"]["final"]["precision"]),
-                _fmt(s["sim"]["best"]["precision"]),
-                _fmt(s["real"]["final"]["precision"]),
-                _fmt(s["real"]["final"]["balanced_precision"]),
-                _fmt(s["real"]["best"]["precision"]),
-                _fmt(s["real"]["best"]["balanced_precision"]),
+                _fmt(s.sim["final"]["precision"]),
+                _fmt(s.sim["best"]["precision"]),
+                _fmt(s.real["final"]["precision"]),
+                _fmt(s.real["final"]["balanced_precision"]),
+                _fmt(s.real["best"]["precision"]),
+                _fmt(s.real["best"]["balanced_precision"]),
             )
         )
     widths = [max(len(r[i]) for r in rows) for i in range(len(header))]
@@ -54,26 +59,23 @@ def format_table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def stored_raw_runs(store: Store, result: dict[str, Any]) -> list[tuple[int, float, float]]:
+def stored_raw_runs(store: Store, result: InputStudyResult) -> list[tuple[int, float, float]]:
     """``(seed, final precision here, final precision stored)`` of the raw runs the store holds.
 
-    A raw run of :func:`input_study` at the preset's M has the training key of the book's
-    learning-curve run of the same seed (``train/<model>-<update>-s<seed>``); where that run is
-    stored, its final paper precision should be this study's, to the bit.
+    ``result`` is :func:`~sfdqn.experiments.inputs.input_study`'s typed result. A raw run of
+    the study at the preset's M has the training key of the book's learning-curve run of the
+    same seed (``train/<model>-<update>-s<seed>``); where that run is stored, its final paper
+    precision should be this study's, to the bit.
     """
     from sfdqn.experiments.store import load_record
     from sfdqn.metrics import curve_final
 
     out = []
-    for run in result["runs"].get("raw", []):
-        name = f"train/{result['model']}-{result['update']}-s{run['seed']}"
-        rec = load_record(store, name, run["training_key"])
+    model, update = result.stored["model"], result.stored["update"]
+    for run in result.runs.get("raw", ()):
+        seed, final = run["seed"], run["final"]
+        name = f"train/{model}-{update}-s{seed}"
+        rec = load_record(store, name, str(run["training_key"]))
         if rec is not None:
-            out.append(
-                (
-                    run["seed"],
-                    run["final"]["precision"],
-                    float(curve_final(rec.curves["precision"])),
-                )
-            )
+            out.append((seed, final["precision"], float(curve_final(rec.curves["precision"]))))
     return out

@@ -90,7 +90,6 @@ from sfdqn.experiments.real_frames.sets import (
 from sfdqn.experiments.real_frames.study import (
     REAL_FRAMES_VERSION,
     STUDY_SETS,
-    real_frame_result,
     real_frame_study,
 )
 
@@ -119,7 +118,6 @@ __all__ = [
     "random_scores",
     "real_frame_benchmark",
     "real_frame_findings",
-    "real_frame_result",
     "real_frame_study",
     "real_frame_table",
     "real_reference_table",

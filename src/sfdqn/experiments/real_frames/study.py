@@ -15,7 +15,6 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from sfdqn.dataset import OfflineDataset
-    from sfdqn.experiments.real_frames.result import RealFrameResult
     from sfdqn.experiments.store import Store, TrainRecord
     from sfdqn.presets import ReproduceConfig
 from sfdqn.experiments.real_frames.benchmark import (
@@ -25,6 +24,7 @@ from sfdqn.experiments.real_frames.benchmark import (
     joint_agreement,
     real_frame_benchmark,
 )
+from sfdqn.experiments.real_frames.result import RealFrameResult
 from sfdqn.experiments.real_frames.scores import MEAN_JOINTS
 
 # -------------------------------------------------------------- the book's stage
@@ -52,7 +52,7 @@ def real_frame_study(
     test_ds: OfflineDataset,
     *,
     key: str,
-) -> dict[str, Any]:
+) -> RealFrameResult:
     """Every learning-curve policy, final and best weights, on real and matched simulated states.
 
     The book's summary of :func:`real_frame_benchmark` (chapter 7): per model and weights, the
@@ -62,106 +62,12 @@ def real_frame_study(
     the joints' weight: the share of real presses whose action stays the same when joint 3 or
     joint 4 is moved by each of :data:`JOINT_OFFSETS` from the D_train mean (mean over the four
     moves and the seeds), beside the training spread of those joints.
-    Cached as ``real_frames.json`` while ``key`` (the runs' fingerprints), D_train, D_test and
-    :data:`REAL_FRAMES_VERSION` hold.
+
+    Returns the typed result (:class:`~sfdqn.experiments.real_frames.RealFrameResult`); its
+    JSON (``to_json()``) is cached as ``real_frames.json`` while ``key`` (the runs'
+    fingerprints), D_train, D_test and :data:`REAL_FRAMES_VERSION` hold.
     """
     from sfdqn.experiments.store import fingerprint
-    from sfdqn.metrics import bootstrap_interval
-    from sfdqn.seeding import rng as child_rng
-
-    def compute() -> dict[str, Any]:
-        policies, names = {}, []
-        for model, recs in curves.items():
-            for rec in recs:
-                for weights, path in (("final", rec.policy_path), ("best", rec.best_policy_path)):
-                    name = f"{model}/{weights}/s{int(rec.meta['seed'])}"
-                    policies[name] = SFDQNPolicy.load(path)
-                    names.append((name, model, weights))
-        bench = real_frame_benchmark(
-            policies, train_ds, test_ds, cfg=RealBenchmarkConfig(contact=cfg.env.contact)
-        )
-        table = bench.table
-        refs = table[table["role"] == "reference"]
-        summary = []
-        for model in curves:
-            for weights in ("final", "best"):
-                mine = [n for n, m, w in names if m == model and w == weights]
-                for set_name in STUDY_SETS:
-                    rows = table[(table["set"] == set_name) & table["policy"].isin(mine)]
-                    entry: dict[str, Any] = {
-                        "model": model,
-                        "weights": weights,
-                        "set": set_name,
-                        "seeds": len(rows),
-                    }
-                    for col in _SUMMARY_COLUMNS:
-                        values = rows[col].to_numpy(dtype=np.float64)
-                        values = values[np.isfinite(values)]
-                        if values.size == 0:
-                            entry[col] = {"estimate": None, "low": None, "high": None}
-                            continue
-                        iv = bootstrap_interval(
-                            values, child_rng(0, f"real-frames/{model}/{weights}/{set_name}/{col}")
-                        )
-                        entry[col] = {"estimate": iv.estimate, "low": iv.low, "high": iv.high}
-                    summary.append(entry)
-        references = {}
-        for set_name in STUDY_SETS:
-            mine = refs[refs["set"] == set_name].set_index("policy")
-            references[set_name] = {
-                ref: {col: mine.loc[ref, col] for col in ("precision", "balanced_precision")}
-                for ref in ("random", "best-constant")
-            }
-            references[set_name]["best_constant_action"] = _best_constant_action(mine)
-        first = bench.sets["real"]
-        counts = {
-            s: np.bincount(band_class(bench.sets[s].contact_rates), minlength=3).tolist()
-            for s in STUDY_SETS
-        }
-        real_actions = {
-            f"{model}/{weights}": np.sum(
-                [
-                    np.bincount(bench.actions[(n, "real")], minlength=NUM_ACTIONS)
-                    for n, m, w in names
-                    if m == model and w == weights
-                ],
-                axis=0,
-            ).tolist()
-            for model in curves
-            for weights in ("final", "best")
-        }
-        gaps = {s: [bench.sets[s].rate_gap, bench.sets[s].mean_rate_gap] for s in STUDY_SETS}
-        offsets = {}
-        for model in curves:
-            for weights in ("final", "best"):
-                mine = [policies[n] for n, m, w in names if m == model and w == weights]
-                offsets[f"{model}/{weights}"] = {
-                    f"{o:g}": float(
-                        np.mean(
-                            [
-                                joint_agreement(
-                                    p, first.images, bench.joints, _offset_joints(bench.joints, o)
-                                ).mean()
-                                for p in mine
-                            ]
-                        )
-                    )
-                    for o in JOINT_OFFSETS
-                }
-        frames = np.unique(train_ds.obs_index)
-        spread = train_ds.joints[frames][:, 2:4].std(axis=0)
-        return {
-            "summary": summary,
-            "references": references,
-            "class_counts": counts,
-            "real_actions": real_actions,
-            "rate_gaps": gaps,
-            "real_rates": [float(first.contact_rates.min()), float(first.contact_rates.max())],
-            "alphas": list(RealBenchmarkConfig().alphas),
-            "joints": MEAN_JOINTS,
-            "joint_offsets": offsets,
-            "joint_spread": spread.tolist(),
-        }
 
     stamp = fingerprint(
         {
@@ -172,25 +78,116 @@ def real_frame_study(
             "contact": cfg.env.contact,
         }
     )
-    return store.cached_json("real_frames.json", stamp, compute)
+    found = store.cached_json(
+        "real_frames.json", stamp, lambda: _real_frame_json(cfg, curves, train_ds, test_ds)
+    )
+    return RealFrameResult.from_json(found)
+
+
+def _real_frame_json(
+    cfg: ReproduceConfig,
+    curves: Mapping[str, Sequence[TrainRecord]],
+    train_ds: OfflineDataset,
+    test_ds: OfflineDataset,
+) -> dict[str, object]:
+    """:func:`real_frame_study`'s JSON: every policy on the benchmark, summarised over seeds."""
+    from sfdqn.metrics import bootstrap_interval
+    from sfdqn.seeding import rng as child_rng
+
+    policies, names = {}, []
+    for model, recs in curves.items():
+        for rec in recs:
+            for weights, path in (("final", rec.policy_path), ("best", rec.best_policy_path)):
+                name = f"{model}/{weights}/s{int(rec.meta['seed'])}"
+                policies[name] = SFDQNPolicy.load(path)
+                names.append((name, model, weights))
+    bench = real_frame_benchmark(
+        policies, train_ds, test_ds, cfg=RealBenchmarkConfig(contact=cfg.env.contact)
+    )
+    table = bench.table
+    refs = table[table["role"] == "reference"]
+    summary = []
+    for model in curves:
+        for weights in ("final", "best"):
+            mine = [n for n, m, w in names if m == model and w == weights]
+            for set_name in STUDY_SETS:
+                rows = table[(table["set"] == set_name) & table["policy"].isin(mine)]
+                entry: dict[str, Any] = {
+                    "model": model,
+                    "weights": weights,
+                    "set": set_name,
+                    "seeds": len(rows),
+                }
+                for col in _SUMMARY_COLUMNS:
+                    values = rows[col].to_numpy(dtype=np.float64)
+                    values = values[np.isfinite(values)]
+                    if values.size == 0:
+                        entry[col] = {"estimate": None, "low": None, "high": None}
+                        continue
+                    iv = bootstrap_interval(
+                        values, child_rng(0, f"real-frames/{model}/{weights}/{set_name}/{col}")
+                    )
+                    entry[col] = {"estimate": iv.estimate, "low": iv.low, "high": iv.high}
+                summary.append(entry)
+    references = {}
+    for set_name in STUDY_SETS:
+        mine = refs[refs["set"] == set_name].set_index("policy")
+        references[set_name] = {
+            ref: {col: mine.loc[ref, col] for col in ("precision", "balanced_precision")}
+            for ref in ("random", "best-constant")
+        }
+        references[set_name]["best_constant_action"] = _best_constant_action(mine)
+    first = bench.sets["real"]
+    counts = {
+        s: np.bincount(band_class(bench.sets[s].contact_rates), minlength=3).tolist()
+        for s in STUDY_SETS
+    }
+    real_actions = {
+        f"{model}/{weights}": np.sum(
+            [
+                np.bincount(bench.actions[(n, "real")], minlength=NUM_ACTIONS)
+                for n, m, w in names
+                if m == model and w == weights
+            ],
+            axis=0,
+        ).tolist()
+        for model in curves
+        for weights in ("final", "best")
+    }
+    gaps = {s: [bench.sets[s].rate_gap, bench.sets[s].mean_rate_gap] for s in STUDY_SETS}
+    offsets = {}
+    for model in curves:
+        for weights in ("final", "best"):
+            mine = [policies[n] for n, m, w in names if m == model and w == weights]
+            offsets[f"{model}/{weights}"] = {
+                f"{o:g}": float(
+                    np.mean(
+                        [
+                            joint_agreement(
+                                p, first.images, bench.joints, _offset_joints(bench.joints, o)
+                            ).mean()
+                            for p in mine
+                        ]
+                    )
+                )
+                for o in JOINT_OFFSETS
+            }
+    frames = np.unique(train_ds.obs_index)
+    spread = train_ds.joints[frames][:, 2:4].std(axis=0)
+    return {
+        "summary": summary,
+        "references": references,
+        "class_counts": counts,
+        "real_actions": real_actions,
+        "rate_gaps": gaps,
+        "real_rates": [float(first.contact_rates.min()), float(first.contact_rates.max())],
+        "alphas": list(RealBenchmarkConfig().alphas),
+        "joints": MEAN_JOINTS,
+        "joint_offsets": offsets,
+        "joint_spread": spread.tolist(),
+    }
 
 
 def _best_constant_action(refs: pd.DataFrame) -> int:
     constants = refs.loc[[f"constant-{a}" for a in range(NUM_ACTIONS)], "precision"]
     return int(np.argmax(constants.to_numpy()))
-
-
-def real_frame_result(
-    cfg: ReproduceConfig,
-    store: Store,
-    curves: Mapping[str, Sequence[TrainRecord]],
-    train_ds: OfflineDataset,
-    test_ds: OfflineDataset,
-    *,
-    key: str,
-) -> RealFrameResult:
-    """:func:`real_frame_study`, typed (:class:`~sfdqn.experiments.real_frames.RealFrameResult`)."""
-    from sfdqn.experiments.real_frames.result import RealFrameResult
-
-    found = real_frame_study(cfg, store, curves, train_ds, test_ds, key=key)
-    return RealFrameResult.from_json(found)
