@@ -16,7 +16,7 @@ import numpy as np
 
 from sfdqn.config import ContactConfig
 from sfdqn.contact import Background
-from sfdqn.data import real_gelsight
+from sfdqn.real_data import real_gelsight
 
 
 def reference(frame: np.ndarray, bg: np.ndarray, threshold: int) -> float:

@@ -31,7 +31,7 @@ from torch.nn import functional as F
 from sfdqn.config import RewardConfig
 from sfdqn.dataset import synthetic_action_subsets, synthetic_dataset
 from sfdqn.dqn import DQNConfig, OfflineDQN, train
-from sfdqn.evaluator import PrecisionEvaluator
+from sfdqn.greedy_precision import PrecisionEvaluator
 from sfdqn.networks import count_parameters
 from sfdqn.runtime import RuntimeConfig
 

@@ -277,7 +277,7 @@ def real_map_result(cells):
 
 def input_result(d):
     """An input study around ``d`` (at least its ``kinds``): seeds and summary filled in."""
-    from sfdqn.experiments.inputs.result import InputStudyResult
+    from sfdqn.experiments.input_study.result import InputStudyResult
 
     empty = {"sim": {}, "real": {}}
     summary = {k: d.get("summary", {}).get(k, empty) for k in d["kinds"]}

@@ -332,7 +332,7 @@ def probe_configs() -> None:
                     f"{cls.__name__}.{f.name} = {label}",
                     lambda c=cls, n=f.name, b=bad: c(**{n: b}) and None,
                 )
-    from sfdqn.evaluate import ClosedLoopConfig
+    from sfdqn.following import ClosedLoopConfig
     from sfdqn.presets import ReproduceConfig
 
     case("configs", "ClosedLoopConfig.steps = 0", lambda: ClosedLoopConfig(steps=0) and None)

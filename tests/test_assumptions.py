@@ -80,7 +80,11 @@ def test_every_config_class_is_listed():
             ):
                 found.add(obj)
     extra = {c.__name__ for c in found - listed}
-    assert extra <= {"SyntheticConfig", "RealismConfig", "SpeedConfig"}, extra
+    # benchmark settings, and the arguments of the subcommands that run one study on its own
+    # (which study runs, not what it assumes: its science is in the configs listed)
+    allowed = {"SyntheticConfig", "RealismConfig", "SpeedConfig"}
+    allowed |= {"InputStudyConfig", "MapClosedLoopConfig"}
+    assert extra <= allowed, extra
 
 
 def test_runtime_knobs_are_not_science():

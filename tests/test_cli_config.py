@@ -215,7 +215,7 @@ def flat(out):
 
 
 def test_the_studies_help_names_every_field(tmp_path):
-    from sfdqn.experiments.inputs import InputStudyConfig
+    from sfdqn.experiments.input_study import InputStudyConfig
     from sfdqn.experiments.map_closed_loop import MapClosedLoopConfig
 
     out = run("input-study", "--help", data_dir=tmp_path).stdout
@@ -278,8 +278,8 @@ def test_a_bad_study_value_is_one_line_and_status_2(args, matches, tmp_path, cap
 
 def fake_input_study(monkeypatch):
     """Replace the study by a recorder; its result is what the command prints from."""
-    import sfdqn.experiments.inputs as inputs
-    from sfdqn.experiments.inputs import InputStudyResult
+    import sfdqn.experiments.input_study as inputs
+    from sfdqn.experiments.input_study import InputStudyResult
 
     calls = []
 
@@ -302,7 +302,7 @@ def fake_input_study(monkeypatch):
 
 def test_input_study_passes_its_flags_to_the_study(monkeypatch, tmp_path, capsys):
     from sfdqn.cli import main
-    from sfdqn.experiments.inputs import DEFAULT_SEEDS, sensor_variant
+    from sfdqn.experiments.input_study import DEFAULT_SEEDS, sensor_variant
     from sfdqn.experiments.store import Store
     from sfdqn.inputs import INPUT_KINDS
 
@@ -417,7 +417,7 @@ def test_a_study_interrupted_or_failing_is_one_line(monkeypatch, tmp_path, capsy
 
 def test_no_study_has_a_command_line_of_its_own():
     import sfdqn
-    import sfdqn.experiments.inputs as inputs
+    import sfdqn.experiments.input_study as inputs
     import sfdqn.experiments.map_closed_loop as mcl
 
     for module in (inputs, mcl):

@@ -142,7 +142,7 @@ def test_the_speed_sweep_writes_the_layout_it_reads():
 
 
 def test_a_row_from_a_run_keeps_its_metrics():
-    from sfdqn.evaluate import closed_loop_metrics
+    from sfdqn.following import closed_loop_metrics
 
     metrics = closed_loop_metrics([30.0, 1.0, 30.0])
     r = ClosedLoopRow("random", "flat", 100, None, metrics, np.array([30.0, 1.0, 30.0]))

@@ -9,7 +9,7 @@ from sfdqn.checkpoint import CheckpointMismatchError, load_checkpoint
 from sfdqn.config import RewardConfig
 from sfdqn.dataset import synthetic_action_subsets, synthetic_dataset
 from sfdqn.dqn import DQNConfig, OfflineDQN, td_loss, td_target, train
-from sfdqn.evaluator import PrecisionEvaluator
+from sfdqn.greedy_precision import PrecisionEvaluator
 from sfdqn.metrics import paper_good_actions, precision
 from sfdqn.networks import NetworkConfig, build_q_net
 from sfdqn.runtime import RuntimeConfig, flushes_denormals

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sfdqn.evaluate import closed_loop_metrics
+from sfdqn.following import closed_loop_metrics
 
 
 def test_hand_built_trace():
@@ -54,7 +54,7 @@ def _info(rate: float) -> dict:
 
 
 def test_proportional_controller_quantises_the_command():
-    from sfdqn.evaluate import ProportionalController
+    from sfdqn.following import ProportionalController
 
     c = ProportionalController(increase_action=7, decrease_action=1, delta=0.001)  # 1 step per 5
     assert c({}, _info(0.0)) == 7
@@ -74,7 +74,7 @@ class _FakeEnv:
 
 
 def test_oracle_picks_closest_to_ideal_and_breaks_ties_by_analysis():
-    from sfdqn.evaluate import OracleController
+    from sfdqn.following import OracleController
 
     effects = np.array([-3, -2, -1, 0.1, 0, -0.1, 1, 2, 3], dtype=float)
     c = OracleController(effects)
@@ -88,7 +88,7 @@ def test_oracle_picks_closest_to_ideal_and_breaks_ties_by_analysis():
 
 def test_random_and_behaviour_controllers_are_seeded():
     from sfdqn.behaviour import default_subsets
-    from sfdqn.evaluate import BehaviourController, RandomController
+    from sfdqn.following import BehaviourController, RandomController
 
     r1 = [RandomController(np.random.default_rng(0))({}, _info(0)) for _ in range(5)]
     r2 = [RandomController(np.random.default_rng(0))({}, _info(0)) for _ in range(5)]
@@ -100,7 +100,7 @@ def test_random_and_behaviour_controllers_are_seeded():
 
 def test_closed_loop_run_is_deterministic_and_measured():
     from sfdqn.env import EnvConfig
-    from sfdqn.evaluate import ClosedLoopConfig, ProportionalController, run_closed_loop
+    from sfdqn.following import ClosedLoopConfig, ProportionalController, run_closed_loop
 
     delta = EnvConfig().arm.delta
     cfg = ClosedLoopConfig(steps=15)
@@ -119,7 +119,7 @@ def test_closed_loop_run_is_deterministic_and_measured():
 def test_sfdqn_controller_uses_the_network(tmp_path):
     import torch
 
-    from sfdqn.evaluate import ClosedLoopConfig, SFDQNController, run_closed_loop
+    from sfdqn.following import ClosedLoopConfig, SFDQNController, run_closed_loop
     from sfdqn.networks import NetworkConfig, build_q_net
     from sfdqn.policy import SFDQNPolicy
 

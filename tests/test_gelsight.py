@@ -5,7 +5,7 @@ import pytest
 
 from sfdqn.config import ContactConfig
 from sfdqn.contact import preprocess
-from sfdqn.data import real_gelsight
+from sfdqn.real_data import real_gelsight
 from sfdqn.sim import gelsight as gs
 
 OPTICS = gs.load_optics()

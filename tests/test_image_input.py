@@ -20,7 +20,7 @@ from sfdqn.contact import Background, contact_rate
 from sfdqn.dataset import OfflineDataset, synthetic_dataset
 from sfdqn.dqn import DQNConfig, train
 from sfdqn.env import EnvConfig
-from sfdqn.experiments.inputs import check_backgrounds, episode_backgrounds
+from sfdqn.experiments.input_study import check_backgrounds, episode_backgrounds
 from sfdqn.experiments.stages import get_dataset, get_split, get_training, run_key
 from sfdqn.experiments.store import Store, fingerprint
 from sfdqn.fileio import with_digest
@@ -281,7 +281,7 @@ def test_policy_file_keeps_the_input(tmp_path):
 
 def test_closed_loop_controller_captures_the_episode_background():
     from sfdqn.env import SurfaceFollowEnv
-    from sfdqn.evaluate import SFDQNController
+    from sfdqn.following import SFDQNController
 
     env = SurfaceFollowEnv(EnvConfig.smoke())
     obs, info = env.reset(seed=3, options={"penetration": 0.5})
@@ -409,7 +409,7 @@ def test_disc_keeps_the_area_and_forgets_the_shape(pixels, shuffle):
 
 
 def test_contact_centroids(smoke):
-    from sfdqn.experiments.inputs import contact_centroids
+    from sfdqn.experiments.input_study import contact_centroids
 
     _, ds = smoke
     real, sim = contact_centroids(SMOKE, ds)

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from sfdqn.experiments.inputs.reading import contact_location_findings, sensor_findings
-from sfdqn.experiments.inputs.result import InputStudyResult
+from sfdqn.experiments.input_study.reading import contact_location_findings, sensor_findings
+from sfdqn.experiments.input_study.result import InputStudyResult
 
 typed = InputStudyResult.from_json
 
@@ -46,7 +46,7 @@ def test_contact_location_findings_by_hand():
 
 
 def test_input_table_by_hand():
-    from sfdqn.experiments.inputs.reading import input_table
+    from sfdqn.experiments.input_study.reading import input_table
 
     study = typed(_study(0.67, 0.72))
     rows = input_table(study, None, typed(_study(0.84, 0.70)))

@@ -1,4 +1,4 @@
-"""The network's input (sfdqn.inputs) and the input study (sfdqn.experiments.inputs)."""
+"""The network's input (sfdqn.inputs) and the input study (sfdqn.experiments.input_study)."""
 
 from dataclasses import replace
 
@@ -11,7 +11,7 @@ from hypothesis.extra.numpy import arrays
 from sfdqn.contact import contact_rate, subtract_background
 from sfdqn.dataset import DatasetConfig
 from sfdqn.env import SurfaceFollowEnv
-from sfdqn.experiments.inputs import (
+from sfdqn.experiments.input_study import (
     episode_backgrounds,
     frame_episodes,
     input_study,
@@ -230,7 +230,7 @@ def test_with_network_input_uses_each_frames_episode(smoke_store):
 # ----------------------------------------------------------------------- the study
 def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
     store, ds = smoke_store
-    from sfdqn.experiments.inputs.result import InputStudyResult
+    from sfdqn.experiments.input_study.result import InputStudyResult
 
     typed = input_study(SMOKE, store, seeds=(0, 1), num_steps=20)
     assert isinstance(typed, InputStudyResult)
@@ -336,8 +336,8 @@ def _study(raw, mask, real_mask):
 def test_the_chapter_reads_the_study_from_its_numbers():
     import json
 
-    from sfdqn.experiments.inputs.reading import input_findings
-    from sfdqn.experiments.inputs.result import InputStudyResult
+    from sfdqn.experiments.input_study.reading import input_findings
+    from sfdqn.experiments.input_study.result import InputStudyResult
     from sfdqn.experiments.summary import gap_answer
 
     typed = InputStudyResult.from_json
@@ -373,9 +373,9 @@ def test_the_input_figure_draws_every_kind():
 
 
 def test_the_image_only_study_has_its_own_network_and_file():
-    from sfdqn.experiments.inputs import STUDY_FILE, study_dqn, study_file
-    from sfdqn.experiments.inputs.reading import image_only_findings
-    from sfdqn.experiments.inputs.result import InputStudyResult
+    from sfdqn.experiments.input_study import STUDY_FILE, study_dqn, study_file
+    from sfdqn.experiments.input_study.reading import image_only_findings
+    from sfdqn.experiments.input_study.result import InputStudyResult
 
     assert study_dqn(SMOKE).network.joint_units == SMOKE.dqn.network.joint_units
     assert study_dqn(SMOKE, image_only=True).network.joint_units == 0

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from sfdqn.data import real_gelsight
 from sfdqn.networks import NetworkConfig, build_q_net
 from sfdqn.policy import SFDQNPolicy
+from sfdqn.real_data import real_gelsight
 
 
 @pytest.fixture(scope="module")

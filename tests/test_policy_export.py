@@ -15,10 +15,10 @@ import torch
 
 from sfdqn.config import ContactConfig
 from sfdqn.contact import Background, preprocess, to_grayscale
-from sfdqn.data import real_gelsight
 from sfdqn.inputs import network_input
 from sfdqn.networks import NetworkConfig, QNetwork
 from sfdqn.policy import SFDQNPolicy
+from sfdqn.real_data import real_gelsight
 
 CFG = ContactConfig()
 FRAME = CFG.frame_shape  # (480, 640, 3)

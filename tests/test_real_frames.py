@@ -18,7 +18,6 @@ from hand_results import real_json
 from sfdqn.actions import ActionSubsets
 from sfdqn.config import ContactConfig, RewardConfig
 from sfdqn.contact import Background, preprocess
-from sfdqn.data import RealGelSight, real_gelsight
 from sfdqn.dataset import synthetic_dataset
 from sfdqn.experiments.real_frames import (
     SETS,
@@ -41,6 +40,7 @@ from sfdqn.experiments.real_frames import (
 )
 from sfdqn.networks import NetworkConfig, build_q_net
 from sfdqn.policy import SFDQNPolicy
+from sfdqn.real_data import RealGelSight, real_gelsight
 
 # the companion's subsets: A_dc = {0, 1, 2}, A_uc = {3, 4, 5}, A_ic = {6, 7, 8}
 PAPER = ActionSubsets(

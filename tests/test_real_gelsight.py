@@ -11,7 +11,7 @@ from sfdqn.contact import (
     preprocess,
     sensitive_zone,
 )
-from sfdqn.data import real_gelsight, taxim_calibration
+from sfdqn.real_data import real_gelsight, taxim_calibration
 
 
 @pytest.fixture(scope="module")

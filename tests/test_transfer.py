@@ -201,7 +201,7 @@ def _study(kind_scores):
 def test_transfer_findings_read_each_verdict():
     from hand_results import input_result
     from sfdqn.config import RewardConfig
-    from sfdqn.experiments.inputs.reading import transfer_findings
+    from sfdqn.experiments.input_study.reading import transfer_findings
 
     study = input_result(
         _study(

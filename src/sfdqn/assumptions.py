@@ -101,12 +101,12 @@ def all_configs() -> list[type]:
     from sfdqn.dataset import DatasetConfig
     from sfdqn.dqn import DQNConfig
     from sfdqn.env import EnvConfig
-    from sfdqn.evaluate import ClosedLoopConfig
     from sfdqn.experiments.band_probe import BandProbeConfig
     from sfdqn.experiments.ceiling import CeilingConfig
     from sfdqn.experiments.real_frames import RealBenchmarkConfig
     from sfdqn.experiments.tabular import TabularConfig
     from sfdqn.experiments.transfer import TransferRules
+    from sfdqn.following import ClosedLoopConfig
     from sfdqn.networks import NetworkConfig
     from sfdqn.presets import ReproduceConfig
     from sfdqn.sim.gelsight import GelSightConfig

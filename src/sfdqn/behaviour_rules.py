@@ -6,7 +6,7 @@ rule, ``a ~ Uniform(A \ A_ic)`` when ``cr >= cr_ideal`` and ``a ~ Uniform(A \ A_
 
 A leaf: the collection in the simulator (:func:`sfdqn.behaviour.collect`), the toy world's
 data (:func:`sfdqn.dataset.synthetic_dataset`) and the closed-loop controllers
-(:mod:`sfdqn.evaluate`) draw their actions from it. :mod:`sfdqn.behaviour` re-exports every
+(:mod:`sfdqn.following`) draw their actions from it. :mod:`sfdqn.behaviour` re-exports every
 name.
 """
 

@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import torch
 
-from sfdqn.evaluator import EvaluationLog
 from sfdqn.fileio import atomic_write, nonfinite_entries, verify_digest, with_digest
+from sfdqn.greedy_precision import EvaluationLog
 
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset

@@ -5,7 +5,7 @@ and writes under ``data/<preset>/`` (or ``--data-dir``). ``sfdqn reproduce --pre
 regenerates every number and figure of the book; a second run reuses every stage that is
 complete and valid. ``sfdqn sweep SPEC`` runs the grid of runs a TOML file describes and writes
 one table. Two studies run on their own, after ``reproduce``: ``sfdqn input-study`` (the
-network's input, :class:`sfdqn.experiments.inputs.InputStudyConfig`) and ``sfdqn
+network's input, :class:`sfdqn.experiments.input_study.InputStudyConfig`) and ``sfdqn
 map-closed-loop [SPEC]`` (the conditions map's cells in closed loop and on real frames, after
 ``sfdqn sweep SPEC``; :class:`sfdqn.experiments.map_closed_loop.MapClosedLoopConfig`).
 

@@ -74,7 +74,7 @@ from sfdqn.config import (
 from sfdqn.dataset import OfflineDataset
 from sfdqn.engines import make_engine, resolve_engine
 from sfdqn.engines.base import Batch, DataTensors
-from sfdqn.evaluator import EvaluationLog, PrecisionEvaluator
+from sfdqn.greedy_precision import EvaluationLog, PrecisionEvaluator
 from sfdqn.networks import PAPER_IMAGE_INPUT, NetworkConfig, QNetwork, build_q_net
 from sfdqn.runtime import RuntimeConfig, run_settings
 from sfdqn.seeding import child_seed

@@ -171,7 +171,7 @@ class NetworkConfig:
             resizes to 64x48, and only then turns to the background and ContactRate: the
             reading chapters 5-7 and the claims are judged on. The default is ``disc``, the
             input for a policy of one's own and for a real sensor. Assumption, chosen by
-            chapter 8's numbers (:mod:`sfdqn.experiments.inputs`, 10 seeds, final weights): on
+            chapter 8's numbers (:mod:`sfdqn.experiments.input_study`, 10 seeds, final weights): on
             the 48 real presses its policies score a class-balanced precision of 0.81 (the
             centred mask 0.67, ``raw`` 0.33, a constant action's level), as they do on
             simulated states of the same ContactRate, and in simulation a final paper

@@ -14,8 +14,8 @@ from sfdqn.config import check_counts, check_instance, check_ints, check_names, 
 from sfdqn.dataset import DatasetConfig
 from sfdqn.dqn import DQNConfig
 from sfdqn.env import EnvConfig
-from sfdqn.evaluate import ClosedLoopConfig
 from sfdqn.experiments.study_configs import BandProbeConfig, CeilingConfig
+from sfdqn.following import ClosedLoopConfig
 from sfdqn.networks import MODEL_NAMES
 from sfdqn.runtime import RuntimeConfig
 

@@ -36,7 +36,7 @@ def command_classes() -> dict[str, type]:
     """The dataclass of each subcommand's flags (built on first use: tyro is imported here)."""
     import tyro
 
-    from sfdqn.experiments.inputs import InputStudyConfig
+    from sfdqn.experiments.input_study import InputStudyConfig
     from sfdqn.experiments.map_closed_loop import MapClosedLoopConfig
     from sfdqn.networks import NetworkConfig
     from sfdqn.presets import ReproduceConfig

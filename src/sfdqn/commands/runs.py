@@ -106,7 +106,7 @@ def train_command(args: Any) -> int:
 
 def evaluate_command(args: Any) -> int:
     """``sfdqn evaluate POLICY``: the policy in closed loop on each surface and seed (JSON)."""
-    from sfdqn.evaluate import SFDQNController, run_closed_loop
+    from sfdqn.following import SFDQNController, run_closed_loop
     from sfdqn.policy import SFDQNPolicy
     from sfdqn.presets import ReproduceConfig
 

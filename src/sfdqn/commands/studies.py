@@ -36,7 +36,7 @@ def input_study_command(args: Any) -> int:
     """``sfdqn input-study``: the network's inputs in simulation and on real frames."""
     import time
 
-    from sfdqn.experiments.inputs import (
+    from sfdqn.experiments.input_study import (
         format_table,
         input_study,
         sensor_variant,

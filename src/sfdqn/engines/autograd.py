@@ -16,7 +16,7 @@ from torch import nn
 from torch.optim.adam import adam
 
 from sfdqn.engines.base import DataTensors, conv_backend, target_values
-from sfdqn.evaluator import mkldnn
+from sfdqn.greedy_precision import mkldnn
 from sfdqn.networks import QNetwork, build_q_net
 from sfdqn.updates import LearningSettings, make_optimizer, timestep
 

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 import torch
 
-from sfdqn.evaluator import mkldnn
+from sfdqn.greedy_precision import mkldnn
 
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset

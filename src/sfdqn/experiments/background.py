@@ -145,7 +145,7 @@ def background_shift_study(
     precision of the trained SFDQN is measured.
     """
     from sfdqn.contact import Background, preprocess
-    from sfdqn.data import real_gelsight
+    from sfdqn.real_data import real_gelsight
 
     real = real_gelsight()
     stale = Background.from_frame(real.background, cfg.env.contact)

@@ -4,7 +4,7 @@ Sec. V-C tests the trained network on a real wood surface and against a moving f
 Here every controller (random, the behaviour policy, a proportional controller, the one-step
 oracle and every seed of each trained SFDQN) follows the flat board the networks trained on and
 each unseen test surface of the simulated world from the same world seeds, and the closed-loop
-metrics of :mod:`sfdqn.evaluate` are recorded per run.
+metrics of :mod:`sfdqn.following` are recorded per run.
 """
 
 from __future__ import annotations
@@ -16,16 +16,16 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from sfdqn.evaluate import ClosedLoopMetrics
 from sfdqn.experiments import result_json as rj
 from sfdqn.experiments.pool import parallel_map
 from sfdqn.experiments.store import Store, TrainRecord, fingerprint, science_of
+from sfdqn.following import ClosedLoopMetrics
 from sfdqn.intervals import format_interval, format_value, paired_bootstrap_interval
 from sfdqn.seeding import rng
 
 if TYPE_CHECKING:
     from sfdqn.env import EnvConfig
-    from sfdqn.evaluate import Controller
+    from sfdqn.following import Controller
     from sfdqn.policy import SFDQNPolicy
     from sfdqn.presets import ReproduceConfig
 
@@ -54,7 +54,7 @@ class ClosedLoopRow:
         surface: The test surface (:data:`sfdqn.sim.surface.SURFACE_KINDS`).
         seed: The world seed; every controller runs from the same ones (paired).
         policy_seed: The training seed of an SFDQN policy; None for the references.
-        metrics: The run's :class:`sfdqn.evaluate.ClosedLoopMetrics`.
+        metrics: The run's :class:`sfdqn.following.ClosedLoopMetrics`.
         trace: (steps,) ContactRate after each action, to 2 decimals.
     """
 
@@ -188,7 +188,7 @@ def controllers(
     of ``policies`` (named ``SFDQN (<name>)``).
     """
     from sfdqn.behaviour import analytic_penetration_change, default_subsets
-    from sfdqn.evaluate import (
+    from sfdqn.following import (
         BehaviourController,
         OracleController,
         ProportionalController,
@@ -255,7 +255,7 @@ def closed_loop_task(task: tuple) -> list[dict[str, object]]:
     ``(env_cfg, loop_cfg, runtime, surface, world, policy)``: the four references when
     ``policy`` is None, else the SFDQN policy ``(model, training seed, policy file)``.
     """
-    from sfdqn.evaluate import SFDQNController, run_closed_loop
+    from sfdqn.following import SFDQNController, run_closed_loop
     from sfdqn.policy import SFDQNPolicy
     from sfdqn.runtime import run_settings
 

@@ -33,9 +33,9 @@ import numpy as np
 from sfdqn.experiments.map_results import MapClosedLoopResult, MapRealResult
 
 if TYPE_CHECKING:
-    from sfdqn.data import RealGelSight
     from sfdqn.experiments.store import Store
     from sfdqn.presets import ReproduceConfig
+    from sfdqn.real_data import RealGelSight
 
 __all__ = [
     "DEFAULT_SPEC",
@@ -311,7 +311,7 @@ def map_real_frames(spec: Any, *, data_dir: Path | None = None) -> MapRealResult
 
 def _real_json(spec: Any, store: Store, cells: list[MapCell]) -> dict[str, object]:
     """:func:`map_real_frames`' JSON: every cell on the real-frame benchmark."""
-    from sfdqn.data import real_gelsight
+    from sfdqn.real_data import real_gelsight
 
     real = real_gelsight()
     out = [_real_cell(cell, store, real) for cell in cells]
@@ -321,7 +321,7 @@ def _real_json(spec: Any, store: Store, cells: list[MapCell]) -> dict[str, objec
 def _real_cell(cell: MapCell, store: Store, real: RealGelSight) -> dict[str, Any]:
     """One cell's policies on the benchmark, per seed, with the mean over seeds of each score."""
     from sfdqn.dataset import OfflineDataset
-    from sfdqn.experiments.inputs import real_inputs
+    from sfdqn.experiments.input_study import real_inputs
     from sfdqn.experiments.real_frames import (
         RealBenchmarkConfig,
         joint_sensitivity,

@@ -3,7 +3,7 @@
 The paper's sensor is a real GelSight; the companion's is simulated, so its ContactRate
 (Sec. III-A, Eq. 1) is only as good as the simulation. ``taxim`` ships 48 real frames of a ball
 pressed into a real GelSight gel, each with its contact centre and radius
-(:func:`sfdqn.data.real_gelsight`). This module renders the same presses with
+(:func:`sfdqn.real_data.real_gelsight`). This module renders the same presses with
 :mod:`sfdqn.sim.gelsight` and measures the difference:
 
 * **Fitted.** The ball radius (one for all presses; the data gives only contact radii) by the
@@ -25,8 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sfdqn.contact import Background, preprocess
-from sfdqn.data import RealGelSight, real_gelsight
 from sfdqn.env import EnvConfig, SurfaceFollowEnv
+from sfdqn.real_data import RealGelSight, real_gelsight
 from sfdqn.sim.gelsight import (
     EpisodeCamera,
     GelSightConfig,

@@ -188,7 +188,7 @@ def speed_task(task: tuple) -> float:
     ``(env_cfg, loop_cfg, runtime, surface, world, base_speed, controller)`` where
     ``controller`` is ``("reference", name, "")`` or ``("sfdqn", model, policy file)``.
     """
-    from sfdqn.evaluate import SFDQNController, run_closed_loop
+    from sfdqn.following import SFDQNController, run_closed_loop
     from sfdqn.policy import SFDQNPolicy
     from sfdqn.runtime import run_settings
 

@@ -18,8 +18,8 @@ import numpy as np
 from sfdqn.experiments.ceiling import CeilingResult
 from sfdqn.experiments.closed_loop import closed_loop_pairs
 from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, control_line
-from sfdqn.experiments.inputs.reading import INPUT_NAMES
-from sfdqn.experiments.inputs.result import InputStudyResult
+from sfdqn.experiments.input_study.reading import INPUT_NAMES
+from sfdqn.experiments.input_study.result import InputStudyResult
 from sfdqn.experiments.map_results import MapClosedLoopResult
 from sfdqn.experiments.reading import final_interval, model_label, ordered_models
 from sfdqn.experiments.real_frames import RealFrameResult
@@ -140,7 +140,7 @@ def bottom_line(
 ) -> str:
     """The introduction's bottom line, from the results and the claims table.
 
-    With ``inputs`` (:func:`sfdqn.experiments.inputs.stored_input_study`, when it has run), a
+    With ``inputs`` (:func:`sfdqn.experiments.input_study.stored_input_study`, when it has run), a
     sentence on what the thresholded mask as the network's input changes; with ``transfer``
     (the longer input study of chapter 8's goal, when it has run and holds the default input),
     the goal's verdict for ``NetworkConfig()``'s default input
@@ -260,7 +260,7 @@ def gap_answer(
     Reads the optimal-Q ceiling (objective), the tabular learner against the 2-conv network
     (representation), the offline alternatives (learner) and, when ``summary`` (the conditions
     map's :func:`~sfdqn.experiments.sweep.summarise_sweep`) is given, the map's best cell
-    (data); with ``inputs`` (:func:`sfdqn.experiments.inputs.stored_input_study`), what the
+    (data); with ``inputs`` (:func:`sfdqn.experiments.input_study.stored_input_study`), what the
     network's input changes (representation); with ``loop`` (the map in closed loop,
     :func:`sfdqn.experiments.map_closed_loop.map_closed_loop`), what it changes in control.
     Each line says what its numbers show on this run; nothing is asserted without one.

@@ -175,7 +175,7 @@ def transfer_verdict(
     """The goal's verdict from an input study's runs of one input (``runs[kind]``).
 
     Args:
-        runs: One dict per training seed, as :func:`sfdqn.experiments.inputs.input_study`
+        runs: One dict per training seed, as :func:`sfdqn.experiments.input_study.input_study`
             stores them: ``run["real"][weights]["balanced_precision"]`` and
             ``run["real"][weights]["sets"]["simulated-real"]["balanced_precision"]``.
         rules: The goal's values.

@@ -213,7 +213,7 @@ def plot_real_frames(
 def plot_input_study(study: Mapping[str, object]) -> Figure:
     """Paper precision per network input: in simulation (final, best) and on the real presses.
 
-    ``study`` is :func:`sfdqn.experiments.inputs.input_study`'s result: bars are the means over
+    ``study`` is :func:`sfdqn.experiments.input_study.input_study`'s result: bars are the means over
     training seeds, whiskers their 95 % bootstrap intervals; the dashed line is the paper's ~80 %.
     """
     summary = study["summary"]
@@ -253,7 +253,7 @@ def plot_transfer(
 ) -> Figure:
     """Each training seed's policy: real presses against simulated states of the same ContactRate.
 
-    ``study`` is :func:`sfdqn.experiments.inputs.input_study`'s result; one marker per seed and
+    ``study`` is :func:`sfdqn.experiments.input_study.input_study`'s result; one marker per seed and
     input, the final weights' class-balanced precision on the real presses (y) against the
     D_test states matched to them (x, the benchmark's ``simulated-real`` set). The goal of
     :class:`sfdqn.experiments.transfer.TransferRules` is the shaded corner: y at least

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from sfdqn.config import ContactConfig, check_ints, check_range_pair, check_reals, check_tuple
 from sfdqn.contact import Background, preprocess
-from sfdqn.data import taxim_calibration
+from sfdqn.real_data import taxim_calibration
 from sfdqn.sim.surface import Surface
 from sfdqn.sim.youbot import MM_PER_M, SensorPose
 

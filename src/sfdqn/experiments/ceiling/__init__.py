@@ -9,7 +9,7 @@ asks the simulator itself what a perfect learner of Eq. 2 would do on the states
 
 * :func:`rollout_q`: a Monte-Carlo estimate of Q(s, a) from the exact simulator state, the first
   action ``a`` followed by a near-optimal controller (the one-step oracle of chapter 7,
-  :class:`sfdqn.evaluate.OracleController`) for ``horizon`` steps in all,
+  :class:`sfdqn.following.OracleController`) for ``horizon`` steps in all,
 
   .. math:: Q_H(s, a) = r(s, a) + \sum_{t=1}^{H-1} \gamma^t r_t ,
 

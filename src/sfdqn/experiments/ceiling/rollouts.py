@@ -226,7 +226,7 @@ def q_table_for_states(
 def _q_row_task(task: tuple) -> tuple:
     """One state's row of :func:`q_table_for_states` in a worker process (:func:`_q_table`)."""
     from sfdqn.env import SurfaceFollowEnv
-    from sfdqn.evaluate import OracleController
+    from sfdqn.following import OracleController
 
     env_cfg, snapshot, effects, reward_cfg, gamma, horizon, gens = task
     env = SurfaceFollowEnv(env_cfg)

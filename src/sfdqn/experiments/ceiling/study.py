@@ -277,7 +277,7 @@ def _ceiling_json(
     from sfdqn.behaviour import analytic_penetration_change
     from sfdqn.dataset import true_good_actions
     from sfdqn.env import SurfaceFollowEnv
-    from sfdqn.evaluate import OracleController
+    from sfdqn.following import OracleController
     from sfdqn.metrics import BAND_CLASSES, band_class, class_shares, paper_good_actions
     from sfdqn.seeding import rng
 

@@ -2,11 +2,11 @@ r"""The trained policies on real GelSight frames: precision of Sec. V-B off the 
 
 The companion trains SFDQN on a simulated sensor; the paper's user runs it on a real one
 (Sec. V-C). ``taxim`` ships a real no-contact frame and 48 real ball presses of a GelSight gel
-(:func:`sfdqn.data.real_gelsight`). This module scores a policy's greedy actions on those frames
-with the paper's rule for a "proper" action (Sec. V-B, :func:`sfdqn.metrics.paper_good_actions`):
-below the band [cr_min, cr_max] of Eq. 2 the good actions are A_ic, inside it A_uc, above it A_dc
-(Algorithm 1's subsets), each state judged by its *own* ContactRate (Eq. 1, measured on the real
-frame against the real background, Sec. III-A).
+(:func:`sfdqn.real_data.real_gelsight`). This module scores a policy's greedy actions on those
+frames with the paper's rule for a "proper" action (Sec. V-B,
+:func:`sfdqn.metrics.paper_good_actions`): below the band [cr_min, cr_max] of Eq. 2 the good
+actions are A_ic, inside it A_uc, above it A_dc (Algorithm 1's subsets), each state judged by its
+*own* ContactRate (Eq. 1, measured on the real frame against the real background, Sec. III-A).
 
 Three sets of states, one table (:func:`real_frame_benchmark`):
 

@@ -16,8 +16,8 @@ from sfdqn.policy import SFDQNPolicy
 if TYPE_CHECKING:
     import pandas as pd
 
-    from sfdqn.data import RealGelSight
     from sfdqn.dataset import OfflineDataset
+    from sfdqn.real_data import RealGelSight
 from sfdqn.experiments.real_frames.scores import (
     DEFAULT_ALPHAS,
     MEAN_JOINTS,
@@ -158,7 +158,7 @@ def real_frame_benchmark(
         policies: Name -> trained policy (e.g. ``SFDQNPolicy.load`` of each stored run).
         train_ds: D_train: only its mean joints are used (:func:`mean_joints`).
         test_ds: D_test: the pool of the simulated sets.
-        real: The real frames; :func:`sfdqn.data.real_gelsight` by default.
+        real: The real frames; :func:`sfdqn.real_data.real_gelsight` by default.
         cfg: Contrasts, pipeline and joint samples.
         subsets: A_ic, A_dc, A_uc; ``test_ds``'s own by default (:func:`subsets_of`).
         reward_cfg: The band; the paper's [20, 40] by default.
@@ -180,7 +180,7 @@ def real_frame_benchmark(
     reward = _check_reward(reward_cfg)
     subs = subsets_of(test_ds) if subsets is None else _check_subsets(subsets)
     if real is None:
-        from sfdqn.data import real_gelsight
+        from sfdqn.real_data import real_gelsight
 
         real = real_gelsight()
 

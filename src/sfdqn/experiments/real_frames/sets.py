@@ -13,8 +13,8 @@ from sfdqn.actions import ActionSubsets
 from sfdqn.config import ContactConfig
 
 if TYPE_CHECKING:
-    from sfdqn.data import RealGelSight
     from sfdqn.dataset import OfflineDataset
+    from sfdqn.real_data import RealGelSight
 from sfdqn.experiments.real_frames.scores import (
     DEFAULT_ALPHAS,
     MEAN_JOINTS,

@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sfdqn.experiments.inputs.backgrounds import check_backgrounds
-from sfdqn.experiments.inputs.config import (
+from sfdqn.experiments.input_study.backgrounds import check_backgrounds
+from sfdqn.experiments.input_study.config import (
     BENCHMARK_SETS,
     DEFAULT_SEEDS,
     INPUTS_VERSION,
@@ -25,16 +25,16 @@ from sfdqn.experiments.inputs.config import (
     study_dqn,
     study_file,
 )
-from sfdqn.experiments.inputs.result import InputStudyResult
-from sfdqn.experiments.inputs.sensor import RealInputs, real_inputs
+from sfdqn.experiments.input_study.result import InputStudyResult
+from sfdqn.experiments.input_study.sensor import RealInputs, real_inputs
 from sfdqn.inputs import INPUT_KINDS
 
 if TYPE_CHECKING:
-    from sfdqn.data import RealGelSight
     from sfdqn.dataset import OfflineDataset
     from sfdqn.dqn import DQNConfig, TrainHistory
     from sfdqn.experiments.store import Store
     from sfdqn.presets import ReproduceConfig
+    from sfdqn.real_data import RealGelSight
 
 __all__ = ["input_study", "stored_input_study"]
 
@@ -109,7 +109,7 @@ def input_study(
         progress: Show progress bars (the re-collection and one bar over the runs).
 
     Returns:
-        The typed result (:class:`~sfdqn.experiments.inputs.result.InputStudyResult`), whose
+        The typed result (:class:`~sfdqn.experiments.input_study.result.InputStudyResult`), whose
         JSON (``to_json()``) holds ``runs[kind]`` (per seed: final and best paper, true and
         per-class precision on D_test, best step, the scores on the real presses, the training
         key), ``summary[kind]`` (the mean over seeds of each with its 95 % bootstrap interval:
@@ -120,10 +120,10 @@ def input_study(
         kinds, the seeds, the DQN config, the runtime and the engine it resolves to, the conv
         layers, the dataset's checksum, the world, the split, and a digest of the real frames.
     """
-    from sfdqn.data import real_gelsight
     from sfdqn.experiments.stages import get_dataset
     from sfdqn.experiments.store import Store
     from sfdqn.presets import ReproduceConfig
+    from sfdqn.real_data import real_gelsight
 
     if not isinstance(cfg, ReproduceConfig):
         raise TypeError(f"cfg must be a ReproduceConfig, got {type(cfg).__name__}")

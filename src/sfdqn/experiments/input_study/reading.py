@@ -1,4 +1,4 @@
-"""The network-input study of chapter 8 in words (:mod:`sfdqn.experiments.inputs`).
+"""The network-input study of chapter 8 in words (:mod:`sfdqn.experiments.input_study`).
 
 Its inputs in simulation and on the real presses (:func:`input_findings`), without the joints
 (:func:`image_only_findings`), on the randomised sensor (:func:`sensor_findings`), where the
@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from sfdqn.claims import ClaimRules
-from sfdqn.experiments.inputs.result import InputStudyResult, InputSummary
+from sfdqn.experiments.input_study.result import InputStudyResult, InputSummary
 from sfdqn.experiments.stored import StoredInterval, format_stored
 from sfdqn.intervals import format_value
 
@@ -73,7 +73,7 @@ def input_table(
     """Chapter 8's table of the input study: one row per input (and per variant that ran).
 
     ``study``, ``image_only`` and ``randomized`` are
-    :func:`~sfdqn.experiments.inputs.stored_input_study`'s results for the preset's sensor,
+    :func:`~sfdqn.experiments.input_study.stored_input_study`'s results for the preset's sensor,
     without the joints, and on the randomised sensor. Each score of the final weights (and the
     best weights' precision) as fractions with the interval over seeds; "–" for a set a result
     does not hold.
@@ -104,7 +104,7 @@ def input_table(
 
 
 def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRules()) -> str:
-    """Chapter 8's reading of the network-input study (:mod:`sfdqn.experiments.inputs`).
+    """Chapter 8's reading of the network-input study (:mod:`sfdqn.experiments.input_study`).
 
     Names, for each input, the final and the best (chosen on D_val) paper precision on D_test
     with their intervals over seeds, which input the precision claim's own rule (final within
@@ -197,7 +197,7 @@ def transfer_findings(
 ) -> str:
     """Chapter 8: the real-frame goal's verdict for each input of the longer input study.
 
-    ``study`` is :func:`sfdqn.experiments.inputs.input_study`'s result over many seeds; each
+    ``study`` is :func:`sfdqn.experiments.input_study.input_study`'s result over many seeds; each
     input is judged by :func:`sfdqn.experiments.transfer.transfer_verdict` with ``rules``
     (:class:`~sfdqn.experiments.transfer.TransferRules`, the defaults when None). Names the
     verdict, the seeds whose policy fails on the real presses outright (plain precision below
@@ -328,7 +328,7 @@ def contact_location_findings(real: Any, sim: Any) -> str:
     """Chapter 8: where the real and the simulated contacts lie on the 48 x 64 image.
 
     ``real`` and ``sim`` are the (n, 2) mask centroids of
-    :func:`sfdqn.experiments.inputs.contact_centroids`. Names both ranges and how many real
+    :func:`sfdqn.experiments.input_study.contact_centroids`. Names both ranges and how many real
     presses lie outside the simulated range.
     """
     real, sim = np.asarray(real, dtype=np.float64), np.asarray(sim, dtype=np.float64)

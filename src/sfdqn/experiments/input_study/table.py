@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from sfdqn.experiments.inputs.result import InputStudyResult
+    from sfdqn.experiments.input_study.result import InputStudyResult
     from sfdqn.experiments.store import Store
     from sfdqn.experiments.stored import StoredInterval
 
@@ -28,7 +28,7 @@ def _fmt(iv: StoredInterval, with_interval: bool = True) -> str:
 def format_table(result: InputStudyResult) -> str:
     """The study's plain-text table: one row per input kind (means over seeds, 95 % intervals).
 
-    ``result`` is :func:`~sfdqn.experiments.inputs.input_study`'s typed result.
+    ``result`` is :func:`~sfdqn.experiments.input_study.input_study`'s typed result.
     """
     header = (
         "kind",
@@ -62,7 +62,7 @@ def format_table(result: InputStudyResult) -> str:
 def stored_raw_runs(store: Store, result: InputStudyResult) -> list[tuple[int, float, float]]:
     """``(seed, final precision here, final precision stored)`` of the raw runs the store holds.
 
-    ``result`` is :func:`~sfdqn.experiments.inputs.input_study`'s typed result. A raw run of
+    ``result`` is :func:`~sfdqn.experiments.input_study.input_study`'s typed result. A raw run of
     the study at the preset's M has the training key of the book's learning-curve run of the
     same seed (``train/<model>-<update>-s<seed>``); where that run is stored, its final paper
     precision should be this study's, to the bit.

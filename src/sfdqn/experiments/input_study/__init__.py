@@ -12,8 +12,8 @@ trains the first model of the preset (the 2-conv ``shallow`` of Fig. 5, Algorith
   weights and of the best ones (chosen on D_val), with a 95 % bootstrap interval over seeds
   (:func:`sfdqn.metrics.bootstrap_interval`);
 * **real frames** -- the same policies on the 48 real GelSight ball presses shipped by ``taxim``
-  (:func:`sfdqn.data.real_gelsight`), scored as :mod:`sfdqn.experiments.real_frames` scores them:
-  each press judged by the paper's rule from its own ContactRate (Eq. 1, against the real
+  (:func:`sfdqn.real_data.real_gelsight`), scored as :mod:`sfdqn.experiments.real_frames` scores
+  them: each press judged by the paper's rule from its own ContactRate (Eq. 1, against the real
   no-contact frame), precision and class-balanced precision; the presses go to the trained
   :class:`~sfdqn.policy.SFDQNPolicy` with the real no-contact image as its background, so they
   pass through the policy's own :func:`~sfdqn.inputs.network_input`, and carry the D_train mean
@@ -35,24 +35,24 @@ training key, ``runs[kind][i]["training_key"]``), a check of the study.
 Run it with ``sfdqn input-study --preset companion [--steps M] [--seeds 0 1 2]``
 (:class:`InputStudyConfig`: every flag).
 
-The package: :mod:`~sfdqn.experiments.inputs.config` (files, version, seeds, flags),
-:mod:`~sfdqn.experiments.inputs.backgrounds` (the backgrounds of Eq. 1, checked),
-:mod:`~sfdqn.experiments.inputs.sensor` (the real presses, where the contacts lie, the
-sensors), :mod:`~sfdqn.experiments.inputs.study` (the runs),
-:mod:`~sfdqn.experiments.inputs.table` (what the command prints),
-:mod:`~sfdqn.experiments.inputs.result` (the typed result) and
-:mod:`~sfdqn.experiments.inputs.reading` (the study in words).
+The package: :mod:`~sfdqn.experiments.input_study.config` (files, version, seeds, flags),
+:mod:`~sfdqn.experiments.input_study.backgrounds` (the backgrounds of Eq. 1, checked),
+:mod:`~sfdqn.experiments.input_study.sensor` (the real presses, where the contacts lie, the
+sensors), :mod:`~sfdqn.experiments.input_study.study` (the runs),
+:mod:`~sfdqn.experiments.input_study.table` (what the command prints),
+:mod:`~sfdqn.experiments.input_study.result` (the typed result) and
+:mod:`~sfdqn.experiments.input_study.reading` (the study in words).
 """
 
 from __future__ import annotations
 
-from sfdqn.experiments.inputs.backgrounds import (
+from sfdqn.experiments.input_study.backgrounds import (
     check_backgrounds,
     episode_backgrounds,
     frame_episodes,
     with_network_input,
 )
-from sfdqn.experiments.inputs.config import (
+from sfdqn.experiments.input_study.config import (
     BENCHMARK_SETS,
     DEFAULT_SEEDS,
     INPUTS_VERSION,
@@ -62,7 +62,7 @@ from sfdqn.experiments.inputs.config import (
     study_dqn,
     study_file,
 )
-from sfdqn.experiments.inputs.reading import (
+from sfdqn.experiments.input_study.reading import (
     INPUT_NAMES,
     contact_location_findings,
     image_only_findings,
@@ -71,15 +71,15 @@ from sfdqn.experiments.inputs.reading import (
     sensor_findings,
     transfer_findings,
 )
-from sfdqn.experiments.inputs.result import InputStudyResult, InputSummary
-from sfdqn.experiments.inputs.sensor import (
+from sfdqn.experiments.input_study.result import InputStudyResult, InputSummary
+from sfdqn.experiments.input_study.sensor import (
     RealInputs,
     contact_centroids,
     real_inputs,
     sensor_variant,
 )
-from sfdqn.experiments.inputs.study import input_study, stored_input_study
-from sfdqn.experiments.inputs.table import format_table, stored_raw_runs
+from sfdqn.experiments.input_study.study import input_study, stored_input_study
+from sfdqn.experiments.input_study.table import format_table, stored_raw_runs
 
 __all__ = [
     "BENCHMARK_SETS",

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sfdqn.experiments.inputs.config import SENSORS
+from sfdqn.experiments.input_study.config import SENSORS
 
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
@@ -51,7 +51,7 @@ def real_inputs(cfg: ReproduceConfig, real: Any = None) -> RealInputs:
     from sfdqn.contact import Background, preprocess
 
     if real is None:
-        from sfdqn.data import real_gelsight
+        from sfdqn.real_data import real_gelsight
 
         real = real_gelsight()
     contact = cfg.env.contact

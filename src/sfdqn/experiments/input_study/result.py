@@ -1,6 +1,6 @@
 """The network-input study's result, typed: what ``inputs*.json`` holds (chapter 8).
 
-:meth:`InputStudyResult.from_json` reads :func:`sfdqn.experiments.inputs.input_study`'s JSON:
+:meth:`InputStudyResult.from_json` reads :func:`sfdqn.experiments.input_study.input_study`'s JSON:
 its inputs (``kinds``), seeds, and per input the summary over seeds (each score an interval),
 checking every field it reads (a ValueError names the one it rejects); each seed's run stays as
 stored, for :func:`sfdqn.experiments.transfer.transfer_verdict`, and so does what no reader
