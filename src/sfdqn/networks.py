@@ -171,13 +171,11 @@ class NetworkConfig:
             resizes to 64x48, and only then turns to the background and ContactRate: the
             reading chapters 5-7 and the claims are judged on. The default is ``disc``, the
             input for a policy of one's own and for a real sensor. Assumption, chosen by
-            chapter 8's numbers (:mod:`sfdqn.experiments.input_study`, 10 seeds, final weights): on
-            the 48 real presses its policies score a class-balanced precision of 0.81 (the
-            centred mask 0.67, ``raw`` 0.33, a constant action's level), as they do on
-            simulated states of the same ContactRate, and in simulation a final paper
-            precision of 0.75 (the centred mask 0.69, ``raw`` 0.48); in closed loop (3 seeds)
-            96 % of steps in the band beside the proportional controller's 97 % (``raw``: 41 %).
-            At the larger step delta = 0.001 it does worse than the mask (the conditions map).
+            chapter 8's input study (:mod:`sfdqn.experiments.input_study`), which measures
+            every input on the 48 real presses, on simulated states of the same ContactRate
+            and in closed loop (the numbers are there, computed, not here). The disc is a
+            hand-made contact-area feature, not the paper's end-to-end reading of the image.
+            At the larger step delta = 0.001 the conditions map compares it with the mask.
             Training needs the
             datasets' backgrounds (:func:`sfdqn.inputs.dataset_input`) and deployment a
             captured background (:class:`sfdqn.policy.SFDQNPolicy`).
