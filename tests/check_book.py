@@ -14,7 +14,10 @@ network unused, its scripts run (MathJax included), and the rendered DOM is chec
   typesets without an error but wrongly;
 * MyST roles shown as text (``{cite}``, ``{doc}``, ...) and raw Sphinx roles (``:cite:p:``);
 * progress bars (tqdm) in cell outputs;
-* scripts and style sheets loaded from the network (the book must work offline).
+* scripts and style sheets loaded from the network (the book must work offline);
+* in cell outputs, what a reader should never be shown: a study that "has not run", NaN, the
+  builder's absolute paths, unfilled ``{placeholder}`` fields, table cells cut short with "…",
+  lines wider than the page (:data:`MAX_OUTPUT_COLUMNS`) and printed package source.
 
 Exit status 0 when every page passes, 1 otherwise (each problem printed with its page). Not
 collected by pytest (its name does not start with ``test_``).
@@ -48,6 +51,47 @@ _REMOTE_SCRIPT = re.compile(
     r'<script\b[^>]*\bsrc="(https?:)?//[^"]+"|<link\b[^>]*\brel="stylesheet"[^>]*\bhref="(https?:)?//[^"]+"',
     re.IGNORECASE,
 )
+
+
+MAX_OUTPUT_COLUMNS = 100
+"""Widest output line (characters of a ``<pre>``) that the page shows whole at 1280 px."""
+
+_NOT_RUN = re.compile(r"\b(has|have) not (yet )?run\b|\bnot run (here|on this machine)\b", re.I)
+_NAN = re.compile(r"(?<![\w.])(nan|NaN)(?![\w(])")
+_ABSOLUTE_PATH = re.compile(r"(?<![\w.~])/(work|tmp|home|root|Users|opt|var|srv|mnt)/[\w.+/-]+")
+_PLACEHOLDER = re.compile(r"\{[a-z_][a-z0-9_]*\}")
+_CUT_CELL = re.compile(r"…\s*</t[dh]>")
+_SOURCE_LINE = re.compile(r"^\s*(def|class) \w+[(:]|^\s*@(numba\.)?(njit|jit)\b", re.M)
+_PRE = re.compile(r"<pre\b[^>]*>(.*?)</pre>", re.DOTALL | re.IGNORECASE)
+
+
+def check_output(page: str, chunk: str) -> list[Problem]:
+    """What one cell output (its HTML ``chunk``) must not show a reader."""
+    problems: list[Problem] = []
+    out = html.unescape(_TAG.sub(" ", chunk))
+    for kind, pattern in (
+        ("a study that has not run", _NOT_RUN),
+        ("NaN in an output", _NAN),
+        ("absolute path in an output", _ABSOLUTE_PATH),
+        ("unfilled placeholder", _PLACEHOLDER),
+    ):
+        m = pattern.search(out)
+        if m:
+            problems.append(Problem(page, kind, _snippet(out, m)))
+    cut = re.search("…", out) if _CUT_CELL.search(chunk) else None
+    if cut:
+        problems.append(Problem(page, "table cell cut short", _snippet(out, cut)))
+    for pre in _PRE.finditer(chunk):
+        text = html.unescape(_TAG.sub("", pre.group(1)))
+        wide = [line for line in text.splitlines() if len(line) > MAX_OUTPUT_COLUMNS]
+        if wide:
+            problems.append(
+                Problem(page, "output wider than the page", f"{len(wide)} lines, {wide[0][:80]}…")
+            )
+        source = _SOURCE_LINE.search(text)
+        if source:
+            problems.append(Problem(page, "package source in an output", source.group(0).strip()))
+    return problems
 
 
 @dataclass(frozen=True)
@@ -138,6 +182,7 @@ def check_dom(page: str, dom: str, source: str = "") -> list[Problem]:
         for m in _TQDM.finditer(out):
             problems.append(Problem(page, "progress bar in output", _snippet(out, m)))
             break
+        problems += check_output(page, chunk)
     for m in _REMOTE_SCRIPT.finditer(source or dom):
         problems.append(Problem(page, "loaded from the network", m.group(0)))
     return problems

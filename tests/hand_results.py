@@ -215,6 +215,7 @@ def real_json(balanced=0.4):
         "random": {"precision": 1 / 3, "balanced_precision": 1 / 3},
         "best-constant": {"precision": 40 / 48, "balanced_precision": 1 / 3},
         "best_constant_action": 4,
+        "contact-rate-rule": {"precision": 1.0, "balanced_precision": 1.0},
     }
     return {
         "summary": [
@@ -232,6 +233,7 @@ def real_json(balanced=0.4):
         "joints": "D_train mean",
         "joint_offsets": {"shallow/final": {"0.01": 0.9, "0.2": 0.25}},
         "joint_spread": [0.011, 0.009],
+        "near_edges": 3,
     }
 
 

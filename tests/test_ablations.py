@@ -113,3 +113,27 @@ def test_the_band_probe_and_the_background_write_the_layout_they_read():
     assert typed.rows[1].gain == 0.9
     with pytest.raises(ValueError, match="background row 1: 'precision' must be a number"):
         BackgroundResult.from_json({"rows": [row, {**row, "precision": None}]})
+
+
+def test_seed_runs_final_is_the_mean_of_the_last_evaluations():
+    """One "final" on every page: the mean of the last FINAL_EVALUATIONS (10) evaluations."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from sfdqn.metrics import FINAL_EVALUATIONS
+
+    assert FINAL_EVALUATIONS == 10
+
+    def record(seed, offset):
+        curves = {
+            "precision": np.arange(12, dtype=np.float32) / 100 + offset,  # last 10: 0.02..0.11
+            "true_precision": np.full(12, 0.5, dtype=np.float32),
+        }
+        meta = {"seed": seed, "best_step": 10, "best_precision": 0.4}
+        return SimpleNamespace(curves=curves, meta=meta)
+
+    runs = SeedRuns.from_records([record(0, 0.0), record(1, 0.5)])
+    np.testing.assert_allclose(runs.final_precision, [0.065, 0.565], rtol=1e-6)
+    np.testing.assert_allclose(runs.final_true_precision, [0.5, 0.5])
+    np.testing.assert_array_equal(runs.seeds, [0, 1])

@@ -19,6 +19,7 @@ from sfdqn.actions import ActionSubsets
 from sfdqn.config import ContactConfig, RewardConfig
 from sfdqn.contact import Background, preprocess
 from sfdqn.dataset import synthetic_dataset
+from sfdqn.experiments import real_frames as rf
 from sfdqn.experiments.real_frames import (
     SETS,
     RealBenchmarkConfig,
@@ -124,15 +125,45 @@ def test_random_reference_by_hand() -> None:
     np.testing.assert_allclose(s.action_counts, np.full(9, 4 / 9))
 
 
+def test_contact_rate_rule_by_hand() -> None:
+    # A_ic = {6, 7, 8}, A_uc = {3, 4, 5}, A_dc = {0, 1, 2}: the lowest of each; band ends inside
+    rates = np.array([10.0, 19.99, 20.0, 30.0, 40.0, 40.01, 50.0])
+    np.testing.assert_array_equal(rf.contact_rate_rule(rates, PAPER), [6, 6, 3, 3, 3, 0, 0])
+    rule = reference_scores(rates, PAPER)[rf.CONTACT_RATE_RULE]
+    assert rule.precision == 1.0  # by construction
+    assert rule.balanced_precision == 1.0
+    with pytest.raises(TypeError, match="ActionSubsets"):
+        rf.contact_rate_rule(rates, "A_ic")
+    with pytest.raises(ValueError, match="1-D"):
+        rf.contact_rate_rule(rates[None], PAPER)
+
+
+def test_presses_near_edges_by_hand() -> None:
+    from sfdqn.experiments.real_frames.study import presses_near_edges
+    from sfdqn.presets import ReproduceConfig
+
+    cfg = ReproduceConfig.smoke()  # band [20, 40], 1000 x pixels / 3072: one pixel = 0.3255
+    px = 1000 / 3072
+    rates = np.array([20 - px, 20 - 1.01 * px, 30.0, 40 + 0.5 * px, 40 + 2 * px, 20.0])
+    assert presses_near_edges(rates, 3072, cfg) == 3  # 20 - 1 px, 40 + 0.5 px, 20
+    assert presses_near_edges(rates, 3072, cfg, within=0) == 1
+    assert presses_near_edges(rates, 3072, cfg, within=3) == 5
+    with pytest.raises(ValueError, match="within"):
+        presses_near_edges(rates, 3072, cfg, within=-1)
+
+
 def test_constant_and_best_constant_by_hand() -> None:
     rates = np.array([10.0, 10.0, 30.0, 30.0, 30.0, 50.0])  # 2 below, 3 in, 1 above
     const = constant_scores(rates, PAPER)
     assert [c.precision for c in const] == pytest.approx([1 / 6] * 3 + [3 / 6] * 3 + [2 / 6] * 3)
     assert all(c.balanced_precision == pytest.approx(1 / 3) for c in const)
     refs = reference_scores(rates, PAPER)
-    assert set(refs) == {"random", "best-constant", "best-constant-balanced"} | {
-        f"constant-{a}" for a in range(9)
-    }
+    assert set(refs) == {
+        "random",
+        "best-constant",
+        "best-constant-balanced",
+        rf.CONTACT_RATE_RULE,
+    } | {f"constant-{a}" for a in range(9)}
     assert refs["best-constant"] is refs["constant-3"]  # 0.5, the lowest action on ties
     assert refs["best-constant-balanced"] is refs["constant-0"]  # all tie at 1/3
     np.testing.assert_array_equal(refs["constant-5"].action_counts, [0, 0, 0, 0, 0, 6, 0, 0, 0])
@@ -171,8 +202,14 @@ def test_scores_properties(rates: list[float], subsets: ActionSubsets, data) -> 
     np.testing.assert_allclose(
         rnd.class_precision, np.mean([c.class_precision for c in const], axis=0)
     )
-    best = reference_scores(r, subsets)["best-constant"]
+    refs = reference_scores(r, subsets)
+    best = refs["best-constant"]
     assert best.precision == max(c.precision for c in const) >= rnd.precision - 1e-12
+    # the ContactRate rule is right on every state whose class has a good action at all
+    rule = refs[rf.CONTACT_RATE_RULE]
+    assert rule.precision >= best.precision - 1e-12
+    if all((subsets.increase, subsets.unchanged, subsets.decrease)):
+        assert rule.precision == 1.0
 
 
 @pytest.mark.parametrize(
@@ -353,7 +390,7 @@ def test_real_frame_benchmark_end_to_end(few_real: RealGelSight) -> None:
     )
     table = out.table
     assert list(dict.fromkeys(table["set"])) == list(SETS)
-    assert len(table) == len(SETS) * (12 + 1)  # 12 references and the policy per set
+    assert len(table) == len(SETS) * (13 + 1)  # 13 references and the policy per set
     assert table.loc[table.policy == "net", "role"].eq("policy").all()
     # the real rows are the policy's greedy actions scored by score_actions
     joints = mean_joints(train)
@@ -499,6 +536,8 @@ def test_real_frame_reading_by_hand():
         "(3 seeds, no interval)" in text
     )
     assert "none reaches the 0.8 class-balanced precision" in text
+    assert "- 3 of the 48 presses lie within one changed pixel of a band edge" in text
+    assert "The rule that picks the action from each press's own ContactRate scores 100 %" in text
     assert "changes the action on 10 % at 0.01 rad, 75 % at 0.2 rad of the real presses" in text
     assert "(the training spread of those joints is 0.011 and 0.009 rad)" in text
     high = RealFrameResult.from_json(real_json(balanced=0.85))
@@ -516,9 +555,15 @@ def test_real_frame_result_reads_and_writes_its_json():
     table = real_frame_table(r)
     assert table[0]["precision"] == "0.07 [0.06, 0.08]"
     assert table[0]["class-balanced"] == "0.40 (3 seeds, no interval)"
+    assert real_reference_table(r)[2] == {
+        "set": "real",
+        "reference": "ContactRate rule",
+        "precision": 1.0,
+        "class-balanced": 1.0,
+    }
     assert real_reference_table(r)[1] == {
         "set": "real",
-        "reference": "best-constant",
+        "reference": "best constant action",
         "precision": 0.833,
         "class-balanced": 0.333,
     }

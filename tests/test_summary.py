@@ -136,6 +136,26 @@ def test_bottom_line_reads_the_input_study_when_it_has_run():
     assert "is not judged (too few seeds)" in bottom_line(
         r, [], input_result(study), input_result(few)
     )
+
+    # with the real-frame references, the plain precision against the constant and the rule
+    def run_plain(plain):
+        scores = {
+            "precision": plain,
+            "balanced_precision": 0.82,
+            "sets": {"simulated-real": {"balanced_precision": 0.82}},
+        }
+        return {"real": {"final": scores}}
+
+    plain = {"kinds": ["disc"], "runs": {"disc": [run_plain(0.4), run_plain(0.6)] * 3}}
+    with_refs = {**r, "real_frames": real_json()}
+    text = bottom_line(with_refs, [], input_result(study), input_result(plain))
+    assert (
+        "Its plain precision there is 50 %, against 83 % for the best constant action and "
+        "100 % for the rule that reads the press's ContactRate, which the disc draws" in text
+    )
+    assert "so the score is in-sample" in text
+    assert "against 33 % for a random policy or a single action and 100 % for the rule" in text
+    assert "Its plain precision" not in bottom_line(r, [], input_result(study), input_result(plain))
     other = {"kinds": ["mask"], "runs": {"mask": [run(0.9, 0.9)] * 5}}
     assert "For a real sensor" not in bottom_line(r, [], input_result(study), input_result(other))
 

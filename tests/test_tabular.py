@@ -102,6 +102,8 @@ def test_both_tables_on_a_synthetic_dataset():
         assert 0.0 <= score["precision"] <= 1.0
         assert 0.0 <= score["true_precision"] <= 1.0
         assert sum(score["action_counts"]) == np.unique(ds.obs_index).size
+        for edge in (score["lower_switch"], score["upper_switch"]):
+            assert edge is None or 0.0 <= edge <= 1001.0
     probe = probe_q_iteration(ds)
     assert not np.isnan(probe.q[probe.bins(ds.contact_rates[ds.obs_index])]).any()
 
@@ -114,6 +116,8 @@ def _tabular(fitted: float) -> dict:
         "true_precision": 0.98,
         "class_precision": [1.0, 0.67, 0.96],
         "action_counts": [1, 0, 0, 0, 3, 0, 0, 0, 1],
+        "lower_switch": 23.5,
+        "upper_switch": 38.0,
     }
     return {
         "gamma": 0.9,
@@ -151,6 +155,18 @@ def test_tabular_reading_follows_the_numbers():
     assert "the 2-conv network's final precision is 50 % [49 %, 51 %]" in text
     assert "the gap lies with the network" in text
     assert "for 67 % of the states" in text
+    assert (
+        "Its learned band edges: it increases the contact below ContactRate 23.5 (above the "
+        'band\'s 20, so it calls light in-band presses "increase") and decreases it above 38.0 '
+        '(below the band\'s 40, so it calls firm in-band presses "decrease").' in text
+    )
+    edges = _tabular(0.82)
+    edges["rows"][0] |= {"lower_switch": 19.0, "upper_switch": None}
+    text = " ".join(tabular_lines(TabularResult.from_json(edges), NETWORK))
+    assert "below ContactRate 19.0 (at or below the band's 20)." in text
+    edges["rows"][0] |= {"lower_switch": None}
+    text = " ".join(tabular_lines(TabularResult.from_json(edges), NETWORK))
+    assert "The table never increases nor decreases the contact on D_test." in text
     text = " ".join(tabular_lines(TabularResult.from_json(_tabular(0.50)), NETWORK))
     assert "the table and the network do not clearly differ" in text
     # 0.45 is 4 points below the interval's low end of 49 %: within CLEAR_GAP

@@ -3,7 +3,7 @@
 Each claim of the paper is one :class:`Claim` in :data:`CLAIMS` (:mod:`sfdqn.claims.rules`): the
 paper's words and where it says them, the *metric* the companion reads for it, the *rule* in
 words and its *judge*, the same rule applied to the measured value. The values in the rules are
-the fields of :class:`ClaimRules`; rules and metrics are written before the numbers are read,
+the fields of :class:`ClaimRules`; rules and metrics are first written before their runs,
 and every change of a rule since it was first written is a literal :class:`RuleChange` in
 :data:`RULE_HISTORY` (:mod:`sfdqn.claims.history`), with its reason. :func:`claims_table`
 (:mod:`sfdqn.claims.table`) reads the ``results`` dict of :func:`sfdqn.reproduce.reproduce` and

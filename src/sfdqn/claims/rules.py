@@ -3,7 +3,7 @@
 A :class:`Claim` holds the paper's words and where it says them, the *metric* the companion
 reads for it, the *rule* in words and the *judge* that applies the same rule to the measured
 value. The values in the rules are the fields of :class:`ClaimRules`. Rules and metrics are
-written before the numbers are read; every change of a rule is a record in
+first written before their runs; every later change of a rule is a record in
 :data:`sfdqn.claims.history.RULE_HISTORY`.
 """
 

@@ -23,6 +23,7 @@ from sfdqn.experiments import result_json as rj
 from sfdqn.experiments.pool import Spec, train_many
 from sfdqn.experiments.stages import get_dataset, get_split, get_training
 from sfdqn.experiments.store import Store, TrainRecord, fingerprint
+from sfdqn.metrics import FINAL_EVALUATIONS, curve_final
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -68,8 +69,9 @@ class SeedRuns:
         seeds: (S,) training seeds.
         best_precision: (S,) paper precision on D_test at the step chosen on D_val.
         best_step: (S,) that step.
-        final_precision: (S,) paper precision of the last evaluation.
-        final_true_precision: (S,) true precision of the last evaluation.
+        final_precision: (S,) final paper precision: the mean of the last
+            :data:`~sfdqn.metrics.FINAL_EVALUATIONS` evaluations (the book's one "final").
+        final_true_precision: (S,) final true precision, the same mean.
     """
 
     seeds: NDArray[np.int64]
@@ -90,8 +92,10 @@ class SeedRuns:
             seeds=np.array([int(r.meta["seed"]) for r in recs], dtype=np.int64),
             best_precision=np.array([float(r.meta["best_precision"]) for r in recs]),
             best_step=np.array([int(r.meta["best_step"]) for r in recs], dtype=np.int64),
-            final_precision=np.array([float(r.curves["precision"][-1]) for r in recs]),
-            final_true_precision=np.array([float(r.curves["true_precision"][-1]) for r in recs]),
+            final_precision=np.array([float(curve_final(r.curves["precision"])) for r in recs]),
+            final_true_precision=np.array(
+                [float(curve_final(r.curves["true_precision"])) for r in recs]
+            ),
         )
 
     def to_json(self) -> dict[str, object]:
@@ -207,10 +211,12 @@ class ScalingRow:
 
     Attributes:
         runs: The runs.
-        final_class_precision: (3,) mean over seeds of the last precision below, in and above
-            the band.
-        greedy_actions_used: (S,) distinct actions the final greedy policy takes on D_test.
-        top_action_share: (S,) share of D_test's states given its most frequent action.
+        final_class_precision: (3,) mean over seeds of the final precision below, in and above
+            the band (each the mean of its last :data:`~sfdqn.metrics.FINAL_EVALUATIONS`
+            evaluations).
+        greedy_actions_used: (S,) distinct actions the greedy policy takes on D_test at the
+            last evaluation (the final weights).
+        top_action_share: (S,) share of D_test's states given its most frequent action there.
     """
 
     runs: SeedRuns
@@ -405,12 +411,19 @@ def input_scaling_ablation(
         counts = np.stack([r.curves["action_counts"][-1] for r in recs])
         return ScalingRow(
             runs=SeedRuns.from_records(recs),
-            final_class_precision=np.mean([r.curves["class_precision"][-1] for r in recs], axis=0),
+            final_class_precision=np.mean(
+                [_last_mean(r.curves["class_precision"]) for r in recs], axis=0
+            ),
             greedy_actions_used=np.array([int(np.count_nonzero(c)) for c in counts]),
             top_action_share=np.array([float(c.max() / max(c.sum(), 1)) for c in counts]),
         ).to_json()
 
     return {"standardised (default)": row(standardised), "raw inputs": row(raw)}
+
+
+def _last_mean(class_precision: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(3,) per-class precision, the mean of the last :data:`FINAL_EVALUATIONS` evaluations."""
+    return np.nanmean(np.asarray(class_precision)[-FINAL_EVALUATIONS:], axis=0)
 
 
 # ---------------------------------------------------------------- offline alternatives

@@ -209,12 +209,15 @@ def bottom_line(
     if real_frames is not None:
         balanced = real_frames.real_balanced()
         if balanced:
+            refs = real_frames.references["real"]
             text += (
                 f" On the 48 real GelSight presses the highest class-balanced precision of a "
-                f"trained policy is {_pct(max(balanced))}, against 33 % for a random policy or "
-                "any single action"
+                f"trained policy is {_pct(max(balanced))}, against "
+                f"{_pct(refs.random.balanced_precision)} for a random policy or a single action "
+                f"and {_pct(refs.contact_rate_rule.balanced_precision)} for the rule that reads "
+                "the press's ContactRate (chapter 7; the presses also chose the threshold and "
+                "the optics, so these scores are in-sample)."
             )
-            text += " (chapter 7)."
     if inputs is not None and inputs.has(("raw", "mask")):
         est = inputs.estimate
 
@@ -246,6 +249,23 @@ def bottom_line(
                 f"{out['simulated']['estimate']:.2f} on simulated states of the same ContactRate: "
                 f"the goal of at least {goal.real_target:g} is {verdict} (chapter 8's rule)."
             )
+            runs = transfer.runs.get(default, ())
+            if runs and real_frames is not None:
+                plain = [float(r["real"][goal.weights]["precision"]) for r in runs]
+                refs = real_frames.references["real"]
+                text += (
+                    f" Its plain precision there is {_pct(float(np.mean(plain)))}, against "
+                    f"{_pct(refs.best_constant.precision)} for the best constant action and "
+                    f"{_pct(refs.contact_rate_rule.precision)} for the rule that reads the "
+                    "press's ContactRate"
+                    + (
+                        ", which the disc draws: a hand-made contact-area feature, not the "
+                        "paper's end-to-end reading"
+                        if default == "disc"
+                        else ""
+                    )
+                    + "; the presses also shaped the inputs, so the score is in-sample."
+                )
     return text
 
 

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sfdqn.config import check_ints, check_reals
+from sfdqn.config import RewardConfig, check_ints, check_reals
 from sfdqn.experiments import result_json as rj
 from sfdqn.experiments.reading import final_interval
 from sfdqn.intervals import format_interval, format_value
@@ -239,15 +239,18 @@ def probe_q_iteration(
 
 def score_table(
     table: QTable, test_ds: OfflineDataset, reward_cfg: RewardConfig | None = None
-) -> dict[str, float | list[float] | list[int]]:
+) -> dict[str, float | list[float] | list[int] | None]:
     """The table's greedy policy on D_test's distinct states, scored as a network is.
 
     Returns ``precision`` (the paper's rule), ``true_precision`` (the probes), ``class_precision``
-    (below, in, above the band) and ``action_counts`` (9,).
+    (below, in, above the band), ``action_counts`` (9,) and the table's learned band edges on
+    those states, ``lower_switch`` and ``upper_switch`` (:func:`sfdqn.experiments.boundaries.
+    switch_points`; None where it never increases or never decreases).
     """
     from sfdqn.actions import NUM_ACTIONS, ActionSubsets
     from sfdqn.config import RewardConfig
     from sfdqn.dataset import true_good_actions
+    from sfdqn.experiments.boundaries import switch_points
     from sfdqn.metrics import band_class, class_precision, paper_good_actions, precision
 
     reward_cfg = RewardConfig() if reward_cfg is None else reward_cfg
@@ -257,11 +260,14 @@ def score_table(
     subsets = ActionSubsets(**test_ds.meta["action_subsets"])
     paper = paper_good_actions(cr, subsets, reward_cfg)
     true = true_good_actions(test_ds.probe_contact_rates[frames], cr, reward_cfg)
+    switches = switch_points(cr, actions, subsets)
     return {
         "precision": precision(actions, paper),
         "true_precision": precision(actions, true),
         "class_precision": class_precision(actions, paper, band_class(cr, reward_cfg)).tolist(),
         "action_counts": np.bincount(actions, minlength=NUM_ACTIONS).tolist(),
+        "lower_switch": switches.lower,
+        "upper_switch": switches.upper,
     }
 
 
@@ -289,6 +295,9 @@ class TabularRow:
         true_precision: Its true precision (the probes).
         class_precision: (3,) precision below, in and above the band.
         action_counts: (9,) how often each action is the table's choice on D_test.
+        lower_switch: The ContactRate below which the table increases the contact (its learned
+            lower band edge, :func:`sfdqn.experiments.boundaries.switch_points`), or None.
+        upper_switch: The ContactRate above which it decreases the contact, or None.
     """
 
     learner: str
@@ -298,6 +307,8 @@ class TabularRow:
     true_precision: float
     class_precision: NDArray[np.float64]
     action_counts: NDArray[np.int64]
+    lower_switch: float | None
+    upper_switch: float | None
 
     def to_json(self) -> dict[str, object]:
         """The row as ``results.json``'s ``tabular`` holds it."""
@@ -309,6 +320,8 @@ class TabularRow:
             "true_precision": self.true_precision,
             "class_precision": self.class_precision.tolist(),
             "action_counts": self.action_counts.tolist(),
+            "lower_switch": self.lower_switch,
+            "upper_switch": self.upper_switch,
         }
 
     @classmethod
@@ -323,6 +336,8 @@ class TabularRow:
             true_precision=rj.number(d, "true_precision", where),
             class_precision=rj.array(d, "class_precision", where, 1),
             action_counts=rj.array(d, "action_counts", where, 1, integers=True),
+            lower_switch=rj.optional_number(d, "lower_switch", where),
+            upper_switch=rj.optional_number(d, "upper_switch", where),
         )
 
 
@@ -338,8 +353,8 @@ class TabularResult:
     gamma: float
     rows: tuple[TabularRow, ...]
 
-    SCHEMA = 1
-    """The version of :meth:`to_json`'s layout that :meth:`from_json` reads."""
+    SCHEMA = 2
+    """The version of :meth:`to_json`'s layout that :meth:`from_json` reads (2: the switches)."""
 
     def to_json(self) -> dict[str, object]:
         """The layout of ``results.json``'s ``tabular``."""
@@ -401,6 +416,8 @@ def tabular_study(
                     true_precision=score["true_precision"],  # type: ignore[arg-type]
                     class_precision=np.asarray(score["class_precision"], dtype=np.float64),
                     action_counts=np.asarray(score["action_counts"], dtype=np.int64),
+                    lower_switch=score["lower_switch"],  # type: ignore[arg-type]
+                    upper_switch=score["upper_switch"],  # type: ignore[arg-type]
                 )
             )
     return TabularResult(gamma=cfg.dqn.gamma, rows=tuple(rows)).to_json()
@@ -415,13 +432,20 @@ def _pct(x: float) -> str:
     return format_value(x, "percent", 0)
 
 
-def tabular_lines(tab: TabularResult, network_curves: ArrayLike) -> list[str]:
+def tabular_lines(
+    tab: TabularResult,
+    network_curves: ArrayLike,
+    cr_min: float = RewardConfig.cr_min,
+    cr_max: float = RewardConfig.cr_max,
+) -> list[str]:
     """Chapter 8's reading of the tabular learners beside the 2-conv network's final precision.
 
     Args:
         tab: The tabular study.
         network_curves: (S, K) the 2-conv network's paper-precision curves over seeds
             (:attr:`sfdqn.experiments.learning_result.CurveSummary.precision`).
+        cr_min: The band's lower end (Eq. 2), against which the table's learned edges are read.
+        cr_max: The band's upper end.
 
     Returns:
         One Markdown bullet, or none where the study lacks either learner at the default
@@ -454,4 +478,26 @@ def tabular_lines(tab: TabularResult, network_curves: ArrayLike) -> list[str]:
         f"precision is {format_interval(net, 'percent', 0)}: {reading}. In the band the table "
         f'picks a paper-good ("unchanged") action for {_pct(fitted.class_precision[1])} of the '
         "states: Eq. 2 pays the same for any action that stays in the band."
+        + _switch_words(fitted, cr_min, cr_max)
     ]
+
+
+def _switch_words(row: TabularRow, cr_min: float, cr_max: float) -> str:
+    """Where the table's greedy action switches class, against the band [cr_min, cr_max]."""
+    lo, hi = row.lower_switch, row.upper_switch
+    if lo is None and hi is None:
+        return " The table never increases nor decreases the contact on D_test."
+    parts = []
+    if lo is not None:
+        side = "above" if lo > cr_min else "at or below"
+        parts.append(
+            f"it increases the contact below ContactRate {lo:.1f} ({side} the band's {cr_min:g}"
+            + (', so it calls light in-band presses "increase")' if lo > cr_min else ")")
+        )
+    if hi is not None:
+        side = "below" if hi < cr_max else "at or above"
+        parts.append(
+            f"decreases it above {hi:.1f} ({side} the band's {cr_max:g}"
+            + (', so it calls firm in-band presses "decrease")' if hi < cr_max else ")")
+        )
+    return " Its learned band edges: " + " and ".join(parts) + "."

@@ -41,8 +41,11 @@ Scores (:func:`score_actions`): the precision of Sec. V-B, the precision in each
 ContactRate class (below / in / above the band; NaN for an empty class), the class-balanced
 precision (the mean of the non-empty classes' precisions), class counts and the chosen-action
 histogram. The references (:func:`reference_scores`) are a uniformly random policy (its exact
-expectation, :math:`\frac{1}{n}\sum_i |G(s_i)| / 9`, per class likewise) and every constant
-action.
+expectation, :math:`\frac{1}{n}\sum_i |G(s_i)| / 9`, per class likewise), every constant
+action, and the strongest simple rule that reads what a contact-area input carries: the
+ContactRate rule (:func:`contact_rate_rule`), which scores 1 by construction because each state
+is judged by its own ContactRate. A policy whose input carries ContactRate (the mask, the disc)
+is read against that bound, not only against random or a constant.
 """
 
 from __future__ import annotations
@@ -67,12 +70,14 @@ from sfdqn.experiments.real_frames.result import (
     ReferenceScore,
 )
 from sfdqn.experiments.real_frames.scores import (
+    CONTACT_RATE_RULE,
     DEFAULT_ALPHAS,
     MEAN_JOINTS,
     OWN_JOINTS,
     SETS,
     Scores,
     constant_scores,
+    contact_rate_rule,
     random_scores,
     reference_scores,
     score_actions,
@@ -94,6 +99,7 @@ from sfdqn.experiments.real_frames.study import (
 )
 
 __all__ = [
+    "CONTACT_RATE_RULE",
     "DEFAULT_ALPHAS",
     "JOINT_OFFSETS",
     "MEAN_JOINTS",
@@ -110,6 +116,7 @@ __all__ = [
     "ReferenceScore",
     "Scores",
     "constant_scores",
+    "contact_rate_rule",
     "joint_agreement",
     "joint_sensitivity",
     "matched_set",

@@ -48,7 +48,10 @@ def real_frame_table(real: RealFrameResult) -> list[dict[str, object]]:
 
 
 def real_reference_table(real: RealFrameResult) -> list[dict[str, object]]:
-    """Chapter 7's references: a random policy and the best constant action on every set."""
+    """Chapter 7's references on every set: random, the best constant action, the ContactRate rule.
+
+    Plain and class-balanced precision side by side; the rule scores 1 by construction.
+    """
     return [
         {
             "set": s,
@@ -57,7 +60,11 @@ def real_reference_table(real: RealFrameResult) -> list[dict[str, object]]:
             "class-balanced": round(float(v.balanced_precision), 3),
         }
         for s, refs in real.references.items()
-        for name, v in (("random", refs.random), ("best-constant", refs.best_constant))
+        for name, v in (
+            ("random", refs.random),
+            ("best constant action", refs.best_constant),
+            ("ContactRate rule", refs.contact_rate_rule),
+        )
     ]
 
 
@@ -79,9 +86,21 @@ def real_frame_findings(real: RealFrameResult | None) -> str:
         f"{real.real_rates[0]:.0f}-{real.real_rates[1]:.0f}); a random policy scores "
         f"{_pct(refs.random.precision)} on it and the best constant action "
         f"(action {refs.best_constant_action}) "
-        f"{_pct(refs.best_constant.precision)}, while any constant action's "
-        f"class-balanced precision is 33 %."
+        f"{_pct(refs.best_constant.precision)}, while a constant action's class-balanced "
+        f"precision is {_pct(refs.best_constant.balanced_precision)}. The rule that picks the "
+        f"action from each press's own ContactRate scores "
+        f"{_pct(refs.contact_rate_rule.precision)} (class-balanced "
+        f"{_pct(refs.contact_rate_rule.balanced_precision)}) by construction, since the label "
+        "is that same ContactRate: the bound for any policy whose input carries it."
     ]
+    n = sum(counts.values())
+    lines.append(
+        f"- {real.near_edges} of the {n} presses lie within one changed pixel of a band edge "
+        "(Eq. 1 on the 64x48 image): one pixel of the threshold filter moves their class, and "
+        "so which action counts as right. The class-balanced precision weighs the "
+        f"{counts['below']} presses below and the {counts['above']} above the band as much as "
+        f"the {counts['in']} in it, so it moves most with them."
+    )
     for model in dict.fromkeys(r.model for r in real.summary):
         for weights in ("final", "best"):
             r_real = real.row(model, weights, "real")

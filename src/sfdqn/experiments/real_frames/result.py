@@ -91,11 +91,16 @@ class ReferenceScore:
 
 @dataclass(frozen=True)
 class RealReferences:
-    """A uniformly random policy and the best constant action on one set."""
+    """On one set: a uniformly random policy, the best constant action and the ContactRate rule.
+
+    ``contact_rate_rule`` (:func:`~sfdqn.experiments.real_frames.contact_rate_rule`) scores 1 by
+    construction: the bound for a policy whose input carries ContactRate.
+    """
 
     random: ReferenceScore
     best_constant: ReferenceScore
     best_constant_action: int
+    contact_rate_rule: ReferenceScore
 
     @classmethod
     def from_json(cls, d: object, where: str) -> RealReferences:
@@ -105,6 +110,9 @@ class RealReferences:
             ReferenceScore.from_json(value(d, "random", where), f"{where}.random"),
             ReferenceScore.from_json(value(d, "best-constant", where), f"{where}.best-constant"),
             count(d, "best_constant_action", where),
+            ReferenceScore.from_json(
+                value(d, "contact-rate-rule", where), f"{where}.contact-rate-rule"
+            ),
         )
 
     def to_json(self) -> dict[str, object]:
@@ -113,6 +121,7 @@ class RealReferences:
             "random": self.random.to_json(),
             "best-constant": self.best_constant.to_json(),
             "best_constant_action": self.best_constant_action,
+            "contact-rate-rule": self.contact_rate_rule.to_json(),
         }
 
 
@@ -142,6 +151,7 @@ class RealFrameResult:
     joints: str
     joint_offsets: Mapping[str, Mapping[str, Number]]
     joint_spread: tuple[Number, ...] | None
+    near_edges: int
 
     def row(self, model: str, weights: str, set_name: str) -> RealSummaryRow | None:
         """The summary row of ``model``'s ``weights`` on ``set_name``, or None."""
@@ -190,6 +200,7 @@ class RealFrameResult:
             joints=text(d, "joints", w),
             joint_offsets=mapping(d, "joint_offsets", w, shares),
             joint_spread=None if spread is None else _pair(d, "joint_spread", w),
+            near_edges=count(d, "near_edges", w),
         )
 
     def to_json(self) -> dict[str, object]:
@@ -204,6 +215,7 @@ class RealFrameResult:
             "alphas": list(self.alphas),
             "joints": self.joints,
             "joint_offsets": {k: dict(v) for k, v in self.joint_offsets.items()},
+            "near_edges": self.near_edges,
         }
         if self.joint_spread is not None:
             out["joint_spread"] = list(self.joint_spread)

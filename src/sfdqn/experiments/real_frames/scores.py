@@ -222,6 +222,29 @@ def constant_scores(
     ]
 
 
+CONTACT_RATE_RULE: str = "contact-rate-rule"
+"""The reference name of :func:`contact_rate_rule` in :func:`reference_scores`."""
+
+
+def contact_rate_rule(
+    contact_rates: ArrayLike, subsets: ActionSubsets, reward_cfg: RewardConfig | None = None
+) -> NDArray[np.int64]:
+    """The strongest simple rule on ContactRate: each state's action from its band class.
+
+    Below ``cr_min`` the lowest action of A_ic, in [cr_min, cr_max] the lowest of A_uc, above
+    ``cr_max`` the lowest of A_dc (Eq. 2's band, Algorithm 1's subsets). Precision (Sec. V-B)
+    judges a state by the same ContactRate, so this rule scores 1 on every set by construction:
+    it is the bound for any policy whose input carries ContactRate (the mask's pixel count, the
+    disc), not an achievement. Arguments and errors as :func:`score_actions`.
+    """
+    subsets = _check_subsets(subsets)
+    cfg = _check_reward(reward_cfg)
+    rates = _check_rates(contact_rates)
+    subs = (subsets.increase, subsets.unchanged, subsets.decrease)
+    firsts = np.array([min(s, default=0) for s in subs])  # an empty subset: no action is good
+    return firsts[band_class(rates, cfg)].astype(np.int64)
+
+
 def reference_scores(
     contact_rates: ArrayLike, subsets: ActionSubsets, reward_cfg: RewardConfig | None = None
 ) -> dict[str, Scores]:
@@ -229,8 +252,9 @@ def reference_scores(
 
     ``random`` (:func:`random_scores`), ``constant-0`` ... ``constant-8``
     (:func:`constant_scores`), ``best-constant`` (the constant action of highest precision,
-    the lowest action on ties: :func:`sfdqn.metrics.constant_precision`) and
-    ``best-constant-balanced`` (the same on class-balanced precision). Note that the best
+    the lowest action on ties: :func:`sfdqn.metrics.constant_precision`),
+    ``best-constant-balanced`` (the same on class-balanced precision) and
+    ``contact-rate-rule`` (:func:`contact_rate_rule`, 1 by construction). Note that the best
     constants are chosen knowing the states' ContactRates: a ceiling for a policy that ignores
     its input, not something such a policy can know.
     """
@@ -239,4 +263,6 @@ def reference_scores(
     out.update({f"constant-{a}": s for a, s in enumerate(const)})
     out["best-constant"] = const[int(np.argmax([s.precision for s in const]))]
     out["best-constant-balanced"] = const[int(np.argmax([s.balanced_precision for s in const]))]
+    rule = contact_rate_rule(contact_rates, subsets, reward_cfg)
+    out[CONTACT_RATE_RULE] = score_actions(rule, contact_rates, subsets, reward_cfg)
     return out

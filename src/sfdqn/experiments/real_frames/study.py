@@ -25,10 +25,10 @@ from sfdqn.experiments.real_frames.benchmark import (
     real_frame_benchmark,
 )
 from sfdqn.experiments.real_frames.result import RealFrameResult
-from sfdqn.experiments.real_frames.scores import MEAN_JOINTS
+from sfdqn.experiments.real_frames.scores import CONTACT_RATE_RULE, MEAN_JOINTS
 
 # -------------------------------------------------------------- the book's stage
-REAL_FRAMES_VERSION: int = 1
+REAL_FRAMES_VERSION: int = 3
 """Version of :func:`real_frame_study`'s result; part of its key."""
 
 STUDY_SETS: tuple[str, ...] = ("real", "semi-real", "simulated", "simulated-real")
@@ -134,7 +134,7 @@ def _real_frame_json(
         mine = refs[refs["set"] == set_name].set_index("policy")
         references[set_name] = {
             ref: {col: mine.loc[ref, col] for col in ("precision", "balanced_precision")}
-            for ref in ("random", "best-constant")
+            for ref in ("random", "best-constant", CONTACT_RATE_RULE)
         }
         references[set_name]["best_constant_action"] = _best_constant_action(mine)
     first = bench.sets["real"]
@@ -174,6 +174,7 @@ def _real_frame_json(
             }
     frames = np.unique(train_ds.obs_index)
     spread = train_ds.joints[frames][:, 2:4].std(axis=0)
+    near = presses_near_edges(first.contact_rates, first.images[0].size, cfg)
     return {
         "summary": summary,
         "references": references,
@@ -185,7 +186,26 @@ def _real_frame_json(
         "joints": MEAN_JOINTS,
         "joint_offsets": offsets,
         "joint_spread": spread.tolist(),
+        "near_edges": near,
     }
+
+
+def presses_near_edges(
+    contact_rates: np.ndarray, num_pixels: int, cfg: ReproduceConfig, within: int = 1
+) -> int:
+    """How many states lie within ``within`` changed pixels of a band edge (Eq. 1, Eq. 2).
+
+    ContactRate is ``scale x changed pixels / num_pixels`` (Eq. 1), so a state whose changed
+    pixel count is within one pixel of ``cr_min`` or ``cr_max`` expressed in pixels changes its
+    band class, and so its good actions, when one pixel of the threshold filter flips.
+    """
+    if isinstance(within, bool) or not isinstance(within, int) or within < 0:
+        raise ValueError(f"within must be a non-negative integer (pixels), got {within!r}")
+    per_pixel = cfg.env.contact.scale / float(num_pixels)  # ContactRate of one changed pixel
+    rates = np.asarray(contact_rates, dtype=np.float64)
+    edges = np.array([cfg.env.reward.cr_min, cfg.env.reward.cr_max])
+    distance = np.abs(rates[:, None] - edges[None, :]).min(axis=1) / per_pixel
+    return int(np.sum(distance <= within + 1e-9))
 
 
 def _best_constant_action(refs: pd.DataFrame) -> int:

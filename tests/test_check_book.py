@@ -1,0 +1,65 @@
+"""tests/check_book.py's checks of cell outputs, each shown failing on a page with the defect."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def check():
+    spec = importlib.util.spec_from_file_location("check_book", ROOT / "tests" / "check_book.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["check_book"] = module  # its dataclass looks its module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def page(output: str) -> str:
+    """A rendered page with one cell whose output is ``output`` (HTML)."""
+    return (
+        '<html><body><section><div class="cell docutils container">'
+        '<div class="cell_input">x = 1</div>'
+        f'<div class="cell_output docutils container">{output}</div>'
+        "</div></section></body></html>"
+    )
+
+
+CLEAN = page(
+    "<table><tr><td>0.50 [0.40, 0.60]</td><td>2-conv</td></tr></table>"
+    "<p>The 2-conv model ends at 50 % (10 seeds).</p><pre>short line\nanother</pre>"
+)
+
+
+@pytest.mark.parametrize(
+    ("output", "kind"),
+    [
+        ("<p>The input study has not run here.</p>", "a study that has not run"),
+        ("<p>78.4 % [nan %, nan %]</p>", "NaN in an output"),
+        ("<table><tr><td>NaN</td></tr></table>", "NaN in an output"),
+        ("<p>see /work/main/data/companion/inputs.json</p>", "absolute path in an output"),
+        ("<table><tr><td>the {model} at its best</td></tr></table>", "unfilled placeholder"),
+        ("<table><tr><td>reproduced when the final…</td></tr></table>", "table cell cut short"),
+        (f"<pre>{'x' * 101}</pre>", "output wider than the page"),
+        ("<pre>@njit\ndef kernel(a):\n    return a</pre>", "package source in an output"),
+    ],
+)
+def test_each_output_check_fails_on_its_defect(check, output, kind):
+    problems = check.check_dom("ch.html", page(output))
+    assert kind in {p.kind for p in problems}, problems
+    assert all(p.page == "ch.html" for p in problems)
+
+
+def test_a_clean_output_passes(check):
+    assert check.check_dom("ch.html", CLEAN) == []
+
+
+def test_prose_outside_outputs_may_name_nan_and_paths(check):
+    """The API page documents NaN and example paths in prose: only outputs are held to it."""
+    dom = "<html><body><p>NaN for a class with no states; data in /tmp/x.</p></body></html>"
+    assert check.check_dom("api.html", dom) == []
+    assert len(f"{'x' * check.MAX_OUTPUT_COLUMNS}") == check.MAX_OUTPUT_COLUMNS
+    assert check.check_dom("ch.html", page(f"<pre>{'x' * check.MAX_OUTPUT_COLUMNS}</pre>")) == []
