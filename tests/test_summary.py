@@ -73,7 +73,17 @@ def test_gap_answer_by_hand():
     }
     text = gap_answer(res)
     assert "scores 75 % on the paper's metric when it breaks its ties at random and 100 %" in text
-    assert "Eq. 2 alone does not lead to the paper's ~80 %" in text
+    assert "exact D_test states, the oracle after the first action: a lower bound" in text
+    # the table reaches 82 % with the same Eq. 2: the estimate alone does not cap precision
+    assert "Eq. 2 alone does not lead" not in text
+    assert "yet the table fitted with Eq. 2 on the same data reaches 82 %" in text
+    assert "it leaves it to how a learner breaks ties" in text
+    res["tabular"]["rows"][0]["class_precision"] = [1.0, 0.9, 1.0]
+    assert "in the band it picks an 'unchanged' action for 90 % of the states" in gap_answer(res)
+    res["tabular"]["rows"][0]["precision"] = 0.7
+    assert "Eq. 2 alone does not lead to the paper's ~80 %" in gap_answer(res)
+    res["tabular"]["rows"][0]["precision"] = 0.82
+    text = gap_answer(res)
     assert "a table over ContactRate reaches 82 %" in text
     assert "the network loses" in text
     assert "The conditions map has not run here" in text

@@ -201,9 +201,11 @@ def bottom_line(
     if ceiling is not None:
         exp = ceiling.paper.expected.precision
         text += (
-            f" Yet a perfect learner of Eq. 2 itself, Q measured by the simulator, scores "
-            f"{_pct(exp)} on the paper's metric when it breaks its ties at random: inside the "
-            "band Eq. 2 pays moving and staying alike, and the paper counts only staying."
+            f" A lookahead estimate of Eq. 2's greedy policy (Q by simulator rollouts from "
+            f"{ceiling.num_states} exact D_test states with the oracle after the first action: a "
+            f"lower bound, no interval) scores {_pct(exp)} on the paper's metric when it breaks "
+            "its ties at random: inside the band Eq. 2 pays moving and staying alike, and the "
+            "paper counts only staying."
         )
     real_frames = _real_frames(results)
     if real_frames is not None:
@@ -293,21 +295,38 @@ def gap_answer(
         else None
     )
     ceiling = _ceiling(results)
+    fitted = _fitted_row(results)
     if ceiling is not None:
         exp, best = ceiling.paper.expected, ceiling.paper.best
         caps = exp.precision < PAPER_PRECISION
-        lines.append(
-            f"- **Objective.** A perfect learner of Eq. 2 scores {_pct(exp.precision)} on the "
-            f"paper's metric when it breaks its ties at random and {_pct(best.precision)} only "
-            "if every tie goes to an 'unchanged' action: "
-            + (
+        table_reaches = fitted is not None and fitted["precision"] >= PAPER_PRECISION
+        if not caps:
+            conclusion = "Eq. 2 allows the paper's ~80 % on this D_test."
+        elif table_reaches:
+            conclusion = (
+                "with random ties Eq. 2's greedy policy stays below the paper's ~80 %, yet the "
+                f"table fitted with Eq. 2 on the same data reaches {_pct(fitted['precision'])} "
+                "(its ties go to the lowest action index, not at random"
+                + (
+                    f"; in the band it picks an 'unchanged' action for "
+                    f"{_pct(fitted['class_precision'][1])} of the states"
+                    if fitted.get("class_precision")
+                    else ""
+                )
+                + "): Eq. 2 does not forbid ~80 %, it leaves it to how a learner breaks ties."
+            )
+        else:
+            conclusion = (
                 "Eq. 2 alone does not lead to the paper's ~80 % on this D_test; a learner must "
                 "also prefer staying still among actions Eq. 2 pays the same."
-                if caps
-                else "Eq. 2 allows the paper's ~80 % on this D_test."
             )
+        lines.append(
+            f"- **Objective.** A lookahead estimate of Eq. 2's greedy policy "
+            f"({ceiling.num_states} exact D_test states, the oracle after the first action: a "
+            f"lower bound, no interval) scores {_pct(exp.precision)} on the paper's metric when "
+            f"it breaks its ties at random and {_pct(best.precision)} only if every tie goes "
+            "to an 'unchanged' action: " + conclusion
         )
-    fitted = _fitted_row(results)
     if net is not None and fitted is not None:
         gap = fitted["precision"] - net.estimate
         lines.append(
