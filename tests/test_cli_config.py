@@ -429,3 +429,39 @@ def test_no_study_has_a_command_line_of_its_own():
             assert "argparse" not in text, path
             assert 'if __name__ == "__main__"' not in text, path
         assert "python -m sfdqn.experiments" not in text, path
+
+
+@pytest.mark.parametrize(
+    ("flags", "said"),
+    [
+        (("--model", "deep", "--network.model", "shallow"), "--model deep and --network.model"),
+        (("--update", "minibatch", "--dqn.update", "per_unit"), "--update minibatch and"),
+        (("--steps", "30", "--dqn.num-steps", "40"), "--steps 30 and --dqn.num-steps 40"),
+        (("--steps", "30", "--dqn.num_steps", "40"), "--steps 30 and --dqn.num-steps 40"),
+    ],
+)
+def test_two_flags_of_one_field_must_agree_whatever_the_preset(flags, said, tmp_path, capsys):
+    """The preset's own value, written out, is a value given: it may not lose silently."""
+    from sfdqn.cli import main
+
+    code = main(["train", "--preset", "smoke", "--data-dir", str(tmp_path), *flags])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert said in err
+    assert "disagree: give one of them" in err
+    assert not any(tmp_path.iterdir())  # refused before anything ran
+
+
+def test_two_flags_that_agree_are_one_value():
+    from types import SimpleNamespace
+
+    from sfdqn.commands.errors import UsageError
+    from sfdqn.commands.options import aliased, given_flags
+
+    args = SimpleNamespace(given_flags=given_flags(["--steps", "30", "--dqn.num_steps=30"]))
+    assert aliased(args, 30, "--steps", 30, 40, "--dqn.num-steps") == 30
+    assert given_flags(["--a.b=1", "--c_d", "-x", "--", "v"]) == {"--a.b", "--c-d"}
+    # without the record of written flags, a value other than the preset's counts as given
+    with pytest.raises(UsageError, match="disagree"):
+        aliased(SimpleNamespace(), 30, "--steps", 50, 40, "--dqn.num-steps")
+    assert aliased(SimpleNamespace(), 30, "--steps", 40, 40, "--dqn.num-steps") == 30

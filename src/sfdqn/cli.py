@@ -43,7 +43,7 @@ from sfdqn.commands.flags import (
     defaults,
     parse,
 )
-from sfdqn.commands.options import checked_store, parsed_config, short_fingerprint
+from sfdqn.commands.options import checked_store, given_flags, parsed_config, short_fingerprint
 from sfdqn.commands.runs import collect_command, evaluate_command, train_command
 from sfdqn.commands.studies import input_study_command, map_closed_loop_command, sweep_command
 
@@ -151,6 +151,9 @@ def main(argv: list[str] | None = None) -> int:
     rest = argv[argv.index(command) + 1 :]
     try:
         args = parse(command, rest, defaults(command, getattr(pre, "preset", "companion")), debug)
+        # which flags were written, for two flags of one field (commands.options.aliased);
+        # the parsed flags are a frozen dataclass, so the note is attached past its __setattr__
+        object.__setattr__(args, "given_flags", given_flags(rest))
         return int(_RUN[command](args))
     except KeyboardInterrupt:
         if debug:

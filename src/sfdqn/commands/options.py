@@ -5,7 +5,7 @@ disagree; a dataset or training run made with a config other than the preset's i
 its own name (a fingerprint of that config), never over the preset's.
 """
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, fields, is_dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -28,11 +28,27 @@ def non_negative(value: int | None, flag: str) -> None:
         raise UsageError(f"argument {flag}: must be an integer >= 0, got {value}")
 
 
-def aliased(alias: Any, alias_flag: str, value: Any, preset_value: Any, flag: str) -> Any:
-    """The value of a field that has two flags (``--steps`` and ``--dqn.num-steps``, say)."""
+def given_flags(argv: Sequence[str]) -> frozenset[str]:
+    """The long flags written on a command line (``--a.b=1`` as ``--a.b``; ``_`` as ``-``)."""
+    return frozenset(
+        t.split("=", 1)[0].replace("_", "-") for t in argv if t.startswith("--") and len(t) > 2
+    )
+
+
+def aliased(
+    args: Any, alias: Any, alias_flag: str, value: Any, preset_value: Any, flag: str
+) -> Any:
+    """The value of a field that has two flags (``--steps`` and ``--dqn.num-steps``, say).
+
+    Two flags given for one field must agree, whatever the preset's value: ``--model deep
+    --network.model shallow`` is refused even though ``shallow`` is the preset's model.
+    ``args.given_flags`` (:func:`given_flags`, set by :func:`sfdqn.cli.main`) says which flags
+    were written; without it, a value other than the preset's counts as given.
+    """
     if alias is None:
         return value
-    if value != preset_value and value != alias:
+    given = flag.replace("_", "-") in getattr(args, "given_flags", frozenset())
+    if (given or value != preset_value) and value != alias:
         raise UsageError(f"{alias_flag} {alias} and {flag} {value} disagree: give one of them")
     return alias
 

@@ -30,10 +30,10 @@ def collect_command(args: Any) -> int:
     positive(args.units, "--units")
     non_negative(args.seed, "--seed")
     units = aliased(
-        args.units, "--units", cfg.dataset.num_units, preset.dataset.num_units,
+        args, args.units, "--units", cfg.dataset.num_units, preset.dataset.num_units,
         "--dataset.num-units",
     )  # fmt: skip
-    seed = aliased(args.seed, "--seed", cfg.data_seed, preset.data_seed, "--data-seed")
+    seed = aliased(args, args.seed, "--seed", cfg.data_seed, preset.data_seed, "--data-seed")
     cfg = replace(cfg, dataset=replace(cfg.dataset, num_units=units), data_seed=seed)
     store = checked_store(args, cfg.preset)
     name = dataset_name(cfg, preset)
@@ -57,9 +57,11 @@ def train_command(args: Any) -> int:
     positive(args.units, "--units")
     non_negative(args.seed, "--seed")
     dqn, base = cfg.dqn, preset.dqn
-    model = aliased(args.model, "--model", dqn.network.model, base.network.model, "--network.model")
-    update = aliased(args.update, "--update", dqn.update, base.update, "--dqn.update")
-    steps = aliased(args.steps, "--steps", dqn.num_steps, base.num_steps, "--dqn.num-steps")
+    model = aliased(
+        args, args.model, "--model", dqn.network.model, base.network.model, "--network.model"
+    )
+    update = aliased(args, args.update, "--update", dqn.update, base.update, "--dqn.update")
+    steps = aliased(args, args.steps, "--steps", dqn.num_steps, base.num_steps, "--dqn.num-steps")
     if steps < dqn.eval_every:
         raise ValueError(
             f"--steps {steps} is shorter than one evaluation period of the "
@@ -67,7 +69,7 @@ def train_command(args: Any) -> int:
         )
     dqn = replace(dqn, network=replace(dqn.network, model=model), update=update, num_steps=steps)
     units = aliased(
-        args.units, "--units", cfg.dataset.num_units, preset.dataset.num_units,
+        args, args.units, "--units", cfg.dataset.num_units, preset.dataset.num_units,
         "--dataset.num-units",
     )  # fmt: skip
     cfg = replace(cfg, dqn=dqn, dataset=replace(cfg.dataset, num_units=units))
@@ -115,9 +117,9 @@ def evaluate_command(args: Any) -> int:
     positive(args.steps, "--steps")
     checked_store(args, cfg.preset)  # the same check of --data-dir as elsewhere
     loop, base = cfg.closed_loop, preset.closed_loop
-    steps = aliased(args.steps, "--steps", loop.steps, base.steps, "--closed-loop.steps")
+    steps = aliased(args, args.steps, "--steps", loop.steps, base.steps, "--closed-loop.steps")
     surfaces = aliased(
-        tuple(args.surfaces) if args.surfaces else None, "--surfaces", loop.surfaces,
+        args, tuple(args.surfaces) if args.surfaces else None, "--surfaces", loop.surfaces,
         base.surfaces, "--closed-loop.surfaces",
     )  # fmt: skip
     loop = replace(loop, steps=steps, surfaces=tuple(surfaces))
