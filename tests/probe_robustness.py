@@ -107,10 +107,18 @@ def probe_policies(tmp: Path) -> None:
     state["head.2.bias"][0] = float("nan")
     network = dataclasses.asdict(policy.q_net.cfg)
     for label, obj in (
-        ("NaN weights", {"format": POLICY_FORMAT, "network": network, "state_dict": state}),
+        (
+            "NaN weights",
+            {"format": POLICY_FORMAT, "network": network, "contact": {}, "state_dict": state},
+        ),
         (
             "unknown model",
-            {"format": POLICY_FORMAT, "network": {**network, "model": "x"}, "state_dict": state},
+            {
+                "format": POLICY_FORMAT,
+                "network": {**network, "model": "x"},
+                "contact": {},
+                "state_dict": state,
+            },
         ),
         (
             "older format",
@@ -400,7 +408,12 @@ def probe_cli(tmp: Path) -> None:
     state["head.2.bias"][:] = float("nan")
     nan = tmp / "cli-nan.policy.pt"
     network = dataclasses.asdict(policy.q_net.cfg)
-    torch.save(with_digest({"format": POLICY_FORMAT, "network": network, "state_dict": state}), nan)
+    torch.save(
+        with_digest(
+            {"format": POLICY_FORMAT, "network": network, "contact": {}, "state_dict": state}
+        ),
+        nan,
+    )
     a_file = tmp / "a-file"
     a_file.write_text("x")
     for name, args in {

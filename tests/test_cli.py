@@ -133,7 +133,12 @@ def test_every_error_is_one_line_and_status_2(tmp_path):
     state["head.2.bias"][:] = float("nan")
     nan = tmp_path / "nan.policy.pt"
     network = {"model": "shallow", "joint_units": 32, "hidden_units": 64}
-    torch.save(with_digest({"format": POLICY_FORMAT, "network": network, "state_dict": state}), nan)
+    torch.save(
+        with_digest(
+            {"format": POLICY_FORMAT, "network": network, "contact": {}, "state_dict": state}
+        ),
+        nan,
+    )
     proc = run("evaluate", str(nan), "--preset", "smoke", data_dir=data, check=False)
     one_line_error(proc, f"{nan}: policy file is damaged: weights hold NaN or infinite values")
 

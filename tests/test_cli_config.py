@@ -465,3 +465,27 @@ def test_two_flags_that_agree_are_one_value():
     with pytest.raises(UsageError, match="disagree"):
         aliased(SimpleNamespace(), 30, "--steps", 50, 40, "--dqn.num-steps")
     assert aliased(SimpleNamespace(), 30, "--steps", 40, 40, "--dqn.num-steps") == 30
+
+
+def test_evaluate_reads_the_policy_as_it_was_trained(tmp_path, capsys):
+    """Flags that would read a stored policy otherwise are refused, not ignored."""
+    from dataclasses import replace
+
+    import torch
+
+    from sfdqn.cli import main
+    from sfdqn.config import ContactConfig
+    from sfdqn.networks import NetworkConfig, build_q_net
+    from sfdqn.policy import SFDQNPolicy
+
+    torch.manual_seed(0)
+    net = build_q_net(NetworkConfig(image_input="mask"))
+    path = tmp_path / "mask30.policy.pt"
+    SFDQNPolicy(net, contact_cfg=replace(ContactConfig(), threshold=30)).save(path)
+    base = ["evaluate", str(path), "--preset", "smoke", "--data-dir", str(tmp_path / "d")]
+    assert main([*base, "--env.contact.threshold", "20"]) == 2
+    assert "trained with contact threshold 30 (given 20)" in capsys.readouterr().err
+    assert main([*base, "--network.model", "deep"]) == 2
+    err = capsys.readouterr().err
+    assert "--network.* flags do not apply to evaluate" in err
+    assert "holds its own network (shallow, input mask)" in err

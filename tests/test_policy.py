@@ -125,7 +125,10 @@ def test_nonfinite_weights_are_refused(policy, tmp_path):
     path = tmp_path / "nan.policy.pt"  # a well-formed file with NaN weights
     network = {"model": "shallow", "joint_units": 32, "hidden_units": 64}
     torch.save(
-        with_digest({"format": POLICY_FORMAT, "network": network, "state_dict": state}), path
+        with_digest(
+            {"format": POLICY_FORMAT, "network": network, "contact": {}, "state_dict": state}
+        ),
+        path,
     )
     with pytest.raises(ValueError, match=rf"{path}: policy file is damaged: weights hold NaN"):
         SFDQNPolicy.load(path)
@@ -163,3 +166,40 @@ def test_decide_refuses_nonfinite_and_odd_joints(policy, real):
     for joints in (np.full(10, np.inf), np.zeros(10, bool), np.zeros((1, 10))):
         with pytest.raises(ValueError, match="joints must be 10 finite numbers"):
             policy.decide(real.frames[0], joints)
+
+
+def test_the_policy_keeps_its_contact_config(real, tmp_path):
+    """A mask policy trained at threshold 30 reads frames at 30 after a load, not at 10."""
+    from dataclasses import replace
+
+    from sfdqn.config import ContactConfig
+
+    torch.manual_seed(0)
+    at30 = replace(ContactConfig(), threshold=30)
+    policy = SFDQNPolicy(build_q_net(NetworkConfig(image_input="mask")), contact_cfg=at30)
+    path = tmp_path / "mask30.policy.pt"
+    policy.save(path)
+    back = SFDQNPolicy.load(path)
+    assert back.contact_cfg == at30
+    from sfdqn.contact import preprocess
+
+    images = np.stack([preprocess(f) for f in real.frames[:6]])
+    at10 = SFDQNPolicy(build_q_net(NetworkConfig(image_input="mask")))
+    for p in (back, policy, at10):
+        p.capture_background(real.background)
+    np.testing.assert_array_equal(back.network_images(images), policy.network_images(images))
+    assert not np.array_equal(back.network_images(images), at10.network_images(images))
+    assert SFDQNPolicy.load(path, contact_cfg=at30).contact_cfg == at30
+    with pytest.raises(ValueError, match=r"trained with contact threshold 30 \(given 10\)"):
+        SFDQNPolicy.load(path, contact_cfg=ContactConfig())
+    with pytest.raises(TypeError, match="contact_cfg must be a ContactConfig"):
+        SFDQNPolicy.load(path, contact_cfg={"threshold": 30})
+
+
+def test_a_policy_of_the_format_before_is_named(tmp_path):
+    from sfdqn.fileio import with_digest
+
+    path = tmp_path / "old.policy.pt"
+    torch.save(with_digest({"format": "sfdqn-policy-2", "network": {}, "state_dict": {}}), path)
+    with pytest.raises(ValueError, match="policy format sfdqn-policy-2, this code reads"):
+        SFDQNPolicy.load(path)

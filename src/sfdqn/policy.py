@@ -45,7 +45,7 @@ from sfdqn.networks import NetworkConfig, QNetwork
 
 __all__ = ["POLICY_FORMAT", "PolicyOutput", "SFDQNPolicy"]
 
-POLICY_FORMAT: str = "sfdqn-policy-2"
+POLICY_FORMAT: str = "sfdqn-policy-3"
 """Format tag of a policy file; bump on any change of its layout. 2: a SHA-256 of the content
 (:mod:`sfdqn.fileio`) is stored with it and checked on load."""
 
@@ -100,7 +100,11 @@ class SFDQNPolicy:
         return cls(net, **kwargs)
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the network config, weights and their checksum (plain data, atomically).
+        """Write the network and contact configs, weights and their checksum (plain data, atomic).
+
+        The contact config (threshold and ContactRate scale, Sec. III-A) travels with the weights:
+        the network's input (the mask, the disc) and every ContactRate the policy reports depend on
+        it, so :meth:`load` restores it.
 
         Raises:
             ValueError: A weight is NaN or infinite (such a policy is never written).
@@ -110,19 +114,30 @@ class SFDQNPolicy:
             {
                 "format": POLICY_FORMAT,
                 "network": asdict(self.q_net.cfg),
+                "contact": asdict(self.contact_cfg),
                 "state_dict": {k: v.detach().cpu() for k, v in self.q_net.state_dict().items()},
             }
         )
         atomic_write(Path(path), lambda handle: torch.save(obj, handle))
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str], **kwargs: Any) -> SFDQNPolicy:
+    def load(
+        cls,
+        path: str | os.PathLike[str],
+        contact_cfg: ContactConfig | None = None,
+        **kwargs: Any,
+    ) -> SFDQNPolicy:
         """Read a policy file written by :meth:`save`, refusing anything but plain data.
+
+        The policy keeps the contact config it was trained with (stored in the file).
+        ``contact_cfg``, when given, must equal it: a policy read at another threshold would
+        make another input from the same frame and report other ContactRates.
 
         Raises:
             FileNotFoundError: No file at ``path``.
             ValueError: The file is not a plain-data policy file of this format, fails its
-                checksum, is incomplete, or holds non-finite weights; the message names it.
+                checksum, is incomplete, or holds non-finite weights; or ``contact_cfg``
+                disagrees with the stored one. The message names the file.
         """
         path = Path(path)
         if not path.is_file():
@@ -143,10 +158,26 @@ class SFDQNPolicy:
         obj = verify_digest(obj, path, "policy file")
         try:
             network = stored_config(NetworkConfig, obj["network"], "network")
+            contact = stored_config(ContactConfig, obj["contact"], "contact")
             state = obj["state_dict"]
             if not isinstance(state, dict):
                 raise TypeError(f"state_dict is a {type(state).__name__}, not a dict")
-            return cls.from_state_dict(state, network, **kwargs)
+        except (KeyError, TypeError, RuntimeError, ValueError) as exc:
+            raise ValueError(f"{path}: policy file is damaged: {_one_line(exc)}") from exc
+        if contact_cfg is not None and contact_cfg != contact:
+            if not isinstance(contact_cfg, ContactConfig):
+                raise TypeError(f"contact_cfg must be a ContactConfig, got {contact_cfg!r}")
+            differ = ", ".join(
+                f"{k} {v} (given {getattr(contact_cfg, k)})"
+                for k, v in asdict(contact).items()
+                if getattr(contact_cfg, k) != v
+            )
+            raise ValueError(
+                f"{path}: the policy was trained with contact {differ}: load it without "
+                "contact_cfg (it keeps its own) or train it at the contact config you use"
+            )
+        try:
+            return cls.from_state_dict(state, network, contact_cfg=contact, **kwargs)
         except (KeyError, TypeError, RuntimeError, ValueError) as exc:
             raise ValueError(f"{path}: policy file is damaged: {_one_line(exc)}") from exc
 

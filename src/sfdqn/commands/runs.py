@@ -8,6 +8,7 @@ import json
 from dataclasses import replace
 from typing import Any
 
+from sfdqn.commands.errors import UsageError
 from sfdqn.commands.options import (
     aliased,
     checked_store,
@@ -123,12 +124,22 @@ def evaluate_command(args: Any) -> int:
         base.surfaces, "--closed-loop.surfaces",
     )  # fmt: skip
     loop = replace(loop, steps=steps, surfaces=tuple(surfaces))
-    policy = SFDQNPolicy.load(args.policy)
+    # the policy keeps the contact config and network it was trained with; flags that would
+    # read it otherwise are refused, not ignored
+    contact = cfg.env.contact if cfg.env.contact != preset.env.contact else None
+    policy = SFDQNPolicy.load(args.policy, contact_cfg=contact)
+    network = cfg.dqn.network
+    if network != preset.dqn.network and network != policy.q_net.cfg:
+        raise UsageError(
+            f"--network.* flags do not apply to evaluate: {args.policy} holds its own network "
+            f"({policy.q_net.cfg.model}, input {policy.q_net.cfg.image_input})"
+        )
+    env_cfg = replace(cfg.env, contact=policy.contact_cfg)  # the world measures as it trained
     rows = []
     for surface in loop.surfaces:
         for seed in cfg.closed_loop_seeds:
             run = run_closed_loop(
-                SFDQNController(policy), surface=surface, seed=seed, env_cfg=cfg.env, cfg=loop
+                SFDQNController(policy), surface=surface, seed=seed, env_cfg=env_cfg, cfg=loop
             )
             rows.append({"surface": surface, "seed": seed} | run.metrics.as_dict())
     print(json.dumps(rows, indent=1))

@@ -26,6 +26,7 @@ from sfdqn.experiments import store as st
 from sfdqn.experiments.store import Store, TrainRecord, load_record, recompute_notice, save_record
 
 if TYPE_CHECKING:
+    from sfdqn.config import ContactConfig
     from sfdqn.dataset import OfflineDataset
     from sfdqn.dqn import DQNConfig, TrainHistory
     from sfdqn.env import EnvConfig
@@ -149,10 +150,12 @@ def training_key(
     train_ds: OfflineDataset,
     test_ds: OfflineDataset,
     val_ds: OfflineDataset | None = None,
+    contact: ContactConfig | None = None,
 ) -> str:
     """What a stored training run must have been made with to be reused.
 
-    The science (``dqn``, the conv layers its model names, the seed, both datasets), the runtime
+    The science (``dqn``, the conv layers its model names, the seed, both datasets, the contact
+    config its policy files carry), the runtime
     (it moves the low digits of the weights) and the version of the engine that ``runtime``
     resolves to on the CPU (:func:`sfdqn.engines.engine_version`).
     """
@@ -172,6 +175,7 @@ def training_key(
             "train": train_ds.checksum(),
             "test": test_ds.checksum(),
             "val": None if val_ds is None else val_ds.checksum(),
+            "contact": None if contact is None else asdict(contact),
             "store_format": st.STORE_FORMAT_VERSION,
         }
     )
@@ -235,6 +239,7 @@ class TrainingRun:
         key: Its :func:`training_key`.
         dataset: The store's file (without ``.npz``) that ``train_ds`` and ``test_ds`` were
             split from; a worker process reads it there (:mod:`sfdqn.experiments.pool`).
+        contact: The contact config (Eq. 1's threshold and scale) its policy files carry.
     """
 
     name: str
@@ -248,6 +253,7 @@ class TrainingRun:
     net_test_ds: OfflineDataset
     key: str
     dataset: str = "dataset"
+    contact: ContactConfig | None = None
 
     @classmethod
     def of(
@@ -267,9 +273,21 @@ class TrainingRun:
         the network reads, :func:`training_key` the key.
         """
         fit_ds, val_ds, net_test = prepared_split(cfg, dqn.network.image_input, train_ds, test_ds)
-        key = training_key(dqn, cfg.runtime, seed, fit_ds, net_test, val_ds)
+        contact = cfg.env.contact
+        key = training_key(dqn, cfg.runtime, seed, fit_ds, net_test, val_ds, contact)
         return cls(
-            name, dqn, seed, cfg.runtime, train_ds, test_ds, fit_ds, val_ds, net_test, key, dataset
+            name,
+            dqn,
+            seed,
+            cfg.runtime,
+            train_ds,
+            test_ds,
+            fit_ds,
+            val_ds,
+            net_test,
+            key,
+            dataset,
+            contact,
         )
 
 
@@ -325,7 +343,7 @@ def train_run(run: TrainingRun, store: Store, *, progress: bool = True) -> Train
             recompute_notice(exc)
         ckpt.unlink(missing_ok=True)
         history = fit(resume=False)
-    record = save_record(store, run.name, history, run.key)
+    record = save_record(store, run.name, history, run.key, run.contact)
     ckpt.unlink(missing_ok=True)
     return record
 

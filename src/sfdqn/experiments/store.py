@@ -39,6 +39,7 @@ import numpy as np
 from sfdqn.fileio import atomic_write
 
 if TYPE_CHECKING:
+    from sfdqn.config import ContactConfig
     from sfdqn.env import EnvConfig
     from sfdqn.policy import SFDQNPolicy
     from sfdqn.presets import ReproduceConfig
@@ -373,22 +374,34 @@ class FinishedRun(Protocol):
     steps_done: int
 
 
-def save_record(store: Store, name: str, history: FinishedRun, key: str) -> TrainRecord:
+def save_record(
+    store: Store,
+    name: str,
+    history: FinishedRun,
+    key: str,
+    contact: ContactConfig | None = None,
+) -> TrainRecord:
     """Store a finished run's curves, meta (with its ``key``) and weights as ``name``.
 
-    The weights go to two policy files (final and best), then the curves and meta to
+    The weights go to two policy files (final and best) with the run's ``contact`` config (the
+    threshold its network input was made at; the default config when None), then the curves
+    and meta to
     ``<name>.npz`` with their checksum: the record is written last, so a record on disk always
     has its weights beside it.
     """
-    from sfdqn.config import stored_config
+    from sfdqn.config import ContactConfig, stored_config
     from sfdqn.networks import NetworkConfig
     from sfdqn.policy import SFDQNPolicy
 
     network = stored_config(NetworkConfig, history.meta["config"]["network"], "network")
     policy_path = store.path(f"{name}.policy.pt")
     best_path = store.path(f"{name}.best.policy.pt")
-    SFDQNPolicy.from_state_dict(history.last_state_dict, network).save(policy_path)
-    SFDQNPolicy.from_state_dict(history.best_state_dict, network).save(best_path)
+    contact = ContactConfig() if contact is None else contact
+    for state, path in (
+        (history.last_state_dict, policy_path),
+        (history.best_state_dict, best_path),
+    ):
+        SFDQNPolicy.from_state_dict(state, network, contact_cfg=contact).save(path)
     meta = {
         **history.meta,
         "fingerprint": key,

@@ -266,7 +266,9 @@ def _seed_run(
             "class_precision": [_nan_to_none(float(p)) for p in history.class_precision[row]],
         },
         "real": _real_scores(plan, dqn_kind, history, raw),
-        "training_key": training_key(dqn_kind, plan.cfg.runtime, seed, fit_ds, test_ds, val_ds),
+        "training_key": training_key(
+            dqn_kind, plan.cfg.runtime, seed, fit_ds, test_ds, val_ds, plan.cfg.env.contact
+        ),
     }
     return run, train_seconds
 
