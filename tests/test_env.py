@@ -213,7 +213,11 @@ def test_options(env):
         ({"options": {"joints": (9.0, 1.0)}}, ValueError, "limits"),
         ({"options": {"base_speed": float("nan")}}, ValueError, "finite"),
         ({"options": {"base_speed": "fast"}}, TypeError, "number"),
-        ({"options": {"base_speed": -1e9}}, ValueError, ">= 0 mm per step"),
+        ({"options": {"base_speed": -1e9}}, ValueError, r"must lie in \[0, 20\] mm per step"),
+        ({"options": {"base_speed": 1e9}}, ValueError, r"must lie in \[0, 20\] mm per step"),
+        ({"options": {"joints": ("0.1", "0.2")}}, TypeError, "angles in rad"),
+        ({"options": {"joints": (True, False)}}, TypeError, "angles in rad"),
+        ({"options": {"joints": np.array([True, False])}}, TypeError, "angles in rad"),
         ({"options": {"penetration": 5.0}}, ValueError, "penetration"),
         ({"options": {"colour": 1}}, ValueError, "unknown reset option"),
         ({"seed": "7"}, TypeError, "seed"),
@@ -223,6 +227,16 @@ def test_options(env):
 def test_bad_reset(env, kwargs, error, match):
     with pytest.raises(error, match=match):
         env.reset(**kwargs)
+
+
+def test_the_base_speed_has_a_physical_bound():
+    from dataclasses import replace
+
+    from sfdqn.env import MAX_BASE_SPEED, EnvConfig
+
+    assert replace(EnvConfig(), base_speed=MAX_BASE_SPEED).base_speed == MAX_BASE_SPEED
+    with pytest.raises(ValueError, match="base_speed"):
+        replace(EnvConfig(), base_speed=1e300)
 
 
 def test_bad_actions(env):

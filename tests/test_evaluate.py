@@ -40,6 +40,18 @@ def test_bad_unsafe():
         closed_loop_metrics([1.0, 2.0], [0, 1])
 
 
+@pytest.mark.parametrize("bad", [["1", "2"], [True, False]])
+def test_text_and_truth_values_are_not_contact_rates(bad):
+    with pytest.raises(TypeError, match="contact_rates must be numbers"):
+        closed_loop_metrics(bad)
+
+
+@pytest.mark.parametrize("planned", [-5, 0, 2.5, True, "4"])
+def test_planned_steps_is_a_positive_integer(planned):
+    with pytest.raises(ValueError, match="planned_steps must be a positive integer"):
+        closed_loop_metrics([30.0, 30.0], planned_steps=planned)
+
+
 def test_early_stop_counts_missing_steps_out_of_band():
     m = closed_loop_metrics([30.0, 30.0], planned_steps=4)
     assert m.share_in_band == 0.5

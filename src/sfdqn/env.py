@@ -61,6 +61,21 @@ MAX_EPISODE_STEPS = 200
 policy decides itself when to reset."""
 
 
+def _not_angles(joints: object) -> bool:
+    """Text or truth values where angles belong (``("0.1", "0.2")``, ``(True, False)``)."""
+    if isinstance(joints, np.ndarray):
+        return joints.dtype.kind not in "iuf"
+    items = joints if isinstance(joints, list | tuple) else (joints,)
+    return any(isinstance(v, bool | np.bool_ | str | bytes) for v in items)
+
+
+MAX_BASE_SPEED: float = 20.0
+"""The fastest base travel a config or reset option may ask for, mm per step. Assumption: half
+the shortest sine wavelength (40 mm, :class:`~sfdqn.sim.surface.SurfaceConfig`): a faster base
+samples the surface below its Nyquist rate, so a step no longer follows it; the speed sweeps of
+chapter 7 stop at 1.6."""
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """Configuration of :class:`SurfaceFollowEnv`. Chapter 3.
@@ -113,7 +128,7 @@ class EnvConfig:
             raise ValueError(
                 f"unknown surface {self.surface_kind!r}: choose one of {SURFACE_KINDS}"
             )
-        check_reals(self, "base_speed", low=0.0)  # mm per step along the surface
+        check_reals(self, "base_speed", low=0.0, high=MAX_BASE_SPEED)  # mm per step
         check_range_pair(self, "start_penetration", low=0.0)
         if self.start_penetration[1] >= self.gelsight.unsafe_penetration:
             raise ValueError(
@@ -302,6 +317,10 @@ class SurfaceFollowEnv(gym.Env):
             out["surface"] = kind
         if "joints" in options:
             joints = options["joints"]
+            if _not_angles(joints):
+                raise TypeError(
+                    f"options['joints'] must be a pair (q3, q4) of angles in rad, got {joints!r}"
+                )
             try:
                 q = np.asarray(joints, dtype=np.float64)
             except (TypeError, ValueError) as err:
@@ -323,10 +342,10 @@ class SurfaceFollowEnv(gym.Env):
                 if not math.isfinite(float(value)):
                     raise ValueError(f"options[{name!r}] must be finite, got {value!r}")
                 out[name] = float(value)
-        if out.get("base_speed", 0.0) < 0.0:
+        if not 0.0 <= out.get("base_speed", 0.0) <= MAX_BASE_SPEED:
             raise ValueError(
-                f"options['base_speed'] must be >= 0 mm per step (the base moves forward), "
-                f"got {out['base_speed']}"
+                f"options['base_speed'] must lie in [0, {MAX_BASE_SPEED:g}] mm per step (the base "
+                f"moves forward, and no faster than MAX_BASE_SPEED), got {out['base_speed']}"
             )
         if (
             "penetration" in out

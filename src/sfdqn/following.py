@@ -115,8 +115,22 @@ def closed_loop_metrics(
 
     Returns:
         The run's :class:`ClosedLoopMetrics`.
+
+    Raises:
+        TypeError: ``contact_rates`` not numbers (text and truth values are refused).
+        ValueError: An empty or non-finite trace, a rate outside [0, 1000], ``unsafe`` not a
+            bool array of the trace's shape, or ``planned_steps`` not a positive integer.
     """
-    rates = np.asarray(contact_rates, dtype=np.float64)
+    given = np.asarray(contact_rates)
+    if given.dtype == np.bool_ or given.dtype.kind not in "iuf":
+        raise TypeError(f"contact_rates must be numbers (ContactRate, Eq. 1), got {given.dtype}")
+    if planned_steps is not None and (
+        isinstance(planned_steps, bool)
+        or not isinstance(planned_steps, int | np.integer)
+        or planned_steps < 1
+    ):
+        raise ValueError(f"planned_steps must be a positive integer or None, got {planned_steps!r}")
+    rates = given.astype(np.float64)
     if rates.ndim != 1 or rates.size == 0:
         raise ValueError(f"contact_rates must be a non-empty 1-D trace, got shape {rates.shape}")
     if not np.all(np.isfinite(rates)) or np.any(rates < 0) or np.any(rates > MAX_CONTACT_RATE):
