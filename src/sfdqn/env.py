@@ -90,7 +90,8 @@ class EnvConfig:
             otherwise. Assumption: ``"flat"`` (the paper's training surface is not named).
         base_speed: Travel of the mobile base between two actions, mm per step. Assumption: 0.2
             (2 mm/s at 10 Hz, a slow hand-pushed base as in Sec. V-C); the finger surface uses
-            0 unless the option says otherwise.
+            0 unless the option says otherwise. At most :data:`MAX_BASE_SPEED` (20 mm, half the
+            shortest sine wavelength; an assumption).
         start_penetration: Range of the deepest indentation at reset, mm. Assumption:
             (0.25, 0.75): ContactRate about 2 to 80 on a flat board, around the band, so random
             exploration sees every contact state (chapter 3 shows ContactRate against
