@@ -180,6 +180,33 @@ def test_collect_units_writes_its_own_dataset_that_train_reads(tmp_path):
     assert not (store / "dataset.npz").exists()  # trained on the named one, nothing recollected
 
 
+def test_the_leftover_of_a_killed_write_goes_on_the_next_run(tmp_path):
+    """A SIGKILL mid-write leaves .<name>.<pid>.<random>.tmp; the next lock holder removes it."""
+    import os
+
+    from sfdqn.experiments.store import Store
+    from sfdqn.fileio import atomic_write
+
+    store = Store(tmp_path / "smoke")
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    dead = int(gone.stdout)
+    (tmp_path / "smoke" / "train").mkdir(parents=True)
+    leftover = tmp_path / "smoke" / "train" / f".run.ckpt.pt.{dead}.k3j2.tmp"
+    leftover.write_bytes(b"half")
+    old_style = tmp_path / "smoke" / ".results.json.abc123.tmp"
+    old_style.write_bytes(b"half")
+    mine = tmp_path / "smoke" / f".x.npz.{os.getpid()}.q9.tmp"  # a write of this process
+    mine.write_bytes(b"in flight")
+    with store.lock():
+        assert not leftover.exists()
+        assert not old_style.exists()
+        assert mine.exists()
+    written = atomic_write(tmp_path / "smoke" / "y.txt", lambda h: h.write("ok"), text=True)
+    assert written.read_text() == "ok"
+    assert not list((tmp_path / "smoke").glob(".y.txt.*"))
+
+
 def test_a_second_reproduce_on_one_folder_waits(tmp_path):
     from sfdqn.experiments.store import Store
 
@@ -190,10 +217,15 @@ def test_a_second_reproduce_on_one_folder_waits(tmp_path):
         f"    with Store(Path({str(store.root)!r})).lock(wait=False): print('got it')\n"
         "except RuntimeError as exc: print(exc); sys.exit(3)\n"
     )
+    import os
+
     with store.lock():
         held = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert held.returncode == 3
-    assert "another sfdqn reproduce is using this folder" in held.stdout
+    assert f"sfdqn reproduce (pid {os.getpid()}) is using this folder" in held.stdout
+    with store.lock(command="sweep"):
+        held = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert f"sfdqn sweep (pid {os.getpid()}) is using this folder" in held.stdout
     free = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert free.returncode == 0, free.stderr
     assert free.stdout.strip() == "got it"

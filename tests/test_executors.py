@@ -62,6 +62,15 @@ def test_local_workers_serve_every_map_until_closed():
     assert all(not _alive(p) for p in first)
 
 
+def test_local_starts_no_more_workers_than_tasks():
+    """Six workers asked for, two tasks: two processes, grown when a later map needs more."""
+    with LocalExecutor(6) as ex:
+        assert len(set(ex.map(tasks.pid, [0, 1], progress=False))) <= 2
+        assert len(ex._pool.workers) == 2
+        ex.map(tasks.pid, [0, 1, 2], progress=False)
+        assert len(ex._pool.workers) == 3
+
+
 def test_local_gives_up_on_a_task_whose_workers_keep_dying():
     # two tasks: with one, the executor runs it in this process (which it would kill)
     out = LocalExecutor(2).map(tasks.always_dies, [0, 1], labels=["a", "b"], progress=False)

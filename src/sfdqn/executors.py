@@ -377,7 +377,7 @@ class _Pool:
         bar = tqdm(total=len(tasks), desc=desc, disable=not progress)
         try:
             self._reap(labels, results, bar)  # a worker that died since the last map
-            while len(self.workers) < self.size:
+            while len(self.workers) < min(self.size, len(tasks)):  # no idle process started
                 self._start_worker()
             for i in range(len(tasks)):
                 self._submit(i, 1, 0)

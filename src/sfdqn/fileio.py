@@ -53,7 +53,11 @@ def atomic_write(
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    # the writer's pid in the name: a later run can tell a killed write's leftover from a
+    # write in flight (sfdqn.experiments.store.Store.remove_stale_partial_files)
+    fd, tmp = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp"
+    )
     try:
         with os.fdopen(
             fd, "w" if text else "wb", **({"encoding": "utf-8"} if text else {})

@@ -114,6 +114,17 @@ def fingerprint(obj: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` exists (signal 0 checks without sending anything)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, under another user
+        return True
+    return True
+
+
 @dataclass(frozen=True)
 class Store:
     """The results folder of one preset, ``data/<preset>/``."""
@@ -130,13 +141,15 @@ class Store:
         return self.root / name
 
     @contextmanager
-    def lock(self, *, wait: bool = True) -> Iterator[None]:
-        """Hold the store's lock file (``.lock``) for the whole of a ``reproduce``.
+    def lock(self, *, wait: bool = True, command: str = "reproduce") -> Iterator[None]:
+        """Hold the store's lock file (``.lock``) for the whole of a ``reproduce`` (or sweep).
 
-        A second ``reproduce`` on the same folder waits for the first (saying so on one line
-        of stderr) and then reuses everything it made, instead of doing all the work twice;
-        with ``wait=False`` it raises ``RuntimeError`` instead. The lock is the operating
-        system's (``flock``): it goes with the process that held it, even if it is killed.
+        A second run on the same folder waits for the first (saying on one line of stderr which
+        command holds it: the holder writes ``sfdqn <command> (pid N)`` into the lock file) and
+        then reuses everything it made, instead of doing all the work twice; with
+        ``wait=False`` it raises ``RuntimeError`` instead. The lock is the operating system's
+        (``flock``): it goes with the process that held it, even if it is killed. On taking it,
+        the leftovers of writes killed midway are removed (:meth:`remove_stale_partial_files`).
         """
         import fcntl
 
@@ -145,21 +158,47 @@ class Store:
             try:
                 fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
+                handle.seek(0)
+                holder = handle.read().strip() or "another sfdqn command"
                 if not wait:
-                    raise RuntimeError(
-                        f"{self.root}: another sfdqn reproduce is using this folder"
-                    ) from None
+                    raise RuntimeError(f"{self.root}: {holder} is using this folder") from None
                 print(
-                    f"sfdqn: {self.root}: another sfdqn reproduce is using this folder; "
-                    "waiting for it to finish",
+                    f"sfdqn: {self.root}: {holder} is using this folder; waiting for it to finish",
                     file=sys.stderr,
                     flush=True,
                 )
                 fcntl.flock(handle, fcntl.LOCK_EX)
+            handle.seek(0)
+            handle.truncate()
+            handle.write(f"sfdqn {command} (pid {os.getpid()})\n")
+            handle.flush()
+            self.remove_stale_partial_files()
             try:
                 yield
             finally:
+                handle.seek(0)
+                handle.truncate()
+                handle.flush()
                 fcntl.flock(handle, fcntl.LOCK_UN)
+
+    def remove_stale_partial_files(self) -> list[Path]:
+        """Delete the temporary files of writes whose writer is gone; returns them.
+
+        :func:`sfdqn.fileio.atomic_write` names its temporary file
+        ``.<name>.<pid>.<random>.tmp``; one whose process no longer runs (killed mid-write) is a
+        leftover. A file without a pid in its name is one of an older writer: a leftover too.
+        """
+        found = []
+        for path in sorted(self.root.rglob(".*.tmp")) if self.root.is_dir() else []:
+            parts = path.name.split(".")
+            pid = int(parts[-3]) if len(parts) >= 4 and parts[-3].isdigit() else None
+            if pid is not None and pid != os.getpid() and _running(pid):
+                continue
+            if pid == os.getpid():
+                continue
+            path.unlink(missing_ok=True)
+            found.append(path)
+        return found
 
     def remove_partial_files(self) -> list[Path]:
         """Delete the temporary files of writes that never finished; returns them.

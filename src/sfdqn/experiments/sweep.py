@@ -290,7 +290,7 @@ def run_sweep(
     own = executor is None
     executor = make_executor() if executor is None else executor  # local, one per core
     try:
-        with store.lock():
+        with store.lock(command="sweep"):
             try:
                 return _run(spec, store, executor, progress)
             except KeyboardInterrupt:
