@@ -489,3 +489,25 @@ def test_evaluate_reads_the_policy_as_it_was_trained(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--network.* flags do not apply to evaluate" in err
     assert "holds its own network (shallow, input mask)" in err
+
+
+@pytest.mark.parametrize(
+    ("flags", "said"),
+    [
+        (("--scheduler", "tcp://127.0.0.1:1"), "--scheduler is for the dask executor"),
+        (("--executor", "dask", "--scheduler", "bogus"), "scheduler must be 'local' or an"),
+        (("--executor", "dask", "--scheduler", "tcp://host:99999"), "scheduler must be"),
+    ],
+)
+def test_executor_flags_are_checked_before_results_are_read(
+    flags, said, tmp_path, capsys, monkeypatch
+):
+    """Refused even where results.json is current and nothing would run."""
+    import sfdqn.reproduce
+    from sfdqn.cli import main
+
+    current = {"total_seconds": 1.0, "timings": {}}
+    monkeypatch.setattr(sfdqn.reproduce, "current_results", lambda cfg, store: current)
+
+    assert main(["reproduce", "--preset", "smoke", "--data-dir", str(tmp_path), *flags]) == 2
+    assert said in capsys.readouterr().err

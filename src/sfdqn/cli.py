@@ -89,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _reproduce(args: Any) -> int:
-    from sfdqn.executors import make_executor
+    from sfdqn.executors import check_executor, make_executor
     from sfdqn.experiments.store import Store
     from sfdqn.presets import ReproduceConfig
     from sfdqn.reproduce import current_results, reproduce
@@ -104,6 +104,7 @@ def _reproduce(args: Any) -> int:
     remote = args.executor == "dask" and args.scheduler not in (None, "local")
     # a remote cluster has its own workers: only an explicit --workers goes to it
     workers = None if remote and cfg.workers == preset.workers else cfg.workers
+    check_executor(args.executor, workers=workers, scheduler=args.scheduler)  # even if current
     results = current_results(cfg, store)
     if results is not None:
         print(f"results: {store.path('results.json')} (current: nothing changed since it was made)")

@@ -137,6 +137,18 @@ def make_executor(
         ValueError: An unknown kind, a bad worker count or scheduler address, or ``workers``
             with a remote scheduler.
     """
+    check_executor(kind, workers=workers, scheduler=scheduler)
+    if kind == "local":
+        return LocalExecutor(os.cpu_count() or 1 if workers is None else workers)
+    return DaskExecutor("local" if scheduler is None else scheduler, workers=workers)
+
+
+def check_executor(kind: str, *, workers: int | None = None, scheduler: str | None = None) -> None:
+    """Refuse what :func:`make_executor` would refuse, without starting anything.
+
+    A command calls it before any work (and before finding its results current), so a bad
+    ``--executor``, ``--workers`` or ``--scheduler`` is an error even when nothing would run.
+    """
     if kind not in EXECUTORS:
         raise ValueError(f"unknown executor {kind!r}: choose one of {EXECUTORS}")
     if workers is not None and (
@@ -146,8 +158,31 @@ def make_executor(
     if kind == "local":
         if scheduler is not None:
             raise ValueError("--scheduler is for the dask executor; the local one needs none")
-        return LocalExecutor(os.cpu_count() or 1 if workers is None else workers)
-    return DaskExecutor("local" if scheduler is None else scheduler, workers=workers)
+        return
+    if scheduler is not None and not _scheduler_address(scheduler):
+        raise ValueError(
+            f"scheduler must be 'local' or an address like tcp://host:8786, got {scheduler!r}"
+        )
+    if scheduler not in (None, "local") and workers is not None:
+        raise ValueError(
+            "--workers sizes a LocalCluster; a running cluster has the workers it was "
+            "started with (dask worker --nworkers)"
+        )
+
+
+def _scheduler_address(scheduler: object) -> bool:
+    """``local``, or ``tcp://host:port`` (``tls://``, ``inproc://``) with a port in 1..65535."""
+    if not isinstance(scheduler, str):
+        return False
+    if scheduler == "local":
+        return True
+    if scheduler.startswith("inproc://"):
+        return True
+    for prefix in ("tcp://", "tls://"):
+        if scheduler.startswith(prefix):
+            host, _, port = scheduler[len(prefix) :].rpartition(":")
+            return bool(host) and port.isdigit() and 1 <= int(port) <= 65535
+    return False
 
 
 def _labelled(tasks: Sequence[Any], labels: Sequence[str] | None) -> tuple[list[Any], list[str]]:
@@ -533,9 +568,7 @@ class DaskExecutor:
         """Start a ``LocalCluster`` (``scheduler="local"``) or connect to ``tcp://host:port``."""
         import logging
 
-        if not isinstance(scheduler, str) or not (
-            scheduler == "local" or scheduler.startswith(("tcp://", "tls://", "inproc://"))
-        ):
+        if not _scheduler_address(scheduler):
             raise ValueError(
                 f"scheduler must be 'local' or an address like tcp://host:8786, got {scheduler!r}"
             )
