@@ -81,9 +81,12 @@ def test_local_gives_up_on_a_task_whose_workers_keep_dying():
 def test_raise_failures_names_the_first():
     ok = raise_failures([1, 2], "runs")
     assert ok == [1, 2]
-    failure = TaskFailure(1, "run-b", "ValueError: bad", "tb", 2)
-    with pytest.raises(TaskError, match=r"1 of 2 runs failed; first, run-b: ValueError: bad"):
+    tb = 'Traceback (most recent call last):\n  File "w.py", line 1\nValueError: bad\n'
+    failure = TaskFailure(1, "run-b", "ValueError: bad", tb, 2)
+    with pytest.raises(TaskError, match=r"1 of 2 runs failed; first, run-b: ValueError: bad") as e:
         raise_failures([1, failure], "runs")
+    assert str(e.value) == "1 of 2 runs failed; first, run-b: ValueError: bad"  # one line
+    assert e.value.traceback == tb  # kept for --debug
 
 
 @pytest.mark.parametrize(

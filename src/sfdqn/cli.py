@@ -167,6 +167,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except Exception as exc:
         if debug:
+            worker = getattr(exc, "traceback", "")  # a worker's failure: its own traceback
+            if worker:
+                print(f"the worker's traceback:\n{worker}", file=sys.stderr)
             raise
         print(f"sfdqn {command}: error: {one_line(exc)}", file=sys.stderr)
         return 2

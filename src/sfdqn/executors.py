@@ -81,7 +81,15 @@ class TaskFailure:
 
 
 class TaskError(RuntimeError):
-    """Raised by :func:`raise_failures` when tasks failed; names the first and counts them."""
+    """Raised by :func:`raise_failures` when tasks failed; names the first and counts them.
+
+    Its message is one line (the count, the first task's label and its error); the worker's
+    traceback is :attr:`traceback`, which ``sfdqn --debug`` prints.
+    """
+
+    def __init__(self, message: str, traceback: str = "") -> None:
+        super().__init__(message)
+        self.traceback = traceback
 
 
 def raise_failures(results: Sequence[Any], what: str) -> list[Any]:
@@ -91,7 +99,8 @@ def raise_failures(results: Sequence[Any], what: str) -> list[Any]:
         first = failures[0]
         raise TaskError(
             f"{len(failures)} of {len(results)} {what} failed; first, {first.label}: "
-            f"{first.error}\n{first.traceback}"
+            f"{first.error}",
+            first.traceback,
         )
     return list(results)
 
