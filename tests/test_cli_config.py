@@ -511,3 +511,19 @@ def test_executor_flags_are_checked_before_results_are_read(
 
     assert main(["reproduce", "--preset", "smoke", "--data-dir", str(tmp_path), *flags]) == 2
     assert said in capsys.readouterr().err
+
+
+def test_an_empty_list_flag_is_refused(tmp_path, capsys):
+    import torch
+
+    from sfdqn.cli import main
+    from sfdqn.networks import NetworkConfig, build_q_net
+    from sfdqn.policy import SFDQNPolicy
+
+    torch.manual_seed(0)
+    path = tmp_path / "p.policy.pt"
+    SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw"))).save(path)
+    code = main(["evaluate", str(path), "--preset", "smoke", "--data-dir", str(tmp_path / "d"),
+                 "--surfaces"])  # fmt: skip
+    assert code == 2
+    assert "give at least one surface" in capsys.readouterr().err

@@ -119,6 +119,8 @@ def evaluate_command(args: Any) -> int:
     checked_store(args, cfg.preset)  # the same check of --data-dir as elsewhere
     loop, base = cfg.closed_loop, preset.closed_loop
     steps = aliased(args, args.steps, "--steps", loop.steps, base.steps, "--closed-loop.steps")
+    if args.surfaces is not None and len(args.surfaces) == 0:
+        raise UsageError("argument --surfaces: give at least one surface, or leave the flag out")
     surfaces = aliased(
         args, tuple(args.surfaces) if args.surfaces else None, "--surfaces", loop.surfaces,
         base.surfaces, "--closed-loop.surfaces",
