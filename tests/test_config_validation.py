@@ -234,3 +234,12 @@ def test_checks_keep_every_valid_value_as_it_was():
     assert type(cfg.lr) is float
     assert type(cfg.num_steps) is int
     assert cfg == DQNConfig(lr=1e-4, num_steps=100)
+
+
+def test_a_number_beyond_float_range_names_its_field():
+    from sfdqn.config import ContactConfig
+
+    with pytest.raises(ValueError, match=r"ContactConfig.scale must be finite \(within float"):
+        ContactConfig(scale=10**400)
+    with pytest.raises(ValueError, match="a number of 401 digits"):
+        ContactConfig(scale=10**400)

@@ -225,6 +225,18 @@ def test_seeds_per_model():
         replace(cfg, ablation_seeds=0)
 
 
+def test_a_truncated_results_json_is_said_before_it_is_made_again(tmp_path, capsys):
+    import sfdqn.reproduce as rp
+
+    store = Store(tmp_path)
+    (tmp_path / "results.json").write_text('{"total_seconds": 1.0, "resul')
+    assert rp.current_results(ReproduceConfig.smoke(), store) is None
+    err = capsys.readouterr().err
+    assert err.strip() == f"sfdqn: {tmp_path / 'results.json'}: unreadable JSON: recomputing it"
+    assert rp.current_results(ReproduceConfig.smoke(), store, report=False) is None
+    assert capsys.readouterr().err == ""
+
+
 def test_current_results_follow_the_files_the_config_and_the_source(tmp_path, monkeypatch):
     """results.json is returned as it is only while nothing it was made from has changed."""
     import sfdqn.reproduce as rp

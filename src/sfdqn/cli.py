@@ -105,7 +105,7 @@ def _reproduce(args: Any) -> int:
     # a remote cluster has its own workers: only an explicit --workers goes to it
     workers = None if remote and cfg.workers == preset.workers else cfg.workers
     check_executor(args.executor, workers=workers, scheduler=args.scheduler)  # even if current
-    results = current_results(cfg, store)
+    results = current_results(cfg, store, report=False)  # reproduce() says it, once
     if results is not None:
         print(f"results: {store.path('results.json')} (current: nothing changed since it was made)")
         print(f"as made in {results['total_seconds']:.0f} s:")

@@ -264,8 +264,13 @@ def _real(label: str, value: Any) -> int | float:
         value = float(value)
     if isinstance(value, complex | np.complexfloating):
         raise TypeError(f"{label} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{label} must be finite, got {value!r}")
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an int beyond float range (10**400)
+        finite = False
+    if not finite:
+        text = repr(value) if len(repr(value)) <= 40 else f"a number of {len(str(value))} digits"
+        raise ValueError(f"{label} must be finite (within float range), got {text}")
     return value
 
 

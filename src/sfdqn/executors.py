@@ -98,8 +98,7 @@ def raise_failures(results: Sequence[Any], what: str) -> list[Any]:
     if failures:
         first = failures[0]
         raise TaskError(
-            f"{len(failures)} of {len(results)} {what} failed; first, {first.label}: "
-            f"{first.error}",
+            f"{len(failures)} of {len(results)} {what} failed; first, {first.label}: {first.error}",
             first.traceback,
         )
     return list(results)

@@ -65,11 +65,20 @@ def reproduce(
             raise
 
 
-def current_results(cfg: ReproduceConfig, store: st.Store) -> dict[str, Any] | None:
-    """``results.json`` if made from ``cfg``, this source and these files, else None."""
+def current_results(
+    cfg: ReproduceConfig, store: st.Store, *, report: bool = True
+) -> dict[str, Any] | None:
+    """``results.json`` if made from ``cfg``, this source and these files, else None.
+
+    A ``results.json`` that does not parse (truncated, edited) is said on one line of stderr
+    (:func:`sfdqn.experiments.store.recompute_notice`, unless ``report`` is False) before it
+    is made again.
+    """
     found = store.read_json("results.json")
     if isinstance(found, dict) and found.get("results_key") == st.results_key(cfg, store):
         return found
+    if report and found is None and store.path("results.json").is_file():
+        st.recompute_notice(ValueError(f"{store.path('results.json')}: unreadable JSON"))
     return None
 
 
