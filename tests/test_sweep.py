@@ -52,6 +52,14 @@ GRID = 'preset = "smoke"\nseeds = [0]\n[grid]\n'
         ('preset = "smoke"\nseeds = [0, 0]\n[grid]\n"dqn.gamma" = [0.5]\n', "distinct"),
         ('preset = "smoke"\nseeds = [0]\ncolour = 1\n[grid]\n"dqn.gamma" = [0.5]\n', "unknown key"),
         ('preset = "smoke"\nseeds = [0]\nname = "a/b"\n[grid]\n"dqn.gamma" = [0.5]\n', "name"),
+        (
+            'preset = "smoke"\nseeds = [0]\nname = "a\\u0000b"\n[grid]\n"dqn.gamma" = [0.5]\n',
+            "name must be a file name",
+        ),
+        (
+            f'preset = "smoke"\nseeds = [0]\nname = "{"n" * 300}"\n[grid]\n"dqn.gamma" = [0.5]\n',
+            "name must be a file name of at most 100",
+        ),
         (GRID + '"dqn.gamma" = [0.5]\n[[points]]\n"dqn.lr" = 1\n', "not both"),
         ('preset = "smoke"\nseeds = [0]\npoints = [1]\n', "non-empty list of tables"),
         ("preset = = 1\n", "not a TOML file"),

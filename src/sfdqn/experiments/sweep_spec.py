@@ -40,6 +40,9 @@ and its dataset are made from (the closed-loop and book settings are not a run's
 
 _SPEC_KEYS = ("preset", "seeds", "name", "grid", "points")
 
+MAX_NAME_LENGTH: int = 100
+"""The longest sweep name (its table is ``sweep/<name>.csv``): checked before any run."""
+
 
 class SweepSpecError(ValueError):
     """A sweep spec that cannot run; the message names the file and the problem."""
@@ -219,8 +222,18 @@ def load_spec(path: str | Path) -> SweepSpec:
     ):
         raise fail(f"seeds must be a non-empty list of distinct integers >= 0, got {seeds!r}")
     name = spec.get("name", path.stem)
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\") or name[0] == ".":
-        raise fail(f"name must be a file name without a folder, got {name!r}")
+    if (
+        not isinstance(name, str)
+        or not name
+        or len(name) > MAX_NAME_LENGTH
+        or not all(c.isalnum() or c in "-_." for c in name)
+        or name[0] == "."
+    ):
+        shown = name if not isinstance(name, str) or len(name) <= 60 else f"{name[:60]}..."
+        raise fail(
+            f"name must be a file name of at most {MAX_NAME_LENGTH} letters, digits, '-', '_' "
+            f"or '.' (no folder, not hidden), got {shown!r}"
+        )
     if ("grid" in spec) == ("points" in spec):
         raise fail("give either a [grid] (field -> list of values) or [[points]], not both")
     if "grid" in spec:
