@@ -243,3 +243,12 @@ def test_a_number_beyond_float_range_names_its_field():
         ContactConfig(scale=10**400)
     with pytest.raises(ValueError, match="a number of 401 digits"):
         ContactConfig(scale=10**400)
+
+
+def test_m_has_an_upper_bound():
+    from sfdqn.dqn import MAX_NUM_STEPS, DQNConfig
+
+    assert DQNConfig(num_steps=MAX_NUM_STEPS).num_steps == MAX_NUM_STEPS
+    for huge in (MAX_NUM_STEPS + 1, 10**12, 10**30):
+        with pytest.raises(ValueError, match=r"DQNConfig\.num_steps"):
+            DQNConfig(num_steps=huge)

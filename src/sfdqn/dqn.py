@@ -107,6 +107,12 @@ __all__ = [
 ]
 
 
+MAX_NUM_STEPS: int = 10**8
+"""The largest M a config may ask for: 5,000 times the paper's 20,000 (Sec. IV-C). Assumption:
+the unit indices of a run are drawn up front (M x T int64, 8 GB at T = 10), so a larger M fails in
+the allocator rather than with a message."""
+
+
 @dataclass(frozen=True)
 class DQNConfig:
     """Algorithm 2's schedule and the learning choices the paper leaves open. Chapter 5.
@@ -115,7 +121,7 @@ class DQNConfig:
     :class:`sfdqn.runtime.RuntimeConfig`, not this.
 
     Attributes:
-        num_steps: M, timeSteps. Sec. IV-C: 20,000.
+        num_steps: M, timeSteps. Sec. IV-C: 20,000. At most :data:`MAX_NUM_STEPS`.
         units_per_step: T, units sampled per timeStep. Sec. IV-C: 10.
         target_sync_every: C, timeSteps between ``theta^- = theta``. Sec. IV-C: 500.
         eval_every: E, timeSteps between evaluations of the live weights on D_test. Sec. IV-C:
@@ -163,7 +169,8 @@ class DQNConfig:
     cql_alpha: float = 0.0
 
     def __post_init__(self) -> None:
-        check_ints(self, "num_steps", "units_per_step", "target_sync_every", "eval_every", low=1)
+        check_ints(self, "units_per_step", "target_sync_every", "eval_every", low=1)
+        check_ints(self, "num_steps", low=1, high=MAX_NUM_STEPS)
         if self.eval_every > self.num_steps:
             raise ValueError(
                 f"DQNConfig.eval_every must not exceed num_steps (no evaluation would run), got "
