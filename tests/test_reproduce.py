@@ -45,6 +45,27 @@ def test_cached_json_reuses_and_recomputes(tmp_path):
     assert store.cached_json("x.json", "k2", lambda: {"v": 4}) == {"v": 4}
 
 
+def test_an_edited_cache_is_recomputed_and_said(tmp_path, capsys):
+    """An entry's number changed by hand, its key kept: the checksum no longer holds."""
+    import json
+
+    store = Store(tmp_path)
+    assert store.cached_json("x.json", "k", lambda: {"share_in_band": 0.5}) == {
+        "share_in_band": 0.5
+    }
+    entry = json.loads((tmp_path / "x.json").read_text())
+    entry["result"]["share_in_band"] = 0.999
+    (tmp_path / "x.json").write_text(json.dumps(entry))
+    assert store.stored_json("x.json", "k") is None
+    again = store.cached_json("x.json", "k", lambda: {"share_in_band": 0.5})
+    assert again == {"share_in_band": 0.5}
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'x.json'}: its content does not match its checksum: recomputing it" in err
+    garbage = json.loads((tmp_path / "x.json").read_text()) | {"result": "garbage"}
+    (tmp_path / "x.json").write_text(json.dumps(garbage))
+    assert store.cached_json("x.json", "k", lambda: {"v": 1}) == {"v": 1}
+
+
 def test_dataset_stage_reuses_and_replaces_damaged_files(cfg, tmp_path):
     store = Store(tmp_path)
     ds = get_dataset(cfg, store, progress=False)
@@ -248,8 +269,16 @@ def test_current_results_follow_the_files_the_config_and_the_source(tmp_path, mo
     (tmp_path / "train").mkdir()
     (tmp_path / "train" / "run.npz").write_bytes(b"weights")
     (tmp_path / "sweep").mkdir()
-    store.write_json("results.json", {"total_seconds": 1.0, "results_key": results_key(cfg, store)})
+    from sfdqn.experiments.store import content_checksum
+
+    results = {"total_seconds": 1.0, "results_key": results_key(cfg, store)}
+    store.write_json("results.json", {**results, "results_checksum": content_checksum(results)})
     assert rp.current_results(cfg, store) == store.read_json("results.json")
+    # a number edited by hand, the key kept: not current, and said
+    edited = {**results, "total_seconds": 0.999}
+    store.write_json("results.json", {**edited, "results_checksum": content_checksum(results)})
+    assert rp.current_results(cfg, store) is None
+    store.write_json("results.json", {**results, "results_checksum": content_checksum(results)})
 
     def no_stages(*args, **kwargs):
         raise AssertionError("a stage ran although results.json was current")

@@ -52,7 +52,7 @@ def scrub(obj):
         return {
             k: scrub(v)
             for k, v in obj.items()
-            if k not in ("timings", "results_key") and "seconds" not in k
+            if k not in ("timings", "results_key", "results_checksum") and "seconds" not in k
         }
     if isinstance(obj, list):
         return [scrub(v) for v in obj]
@@ -155,3 +155,18 @@ def test_damaged_files_of_every_kind_are_recomputed(base, work):
     OfflineDataset.load(dataset)
     read_record(record)
     SFDQNPolicy.load(best)
+
+
+def test_a_valid_policy_under_the_wrong_name_is_refused(base, work):
+    """Swap two runs' policy files: each loads, neither is the one its record names."""
+    smoke = work / "smoke"
+    s0 = smoke / "train/shallow-per_unit-s0.policy.pt"
+    s1 = smoke / "train/shallow-per_unit-s1.policy.pt"
+    a, b = s0.read_bytes(), s1.read_bytes()
+    s0.write_bytes(b)
+    s1.write_bytes(a)
+    (smoke / "closed_loop.json").unlink()  # the closed loop reads these policies again
+    proc = reproduce(work)
+    assert_healed(proc, base, work, [s0, s1])
+    assert s0.read_bytes() == a
+    assert s1.read_bytes() == b

@@ -13,6 +13,7 @@ one but the command line (:mod:`sfdqn.cli`).
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from collections.abc import Callable
@@ -70,15 +71,23 @@ def current_results(
 ) -> dict[str, Any] | None:
     """``results.json`` if made from ``cfg``, this source and these files, else None.
 
-    A ``results.json`` that does not parse (truncated, edited) is said on one line of stderr
+    ``results.json`` carries a SHA-256 of its content (``results_checksum``): one edited by hand,
+    even with its key kept, is not current. One that does not parse (truncated) or was edited is
+    said on one line of stderr
     (:func:`sfdqn.experiments.store.recompute_notice`, unless ``report`` is False) before it
     is made again.
     """
+    path = store.path("results.json")
     found = store.read_json("results.json")
     if isinstance(found, dict) and found.get("results_key") == st.results_key(cfg, store):
-        return found
-    if report and found is None and store.path("results.json").is_file():
-        st.recompute_notice(ValueError(f"{store.path('results.json')}: unreadable JSON"))
+        content = {k: v for k, v in found.items() if k != "results_checksum"}
+        if found.get("results_checksum") == st.content_checksum(content):
+            return found
+        if report:
+            st.recompute_notice(ValueError(f"{path}: its content does not match its checksum"))
+        return None
+    if report and found is None and path.is_file():
+        st.recompute_notice(ValueError(f"{path}: unreadable JSON"))
     return None
 
 
@@ -162,5 +171,7 @@ def _stages(cfg: ReproduceConfig, store: st.Store, progress: bool, executor: Any
         "total_seconds": time.perf_counter() - started,
         "results_key": st.results_key(cfg, store),
     }
+    results = json.loads(json.dumps(results, default=st.json_default))
+    results["results_checksum"] = st.content_checksum(results)  # checked by current_results
     store.write_json("results.json", results)
     return store.read_json("results.json")

@@ -76,9 +76,10 @@ weights; runs store its precision curve.
 """
 
 
-RECORD_FORMAT_VERSION: int = 2
+RECORD_FORMAT_VERSION: int = 3
 """Version of a training record's file (``<run>.npz``). 2: a SHA-256 of the curves and the meta
-is stored with them (``__checksum__``) and checked on load; older records are recomputed."""
+is stored with them (``__checksum__``) and checked on load; 3: the meta names the SHA-256 of both
+policy files (``files``), checked by :func:`load_record`. Older records are recomputed."""
 
 
 def recompute_notice(exc: BaseException) -> None:
@@ -112,6 +113,15 @@ def fingerprint(obj: Any) -> str:
 
     text = json.dumps(key_view(obj), sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes, hex."""
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _running(pid: int) -> bool:
@@ -254,21 +264,47 @@ class Store:
         """What :meth:`cached_json` stored under ``key``, or None (nothing is computed)."""
         stamp = fingerprint({"key": key, "store_format": STORE_FORMAT_VERSION})
         found = self.read_json(name)
-        if isinstance(found, dict) and found.get("fingerprint") == stamp and "result" in found:
+        if _cache_holds(found, stamp):
             return found["result"]
         return None
 
     def cached_json(self, name: str, key: str, compute: Callable[[], Any]) -> Any:
-        """``compute()``'s JSON result, reused while ``key`` (and the store format) is unchanged."""
+        """``compute()``'s JSON result, reused while ``key`` (and the store format) is unchanged.
+
+        The file holds the key's stamp, the result and a SHA-256 of the result's content
+        (:func:`content_checksum`): a result edited by hand, even with the stamp kept, no longer
+        matches and is recomputed, with one line on stderr.
+        """
         stamp = fingerprint({"key": key, "store_format": STORE_FORMAT_VERSION})
         found = self.read_json(name)
-        if isinstance(found, dict) and found.get("fingerprint") == stamp and "result" in found:
+        if _cache_holds(found, stamp):
             return found["result"]
-        if self.path(name).is_file() and not (isinstance(found, dict) and "fingerprint" in found):
-            recompute_notice(ValueError(f"{self.path(name)}: unreadable or incomplete JSON"))
-        result = compute()
-        self.write_json(name, {"fingerprint": stamp, "result": result})
-        return json.loads(json.dumps(result, default=json_default))
+        path = self.path(name)
+        if path.is_file() and not (isinstance(found, dict) and "fingerprint" in found):
+            recompute_notice(ValueError(f"{path}: unreadable or incomplete JSON"))
+        elif isinstance(found, dict) and found.get("fingerprint") == stamp:
+            recompute_notice(ValueError(f"{path}: its content does not match its checksum"))
+        result = json.loads(json.dumps(compute(), default=json_default))
+        self.write_json(
+            name, {"fingerprint": stamp, "result": result, "checksum": content_checksum(result)}
+        )
+        return result
+
+
+def content_checksum(obj: Any) -> str:
+    """SHA-256 of a JSON value's canonical text (keys sorted): what a cache entry must hold."""
+    text = json.dumps(obj, sort_keys=True, default=json_default)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _cache_holds(found: Any, stamp: str) -> bool:
+    """A cache entry of this stamp whose result still matches its checksum."""
+    return (
+        isinstance(found, dict)
+        and found.get("fingerprint") == stamp
+        and "result" in found
+        and found.get("checksum") == content_checksum(found["result"])
+    )
 
 
 def json_default(obj: Any) -> Any:
@@ -447,6 +483,9 @@ def save_record(
         "best_step": history.best_step,
         "best_precision": history.best_precision,
         "steps_done": history.steps_done,
+        # the record names its weights by content: a valid policy file under this run's name
+        # that is not this run's (swapped, copied over) is refused by load_record
+        "files": {"policy": file_sha256(policy_path), "best_policy": file_sha256(best_path)},
     }
     curves = {k: np.asarray(getattr(history, k)) for k in CURVES}
     meta_bytes = np.frombuffer(json.dumps(meta, default=json_default).encode(), np.uint8)
@@ -518,8 +557,10 @@ def read_record(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
 def load_record(store: Store, name: str, key: str, *, report: bool = False) -> TrainRecord | None:
     """The stored run ``name`` if it is complete, intact and made with ``key``; else None.
 
-    Intact: the record passes :func:`read_record` and both policy files load (their checksums
-    hold, their weights are finite). A missing file, or a record of another key, is absent.
+    Intact: the record passes :func:`read_record`, both policy files load (their checksums
+    hold, their weights are finite) and each is the file the record names by SHA-256 (a valid
+    policy of another run under this name is refused). A missing file, or a record of another
+    key, is absent.
 
     Args:
         store: The results folder.
@@ -540,6 +581,15 @@ def load_record(store: Store, name: str, key: str, *, report: bool = False) -> T
             return None
         SFDQNPolicy.load(policy_path)
         SFDQNPolicy.load(best_path)
+        named = meta.get("files")
+        if not isinstance(named, dict):
+            raise ValueError(f"{path}: training record names no policy files (an older record)")
+        for role, file in (("policy", policy_path), ("best_policy", best_path)):
+            if named.get(role) != file_sha256(file):
+                raise ValueError(
+                    f"{file}: not the policy file its record names (SHA-256 differs: swapped, "
+                    "copied over or edited)"
+                )
     except ValueError as exc:
         if report:
             recompute_notice(exc)
