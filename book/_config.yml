@@ -57,6 +57,10 @@ sphinx:
       - sfdqn.css
     bibtex_reference_style: author_year
     autodoc_member_order: bysource
+    # each object is documented where it is defined: a module's __all__ that re-exports a name
+    # from another module (sfdqn.reproduce's ReproduceConfig, say) would document it twice
+    autodoc_default_options:
+      ignore-module-all: true
     autodoc_typehints: description
     # A dataclass's fields are documented once, by its `Attributes:` section; without this the
     # types of its __init__ parameters would list every field a second time.

@@ -428,7 +428,8 @@ def test_no_study_has_a_command_line_of_its_own():
         if path.name != "cli.py":
             assert "argparse" not in text, path
             assert 'if __name__ == "__main__"' not in text, path
-        assert "python -m sfdqn.experiments" not in text, path
+        joined = re.sub(r'"\s*\n\s*f?"', "", text)  # adjacent string literals, as Python joins them
+        assert "python -m sfdqn.experiments" not in joined, path
 
 
 @pytest.mark.parametrize(

@@ -58,7 +58,7 @@ __all__ = [
     "FINAL_EVALUATIONS",
     "N_RESAMPLES",
     "CurvePeak",
-    "CurveSummary",
+    "CurveShape",
     "Interval",
     "PrecisionDecomposition",
     "band_class",
@@ -332,7 +332,7 @@ def behaviour_precision(dataset: OfflineDataset, good_mask_frames: ArrayLike) ->
 
 
 @dataclass(frozen=True)
-class CurveSummary:
+class CurveShape:
     """What chapter 6 reads off one precision curve (Fig. 7's claims as numbers).
 
     Attributes:
@@ -360,7 +360,7 @@ def curve_summary(
     *,
     reach_fraction: float = 0.95,
     tail_fraction: float = 0.5,
-) -> CurveSummary:
+) -> CurveShape:
     """Peak, time to (nearly) peak, and stability of one precision curve.
 
     Args:
@@ -381,7 +381,7 @@ def curve_summary(
     peak = int(np.argmax(curve))
     reach = int(np.argmax(curve >= reach_fraction * curve[peak]))
     tail = curve[len(curve) - max(1, round(tail_fraction * len(curve))) :]
-    return CurveSummary(
+    return CurveShape(
         peak_precision=float(curve[peak]),
         peak_step=int(steps[peak]),
         reach_step=int(steps[reach]),

@@ -17,8 +17,9 @@
   Sec. V-D).
 * :mod:`~sfdqn.experiments.tabular` -- fitted Q iteration over ContactRate bins: the objective
   and the data without the network (chapter 8).
-* :mod:`~sfdqn.experiments.input_study` -- the network's input (raw frame, |I - B| or the mask) in
-  simulation and on real frames; a standalone study the book shows when it has run (chapter 8).
+* :mod:`~sfdqn.experiments.input_study` -- the network's input (raw frame, ``|I - B|`` or the
+  mask) in simulation and on real frames; a standalone study the book shows when it has run
+  (chapter 8).
 * :mod:`~sfdqn.experiments.ceiling` -- the optimal-Q ceiling: Q(s, a) of Eq. 2 by the simulator's
   own rollouts from D_test's exact states, and what its greedy policy scores (chapter 8).
 * :mod:`~sfdqn.experiments.real_frames` -- the trained policies on real GelSight frames, a

@@ -87,7 +87,7 @@ def learning_curves(
 
 
 def curve_summary(recs: list[TrainRecord]) -> dict[str, object]:
-    """:class:`CurveSummary` of the seeds of one run, as JSON (``results.json``)."""
+    """The :class:`~sfdqn.experiments.learning_result.CurveSummary` of one run's seeds, as JSON."""
     return CurveSummary.from_records(recs).to_json()
 
 

@@ -219,8 +219,8 @@ def map_closed_loop_findings(
     """
     if result is None:
         return (
-            "- The map's closed loop has not run here: `python -m "
-            "sfdqn.experiments.map_closed_loop --workers 2` (after the map) fills this part."
+            "- The map's closed loop has not run here: `sfdqn map-closed-loop --workers 2` "
+            "(after the map) fills this part."
         )
     if not isinstance(result, MapClosedLoopResult):
         raise TypeError(f"result must be a MapClosedLoopResult, got {type(result).__name__}")
@@ -277,8 +277,8 @@ def map_real_findings(result: MapRealResult | None, rules: ClaimRules = ClaimRul
     """
     if result is None:
         return (
-            "- The map's real-frame scores have not run here: `python -m "
-            "sfdqn.experiments.map_closed_loop` (after the map) fills this part."
+            "- The map's real-frame scores have not run here: `sfdqn map-closed-loop` (after "
+            "the map) fills this part."
         )
     if not isinstance(result, MapRealResult):
         raise TypeError(f"result must be a MapRealResult, got {type(result).__name__}")

@@ -137,7 +137,7 @@ class InputStudyConfig:
         seeds: Training seeds, distinct and non-negative; seeds other than 0 1 2 write a file
             of their own (inputs-seeds-0-9.json for 0 to 9).
         kinds: The network inputs to compare, distinct (Sec. III-A): the raw image I,
-            the difference |I - B|, the threshold mask, the mask centred on its contact, or its
+            the difference ``|I - B|``, the threshold mask, the mask centred on its contact, or its
             area drawn as a disc.
         image_only: Train the image-only network (joint_units = 0: the joints are ignored)
             instead of Fig. 5's; its own file (inputs-image-only.json).
