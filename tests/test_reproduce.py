@@ -364,7 +364,9 @@ def test_a_training_run_is_split_and_keyed_once(cfg, tmp_path, monkeypatch):
     assert [r.meta["fingerprint"] for r in again] == [r.meta["fingerprint"] for r in records]
     fit, val = split(cfg, train)
     for (dqn, seed, _), rec in zip(specs, records, strict=True):
-        assert rec.meta["fingerprint"] == key(dqn, cfg.runtime, seed, fit, test, val)
+        assert rec.meta["fingerprint"] == key(
+            dqn, cfg.runtime, seed, fit, test, val, cfg.env.contact
+        )
     run = stages.TrainingRun.of(cfg, train, test, cfg.dqn, seed=0, name="run-0")
     assert (run.fit_ds.checksum(), run.val_ds.checksum()) == (fit.checksum(), val.checksum())
     assert run.net_test_ds is test  # raw images: the network reads D_test as it is
