@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from sfdqn.fileio import atomic_write
+from sfdqn.fileio import atomic_write, content_digest
 
 if TYPE_CHECKING:
     from sfdqn.config import ContactConfig
@@ -202,10 +202,8 @@ class Store:
         for path in sorted(self.root.rglob(".*.tmp")) if self.root.is_dir() else []:
             parts = path.name.split(".")
             pid = int(parts[-3]) if len(parts) >= 4 and parts[-3].isdigit() else None
-            if pid is not None and pid != os.getpid() and _running(pid):
-                continue
-            if pid == os.getpid():
-                continue
+            if pid is not None and (pid == os.getpid() or _running(pid)):
+                continue  # a write in flight, of this process or another
             path.unlink(missing_ok=True)
             found.append(path)
         return found
@@ -292,9 +290,8 @@ class Store:
 
 
 def content_checksum(obj: Any) -> str:
-    """SHA-256 of a JSON value's canonical text (keys sorted): what a cache entry must hold."""
-    text = json.dumps(obj, sort_keys=True, default=json_default)
-    return hashlib.sha256(text.encode()).hexdigest()
+    """SHA-256 of a JSON value (:func:`sfdqn.fileio.content_digest`): what a cache entry holds."""
+    return content_digest(obj)
 
 
 def _cache_holds(found: Any, stamp: str) -> bool:
