@@ -41,7 +41,7 @@ def test_registered_with_time_limit():
 
 
 def test_import_sfdqn_does_not_register():
-    code = "import gymnasium, sfdqn; print('sfdqn/SurfaceFollow-v0' in gymnasium.registry)"
+    code = "import gymnasium, sfdqn; print('sfdqn/SurfaceFollow-v1' in gymnasium.registry)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 

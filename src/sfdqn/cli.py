@@ -1,4 +1,4 @@
-"""The ``sfdqn`` command: collect, train, evaluate, reproduce, sweep and two studies. Chapter 8.
+"""The ``sfdqn`` command: collect, export, train, evaluate, reproduce, sweep, studies. Chapter 8.
 
 Every subcommand but ``sweep`` and ``map-closed-loop`` takes ``--preset companion|paper|smoke``
 and writes under ``data/<preset>/`` (or ``--data-dir``). ``sfdqn reproduce --preset companion``
@@ -44,7 +44,12 @@ from sfdqn.commands.flags import (
     parse,
 )
 from sfdqn.commands.options import checked_store, given_flags, parsed_config, short_fingerprint
-from sfdqn.commands.runs import collect_command, evaluate_command, train_command
+from sfdqn.commands.runs import (
+    collect_command,
+    evaluate_command,
+    export_minari_command,
+    train_command,
+)
 from sfdqn.commands.studies import input_study_command, map_closed_loop_command, sweep_command
 
 __all__ = ["build_parser", "main"]
@@ -123,6 +128,7 @@ def _reproduce(args: Any) -> int:
 
 _RUN: dict[str, Callable[[Any], int]] = {
     "collect": collect_command,
+    "export-minari": export_minari_command,
     "train": train_command,
     "evaluate": evaluate_command,
     "reproduce": _reproduce,

@@ -22,7 +22,9 @@ fingerprints made from it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import typing
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -43,6 +45,7 @@ __all__ = [
     "check_range_pair",
     "check_reals",
     "check_tuple",
+    "from_plain",
     "key_view",
     "stored_config",
 ]
@@ -200,6 +203,38 @@ def stored_config(cls: type[T], values: Any, parent: str) -> T:
         if where == parent and name not in filled:
             filled[name] = neutral
     return cls(**filled)
+
+
+def from_plain(cls: type[T], values: Any, label: str) -> T:
+    """A frozen config ``cls`` from plain data: the inverse of ``dataclasses.asdict``.
+
+    ``values`` is a dict of field values; a field whose type is a config dataclass takes a dict
+    of its own, a tuple field takes a list (as JSON gives a tuple back). Missing fields take
+    their defaults; an unknown field is a ``TypeError`` that names it (``label.field``); the
+    values are then checked by ``cls`` itself.
+    """
+    if not isinstance(values, dict):
+        raise TypeError(f"{label} must be a dict of {cls.__name__}'s fields, got {values!r:.80}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise TypeError(f"{label}: {cls.__name__} has no field(s) {unknown}")
+    kwargs = {name: _plain_value(hints[name], v, f"{label}.{name}") for name, v in values.items()}
+    return cls(**kwargs)
+
+
+def _plain_value(hint: Any, value: Any, label: str) -> Any:
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        return value if isinstance(value, hint) else from_plain(hint, value, label)
+    if typing.get_origin(hint) is tuple and isinstance(value, list | tuple):
+        args = typing.get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_plain_value(args[0], v, label) for v in value)
+        if len(args) == len(value):
+            return tuple(_plain_value(a, v, label) for a, v in zip(args, value, strict=True))
+        return tuple(value)
+    return value
 
 
 def key_view(obj: Any, parent: str = "") -> Any:

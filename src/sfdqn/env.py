@@ -1,6 +1,10 @@
 """The surface-following task as a Gymnasium environment. Chapter 3.
 
-Importing this module registers ``"sfdqn/SurfaceFollow-v0"`` (``import sfdqn`` alone does not).
+Importing this module registers ``"sfdqn/SurfaceFollow-v1"`` (``import sfdqn`` alone does not):
+its tactile observation has a channel axis, (1, 48, 64), as Gymnasium's image wrappers,
+Stable-Baselines3 and Minari expect. ``"sfdqn/SurfaceFollow-v0"`` stays registered with the
+first version's (48, 64); the package's own code builds :class:`SurfaceFollowEnv` directly, in
+that shape.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from sfdqn.config import (
     check_instance,
     check_range_pair,
     check_reals,
+    from_plain,
 )
 from sfdqn.contact import preprocess
 from sfdqn.reward import in_band
@@ -51,10 +56,14 @@ from sfdqn.sim.world import (
 )
 from sfdqn.sim.youbot import NUM_JOINTS, ArmConfig, ArmState, joint_positions
 
-__all__ = ["ENV_ID", "EnvConfig", "EnvSnapshot", "SurfaceFollowEnv"]
+__all__ = ["ENV_ID", "ENV_ID_V0", "EnvConfig", "EnvSnapshot", "SurfaceFollowEnv", "env_config"]
 
-ENV_ID = "sfdqn/SurfaceFollow-v0"
-"""The registered id; bump ``-vN`` whenever the environment's behaviour changes."""
+ENV_ID = "sfdqn/SurfaceFollow-v1"
+"""The registered id; bump ``-vN`` whenever the environment's behaviour changes. v1: the tactile
+observation is (1, 48, 64) (``channel_axis=True``)."""
+
+ENV_ID_V0 = "sfdqn/SurfaceFollow-v0"
+"""The first version's id, still registered: the tactile observation is (48, 64)."""
 
 MAX_EPISODE_STEPS = 200
 """Truncation of the registered id. Assumption: 200 steps (20 s at 10 Hz); the paper's behaviour
@@ -203,9 +212,12 @@ class SurfaceFollowEnv(gym.Env):
 
     .. rubric:: Observation Space
 
-    ``Dict(tactile=Box(0, 255, (48, 64), uint8), joints=Box((10,), float32))``
+    ``Dict(tactile=Box(0, 255, (1, 48, 64), uint8), joints=Box((10,), float32))`` with
+    ``channel_axis=True`` (the registered id); ``tactile`` is ``Box(0, 255, (48, 64), uint8)``
+    without it (the default of the class, which the package's own code uses).
 
-    ``tactile``: the grayscale 64x48 image (NumPy shape (48, 64)) of the sensor frame (Sec. III-A).
+    ``tactile``: the grayscale 64x48 image (NumPy shape (48, 64), channel first (1, 48, 64)) of
+    the sensor frame (Sec. III-A).
 
     ``joints`` (Sec. III-B: "the angular and velocity values of each joint"):
 
@@ -252,7 +264,10 @@ class SurfaceFollowEnv(gym.Env):
 
     .. rubric:: Arguments
 
-    ``gymnasium.make("sfdqn/SurfaceFollow-v0", cfg=EnvConfig(...), render_mode="rgb_array")``.
+    ``gymnasium.make("sfdqn/SurfaceFollow-v1", cfg=EnvConfig(...), render_mode="rgb_array")``;
+    ``cfg`` may also be the config as plain data (``dataclasses.asdict`` of one, as a
+    serialised ``EnvSpec`` holds it; :func:`env_config`). ``channel_axis``: the tactile
+    observation as (1, 48, 64) rather than (48, 64); the registered v1 sets it.
     ``reset(seed=..., options={"surface": "flat" | "tilted" | "sine" | "plank" | "step" |
     "finger", "joints": (q3, q4), "base_speed": mm_per_step, "penetration": mm})``.
 
@@ -263,25 +278,37 @@ class SurfaceFollowEnv(gym.Env):
     .. rubric:: Version History
 
     * v0: first version.
+    * v1: the tactile observation has a channel axis, (1, 48, 64); ``cfg`` may be plain data.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, cfg: EnvConfig | None = None, render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        cfg: EnvConfig | dict[str, Any] | None = None,
+        render_mode: str | None = None,
+        *,
+        channel_axis: bool = False,
+    ) -> None:
         if cfg is None:
             cfg = EnvConfig()
+        if isinstance(cfg, dict):
+            cfg = env_config(cfg)
         if not isinstance(cfg, EnvConfig):
-            raise TypeError(f"cfg must be an EnvConfig, got {type(cfg).__name__}")
+            raise TypeError(f"cfg must be an EnvConfig or a dict of one, got {type(cfg).__name__}")
+        if not isinstance(channel_axis, bool):
+            raise TypeError(f"channel_axis must be a bool, got {channel_axis!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.cfg = cfg
         self.render_mode = render_mode
+        self.channel_axis = channel_axis
         self.optics = load_optics(cfg.gelsight, cfg.contact)
         arm = cfg.arm
         vmax = np.full(NUM_JOINTS, arm.velocity_limit)
         self.observation_space = spaces.Dict(
             {
-                "tactile": spaces.Box(0, 255, cfg.contact.image_shape, np.uint8),
+                "tactile": spaces.Box(0, 255, self._tactile_shape, np.uint8),
                 "joints": spaces.Box(
                     np.concatenate([arm.lower, -vmax]).astype(np.float32),
                     np.concatenate([arm.upper, vmax]).astype(np.float32),
@@ -297,6 +324,12 @@ class SurfaceFollowEnv(gym.Env):
         self._info: dict | None = None
         # the last probe_actions(): (world it probed, noise index, contacts, images)
         self._probe: tuple[WorldState, int, list[Contact], NDArray[np.uint8]] | None = None
+
+    @property
+    def _tactile_shape(self) -> tuple[int, ...]:
+        """The tactile observation's shape: (48, 64), or (1, 48, 64) with ``channel_axis``."""
+        shape = self.cfg.contact.image_shape
+        return (1, *shape) if self.channel_axis else shape
 
     # ------------------------------------------------------------------ reset
     def _parse_options(self, options: dict | None) -> dict:
@@ -480,7 +513,8 @@ class SurfaceFollowEnv(gym.Env):
         self._obs, self._info = obs, dict(info)
         if cfg.return_frame and frame is not None:
             info["frame"] = frame
-        return {"tactile": image.copy(), "joints": obs["joints"].copy()}, info
+        tactile = image[None].copy() if self.channel_axis else image.copy()
+        return {"tactile": tactile, "joints": obs["joints"].copy()}, info
 
     def step(self, action: int) -> tuple[dict, float, bool, bool, dict]:
         """Execute ``action`` (0..8); return ``(obs, reward, terminated, truncated, info)``."""
@@ -662,7 +696,22 @@ def _draw_view(
     return cv2.cvtColor(view, cv2.COLOR_BGR2RGB)
 
 
-if ENV_ID not in gym.registry:
-    gym.register(
-        id=ENV_ID, entry_point="sfdqn.env:SurfaceFollowEnv", max_episode_steps=MAX_EPISODE_STEPS
-    )
+def env_config(values: dict[str, Any]) -> EnvConfig:
+    """An :class:`EnvConfig` from plain data: ``dataclasses.asdict`` of one, or its JSON.
+
+    Nested configs are dicts, tuples may be lists (as JSON gives them back); a missing field
+    takes its default, an unknown one is a ``TypeError`` naming it, a bad value the config's
+    own ``ValueError``. This is how a serialised ``EnvSpec`` (Minari's, for one) makes the
+    environment again.
+    """
+    return from_plain(EnvConfig, values, "cfg")
+
+
+for _id, _channel_axis in ((ENV_ID_V0, False), (ENV_ID, True)):
+    if _id not in gym.registry:
+        gym.register(
+            id=_id,
+            entry_point="sfdqn.env:SurfaceFollowEnv",
+            max_episode_steps=MAX_EPISODE_STEPS,
+            kwargs={"channel_axis": _channel_axis},
+        )

@@ -80,6 +80,30 @@ def command_classes() -> dict[str, type]:
         config: Config = field(default_factory=ReproduceConfig)
 
     @dataclass(frozen=True)
+    class ExportMinari(_Common):
+        """Write the offline dataset (Algorithm 1) as a Minari dataset.
+
+        Attributes:
+            dataset_id: The Minari id, namespace/name-vN (default: sfdqn/<preset>-v0 for the
+                preset's dataset, sfdqn/<preset>-<dataset name>-v0 for another).
+            out: Minari's datasets folder to write to, what MINARI_DATASETS_PATH names when
+                loading (default: minari/ beside the presets' results folders).
+            overwrite: Replace a Minari dataset of the same id.
+            units: N units: an alias of --dataset.num-units (default: the preset's).
+            seed: Collection seed: an alias of --data-seed (default: the preset's, 0).
+            network: The Q-network of Fig. 5 (``dqn.network``); the export does not read it.
+            config: Every field of ReproduceConfig.
+        """
+
+        dataset_id: str | None = None
+        out: Path | None = None
+        overwrite: Flag[bool] = False
+        units: int | None = None
+        seed: int | None = None
+        network: NetworkConfig = field(default_factory=NetworkConfig)
+        config: Config = field(default_factory=ReproduceConfig)
+
+    @dataclass(frozen=True)
     class Train(_Common):
         """Train an SFDQN Q-network offline (Algorithm 2).
 
@@ -201,6 +225,7 @@ def command_classes() -> dict[str, type]:
 
     return {
         "collect": Collect,
+        "export-minari": ExportMinari,
         "train": Train,
         "evaluate": Evaluate,
         "reproduce": Reproduce,
@@ -253,6 +278,11 @@ DESCRIPTIONS = {
     "simulated world. The preset's is data/<preset>/dataset.npz; another N or seed "
     "(--units, --seed) writes dataset-n<N>-s<S>.npz, any other --env.* / --dataset.* "
     "dataset-<fingerprint>.npz, never over the preset's.",
+    "export-minari": "Write the offline dataset of Algorithm 1 (the preset's, or the one the "
+    "--env.* / --dataset.* / --units / --seed flags select, collected if missing) as a Minari "
+    "dataset: one episode per episode of Algorithm 1, the observations of "
+    "sfdqn/SurfaceFollow-v1, the env spec, the dataset's checksum; it is read back and "
+    "compared before it takes its name.",
     "train": "Train an SFDQN Q-network offline (Algorithm 2) on the preset's dataset (or the "
     "one the --env.* / --dataset.* / --units / --data-seed flags select, collected if "
     "missing); resumes an interrupted run. The run is train/<model>-<update>-s<seed>, with "
@@ -278,6 +308,7 @@ DESCRIPTIONS = {
 
 HELPS = {
     "collect": "collect the offline dataset with Algorithm 1",
+    "export-minari": "write the offline dataset as a Minari dataset",
     "train": "train SFDQN offline with Algorithm 2",
     "evaluate": "run a trained policy in closed loop",
     "reproduce": "regenerate every number and figure",

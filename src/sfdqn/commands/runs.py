@@ -1,4 +1,7 @@
-"""``sfdqn collect``, ``train`` and ``evaluate``: one stage each (Algorithms 1 and 2, Sec. V-C).
+"""``sfdqn collect``, ``export-minari``, ``train``, ``evaluate``: one stage each. Sec. V-C.
+
+Algorithm 1's dataset (collected, or exported to Minari), one run of Algorithm 2, a policy in
+closed loop.
 
 Each takes the parsed flags (:mod:`sfdqn.commands.flags`), prints its result and returns the exit
 status.
@@ -44,6 +47,39 @@ def collect_command(args: Any) -> int:
     if name != "dataset":
         flags = dataset_flags(cfg, preset, name)
         print(f"train on it with: sfdqn train --preset {args.preset} {flags}")
+    return 0
+
+
+def export_minari_command(args: Any) -> int:
+    """``sfdqn export-minari``: the offline dataset of Algorithm 1 as a Minari dataset."""
+    from sfdqn.experiments.stages import get_dataset
+    from sfdqn.minari_export import default_dataset_id, export_minari, minari_root
+    from sfdqn.presets import ReproduceConfig
+
+    preset = ReproduceConfig.named(args.preset)
+    cfg = parsed_config(args)
+    positive(args.units, "--units")
+    non_negative(args.seed, "--seed")
+    units = aliased(
+        args, args.units, "--units", cfg.dataset.num_units, preset.dataset.num_units,
+        "--dataset.num-units",
+    )  # fmt: skip
+    seed = aliased(args, args.seed, "--seed", cfg.data_seed, preset.data_seed, "--data-seed")
+    cfg = replace(cfg, dataset=replace(cfg.dataset, num_units=units), data_seed=seed)
+    store = checked_store(args, cfg.preset)
+    name = dataset_name(cfg, preset)
+    dataset_id = args.dataset_id or default_dataset_id(args.preset, name)
+    out = args.out or minari_root(store.root.parent)
+    ds = get_dataset(cfg, store, name=name, progress=not args.quiet)
+    try:
+        made = export_minari(ds, dataset_id, out, env_cfg=cfg.env, overwrite=args.overwrite)
+    except FileExistsError as err:
+        raise UsageError(str(err).replace("overwrite=True (--overwrite)", "--overwrite")) from None
+    print(
+        f"{made.path}: {made.episodes} episodes, {made.steps} steps, from "
+        f"{store.path(name + '.npz')} (checksum {made.checksum[:12]})"
+    )
+    print(f'load it with: MINARI_DATASETS_PATH={out} and minari.load_dataset("{dataset_id}")')
     return 0
 
 
