@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -146,6 +147,23 @@ def real_set(
     )
 
 
+_SEMI_REAL_CACHE_SIZE = 4
+_SEMI_REAL_IMAGES: dict[tuple[str, tuple[float, ...], ContactConfig], NDArray[np.uint8]] = {}
+"""The semi-real images already made in this process, by the frames' digest, the contrasts and
+the pipeline's config: a study scores many policies on the same set (its images do not depend
+on the policy), and making them costs seconds. Read-only arrays, handed out as copies; the
+oldest entry goes first."""
+
+
+def _frames_digest(real: RealGelSight) -> str:
+    """SHA-256 of the real frames and their background (what the semi-real images are made of)."""
+    digest = hashlib.sha256()
+    for arr in (real.background, real.frames):
+        digest.update(f"{arr.dtype}{arr.shape}".encode())
+        digest.update(np.ascontiguousarray(arr).data)
+    return digest.hexdigest()
+
+
 def semi_real_set(
     real: RealGelSight,
     joints: ArrayLike,
@@ -168,10 +186,19 @@ def semi_real_set(
     cfg = ContactConfig() if contact is None else contact
     bg = Background.from_frame(real.background, cfg)
     n = len(real.frames)
-    images = np.empty((len(values) * n, *cfg.image_shape), dtype=np.uint8)
-    for i, a in enumerate(values):
-        for j, frame in enumerate(real.frames):  # one frame at a time: bounded float memory
-            images[i * n + j] = preprocess(scale_toward_background(frame, real.background, a), cfg)
+    key = (_frames_digest(real), tuple(values), cfg)
+    images = _SEMI_REAL_IMAGES.get(key)
+    if images is None:
+        images = np.empty((len(values) * n, *cfg.image_shape), dtype=np.uint8)
+        for i, a in enumerate(values):
+            for j, frame in enumerate(real.frames):
+                scaled = scale_toward_background(frame, real.background, a)
+                images[i * n + j] = preprocess(scaled, cfg)
+        images.flags.writeable = False
+        if len(_SEMI_REAL_IMAGES) >= _SEMI_REAL_CACHE_SIZE:
+            _SEMI_REAL_IMAGES.pop(next(iter(_SEMI_REAL_IMAGES)))
+        _SEMI_REAL_IMAGES[key] = images
+    images = images.copy()  # the caller's to change; the cached one stays as made
     return FrameSet(
         name="semi-real",
         images=images,
