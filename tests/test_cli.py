@@ -59,7 +59,7 @@ def test_bad_input_is_a_clear_error(tmp_path):
     assert "invalid choice" in proc.stderr
 
 
-def test_killed_reproduce_resumes_and_completes(tmp_path):
+def test_killed_reproduce_resumes_and_completes(tmp_path, smoke_reference):
     env = {**os.environ, "SFDQN_DATA_DIR": str(tmp_path)}
     proc = subprocess.Popen(
         [sys.executable, "-m", "sfdqn.cli", "reproduce", "--preset", "smoke", "--quiet"],
@@ -94,6 +94,12 @@ def test_killed_reproduce_resumes_and_completes(tmp_path):
     again = json.loads((tmp_path / "smoke" / "results.json").read_text())
     for key in ("learning_curves", "closed_loop", "ablations"):  # NaN-aware: compare the JSON
         assert json.dumps(again[key], sort_keys=True) == json.dumps(results[key], sort_keys=True)
+    # and the resumed run made the policies an uninterrupted one makes, byte for byte
+    reference = smoke_reference / "smoke"
+    policies = sorted(p.relative_to(reference) for p in reference.rglob("*.pt"))
+    assert policies == sorted(p.relative_to(tmp_path / "smoke") for p in tmp_path.rglob("*.pt"))
+    for name in policies:
+        assert (tmp_path / "smoke" / name).read_bytes() == (reference / name).read_bytes(), name
 
 
 def one_line_error(proc, match):

@@ -12,10 +12,7 @@ from pathlib import Path
 import pytest
 
 from sfdqn.executors import LocalExecutor
-from sfdqn.experiments.store import Store
 from sfdqn.experiments.sweep import run_sweep
-from sfdqn.presets import ReproduceConfig
-from sfdqn.reproduce import reproduce
 
 pytestmark = pytest.mark.slow
 
@@ -71,14 +68,7 @@ def check_stopped(proc, err: str, seconds: float, command: str, root: Path) -> N
     assert not list(root.rglob(".*.tmp"))  # no half-written file
 
 
-@pytest.fixture(scope="module")
-def reference_reproduce(tmp_path_factory):
-    root = tmp_path_factory.mktemp("reference")
-    reproduce(ReproduceConfig.smoke(), Store.for_preset("smoke", root), progress=False)
-    return root
-
-
-def test_ctrl_c_on_reproduce_and_the_rerun(reference_reproduce, tmp_path):
+def test_ctrl_c_on_reproduce_and_the_rerun(smoke_reference, tmp_path):
     proc = start(["reproduce", "--preset", "smoke"], tmp_path)
     train = tmp_path / "smoke" / "train"
     err, seconds = interrupt_when(proc, lambda: train.is_dir() and any(train.glob("*.npz")))
@@ -87,7 +77,7 @@ def test_ctrl_c_on_reproduce_and_the_rerun(reference_reproduce, tmp_path):
     rerun = start(["reproduce", "--preset", "smoke"], tmp_path)
     _, err = rerun.communicate(timeout=300)
     assert rerun.returncode == 0, err
-    assert hashes(tmp_path, "*.pt") == hashes(reference_reproduce, "*.pt")
+    assert hashes(tmp_path, "*.pt") == hashes(smoke_reference, "*.pt")
 
 
 @pytest.fixture(scope="module")

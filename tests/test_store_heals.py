@@ -1,8 +1,8 @@
 """A damaged results store is recomputed, never a traceback: ``sfdqn reproduce`` as a subprocess.
 
-One smoke run is made once; each test damages a copy of it, reruns ``reproduce`` and expects exit
-status 0, one line on stderr per damaged file, every damaged file rewritten intact, and the same
-``results.json`` (timings aside).
+One smoke run is made once (the session's, ``conftest.py``); each test damages a copy of it,
+reruns ``reproduce`` and expects exit status 0, one line on stderr per damaged file, every
+damaged file rewritten intact, and the same ``results.json`` (timings aside).
 """
 
 import json
@@ -64,16 +64,14 @@ def results_of(root):
 
 
 @pytest.fixture(scope="module")
-def base(tmp_path_factory):
-    root = tmp_path_factory.mktemp("base")
-    proc = reproduce(root)
-    assert proc.returncode == 0, proc.stderr
-    return root
+def base(smoke_reference):
+    """The session's smoke reproduce (``conftest.py``); the tests damage copies of it."""
+    return smoke_reference
 
 
 @pytest.fixture
 def work(base, tmp_path):
-    shutil.copytree(base, tmp_path / "data")
+    shutil.copytree(base, tmp_path / "data", ignore=shutil.ignore_patterns(".complete"))
     return tmp_path / "data"
 
 

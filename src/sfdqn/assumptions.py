@@ -103,6 +103,7 @@ def all_configs() -> list[type]:
     from sfdqn.env import EnvConfig
     from sfdqn.experiments.band_probe import BandProbeConfig
     from sfdqn.experiments.ceiling import CeilingConfig
+    from sfdqn.experiments.online import OnlineConfig
     from sfdqn.experiments.real_frames import RealBenchmarkConfig
     from sfdqn.experiments.tabular import TabularConfig
     from sfdqn.experiments.transfer import TransferRules
@@ -128,6 +129,7 @@ def all_configs() -> list[type]:
         NetworkConfig,
         DQNConfig,
         ClosedLoopConfig,
+        OnlineConfig,
         BandProbeConfig,
         TabularConfig,
         CeilingConfig,

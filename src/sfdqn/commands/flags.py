@@ -38,6 +38,7 @@ def command_classes() -> dict[str, type]:
 
     from sfdqn.experiments.input_study import InputStudyConfig
     from sfdqn.experiments.map_closed_loop import MapClosedLoopConfig
+    from sfdqn.experiments.online import OnlineConfig
     from sfdqn.networks import NetworkConfig
     from sfdqn.presets import ReproduceConfig
 
@@ -205,6 +206,18 @@ def command_classes() -> dict[str, type]:
         )
 
     @dataclass(frozen=True)
+    class OnlineStudy(_Common):
+        """Train Stable-Baselines3's DQN and PPO online in the same world; run them in closed loop.
+
+        Attributes:
+            workers: Learners at a time, each in its own process (default: the preset's).
+            study: The study's arguments (:class:`OnlineConfig`).
+        """
+
+        workers: int | None = None
+        study: Annotated[OnlineConfig, tyro.conf.arg(name="")] = field(default_factory=OnlineConfig)
+
+    @dataclass(frozen=True)
     class MapClosedLoop:
         """Each cell of a conditions map in closed loop and on the real-frame benchmark.
 
@@ -231,6 +244,7 @@ def command_classes() -> dict[str, type]:
         "reproduce": Reproduce,
         "sweep": Sweep,
         "input-study": InputStudy,
+        "online-study": OnlineStudy,
         "map-closed-loop": MapClosedLoop,
     }
 
@@ -300,6 +314,11 @@ DESCRIPTIONS = {
     "thresholded image (Sec. III-A) and the two real-sensor choices, score it in simulation "
     "and on the real GelSight presses, and print the table; the result is inputs.json (or "
     "its variant's file) in the preset's results folder.",
+    "online-study": "Train Stable-Baselines3's DQN and PPO online in the preset's world (the "
+    "registered sfdqn/SurfaceFollow-v1, Fig. 5's 2-conv torso as their feature extractor) to "
+    "each budget of environment steps, and run each in closed loop on chapter 7's surfaces "
+    "and world seeds beside the proportional controller and the stored SFDQN runs; the result "
+    "is online.json in the preset's results folder.",
     "map-closed-loop": "Run each cell of the conditions map SPEC (after `sfdqn sweep SPEC`) in "
     "closed loop, against the proportional controller on the same worlds, and on the "
     "real-frame benchmark; print one line per cell; the results are cached beside the map's "
@@ -314,11 +333,13 @@ HELPS = {
     "reproduce": "regenerate every number and figure",
     "sweep": "run a grid of training runs described by a TOML file",
     "input-study": "compare the network's inputs in simulation and on real frames",
+    "online-study": "SB3's DQN and PPO learning online in the same world",
     "map-closed-loop": "run the conditions map's cells in closed loop and on real frames",
 }
 
 NO_PRESET = ("sweep", "map-closed-loop")  # the commands without --preset
-NO_CONFIG = ("sweep", "input-study", "map-closed-loop")  # without ReproduceConfig's flags
+# the commands without ReproduceConfig's flags
+NO_CONFIG = ("sweep", "input-study", "online-study", "map-closed-loop")
 NOTE = "An error is one line and exit status 2."
 
 
@@ -364,6 +385,11 @@ def defaults(command: str, preset_name: str) -> Any:
         return cls()
     if command == "input-study":
         return cls(preset=preset_name)
+    if command == "online-study":
+        from sfdqn.experiments.online import OnlineConfig
+
+        study = OnlineConfig.smoke() if preset_name == "smoke" else OnlineConfig()
+        return cls(preset=preset_name, study=study)
     from sfdqn.presets import ReproduceConfig
 
     cfg = ReproduceConfig.named(preset_name)

@@ -1,4 +1,4 @@
-"""``sfdqn sweep``, ``input-study`` and ``map-closed-loop``: the studies beside ``reproduce``.
+"""``sfdqn sweep``, ``input-study``, ``online-study``, ``map-closed-loop``: beside ``reproduce``.
 
 Each takes the parsed flags (:mod:`sfdqn.commands.flags`), prints one table or one line per
 cell and returns the exit status (``sweep``: 1 when some runs failed).
@@ -30,6 +30,28 @@ def sweep_command(args: Any) -> int:
     for failure in result.failures:
         print(f"sfdqn sweep: failed: {failure.label}: {failure.error}", file=sys.stderr)
     return 1 if result.failures else 0
+
+
+def online_study_command(args: Any) -> int:
+    """``sfdqn online-study``: Stable-Baselines3's learners online, in closed loop."""
+    import time
+
+    from sfdqn.experiments.online import STORE_NAME, online_findings, online_study
+    from sfdqn.intervals import format_interval
+    from sfdqn.presets import ReproduceConfig
+
+    positive(args.workers, "--workers")
+    cfg = ReproduceConfig.named(args.preset)
+    store = checked_store(args, args.preset)
+    t0 = time.perf_counter()
+    result = online_study(cfg, store, args.study, workers=args.workers, progress=not args.quiet)
+    print(f"{'learner':8s} {'steps':>8s}  share of steps in the band (seeds)")
+    for algorithm in result.config.algorithms:
+        for steps, iv in zip(*result.curve(algorithm), strict=True):
+            print(f"{algorithm:8s} {steps:8,d}  {format_interval(iv)}")
+    print(online_findings(result))
+    print(f"({time.perf_counter() - t0:.1f} s; results in {store.path(STORE_NAME)})")
+    return 0
 
 
 def input_study_command(args: Any) -> int:

@@ -6,6 +6,7 @@ import base64
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import matplotlib.pyplot as plt
@@ -16,12 +17,17 @@ from numpy.typing import NDArray
 from sfdqn.config import RewardConfig
 from sfdqn.plotting import FONT_SIZE, PAGE_WIDTH
 
+if TYPE_CHECKING:
+    from sfdqn.experiments.online import OnlineResult
+    from sfdqn.intervals import Interval
+
 __all__ = [
     "animation_html",
     "plot_closed_loop_traces",
     "plot_curves",
     "plot_input_study",
     "plot_network_inputs",
+    "plot_online_study",
     "plot_real_frames",
     "plot_speed_limit",
     "plot_transfer",
@@ -318,4 +324,44 @@ def plot_network_inputs(
                     ax.set_ylabel(f"{label}\nCR {rate:.1f}", fontsize=FONT_SIZE - 1)
                 if i == 0 and r == 0:
                     ax.set_title(kind, fontsize=FONT_SIZE)
+    return fig
+
+
+def plot_online_study(result: OnlineResult, sfdqn: Mapping[str, Interval] | None = None) -> Figure:
+    """Share of closed-loop steps in the band against environment steps, online learners.
+
+    One line per Stable-Baselines3 learner (mean over training seeds, whiskers its 95 %
+    bootstrap interval), the references on the same worlds as horizontal lines (the
+    proportional controller; ``sfdqn``, :func:`sfdqn.experiments.online.sfdqn_references`,
+    each with its interval over training seeds as a band), and N, the offline dataset's size
+    (what SFDQN's data cost), as a dotted vertical line.
+    """
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 3.4), layout="constrained")
+    for algorithm in result.config.algorithms:
+        steps, ivs = result.curve(algorithm)
+        est = np.array([iv.estimate for iv in ivs])
+        low = np.array([iv.low for iv in ivs])
+        high = np.array([iv.high for iv in ivs])
+        line = ax.plot(steps, est, marker="o", label=f"SB3 {algorithm.upper()} (online)")[0]
+        err = np.nan_to_num(np.vstack([est - low, high - est]))
+        ax.errorbar(steps, est, yerr=err, fmt="none", ecolor=line.get_color(), lw=0.8)
+    references = {**result.references, **(sfdqn or {})}
+    for k, (name, iv) in enumerate(references.items()):
+        colour = f"C{len(result.config.algorithms) + k}"
+        ax.axhline(iv.estimate, color=colour, ls="--", lw=1.0, label=name)
+        if iv.has_interval:
+            ax.axhspan(iv.low, iv.high, color=colour, alpha=0.12, lw=0)
+    ax.axvline(result.dataset_units, color="gray", ls=":", lw=1.0)
+    ax.annotate(
+        f"N = {result.dataset_units:,} units\n(SFDQN's dataset)",
+        (result.dataset_units, 0.98),
+        xycoords=("data", "axes fraction"),
+        ha="right",
+        va="top",
+        fontsize=FONT_SIZE - 1,
+    )
+    ax.set_xlabel("environment steps of online learning (units of Algorithm 1)")
+    ax.set_ylabel("share of steps in the band")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=FONT_SIZE - 1, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return fig

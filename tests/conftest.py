@@ -1,0 +1,29 @@
+"""Fixtures shared by test files: one smoke ``reproduce`` for the whole session.
+
+Several files compare their own run against an uninterrupted smoke ``reproduce`` (the store's
+healing, Ctrl-C and its rerun). It is made once per test session, by whichever pytest-xdist
+worker asks first, under a file lock; the others wait and read it. No test writes into it: a
+test that damages a store damages a copy.
+"""
+
+from pathlib import Path
+
+import pytest
+from filelock import FileLock
+
+
+@pytest.fixture(scope="session")
+def smoke_reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A data folder holding ``smoke/``: a complete smoke ``reproduce`` (read-only)."""
+    from sfdqn.experiments.store import Store
+    from sfdqn.presets import ReproduceConfig
+    from sfdqn.reproduce import reproduce
+
+    shared = tmp_path_factory.getbasetemp().parent  # the same for every xdist worker
+    root = shared / "smoke-reference"
+    done = root / ".complete"
+    with FileLock(str(shared / "smoke-reference.lock")):
+        if not done.is_file():
+            reproduce(ReproduceConfig.smoke(), Store.for_preset("smoke", root), progress=False)
+            done.touch()
+    return root

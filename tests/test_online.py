@@ -1,0 +1,107 @@
+"""Stable-Baselines3's learners online in the same world (sfdqn.experiments.online)."""
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from sfdqn.cli import main
+from sfdqn.env import ENV_ID, EnvConfig
+from sfdqn.experiments.online import (
+    OnlineConfig,
+    OnlineResult,
+    _make_model,
+    online_findings,
+    online_study,
+    online_task,
+    stored_online_study,
+)
+from sfdqn.experiments.store import Store
+from sfdqn.networks import build_q_net, count_parameters
+from sfdqn.presets import ReproduceConfig
+
+SMOKE = ReproduceConfig.smoke()
+TINY = OnlineConfig(algorithms=("dqn",), seeds=(0,), budgets=(40,), dqn_target_update=16)
+
+
+def test_config_is_checked():
+    with pytest.raises(ValueError, match="algorithms"):
+        OnlineConfig(algorithms=("a2c",))
+    with pytest.raises(ValueError, match="budgets"):
+        OnlineConfig(budgets=(200, 100))
+    with pytest.raises(TypeError, match="seeds"):
+        OnlineConfig(seeds=(0.5,))
+    with pytest.raises(ValueError, match="dqn_learning_rate"):
+        OnlineConfig(dqn_learning_rate=0.0)
+
+
+def test_sb3_dqn_has_the_network_of_fig_5():
+    """The feature extractor and SB3's head are the shallow Q-network, parameter for parameter."""
+    env = gym.make(ENV_ID, cfg=EnvConfig.smoke())
+    model = _make_model("dqn", env, OnlineConfig(), gamma=0.9, seed=0)
+    ours = build_q_net("shallow")
+    assert count_parameters(model.q_net) == count_parameters(ours)
+    convs = [m for m in model.q_net.modules() if m.__class__.__name__ == "Conv2d"]
+    assert [(c.out_channels, c.kernel_size, c.stride) for c in convs] == [
+        (8, (4, 4), (4, 4)),
+        (16, (3, 3), (2, 2)),
+    ]
+
+
+def test_one_run_is_deterministic():
+    task = ("dqn", 0, TINY, SMOKE.env, SMOKE.closed_loop, ("flat",), (100,), 0.9)
+    first, again = online_task(task), online_task(task)
+    strip = [{k: v for k, v in p.items() if k != "seconds"} for p in first]
+    assert strip == [{k: v for k, v in p.items() if k != "seconds"} for p in again]
+    assert [p["steps"] for p in first] == [40]
+    assert 0.0 <= first[0]["share_in_band"] <= 1.0
+
+
+@pytest.fixture(scope="module")
+def smoke_result(tmp_path_factory):
+    store = Store(tmp_path_factory.mktemp("online") / "smoke")
+    return store, online_study(SMOKE, store, OnlineConfig.smoke(), workers=1, progress=False)
+
+
+def test_smoke_study_points_references_and_cache(smoke_result):
+    store, result = smoke_result
+    online = OnlineConfig.smoke()
+    assert len(result.points) == len(online.algorithms) * len(online.seeds) * len(online.budgets)
+    for p in result.points:
+        assert 0.0 <= p.share_in_band <= 1.0
+        assert set(p.by_surface) == set(SMOKE.closed_loop.surfaces)
+        assert p.share_in_band == pytest.approx(np.mean(list(p.by_surface.values())))
+    assert "proportional" in result.references
+    # the typed result reads its JSON back unchanged; the store holds it; a rerun reuses it
+    assert OnlineResult.from_json(result.to_json()).to_json() == result.to_json()
+    assert stored_online_study(SMOKE, store, online).to_json() == result.to_json()
+    assert online_study(SMOKE, store, online, workers=1, progress=False).to_json() == (
+        result.to_json()
+    )
+    assert stored_online_study(SMOKE, store, OnlineConfig(seeds=(5,))) is None  # another question
+    text = online_findings(result)
+    assert "DQN" in text
+    assert "proportional" in text
+
+
+def test_an_edited_result_is_not_believed(smoke_result, tmp_path):
+    store, result = smoke_result
+    copy = Store(tmp_path / "smoke")
+    copy.root.mkdir(parents=True)
+    held = json.loads(store.path("online.json").read_text())
+    held["result"]["points"][0]["share_in_band"] = 0.999
+    copy.path("online.json").write_text(json.dumps(held))
+    assert stored_online_study(SMOKE, copy, OnlineConfig.smoke()) is None
+
+
+def test_command_prints_the_table(tmp_path: Path, capsys):
+    argv = ["online-study", "--preset", "smoke", "--quiet", "--data-dir", str(tmp_path)]
+    argv += ["--algorithms", "dqn", "--budgets", "40", "--dqn-target-update", "16"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "dqn" in out
+    assert "online.json" in out
+    assert main([*argv[:-2], "--dqn-target-update", "0"]) == 2
+    assert "dqn_target_update" in capsys.readouterr().err
