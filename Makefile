@@ -10,13 +10,14 @@ STAMP := $(VENV)/.sfdqn-installed
 WHEELS ?= /opt/wheels
 PIP_LINKS := $(if $(wildcard $(WHEELS)),--find-links $(WHEELS),)
 
-.PHONY: all venv book test lint lock clean help
+.PHONY: all venv book test lint lock clean help d3rlpy-env d3rlpy-lock
 all: help
 
 help:
 	@echo "make book  - run sfdqn reproduce, execute every notebook, render the book to _build/html/"
 	@echo "make test  - ruff, pytest, and every notebook under nbval in the smoke preset"
 	@echo "make lock  - recompile environment.lock from requirements.in"
+	@echo "make d3rlpy-env - .venv-d3rlpy/, d3rlpy 2.8.1 beside the package (benchmarks/d3rlpy/)"
 
 venv: $(STAMP)
 
@@ -69,3 +70,23 @@ lock:
 
 clean:
 	rm -rf _build .pytest_cache .ruff_cache .hypothesis
+
+# The d3rlpy comparison's own environment (benchmarks/d3rlpy/README.md): d3rlpy 2.8.1 pins
+# gymnasium==1.0.0 and needs gym, so it stays out of environment.lock. Hash-checked like .venv.
+D3RLPY_VENV := .venv-d3rlpy
+D3RLPY_LOCK := benchmarks/d3rlpy/requirements.lock
+d3rlpy-env: $(D3RLPY_VENV)/.sfdqn-installed
+
+$(D3RLPY_VENV)/.sfdqn-installed: $(D3RLPY_LOCK) tools.lock pyproject.toml
+	@test -x $(D3RLPY_VENV)/bin/python || $(PYTHON) -m venv $(D3RLPY_VENV)
+	$(D3RLPY_VENV)/bin/python -m pip install --quiet --disable-pip-version-check --require-hashes \
+		--no-deps -r tools.lock
+	$(D3RLPY_VENV)/bin/uv pip install --quiet --python $(D3RLPY_VENV)/bin/python --require-hashes \
+		--no-deps $(PIP_LINKS) -r $(D3RLPY_LOCK)
+	$(D3RLPY_VENV)/bin/python -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	@touch $@
+
+d3rlpy-lock:
+	uv pip compile benchmarks/d3rlpy/requirements.in --generate-hashes --find-links $(WHEELS) \
+		--python-version 3.11.7 --python-platform x86_64-manylinux_2_28 $(UPGRADE) \
+		-o $(D3RLPY_LOCK)

@@ -74,6 +74,9 @@ def test_smoke_study_points_references_and_cache(smoke_result):
         assert set(p.by_surface) == set(SMOKE.closed_loop.surfaces)
         assert p.share_in_band == pytest.approx(np.mean(list(p.by_surface.values())))
     assert "proportional" in result.references
+    assert sorted(result.constant_actions) == list(range(9))
+    _action, share = result.best_constant()
+    assert all(np.mean(list(v.values())) <= share for v in result.constant_actions.values())
     # the typed result reads its JSON back unchanged; the store holds it; a rerun reuses it
     assert OnlineResult.from_json(result.to_json()).to_json() == result.to_json()
     assert stored_online_study(SMOKE, store, online).to_json() == result.to_json()
@@ -87,7 +90,7 @@ def test_smoke_study_points_references_and_cache(smoke_result):
 
 
 def test_an_edited_result_is_not_believed(smoke_result, tmp_path):
-    store, result = smoke_result
+    store, _result = smoke_result
     copy = Store(tmp_path / "smoke")
     copy.root.mkdir(parents=True)
     held = json.loads(store.path("online.json").read_text())
@@ -105,3 +108,24 @@ def test_command_prints_the_table(tmp_path: Path, capsys):
     assert "online.json" in out
     assert main([*argv[:-2], "--dqn-target-update", "0"]) == 2
     assert "dqn_target_update" in capsys.readouterr().err
+
+
+def test_constant_points_are_the_points_of_a_constant_action():
+    from sfdqn.experiments.online import OnlinePoint
+    from sfdqn.intervals import Interval
+
+    constants = {0: {"flat": 0.5, "sine": 0.0}, 1: {"flat": 0.25, "sine": 0.75}}
+    same = OnlinePoint("dqn", 0, 10, 0.5, {"flat": 0.25, "sine": 0.75}, 1.0)
+    other = OnlinePoint("ppo", 0, 10, 0.5, {"flat": 0.5, "sine": 0.5}, 1.0)
+    result = OnlineResult(
+        config=OnlineConfig(seeds=(0,), budgets=(10,)),
+        dataset_units=100,
+        surfaces=("flat", "sine"),
+        world_seeds=(1,),
+        points=(same, other),
+        references={"proportional": Interval(0.9, np.nan, np.nan, 1, 0.95)},
+        constant_actions=constants,
+    )
+    assert result.constant_points() == [(same, 1)]
+    assert result.best_constant() == (1, 0.5)  # mean shares 0.25 and 0.5
+    assert "1 of the 2 online points" in online_findings(result)

@@ -179,6 +179,10 @@ class OnlineResult:
         references: Closed-loop share in band of the proportional controller on the same
             worlds (one value: it is deterministic). Chapter 7's SFDQN runs are read beside it
             (:func:`sfdqn_references`), not stored here: they have their own cache.
+        constant_actions: For each of the 9 actions, the closed-loop share in band of the
+            controller that always takes it, per surface (mean over the world seeds): the
+            floor a learner must clear, and a learner whose shares equal one of these on every
+            surface acts as that constant action there (:meth:`constant_points`).
     """
 
     config: OnlineConfig
@@ -187,8 +191,9 @@ class OnlineResult:
     world_seeds: tuple[int, ...]
     points: tuple[OnlinePoint, ...]
     references: Mapping[str, Interval] = field(default_factory=dict)
+    constant_actions: Mapping[int, Mapping[str, float]] = field(default_factory=dict)
 
-    SCHEMA = 1
+    SCHEMA = 2
 
     def curve(self, algorithm: str) -> tuple[list[int], list[Interval]]:
         """``(budgets, share in band over seeds at each)`` of one learner."""
@@ -211,6 +216,7 @@ class OnlineResult:
             "world_seeds": list(self.world_seeds),
             "points": [p.to_json() for p in self.points],
             "references": {k: v.to_json() for k, v in self.references.items()},
+            "constant_actions": {str(a): dict(v) for a, v in self.constant_actions.items()},
         }
 
     @classmethod
@@ -239,7 +245,33 @@ class OnlineResult:
                 for i, p in enumerate(rj.records(d.get("points"), where))
             ),
             references={k: Interval.from_json(rj.record(v, k)) for k, v in refs.items()},
+            constant_actions={
+                int(a): {s: rj.number(rj.record(v, a), s, a) for s in rj.record(v, a)}
+                for a, v in rj.mapping(d, "constant_actions", where).items()
+            },
         )
+
+    def best_constant(self) -> tuple[int, float]:
+        """The constant action with the highest mean share over the surfaces, and that share."""
+        means = {a: float(np.mean(list(v.values()))) for a, v in self.constant_actions.items()}
+        best = max(means, key=lambda a: (means[a], -a))
+        return best, means[best]
+
+    def constant_points(self) -> list[tuple[OnlinePoint, int]]:
+        """The points whose per-surface shares equal a constant action's, with that action.
+
+        Equal to 1e-9 on every surface: the greedy policy behaved, on these worlds, exactly as
+        one action taken at every step.
+        """
+        out = []
+        for p in self.points:
+            for a, shares in sorted(self.constant_actions.items()):
+                if set(shares) == set(p.by_surface) and all(
+                    abs(shares[s] - p.by_surface[s]) < 1e-9 for s in shares
+                ):
+                    out.append((p, a))
+                    break
+        return out
 
 
 def _config_json(online: OnlineConfig) -> dict[str, object]:
@@ -411,6 +443,30 @@ def _proportional(
     return {"proportional": Interval(float(values.mean()), np.nan, np.nan, 1, CONFIDENCE)}
 
 
+class _Constant:
+    def __init__(self, action: int) -> None:
+        self.action, self.name = action, f"always action {action}"
+
+    def reset(self, env: Any) -> None:
+        pass
+
+    def __call__(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> int:
+        return self.action
+
+
+def _constant_actions(
+    cfg: ReproduceConfig, surfaces: Sequence[str], worlds: Sequence[int]
+) -> dict[int, dict[str, float]]:
+    """Each constant action's share in band per surface, on the same worlds."""
+    from sfdqn.actions import NUM_ACTIONS
+
+    out = {}
+    for a in range(NUM_ACTIONS):
+        shares = _closed_loop_shares(_Constant(a), cfg.env, cfg.closed_loop, surfaces, worlds)
+        out[a] = {s: float(np.mean(v)) for s, v in shares.items()}
+    return out
+
+
 def sfdqn_references(result: OnlineResult, loop: ClosedLoopResult) -> dict[str, Interval]:
     """Chapter 7's SFDQN controllers on the study's surfaces and world seeds, over their seeds.
 
@@ -469,6 +525,7 @@ def online_study(
             world_seeds=worlds,
             points=tuple(OnlinePoint.from_json(p) for run in runs for p in run),
             references=_proportional(cfg, surfaces, worlds),
+            constant_actions=_constant_actions(cfg, surfaces, worlds),
         )
         return result.to_json()
 
@@ -522,6 +579,15 @@ def online_findings(result: OnlineResult, sfdqn: Mapping[str, Interval] | None =
         lines.append(first)
     refs = ", ".join(f"{name} {_share(iv)}" for name, iv in references.items())
     text = "; ".join(lines) + f". On the same worlds: {refs}."
+    if result.constant_actions:
+        action, share = result.best_constant()
+        constant = result.constant_points()
+        text += (
+            f" The best constant action ({action}, taken at every step) keeps "
+            f"{format_value(share)}; {len(constant)} of the {len(result.points)} online points "
+            "give exactly the shares of one constant action on every surface: there the greedy "
+            "policy acted as that one action."
+        )
     if prop is not None:
         best = max(
             (iv.estimate for a in result.config.algorithms for iv in result.curve(a)[1]),

@@ -15,11 +15,11 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from sfdqn.config import RewardConfig
+from sfdqn.intervals import Interval
 from sfdqn.plotting import FONT_SIZE, PAGE_WIDTH
 
 if TYPE_CHECKING:
     from sfdqn.experiments.online import OnlineResult
-    from sfdqn.intervals import Interval
 
 __all__ = [
     "animation_html",
@@ -332,8 +332,9 @@ def plot_online_study(result: OnlineResult, sfdqn: Mapping[str, Interval] | None
 
     One line per Stable-Baselines3 learner (mean over training seeds, whiskers its 95 %
     bootstrap interval), the references on the same worlds as horizontal lines (the
-    proportional controller; ``sfdqn``, :func:`sfdqn.experiments.online.sfdqn_references`,
-    each with its interval over training seeds as a band), and N, the offline dataset's size
+    proportional controller, the best constant action; ``sfdqn``,
+    :func:`sfdqn.experiments.online.sfdqn_references`, each with its interval over training
+    seeds as a band), and N, the offline dataset's size
     (what SFDQN's data cost), as a dotted vertical line.
     """
     fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 3.4), layout="constrained")
@@ -346,6 +347,9 @@ def plot_online_study(result: OnlineResult, sfdqn: Mapping[str, Interval] | None
         err = np.nan_to_num(np.vstack([est - low, high - est]))
         ax.errorbar(steps, est, yerr=err, fmt="none", ecolor=line.get_color(), lw=0.8)
     references = {**result.references, **(sfdqn or {})}
+    if result.constant_actions:
+        action, share = result.best_constant()
+        references[f"best constant action ({action})"] = Interval(share, np.nan, np.nan, 1, 0.95)
     for k, (name, iv) in enumerate(references.items()):
         colour = f"C{len(result.config.algorithms) + k}"
         ax.axhline(iv.estimate, color=colour, ls="--", lw=1.0, label=name)

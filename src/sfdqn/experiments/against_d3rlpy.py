@@ -1,0 +1,143 @@
+"""Algorithm 2 against d3rlpy's learners on the same split and network, as stored. Chapter 6.
+
+``benchmarks/d3rlpy/compare.py`` runs in its own environment (``make d3rlpy-env``: d3rlpy 2.8.1
+pins gymnasium 1.0.0, so it stays out of the main lock) and stores its result here, in the
+preset's results folder, under a key of what it ran and a checksum of its content
+(:meth:`sfdqn.experiments.store.Store.cached_json`). This module reads it back, typed, for the
+book; it imports nothing of d3rlpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from sfdqn.experiments import result_json as rj
+from sfdqn.experiments.store import Store, fingerprint
+from sfdqn.intervals import Interval, format_interval
+
+__all__ = [
+    "ALGORITHM2_LABELS",
+    "D3RLPY_ALGOS",
+    "STORE_NAME",
+    "LibraryComparison",
+    "LibraryRow",
+    "comparison_key",
+    "d3rlpy_findings",
+    "stored_comparison",
+]
+
+STORE_NAME = "d3rlpy.json"
+D3RLPY_ALGOS: tuple[str, ...] = ("dqn", "double_dqn", "discrete_cql")
+ALGORITHM2_LABELS: tuple[str, ...] = (
+    "Algorithm 2 (minibatch, squared)",
+    "Algorithm 2 (minibatch, Huber)",
+)
+
+
+def comparison_key(preset: str, steps: int, seeds: Sequence[int], algos: Sequence[str]) -> str:
+    """The key the comparison is stored under: what it ran."""
+    return fingerprint(
+        {"preset": preset, "steps": int(steps), "seeds": list(seeds), "algos": list(algos)}
+    )
+
+
+@dataclass(frozen=True)
+class LibraryRow:
+    """One learner over its seeds.
+
+    Attributes:
+        label: ``Algorithm 2 (minibatch, squared)``, ..., ``d3rlpy dqn``.
+        finals: Final paper precision on D_test of each seed (mean of the last 10 evaluations).
+        final: Their mean and 95 % bootstrap interval.
+        ms_per_step: Mean wall milliseconds per gradient step (one thread, evaluation excluded).
+    """
+
+    label: str
+    finals: tuple[float, ...]
+    final: Interval
+    ms_per_step: float
+
+
+@dataclass(frozen=True)
+class LibraryComparison:
+    """The comparison as stored: the run's settings and one row per learner."""
+
+    preset: str
+    steps: int
+    seeds: tuple[int, ...]
+    image_input: str
+    versions: Mapping[str, str]
+    rows: tuple[LibraryRow, ...]
+
+    @classmethod
+    def from_json(cls, d: object) -> LibraryComparison:
+        """The comparison from the script's JSON; ValueError naming a bad field."""
+        where = "d3rlpy comparison"
+        d = rj.record(d, where)
+        learners = rj.mapping(d, "learners", where)
+        rows = []
+        for label, v in learners.items():
+            v = rj.record(v, label)
+            runs = rj.records(v.get("runs"), label)
+            rows.append(
+                LibraryRow(
+                    label=label,
+                    finals=tuple(rj.number(r, "final", label) for r in runs),
+                    final=Interval.from_json(rj.record(v.get("final"), label)),
+                    ms_per_step=rj.number(v, "ms_per_step", label),
+                )
+            )
+        versions = rj.mapping(d, "versions", where)
+        return cls(
+            preset=rj.text(d, "preset", where),
+            steps=rj.integer(d, "steps", where),
+            seeds=tuple(int(s) for s in d["seeds"]),  # type: ignore[union-attr]
+            image_input=rj.text(d, "image_input", where),
+            versions={k: str(v) for k, v in versions.items()},
+            rows=tuple(rows),
+        )
+
+    def row(self, label: str) -> LibraryRow | None:
+        """The row of ``label``, or None."""
+        return next((r for r in self.rows if r.label == label), None)
+
+
+def stored_comparison(
+    store: Store,
+    preset: str,
+    steps: int,
+    seeds: Sequence[int] = (0, 1, 2),
+    algos: Sequence[str] = D3RLPY_ALGOS,
+) -> LibraryComparison | None:
+    """The stored comparison of these settings, or None (not run, another run, or edited)."""
+    found = store.stored_json(STORE_NAME, comparison_key(preset, steps, seeds, algos))
+    return None if found is None else LibraryComparison.from_json(found)
+
+
+def d3rlpy_findings(c: LibraryComparison) -> str:
+    """The comparison in words: do the DQN readings agree, and what does each step cost."""
+    ours = c.row("Algorithm 2 (minibatch, Huber)")
+    theirs = c.row("d3rlpy dqn")
+    parts = []
+    if ours is not None and theirs is not None:
+        overlap = ours.final.low <= theirs.final.high and theirs.final.low <= ours.final.high
+        verdict = "overlap" if overlap else "do not overlap"
+        parts.append(
+            f"With the same loss (Huber), d3rlpy's DQN ends at {format_interval(theirs.final)} "
+            f"and Algorithm 2's minibatch reading at {format_interval(ours.final)}: the "
+            f"intervals {verdict}"
+        )
+        parts.append(
+            f"one gradient step costs {theirs.ms_per_step:.1f} ms in d3rlpy and "
+            f"{ours.ms_per_step:.2f} ms in the project's engine "
+            f"({theirs.ms_per_step / ours.ms_per_step:.0f}x)"
+        )
+    for name in ("d3rlpy double_dqn", "d3rlpy discrete_cql"):
+        r = c.row(name)
+        if r is not None:
+            parts.append(f"{name.removeprefix('d3rlpy ')} {format_interval(r.final)}")
+    squared = c.row("Algorithm 2 (minibatch, squared)")
+    if squared is not None:
+        parts.append(f"Algorithm 2 with Eq. 5's squared error {format_interval(squared.final)}")
+    return "; ".join(parts) + "."
