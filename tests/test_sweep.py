@@ -417,3 +417,69 @@ def test_a_point_in_the_presets_world_reuses_its_dataset(tmp_path):
     raw[len(raw) // 2] ^= 1
     preset.path("dataset.npz").write_bytes(bytes(raw))
     assert not _reuse_preset_dataset(task, sweep)
+
+
+# ------------------------------------------------------------ the spec's size and its checks
+def _write(tmp_path, text, name="big.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_a_grid_larger_than_the_limit_is_refused_at_once(tmp_path):
+    import time
+
+    from sfdqn.experiments.sweep_spec import SweepSpecError, load_spec
+
+    values = ", ".join(str(0.1 * k) for k in range(1, 11))
+    grid = "\n".join(f'"{f}" = [{values}]' for f in (
+        "dqn.gamma", "dqn.lr", "dqn.adam_eps", "dqn.huber_delta", "dqn.adam_beta1"))  # fmt: skip
+    path = _write(tmp_path, f'preset = "smoke"\nseeds = [0]\n[grid]\n{grid}\n')
+    t0 = time.perf_counter()
+    with pytest.raises(SweepSpecError, match=r"100,000 points \(10 x 10 x 10 x 10 x 10\)"):
+        load_spec(path)
+    assert time.perf_counter() - t0 < 5  # no point was checked
+    with pytest.raises(SweepSpecError, match="more than 50"):
+        load_spec(_write(tmp_path, 'preset = "smoke"\nseeds = [0]\n[grid]\n"dqn.gamma" = ['
+                         + ", ".join(str(0.01 * k) for k in range(60)) + "]\n", "b.toml"),
+                  max_points=50)  # fmt: skip
+
+
+def test_a_bad_value_at_the_end_of_a_big_grid_fails_before_the_points_are_checked(tmp_path):
+    from sfdqn.experiments import sweep_spec
+    from sfdqn.experiments.sweep_spec import SweepSpecError, load_spec
+
+    values = ", ".join(str(0.05 * k) for k in range(1, 20))
+    text = f'preset = "smoke"\nseeds = [0]\n[grid]\n"dqn.lr" = [{values}]\n'
+    text += f'"dqn.adam_eps" = [{values}]\n"dqn.gamma" = [0.1, 0.2, 0.3, 7.0]\n'
+    calls = []
+    real = sweep_spec.point_key
+    sweep_spec.point_key = lambda cfg: calls.append(1) or real(cfg)
+    try:
+        with pytest.raises(SweepSpecError, match=r"grid: dqn\.gamma = 7\.0"):
+            load_spec(_write(tmp_path, text))
+    finally:
+        sweep_spec.point_key = real
+    assert calls == []  # refused by the value check, before any of the 1,444 points
+
+
+def test_values_that_check_only_together_pass(tmp_path):
+    from sfdqn.experiments.sweep_spec import load_spec
+
+    # eval_every = 100 exceeds the smoke preset's M = 40 alone, not with num_steps = 300
+    text = 'preset = "smoke"\nseeds = [0]\n[grid]\n"dqn.num_steps" = [300]\n'
+    text += '"dqn.eval_every" = [10, 100]\n'
+    spec = load_spec(_write(tmp_path, text))
+    assert [c.dqn.eval_every for c in spec.configs] == [10, 100]
+
+
+def test_overflow_and_nesting_are_one_line_errors_naming_the_field(tmp_path):
+    from sfdqn.experiments.sweep_spec import SweepSpecError, load_spec
+
+    huge = "9" * 400
+    text = f'preset = "smoke"\nseeds = [0]\n[grid]\n"dqn.gamma" = [{huge}]\n'
+    with pytest.raises(SweepSpecError, match=r"dqn\.gamma = 9{20,}\.\.\. \(400 characters\)"):
+        load_spec(_write(tmp_path, text))
+    deep = 'preset = "smoke"\nseeds = [0]\nx = ' + "[" * 5000 + "]" * 5000 + "\n"
+    with pytest.raises(SweepSpecError, match="nested too deeply"):
+        load_spec(_write(tmp_path, deep, "deep.toml"))

@@ -39,6 +39,7 @@ def command_classes() -> dict[str, type]:
     from sfdqn.experiments.input_study import InputStudyConfig
     from sfdqn.experiments.map_closed_loop import MapClosedLoopConfig
     from sfdqn.experiments.online import OnlineConfig
+    from sfdqn.experiments.sweep_spec import MAX_POINTS
     from sfdqn.networks import NetworkConfig
     from sfdqn.presets import ReproduceConfig
 
@@ -180,6 +181,8 @@ def command_classes() -> dict[str, type]:
                 results folder.
             workers: Runs at a time (local), or the workers of a dask LocalCluster (default:
                 the cores).
+            max_points: The most points the spec may hold (a grid's size is the product of
+                its lists' lengths); checking costs milliseconds a point.
             data_dir: Results folder root (default: $SFDQN_DATA_DIR or the checkout's data/).
             quiet: No progress bars.
             debug: Show the traceback of an error (and tyro's full message for a bad flag).
@@ -189,6 +192,7 @@ def command_classes() -> dict[str, type]:
         executor: ExecutorKind = "local"
         scheduler: str | None = None
         workers: int | None = None
+        max_points: int = MAX_POINTS
         data_dir: Path | None = None
         quiet: Flag[bool] = False
         debug: Flag[bool] = False

@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import tomllib
 import typing
 from dataclasses import dataclass, fields, is_dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+from tqdm.auto import tqdm
 
 from sfdqn.experiments.store import STORE_FORMAT_VERSION, fingerprint
 
@@ -42,6 +45,20 @@ _SPEC_KEYS = ("preset", "seeds", "name", "grid", "points")
 
 MAX_NAME_LENGTH: int = 100
 """The longest sweep name (its table is ``sweep/<name>.csv``): checked before any run."""
+
+MAX_POINTS: int = 10_000
+"""The most points a spec may hold unless the caller raises it (``sfdqn sweep --max-points``):
+a grid's size is the product of its lists' lengths, and checking a point costs milliseconds,
+so a grid of five fields of ten values (100,000 points) would be checked for minutes before
+it failed or ran."""
+
+_PROGRESS_POINTS = 1_000  # from this many points on, checking them shows a progress bar
+
+
+def _shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters (a 400-digit number stays readable)."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 class SweepSpecError(ValueError):
@@ -186,14 +203,30 @@ class SweepSpec:
         return len(self.points) * len(self.seeds)
 
 
-def load_spec(path: str | Path) -> SweepSpec:
+def load_spec(
+    path: str | Path, *, max_points: int = MAX_POINTS, progress: bool = True
+) -> SweepSpec:
     """Read and check a sweep spec (see the module docstring).
 
+    Every value of a grid is checked first, field by field against the base (time linear in
+    the number of values, not of points), so a bad value fails at once; a value refused alone
+    is judged again with the other fields of its first point (a pair of fields that checks only
+    together, ``dqn.num_steps`` with ``dqn.eval_every``, passes). Then every point is checked
+    whole, with a progress bar from :data:`_PROGRESS_POINTS` points on (``progress``).
+
+    Args:
+        path: The TOML file.
+        max_points: The most points the spec may hold (:data:`MAX_POINTS`).
+        progress: Show the progress bar of a long check.
+
     Raises:
-        SweepSpecError: The file is missing or not TOML, a key or field is unknown, a value
-            has the wrong type or is refused by its config, the grid is empty, or two points
-            are the same; the message names the file and the problem.
+        SweepSpecError: The file is missing or not TOML, nested too deeply, a key or field is
+            unknown, a value has the wrong type, overflows or is refused by its config, the
+            grid is empty or larger than ``max_points``, or two points are the same; the
+            message names the file and the problem (and the field).
     """
+    if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 1:
+        raise ValueError(f"max_points must be a positive integer, got {max_points!r}")
     from sfdqn.presets import PRESETS, ReproduceConfig
 
     path = Path(path)
@@ -207,6 +240,8 @@ def load_spec(path: str | Path) -> SweepSpec:
         raise fail("no such sweep spec") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise fail(f"not a TOML file: {exc}") from None
+    except RecursionError:
+        raise fail("nested too deeply to read (tables or arrays inside one another)") from None
     unknown = sorted(set(spec) - set(_SPEC_KEYS))
     if unknown:
         raise fail(f"unknown key(s) {unknown}: a spec has {list(_SPEC_KEYS)}")
@@ -242,7 +277,16 @@ def load_spec(path: str | Path) -> SweepSpec:
             raise fail("[grid] is empty: name at least one field and its values")
         for field, values in grid.items():
             if not isinstance(values, list) or not values:
-                raise fail(f"grid field {field!r} needs a non-empty list of values, got {values!r}")
+                raise fail(
+                    f"grid field {field!r} needs a non-empty list of values, got {_shown(values)}"
+                )
+        size = math.prod(len(v) for v in grid.values())
+        if size > max_points:
+            raise fail(
+                f"the grid has {size:,} points ({' x '.join(str(len(v)) for v in grid.values())}"
+                f"), more than {max_points:,}: split it, or raise the limit (--max-points)"
+            )
+        _check_values(grid, preset, fail)
         points = [
             dict(zip(grid, combo, strict=True)) for combo in itertools.product(*grid.values())
         ]
@@ -254,9 +298,21 @@ def load_spec(path: str | Path) -> SweepSpec:
             or not all(isinstance(p, dict) for p in points)
         ):
             raise fail("[[points]] must be a non-empty list of tables (field = value)")
+        if len(points) > max_points:
+            raise fail(
+                f"{len(points):,} points, more than {max_points:,}: split the spec, or raise "
+                "the limit (--max-points)"
+            )
     base = ReproduceConfig.named(preset)
     configs = []
-    for i, point in enumerate(points):
+    shown = tqdm(
+        enumerate(points),
+        total=len(points),
+        desc=f"checking {path.name}",
+        disable=not progress or len(points) < _PROGRESS_POINTS,
+        leave=False,
+    )
+    for i, point in shown:
         cfg = base
         for written, value in point.items():
             field = config_path(written)
@@ -270,8 +326,8 @@ def load_spec(path: str | Path) -> SweepSpec:
                 cfg = set_field(cfg, field, value)
             except SweepSpecError as exc:
                 raise fail(f"point {i}: {exc}") from None
-            except (TypeError, ValueError) as exc:
-                raise fail(f"point {i}: {written} = {value!r}: {exc}") from None
+            except (TypeError, ValueError, OverflowError) as exc:
+                raise fail(f"point {i}: {written} = {_shown(value)}: {exc}") from None
         configs.append(cfg)
     keys = [point_key(cfg) for cfg in configs]
     if len(set(keys)) != len(keys):
@@ -280,6 +336,32 @@ def load_spec(path: str | Path) -> SweepSpec:
             f"point {first} repeats point {keys.index(keys[first])}: every point must differ"
         )
     return SweepSpec(path, name, preset, tuple(seeds), tuple(points), tuple(configs))
+
+
+def _check_values(grid: dict[str, list[Any]], preset: str, fail: Any) -> None:
+    """Each grid value alone against the base; one refused is judged in its first point."""
+    from sfdqn.presets import ReproduceConfig
+
+    base = ReproduceConfig.named(preset)
+    first = {f: values[0] for f, values in grid.items()}
+    for written, values in grid.items():
+        field = config_path(written)
+        if field.split(".")[0] not in SWEEP_ROOTS:
+            return  # the point loop names it
+        for value in values:
+            try:
+                set_field(base, field, value)
+                continue
+            except SweepSpecError as exc:
+                raise fail(f"grid: {exc}") from None
+            except (TypeError, ValueError, OverflowError):
+                pass
+            cfg, point = base, {**first, written: value}
+            for other, v in point.items():  # the first point that holds the value, whole
+                try:
+                    cfg = set_field(cfg, config_path(other), v)
+                except (TypeError, ValueError, OverflowError) as exc:
+                    raise fail(f"grid: {other} = {_shown(v)}: {exc}") from None
 
 
 def config_path(field: str) -> str:

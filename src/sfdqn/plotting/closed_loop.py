@@ -357,11 +357,11 @@ def plot_online_study(result: OnlineResult, sfdqn: Mapping[str, Interval] | None
             ax.axhspan(iv.low, iv.high, color=colour, alpha=0.12, lw=0)
     ax.axvline(result.dataset_units, color="gray", ls=":", lw=1.0)
     ax.annotate(
-        f"N = {result.dataset_units:,} units\n(SFDQN's dataset)",
-        (result.dataset_units, 0.98),
+        f" N = {result.dataset_units:,} units\n (SFDQN's dataset)",
+        (result.dataset_units, 0.3),
         xycoords=("data", "axes fraction"),
-        ha="right",
-        va="top",
+        ha="left",
+        va="center",
         fontsize=FONT_SIZE - 1,
     )
     ax.set_xlabel("environment steps of online learning (units of Algorithm 1)")
