@@ -17,9 +17,11 @@ tuple may come back from a file as either). The digest covers the values, not th
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import math
 import os
+import shutil
 import sys
 import tempfile
 from collections.abc import Callable, Mapping
@@ -50,6 +52,11 @@ def atomic_write(
 
     Returns:
         The target path.
+
+    Raises:
+        OSError: ``ENOSPC``, "No space left on device", naming the file, where the write failed
+            because the disk is full, whatever the writer's own message (torch's says
+            ``unexpected pos``); the temporary file is removed.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -67,10 +74,31 @@ def atomic_write(
             os.fsync(handle.fileno())
         Path(tmp).chmod(0o644)
         Path(tmp).replace(path)
-    except BaseException:
+    except BaseException as exc:
+        written = Path(tmp).stat().st_size if Path(tmp).exists() else 0
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, Exception) and _disk_full(exc, path.parent, written):
+            raise OSError(
+                errno.ENOSPC, f"No space left on device while writing {path}", str(path)
+            ) from exc
         raise
     return path
+
+
+_MIN_FREE_BYTES = 1 << 20  # below a megabyte free after a failed write, the disk was full
+
+
+def _disk_full(exc: Exception, folder: Path, written: int) -> bool:
+    """Whether a failed write failed for want of space (``ENOSPC``, or a disk now full)."""
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return True
+    if not isinstance(exc, RuntimeError | OSError):
+        return False
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return False
+    return free - written < _MIN_FREE_BYTES  # the removed temporary file freed `written`
 
 
 CHECKSUM_KEY: str = "checksum"
