@@ -492,6 +492,73 @@ def probe_store(tmp: Path) -> None:
         RESULTS["results store"].append((name, verdict, note))
 
 
+def quickly(fn: Callable[[], object], seconds: float = 10.0) -> Callable[[], object]:
+    """``fn``, but a hang (an answer, error or not, after ``seconds``) is a crash."""
+    import time
+
+    def run() -> object:
+        t0 = time.perf_counter()
+        try:
+            return fn()
+        finally:
+            if time.perf_counter() - t0 > seconds:
+                raise RuntimeError(f"took {time.perf_counter() - t0:.0f} s: a hang")
+
+    return run
+
+
+def probe_sweep_specs(tmp: Path) -> None:
+    from sfdqn.experiments.sweep_spec import load_spec
+
+    head = 'preset = "smoke"\nseeds = [0]\n'
+    ten = ", ".join(f"{0.05 * k:.2f}" for k in range(1, 11))
+    five = ("dqn.gamma", "dqn.lr", "dqn.adam_eps", "dqn.huber_delta", "dqn.adam_beta1")
+    specs = {
+        "grid of 100,000 points": head + "[grid]\n" + "\n".join(f'"{f}" = [{ten}]' for f in five),
+        "a bad value last in a big grid": head
+        + "[grid]\n"
+        + "\n".join(f'"{f}" = [{ten}]' for f in five[1:3])
+        + '\n"dqn.gamma" = [0.5, 7.0]',
+        "a 400-digit value": head + '[grid]\n"dqn.gamma" = [' + "9" * 400 + "]",
+        "nesting 5,000 deep": head + "x = " + "[" * 5000 + "]" * 5000,
+        "a name with a NUL": head + 'name = "a\\u0000b"\n[grid]\n"dqn.gamma" = [0.5]',
+        "a name of 300 characters": head + f'name = "{"n" * 300}"\n[grid]\n"dqn.gamma" = [0.5]',
+        "an empty grid list": head + '[grid]\n"dqn.gamma" = []',
+    }
+    for name, text in specs.items():
+        path = tmp / f"spec-{len(RESULTS['sweep specs'])}.toml"
+        path.write_text(text + "\n")
+        case("sweep specs", name, quickly(lambda p=path: load_spec(p, progress=False) and None))
+
+
+def probe_exports(tmp: Path) -> None:
+    from sfdqn.dataset import synthetic_dataset
+    from sfdqn.env import EnvConfig
+    from sfdqn.experiments.online import OnlineConfig
+    from sfdqn.minari_export import export_minari
+
+    ds = synthetic_dataset(120, np.random.default_rng(0))
+    env = EnvConfig.smoke()
+    for name, fn in {
+        "a split (not a chain) to Minari": lambda: export_minari(
+            ds.subset(np.r_[0:10, 20:40]), "sfdqn/t-v0", tmp / "m", env_cfg=env
+        ),
+        "a Minari id without a version": lambda: export_minari(
+            ds, "sfdqn/t", tmp / "m", env_cfg=env
+        ),
+        "a Minari id without a namespace": lambda: export_minari(
+            ds, "t-v0", tmp / "m", env_cfg=env
+        ),
+        "an env config that is not one": lambda: export_minari(
+            ds, "sfdqn/t-v0", tmp / "m", env_cfg={}
+        ),
+        "OnlineConfig budgets decreasing": lambda: OnlineConfig(budgets=(10, 5)),
+        "OnlineConfig algorithm a2c": lambda: OnlineConfig(algorithms=("a2c",)),
+        "OnlineConfig seeds (1.5,)": lambda: OnlineConfig(seeds=(1.5,)),
+    }.items():
+        case("exports and online", name, lambda f=fn: f() and None)
+
+
 def main() -> int:
     """Run the probes and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -508,6 +575,9 @@ def main() -> int:
         probe_training()
         probe_configs()
         probe_env()
+        (tmp / "specs").mkdir()
+        probe_sweep_specs(tmp / "specs")
+        probe_exports(tmp)
         if not args.quick:
             probe_cli(tmp)
             probe_store(tmp)
