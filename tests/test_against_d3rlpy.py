@@ -68,7 +68,7 @@ def test_stored_result_is_read_typed_and_an_edit_is_refused(tmp_path):
     assert found.row("d3rlpy dqn").finals == (0.41, 0.42, 0.43)
     text = d3rlpy_findings(found)
     assert "the intervals overlap" in text
-    assert "(10x)" in text
+    assert "(10x;" in text
     assert stored_comparison(store, "smoke", 800) is None  # another M: another question
     held = json.loads(store.path(STORE_NAME).read_text())
     held["result"]["learners"]["d3rlpy dqn"]["final"]["estimate"] = 0.99

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from sfdqn.experiments import result_json as rj
 from sfdqn.experiments.store import Store, fingerprint
-from sfdqn.intervals import Interval, format_interval
+from sfdqn.intervals import Interval, format_interval, format_value
 
 __all__ = [
     "ALGORITHM2_LABELS",
@@ -115,29 +115,61 @@ def stored_comparison(
     return None if found is None else LibraryComparison.from_json(found)
 
 
+def _overlap(a: Interval, b: Interval) -> bool:
+    return a.low <= b.high and b.low <= a.high
+
+
 def d3rlpy_findings(c: LibraryComparison) -> str:
-    """The comparison in words: do the DQN readings agree, and what does each step cost."""
+    """The comparison in words: do the DQN readings agree, how do the others do, what a step costs.
+
+    Agreement is read as the overlap of the two 95 % intervals over seeds (the expectation
+    written before the run: the DQN readings agree within their intervals).
+    """
     ours = c.row("Algorithm 2 (minibatch, Huber)")
     theirs = c.row("d3rlpy dqn")
-    parts = []
+    out = []
     if ours is not None and theirs is not None:
-        overlap = ours.final.low <= theirs.final.high and theirs.final.low <= ours.final.high
-        verdict = "overlap" if overlap else "do not overlap"
-        parts.append(
+        agree = _overlap(ours.final, theirs.final)
+        out.append(
             f"With the same loss (Huber), d3rlpy's DQN ends at {format_interval(theirs.final)} "
-            f"and Algorithm 2's minibatch reading at {format_interval(ours.final)}: the "
-            f"intervals {verdict}"
+            f"and Algorithm 2's minibatch reading at {format_interval(ours.final)}: "
+            + (
+                "the intervals overlap, so on this split and network Algorithm 2 behaves as the "
+                "DQN a library gives (three seeds each: a coarse test)"
+                if agree
+                else "the intervals do not overlap: the two DQNs differ here"
+            )
+            + f" (d3rlpy's seeds range from {format_value(min(theirs.finals))} to "
+            f"{format_value(max(theirs.finals))}, Algorithm 2's from "
+            f"{format_value(min(ours.finals))} to {format_value(max(ours.finals))})."
         )
-        parts.append(
-            f"one gradient step costs {theirs.ms_per_step:.1f} ms in d3rlpy and "
-            f"{ours.ms_per_step:.2f} ms in the project's engine "
-            f"({theirs.ms_per_step / ours.ms_per_step:.0f}x)"
-        )
-    for name in ("d3rlpy double_dqn", "d3rlpy discrete_cql"):
-        r = c.row(name)
-        if r is not None:
-            parts.append(f"{name.removeprefix('d3rlpy ')} {format_interval(r.final)}")
     squared = c.row("Algorithm 2 (minibatch, squared)")
     if squared is not None:
-        parts.append(f"Algorithm 2 with Eq. 5's squared error {format_interval(squared.final)}")
-    return "; ".join(parts) + "."
+        out.append(
+            f"With Eq. 5's squared error Algorithm 2 ends at {format_interval(squared.final)}."
+        )
+    double = c.row("d3rlpy double_dqn")
+    if double is not None:
+        out.append(f"d3rlpy's DoubleDQN ends at {format_interval(double.final)}.")
+    cql = c.row("d3rlpy discrete_cql")
+    if cql is not None:
+        dqns = [r for r in (ours, theirs, squared, double) if r is not None]
+        above = all(cql.final.low > r.final.high for r in dqns)
+        out.append(
+            f"DiscreteCQL (alpha = 1) ends at {format_interval(cql.final)}"
+            + (
+                ", above the interval of every DQN reading here: on this dataset its penalty on "
+                "the Q values of actions the data did not take is worth more than Algorithm 2's "
+                "minibatch readings (chapter 8 compares the project's own conservative option "
+                "with the per-unit default)."
+                if above
+                else ", not clearly above the DQN readings."
+            )
+        )
+    if ours is not None and theirs is not None:
+        out.append(
+            f"One gradient step costs {theirs.ms_per_step:.1f} ms in d3rlpy and "
+            f"{ours.ms_per_step:.2f} ms in the project's engine "
+            f"({theirs.ms_per_step / ours.ms_per_step:.0f}x; one thread a run, two runs at a time)."
+        )
+    return " ".join(out)
