@@ -129,3 +129,23 @@ def test_constant_points_are_the_points_of_a_constant_action():
     assert result.constant_points() == [(same, 1)]
     assert result.best_constant() == (1, 0.5)  # mean shares 0.25 and 0.5
     assert "1 of the 2 online points" in online_findings(result)
+
+
+def test_findings_say_what_the_offline_dataset_bought():
+    from sfdqn.experiments.online import OnlinePoint
+    from sfdqn.intervals import Interval
+
+    point = OnlinePoint("dqn", 0, 10, 0.2, {"flat": 0.2}, 1.0)
+    result = OnlineResult(
+        config=OnlineConfig(algorithms=("dqn",), seeds=(0,), budgets=(10,)),
+        dataset_units=100,
+        surfaces=("flat",),
+        world_seeds=(1,),
+        points=(point,),
+        references={"proportional": Interval(0.9, np.nan, np.nan, 1, 0.95)},
+    )
+    high = {"SFDQN (x)": Interval(0.6, 0.5, 0.7, 3, 0.95)}
+    low = {"SFDQN (x)": Interval(0.15, 0.1, 0.3, 3, 0.95)}
+    assert "above every online learner's interval" in online_findings(result, high)
+    assert "not clearly above them" in online_findings(result, low)
+    assert "What the offline dataset bought" not in online_findings(result)

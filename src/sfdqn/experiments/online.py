@@ -598,4 +598,21 @@ def online_findings(result: OnlineResult, sfdqn: Mapping[str, Interval] | None =
             f" The best online point {verdict} the proportional controller "
             f"({format_value(best)} against {format_value(prop.estimate)})."
         )
+    last = max(result.config.budgets)
+    tops = [ivs[-1] for ivs in (result.curve(a)[1] for a in result.config.algorithms)]
+    bought = []
+    for name, iv in (sfdqn or {}).items():
+        above = all(iv.low > t.high for t in tops if t.has_interval) and all(
+            iv.estimate > t.estimate for t in tops
+        )
+        bought.append(
+            f"{name} keeps {format_interval(iv)}, "
+            + ("above every online learner's interval" if above else "not clearly above them")
+        )
+    if bought:
+        text += (
+            f" What the offline dataset bought: trained offline on the N = {n:,} units of "
+            f"Algorithm 1, {'; '.join(bought)} after {last:,} of their own steps (SB3's "
+            "defaults, untuned, but for the network, gamma and the target sync)."
+        )
     return text
