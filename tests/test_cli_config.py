@@ -110,8 +110,9 @@ def fake_sweep(monkeypatch, tmp_path, failures):
 
     calls = {}
 
-    def run_sweep(spec_path, *, data_dir=None, executor=None, progress=True):
+    def run_sweep(spec_path, *, data_dir=None, executor=None, progress=True, max_points=None):
         calls.update(spec=spec_path, data_dir=data_dir, executor=executor.name, progress=progress)
+        calls.update(max_points=max_points)
         return types.SimpleNamespace(
             table_path=tmp_path / "sweep.csv",
             table=pd.DataFrame({"run": ["a", "a", "b"], "seed": [0, 1, 0]}),
@@ -133,7 +134,8 @@ def test_sweep_prints_the_table_and_its_failures(failures, monkeypatch, tmp_path
     spec.write_text("")
     status = main(["sweep", str(spec), "--quiet", "--workers", "1", "--data-dir", str(tmp_path)])
     out, err = capsys.readouterr()
-    assert calls == {"spec": spec, "data_dir": tmp_path, "executor": "local", "progress": False}
+    assert calls == {"spec": spec, "data_dir": tmp_path, "executor": "local", "progress": False,
+                     "max_points": 10_000}  # fmt: skip
     assert f"{tmp_path / 'sweep.csv'}: 3 rows" in out
     assert status == (1 if failures else 0)
     assert err.strip().splitlines() == [

@@ -15,16 +15,20 @@ def sweep_command(args: Any) -> int:
     """``sfdqn sweep SPEC``: the grid of runs the TOML file describes, one table."""
     from sfdqn.executors import make_executor
     from sfdqn.experiments.sweep import run_sweep
-    from sfdqn.experiments.sweep_spec import load_spec
 
     positive(args.workers, "--workers")
     positive(args.max_points, "--max-points")
     if not args.spec.is_file():
         raise FileNotFoundError(f"{args.spec}: no sweep file there")
-    spec = load_spec(args.spec, max_points=args.max_points, progress=not args.quiet)
     executor = make_executor(args.executor, workers=args.workers, scheduler=args.scheduler)
     try:
-        result = run_sweep(spec, data_dir=args.data_dir, executor=executor, progress=not args.quiet)
+        result = run_sweep(
+            args.spec,
+            data_dir=args.data_dir,
+            executor=executor,
+            progress=not args.quiet,
+            max_points=args.max_points,
+        )
     finally:
         executor.close()
     print(f"{result.table_path}: {len(result.table)} rows")

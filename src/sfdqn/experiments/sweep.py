@@ -46,6 +46,7 @@ from sfdqn.experiments.store import (
     load_record,
 )
 from sfdqn.experiments.sweep_spec import (
+    MAX_POINTS,
     SWEEP_ROOTS,
     SweepSpec,
     SweepSpecError,
@@ -267,6 +268,7 @@ def run_sweep(
     data_dir: Path | None = None,
     executor: Executor | None = None,
     progress: bool = True,
+    max_points: int = MAX_POINTS,
 ) -> SweepResult:
     """Run (or reuse) every run of a sweep and write its table (see the module docstring).
 
@@ -275,7 +277,9 @@ def run_sweep(
         data_dir: The results folder's root (default: :func:`~sfdqn.experiments.store.data_root`).
         executor: Where the datasets and runs go (:mod:`sfdqn.executors`; default: local
             processes, one per core). The table does not depend on it.
-        progress: Progress bars over the datasets and the runs.
+        progress: Progress bars over the datasets and the runs (and a long spec's check).
+        max_points: The most points a spec file may hold
+            (:data:`sfdqn.experiments.sweep_spec.MAX_POINTS`).
 
     Raises:
         SweepSpecError: The spec does not check (before anything runs).
@@ -284,7 +288,8 @@ def run_sweep(
     """
     from sfdqn.executors import make_executor
 
-    spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
+    if not isinstance(spec, SweepSpec):
+        spec = load_spec(spec, max_points=max_points, progress=progress)
     store = _store(spec, data_dir)
     store.root.mkdir(parents=True, exist_ok=True)
     own = executor is None
