@@ -355,15 +355,16 @@ def plot_online_study(result: OnlineResult, sfdqn: Mapping[str, Interval] | None
         ax.axhline(iv.estimate, color=colour, ls="--", lw=1.0, label=name)
         if iv.has_interval:
             ax.axhspan(iv.low, iv.high, color=colour, alpha=0.12, lw=0)
-    ax.axvline(result.dataset_units, color="gray", ls=":", lw=1.0)
-    ax.annotate(
-        f" N = {result.dataset_units:,} units\n (SFDQN's dataset)",
-        (result.dataset_units, 0.3),
-        xycoords=("data", "axes fraction"),
-        ha="left",
-        va="center",
-        fontsize=FONT_SIZE - 1,
-    )
+    if result.dataset_units <= max(result.config.budgets):  # N within the curves' range
+        ax.axvline(result.dataset_units, color="gray", ls=":", lw=1.0)
+        ax.annotate(
+            f" N = {result.dataset_units:,} units\n (SFDQN's dataset)",
+            (result.dataset_units, 0.3),
+            xycoords=("data", "axes fraction"),
+            ha="left",
+            va="center",
+            fontsize=FONT_SIZE - 1,
+        )
     ax.set_xlabel("environment steps of online learning (units of Algorithm 1)")
     ax.set_ylabel("share of steps in the band")
     ax.set_ylim(0, 1.05)
