@@ -473,7 +473,8 @@ def probe_store(tmp: Path) -> None:
 
     def scrub(obj):
         if isinstance(obj, dict):
-            drop = ("timings", "results_key")  # and every wall or CPU time
+            # and every wall or CPU time; the checksum of the content covers the timings too
+            drop = ("timings", "results_key", "results_checksum")
             return {k: scrub(v) for k, v in obj.items() if k not in drop and "seconds" not in k}
         return [scrub(v) for v in obj] if isinstance(obj, list) else obj
 
