@@ -94,15 +94,8 @@ def encoder_factory(net_cfg, fit_ds):
 
         def forward(self, x):
             image, joint = x
-            image, joint = self.q.prepare(image.to(torch.uint8), joint.float())
-            cfg = self.q.cfg
-            if cfg.center_images:
-                image = image - self.q.image_mean
-            if cfg.standardize_inputs:
-                image = image * self.q.image_gain
-                joint = (joint - self.q.joint_mean) * self.q.joint_gain
-            merged = torch.cat([self.q.image_branch(image), self.q.joint_branch(joint)], dim=1)
-            return self.torso(merged)
+            prepared = self.q.prepare(image.to(torch.uint8), joint.float())
+            return self.torso(self.q.merged_features(*prepared))
 
     class Fig5Factory(EncoderFactory):
         def create(self, observation_shape):

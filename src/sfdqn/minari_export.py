@@ -94,7 +94,6 @@ def minari_root(data_dir: Path) -> Path:
 
 
 def _check_id(dataset_id: str) -> None:
-    import minari.namespace  # noqa: F401  (parse_dataset_id lives in minari.dataset)
     from minari.dataset.minari_dataset import parse_dataset_id
 
     if not isinstance(dataset_id, str) or dataset_id.count("/") != _ID_PARTS - 1:

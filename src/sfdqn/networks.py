@@ -330,15 +330,22 @@ class QNetwork(nn.Module):
             return mean, 1.0, np.zeros_like(joint_mean), np.ones_like(joint_gain)
         return mean, float(self.image_gain.item()), joint_mean, joint_gain
 
-    def q_values(self, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
-        """Q values from inputs already prepared by :meth:`prepare` (no checks: the fast path)."""
+    def merged_features(self, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
+        """The concatenated image and joint branches (Fig. 5) of inputs :meth:`prepare` made.
+
+        Centred and standardised first, as the network's config says; :meth:`q_values` puts
+        the dense layers on top (another library's heads can too).
+        """
         if self.cfg.center_images:
             image = image - self.image_mean
         if self.cfg.standardize_inputs:
             image = image * self.image_gain
             joints = (joints - self.joint_mean) * self.joint_gain
-        merged = torch.cat([self.image_branch(image), self.joint_branch(joints)], dim=1)
-        return self.head(merged)
+        return torch.cat([self.image_branch(image), self.joint_branch(joints)], dim=1)
+
+    def q_values(self, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
+        """Q values from inputs already prepared by :meth:`prepare` (no checks: the fast path)."""
+        return self.head(self.merged_features(image, joints))
 
     def forward(self, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
         """Q(s, a) for every action: (B, 9)."""

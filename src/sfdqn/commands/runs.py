@@ -24,9 +24,12 @@ from sfdqn.commands.options import (
 )
 
 
-def collect_command(args: Any) -> int:
-    """``sfdqn collect``: the offline dataset of Algorithm 1, named by its config."""
-    from sfdqn.experiments.stages import get_dataset
+def _selected_dataset(args: Any) -> tuple[Any, Any, Any, str]:
+    """The preset, config, store and dataset name that the dataset flags select.
+
+    ``--units``, ``--seed`` and the config flags: ``collect`` and ``export-minari`` read the
+    same dataset.
+    """
     from sfdqn.presets import ReproduceConfig
 
     preset = ReproduceConfig.named(args.preset)
@@ -39,8 +42,14 @@ def collect_command(args: Any) -> int:
     )  # fmt: skip
     seed = aliased(args, args.seed, "--seed", cfg.data_seed, preset.data_seed, "--data-seed")
     cfg = replace(cfg, dataset=replace(cfg.dataset, num_units=units), data_seed=seed)
-    store = checked_store(args, cfg.preset)
-    name = dataset_name(cfg, preset)
+    return preset, cfg, checked_store(args, cfg.preset), dataset_name(cfg, preset)
+
+
+def collect_command(args: Any) -> int:
+    """``sfdqn collect``: the offline dataset of Algorithm 1, named by its config."""
+    from sfdqn.experiments.stages import get_dataset
+
+    preset, cfg, store, name = _selected_dataset(args)
     ds = get_dataset(cfg, store, name=name, progress=not args.quiet)
     path = store.path(f"{name}.npz")
     print(f"{path}: {ds.num_units} units, {ds.num_frames} frames, {ds.num_episodes} episodes")
@@ -54,20 +63,8 @@ def export_minari_command(args: Any) -> int:
     """``sfdqn export-minari``: the offline dataset of Algorithm 1 as a Minari dataset."""
     from sfdqn.experiments.stages import get_dataset
     from sfdqn.minari_export import default_dataset_id, export_minari, minari_root
-    from sfdqn.presets import ReproduceConfig
 
-    preset = ReproduceConfig.named(args.preset)
-    cfg = parsed_config(args)
-    positive(args.units, "--units")
-    non_negative(args.seed, "--seed")
-    units = aliased(
-        args, args.units, "--units", cfg.dataset.num_units, preset.dataset.num_units,
-        "--dataset.num-units",
-    )  # fmt: skip
-    seed = aliased(args, args.seed, "--seed", cfg.data_seed, preset.data_seed, "--data-seed")
-    cfg = replace(cfg, dataset=replace(cfg.dataset, num_units=units), data_seed=seed)
-    store = checked_store(args, cfg.preset)
-    name = dataset_name(cfg, preset)
+    _, cfg, store, name = _selected_dataset(args)
     dataset_id = args.dataset_id or default_dataset_id(args.preset, name)
     out = args.out or minari_root(store.root.parent)
     ds = get_dataset(cfg, store, name=name, progress=not args.quiet)
