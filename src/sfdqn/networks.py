@@ -70,6 +70,7 @@ __all__ = [
     "QNetwork",
     "build_q_net",
     "conv_specs",
+    "conv_stack",
     "count_parameters",
 ]
 
@@ -219,16 +220,7 @@ class QNetwork(nn.Module):
     def __init__(self, cfg: NetworkConfig) -> None:
         super().__init__()
         self.cfg = cfg
-        layers: list[nn.Module] = []
-        channels = 1
-        for spec in conv_specs(cfg.model):
-            layers += [
-                nn.Conv2d(channels, spec.out_channels, spec.kernel, spec.stride, spec.padding),
-                nn.ReLU(),
-            ]
-            channels = spec.out_channels
-        layers.append(nn.Flatten())
-        self.image_branch = nn.Sequential(*layers)
+        self.image_branch = conv_stack(cfg.model)
         with torch.no_grad():
             num_image_features = self.image_branch(torch.zeros(1, 1, *IMAGE_SHAPE)).shape[1]
         if num_image_features < 1:
@@ -350,6 +342,23 @@ class QNetwork(nn.Module):
     def forward(self, image: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
         """Q(s, a) for every action: (B, 9)."""
         return self.q_values(*self.prepare(image, joints))
+
+
+def conv_stack(model: str, channels: int = 1) -> nn.Sequential:
+    """Fig. 5's image branch of ``model``: its conv layers, a ReLU after each, then a flatten.
+
+    The layers are made in that order (so a seeded torch draws their weights alike wherever
+    the branch is built: :class:`QNetwork`, Stable-Baselines3's feature extractor of
+    :mod:`sfdqn.experiments.online`).
+    """
+    layers: list[nn.Module] = []
+    for spec in conv_specs(model):
+        layers += [
+            nn.Conv2d(channels, spec.out_channels, spec.kernel, spec.stride, spec.padding),
+            nn.ReLU(),
+        ]
+        channels = spec.out_channels
+    return nn.Sequential(*layers, nn.Flatten())
 
 
 def build_q_net(cfg: NetworkConfig | str = "shallow") -> QNetwork:

@@ -292,7 +292,7 @@ def tactile_extractor_class() -> type:
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
     from torch import nn
 
-    from sfdqn.networks import conv_specs
+    from sfdqn.networks import conv_stack
 
     class _TactileExtractor(BaseFeaturesExtractor):
         """Fig. 5's 2-conv image branch and joint branch, concatenated (chapter 5).
@@ -303,15 +303,7 @@ def tactile_extractor_class() -> type:
 
         def __init__(self, observation_space: Any, joint_units: int = 32) -> None:
             shape = observation_space["tactile"].shape
-            layers: list[nn.Module] = []
-            channels = shape[0]
-            for spec in conv_specs("shallow"):
-                conv = nn.Conv2d(
-                    channels, spec.out_channels, spec.kernel, spec.stride, spec.padding
-                )
-                layers += [conv, nn.ReLU()]
-                channels = spec.out_channels
-            image = nn.Sequential(*layers, nn.Flatten())
+            image = conv_stack("shallow", channels=shape[0])
             with torch.no_grad():
                 n_image = int(image(torch.zeros(1, *shape)).shape[1])
             super().__init__(observation_space, features_dim=n_image + joint_units)
