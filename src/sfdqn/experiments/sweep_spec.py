@@ -269,6 +269,7 @@ def load_spec(
             f"name must be a file name of at most {MAX_NAME_LENGTH} letters, digits, '-', '_' "
             f"or '.' (no folder, not hidden), got {shown!r}"
         )
+    base = ReproduceConfig.named(preset)
     if ("grid" in spec) == ("points" in spec):
         raise fail("give either a [grid] (field -> list of values) or [[points]], not both")
     if "grid" in spec:
@@ -286,7 +287,7 @@ def load_spec(
                 f"the grid has {size:,} points ({' x '.join(str(len(v)) for v in grid.values())}"
                 f"), more than {max_points:,}: split it, or raise the limit (--max-points)"
             )
-        _check_values(grid, preset, fail)
+        _check_values(grid, base, fail)
         points = [
             dict(zip(grid, combo, strict=True)) for combo in itertools.product(*grid.values())
         ]
@@ -303,7 +304,6 @@ def load_spec(
                 f"{len(points):,} points, more than {max_points:,}: split the spec, or raise "
                 "the limit (--max-points)"
             )
-    base = ReproduceConfig.named(preset)
     configs = []
     shown = tqdm(
         enumerate(points),
@@ -338,11 +338,8 @@ def load_spec(
     return SweepSpec(path, name, preset, tuple(seeds), tuple(points), tuple(configs))
 
 
-def _check_values(grid: dict[str, list[Any]], preset: str, fail: Any) -> None:
+def _check_values(grid: dict[str, list[Any]], base: ReproduceConfig, fail: Any) -> None:
     """Each grid value alone against the base; one refused is judged in its first point."""
-    from sfdqn.presets import ReproduceConfig
-
-    base = ReproduceConfig.named(preset)
     first = {f: values[0] for f, values in grid.items()}
     for written, values in grid.items():
         field = config_path(written)
