@@ -10,11 +10,12 @@ STAMP := $(VENV)/.sfdqn-installed
 WHEELS ?= /opt/wheels
 PIP_LINKS := $(if $(wildcard $(WHEELS)),--find-links $(WHEELS),)
 
-.PHONY: all venv book test lint lock clean help d3rlpy-env d3rlpy-lock
+.PHONY: all venv book book-full test lint lock clean help d3rlpy-env d3rlpy-lock
 all: help
 
 help:
 	@echo "make book  - run sfdqn reproduce, execute every notebook, render the book to _build/html/"
+	@echo "make book-full - the same book with every long study run first (hours on two cores)"
 	@echo "make test  - ruff, pytest, and every notebook under nbval in the smoke preset"
 	@echo "make lock  - recompile environment.lock from requirements.in"
 	@echo "make d3rlpy-env - .venv-d3rlpy/, d3rlpy 2.8.1 beside the package (benchmarks/d3rlpy/)"
@@ -54,13 +55,33 @@ test: lint
 # book/build.py is `jupyter-book build` with the chapters executed in parallel processes
 # (SFDQN_BOOK_JOBS of them, default min(2 x cores, 8)).
 PRESET ?= companion
-# The companion book also runs the reduced conditions map (chapter 8; about 2 minutes).
+# The companion book also runs the reduced conditions map (chapter 9; about 2 minutes).
 book: $(STAMP)
 	$(BIN)/sfdqn reproduce --preset $(PRESET)
 	$(if $(filter companion,$(PRESET)),$(BIN)/sfdqn sweep sweeps/reduced-map.toml)
 	SFDQN_PRESET=$(PRESET) $(BIN)/python book/build.py . --all --config book/_config.yml \
 		--toc book/_toc.yml -W --keep-going
 	@echo "The book is at _build/html/index.html"
+
+# The long studies `make book` leaves out, each shown there as a box with its command
+# (sfdqn.plotting.book.FULL_BOOK_STUDIES); each reuses what is already complete, then the same
+# chapters render with every result. The companion preset only: the sweeps are its.
+book-full: $(STAMP) d3rlpy-env
+	$(BIN)/sfdqn reproduce --preset companion
+	$(BIN)/sfdqn sweep sweeps/reduced-map.toml
+	$(BIN)/sfdqn sweep sweeps/conditions-map.toml
+	$(BIN)/sfdqn map-closed-loop sweeps/conditions-map.toml --workers 2
+	$(BIN)/sfdqn sweep sweeps/learner-readings.toml
+	$(BIN)/sfdqn sweep sweeps/finish-depth.toml
+	$(BIN)/sfdqn input-study --preset companion
+	$(BIN)/sfdqn input-study --preset companion --kinds raw mask centred_mask --image-only
+	$(BIN)/sfdqn input-study --preset companion --sensor randomized
+	$(BIN)/sfdqn input-study --preset companion --kinds centred_mask disc --seeds 0 1 2 3 4 5 6 7 8 9
+	$(BIN)/sfdqn online-study --preset companion --workers 2
+	$(D3RLPY_VENV)/bin/python benchmarks/d3rlpy/compare.py --preset companion --workers 2
+	SFDQN_PRESET=companion $(BIN)/python book/build.py . --all --config book/_config.yml \
+		--toc book/_toc.yml -W --keep-going
+	@echo "The full book is at _build/html/index.html"
 
 # UPGRADE=--upgrade moves every pin to the newest release; without it the lock keeps its pins.
 lock:

@@ -11,6 +11,11 @@ parts:
       - file: notebooks/06_learning_curves
       - file: notebooks/07_closed_loop
       - file: notebooks/08_deviations
+      - file: notebooks/09_why_not_80
+      - file: notebooks/10_network_input
+  - caption: Appendix
+    chapters:
+      - file: notebooks/11_assumptions
   - caption: Reference
     chapters:
       - file: book/api

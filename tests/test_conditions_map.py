@@ -239,6 +239,7 @@ def test_the_sweeps_that_have_not_run_say_so(tmp_path):
     assert conditions.spec.name == "conditions-map"
     assert conditions.note.startswith("The full map has not run on this machine: ")
     assert conditions.note.endswith("Nor has the reduced map.")
+    assert conditions.full is False
 
 
 def test_one_factor_cells_and_the_map_table():

@@ -1,4 +1,5 @@
-"""The readers across the studies: the introduction's bottom line, chapter 8's answer and close."""
+"""The readers across the studies: the introduction's bottom line, chapter 9's answer and
+chapter 8's close."""
 
 import copy
 
@@ -13,7 +14,8 @@ from hand_results import (
     tabular_results,
 )
 from sfdqn.claims import claims_table
-from sfdqn.experiments.summary import bottom_line, deviation_findings, gap_answer
+from sfdqn.experiments.ceiling import CeilingResult
+from sfdqn.experiments.summary import bottom_line, deviation_findings, gap_answer, why_findings
 
 
 def test_bottom_line_counts_the_verdicts():
@@ -54,7 +56,7 @@ def test_bottom_line_names_the_table_when_it_ran():
     r["references"] = {"constant": 0.51, "random": 1 / 3}
     text = bottom_line(r, [])
     assert "A table of Q over ContactRate bins" in text
-    assert "ends at 82 % (chapter 8): what the data and the objective allow" in text
+    assert "ends at 82 % (chapter 9): what the data and the objective allow" in text
     low = tabular_results(0.50, [0.48, 0.50, 0.52])
     low["references"] = r["references"]
     assert "no more than the networks reach" in bottom_line(low, [])
@@ -86,7 +88,7 @@ def test_gap_answer_by_hand():
     text = gap_answer(res)
     assert "a table over ContactRate reaches 82 %" in text
     assert "the network loses" in text
-    assert "The conditions map has not run here" in text
+    assert "it runs in the full book (`make book-full`; alone `sfdqn sweep" in text
     summary = pd.DataFrame(
         {
             "env.arm.delta": [0.0003, 0.001],
@@ -126,7 +128,7 @@ def test_bottom_line_reads_the_input_study_when_it_has_run():
     }
     text = bottom_line(r, [], input_result(study))
     assert "from 43 % to 72 % final and 83 % with the weights chosen on D_val" in text
-    assert "67 % class-balanced on the real presses (3 seeds, chapter 8)" in text
+    assert "67 % class-balanced on the real presses (3 seeds, chapter 10)" in text
     assert "thresholded mask" not in bottom_line(r, [])
     assert "thresholded mask" not in bottom_line(r, [], input_result({**study, "kinds": ["raw"]}))
 
@@ -242,14 +244,15 @@ def test_gap_answer_data_line_above_the_paper():
 
 
 def test_tabular_reading_follows_the_numbers():
-    text = deviation_findings(tabular_results(0.82, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    assert "ContactRate bins" not in deviation_findings(tabular_results(0.82, [0.5, 0.5]))
+    text = why_findings(tabular_results(0.82, [0.48, 0.50, 0.52, 0.49, 0.51]))
     assert "ends at 82 % paper precision (true 98 %)" in text
     assert "from the probes (every action of every state) 83 %" in text
     assert "the gap lies with the network" in text
     assert "for 67 % of the states" in text
-    text = deviation_findings(tabular_results(0.50, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    text = why_findings(tabular_results(0.50, [0.48, 0.50, 0.52, 0.49, 0.51]))
     assert "the table and the network do not clearly differ" in text
-    text = deviation_findings(tabular_results(0.30, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    text = why_findings(tabular_results(0.30, [0.48, 0.50, 0.52, 0.49, 0.51]))
     assert "the network does better than a table" in text
 
 
@@ -271,3 +274,18 @@ def test_tabular_lines_need_the_study_and_the_2conv_curves():
 
     assert _tabular_lines({"learning_curves": {}}) == []
     assert _tabular_lines({"tabular": None, "learning_curves": {"shallow": {}}}) == []
+
+
+def test_the_lookahead_estimate_is_read_in_chapter_9_not_8():
+    r = results()
+    r["ceiling"] = ceiling_json()
+    ceiling = CeilingResult.from_json(r["ceiling"])
+    text = why_findings(r)
+    assert (
+        f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound" in text
+    )
+    expected = ceiling.paper.expected.precision
+    assert f"scores {round(100 * expected)} % on the paper's metric" in text
+    assert "lookahead" not in deviation_findings(r)
+    assert "ceiling" not in deviation_findings(r)
+    assert why_findings({}) == "- Neither the table nor the lookahead ran here."

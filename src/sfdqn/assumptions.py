@@ -1,8 +1,8 @@
-"""Every value the paper does not give, gathered from the configs' own docstrings. Chapter 8.
+"""Every value the paper does not give, gathered from the configs' own docstrings. Appendix A.
 
 Each config dataclass documents its fields in a Google-style ``Attributes:`` section, and every
 field whose value the paper does not give says ``Assumption`` there, with the reason. This module
-reads those sections, so the deviations chapter's table is made from the code and cannot drift
+reads those sections, so appendix A's table is made from the code and cannot drift
 from it.
 
 The table lists the science only: what the runs compute. How they execute (threads, engine,
@@ -94,7 +94,7 @@ def assumptions_of(*configs: type, only_assumptions: bool = True) -> list[Assump
 
 
 def all_configs() -> list[type]:
-    """Every config dataclass of the package, in the order of the pipeline (chapters 1-8)."""
+    """Every config dataclass of the package, in the order of the pipeline (chapters 1-10)."""
     from sfdqn.behaviour import BehaviourConfig, CollectConfig, SubsetConfig
     from sfdqn.claims import ClaimRules
     from sfdqn.config import ContactConfig, RewardConfig, ThresholdSelection

@@ -1,4 +1,4 @@
-"""Where independent tasks run: worker processes here, or a Dask cluster. Chapter 8.
+"""Where independent tasks run: worker processes here, or a Dask cluster. Appendix A.
 
 Training runs, closed-loop runs and dataset collections are independent, seeded tasks: each
 gives the same bytes in any process, so the results depend neither on the executor nor on the

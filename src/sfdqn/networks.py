@@ -6,7 +6,7 @@ followed by 2 dense layers that output one Q value per action (9). Sec. IV-C: th
 has 2 conv layers (8 filters 4x4, then 16 filters 3x3), the *deep* model 10 (five 4x4, then five
 3x3). "The fully connected layers use default settings."
 
-What the paper leaves open, and what we chose (the deviations chapter copies this table):
+What the paper leaves open, and what we chose (appendix A copies this table):
 
 ===================  ============================  ================================================
 item                 our value                     reason (assumption)
@@ -126,7 +126,7 @@ def conv_specs(model: str) -> tuple[ConvSpec, ...]:
 PAPER_IMAGE_INPUT: InputKind = "raw"
 """The network input of the paper presets: the 64x48 grayscale image, the reading of Sec. III-A
 ("prior to feeding these images into the SFDQN", the colour is removed and the image resized).
-``NetworkConfig``'s default is another (``disc``, chosen by chapter 8's numbers)."""
+``NetworkConfig``'s default is another (``disc``, chosen by chapter 10's numbers)."""
 
 
 @dataclass(frozen=True)
@@ -172,7 +172,7 @@ class NetworkConfig:
             resizes to 64x48, and only then turns to the background and ContactRate: the
             reading chapters 5-7 and the claims are judged on. The default is ``disc``, the
             input for a policy of one's own and for a real sensor. Assumption, chosen by
-            chapter 8's input study (:mod:`sfdqn.experiments.input_study`), which measures
+            chapter 10's input study (:mod:`sfdqn.experiments.input_study`), which measures
             every input on the 48 real presses, on simulated states of the same ContactRate
             and in closed loop (the numbers are there, computed, not here). The disc is a
             hand-made contact-area feature, not the paper's end-to-end reading of the image.

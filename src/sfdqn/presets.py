@@ -1,4 +1,4 @@
-"""What ``sfdqn reproduce`` runs: the presets of the book, the paper and the tests. Chapters 4-8.
+"""What ``sfdqn reproduce`` runs: the presets of the book, the paper and the tests. Chapters 4-9.
 
 :class:`ReproduceConfig` holds every setting of every stage; :data:`PRESETS` names its three
 runs. It imports no study (the settings of the studies it composes come from
@@ -65,7 +65,7 @@ class ReproduceConfig:
             4,000, a third of the paper's N, to keep the whole run in minutes.
         workers: Runtime, not science: training runs at a time, each in its own process.
             Results do not depend on it. Default: 2, the cores of the reference machine.
-        ceiling: Subset, horizon and rollouts of the optimal-Q ceiling of chapter 8
+        ceiling: Subset, horizon and rollouts of the optimal-Q ceiling of chapter 9
             (:class:`sfdqn.experiments.ceiling.CeilingConfig`).
         band_probe: The supervised probe of chapter 6
             (:class:`sfdqn.experiments.band_probe.BandProbeConfig`).

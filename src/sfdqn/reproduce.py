@@ -1,4 +1,4 @@
-"""Every number and figure of the book, from one entry point. Chapters 4-8 and ``sfdqn reproduce``.
+"""Every number and figure of the book, from one entry point. Chapters 4-9 and ``sfdqn reproduce``.
 
 :func:`reproduce` runs the studies of :mod:`sfdqn.experiments` in the order the book reads them
 and writes their results to ``data/<preset>/results.json``. Every stage is stored with a

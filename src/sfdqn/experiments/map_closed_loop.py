@@ -1,6 +1,6 @@
 """The conditions map in closed loop and on real frames: each cell's final policies.
 
-Chapter 8's map (``sweeps/conditions-map.toml``) judges each cell offline, by the paper's
+Chapter 9's map (``sweeps/conditions-map.toml``) judges each cell offline, by the paper's
 precision on D_test. Chapter 7 found the book's networks no better in closed loop than their
 behaviour policy while a proportional controller keeps almost every step in the band. This
 study asks the same of every cell: each cell's final policies (one per training seed) follow
@@ -450,7 +450,7 @@ def _stored(
 
 
 DEFAULT_SPEC: Path = Path("sweeps/conditions-map.toml")
-"""The map's spec, relative to the checkout (chapter 8's conditions map)."""
+"""The map's spec, relative to the checkout (chapter 9's conditions map)."""
 
 
 @dataclass(frozen=True)

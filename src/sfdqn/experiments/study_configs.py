@@ -1,4 +1,4 @@
-"""The settings of the studies that :class:`sfdqn.presets.ReproduceConfig` composes. Chapters 6, 8.
+"""The settings of the studies that :class:`sfdqn.presets.ReproduceConfig` composes. Chapters 6, 9.
 
 A leaf: it imports no study, so that the presets (which hold these settings) and the studies
 (which read the presets) import it without a circle. Each class is re-exported under its old
@@ -50,10 +50,10 @@ def truncation_bound(gamma: float, horizon: int, r_max: float) -> float:
     return gamma**horizon * float(r_max) / (1.0 - gamma)
 
 
-# ------------------------------------------------------- the optimal-Q ceiling (chapter 8)
+# ------------------------------------------------------- the optimal-Q ceiling (chapter 9)
 @dataclass(frozen=True)
 class CeilingConfig:
-    """Settings of :func:`~sfdqn.experiments.ceiling.ceiling_study`. Chapter 8.
+    """Settings of :func:`~sfdqn.experiments.ceiling.ceiling_study`. Chapter 9.
 
     Attributes:
         gamma: Discount of Eq. 3. Assumption: 0.9, the discount the networks learn with

@@ -1,10 +1,10 @@
-"""What the book's studies say together: the introduction's bottom line and chapter 8's answers.
+"""What the book's studies say together: the introduction's bottom line, chapters 8 and 9's answers.
 
-:func:`bottom_line` opens the introduction, :func:`gap_answer` reads chapter 8's question (which
+:func:`bottom_line` opens the introduction, :func:`gap_answer` reads chapter 9's question (which
 of objective, representation, data and learner the gap to the paper's ~80 % lies in) and
-:func:`deviation_findings` closes chapter 8. Each reads ``results.json`` (:func:`sfdqn.reproduce
-.reproduce`) through the studies' own typed results where a study has one
-(:class:`~sfdqn.experiments.ceiling.CeilingResult`,
+:func:`deviation_findings` opens chapter 8, :func:`why_findings` closes chapter 9. Each reads
+``results.json`` (:func:`sfdqn.reproduce.reproduce`) through the studies' own typed results
+where a study has one (:class:`~sfdqn.experiments.ceiling.CeilingResult`,
 :class:`~sfdqn.experiments.real_frames.RealFrameResult`).
 """
 
@@ -30,7 +30,7 @@ from sfdqn.intervals import Interval, format_interval, format_value
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["bottom_line", "deviation_findings", "gap_answer"]
+__all__ = ["bottom_line", "deviation_findings", "gap_answer", "why_findings"]
 
 
 _TABLE_WIDTH = TabularConfig().bin_width
@@ -111,16 +111,26 @@ def deviation_findings(results: dict[str, Any]) -> str:
             + "; ".join(parts)
             + "."
         )
-    lines += _tabular_lines(results)
+    return "\n".join(lines) if lines else "- No ablations in these results."
+
+
+def why_findings(results: dict[str, Any]) -> str:
+    """Chapter 9's closing reading: the tabular learner and the lookahead estimate.
+
+    The tabular learner is read against the network; the lookahead estimate of the Eq. 2-greedy
+    precision is named a lower bound, with the number of states it rests on.
+    """
+    lines = _tabular_lines(results)
     ceiling = _ceiling(results)
     if ceiling is not None:
         exp = ceiling.paper.expected
         lines.append(
-            f"- The optimal-Q ceiling ({ceiling.num_states} exact D_test states): the "
-            f"Eq. 2-greedy policy scores {_pct(exp.precision)} on the paper's metric with "
-            f"ties broken at random, {_pct(exp.class_precision.get('in'))} in the band."
+            f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound "
+            f"with the oracle after the first action, no interval over states): the Eq. 2-greedy "
+            f"policy scores {_pct(exp.precision)} on the paper's metric with ties broken at "
+            f"random, {_pct(exp.class_precision.get('in'))} in the band."
         )
-    return "\n".join(lines) if lines else "- No ablations in these results."
+    return "\n".join(lines) if lines else "- Neither the table nor the lookahead ran here."
 
 
 def _fitted_row(results: dict[str, Any]) -> dict[str, Any] | None:
@@ -142,7 +152,7 @@ def bottom_line(
 
     With ``inputs`` (:func:`sfdqn.experiments.input_study.stored_input_study`, when it has run), a
     sentence on what the thresholded mask as the network's input changes; with ``transfer``
-    (the longer input study of chapter 8's goal, when it has run and holds the default input),
+    (the longer input study of chapter 10's goal, when it has run and holds the default input),
     the goal's verdict for ``NetworkConfig()``'s default input
     (:func:`sfdqn.experiments.transfer.transfer_verdict`).
     """
@@ -190,7 +200,7 @@ def bottom_line(
         above = fitted["precision"] > max(finals) + _CLEAR_GAP
         text += (
             f" A table of Q over ContactRate bins, fitted on the same data with the same Eq. 2 "
-            f"and discount, ends at {_pct(fitted['precision'])} (chapter 8): "
+            f"and discount, ends at {_pct(fitted['precision'])} (chapter 9): "
             + (
                 "what the data and the objective allow is not what the networks learn."
                 if above
@@ -230,7 +240,7 @@ def bottom_line(
             f"{_pct(est('mask', 'sim', 'best', 'precision'))} with the weights chosen on D_val, "
             "and scores "
             f"{_pct(est('mask', 'real', 'final', 'balanced_precision'))} class-balanced on the "
-            f"real presses ({len(inputs.seeds)} seeds, chapter 8)."
+            f"real presses ({len(inputs.seeds)} seeds, chapter 10)."
         )
     if transfer is not None:
         from sfdqn.experiments.transfer import TransferRules, transfer_verdict
@@ -249,7 +259,7 @@ def bottom_line(
                 f"scores {real['estimate']:.2f} [{real['low']:.2f}, {real['high']:.2f}] "
                 f"class-balanced on the real presses over {real['n']} seeds, "
                 f"{out['simulated']['estimate']:.2f} on simulated states of the same ContactRate: "
-                f"the goal of at least {goal.real_target:g} is {verdict} (chapter 8's rule)."
+                f"the goal of at least {goal.real_target:g} is {verdict} (chapter 10's rule)."
             )
             runs = transfer.runs.get(default, ())
             if runs and real_frames is not None:
@@ -277,7 +287,7 @@ def gap_answer(
     inputs: InputStudyResult | None = None,
     loop: MapClosedLoopResult | None = None,
 ) -> str:
-    """Chapter 8: which of objective, representation, data and learner the gap to ~80 % is in.
+    """Chapter 9: which of objective, representation, data and learner the gap to ~80 % is in.
 
     Reads the optimal-Q ceiling (objective), the tabular learner against the 2-conv network
     (representation), the offline alternatives (learner) and, when ``summary`` (the conditions
@@ -410,8 +420,9 @@ def gap_answer(
         lines.append(text)
     elif summary is None:
         lines.append(
-            "- **Data.** The conditions map has not run here (`sfdqn sweep "
-            "sweeps/conditions-map.toml`)."
+            "- **Data.** Whether the paper's ~80 % holds under other conditions is the "
+            "conditions map's question; it runs in the full book (`make book-full`; alone "
+            "`sfdqn sweep sweeps/conditions-map.toml`)."
         )
     if loop is not None:
         lines.append(control_line(loop))

@@ -1,4 +1,4 @@
-"""Grids of training runs from one TOML file: ``sfdqn sweep SPEC``. Chapter 8.
+"""Grids of training runs from one TOML file: ``sfdqn sweep SPEC``. Chapters 8 and 9.
 
 A spec names a base preset, the seeds, and the points: a grid (config field -> list of values,
 crossed) or an explicit list of points. For example::

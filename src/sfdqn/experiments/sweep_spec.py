@@ -1,4 +1,4 @@
-"""A sweep's spec: the TOML file of ``sfdqn sweep SPEC``, read and checked. Chapter 8.
+"""A sweep's spec: the TOML file of ``sfdqn sweep SPEC``, read and checked. Chapters 8 and 9.
 
 :func:`load_spec` reads the file that :mod:`sfdqn.experiments.sweep` runs (its docstring shows
 the format): a base preset, the seeds, and a grid or a list of points of dotted config fields.

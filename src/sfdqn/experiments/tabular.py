@@ -1,4 +1,4 @@
-"""A tabular learner on the same data: fitted Q iteration over ContactRate bins. Chapter 8.
+"""A tabular learner on the same data: fitted Q iteration over ContactRate bins. Chapter 9.
 
 SFDQN learns Q(s, a) of Eq. 5 from the image and the joints with a network. Whether its gap to
 the paper's precision comes from the network (the representation) or from Eq. 2 and the data
@@ -343,7 +343,7 @@ class TabularRow:
 
 @dataclass(frozen=True, eq=False)
 class TabularResult:
-    """The study of chapter 8's "a table, not a network" (:func:`tabular_study`).
+    """The study of chapter 9's "a table, not a network" (:func:`tabular_study`).
 
     Attributes:
         gamma: The discount the tables were iterated with (the networks').
@@ -387,7 +387,7 @@ def tabular_result(found: dict[str, object]) -> TabularResult:
 def tabular_study(
     cfg: ReproduceConfig, train_ds: OfflineDataset, test_ds: OfflineDataset
 ) -> dict[str, object]:
-    """Both tables on the networks' data, scored on D_test: chapter 8's "a table, not a network".
+    """Both tables on the networks' data, scored on D_test: chapter 9's "a table, not a network".
 
     The tables fit on D_train less D_val (the units every network fits on; a table selects
     nothing, so D_val is left out) with the preset's gamma and band, for each of
@@ -438,7 +438,7 @@ def tabular_lines(
     cr_min: float = RewardConfig.cr_min,
     cr_max: float = RewardConfig.cr_max,
 ) -> list[str]:
-    """Chapter 8's reading of the tabular learners beside the 2-conv network's final precision.
+    """Chapter 9's reading of the tabular learners beside the 2-conv network's final precision.
 
     Args:
         tab: The tabular study.

@@ -1,4 +1,4 @@
-"""Figures of chapters 7 and 8: closed-loop runs, the speed limit, ablations, the animation."""
+"""Figures of chapters 7, 8 and 10: closed-loop runs, the speed limit, ablations, the animation."""
 
 from __future__ import annotations
 

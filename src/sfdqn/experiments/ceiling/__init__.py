@@ -1,4 +1,4 @@
-r"""The optimal-Q ceiling of D_test: what a perfect learner of Eq. 2 would choose. Chapter 8.
+r"""The optimal-Q ceiling of D_test: what a perfect learner of Eq. 2 would choose. Chapter 9.
 
 SFDQN learns Q(s, a) of Eq. 3 with the reward of Eq. 2 (10 when the ContactRate of s', Eq. 1, is
 in the band [cr_min, cr_max] = [20, 40] of Sec. IV-C, else 0) and is judged by the precision of

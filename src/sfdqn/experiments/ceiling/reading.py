@@ -34,7 +34,7 @@ def network_final(results: Mapping[str, object] | None, name: str) -> Interval |
 def ceiling_findings(
     ceiling: CeilingResult | None, results: Mapping[str, object] | None = None
 ) -> str:
-    """Chapter 8: what a perfect learner of Eq. 2 scores on the paper's metric (the ceiling).
+    """Chapter 9: what a perfect learner of Eq. 2 scores on the paper's metric (the ceiling).
 
     ``results`` (``results.json``, for the 2-conv network's final precision beside it) is
     optional. Empty without a ceiling.
@@ -98,7 +98,7 @@ def ceiling_findings(
 def ceiling_tables(
     ceiling: CeilingResult,
 ) -> tuple[list[dict[str, object]], list[dict[str, object]]]:
-    """Chapter 8's two tables of the ceiling: the Eq. 2-greedy policy, and the references.
+    """Chapter 9's two tables of the ceiling: the Eq. 2-greedy policy, and the references.
 
     The first: per rule (paper's, true) and tie-breaking, the precision overall and per band
     class; the second: per reference policy, its precision on the strict, true and paper sets.

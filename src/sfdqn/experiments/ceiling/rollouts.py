@@ -1,4 +1,4 @@
-"""Monte-Carlo Q(s, a) of Eq. 2 and 3 from exact simulator states. Chapter 8."""
+"""Monte-Carlo Q(s, a) of Eq. 2 and 3 from exact simulator states. Chapter 9."""
 
 from __future__ import annotations
 

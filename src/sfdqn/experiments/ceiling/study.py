@@ -1,4 +1,4 @@
-"""The ceiling study: D_test's states collected again, Q of every action, the scores. Chapter 8."""
+"""The ceiling study: D_test's states collected again, Q of every action, the scores. Chapter 9."""
 
 from __future__ import annotations
 
@@ -215,7 +215,7 @@ def ceiling_study(
     ds: OfflineDataset | None = None,
     progress: bool = True,
 ) -> CeilingResult:
-    """The optimal-Q ceiling of D_test's states (chapter 8), cached as ``ceiling.json``.
+    """The optimal-Q ceiling of D_test's states (chapter 9), cached as ``ceiling.json``.
 
     Args:
         cfg: The preset: its world, data seed and band.

@@ -1,4 +1,4 @@
-"""The conditions map of chapter 8 in words: its cells offline, in closed loop and on real presses.
+"""The conditions map of chapter 9 in words: its cells offline, in closed loop and on real presses.
 
 The map is ``sweeps/conditions-map.toml`` (:mod:`sfdqn.experiments.sweep`); its cells in closed
 loop and on the real presses are :mod:`sfdqn.experiments.map_closed_loop`'s. The readers here take
@@ -48,7 +48,7 @@ PAPER_PRECISION = 0.8  # "about 80 %" of Sec. V-B, the level the map is read aga
 
 
 def map_findings(summary: Any, metric: str = "final_precision") -> str:
-    """Chapter 8's reading of a conditions map (:func:`~sfdqn.experiments.sweep.summarise_sweep`).
+    """Chapter 9's reading of a conditions map (:func:`~sfdqn.experiments.sweep.summarise_sweep`).
 
     Names the cell with the highest mean ``metric`` and its interval, the cells whose interval
     reaches the paper's ~80 % (or that none does), and the spread across the cells. Descriptive:
@@ -127,7 +127,7 @@ def factor_findings(
     delta: float | None = None,
     gamma: float | None = None,
 ) -> str:
-    """Chapter 8: the map's crossed factors, read cell against cell.
+    """Chapter 9: the map's crossed factors, read cell against cell.
 
     ``delta`` and ``gamma`` are the preset's (the map's most frequent values when None).
 
@@ -210,7 +210,7 @@ def factor_findings(
 def map_closed_loop_findings(
     result: MapClosedLoopResult | None, summary: pd.DataFrame | None = None
 ) -> str:
-    """Chapter 8: the map's cells in closed loop (:mod:`sfdqn.experiments.map_closed_loop`).
+    """Chapter 9: the map's cells in closed loop (:mod:`sfdqn.experiments.map_closed_loop`).
 
     Names the cell whose SFDQN keeps the largest share of steps in the band, its paired
     difference to the proportional controller, the cells where SFDQN is not measurably behind it
@@ -266,7 +266,7 @@ def _value(x: float | None) -> float:
 
 
 def map_real_findings(result: MapRealResult | None, rules: ClaimRules = ClaimRules()) -> str:
-    """Chapter 8: the map's cells on the real presses (``map_closed_loop.map_real_frames``).
+    """Chapter 9: the map's cells on the real presses (``map_closed_loop.map_real_frames``).
 
     Names the cell whose final policies score the highest class-balanced precision on the real
     presses, that score's interval, the same policies on simulated states of the same

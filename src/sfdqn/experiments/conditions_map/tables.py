@@ -1,4 +1,4 @@
-"""The conditions map's tables for chapter 8: the sweeps as they ran here, and their cells.
+"""The conditions map's tables for chapter 9: the sweeps as they ran here, and their cells.
 
 :func:`load_summary` reads a sweep's summary when it has run (and says so when it has not);
 :func:`load_map` the conditions map, or the reduced map ``make book`` runs in its place;
@@ -44,12 +44,14 @@ class SweepTable:
     """A sweep's summary (:func:`~sfdqn.experiments.sweep.summarise_sweep`) and what it is.
 
     ``summary`` is None where the sweep has not run on this machine; ``note`` says which sweep
-    is shown, or why none is.
+    is shown, or why none is; ``full`` is True for the conditions map only where the full map
+    itself is shown (:func:`load_map`), not the reduced map in its place.
     """
 
     spec: SweepSpec
     summary: pd.DataFrame | None
     note: str
+    full: bool = False
 
 
 def load_summary(path: str | Path, data_dir: Path | None = None) -> SweepTable:
@@ -72,14 +74,14 @@ def load_map(sweeps: str | Path, data_dir: Path | None = None) -> SweepTable:
 
     The reduced map (``reduced-map.toml``, one seed per cell: no interval) stands in where the
     full map has not run; ``spec`` stays the full map's, whose closed-loop and real-frame
-    studies chapter 8 reads next.
+    studies chapter 9 reads next.
     """
     sweeps = Path(sweeps)
     full = load_summary(sweeps / "conditions-map.toml", data_dir)
     if full.summary is not None:
         spec = full.spec
         note = f"The full map: {len(spec.points)} cells, {len(spec.seeds)} seeds each."
-        return SweepTable(spec, full.summary, note)
+        return SweepTable(spec, full.summary, note, full=True)
     note = f"The full map has not run on this machine: {full.note.split(': ', 1)[-1]}"
     reduced = load_summary(sweeps / "reduced-map.toml", data_dir)
     if reduced.summary is None:
@@ -88,8 +90,8 @@ def load_map(sweeps: str | Path, data_dir: Path | None = None) -> SweepTable:
     return SweepTable(
         full.spec,
         reduced.summary,
-        f"{note}\nShown instead: the reduced map `make book` runs ({len(r.points)} cells, "
-        f"{len(r.seeds)} seed each: no interval; read it as a first look).",
+        f"Shown in place of the full map: the reduced map `make book` runs ({len(r.points)} "
+        f"cells, {len(r.seeds)} seed each: no interval; read it as a first look).",
     )
 
 
@@ -121,7 +123,7 @@ MAP_COLUMNS: dict[str, str] = {
     "test_share_in_band": "D_test in band",
     "final_precision_in": "final precision in band",
 }
-"""The columns chapter 8's map table shows, and their headings."""
+"""The columns chapter 9's map table shows, and their headings."""
 
 
 def map_table(summary: pd.DataFrame, spec: SweepSpec) -> pd.DataFrame:

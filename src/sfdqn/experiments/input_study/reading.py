@@ -1,4 +1,4 @@
-"""The network-input study of chapter 8 in words (:mod:`sfdqn.experiments.input_study`).
+"""The network-input study of chapter 10 in words (:mod:`sfdqn.experiments.input_study`).
 
 Its inputs in simulation and on the real presses (:func:`input_findings`), without the joints
 (:func:`image_only_findings`), on the randomised sensor (:func:`sensor_findings`), where the
@@ -70,7 +70,7 @@ def input_table(
     image_only: InputStudyResult | None = None,
     randomized: InputStudyResult | None = None,
 ) -> list[dict[str, str]]:
-    """Chapter 8's table of the input study: one row per input (and per variant that ran).
+    """Chapter 10's table of the input study: one row per input (and per variant that ran).
 
     ``study``, ``image_only`` and ``randomized`` are
     :func:`~sfdqn.experiments.input_study.stored_input_study`'s results for the preset's sensor,
@@ -104,7 +104,7 @@ def input_table(
 
 
 def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRules()) -> str:
-    """Chapter 8's reading of the network-input study (:mod:`sfdqn.experiments.input_study`).
+    """Chapter 10's reading of the network-input study (:mod:`sfdqn.experiments.input_study`).
 
     Names, for each input, the final and the best (chosen on D_val) paper precision on D_test
     with their intervals over seeds, which input the precision claim's own rule (final within
@@ -195,7 +195,7 @@ def transfer_findings(
     reward: Any = None,
     rules: Any = None,
 ) -> str:
-    """Chapter 8: the real-frame goal's verdict for each input of the longer input study.
+    """Chapter 10: the real-frame goal's verdict for each input of the longer input study.
 
     ``study`` is :func:`sfdqn.experiments.input_study.input_study`'s result over many seeds; each
     input is judged by :func:`sfdqn.experiments.transfer.transfer_verdict` with ``rules``
@@ -325,7 +325,7 @@ def transfer_findings(
 
 
 def contact_location_findings(real: Any, sim: Any) -> str:
-    """Chapter 8: where the real and the simulated contacts lie on the 48 x 64 image.
+    """Chapter 10: where the real and the simulated contacts lie on the 48 x 64 image.
 
     ``real`` and ``sim`` are the (n, 2) mask centroids of
     :func:`sfdqn.experiments.input_study.contact_centroids`. Names both ranges and how many real
@@ -352,7 +352,7 @@ def sensor_findings(
     randomized: InputStudyResult | None,
     rules: ClaimRules = ClaimRules(),
 ) -> str:
-    """Chapter 8: the input study on the randomised simulated sensor, beside the preset's.
+    """Chapter 10: the input study on the randomised simulated sensor, beside the preset's.
 
     For each input both studies hold, the final paper precision on D_test (each on its own
     simulated data) and the class-balanced precision on the real presses, from the preset's
@@ -411,7 +411,7 @@ def image_only_findings(
     image_only: InputStudyResult | None,
     rules: ClaimRules = ClaimRules(),
 ) -> str:
-    """Chapter 8: the input study's networks without their joint input, beside Fig. 5's.
+    """Chapter 10: the input study's networks without their joint input, beside Fig. 5's.
 
     For each input both studies hold, the final paper precision on D_test and the
     class-balanced precision on the real presses with and without the joints; or how to run the

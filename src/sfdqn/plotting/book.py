@@ -1,0 +1,197 @@
+"""How the book's chapters print tables and the studies a build did not run.
+
+Two helpers the chapters share, so that no chapter restates them:
+
+- :func:`tidy` rounds a results table and writes its keys in words, as every chapter prints it.
+- :class:`FullBookBox` is what a chapter shows in place of a study that only the full book runs
+  (``make book-full``): one short box that says what the study would add and the command that
+  runs it; never an empty table, a NaN or the builder's paths. :data:`FULL_BOOK_STUDIES` names
+  every such study and its command once, for the chapters and for the Makefile's target alike.
+"""
+
+from __future__ import annotations
+
+import html
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["FULL_BOOK_STUDIES", "FullBookBox", "full_book_box", "tidy", "words"]
+
+
+def words(label: object) -> object:
+    """A result's key as a table prints it: ``final_true_precision`` -> ``final true precision``."""
+    return label.replace("_", " ") if isinstance(label, str) else label
+
+
+def tidy(df: pd.DataFrame, digits: int = 3, axis: str = "columns") -> pd.DataFrame:
+    """A results table as printed: numbers rounded, keys in words.
+
+    Numbers (per-seed lists too) are rounded to ``digits``; the keys on ``axis`` (``"columns"``
+    or ``"index"``) are written in words (:func:`words`).
+
+    Raises:
+        ValueError: ``axis`` is neither ``"columns"`` nor ``"index"``, or ``digits`` is negative.
+    """
+    if axis not in ("columns", "index"):
+        raise ValueError(f"axis must be 'columns' or 'index', got {axis!r}")
+    if isinstance(digits, bool) or not isinstance(digits, int) or digits < 0:
+        raise ValueError(f"digits must be a non-negative integer, got {digits!r}")
+
+    def rounded(v: object) -> object:
+        if isinstance(v, (list, tuple)):
+            return [rounded(x) for x in v]
+        if isinstance(v, (float, np.floating)):
+            return round(float(v), digits)
+        return v
+
+    return df.map(rounded).rename(**{axis: words})
+
+
+@dataclass(frozen=True)
+class FullBookBox:
+    """A study only ``make book-full`` runs, as the default book shows it.
+
+    Attributes:
+        title: The study, as the chapter names it.
+        adds: One sentence: what its result would add to the chapter.
+        command: The command that runs it (then ``make book-full`` or ``make book`` shows it);
+            in :data:`FULL_BOOK_STUDIES` it may hold ``{preset}``, which :func:`full_book_box`
+            fills in.
+        minutes: About how long it takes on the 2-core reference machine.
+    """
+
+    title: str
+    adds: str
+    command: str
+    minutes: int
+
+    def __post_init__(self) -> None:
+        for name in ("title", "adds", "command"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not value.strip():
+                raise ValueError(f"FullBookBox.{name} must be a non-empty string, got {value!r}")
+        if isinstance(self.minutes, bool) or not isinstance(self.minutes, int) or self.minutes < 1:
+            raise ValueError(
+                f"FullBookBox.minutes must be a positive integer, got {self.minutes!r}"
+            )
+
+    def text(self) -> str:
+        """The box as one paragraph of Markdown (for readers that print text)."""
+        return (
+            f"**{self.title}: in the full book.** {self.adds} It takes about {self.minutes} "
+            f"minutes on a 2-core machine, so `make book` leaves it out; `make book-full` runs "
+            f"it (alone: `{self.command}`), and this place then shows its result."
+        )
+
+    def _repr_markdown_(self) -> str:
+        return self.text()
+
+    def _repr_html_(self) -> str:
+        e = html.escape
+        return (
+            '<div class="admonition note sfdqn-full-book">'
+            f'<p class="admonition-title">{e(self.title)}: in the full book</p>'
+            f"<p>{e(self.adds)}</p>"
+            f"<p>About {self.minutes} minutes on a 2-core machine, so <code>make book</code> "
+            f"leaves it out; <code>make book-full</code> runs it (alone: "
+            f"<code>{e(self.command)}</code>), and this place then shows its result.</p></div>"
+        )
+
+    def __str__(self) -> str:
+        return self.text()
+
+
+FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
+    box.title: box
+    for box in (
+        FullBookBox(
+            "The learner sweep",
+            "DQN and CQL in both readings of Algorithm 2's update (one gradient step per unit, "
+            "one per minibatch), 3 seeds each: whether the conservative learner's gain holds "
+            "under either reading.",
+            "sfdqn sweep sweeps/learner-readings.toml",
+            7,
+        ),
+        FullBookBox(
+            "The full conditions map",
+            "60 runs over the step, the discount, the network's input and the arm's noise, "
+            "3 seeds a cell, in place of the reduced map's one seed: where, if anywhere, the "
+            "paper's ~80 % holds, with intervals.",
+            "sfdqn sweep sweeps/conditions-map.toml",
+            28,
+        ),
+        FullBookBox(
+            "The map in closed loop",
+            "Each cell of the full map following chapter 7's surfaces beside the proportional "
+            "controller on the same worlds, and scored on the real presses: whether a cell's "
+            "offline precision is also its control.",
+            "sfdqn map-closed-loop sweeps/conditions-map.toml --workers 2",
+            9,
+        ),
+        FullBookBox(
+            "The finish-depth sweep",
+            "The simulated board's grain halved and doubled: how much the results lean on "
+            "this assumption of the simulated surface.",
+            "sfdqn sweep sweeps/finish-depth.toml",
+            5,
+        ),
+        FullBookBox(
+            "The input study",
+            "The 2-conv network trained on each of the five inputs with 3 seeds (and on the "
+            "image alone, and with a randomised sensor), scored in simulation and on the 48 "
+            "real presses: which image the network should read.",
+            "sfdqn input-study --preset {preset}",
+            10,
+        ),
+        FullBookBox(
+            "The ten-seed transfer runs",
+            "The two candidate inputs (the centred mask and the disc) with ten seeds each, "
+            "judged by the real-sensor rule written before they ran.",
+            "sfdqn input-study --preset {preset} --kinds centred_mask disc "
+            "--seeds 0 1 2 3 4 5 6 7 8 9",
+            10,
+        ),
+        FullBookBox(
+            "The d3rlpy comparison",
+            "d3rlpy's DQN, DoubleDQN and DiscreteCQL on this chapter's split with Fig. 5's "
+            "network, 3 seeds each, beside Algorithm 2 with the squared and the Huber loss: "
+            "whether the DQN coded here is the DQN a library gives.",
+            "make d3rlpy-env && .venv-d3rlpy/bin/python benchmarks/d3rlpy/compare.py "
+            "--preset {preset} --workers 2",
+            18,
+        ),
+        FullBookBox(
+            "The online study",
+            "Stable-Baselines3's DQN and PPO learning online in the same world at four budgets, "
+            "3 seeds each, on this chapter's surfaces and world seeds: what the offline dataset "
+            "bought.",
+            "sfdqn online-study --preset {preset} --workers 2",
+            8,
+        ),
+    )
+}
+"""Every study the default book leaves out, by the title its chapter gives it."""
+
+
+def full_book_box(title: str, preset: str = "companion") -> FullBookBox:
+    """The box of the study ``title`` (a key of :data:`FULL_BOOK_STUDIES`).
+
+    Its command names ``preset``, the results it would add to.
+
+    Raises:
+        KeyError: No such study; the message lists the known titles.
+        ValueError: ``preset`` is not one of the presets (:data:`sfdqn.presets.PRESETS`).
+    """
+    from sfdqn.presets import PRESETS
+
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {preset!r}")
+    try:
+        box = FULL_BOOK_STUDIES[title]
+    except KeyError:
+        raise KeyError(
+            f"no full-book study {title!r}; known: {sorted(FULL_BOOK_STUDIES)}"
+        ) from None
+    return replace(box, command=box.command.replace("{preset}", preset))
