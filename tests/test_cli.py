@@ -2,10 +2,8 @@
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -57,49 +55,6 @@ def test_bad_input_is_a_clear_error(tmp_path):
     proc = run("train", "--preset", "nope", data_dir=tmp_path, check=False)
     assert proc.returncode == 2
     assert "invalid choice" in proc.stderr
-
-
-def test_killed_reproduce_resumes_and_completes(tmp_path, smoke_reference):
-    env = {**os.environ, "SFDQN_DATA_DIR": str(tmp_path)}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "sfdqn.cli", "reproduce", "--preset", "smoke", "--quiet"],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    dataset = tmp_path / "smoke" / "dataset.npz"
-    deadline = time.monotonic() + 120
-    while not dataset.exists() and time.monotonic() < deadline:
-        time.sleep(0.2)
-    time.sleep(1.0)  # into the training runs
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert dataset.exists()
-    assert not (tmp_path / "smoke" / "results.json").exists()
-    stamp = dataset.stat().st_mtime_ns
-    out = run("reproduce", "--preset", "smoke", "--quiet", data_dir=tmp_path).stdout
-    assert "results:" in out
-    assert dataset.stat().st_mtime_ns == stamp  # the complete stage was reused
-    results = json.loads((tmp_path / "smoke" / "results.json").read_text())
-    assert set(results["learning_curves"]) == {"shallow", "deep"}
-    assert set(results["input_scaling"]) == {"standardised (default)", "raw inputs"}
-    stored = {
-        p: p.stat().st_mtime_ns
-        for p in (tmp_path / "smoke").rglob("*")
-        if p.is_file() and p.name != "results.json"
-    }
-    run("reproduce", "--preset", "smoke", "--quiet", data_dir=tmp_path)
-    # everything reused: no stage rewrote its files
-    assert {p: p.stat().st_mtime_ns for p in stored} == stored
-    again = json.loads((tmp_path / "smoke" / "results.json").read_text())
-    for key in ("learning_curves", "closed_loop", "ablations"):  # NaN-aware: compare the JSON
-        assert json.dumps(again[key], sort_keys=True) == json.dumps(results[key], sort_keys=True)
-    # and the resumed run made the policies an uninterrupted one makes, byte for byte
-    reference = smoke_reference / "smoke"
-    policies = sorted(p.relative_to(reference) for p in reference.rglob("*.pt"))
-    assert policies == sorted(p.relative_to(tmp_path / "smoke") for p in tmp_path.rglob("*.pt"))
-    for name in policies:
-        assert (tmp_path / "smoke" / name).read_bytes() == (reference / name).read_bytes(), name
 
 
 def one_line_error(proc, match):
@@ -188,7 +143,6 @@ def test_collect_units_writes_its_own_dataset_that_train_reads(tmp_path):
 
 def test_the_leftover_of_a_killed_write_goes_on_the_next_run(tmp_path):
     """A SIGKILL mid-write leaves .<name>.<pid>.<random>.tmp; the next lock holder removes it."""
-    import os
 
     from sfdqn.experiments.store import Store
     from sfdqn.fileio import atomic_write
@@ -223,7 +177,6 @@ def test_a_second_reproduce_on_one_folder_waits(tmp_path):
         f"    with Store(Path({str(store.root)!r})).lock(wait=False): print('got it')\n"
         "except RuntimeError as exc: print(exc); sys.exit(3)\n"
     )
-    import os
 
     with store.lock():
         held = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)

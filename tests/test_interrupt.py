@@ -1,7 +1,9 @@
 """Ctrl-C on a running smoke reproduce and smoke sweep: status 130 in seconds, one line, no
-partial file, and a rerun that completes with the results of an uninterrupted run."""
+partial file, and a rerun that completes with the results of an uninterrupted run; and a
+reproduce killed outright (SIGKILL) that resumes from what it had finished."""
 
 import hashlib
+import json
 import os
 import signal
 import subprocess
@@ -16,9 +18,9 @@ from sfdqn.experiments.sweep import run_sweep
 
 pytestmark = pytest.mark.slow
 
-# long enough (a few seconds a run) to be caught in the middle
+# long enough (a few seconds a run) to be caught in the middle; two runs, one per worker
 SPEC = """preset = "smoke"
-seeds = [0, 1]
+seeds = [0]
 [grid]
 "dqn.gamma" = [0.0, 0.9]
 "dqn.num_steps" = [300]
@@ -68,15 +70,46 @@ def check_stopped(proc, err: str, seconds: float, command: str, root: Path) -> N
     assert not list(root.rglob(".*.tmp"))  # no half-written file
 
 
-def test_ctrl_c_on_reproduce_and_the_rerun(smoke_reference, tmp_path):
+def test_ctrl_c_then_a_kill_on_reproduce_and_the_reruns(smoke_reference, tmp_path):
+    """Ctrl-C in the first training runs, SIGKILL a little later in the rerun, then a rerun to
+    the end: the complete stages are reused, and the policies are an uninterrupted run's."""
+    smoke = tmp_path / "smoke"
+    train = smoke / "train"
     proc = start(["reproduce", "--preset", "smoke"], tmp_path)
-    train = tmp_path / "smoke" / "train"
     err, seconds = interrupt_when(proc, lambda: train.is_dir() and any(train.glob("*.npz")))
     check_stopped(proc, err, seconds, "reproduce", tmp_path)
-    assert not (tmp_path / "smoke" / "results.json").exists()
+    assert not (smoke / "results.json").exists()
+    dataset = smoke / "dataset.npz"
+    stamp = dataset.stat().st_mtime_ns
+    done = set(train.rglob("*"))
+
+    killed = start(["reproduce", "--preset", "smoke"], tmp_path)
+    deadline = time.monotonic() + 180
+    while not set(train.rglob("*")) - done:  # it went on from where it was stopped
+        assert killed.poll() is None, killed.communicate()
+        assert time.monotonic() < deadline, "the rerun never trained"
+        time.sleep(0.05)
+    os.killpg(killed.pid, signal.SIGKILL)
+    killed.communicate(timeout=60)
+    assert not (smoke / "results.json").exists()
+
     rerun = start(["reproduce", "--preset", "smoke"], tmp_path)
-    _, err = rerun.communicate(timeout=300)
+    out, err = rerun.communicate(timeout=600)
     assert rerun.returncode == 0, err
+    assert "results:" in out
+    assert dataset.stat().st_mtime_ns == stamp  # the complete stage was reused twice
+    results = json.loads((smoke / "results.json").read_text())
+    assert set(results["learning_curves"]) == {"shallow", "deep"}
+    assert set(results["input_scaling"]) == {"standardised (default)", "raw inputs"}
+    stored = {p: p.stat().st_mtime_ns for p in smoke.rglob("*") if p.is_file()}
+    stored.pop(smoke / "results.json")
+    again = start(["reproduce", "--preset", "smoke"], tmp_path)
+    _, err = again.communicate(timeout=600)
+    assert again.returncode == 0, err
+    assert {p: p.stat().st_mtime_ns for p in stored} == stored  # everything reused
+    second = json.loads((smoke / "results.json").read_text())
+    for key in ("learning_curves", "closed_loop", "ablations"):  # NaN-aware: compare the JSON
+        assert json.dumps(second[key], sort_keys=True) == json.dumps(results[key], sort_keys=True)
     assert hashes(tmp_path, "*.pt") == hashes(smoke_reference, "*.pt")
 
 
