@@ -4,12 +4,12 @@ learner sweep's reading, by hand."""
 import pandas as pd
 import pytest
 
+from sfdqn.experiments.ablation_reading import learner_findings, network_findings
 from sfdqn.experiments.ablations import (
     NetworkRow,
     ScalingRow,
     SeedRuns,
     ThresholdDeltaRow,
-    learner_findings,
     study_rows,
 )
 from sfdqn.experiments.background import BackgroundResult
@@ -137,3 +137,39 @@ def test_seed_runs_final_is_the_mean_of_the_last_evaluations():
     np.testing.assert_allclose(runs.final_precision, [0.065, 0.565], rtol=1e-6)
     np.testing.assert_allclose(runs.final_true_precision, [0.5, 0.5])
     np.testing.assert_array_equal(runs.seeds, [0, 1])
+
+
+def network_row(finals, parameters, seconds=2.0, steps=400):
+    n = len(finals)
+    runs = {
+        "seeds": list(range(n)),
+        "best_precision": list(finals),
+        "best_step": [100] * n,
+        "final_precision": list(finals),
+        "final_true_precision": list(finals),
+    }
+    return NetworkRow.from_json(
+        {"parameters": parameters, "seconds": seconds, "steps": steps, **runs}, "t"
+    ).to_json()
+
+
+def test_network_findings_follow_the_numbers():
+    strided = network_row([0.18, 0.19, 0.20], 70_000, seconds=0.4)
+    literal = network_row([0.47, 0.48, 0.49], 5_000_000, seconds=8.0)
+    text = network_findings({"shallow": strided, "shallow_literal": literal})
+    # every seed of each network is at its mean +- 0.01: the intervals are inside those bounds
+    assert "(400 minibatch timeSteps, 3 seeds; not the paper's M)" in text
+    assert "the literal network is clearly above the strided one" in text
+    assert "5,000,000 weights against 70,000, 20.0 against 1.0 ms a step" in text
+    assert "The strides cost precision here" in text
+    text = network_findings({"shallow": literal, "shallow_literal": strided})
+    assert "clearly below the strided one" in text
+    assert "The strides do not cost precision here" in text
+    close = network_row([0.3, 0.5, 0.4], 5_000_000)
+    text = network_findings(
+        {"shallow": network_row([0.35, 0.45, 0.4], 70_000), "shallow_literal": close}
+    )
+    assert "not clearly different from the strided one" in text
+    assert "neither clearly cost nor clearly buy" in text
+    with pytest.raises(ValueError, match="the row 'shallow_literal' is missing"):
+        network_findings({"shallow": strided})

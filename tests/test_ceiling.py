@@ -467,9 +467,9 @@ def test_ceiling_reading_by_hand():
     assert "coarse estimate" not in many
     assert "only if at most" not in many
     assert ceiling_findings(None) == ""
-    from sfdqn.experiments.summary import deviation_findings
+    from sfdqn.experiments.summary import why_findings
 
-    line = deviation_findings({"ceiling": ceiling_json()})
+    line = why_findings({"ceiling": ceiling_json()})
     assert "scores 75 % on the paper's metric with ties broken at random, 50 % in the band" in line
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from sfdqn.presets import ReproduceConfig
+from unit_helpers import ctrl_c_able
 from unit_helpers import run_cli as run
 
 
@@ -199,6 +200,7 @@ def test_ctrl_c_is_status_130_and_one_line(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=ctrl_c_able,
     )
     time.sleep(5.0)  # into the collection (about 20 s)
     proc.send_signal(signal.SIGINT)

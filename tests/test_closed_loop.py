@@ -149,3 +149,36 @@ def test_a_row_from_a_run_keeps_its_metrics():
     again = ClosedLoopRow.from_json(json.loads(json.dumps(r.to_json())))
     assert again.metrics == metrics
     assert again.to_json() == r.to_json()
+
+
+def test_speed_limit_findings_set_the_sweep_beside_the_table():
+    from sfdqn.experiments.closed_loop import ClosedLoopResult
+    from sfdqn.experiments.speed_limit import SpeedLimitResult, speed_limit_findings
+    from sfdqn.following import ClosedLoopMetrics
+
+    def row(surface, policy_seed, share):
+        m = ClosedLoopMetrics(10, share, 1.0, 0, 0.0, 0, 30.0)
+        return ClosedLoopRow("SFDQN (shallow)", surface, 100, policy_seed, m, np.zeros(3))
+
+    # seed 0 on the sine surface: 0.2 and 0.4 (mean 0.3); every row: (0.2+0.4+0.8+0.6)/4 = 0.5
+    loop = ClosedLoopResult(
+        (row("sine", 0, 0.2), row("sine", 0, 0.4), row("flat", 0, 0.8), row("sine", 1, 0.6))
+    )
+    speed = SpeedLimitResult(
+        base_speeds=np.array([0.1, 0.2]),
+        finger_periods=np.array([40.0, 10.0]),
+        vs_base_speed={"SFDQN (shallow)": np.array([0.25, 0.3]), "proportional": np.ones(2)},
+        vs_finger_period={"SFDQN (shallow)": np.array([0.05, 0.07]),
+                          "proportional": np.array([0.9, 0.6])},
+        delta_factors=np.array([1.0]),
+        vs_delta={"proportional": np.ones((1, 2))},
+    )  # fmt: skip
+    text = speed_limit_findings(speed, loop, 0.2, 0)
+    assert "(training seed 0, final weights) on the sine surface" in text
+    assert "(0.2 mm/action) it keeps 30 % of the steps in the band" in text
+    assert "gives the same policy 30 % on the sine surface and its 2 seeds 50 % over" in text
+    assert "it keeps 5 % to 7 % of the steps in band" in text
+    assert "the proportional controller 60 % to 90 %." in text
+    assert "proportional:" not in text  # references are not read as policies
+    with pytest.raises(ValueError, match=r"base_speed 0.3 is not one of the sweep's speeds"):
+        speed_limit_findings(speed, loop, 0.3, 0)

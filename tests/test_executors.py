@@ -19,6 +19,7 @@ from sfdqn.executors import (
     make_executor,
     raise_failures,
 )
+from unit_helpers import ctrl_c_able
 
 TESTS = Path(__file__).parent
 
@@ -139,6 +140,7 @@ def _script(body: str, folder: Path) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group, like a terminal's foreground job
+        preexec_fn=ctrl_c_able,
     )
 
 

@@ -15,6 +15,7 @@ import pytest
 
 from sfdqn.executors import LocalExecutor
 from sfdqn.experiments.sweep import run_sweep
+from unit_helpers import ctrl_c_able
 
 pytestmark = pytest.mark.slow
 
@@ -43,6 +44,7 @@ def start(args, data_dir: Path) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group, as a terminal's foreground job
+        preexec_fn=ctrl_c_able,
     )
 
 

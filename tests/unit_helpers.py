@@ -1,4 +1,6 @@
-"""Shared inputs of the engine tests (test_engines)."""
+"""Shared inputs of the engine tests (test_engines), the CLI runner, and the Ctrl-C helper."""
+
+import signal
 
 import numpy as np
 import torch
@@ -62,3 +64,13 @@ def run_cli(*args, data_dir, timeout=300, check=True):
     if check and proc.returncode != 0:
         raise AssertionError(f"{args} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
     return proc
+
+
+def ctrl_c_able() -> None:
+    """A ``preexec_fn``: SIGINT at its default in the child, as in a terminal's foreground job.
+
+    A test runner started in the background without job control (``make test &`` in a script)
+    ignores SIGINT, and its children would inherit that: Python then installs no
+    KeyboardInterrupt handler and a test's Ctrl-C would do nothing.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

@@ -26,8 +26,6 @@ from sfdqn.experiments.store import Store, TrainRecord, fingerprint
 from sfdqn.metrics import FINAL_EVALUATIONS, curve_final
 
 if TYPE_CHECKING:
-    import pandas as pd
-
     from sfdqn.dataset import OfflineDataset
     from sfdqn.env import EnvConfig
     from sfdqn.presets import ReproduceConfig
@@ -41,7 +39,6 @@ __all__ = [
     "ablation_runs",
     "alternative_specs",
     "input_scaling_ablation",
-    "learner_findings",
     "network_ablation",
     "network_specs",
     "offline_alternatives",
@@ -465,46 +462,3 @@ def offline_alternatives(
     specs = [spec for runs in variants.values() for spec in runs]
     records = iter(train_many(cfg, store, train_ds, test_ds, specs, progress=progress))
     return {name: [next(records) for _ in runs] for name, runs in variants.items()}
-
-
-# ------------------------------------------------------------------------------- reading
-def learner_findings(summary: pd.DataFrame | None) -> str:
-    """Chapter 8's reading of ``sweeps/learner-readings.toml``: DQN and CQL in both readings.
-
-    ``summary`` is :func:`~sfdqn.experiments.sweep.summarise_sweep`'s table with the fields
-    ``dqn.cql_alpha`` and ``dqn.update``. For each update reading: each learner's final paper
-    precision with its interval, and whether CQL's interval lies clearly above DQN's.
-    """
-    from sfdqn.intervals import CONFIDENCE, Interval, format_interval, format_value
-
-    if summary is None or len(summary) == 0:
-        return "- The learner sweep has not run: no cell to read."
-
-    def pct(x: float) -> str:
-        return format_value(x, "percent", 0)
-
-    def value(row: pd.Series, metric: str = "final_precision") -> str:
-        lo, hi = float(row[f"{metric} low"]), float(row[f"{metric} high"])
-        n = int(row["seeds"]) if "seeds" in row.index else 1 if np.isnan(lo) else 2
-        return format_interval(Interval(float(row[metric]), lo, hi, n, CONFIDENCE), "percent", 0)
-
-    lines = []
-    for update in sorted(set(summary["dqn.update"])):
-        rows = summary[summary["dqn.update"] == update].set_index("dqn.cql_alpha")
-        if not {0.0} <= set(rows.index) or len(rows) < 2:
-            continue
-        dqn = rows.loc[0.0]
-        for alpha, row in rows.drop(index=0.0).iterrows():
-            if row["final_precision low"] > dqn["final_precision high"]:
-                verdict = "clearly above"
-            elif row["final_precision high"] < dqn["final_precision low"]:
-                verdict = "clearly below"
-            else:
-                verdict = "not clearly different from"
-            lines.append(
-                f"- {update.replace('_', ' ')} updates: CQL (alpha {alpha:g}) ends at "
-                f"{value(row)} (true {pct(row['final_true_precision'])}), DQN at {value(dqn)} "
-                f"(true {pct(dqn['final_true_precision'])}): CQL is {verdict} DQN; its best "
-                f"evaluation (chosen on D_val) {pct(row['best_precision'])}."
-            )
-    return "\n".join(lines) if lines else "- The sweep holds no DQN point to compare with."

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sfdqn.experiments import result_json as rj
-from sfdqn.experiments.closed_loop import controllers
+from sfdqn.experiments.closed_loop import ClosedLoopResult, controllers
 from sfdqn.experiments.pool import parallel_map
 from sfdqn.experiments.store import Store, fingerprint, science_of
 
@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 __all__ = [
     "DELTA_FACTORS",
     "SpeedLimitResult",
+    "speed_limit_findings",
     "speed_limit_result",
     "speed_limit_study",
     "speed_task",
@@ -202,3 +203,67 @@ def speed_task(task: tuple) -> float:
             ctrl, surface=surface, seed=world, env_cfg=env_cfg, base_speed=speed, cfg=loop_cfg
         )
     return float(run.metrics.share_in_band)
+
+
+def speed_limit_findings(
+    speed: SpeedLimitResult, loop: ClosedLoopResult, base_speed: float, sweep_seed: int
+) -> str:
+    """Chapter 7's reading of the speed sweep, beside the closed-loop table it differs from.
+
+    The sweep follows one policy per model (training seed ``sweep_seed``'s final weights) on the
+    sine surface only, so its share in band at the book's ``base_speed`` is set beside that
+    policy's own sine-surface runs in ``loop`` (the same worlds) and beside the table's mean
+    over every seed and surface; then the finger test's range over the frequencies tried,
+    against the proportional controller's.
+
+    Raises:
+        ValueError: ``base_speed`` is not one of the sweep's speeds.
+    """
+    speeds = list(map(float, speed.base_speeds))
+    if float(base_speed) not in speeds:
+        raise ValueError(f"base_speed {base_speed} is not one of the sweep's speeds {speeds}")
+    at = speeds.index(float(base_speed))
+
+    def pct(x: float) -> str:
+        return f"{100 * x:.0f} %" if np.isfinite(x) else "–"
+
+    def loop_share(name: str, *, seed: int | None, surface: str | None) -> float:
+        found = [
+            r.metrics.share_in_band
+            for r in loop.rows
+            if r.controller == name
+            and (seed is None or r.policy_seed == seed)
+            and (surface is None or r.surface == surface)
+        ]
+        return float(np.mean(found)) if found else float("nan")
+
+    finger_ref = speed.vs_finger_period.get("proportional")
+    lines = []
+    for name, curve in speed.vs_base_speed.items():
+        if not name.startswith("SFDQN"):
+            continue
+        one = loop_share(name, seed=sweep_seed, surface="sine")
+        every = loop_share(name, seed=None, surface=None)
+        n_seeds = len({r.policy_seed for r in loop.rows if r.controller == name})
+        finger = speed.vs_finger_period.get(name)
+        text = (
+            f"- {name}: the sweep follows one policy (training seed {sweep_seed}, final weights) "
+            f"on the sine surface; at the book's base speed ({base_speed:g} mm/action) it keeps "
+            f"{pct(curve[at])} of the steps in the band, where the closed-loop table gives the "
+            f"same policy {pct(one)} on the sine surface and its {n_seeds} seeds "
+            f"{pct(every)} over every surface: the sweep is one seed on one surface, so read "
+            "its shape against speed, not its level against the table."
+        )
+        if finger is not None and len(finger):
+            text += (
+                f" Under a still base with the finger moving, it keeps {pct(min(finger))} to "
+                f"{pct(max(finger))} of the steps in band over the frequencies tried"
+                + (
+                    f", the proportional controller {pct(min(finger_ref))} to "
+                    f"{pct(max(finger_ref))}."
+                    if finger_ref is not None and len(finger_ref)
+                    else "."
+                )
+            )
+        lines.append(text)
+    return "\n".join(lines) if lines else "- The sweep holds no SFDQN policy."
