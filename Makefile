@@ -45,10 +45,15 @@ lint: $(STAMP)
 
 # pytest-xdist: one worker per core (TEST_WORKERS), each test file on one worker (its
 # module-scoped fixtures are built once); the notebooks likewise, each in its own kernel.
+# The tests' base temporary folder is named (and emptied by pytest at the start): the notebooks
+# then read the complete smoke store the tests made there (tests/conftest.py) rather than
+# running the smoke reproduce again.
 TEST_WORKERS ?= auto
+TEST_TMP := .pytest-tmp
 test: lint
-	$(BIN)/pytest -n $(TEST_WORKERS) --dist loadfile
-	SFDQN_PRESET=smoke $(BIN)/pytest -n $(TEST_WORKERS) --dist loadfile --nbval-lax notebooks/
+	$(BIN)/pytest -n $(TEST_WORKERS) --dist loadfile --basetemp=$(TEST_TMP)
+	SFDQN_PRESET=smoke SFDQN_DATA_DIR=$(CURDIR)/$(TEST_TMP)/smoke-reference \
+		$(BIN)/pytest -n $(TEST_WORKERS) --dist loadfile --nbval-lax notebooks/
 
 # PRESET=smoke builds the same book from the small preset in a few minutes (for checking).
 # --all: Sphinx would otherwise skip (and not re-execute) pages whose source did not change.
@@ -90,7 +95,7 @@ lock:
 		-o environment.lock
 
 clean:
-	rm -rf _build .pytest_cache .ruff_cache .hypothesis
+	rm -rf _build .pytest_cache .pytest-tmp .ruff_cache .hypothesis
 
 # The d3rlpy comparison's own environment (benchmarks/d3rlpy/README.md): d3rlpy 2.8.1 pins
 # gymnasium==1.0.0 and needs gym, so it stays out of environment.lock. Hash-checked like .venv.

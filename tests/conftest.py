@@ -3,8 +3,13 @@
 Several files compare their own run against an uninterrupted smoke ``reproduce`` (the store's
 healing, Ctrl-C and its rerun). It is made once per test session, by whichever pytest-xdist
 worker asks first, under a file lock; the others wait and read it. No test writes into it: a
-test that damages a store damages a copy.
+test that damages a store damages a copy. It lies in the session's base temporary folder
+(``smoke-reference/``), which ``make test`` names (``--basetemp``) so that the notebooks, run
+under nbval after the tests, read the same store instead of running the smoke ``reproduce``
+a second time.
 """
+
+import os
 
 from pathlib import Path
 
@@ -19,7 +24,9 @@ def smoke_reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from sfdqn.presets import ReproduceConfig
     from sfdqn.reproduce import reproduce
 
-    shared = tmp_path_factory.getbasetemp().parent  # the same for every xdist worker
+    shared = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # a worker's own folder, gw0, ...: the session's
+        shared = shared.parent  # the same for every xdist worker
     root = shared / "smoke-reference"
     done = root / ".complete"
     with FileLock(str(shared / "smoke-reference.lock")):
