@@ -10,7 +10,6 @@ a second time.
 """
 
 import os
-
 from pathlib import Path
 
 import pytest
