@@ -33,3 +33,26 @@ def smoke_reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
             reproduce(ReproduceConfig.smoke(), Store.for_preset("smoke", root), progress=False)
             done.touch()
     return root
+
+
+LONGEST_FIRST: tuple[str, ...] = (
+    "test_interrupt.py",
+    "test_cli.py",
+    "test_store_heals.py",
+    "test_sweep.py",
+    "test_cli_config.py",
+    "test_inputs.py",
+    "test_executors.py",
+    "test_policy_export.py",
+)
+"""The test files that take longest (minutes of subprocesses and training), in that order.
+
+pytest-xdist (``--dist loadfile``) hands out files in the order they are collected; started
+first, the long files no longer finish alone on one worker while the other waits. Every other
+file keeps its place after them.
+"""
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable
