@@ -158,6 +158,15 @@ def test_theoretical_maximum_reads_the_paper_precision_over_the_paper_ceiling():
     reading = rows["reading: shallow model: share of the theoretical maximum, true precision"]
     assert reading["companion"].startswith("87.5 % [87.5 %, 87.5 %] (final true precision 70.0 %")
     assert reading["verdict"] == "reproduced"
+    assert "on the true metric" not in reading["companion"]  # no floors given, none shown
+    results["references"] |= {"random_true": 0.59, "constant_true": 0.73}
+    reading = _by_claim(results)[
+        "reading: shallow model: share of the theoretical maximum, true precision"
+    ]
+    assert reading["companion"].endswith(
+        "; on the true metric a random policy 59.0 %, the best constant action 73.0 %"
+    )
+    del results["references"]["random_true"], results["references"]["constant_true"]
     results["references"]["oracle_paper"] = 0.5
     main = _by_claim(results)["shallow model: share of the theoretical maximum"]
     assert main["companion"].startswith("90.0 % [90.0 %, 90.0 %]")
@@ -507,3 +516,17 @@ def test_holds_under_names_cells_by_what_they_change(tmp_path):
     assert few["precision"] == "image_input = raw; image_input = mask"  # a tie: both named
     three = holds_under(table[table["point"].isin([0, 1, 6])], runs_root=tmp_path)
     assert three["precision"] == "the preset's cell; delta = 0.001; image_input = mask"
+
+
+def test_a_peak_interval_over_most_of_the_run_is_said_not_located():
+    steps = np.asarray(STEPS)
+    early = np.where(steps >= steps[1], 0.8, 0.4)  # peaks at the second evaluation
+    late = np.where(steps >= steps[-1], 0.8, 0.4)  # peaks at the last
+    results = {"learning_curves": {"deep": {"eval_steps": STEPS, "precision": [early, late]}}}
+    row = _by_claim(results)["deep model: peak after about 5,000 steps"]
+    share = (steps[-1] - steps[1]) / (steps[-1] - steps[0])
+    assert f"the interval spans {share:.0%} of the run: the peak is not located" in row["companion"]
+    assert row["verdict"] == "reproduced"  # the rule itself is unchanged: the window overlaps
+    results["learning_curves"]["deep"]["precision"] = [late, late]
+    row = _by_claim(results)["deep model: peak after about 5,000 steps"]
+    assert "not located" not in row["companion"]  # a point: located, and judged as before

@@ -3,6 +3,7 @@ chapter 8's close."""
 
 import copy
 
+import numpy as np
 import pytest
 
 from hand_results import (
@@ -30,7 +31,7 @@ def test_bottom_line_counts_the_verdicts():
     assert f"Of the {len(testable)} rows" in text
     assert f"{sum(v == 'reproduced' for v in testable)} " in text
     assert "is not: the 2-conv model ends at 50 %" in text
-    assert "a proportional controller 96 %" in text
+    assert "against 96 % for a proportional controller" in text
 
 
 def test_deviation_text():
@@ -289,3 +290,23 @@ def test_the_lookahead_estimate_is_read_in_chapter_9_not_8():
     assert "lookahead" not in deviation_findings(r)
     assert "ceiling" not in deviation_findings(r)
     assert why_findings({}) == "- Neither the table nor the lookahead ran here."
+
+
+def test_the_bottom_line_reads_every_model_in_closed_loop():
+    r = results()
+    deep = [
+        {**row, "controller": "SFDQN (deep)", "share_in_band": 0.25}
+        for row in r["closed_loop"]
+        if row["controller"] == "SFDQN (shallow)"
+    ]
+    r["closed_loop"] = r["closed_loop"] + deep
+    text = bottom_line(r, claims_table(r))
+    shallow = np.mean(  # unseen surfaces only: plank; each world's two policy seeds averaged
+        [row["share_in_band"] for row in r["closed_loop"]
+         if row["controller"] == "SFDQN (shallow)" and row["surface"] == "plank"]
+    )  # fmt: skip
+    assert (
+        f"the share of steps in the contact band is SFDQN (shallow) {round(100 * shallow)} % "
+        "and SFDQN (deep) 25 %, against 96 % for a proportional controller (the strongest "
+        "simple rule on the same ContactRate) and 50 % for the behaviour policy." in text
+    )

@@ -104,6 +104,11 @@ def _precision(
     return Reading("precision", text, final, model=model)
 
 
+PEAK_UNLOCATED = 0.75
+"""A peak whose interval over seeds spans more than this share of the run is "not located":
+the claims table says so beside its verdict (the rule itself is unchanged)."""
+
+
 def _peak(model: str, steps: np.ndarray, prec: np.ndarray, seeds: str, boot: Bootstrap) -> Reading:
     """Step of the peak of the mean curve, seeds resampled and the mean curve recomputed."""
 
@@ -112,6 +117,12 @@ def _peak(model: str, steps: np.ndarray, prec: np.ndarray, seeds: str, boot: Boo
 
     peak = boot.interval(prec, f"{model}/peak", statistic=peak_of)
     text = f"{format_interval(peak, 'count')} steps (mean curve, {seeds})"
+    span = float(steps[-1] - steps[0]) if len(steps) > 1 else 0.0
+    if peak.has_interval and span > 0 and peak.width > PEAK_UNLOCATED * span:
+        text += (
+            f"; the interval spans {peak.width / span:.0%} of the run: the peak is not located, "
+            "so a verdict of reproduced says only that the paper's window is not ruled out"
+        )
     return Reading("peak", text, peak, model=model)
 
 
@@ -128,9 +139,17 @@ def _maximum(
 
 
 def _maximum_true(
-    model: str, c: Mapping[str, Any], ceiling: float, boot: Bootstrap
+    model: str,
+    c: Mapping[str, Any],
+    ceiling: float,
+    boot: Bootstrap,
+    refs: Mapping[str, Any] | None = None,
 ) -> list[Reading]:
-    """Final true precision over the true metric's ceiling (a labelled reading)."""
+    """Final true precision over the true metric's ceiling (a labelled reading).
+
+    Beside it the floors on the same metric (a random policy, the best constant action) where
+    ``refs`` has them.
+    """
     true = np.atleast_2d(np.asarray(c["true_precision"], dtype=np.float64))
     true_finals = np.atleast_1d(curve_final(true, boot.rules.final_evaluations))
     ok = np.isfinite(true_finals)
@@ -141,6 +160,16 @@ def _maximum_true(
         f"{format_interval(share)} (final true precision {_pct(float(np.mean(true_finals[ok])))}"
         f" over the true ceiling {_pct(ceiling)}, {_seeds(int(ok.sum()), len(ok))})"
     )
+    floors = [
+        f"{label} {_pct(float(refs[key]))}"
+        for key, label in (
+            ("random_true", "a random policy"),
+            ("constant_true", "the best constant action"),
+        )
+        if refs and key in refs
+    ]
+    if floors:
+        text += "; on the true metric " + ", ".join(floors)
     return [Reading("theoretical_maximum_true", text, share, model=model)]
 
 
@@ -163,7 +192,7 @@ def _model_readings(
     if oracle_paper > 0:
         out.append(_maximum(model, finals[done], oracle_paper, seeds, boot))
     if "true_precision" in c and float(refs.get("oracle", 0.0)) > 0:
-        out += _maximum_true(model, c, refs["oracle"], boot)
+        out += _maximum_true(model, c, refs["oracle"], boot, refs)
     return out
 
 

@@ -184,12 +184,18 @@ def bottom_line(
     )
     unseen = sorted({r["surface"] for r in rows} - {"flat"})
     if sfdqn and unseen:
-        a, b = closed_loop_pairs(rows, sfdqn[0], "behaviour policy", unseen)
+        # every model, each paired with the references on the same (surface, world) runs
+        kept = []
+        for name in sfdqn:
+            a, _ = closed_loop_pairs(rows, name, "proportional", unseen)
+            kept.append(f"{name} {_pct(float(np.mean(a)))}")
+        _, b = closed_loop_pairs(rows, sfdqn[0], "behaviour policy", unseen)
         _, p = closed_loop_pairs(rows, sfdqn[0], "proportional", unseen)
         text += (
-            f" In closed loop on unseen surfaces, {sfdqn[0]} keeps {_pct(float(np.mean(a)))} of "
-            f"steps in the contact band, the behaviour policy {_pct(float(np.mean(b)))} and a "
-            f"proportional controller {_pct(float(np.mean(p)))}."
+            f" In closed loop on unseen surfaces, the share of steps in the contact band is "
+            f"{' and '.join(kept)}, against {_pct(float(np.mean(p)))} for a proportional "
+            f"controller (the strongest simple rule on the same ContactRate) and "
+            f"{_pct(float(np.mean(b)))} for the behaviour policy."
         )
     fitted = _fitted_row(results)
     if fitted is not None:
