@@ -264,8 +264,8 @@ def test_render_view():
     e.step(8)
     view = e.render()
     assert view.dtype == np.uint8
-    assert view.shape[0] == 480
-    assert view.shape[1] > 640
+    assert view.shape[0] == 480 + 52  # the two panels, then the band of text
+    assert view.shape[1] == 480 + 640
     assert view.shape[2] == 3
 
 

@@ -594,7 +594,11 @@ class SurfaceFollowEnv(gym.Env):
 
     # ----------------------------------------------------------------- render
     def render(self) -> NDArray[np.uint8] | None:
-        """``rgb_array``: side view of arm, sensor and surface beside the tactile frame."""
+        """``rgb_array``: the arm and the tactile frame side by side, the state in words below.
+
+        A 532 x 1120 RGB image: the side view of arm, sensor and surface (480 x 480) beside the
+        tactile frame (480 x 640), over a band of text (penetration, force, tilt).
+        """
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
             return None
@@ -619,6 +623,8 @@ _SURFACE_BGR = (60, 110, 160)
 _ARM_BGR = (200, 200, 200)
 _GEL_BGR = (80, 200, 80)
 _TEXT_BGR = (255, 255, 255)
+_TEXT_SCALE = 0.8  # OpenCV font scale: about 17 px capitals, legible at half size on a page
+_CAPTION_H = 52  # px, the band of text below the two panels
 _IN_BAND_BGR = (0, 220, 0)
 _OUT_OF_BAND_BGR = (0, 0, 255)
 
@@ -646,7 +652,14 @@ def _draw_view(
     for p in pts[:-1]:
         cv2.circle(side, to_arm_px(p), 5, _ARM_BGR, -1)
     cv2.putText(
-        side, "youBot joints 2-5 + GelSight", (10, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, _TEXT_BGR, 1
+        side,
+        "youBot joints 2-5 + GelSight",
+        (10, 28),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        _TEXT_SCALE,
+        _TEXT_BGR,
+        2,
+        cv2.LINE_AA,
     )
     # close-up of the gel against the surface, centred on the sensor
     cx, cz = pose.x * MM_PER_M, pose.z * MM_PER_M
@@ -671,29 +684,38 @@ def _draw_view(
     ]
     cv2.line(side, ends[0], ends[1], _GEL_BGR, 3)
     cv2.line(side, (0, half), (_SIDE_W, half), _ARM_BGR, 1)
-    lines = [
-        f"surface {world.surface.kind}  t={world.t}",
-        f"penetration {info['penetration']:.3f} mm  force {info['contact_force']:.2f} N",
-        f"tilt {math.degrees(pose.tilt):.2f} deg",
-    ]
-    for i, text in enumerate(lines):
-        cv2.putText(
-            side, text, (10, half + 20 + 18 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.45, _TEXT_BGR, 1
-        )
     tactile = frame.copy()
     band = info["reward_band"]
     colour = _IN_BAND_BGR if band else _OUT_OF_BAND_BGR
     cv2.putText(
         tactile,
         f"ContactRate {info['contact_rate']:.1f}",
-        (10, 30),
+        (10, 44),
         cv2.FONT_HERSHEY_SIMPLEX,
-        0.8,
+        1.3,
         colour,
-        2,
+        3,
+        cv2.LINE_AA,
     )
     view = np.concatenate([side, tactile], axis=1)
-    return cv2.cvtColor(view, cv2.COLOR_BGR2RGB)
+    # the state in words, in a band of its own below both panels (legible when scaled down)
+    caption = np.zeros((_CAPTION_H, view.shape[1], 3), dtype=np.uint8)
+    text = (
+        f"surface {world.surface.kind}, t = {world.t}   penetration "
+        f"{info['penetration']:.3f} mm   force {info['contact_force']:.2f} N   tilt "
+        f"{math.degrees(pose.tilt):.2f} deg"
+    )
+    cv2.putText(
+        caption,
+        text,
+        (10, _CAPTION_H - 18),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        _TEXT_SCALE,
+        _TEXT_BGR,
+        2,
+        cv2.LINE_AA,
+    )
+    return cv2.cvtColor(np.concatenate([view, caption], axis=0), cv2.COLOR_BGR2RGB)
 
 
 def env_config(values: dict[str, Any]) -> EnvConfig:

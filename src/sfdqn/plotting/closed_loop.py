@@ -119,8 +119,8 @@ def _strip(
     pts = np.array([[x(i), y(v)] for i, v in enumerate(rates[: upto + 1])], np.int32)
     if len(pts) > 1:
         cv2.polylines(img, [pts], False, (31, 119, 180), 2, cv2.LINE_AA)
-    cv2.putText(
-        img, "ContactRate", (34, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA
+    cv2.putText(  # about 12 px capitals: legible on the page at the GIF's width
+        img, "ContactRate", (36, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1, cv2.LINE_AA
     )
     cv2.line(img, (30, 4), (30, height - 4), (0, 0, 0), 1)
     return img

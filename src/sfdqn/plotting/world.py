@@ -215,7 +215,7 @@ def plot_rollout(
         rewards: Reward per step.
     """
     n = len(views)
-    cols = min(n, 2)
+    cols = 1  # one view a row: a view's text stays legible at the page's width
     rows = -(-n // cols) if n else 0
     aspect = views[0].shape[0] / views[0].shape[1] if n else 0.5
     view_h = PAGE_WIDTH / max(cols, 1) * aspect
