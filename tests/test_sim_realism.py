@@ -86,3 +86,30 @@ def test_the_summary_row_by_hand():
     assert row["ContactRate sim (mean)"] == pytest.approx(7 / 3)
     assert row["mean |sim - real| ContactRate"] == pytest.approx(1.0)
     assert row["correlation"] == pytest.approx(3 / np.sqrt(21))
+
+
+def test_a_surface_contact_is_found_at_the_real_press_rate():
+    from sfdqn.experiments.realism import surface_contact_at
+    from sfdqn.plotting.world import plot_press_vs_surface
+
+    found = surface_contact_at(30.0, "plank", seed=0, tolerance=0.5)
+    assert abs(found.contact_rate - 30.0) <= 0.5
+    assert 0.0 < found.penetration < 1.2
+    assert found.frame.shape == (480, 640, 3)
+    again = surface_contact_at(30.0, "plank", seed=0, tolerance=0.5)
+    assert again.penetration == found.penetration  # deterministic
+    assert np.array_equal(again.frame, found.frame)
+    deeper = surface_contact_at(40.0, "plank", seed=0)
+    assert deeper.penetration > found.penetration  # ContactRate rises with the press
+    with pytest.raises(ValueError, match="target must be a positive ContactRate"):
+        surface_contact_at(0.0)
+    with pytest.raises(ValueError, match=r"reaches ContactRate .* below the target 1000.0"):
+        surface_contact_at(1000.0)
+    fig = plot_press_vs_surface([found.frame], [found.frame], [found.frame], [(30.0, 29.0, 30.1)])
+    assert [ax.get_title() for ax in fig.axes] == [
+        "real ball press, CR 30.0",
+        "simulated ball press, CR 29.0",
+        "simulated plank, CR 30.1",
+    ]
+    with pytest.raises(ValueError, match="need as many ball and surface frames"):
+        plot_press_vs_surface([found.frame], [], [found.frame], [(1.0, 1.0, 1.0)])

@@ -42,6 +42,7 @@ __all__ = [
     "HeldOutGain",
     "RealismConfig",
     "RealismReport",
+    "SurfaceContact",
     "compare_presses",
     "fit_ball_radius",
     "fit_response_gain",
@@ -50,6 +51,7 @@ __all__ = [
     "press_depth_for_radius",
     "rate_vs_penetration",
     "simulate_press",
+    "surface_contact_at",
 ]
 
 
@@ -365,3 +367,67 @@ def rate_vs_penetration(
             _, info = env.reset(seed=int(seed), options=options)
             out[i, j] = info["contact_rate"]
     return out
+
+
+@dataclass(frozen=True)
+class SurfaceContact:
+    """A simulated contact with a surface of the robot's task, found at a target ContactRate.
+
+    Attributes:
+        kind: The surface (:data:`sfdqn.sim.surface.SURFACE_KINDS`).
+        penetration: The reset penetration that gives it, mm.
+        contact_rate: Its ContactRate (Eq. 1), within the search's tolerance of the target.
+        frame: (480, 640, 3) BGR frame of the contact.
+    """
+
+    kind: str
+    penetration: float
+    contact_rate: float
+    frame: NDArray[np.uint8]
+
+
+def surface_contact_at(
+    target: float,
+    kind: str = "plank",
+    seed: int = 0,
+    env_cfg: EnvConfig | None = None,
+    *,
+    tolerance: float = 0.5,
+    max_penetration: float = 1.2,
+) -> SurfaceContact:
+    """The contact of surface ``kind`` whose ContactRate is ``target``.
+
+    The first frame after a reset in the nominal pose, its penetration found by bisection
+    (ContactRate rises with it). So a real ball press can be set beside what the robot's sensor
+    sees on its own task at the same ContactRate: the same number from another shape of contact.
+
+    Raises:
+        ValueError: ``target`` is not positive, or no penetration up to ``max_penetration``
+            reaches it (the message gives the largest ContactRate reached).
+    """
+    if not np.isfinite(target) or target <= 0:
+        raise ValueError(f"target must be a positive ContactRate, got {target!r}")
+    cfg = replace(env_cfg or EnvConfig(), return_frame=True)
+    env = SurfaceFollowEnv(cfg)
+    arm = env.cfg.arm
+
+    def at(p: float) -> tuple[float, NDArray[np.uint8]]:
+        options = {"surface": kind, "penetration": p, "joints": (arm.q3_nominal, arm.q4_nominal)}
+        _, info = env.reset(seed=int(seed), options=options)
+        return float(info["contact_rate"]), info["frame"]
+
+    top, frame = at(max_penetration)
+    if top < target:
+        raise ValueError(
+            f"the {kind} surface reaches ContactRate {top:.1f} at {max_penetration} mm, "
+            f"below the target {target:.1f}"
+        )
+    low, high = 0.0, max_penetration
+    rate = top
+    for _ in range(40):
+        mid = 0.5 * (low + high)
+        rate, frame = at(mid)
+        if abs(rate - target) <= tolerance:
+            return SurfaceContact(kind, mid, rate, frame)
+        low, high = (mid, high) if rate < target else (low, mid)
+    return SurfaceContact(kind, 0.5 * (low + high), rate, frame)

@@ -202,6 +202,37 @@ def plot_rate_vs_penetration(
     return fig
 
 
+def plot_press_vs_surface(
+    real_frames: Sequence[NDArray[np.uint8]],
+    ball_frames: Sequence[NDArray[np.uint8]],
+    surface_frames: Sequence[NDArray[np.uint8]],
+    rates: Sequence[tuple[float, float, float]],
+    surface: str = "plank",
+) -> Figure:
+    """A real ball press, its simulation and a simulated surface contact at the same ContactRate.
+
+    One column per press, three rows: the real frame, the simulated ball press of the same
+    radius, and the contact with ``surface`` whose ContactRate matches the real press's
+    (:func:`sfdqn.experiments.realism.surface_contact_at`). ``rates`` are each column's
+    (real, ball, surface) ContactRates, shown in the titles.
+    """
+    n = len(real_frames)
+    if not (n == len(ball_frames) == len(surface_frames) == len(rates)) or n == 0:
+        raise ValueError("need as many ball and surface frames and rates as real frames (>= 1)")
+    cell = PAGE_WIDTH / n
+    fig, axes = plt.subplots(
+        3, n, figsize=(PAGE_WIDTH, 3 * (0.75 * cell + 0.35)), layout="constrained", squeeze=False
+    )
+    names = ("real ball press", "simulated ball press", f"simulated {surface}")
+    for i in range(n):
+        for row, frame in enumerate((real_frames[i], ball_frames[i], surface_frames[i])):
+            ax = axes[row, i]
+            ax.imshow(_rgb(frame))
+            ax.set_title(f"{names[row]}, CR {rates[i][row]:.1f}", fontsize=FONT_SIZE - 1)
+            _no_ticks(ax)
+    return fig
+
+
 def plot_rollout(
     views: Sequence[NDArray[np.uint8]],
     contact_rates: NDArray[np.float64],
