@@ -126,6 +126,16 @@ def ceiling_json(p_in_expected=0.5, in_states=10, share=0.43):
         "oracle_first": 4,
         "probe": [30.0] * 9,
     }
+    # per class: below and above every state hit (its near-ties all proper); in the band the
+    # first round(p_in_expected * in_states) states hit, the others not: the expected paper
+    # precision is 0.2 * 1 + 0.5 * p_in_expected + 0.3 * 1 (0.75 at p_in_expected = 0.5)
+    hits_in = round(p_in_expected * in_states)
+    states = (
+        [state | {"class": "below", "contact_rate": 10.0, "strict": [0], "paper": [0]}] * 3
+        + [state | {"strict": [3]}] * hits_in
+        + [state | {"strict": [0]}] * (in_states - hits_in)
+        + [state | {"class": "above", "contact_rate": 50.0, "strict": [8], "paper": [8]}] * 3
+    )
     return {
         "config": {
             "gamma": 0.9,
@@ -143,7 +153,7 @@ def ceiling_json(p_in_expected=0.5, in_states=10, share=0.43):
         "gamma_networks": 0.9,
         "num_test_states": 80,
         "num_states": in_states + 6,
-        "test_class_shares": {"below": 0.2, "in": 0.51, "above": 0.29},
+        "test_class_shares": {"below": 0.2, "in": 0.5, "above": 0.3},
         "subset_class_counts": {"below": 3, "in": in_states, "above": 3},
         "eq2_greedy": {"paper": greedy, "true": greedy},
         "strict_set_size": _scores(5.0, {"below": 3.0, "in": 6.0, "above": 3.0}),
@@ -187,7 +197,7 @@ def ceiling_json(p_in_expected=0.5, in_states=10, share=0.43):
             "total_seconds": 2.5,
             "total_cpu_seconds": 2.0,
         },
-        "states": [state],
+        "states": states,
         "method": {"q": "Q by rollouts"},
     }
 

@@ -22,6 +22,7 @@ from sfdqn.experiments.ceiling import (
     class_summary,
     horizon_for_bound,
     in_band_gaps,
+    lookahead_interval,
     q_table_for_states,
     recollect_snapshots,
     rollout_q,
@@ -408,6 +409,10 @@ def test_ceiling_study_on_the_smoke_preset(smoke_store):
     n = out["num_states"]
     assert 1 <= n <= 3
     assert len(out["states"]) == n
+    # the interval's estimate, from the stored states, is the study's own expected precision
+    look = lookahead_interval(typed)
+    expected = typed.paper.expected.precision
+    assert look.estimate == pytest.approx(expected)
     for name in ("expected", "best", "worst"):
         value = out["eq2_greedy"]["paper"][name]["precision"]
         assert 0.0 <= value <= 1.0
@@ -454,12 +459,21 @@ def test_the_q_table_is_the_same_in_one_process_or_two(smoke_store, tmp_path):
 def test_ceiling_reading_by_hand():
     text = ceiling_findings(CeilingResult.from_json(ceiling_json()), results())
     assert "16 exact D_test states (3 below, 10 in, 3 above the band" in text
-    assert "scores 75 % on the paper's metric (best tie-breaking 100 %, worst 55 %)" in text
+    iv = lookahead_interval(CeilingResult.from_json(ceiling_json()))
+    assert iv.estimate == pytest.approx(0.75)  # 0.2 * 1 + 0.5 * 0.5 + 0.3 * 1, by hand
+    # only the 10 in-band states vary (5 hits): their resampled mean's 2.5 % and 97.5 %
+    # quantiles are those of Binomial(10, 0.5) / 10, 0.2 and 0.8; weighted: 0.5 + 0.5 * them
+    assert iv.low == pytest.approx(0.6)
+    assert iv.high == pytest.approx(0.9)
+    assert (
+        f"scores 75 % [{100 * iv.low:.0f} %, {100 * iv.high:.0f} %] on the paper's metric (a "
+        "stratified bootstrap over the 16 states; best tie-breaking 100 %, worst 55 %)" in text
+    )
     assert "100 % below the band, 100 % above it, 50 % in it" in text
     assert "(6.0 actions tie on average)" in text
     assert "reaches 80 % only if at most 43 % of the test states are in the band" in text
     assert "D_test has 51 %" in text
-    assert "is above this ceiling" in text or "below this ceiling" in text
+    assert "this estimate." in text
     assert "coarse estimate" in text
     many = ceiling_findings(
         CeilingResult.from_json(ceiling_json(in_states=40, share=None)), results()
@@ -470,7 +484,7 @@ def test_ceiling_reading_by_hand():
     from sfdqn.experiments.summary import why_findings
 
     line = why_findings({"ceiling": ceiling_json()})
-    assert "scores 75 % on the paper's metric with ties broken at random, 50 % in the band" in line
+    assert "scores 75 % [60 %, 90 %] on the paper's metric with ties broken at random, 50 %" in line
 
 
 def test_ceiling_result_reads_and_writes_its_json():
@@ -479,7 +493,8 @@ def test_ceiling_result_reads_and_writes_its_json():
     assert r.to_json() == d
     assert r.paper.expected.precision == 0.75
     assert r.config.states_per_class == (3, 10, 3)
-    assert r.states[0].band_class == "in"
+    assert r.states[0].band_class == "below"
+    assert r.states[3].band_class == "in"
     bad = ceiling_json()
     bad["share_for_target"]["solves"]["expected"]["share"] = "most"
     with pytest.raises(ValueError, match=r"ceiling.share_for_target.solves.expected.share"):

@@ -15,7 +15,7 @@ from hand_results import (
     tabular_results,
 )
 from sfdqn.claims import claims_table
-from sfdqn.experiments.ceiling import CeilingResult
+from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
 from sfdqn.experiments.summary import bottom_line, deviation_findings, gap_answer, why_findings
 
 
@@ -69,13 +69,19 @@ def test_gap_answer_by_hand():
     import pandas as pd
 
     res = results()
-    res["ceiling"] = ceiling_json()
+    # 40 in-band states, 4 of them hit: 0.2 + 0.5 * 0.1 + 0.3 = 0.55, an interval well below 0.8
+    res["ceiling"] = ceiling_json(p_in_expected=0.1, in_states=40)
     res["test_class_shares"] = [0.2, 0.5, 0.3]
     res["tabular"] = {
         "rows": [{"learner": "fitted Q iteration", "bin_width": 2.0, "precision": 0.82}]
     }
     text = gap_answer(res)
-    assert "scores 75 % on the paper's metric when it breaks its ties at random and 100 %" in text
+    look = lookahead_interval(CeilingResult.from_json(res["ceiling"]))
+    assert look.high < 0.8
+    assert (
+        f"scores 55 % [{100 * look.low:.0f} %, {100 * look.high:.0f} %] on the paper's metric "
+        "when it breaks its ties at random and 100 %" in text
+    )
     assert "exact D_test states, the oracle after the first action: a lower bound" in text
     # the table reaches 82 % with the same Eq. 2: the estimate alone does not cap precision
     assert "Eq. 2 alone does not lead" not in text
@@ -105,7 +111,15 @@ def test_gap_answer_by_hand():
     assert "no cell's interval reaches the paper's ~80 %; the best cell holds fewer" in text
     summary.loc[1, "final_precision high"] = 0.81
     assert "its interval reaches the paper's ~80 %" in gap_answer(res, summary)
-    res["ceiling"]["eq2_greedy"]["paper"]["expected"]["precision"] = 0.85
+    # 16 states, 5 of 10 in-band ones hit: 75 % [60 %, 90 %] reaches 80 %: undecided
+    res["ceiling"] = ceiling_json()
+    text = gap_answer(res)
+    assert (
+        "its interval over the 16 states reaches the paper's ~80 %, so these states cannot say "
+        "whether Eq. 2's greedy policy stays below it; the table fitted with Eq. 2 on the same "
+        "data reaches 82 %." in text
+    )
+    res["ceiling"] = ceiling_json(p_in_expected=1.0)  # every state hit: 100 %
     assert "Eq. 2 allows the paper's ~80 %" in gap_answer(res)
 
 
@@ -262,7 +276,9 @@ def test_bottom_line_reads_the_ceiling_and_the_real_presses():
     r["ceiling"] = ceiling_json()
     r["real_frames"] = real_json(balanced=0.47)
     text = bottom_line(r, claims_table(r))
-    assert "scores 75 % on the paper's metric when it breaks its ties at random" in text
+    assert (
+        "scores 75 % [60 %, 90 %] on the paper's metric when it breaks its ties at random" in text
+    )
     assert "highest class-balanced precision of a trained policy is 47 %" in text
     bad = copy.deepcopy(r)
     del bad["ceiling"]["eq2_greedy"]["paper"]["best"]["precision"]
@@ -285,8 +301,7 @@ def test_the_lookahead_estimate_is_read_in_chapter_9_not_8():
     assert (
         f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound" in text
     )
-    expected = ceiling.paper.expected.precision
-    assert f"scores {round(100 * expected)} % on the paper's metric" in text
+    assert "scores 75 % [60 %, 90 %] on the paper's metric" in text  # by hand: test_ceiling
     assert "lookahead" not in deviation_findings(r)
     assert "ceiling" not in deviation_findings(r)
     assert why_findings({}) == "- Neither the table nor the lookahead ran here."

@@ -65,7 +65,7 @@ class ReproduceConfig:
             4,000, a third of the paper's N, to keep the whole run in minutes.
         workers: Runtime, not science: training runs at a time, each in its own process.
             Results do not depend on it. Default: 2, the cores of the reference machine.
-        ceiling: Subset, horizon and rollouts of the optimal-Q ceiling of chapter 9
+        ceiling: Subset, horizon and rollouts of the lookahead estimate of chapter 9
             (:class:`sfdqn.experiments.ceiling.CeilingConfig`).
         band_probe: The supervised probe of chapter 6
             (:class:`sfdqn.experiments.band_probe.BandProbeConfig`).

@@ -20,7 +20,7 @@
 * :mod:`~sfdqn.experiments.input_study` -- the network's input (raw frame, ``|I - B|`` or the
   mask) in simulation and on real frames; a standalone study the book shows when it has run
   (chapter 10).
-* :mod:`~sfdqn.experiments.ceiling` -- the optimal-Q ceiling: Q(s, a) of Eq. 2 by the simulator's
+* :mod:`~sfdqn.experiments.ceiling` -- the lookahead estimate: Q(s, a) of Eq. 2 by the simulator's
   own rollouts from D_test's exact states, and what its greedy policy scores (chapter 9).
 * :mod:`~sfdqn.experiments.real_frames` -- the trained policies on real GelSight frames, a
   semi-real set and matched simulated states (chapter 7).

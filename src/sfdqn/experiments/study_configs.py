@@ -50,7 +50,7 @@ def truncation_bound(gamma: float, horizon: int, r_max: float) -> float:
     return gamma**horizon * float(r_max) / (1.0 - gamma)
 
 
-# ------------------------------------------------------- the optimal-Q ceiling (chapter 9)
+# -------------------------------------------------- the lookahead estimate (chapter 9)
 @dataclass(frozen=True)
 class CeilingConfig:
     """Settings of :func:`~sfdqn.experiments.ceiling.ceiling_study`. Chapter 9.

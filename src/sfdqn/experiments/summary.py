@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sfdqn.experiments.ceiling import CeilingResult
+from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
 from sfdqn.experiments.closed_loop import closed_loop_pairs
 from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, control_line
 from sfdqn.experiments.input_study.reading import INPUT_NAMES
@@ -126,8 +126,9 @@ def why_findings(results: dict[str, Any]) -> str:
         exp = ceiling.paper.expected
         lines.append(
             f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound "
-            f"with the oracle after the first action, no interval over states): the Eq. 2-greedy "
-            f"policy scores {_pct(exp.precision)} on the paper's metric with ties broken at "
+            f"with the oracle after the first action; its interval a stratified bootstrap over "
+            f"the states): the Eq. 2-greedy policy scores "
+            f"{_iv(lookahead_interval(ceiling))} on the paper's metric with ties broken at "
             f"random, {_pct(exp.class_precision.get('in'))} in the band."
         )
     return "\n".join(lines) if lines else "- Neither the table nor the lookahead ran here."
@@ -215,11 +216,11 @@ def bottom_line(
         )
     ceiling = _ceiling(results)
     if ceiling is not None:
-        exp = ceiling.paper.expected.precision
         text += (
             f" A lookahead estimate of Eq. 2's greedy policy (Q by simulator rollouts from "
             f"{ceiling.num_states} exact D_test states with the oracle after the first action: a "
-            f"lower bound, no interval) scores {_pct(exp)} on the paper's metric when it breaks "
+            f"lower bound, its interval over those states) scores "
+            f"{_iv(lookahead_interval(ceiling))} on the paper's metric when it breaks "
             "its ties at random: inside the band Eq. 2 pays moving and staying alike, and the "
             "paper counts only staying."
         )
@@ -295,7 +296,7 @@ def gap_answer(
 ) -> str:
     """Chapter 9: which of objective, representation, data and learner the gap to ~80 % is in.
 
-    Reads the optimal-Q ceiling (objective), the tabular learner against the 2-conv network
+    Reads the lookahead estimate (objective), the tabular learner against the 2-conv network
     (representation), the offline alternatives (learner) and, when ``summary`` (the conditions
     map's :func:`~sfdqn.experiments.sweep.summarise_sweep`) is given, the map's best cell
     (data); with ``inputs`` (:func:`sfdqn.experiments.input_study.stored_input_study`), what the
@@ -313,11 +314,22 @@ def gap_answer(
     ceiling = _ceiling(results)
     fitted = _fitted_row(results)
     if ceiling is not None:
-        exp, best = ceiling.paper.expected, ceiling.paper.best
-        caps = exp.precision < PAPER_PRECISION
+        best = ceiling.paper.best
+        look = lookahead_interval(ceiling)
         table_reaches = fitted is not None and fitted["precision"] >= PAPER_PRECISION
-        if not caps:
+        if look.estimate >= PAPER_PRECISION:
             conclusion = "Eq. 2 allows the paper's ~80 % on this D_test."
+        elif look.has_interval and look.high >= PAPER_PRECISION:
+            conclusion = (
+                f"its interval over the {look.n} states reaches the paper's ~80 %, so these "
+                "states cannot say whether Eq. 2's greedy policy stays below it"
+                + (
+                    f"; the table fitted with Eq. 2 on the same data reaches "
+                    f"{_pct(fitted['precision'])}."
+                    if table_reaches
+                    else "."
+                )
+            )
         elif table_reaches:
             conclusion = (
                 "with random ties Eq. 2's greedy policy stays below the paper's ~80 %, yet the "
@@ -339,8 +351,9 @@ def gap_answer(
         lines.append(
             f"- **Objective.** A lookahead estimate of Eq. 2's greedy policy "
             f"({ceiling.num_states} exact D_test states, the oracle after the first action: a "
-            f"lower bound, no interval) scores {_pct(exp.precision)} on the paper's metric when "
-            f"it breaks its ties at random and {_pct(best.precision)} only if every tie goes "
+            f"lower bound, its interval over those states) scores {_iv(look)} on the paper's "
+            f"metric when it breaks its ties at random and {_pct(best.precision)} only if every "
+            f"tie goes "
             "to an 'unchanged' action: " + conclusion
         )
     if net is not None and fitted is not None:

@@ -1,4 +1,4 @@
-r"""The optimal-Q ceiling of D_test: what a perfect learner of Eq. 2 would choose. Chapter 9.
+r"""The lookahead estimate on D_test (the "ceiling" study): what Eq. 2's greedy policy picks.
 
 SFDQN learns Q(s, a) of Eq. 3 with the reward of Eq. 2 (10 when the ContactRate of s', Eq. 1, is
 in the band [cr_min, cr_max] = [20, 40] of Sec. IV-C, else 0) and is judged by the precision of
@@ -50,7 +50,12 @@ from sfdqn.experiments.ceiling.greedy import (
     strict_good,
     tie_break_hits,
 )
-from sfdqn.experiments.ceiling.reading import ceiling_cost, ceiling_findings, ceiling_tables
+from sfdqn.experiments.ceiling.reading import (
+    ceiling_cost,
+    ceiling_findings,
+    ceiling_tables,
+    lookahead_interval,
+)
 from sfdqn.experiments.ceiling.result import (
     CeilingCost,
     CeilingResult,
@@ -102,6 +107,7 @@ __all__ = [
     "class_summary",
     "horizon_for_bound",
     "in_band_gaps",
+    "lookahead_interval",
     "q_table_for_states",
     "recollect",
     "recollect_snapshots",

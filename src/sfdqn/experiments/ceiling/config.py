@@ -1,4 +1,4 @@
-"""The optimal-Q ceiling's settings and the truncation of Q (Eq. 3) at a horizon. Chapter 9.
+"""The lookahead estimate's settings and the truncation of Q (Eq. 3) at a horizon. Chapter 9.
 
 :class:`CeilingConfig` and :func:`truncation_bound` live in the leaf
 :mod:`sfdqn.experiments.study_configs` (the presets compose them without importing a study);

@@ -1,4 +1,10 @@
-"""The ceiling study in words: what a perfect learner of Eq. 2 scores on the paper's metric."""
+"""The lookahead study in words: what Eq. 2's greedy policy scores on the paper's metric.
+
+The study estimates, on a stratified subset of D_test's states, the paper precision of the
+policy greedy in Q of Eq. 2 with the one-step oracle after the first action: a lower bound on
+the Eq. 2-greedy precision (its Q is below Q*), from the few states it rests on;
+:func:`lookahead_interval` gives its bootstrap interval over those states.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +14,62 @@ import numpy as np
 
 from sfdqn.experiments.ceiling.result import CeilingResult
 from sfdqn.experiments.reading import compare_words, final_interval
-from sfdqn.intervals import Interval, format_interval, format_value
+from sfdqn.intervals import CONFIDENCE, N_RESAMPLES, Interval, format_interval, format_value
+from sfdqn.seeding import rng
 
-__all__ = ["ceiling_cost", "ceiling_findings", "ceiling_tables", "network_final"]
+__all__ = [
+    "ceiling_cost",
+    "ceiling_findings",
+    "ceiling_tables",
+    "lookahead_interval",
+    "network_final",
+]
+
+_CLASSES = ("below", "in", "above")
+
+
+def lookahead_interval(
+    ceiling: CeilingResult, seed: int = 0, n_resamples: int = N_RESAMPLES
+) -> Interval:
+    r"""The lookahead estimate's paper precision (ties broken at random) with its interval.
+
+    Per studied state the expected hit of a uniform choice among the Eq. 2-greedy near-ties,
+    :math:`|G_{strict} \cap G_{paper}| / |G_{strict}|`; the estimate is
+    :math:`\sum_k w_k \bar h_k` over the band classes with D_test's class shares :math:`w_k`
+    (the study's own ``eq2_greedy.paper.expected.precision``). The interval is a stratified
+    percentile bootstrap: the states of each class resampled within it (the subset is drawn per
+    class), ``n_resamples`` times from the generator ``rng(seed, "findings/lookahead")``. With
+    a few states a class it is wide, and honestly so: it is the uncertainty of the states
+    studied, not of the rollouts' noise.
+
+    Raises:
+        ValueError: A class that D_test holds has no studied state (no estimate).
+    """
+    hits: dict[str, list[float]] = {k: [] for k in _CLASSES}
+    for state in ceiling.states:
+        chosen = set(state.strict)
+        hits[state.band_class].append(
+            len(chosen & set(state.paper)) / len(chosen) if chosen else 0.0
+        )
+    weights = np.array([float(ceiling.test_class_shares[k]) for k in _CLASSES])
+    per = [np.asarray(hits[k], dtype=np.float64) for k in _CLASSES]
+    for k, w, h in zip(_CLASSES, weights, per, strict=True):
+        if w > 0 and h.size == 0:
+            raise ValueError(f"no studied state in the class {k!r}, which D_test holds")
+    live = [(w, h) for w, h in zip(weights, per, strict=True) if h.size]
+    estimate = float(sum(w * h.mean() for w, h in live) / sum(w for w, _ in live))
+    n = sum(h.size for _, h in live)
+    if n < 2:
+        return Interval(estimate, float("nan"), float("nan"), n, CONFIDENCE)
+    gen = rng(seed, "findings/lookahead")
+    boot = np.zeros(n_resamples)
+    for w, h in live:
+        idx = gen.integers(0, h.size, size=(n_resamples, h.size))
+        boot += w * h[idx].mean(axis=1)
+    boot /= sum(w for w, _ in live)
+    tail = (1.0 - CONFIDENCE) / 2
+    low, high = np.quantile(boot, [tail, 1.0 - tail])
+    return Interval(estimate, float(low), float(high), n, CONFIDENCE)
 
 
 def _pct(x: float | None) -> str:
@@ -34,7 +93,7 @@ def network_final(results: Mapping[str, object] | None, name: str) -> Interval |
 def ceiling_findings(
     ceiling: CeilingResult | None, results: Mapping[str, object] | None = None
 ) -> str:
-    """Chapter 9: what a perfect learner of Eq. 2 scores on the paper's metric (the ceiling).
+    """Chapter 9: what Eq. 2's greedy policy scores on the paper's metric (the lookahead).
 
     ``results`` (``results.json``, for the 2-conv network's final precision beside it) is
     optional. Empty without a ceiling.
@@ -54,13 +113,15 @@ def ceiling_findings(
     solve = share.solves.get("expected")
     n = ceiling.num_states
     text = (
-        f"- **The optimal-Q ceiling.** Q(s, a) of Eq. 2 (gamma = {cc.gamma:g}) by the "
+        f"- **The lookahead estimate** (a lower bound on the Eq. 2-greedy precision). Q(s, a) "
+        f"of Eq. 2 (gamma = {cc.gamma:g}) by the "
         f"simulator's own rollouts: {n} exact D_test states ({counts['below']} below, "
         f"{counts['in']} in, {counts['above']} above the band, weighted back by D_test's class "
         f"shares), each action followed by the one-step oracle for {cc.horizon} steps "
         f"(truncation bound {ceiling.truncation_bound:.2f}), {cc.rollouts} camera-noise "
         f"rollouts shared by the 9 actions. Its greedy policy, ties within eps = {cc.eps:g} "
-        f"broken at random, scores {_pct(exp.precision)} on the paper's metric (best "
+        f"broken at random, scores {format_interval(lookahead_interval(ceiling), digits=0)} "
+        f"on the paper's metric (a stratified bootstrap over the {n} states; best "
         f"tie-breaking {_pct(best.precision)}, worst {_pct(worst.precision)}): "
         f"{_pct(cls.get('below'))} below the band, {_pct(cls.get('above'))} above it, "
         f"{_pct(cls.get('in'))} in it."
@@ -85,7 +146,7 @@ def ceiling_findings(
     if net is not None:
         text += (
             f" The 2-conv network's final precision, {format_interval(net, digits=0)}, is "
-            f"{compare_words(net, exp.precision)} this ceiling."
+            f"{compare_words(net, exp.precision)} this estimate."
         )
     if counts["in"] < 30:
         text += (

@@ -323,7 +323,7 @@ def _listed(d: dict[str, object]) -> dict[str, object]:
 
 @dataclass(frozen=True)
 class CeilingResult:
-    """The optimal-Q ceiling of D_test (chapter 9), as :func:`~.ceiling_study` stores it.
+    """The lookahead estimate on D_test (chapter 9), as :func:`~.ceiling_study` stores it.
 
     ``eq2_greedy`` holds the Eq. 2-greedy policy's scores judged by the paper's rule (``paper``)
     and by the true good sets (``true``); ``references`` each reference policy's scores on the

@@ -215,7 +215,7 @@ def ceiling_study(
     ds: OfflineDataset | None = None,
     progress: bool = True,
 ) -> CeilingResult:
-    """The optimal-Q ceiling of D_test's states (chapter 9), cached as ``ceiling.json``.
+    """The lookahead estimate on D_test's states (chapter 9), cached as ``ceiling.json``.
 
     Args:
         cfg: The preset: its world, data seed and band.
