@@ -75,3 +75,23 @@ def test_input_result_reads_and_writes_its_json():
         typed(bad | {"kinds": ["mask", "raw"]})
     with pytest.raises(TypeError, match="InputStudyResult"):
         sensor_findings(d, d)
+
+
+def test_the_short_answer_reads_what_has_run(monkeypatch):
+    from sfdqn.experiments.input_study import reading
+
+    none = reading.input_answer(None, None)
+    assert none.startswith("- Both studies this chapter reads run in the full book")
+    assert "has not run" not in none  # the book's checks refuse that phrase
+    monkeypatch.setattr(reading, "input_findings", lambda study: f"inputs of {study}")
+    seen = []
+
+    def transfer(study, rates, reward, rules):
+        seen.append((rates, reward, rules))
+        return f"goal of {study}"
+
+    monkeypatch.setattr(reading, "transfer_findings", transfer)
+    assert reading.input_answer("s", None) == "inputs of s"
+    assert reading.input_answer(None, "l", 1, 2, 3) == "goal of l"
+    assert reading.input_answer("s", "l", 1, 2, 3) == "inputs of s\ngoal of l"
+    assert seen == [(1, 2, 3), (1, 2, 3)]  # the rates, band and rules reach the verdict

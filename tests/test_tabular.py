@@ -14,8 +14,8 @@ from sfdqn.experiments.tabular import (
     probe_q_iteration,
     q_iteration,
     score_table,
-    tabular_lines,
 )
+from sfdqn.experiments.tabular_reading import tabular_lines
 
 UP, STAY, DOWN = 0, 1, 2
 
@@ -177,3 +177,30 @@ def test_tabular_reading_follows_the_numbers():
     no_probes = _tabular(0.82)
     no_probes["rows"] = no_probes["rows"][::2]
     assert tabular_lines(TabularResult.from_json(no_probes), NETWORK) == []
+
+
+def test_the_chapter_table_sets_the_network_beside_the_tables():
+    from types import SimpleNamespace
+
+    from sfdqn.experiments.tabular_reading import tabular_table
+
+    def run(final: float) -> SimpleNamespace:  # 12 evaluations, the last 10 at ``final``
+        curve = np.array([0.0, 0.0] + [final] * 10)
+        per_class = np.tile([[0.9, final, 0.1]], (12, 1))
+        return SimpleNamespace(precision=curve, true_precision=curve + 0.1,
+                               class_precision=per_class)  # fmt: skip
+
+    rows = tabular_table(TabularResult.from_json(_tabular(0.82)), [run(0.4), run(0.6)], "shallow")
+    assert [r["learner"] for r in rows] == [FITTED, PROBES, FITTED, "SFDQN, the paper's DQN "
+                                            "(shallow, 2 seeds)"]  # fmt: skip
+    assert rows[0]["paper precision"] == 0.82
+    assert rows[0]["learned band edges"] == (23.5, 38.0)
+    assert rows[0]["in band"] == 0.67
+    network = rows[-1]
+    assert network["paper precision"] == pytest.approx(0.5)  # the mean of the two finals
+    assert network["true precision"] == pytest.approx(0.6)
+    assert (network["below"], network["in band"], network["above"]) == pytest.approx(
+        (0.9, 0.5, 0.1)
+    )
+    with pytest.raises(ValueError, match="dqn must hold at least one training run"):
+        tabular_table(TabularResult.from_json(_tabular(0.82)), [], "shallow")

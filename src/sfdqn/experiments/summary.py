@@ -24,7 +24,8 @@ from sfdqn.experiments.map_results import MapClosedLoopResult
 from sfdqn.experiments.reading import final_interval, model_label, ordered_models
 from sfdqn.experiments.real_frames import RealFrameResult
 from sfdqn.experiments.tabular import CLEAR_GAP as _CLEAR_GAP
-from sfdqn.experiments.tabular import TabularConfig, TabularResult, tabular_lines
+from sfdqn.experiments.tabular import TabularConfig, TabularResult
+from sfdqn.experiments.tabular_reading import tabular_lines
 from sfdqn.intervals import Interval, format_interval, format_value
 
 if TYPE_CHECKING:
@@ -38,7 +39,7 @@ _TABLE_WIDTH = TabularConfig().bin_width
 
 
 def _tabular_lines(results: dict[str, Any]) -> list[str]:
-    """:func:`sfdqn.experiments.tabular.tabular_lines` of ``results.json``'s tabular study."""
+    """The tabular reading (``tabular_reading.tabular_lines``) of ``results.json``'s study."""
     tab, curves = results.get("tabular"), results.get("learning_curves", {})
     if not tab or "shallow" not in curves:
         return []

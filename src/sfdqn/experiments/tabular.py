@@ -30,8 +30,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from sfdqn.config import RewardConfig, check_ints, check_reals
 from sfdqn.experiments import result_json as rj
-from sfdqn.experiments.reading import final_interval
-from sfdqn.intervals import format_interval, format_value
 
 if TYPE_CHECKING:
     from sfdqn.config import RewardConfig
@@ -49,7 +47,6 @@ __all__ = [
     "probe_q_iteration",
     "q_iteration",
     "score_table",
-    "tabular_lines",
     "tabular_result",
     "tabular_study",
 ]
@@ -426,78 +423,3 @@ def tabular_study(
 # ------------------------------------------------------------------------------- reading
 CLEAR_GAP: float = 0.05
 """A difference of precision this large (5 points) is read as a difference."""
-
-
-def _pct(x: float) -> str:
-    return format_value(x, "percent", 0)
-
-
-def tabular_lines(
-    tab: TabularResult,
-    network_curves: ArrayLike,
-    cr_min: float = RewardConfig.cr_min,
-    cr_max: float = RewardConfig.cr_max,
-) -> list[str]:
-    """Chapter 9's reading of the tabular learners beside the 2-conv network's final precision.
-
-    Args:
-        tab: The tabular study.
-        network_curves: (S, K) the 2-conv network's paper-precision curves over seeds
-            (:attr:`sfdqn.experiments.learning_result.CurveSummary.precision`).
-        cr_min: The band's lower end (Eq. 2), against which the table's learned edges are read.
-        cr_max: The band's upper end.
-
-    Returns:
-        One Markdown bullet, or none where the study lacks either learner at the default
-        bin width.
-    """
-    width = TabularConfig.bin_width
-    fitted, probe = tab.row(FITTED, width), tab.row(PROBES, width)
-    if fitted is None or probe is None:
-        return []
-    net = final_interval(network_curves, "tabular/shallow")
-    low, high = (net.low, net.high) if net.has_interval else (net.estimate, net.estimate)
-    if fitted.precision > high + CLEAR_GAP:
-        reading = (
-            "the same data and Eq. 2 allow a far better paper precision than the network "
-            "reaches, so the gap lies with the network (its input or its training), not with "
-            "the objective or the data"
-        )
-    elif fitted.precision < low - CLEAR_GAP:
-        reading = "the network does better than a table of ContactRate alone"
-    else:
-        reading = (
-            "the table and the network do not clearly differ (within 5 points of the network's "
-            "interval)"
-        )
-    return [
-        f"- A table of Q over ContactRate bins of {width:g} (fitted Q iteration on the "
-        f"networks' D_train units, gamma = {tab.gamma:g}) ends at {_pct(fitted.precision)} "
-        f"paper precision (true {_pct(fitted.true_precision)}); from the probes (every "
-        f"action of every state) {_pct(probe.precision)}; the 2-conv network's final "
-        f"precision is {format_interval(net, 'percent', 0)}: {reading}. In the band the table "
-        f'picks a paper-good ("unchanged") action for {_pct(fitted.class_precision[1])} of the '
-        "states: Eq. 2 pays the same for any action that stays in the band."
-        + _switch_words(fitted, cr_min, cr_max)
-    ]
-
-
-def _switch_words(row: TabularRow, cr_min: float, cr_max: float) -> str:
-    """Where the table's greedy action switches class, against the band [cr_min, cr_max]."""
-    lo, hi = row.lower_switch, row.upper_switch
-    if lo is None and hi is None:
-        return " The table never increases nor decreases the contact on D_test."
-    parts = []
-    if lo is not None:
-        side = "above" if lo > cr_min else "at or below"
-        parts.append(
-            f"it increases the contact below ContactRate {lo:.1f} ({side} the band's {cr_min:g}"
-            + (', so it calls light in-band presses "increase")' if lo > cr_min else ")")
-        )
-    if hi is not None:
-        side = "below" if hi < cr_max else "at or above"
-        parts.append(
-            f"decreases it above {hi:.1f} ({side} the band's {cr_max:g}"
-            + (', so it calls firm in-band presses "decrease")' if hi < cr_max else ")")
-        )
-    return " Its learned band edges: " + " and ".join(parts) + "."

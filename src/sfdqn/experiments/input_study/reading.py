@@ -21,6 +21,7 @@ __all__ = [
     "INPUT_NAMES",
     "contact_location_findings",
     "image_only_findings",
+    "input_answer",
     "input_findings",
     "input_table",
     "sensor_findings",
@@ -468,3 +469,30 @@ def image_only_findings(
         f"- **Without the joints** (the image-only network, `joint_units = 0`, "
         f"{len(image_only.seeds)} seeds): " + "; ".join(parts) + f". So {verdict}." + rule
     )
+
+
+def input_answer(
+    study: InputStudyResult | None,
+    longer: InputStudyResult | None,
+    real_rates: Any = None,
+    reward: Any = None,
+    rules: Any = None,
+) -> str:
+    """Chapter 10's short answer: the input study's reading and the ten-seed goal's verdict.
+
+    Each part where its study has run (:func:`input_findings`, :func:`transfer_findings` with
+    ``real_rates``, ``reward`` and ``rules``); where neither has, one line saying that both run
+    in the full book and what this build shows instead.
+    """
+    parts = []
+    if study is not None:
+        parts.append(input_findings(study))
+    if longer is not None:
+        parts.append(transfer_findings(longer, real_rates, reward, rules))
+    if not parts:
+        return (
+            "- Both studies this chapter reads run in the full book (`make book-full`); their "
+            "sections below say what each would add. This build shows the inputs themselves and "
+            "where the real and the simulated contacts lie."
+        )
+    return "\n".join(parts)
