@@ -43,9 +43,11 @@ PINNED_METRICS = {
     "peak": "step of the peak of the mean paper-precision curve over seeds: its first evaluation "
     "within 0.02 of its maximum",
     "theoretical_maximum": "final paper precision (mean of the last 10 evaluations of each seed) "
-    "/ the paper metric's ceiling (references['oracle_paper'], 1.0 when absent); mean over seeds",
+    "/ the paper metric's ceiling (the share of D_test states that have a proper action, "
+    "100 % where every state has its class of proper actions); mean over seeds",
     "theoretical_maximum_true": "final true precision (mean of the last 10 evaluations of each "
-    "seed) / the true metric's ceiling (references['oracle']); mean over seeds",
+    "seed) / the true metric's ceiling (the share of D_test states where some action is truly "
+    "good); mean over seeds",
     "stability": "per seed, the standard deviation of the paper precision over the evaluations "
     "after step 5,000 (the second half of a shorter run); shallow minus deep, mean over seeds",
     "even_actions": "action counts of the dataset: most / least frequent action",

@@ -247,8 +247,8 @@ CLAIMS: tuple[Claim[Any], ...] = (
         paper="more than 80 %",
         where="Sec. VI",
         metric="final paper precision (mean of the last {final_evaluations} evaluations of each "
-        "seed) / the paper metric's ceiling (references['oracle_paper'], 1.0 when absent); mean "
-        "over seeds",
+        "seed) / the paper metric's ceiling (the share of D_test states that have a proper action, "
+        "100 % where every state has its class of proper actions); mean over seeds",
         rule=_MAXIMUM_RULE,
         judge=_share_above,
     ),
@@ -259,7 +259,8 @@ CLAIMS: tuple[Claim[Any], ...] = (
         paper="more than 80 %",
         where="Sec. VI",
         metric="final true precision (mean of the last {final_evaluations} evaluations of each "
-        "seed) / the true metric's ceiling (references['oracle']); mean over seeds",
+        "seed) / the true metric's ceiling (the share of D_test states where some action is truly "
+        "good); mean over seeds",
         rule=_MAXIMUM_RULE,
         judge=_share_above,
     ),
