@@ -79,6 +79,10 @@ def test_help_lists_every_field_of_every_config(tmp_path):
         (("--env.arm.delta", "-1"), ("ArmConfig.delta must be in",)),
         (("--network.model", "nope"), ("invalid choice 'nope'", "--network.model")),
         (("--no-such-flag", "1"), ("Unrecognized options: --no-such-flag",)),
+        (  # a frame the simulator cannot render: named in the parent, before any worker
+            ("--env.contact.frame-height", "240"),
+            ("ContactConfig.frame_height x frame_width = 240 x 640", "taxim's 480 x 640"),
+        ),
     ],
 )
 def test_a_bad_value_is_one_line_and_status_2(args, matches, tmp_path):

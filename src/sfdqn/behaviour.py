@@ -373,6 +373,9 @@ def collect(
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     env_cfg = _EnvConfig() if env_cfg is None else env_cfg
+    from sfdqn.sim.gelsight import check_frame_shape
+
+    check_frame_shape(env_cfg.contact)  # here, in one line, before any worker starts
     subsets = default_subsets(env_cfg, cfg) if subsets is None else subsets
     streams = max(1, min(cfg.streams, int(num_units)))
     shares = [num_units // streams + (1 if k < num_units % streams else 0) for k in range(streams)]

@@ -50,6 +50,7 @@ __all__ = [
     "GelSightConfig",
     "Optics",
     "ball_indentation",
+    "check_frame_shape",
     "contact_from_indentation",
     "contacts_from_indentation",
     "draw_camera",
@@ -319,6 +320,25 @@ def _response(poly_flat: NDArray, features: NDArray, index: NDArray) -> NDArray[
 
 
 @lru_cache(maxsize=4)
+def check_frame_shape(contact_cfg: ContactConfig) -> None:
+    """Refuse a frame geometry the simulated sensor cannot render, naming the fields.
+
+    The simulator renders at the size of taxim's real calibration (its background frame); a
+    :class:`~sfdqn.contact.ContactConfig` of another ``frame_height`` x ``frame_width`` (a real
+    sensor of another camera may have one) cannot drive it.
+
+    Raises:
+        ValueError: The frame shape differs from the calibration's.
+    """
+    shape = taxim_calibration().background.shape
+    if tuple(shape) != tuple(contact_cfg.frame_shape):
+        raise ValueError(
+            f"ContactConfig.frame_height x frame_width = {contact_cfg.frame_height} x "
+            f"{contact_cfg.frame_width} (--env.contact.frame-height / --env.contact.frame-width), "
+            f"but the simulated sensor renders taxim's {shape[0]} x {shape[1]} frames"
+        )
+
+
 def load_optics(
     cfg: GelSightConfig = GelSightConfig(), contact_cfg: ContactConfig = ContactConfig()
 ) -> Optics:
@@ -333,10 +353,7 @@ def load_optics(
     """
     calib = taxim_calibration()
     height, width = contact_cfg.frame_height, contact_cfg.frame_width
-    if calib.background.shape != contact_cfg.frame_shape:
-        raise ValueError(
-            f"taxim's background has shape {calib.background.shape}, need {contact_cfg.frame_shape}"
-        )
+    check_frame_shape(contact_cfg)
     c = cfg.cell_px
     block = width // contact_cfg.image_width
     if (
