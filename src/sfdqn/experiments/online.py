@@ -39,28 +39,27 @@ budgets                 N/4, N/2, N, 2N steps        the offline dataset's cost 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Sequence
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sfdqn.config import check_ints, check_names, check_reals, check_tuple
-from sfdqn.experiments import result_json as rj
+from sfdqn.experiments.online_reading import online_findings, sfdqn_references
+from sfdqn.experiments.online_result import (
+    ALGORITHMS,
+    STORE_NAME,
+    OnlineConfig,
+    OnlinePoint,
+    OnlineResult,
+    _config_json,
+)
 from sfdqn.experiments.pool import parallel_map
 from sfdqn.experiments.store import Store, fingerprint, science_of
-from sfdqn.intervals import (
-    CONFIDENCE,
-    Interval,
-    bootstrap_interval,
-    format_interval,
-    format_value,
-)
-from sfdqn.seeding import rng
+from sfdqn.intervals import CONFIDENCE, Interval
 
 if TYPE_CHECKING:
     from sfdqn.env import EnvConfig
-    from sfdqn.experiments.closed_loop import ClosedLoopResult
     from sfdqn.following import ClosedLoopConfig
     from sfdqn.presets import ReproduceConfig
 
@@ -75,214 +74,6 @@ __all__ = [
     "stored_online_study",
     "tactile_extractor_class",
 ]
-
-ALGORITHMS: tuple[str, ...] = ("dqn", "ppo")
-"""The Stable-Baselines3 learners of the study."""
-
-STORE_NAME = "online.json"
-"""The study's file in the preset's results folder."""
-
-
-@dataclass(frozen=True)
-class OnlineConfig:
-    """What the online study runs (the module's table gives the reasons).
-
-    Attributes:
-        algorithms: Stable-Baselines3 learners, from :data:`ALGORITHMS`.
-        seeds: Training seeds of each learner. Assumption: 3, the fewest that give an interval.
-        budgets: Environment steps at which the policy is run in closed loop; the run trains to
-            the largest. Assumption: N/4, N/2, N and 2N for N = 12,000 (Sec. IV-C).
-        dqn_target_update: Steps between DQN target syncs: Sec. IV-C's C = 500.
-        dqn_learning_rate: DQN's Adam step: Sec. V-B's 0.0001.
-        ppo_n_steps: Environment steps of one PPO rollout. Assumption: SB3's default, 2,048;
-            the smoke preset's 64 lets PPO update within its budgets.
-    """
-
-    algorithms: tuple[str, ...] = ALGORITHMS
-    seeds: tuple[int, ...] = (0, 1, 2)
-    budgets: tuple[int, ...] = (3_000, 6_000, 12_000, 24_000)
-    dqn_target_update: int = 500
-    dqn_learning_rate: float = 1e-4
-    ppo_n_steps: int = 2048
-
-    def __post_init__(self) -> None:
-        check_names(self, "algorithms", ALGORITHMS)
-        check_tuple(self, "seeds", "int", min_length=1, low=0, distinct=True)
-        check_tuple(self, "budgets", "int", min_length=1, low=1, high=10**7, distinct=True)
-        check_ints(self, "dqn_target_update", low=1)
-        check_ints(self, "ppo_n_steps", low=2)
-        check_reals(self, "dqn_learning_rate", low=0.0, low_open=True)
-        if list(self.budgets) != sorted(self.budgets):
-            raise ValueError(f"OnlineConfig.budgets must increase, got {self.budgets}")
-
-    @classmethod
-    def smoke(cls) -> OnlineConfig:
-        """Seconds: one seed, two small budgets."""
-        return cls(seeds=(0,), budgets=(64, 128), dqn_target_update=32, ppo_n_steps=64)
-
-
-@dataclass(frozen=True)
-class OnlinePoint:
-    """One learner, one seed, one budget: its closed-loop share of steps in the band.
-
-    Attributes:
-        algorithm: ``dqn`` or ``ppo``.
-        seed: Training seed.
-        steps: Environment steps trained (units of Algorithm 1).
-        share_in_band: Mean over the surfaces and world seeds of chapter 7.
-        by_surface: The same mean per surface.
-        seconds: Wall time of training to this budget (evaluation excluded).
-    """
-
-    algorithm: str
-    seed: int
-    steps: int
-    share_in_band: float
-    by_surface: Mapping[str, float]
-    seconds: float
-
-    def to_json(self) -> dict[str, object]:
-        """The point as ``online.json`` holds it."""
-        return {
-            "algorithm": self.algorithm,
-            "seed": self.seed,
-            "steps": self.steps,
-            "share_in_band": self.share_in_band,
-            "by_surface": dict(self.by_surface),
-            "seconds": self.seconds,
-        }
-
-    @classmethod
-    def from_json(cls, d: object, where: str = "online point") -> OnlinePoint:
-        """A point from :meth:`to_json`'s layout; ValueError naming a bad field."""
-        d = rj.record(d, where)
-        surfaces = rj.mapping(d, "by_surface", where)
-        return cls(
-            algorithm=rj.text(d, "algorithm", where),
-            seed=rj.integer(d, "seed", where),
-            steps=rj.integer(d, "steps", where),
-            share_in_band=rj.number(d, "share_in_band", where),
-            by_surface={k: rj.number(surfaces, k, where) for k in surfaces},
-            seconds=rj.number(d, "seconds", where),
-        )
-
-
-@dataclass(frozen=True, eq=False)
-class OnlineResult:
-    """The online study: every learner's curve and the references on the same worlds.
-
-    Attributes:
-        config: What ran.
-        dataset_units: N, the offline dataset's size (the cost of SFDQN's data).
-        surfaces: The closed-loop surfaces; world_seeds: their world seeds.
-        points: One :class:`OnlinePoint` per learner, seed and budget.
-        references: Closed-loop share in band of the proportional controller on the same
-            worlds (one value: it is deterministic). Chapter 7's SFDQN runs are read beside it
-            (:func:`sfdqn_references`), not stored here: they have their own cache.
-        constant_actions: For each of the 9 actions, the closed-loop share in band of the
-            controller that always takes it, per surface (mean over the world seeds): the
-            floor a learner must clear, and a learner whose shares equal one of these on every
-            surface acts as that constant action there (:meth:`constant_points`).
-    """
-
-    config: OnlineConfig
-    dataset_units: int
-    surfaces: tuple[str, ...]
-    world_seeds: tuple[int, ...]
-    points: tuple[OnlinePoint, ...]
-    references: Mapping[str, Interval] = field(default_factory=dict)
-    constant_actions: Mapping[int, Mapping[str, float]] = field(default_factory=dict)
-
-    SCHEMA = 2
-
-    def curve(self, algorithm: str) -> tuple[list[int], list[Interval]]:
-        """``(budgets, share in band over seeds at each)`` of one learner."""
-        steps = sorted({p.steps for p in self.points if p.algorithm == algorithm})
-        out = []
-        for s in steps:
-            shares = [
-                p.share_in_band for p in self.points if (p.algorithm, p.steps) == (algorithm, s)
-            ]
-            out.append(bootstrap_interval(np.asarray(shares), rng(s, f"online-{algorithm}")))
-        return steps, out
-
-    def to_json(self) -> dict[str, object]:
-        """The result as ``online.json`` holds it."""
-        return {
-            "schema": self.SCHEMA,
-            "config": _config_json(self.config),
-            "dataset_units": self.dataset_units,
-            "surfaces": list(self.surfaces),
-            "world_seeds": list(self.world_seeds),
-            "points": [p.to_json() for p in self.points],
-            "references": {k: v.to_json() for k, v in self.references.items()},
-            "constant_actions": {str(a): dict(v) for a, v in self.constant_actions.items()},
-        }
-
-    @classmethod
-    def from_json(cls, d: object) -> OnlineResult:
-        """The result from :meth:`to_json`'s layout; ValueError naming a bad field."""
-        where = "online study"
-        d = rj.record(d, where)
-        rj.check_schema(d, cls.SCHEMA, where)
-        c = rj.record(d.get("config"), f"{where} config")
-        config = OnlineConfig(
-            algorithms=tuple(str(a) for a in c["algorithms"]),  # type: ignore[union-attr]
-            seeds=tuple(int(s) for s in c["seeds"]),  # type: ignore[union-attr]
-            budgets=tuple(int(b) for b in c["budgets"]),  # type: ignore[union-attr]
-            dqn_target_update=rj.integer(c, "dqn_target_update", where),
-            dqn_learning_rate=rj.number(c, "dqn_learning_rate", where),
-            ppo_n_steps=rj.integer(c, "ppo_n_steps", where),
-        )
-        refs = rj.mapping(d, "references", where)
-        return cls(
-            config=config,
-            dataset_units=rj.integer(d, "dataset_units", where),
-            surfaces=tuple(str(s) for s in d["surfaces"]),  # type: ignore[union-attr]
-            world_seeds=tuple(int(s) for s in d["world_seeds"]),  # type: ignore[union-attr]
-            points=tuple(
-                OnlinePoint.from_json(p, f"online point {i}")
-                for i, p in enumerate(rj.records(d.get("points"), where))
-            ),
-            references={k: Interval.from_json(rj.record(v, k)) for k, v in refs.items()},
-            constant_actions={
-                int(a): {s: rj.number(rj.record(v, a), s, a) for s in rj.record(v, a)}
-                for a, v in rj.mapping(d, "constant_actions", where).items()
-            },
-        )
-
-    def best_constant(self) -> tuple[int, float]:
-        """The constant action with the highest mean share over the surfaces, and that share."""
-        means = {a: float(np.mean(list(v.values()))) for a, v in self.constant_actions.items()}
-        best = max(means, key=lambda a: (means[a], -a))
-        return best, means[best]
-
-    def constant_points(self) -> list[tuple[OnlinePoint, int]]:
-        """The points whose per-surface shares equal a constant action's, with that action.
-
-        Equal to 1e-9 on every surface: the greedy policy behaved, on these worlds, exactly as
-        one action taken at every step.
-        """
-        out = []
-        for p in self.points:
-            for a, shares in sorted(self.constant_actions.items()):
-                if set(shares) == set(p.by_surface) and all(
-                    abs(shares[s] - p.by_surface[s]) < 1e-9 for s in shares
-                ):
-                    out.append((p, a))
-                    break
-        return out
-
-
-def _config_json(online: OnlineConfig) -> dict[str, object]:
-    return {
-        "algorithms": list(online.algorithms),
-        "seeds": list(online.seeds),
-        "budgets": list(online.budgets),
-        "dqn_target_update": online.dqn_target_update,
-        "dqn_learning_rate": online.dqn_learning_rate,
-        "ppo_n_steps": online.ppo_n_steps,
-    }
 
 
 # ---------------------------------------------------------------------- the network
@@ -459,30 +250,6 @@ def _constant_actions(
     return out
 
 
-def sfdqn_references(result: OnlineResult, loop: ClosedLoopResult) -> dict[str, Interval]:
-    """Chapter 7's SFDQN controllers on the study's surfaces and world seeds, over their seeds.
-
-    Each training seed's mean share in band over the same surfaces and world seeds as the
-    online learners, then the mean over seeds with its 95 % bootstrap interval. A controller
-    that did not run on every one of those worlds is left out (not the same question).
-    """
-    out: dict[str, Interval] = {}
-    worlds = {(s, w) for s in result.surfaces for w in result.world_seeds}
-    for name in loop.sfdqn_controllers():
-        per_seed: dict[int, dict[tuple[str, int], float]] = {}
-        for r in loop.rows:
-            if r.controller == name and (r.surface, r.seed) in worlds:
-                per_seed.setdefault(int(r.policy_seed or 0), {})[(r.surface, r.seed)] = (
-                    r.metrics.share_in_band
-                )
-        complete = [
-            np.mean(list(v.values())) for _, v in sorted(per_seed.items()) if set(v) == worlds
-        ]
-        if complete:
-            out[name] = bootstrap_interval(np.asarray(complete), rng(0, f"online-ref-{name}"))
-    return out
-
-
 def online_study(
     cfg: ReproduceConfig,
     store: Store,
@@ -541,70 +308,3 @@ def stored_online_study(
     online = OnlineConfig() if online is None else online
     found = store.stored_json(STORE_NAME, _key(cfg, online))
     return None if found is None else OnlineResult.from_json(found)
-
-
-def _share(iv: Interval) -> str:
-    """An interval over seeds, or the plain value of a deterministic controller."""
-    return format_interval(iv) if iv.n > 1 else format_value(iv.estimate)
-
-
-def online_findings(result: OnlineResult, sfdqn: Mapping[str, Interval] | None = None) -> str:
-    """The study in words: each learner at N and at its largest budget, against the references.
-
-    The references ran on the same worlds (surfaces and world seeds): the proportional
-    controller, and ``sfdqn`` (:func:`sfdqn_references`) where given.
-    """
-    n = result.dataset_units
-    prop = result.references.get("proportional")
-    references = {**result.references, **(sfdqn or {})}
-    lines = []
-    for algorithm in result.config.algorithms:
-        steps, ivs = result.curve(algorithm)
-        at = {s: iv for s, iv in zip(steps, ivs, strict=True)}
-        last = steps[-1]
-        first = (
-            f"{algorithm.upper()}: {format_interval(at[last])} of steps in the band after "
-            f"{last:,} steps"
-        )
-        if n in at and n != last:
-            first += f" ({format_interval(at[n])} after N = {n:,}, the offline dataset's size)"
-        lines.append(first)
-    refs = ", ".join(f"{name} {_share(iv)}" for name, iv in references.items())
-    text = "; ".join(lines) + f". On the same worlds: {refs}."
-    if result.constant_actions:
-        action, share = result.best_constant()
-        constant = result.constant_points()
-        text += (
-            f" The best constant action ({action}, taken at every step) keeps "
-            f"{format_value(share)}; {len(constant)} of the {len(result.points)} online points "
-            "give exactly the shares of one constant action on every surface: there the greedy "
-            "policy acted as that one action."
-        )
-    if prop is not None:
-        best = max(
-            (iv.estimate for a in result.config.algorithms for iv in result.curve(a)[1]),
-            default=float("nan"),
-        )
-        verdict = "reaches" if best >= prop.estimate else "stays below"
-        text += (
-            f" The best online point {verdict} the proportional controller "
-            f"({format_value(best)} against {format_value(prop.estimate)})."
-        )
-    last = max(result.config.budgets)
-    tops = [ivs[-1] for ivs in (result.curve(a)[1] for a in result.config.algorithms)]
-    bought = []
-    for name, iv in (sfdqn or {}).items():
-        above = all(iv.low > t.high for t in tops if t.has_interval) and all(
-            iv.estimate > t.estimate for t in tops
-        )
-        bought.append(
-            f"{name} keeps {format_interval(iv)}, "
-            + ("above every online learner's interval" if above else "not clearly above them")
-        )
-    if bought:
-        text += (
-            f" What the offline dataset bought: trained offline on the N = {n:,} units of "
-            f"Algorithm 1, {'; '.join(bought)} after {last:,} of their own steps (SB3's "
-            "defaults, untuned, but for the network, gamma and the target sync)."
-        )
-    return text

@@ -321,15 +321,7 @@ def _response(poly_flat: NDArray, features: NDArray, index: NDArray) -> NDArray[
 
 @lru_cache(maxsize=4)
 def check_frame_shape(contact_cfg: ContactConfig) -> None:
-    """Refuse a frame geometry the simulated sensor cannot render, naming the fields.
-
-    The simulator renders at the size of taxim's real calibration (its background frame); a
-    :class:`~sfdqn.contact.ContactConfig` of another ``frame_height`` x ``frame_width`` (a real
-    sensor of another camera may have one) cannot drive it.
-
-    Raises:
-        ValueError: The frame shape differs from the calibration's.
-    """
+    """A ValueError naming the fields unless ``contact_cfg``'s frame is taxim's (what renders)."""
     shape = taxim_calibration().background.shape
     if tuple(shape) != tuple(contact_cfg.frame_shape):
         raise ValueError(

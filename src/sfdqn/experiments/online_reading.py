@@ -1,0 +1,117 @@
+"""The online study in words (:mod:`sfdqn.experiments.online`, chapter 7).
+
+:func:`sfdqn_references` sets chapter 7's SFDQN runs on the study's worlds; :func:`online_findings`
+reads each learner against them and the proportional controller.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from sfdqn.intervals import (
+    Interval,
+    bootstrap_interval,
+    format_interval,
+    format_value,
+)
+from sfdqn.seeding import rng
+
+if TYPE_CHECKING:
+    from sfdqn.experiments.closed_loop import ClosedLoopResult
+from sfdqn.experiments.online_result import OnlineResult
+
+__all__ = ["online_findings", "sfdqn_references"]
+
+
+def sfdqn_references(result: OnlineResult, loop: ClosedLoopResult) -> dict[str, Interval]:
+    """Chapter 7's SFDQN controllers on the study's surfaces and world seeds, over their seeds.
+
+    Each training seed's mean share in band over the same surfaces and world seeds as the
+    online learners, then the mean over seeds with its 95 % bootstrap interval. A controller
+    that did not run on every one of those worlds is left out (not the same question).
+    """
+    out: dict[str, Interval] = {}
+    worlds = {(s, w) for s in result.surfaces for w in result.world_seeds}
+    for name in loop.sfdqn_controllers():
+        per_seed: dict[int, dict[tuple[str, int], float]] = {}
+        for r in loop.rows:
+            if r.controller == name and (r.surface, r.seed) in worlds:
+                per_seed.setdefault(int(r.policy_seed or 0), {})[(r.surface, r.seed)] = (
+                    r.metrics.share_in_band
+                )
+        complete = [
+            np.mean(list(v.values())) for _, v in sorted(per_seed.items()) if set(v) == worlds
+        ]
+        if complete:
+            out[name] = bootstrap_interval(np.asarray(complete), rng(0, f"online-ref-{name}"))
+    return out
+
+
+def _share(iv: Interval) -> str:
+    """An interval over seeds, or the plain value of a deterministic controller."""
+    return format_interval(iv) if iv.n > 1 else format_value(iv.estimate)
+
+
+def online_findings(result: OnlineResult, sfdqn: Mapping[str, Interval] | None = None) -> str:
+    """The study in words: each learner at N and at its largest budget, against the references.
+
+    The references ran on the same worlds (surfaces and world seeds): the proportional
+    controller, and ``sfdqn`` (:func:`sfdqn_references`) where given.
+    """
+    n = result.dataset_units
+    prop = result.references.get("proportional")
+    references = {**result.references, **(sfdqn or {})}
+    lines = []
+    for algorithm in result.config.algorithms:
+        steps, ivs = result.curve(algorithm)
+        at = {s: iv for s, iv in zip(steps, ivs, strict=True)}
+        last = steps[-1]
+        first = (
+            f"{algorithm.upper()}: {format_interval(at[last])} of steps in the band after "
+            f"{last:,} steps"
+        )
+        if n in at and n != last:
+            first += f" ({format_interval(at[n])} after N = {n:,}, the offline dataset's size)"
+        lines.append(first)
+    refs = ", ".join(f"{name} {_share(iv)}" for name, iv in references.items())
+    text = "; ".join(lines) + f". On the same worlds: {refs}."
+    if result.constant_actions:
+        action, share = result.best_constant()
+        constant = result.constant_points()
+        text += (
+            f" The best constant action ({action}, taken at every step) keeps "
+            f"{format_value(share)}; {len(constant)} of the {len(result.points)} online points "
+            "give exactly the shares of one constant action on every surface: there the greedy "
+            "policy acted as that one action."
+        )
+    if prop is not None:
+        best = max(
+            (iv.estimate for a in result.config.algorithms for iv in result.curve(a)[1]),
+            default=float("nan"),
+        )
+        verdict = "reaches" if best >= prop.estimate else "stays below"
+        text += (
+            f" The best online point {verdict} the proportional controller "
+            f"({format_value(best)} against {format_value(prop.estimate)})."
+        )
+    last = max(result.config.budgets)
+    tops = [ivs[-1] for ivs in (result.curve(a)[1] for a in result.config.algorithms)]
+    bought = []
+    for name, iv in (sfdqn or {}).items():
+        above = all(iv.low > t.high for t in tops if t.has_interval) and all(
+            iv.estimate > t.estimate for t in tops
+        )
+        bought.append(
+            f"{name} keeps {format_interval(iv)}, "
+            + ("above every online learner's interval" if above else "not clearly above them")
+        )
+    if bought:
+        text += (
+            f" What the offline dataset bought: trained offline on the N = {n:,} units of "
+            f"Algorithm 1, {'; '.join(bought)} after {last:,} of their own steps (SB3's "
+            "defaults, untuned, but for the network, gamma and the target sync)."
+        )
+    return text
