@@ -17,7 +17,10 @@ network unused, its scripts run (MathJax included), and the rendered DOM is chec
 * scripts and style sheets loaded from the network (the book must work offline);
 * in cell outputs, what a reader should never be shown: a study that "has not run", NaN, the
   builder's absolute paths, unfilled ``{placeholder}`` fields, table cells cut short with "…",
-  lines wider than the page (:data:`MAX_OUTPUT_COLUMNS`) and printed package source.
+  lines wider than the page (:data:`MAX_OUTPUT_COLUMNS`) and printed package source;
+* figures without a takeaway: an image in a cell output must be followed, before the next
+  figure or h1-h3 heading, by a paragraph or list item of at least :data:`TAKEAWAY_WORDS`
+  words, from the Markdown after the cell or from the same cell's output after the image.
 
 Exit status 0 when every page passes, 1 otherwise (each problem printed with its page). Not
 collected by pytest (its name does not start with ``test_``).
@@ -63,6 +66,71 @@ _PLACEHOLDER = re.compile(r"\{[a-z_][a-z0-9_]*\}")
 _CUT_CELL = re.compile(r"…\s*</t[dh]>")
 _SOURCE_LINE = re.compile(r"^\s*(def|class) \w+[(:]|^\s*@(numba\.)?(njit|jit)\b", re.M)
 _PRE = re.compile(r"<pre\b[^>]*>(.*?)</pre>", re.DOTALL | re.IGNORECASE)
+
+TAKEAWAY_WORDS = 8
+"""Fewest words of the paragraph or list item that says what a figure shows."""
+
+_FLOW = re.compile(
+    r"<img\b"
+    r"|<h(?P<level>[1-3])\b[^>]*>(?P<heading>.*?)</h(?P=level)>"
+    r"|<p\b[^>]*>(?P<para>.*?)</p>"
+    r"|<li\b[^>]*>(?P<item>.*?)(?=</?li\b|<[uo]l\b|<p\b)",
+    re.DOTALL | re.IGNORECASE,
+)  # what a reader meets in turn: images, headings, paragraphs, list items (their own text)
+_DIV = re.compile(r"<div\b|</div>", re.IGNORECASE)
+_DETAILS = re.compile(r"<details\b.*?</details>", re.DOTALL | re.IGNORECASE)
+_HEADERLINK = re.compile(r'<a class="headerlink".*?</a>', re.DOTALL)
+
+
+def _div_end(body: str, start: int) -> int:
+    """Where the ``<div>`` opened just before ``start`` closes (the end of the body if never)."""
+    depth = 1
+    for m in _DIV.finditer(body, start):
+        depth += 1 if m.group(0) != "</div>" else -1
+        if depth == 0:
+            return m.end()
+    return len(body)
+
+
+def check_figures(page: str, body: str) -> list[Problem]:
+    """Figures (images in cell outputs) that no sentence follows before the next figure or heading.
+
+    A takeaway is a paragraph or list item of at least :data:`TAKEAWAY_WORDS` words outside every
+    cell output (Markdown after the cell) or in the figure's own output after the image; text
+    hidden in a ``<details>`` (a code cell's source) does not count.
+    """
+    outputs = [(m.start(), _div_end(body, m.end())) for m in _CELL_OUTPUT.finditer(body)]
+    hidden = [(m.start(), m.end()) for m in _DETAILS.finditer(body)]
+
+    def output_of(pos: int) -> int | None:
+        return next((i for i, (a, b) in enumerate(outputs) if a <= pos < b), None)
+
+    problems: list[Problem] = []
+    heading = ""
+    pending: int | None = None  # the output of the figure still waiting for its takeaway
+
+    def lacking() -> None:
+        if pending is not None:
+            problems.append(Problem(page, "figure without a takeaway", heading or "(no heading)"))
+
+    for m in _FLOW.finditer(body):
+        if m.group(0).lower() == "<img":
+            where = output_of(m.start())
+            if where is not None:
+                lacking()
+                pending = where
+        elif m.group("heading") is not None:
+            lacking()
+            pending = None
+            inner = _HEADERLINK.sub("", m.group("heading"))
+            heading = " ".join(html.unescape(_TAG.sub(" ", inner)).split())
+        elif pending is not None and not any(a <= m.start() < b for a, b in hidden):
+            text = html.unescape(_TAG.sub(" ", m.group("para") or m.group("item") or ""))
+            where = output_of(m.start())
+            if len(text.split()) >= TAKEAWAY_WORDS and where in (None, pending):
+                pending = None
+    lacking()
+    return problems
 
 
 def check_output(page: str, chunk: str) -> list[Problem]:
@@ -183,6 +251,7 @@ def check_dom(page: str, dom: str, source: str = "") -> list[Problem]:
             problems.append(Problem(page, "progress bar in output", _snippet(out, m)))
             break
         problems += check_output(page, chunk)
+    problems += check_figures(page, body)
     for m in _REMOTE_SCRIPT.finditer(source or dom):
         problems.append(Problem(page, "loaded from the network", m.group(0)))
     return problems

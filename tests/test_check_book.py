@@ -63,3 +63,59 @@ def test_prose_outside_outputs_may_name_nan_and_paths(check):
     assert check.check_dom("api.html", dom) == []
     assert len(f"{'x' * check.MAX_OUTPUT_COLUMNS}") == check.MAX_OUTPUT_COLUMNS
     assert check.check_dom("ch.html", page(f"<pre>{'x' * check.MAX_OUTPUT_COLUMNS}</pre>")) == []
+
+
+FIGURE = '<img alt="fig" src="../_images/fig.png">'
+TAKEAWAY = "<p>The share in the band falls as the base moves faster than a step allows.</p>"
+
+
+def chapter(*cells: str) -> str:
+    """A rendered chapter: a section "Speed" of ``cells`` (HTML), each a code cell or Markdown."""
+    return f"<html><body><section><h2>Speed</h2>{''.join(cells)}</section></body></html>"
+
+
+def figure_cell(*after: str) -> str:
+    """A code cell whose output is a figure, then ``after`` (HTML) in the same output."""
+    return (
+        '<div class="cell docutils container"><div class="cell_input">plot()</div>'
+        f'<div class="cell_output docutils container"><div class="output">{FIGURE}</div>'
+        f"{''.join(after)}</div></div>"
+    )
+
+
+@pytest.mark.parametrize(
+    "cells",
+    [
+        (figure_cell(), figure_cell(), TAKEAWAY),  # the first figure: another figure next
+        (figure_cell(), "<h3>Slopes</h3>", TAKEAWAY),  # a heading next
+        (figure_cell(), "<p>Too short to say anything.</p>"),  # under eight words
+        (figure_cell(), '<div class="cell"><div class="cell_output">' + TAKEAWAY + "</div></div>"),
+        (figure_cell(), "<details><summary>code</summary>" + TAKEAWAY + "</details>"),
+        (figure_cell(),),  # the page ends
+    ],
+)
+def test_a_figure_without_a_takeaway_fails(check, cells):
+    """Only Markdown after the cell, or the figure's own output, may carry its takeaway."""
+    problems = check.check_dom("ch.html", chapter(*cells))
+    assert [(p.kind, p.detail) for p in problems] == [("figure without a takeaway", "Speed")]
+
+
+@pytest.mark.parametrize(
+    "cells",
+    [
+        (figure_cell(), TAKEAWAY, figure_cell(), TAKEAWAY),  # a Markdown cell after each
+        (figure_cell(f"<div class='output text_markdown'>{TAKEAWAY}</div>"),),  # its own output
+        (figure_cell(), "<ul><li>A list item that says what the figure shows.</li></ul>"),
+        (TAKEAWAY, figure_cell(), f"<ul><li>{TAKEAWAY}</li></ul>"),  # a paragraph in an item
+    ],
+)
+def test_a_figure_followed_by_a_sentence_passes(check, cells):
+    assert check.check_dom("ch.html", chapter(*cells)) == []
+
+
+def test_images_outside_outputs_are_not_figures(check):
+    """A logo or a Markdown image is not a cell's figure, and an input holds no figure."""
+    logo = '<header><img src="logo.png"></header><h1>Book</h1>'
+    code = f'<div class="cell"><div class="cell_input">{FIGURE}</div></div>'
+    dom = logo + chapter(f"<p>{FIGURE}</p>", code, "<h3>Next</h3>")
+    assert check.check_dom("ch.html", dom) == []
