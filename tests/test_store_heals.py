@@ -168,3 +168,30 @@ def test_a_valid_policy_under_the_wrong_name_is_refused(base, work):
     assert_healed(proc, base, work, [s0, s1])
     assert s0.read_bytes() == a
     assert s1.read_bytes() == b
+
+
+def test_current_results_are_read_while_another_run_holds_the_store(smoke_reference, tmp_path):
+    """The book's chapters call reproduce() side by side: with results current, none waits."""
+    import fcntl
+    import threading
+
+    from sfdqn.experiments.store import Store
+    from sfdqn.presets import ReproduceConfig
+    from sfdqn.reproduce import reproduce
+
+    shutil.copytree(smoke_reference / "smoke", tmp_path / "smoke")
+    store = Store.for_preset("smoke", tmp_path)
+    found = {}
+    with store.path(".lock").open("a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)  # as a running reproduce holds it
+        reader = threading.Thread(
+            target=lambda: found.update(reproduce(ReproduceConfig.smoke(), store, progress=False)),
+            daemon=True,
+        )
+        reader.start()
+        reader.join(timeout=60)
+        waited = reader.is_alive()
+    reader.join(timeout=60)  # the lock is released: a reader that waited ends now
+    assert not waited, "reproduce waited for the lock although its results were current"
+    stored = json.loads((tmp_path / "smoke" / "results.json").read_text())
+    assert json.dumps(found, sort_keys=True) == json.dumps(stored, sort_keys=True)

@@ -47,13 +47,19 @@ def reproduce(
 ) -> dict[str, Any]:
     """Run (or reuse) every stage and write ``results.json``, the store locked meanwhile.
 
-    A second run on the same store waits for the first (a lock file), then returns
-    ``results.json`` as it is if nothing it was made from changed (:func:`current_results`),
-    else reuses every current stage. Training runs go to ``executor`` (default: ``cfg.workers``
-    local processes); the results do not depend on it. On Ctrl-C the workers stop, partial
-    files go, and a rerun resumes. Returns the JSON of ``results.json`` (lists, not arrays).
+    Returns ``results.json`` as it is if nothing it was made from changed
+    (:func:`current_results`), read without waiting for a run that holds the store; otherwise a
+    second run on the same store waits for the first (a lock file), then reuses every current
+    stage. Training runs go to ``executor`` (default: ``cfg.workers`` local processes); the
+    results do not depend on it. On Ctrl-C the workers stop, partial files go, and a rerun
+    resumes. Returns the JSON of ``results.json`` (lists, not arrays).
     """
     store = st.Store.for_preset(cfg.preset) if store is None else store
+    # current results are read without the lock: every file is written whole (atomically) and
+    # results.json last, so readers side by side (the book's chapters) neither wait nor say so
+    found = current_results(cfg, store, report=False)
+    if found is not None:
+        return found
     with store.lock():
         found = current_results(cfg, store)
         if found is not None:
