@@ -79,3 +79,13 @@ def test_every_box_a_chapter_asks_for_exists():
     assert asked, "no chapter shows a box"
     assert asked <= set(FULL_BOOK_STUDIES), asked - set(FULL_BOOK_STUDIES)
     assert set(FULL_BOOK_STUDIES) <= asked, set(FULL_BOOK_STUDIES) - asked  # none unused
+
+
+def test_plain_unmarks_roles_and_literals_by_hand():
+    from sfdqn.plotting.book import plain
+
+    text = "use ``threshold`` of :class:`~sfdqn.contact.ContactConfig` (see :meth:`a.b`)"
+    assert plain(text) == "use threshold of sfdqn.contact.ContactConfig (see a.b)"
+    assert plain("no markup, 10 % of `x`") == "no markup, 10 % of `x`"
+    with pytest.raises(TypeError, match="text must be a string"):
+        plain(None)

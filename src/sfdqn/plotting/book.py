@@ -12,17 +12,36 @@ Two helpers the chapters share, so that no chapter restates them:
 from __future__ import annotations
 
 import html
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["FULL_BOOK_STUDIES", "FullBookBox", "full_book_box", "tidy", "words"]
+__all__ = ["FULL_BOOK_STUDIES", "FullBookBox", "full_book_box", "plain", "tidy", "words"]
 
 
 def words(label: object) -> object:
     """A result's key as a table prints it: ``final_true_precision`` -> ``final true precision``."""
     return label.replace("_", " ") if isinstance(label, str) else label
+
+
+_ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")
+_LITERAL = re.compile(r"``([^`]+)``")
+
+
+def plain(text: str) -> str:
+    """A docstring's words as a table cell shows them: Sphinx roles and ``literals`` unmarked.
+
+    ``:class:`~sfdqn.contact.ContactConfig``` -> ``sfdqn.contact.ContactConfig``;
+    ````threshold```` -> ``threshold``; everything else as it is.
+
+    Raises:
+        TypeError: ``text`` is not a string.
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"text must be a string, got {type(text).__name__}")
+    return _LITERAL.sub(r"\1", _ROLE.sub(r"\1", text))
 
 
 def tidy(df: pd.DataFrame, digits: int = 3, axis: str = "columns") -> pd.DataFrame:
