@@ -325,3 +325,34 @@ def test_the_bottom_line_reads_every_model_in_closed_loop():
         "and SFDQN (deep) 25 %, against 96 % for a proportional controller (the strongest "
         "simple rule on the same ContactRate) and 50 % for the behaviour policy." in text
     )
+
+
+def test_the_introduction_figure_reads_the_bottom_line_numbers():
+    from sfdqn.experiments.reading import final_interval
+    from sfdqn.experiments.summary import at_a_glance
+    from sfdqn.plotting.book import plot_at_a_glance
+
+    r = results()
+    glance = at_a_glance(r)
+    assert list(glance.precision) == ["2-conv"]
+    assert glance.precision["2-conv"] == final_interval(
+        r["learning_curves"]["shallow"]["precision"], "final/shallow"
+    )  # the bottom line's own interval
+    assert glance.floors == {"best constant action": 0.51, "random policy": 0.33}
+    shallow = np.mean(  # plank, the one unseen surface; each world's two policy seeds averaged
+        [row["share_in_band"] for row in r["closed_loop"]
+         if row["controller"] == "SFDQN (shallow)" and row["surface"] == "plank"]
+    )  # fmt: skip
+    assert glance.closed_loop == pytest.approx(
+        {"SFDQN 2-conv": shallow, "proportional": 0.96, "behaviour policy": 0.5}
+    )
+    fig = plot_at_a_glance(glance)
+    assert [ax.get_xlabel() for ax in fig.axes] == [
+        "final paper precision on D_test",
+        "share of steps in the band\n(unseen surfaces)",
+    ]
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["the paper's ~80%", "best constant action", "random policy"]
+    assert len(plot_at_a_glance(at_a_glance({**r, "closed_loop": []})).axes) == 1
+    with pytest.raises(ValueError, match="learning_curves is missing or empty"):
+        at_a_glance({})

@@ -11,6 +11,7 @@ where a study has one (:class:`~sfdqn.experiments.ceiling.CeilingResult`,
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -31,7 +32,14 @@ from sfdqn.intervals import Interval, format_interval, format_value
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["bottom_line", "deviation_findings", "gap_answer", "why_findings"]
+__all__ = [
+    "AtAGlance",
+    "at_a_glance",
+    "bottom_line",
+    "deviation_findings",
+    "gap_answer",
+    "why_findings",
+]
 
 
 _TABLE_WIDTH = TabularConfig().bin_width
@@ -142,6 +150,58 @@ def _fitted_row(results: dict[str, Any]) -> dict[str, Any] | None:
         (r for r in rows if r["bin_width"] == _TABLE_WIDTH and r["learner"].startswith("fitted")),
         None,
     )
+
+
+@dataclass(frozen=True)
+class AtAGlance:
+    """The bottom line's numbers, for the introduction's figure.
+
+    Attributes:
+        precision: Model label ("2-conv", "10-conv") -> its final paper precision with its
+            interval over seeds (:func:`~sfdqn.experiments.reading.final_interval`).
+        floors: The best constant action's and a random policy's precision on D_test.
+        closed_loop: Controller -> its share of steps in the band on the unseen surfaces,
+            every controller on the same (surface, world) runs as the first SFDQN model.
+    """
+
+    precision: Mapping[str, Interval]
+    floors: Mapping[str, float]
+    closed_loop: Mapping[str, float]
+
+
+def at_a_glance(results: dict[str, Any]) -> AtAGlance:
+    """:class:`AtAGlance` from ``results.json`` (:func:`sfdqn.reproduce.reproduce`).
+
+    Raises:
+        ValueError: ``results`` holds no learning curves.
+    """
+    curves = results.get("learning_curves") or {}
+    if not curves:
+        raise ValueError("results.learning_curves is missing or empty")
+    precision = {
+        model_label(m): final_interval(curves[m]["precision"], f"final/{m}")
+        for m in ordered_models(curves)
+    }
+    refs = results.get("references", {})
+    floors = {
+        label: float(refs[key])
+        for key, label in (("constant", "best constant action"), ("random", "random policy"))
+        if key in refs
+    }
+    rows = results.get("closed_loop", [])
+    sfdqn = sorted(
+        {r["controller"] for r in rows if r["controller"].startswith("SFDQN")},
+        key=lambda n: ("deep" in n, n),
+    )
+    unseen = sorted({r["surface"] for r in rows} - {"flat"})
+    loop: dict[str, float] = {}
+    if sfdqn and unseen:
+        for name in sfdqn:  # "SFDQN (shallow)" -> "SFDQN 2-conv", as the precision's labels
+            label = f"SFDQN {model_label(name.removeprefix('SFDQN (').removesuffix(')'))}"
+            loop[label] = float(np.mean(closed_loop_pairs(rows, name, "proportional", unseen)[0]))
+        for ref in ("proportional", "behaviour policy"):
+            loop[ref] = float(np.mean(closed_loop_pairs(rows, sfdqn[0], ref, unseen)[1]))
+    return AtAGlance(precision, floors, loop)
 
 
 def bottom_line(

@@ -1,6 +1,7 @@
 """How the book's chapters print tables and the studies a build did not run.
 
-Two helpers the chapters share, so that no chapter restates them:
+The helpers the chapters share, so that no chapter restates them (and the introduction's
+figure, :func:`plot_at_a_glance`):
 
 - :func:`tidy` rounds a results table and writes its keys in words, as every chapter prints it.
 - :class:`FullBookBox` is what a chapter shows in place of a study that only the full book runs
@@ -14,11 +15,25 @@ from __future__ import annotations
 import html
 import re
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["FULL_BOOK_STUDIES", "FullBookBox", "full_book_box", "plain", "tidy", "words"]
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from sfdqn.experiments.summary import AtAGlance
+
+__all__ = [
+    "FULL_BOOK_STUDIES",
+    "FullBookBox",
+    "full_book_box",
+    "plain",
+    "plot_at_a_glance",
+    "tidy",
+    "words",
+]
 
 
 def words(label: object) -> object:
@@ -214,3 +229,54 @@ def full_book_box(title: str, preset: str = "companion") -> FullBookBox:
             f"no full-book study {title!r}; known: {sorted(FULL_BOOK_STUDIES)}"
         ) from None
     return replace(box, command=box.command.replace("{preset}", preset))
+
+
+def plot_at_a_glance(glance: AtAGlance, target: float = 0.8) -> Figure:
+    """The introduction's figure: the headline and the closed loop, each against its references.
+
+    Left, each model's final paper precision with its interval over seeds beside the best
+    constant action, a random policy and the paper's ``target`` (about 80 %, Sec. V-B); right,
+    the share of steps in the band on unseen surfaces, SFDQN beside the proportional controller
+    and the behaviour policy on the same runs. ``glance`` is
+    :func:`sfdqn.experiments.summary.at_a_glance`'s result.
+    """
+    import matplotlib.pyplot as plt
+
+    from sfdqn.plotting import FONT_SIZE, PAGE_WIDTH
+
+    panels = 2 if glance.closed_loop else 1
+    fig, axes = plt.subplots(1, panels, figsize=(PAGE_WIDTH, 2.9), layout="constrained",
+                             squeeze=False)  # fmt: skip
+    ax = axes[0, 0]
+    names = list(glance.precision)
+    est = [glance.precision[n].estimate for n in names]
+    err = [
+        [
+            max(0.0, e - iv.low) if iv.has_interval else 0.0,
+            max(0.0, iv.high - e) if iv.has_interval else 0.0,
+        ]
+        for e, iv in zip(est, (glance.precision[n] for n in names), strict=True)
+    ]
+    y = np.arange(len(names))
+    ax.barh(y, est, xerr=np.array(err).T, color="tab:blue", capsize=4)
+    ax.axvline(target, color="k", ls=":", lw=1.2, label=f"the paper's ~{target:.0%}")
+    styles = {"best constant action": "--", "random policy": "-."}
+    for label, value in glance.floors.items():
+        ax.axvline(value, color="tab:gray", ls=styles.get(label, "-"), lw=1.2, label=label)
+    ax.set_yticks(y, [f"SFDQN {n}" for n in names])
+    ax.invert_yaxis()  # the 2-conv model on top, as the text reads
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("final paper precision on D_test")
+    fig.legend(fontsize=FONT_SIZE - 1, loc="outside upper center", ncols=3)
+    if panels == 2:
+        ax = axes[0, 1]
+        loop = dict(glance.closed_loop)
+        names = list(loop)
+        colors = ["tab:blue" if n.startswith("SFDQN") else "tab:gray" for n in names]
+        y = np.arange(len(names))
+        ax.barh(y, [loop[n] for n in names], color=colors)
+        ax.set_yticks(y, names)
+        ax.invert_yaxis()
+        ax.set_xlim(0, 1)
+        ax.set_xlabel("share of steps in the band\n(unseen surfaces)")
+    return fig
