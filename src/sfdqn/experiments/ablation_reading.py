@@ -90,7 +90,7 @@ def learner_findings(summary: pd.DataFrame | None) -> str:
     ``dqn.cql_alpha`` and ``dqn.update``. For each update reading: each learner's final paper
     precision with its interval, and whether CQL's interval lies clearly above DQN's.
     """
-    from sfdqn.intervals import CONFIDENCE, Interval, format_interval, format_value
+    from sfdqn.intervals import CONFIDENCE, format_value
 
     if summary is None or len(summary) == 0:
         return "- The learner sweep has not run: no cell to read."
@@ -98,10 +98,13 @@ def learner_findings(summary: pd.DataFrame | None) -> str:
     def pct(x: float) -> str:
         return format_value(x, "percent", 0)
 
-    def value(row: pd.Series, metric: str = "final_precision") -> str:
+    def interval(row: pd.Series, metric: str = "final_precision") -> Interval:
         lo, hi = float(row[f"{metric} low"]), float(row[f"{metric} high"])
         n = int(row["seeds"]) if "seeds" in row.index else 1 if np.isnan(lo) else 2
-        return format_interval(Interval(float(row[metric]), lo, hi, n, CONFIDENCE), "percent", 0)
+        return Interval(float(row[metric]), lo, hi, n, CONFIDENCE)
+
+    def value(row: pd.Series) -> str:
+        return format_interval(interval(row), "percent", 0)
 
     lines = []
     for update in sorted(set(summary["dqn.update"])):
@@ -110,12 +113,7 @@ def learner_findings(summary: pd.DataFrame | None) -> str:
             continue
         dqn = rows.loc[0.0]
         for alpha, row in rows.drop(index=0.0).iterrows():
-            if row["final_precision low"] > dqn["final_precision high"]:
-                verdict = "clearly above"
-            elif row["final_precision high"] < dqn["final_precision low"]:
-                verdict = "clearly below"
-            else:
-                verdict = "not clearly different from"
+            verdict = _apart(interval(row), interval(dqn))
             lines.append(
                 f"- {update.replace('_', ' ')} updates: CQL (alpha {alpha:g}) ends at "
                 f"{value(row)} (true {pct(row['final_true_precision'])}), DQN at {value(dqn)} "

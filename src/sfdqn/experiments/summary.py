@@ -188,20 +188,37 @@ def at_a_glance(results: dict[str, Any]) -> AtAGlance:
         for key, label in (("constant", "best constant action"), ("random", "random policy"))
         if key in refs
     }
-    rows = results.get("closed_loop", [])
+    loop = {  # "SFDQN (shallow)" -> "SFDQN 2-conv", as the precision's labels
+        (
+            f"SFDQN {model_label(name.removeprefix('SFDQN (').removesuffix(')'))}"
+            if name.startswith("SFDQN")
+            else name
+        ): share
+        for name, share in _unseen_shares(results.get("closed_loop", [])).items()
+    }
+    return AtAGlance(precision, floors, loop)
+
+
+def _unseen_shares(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Share in band on the unseen surfaces, paired by (surface, world) run.
+
+    Each SFDQN model (2-conv first), then the proportional controller and the behaviour policy
+    on the first model's runs; empty without SFDQN runs or unseen surfaces.
+    """
     sfdqn = sorted(
         {r["controller"] for r in rows if r["controller"].startswith("SFDQN")},
-        key=lambda n: ("deep" in n, n),
+        key=lambda n: ("deep" in n, n),  # the 2-conv model first
     )
     unseen = sorted({r["surface"] for r in rows} - {"flat"})
-    loop: dict[str, float] = {}
-    if sfdqn and unseen:
-        for name in sfdqn:  # "SFDQN (shallow)" -> "SFDQN 2-conv", as the precision's labels
-            label = f"SFDQN {model_label(name.removeprefix('SFDQN (').removesuffix(')'))}"
-            loop[label] = float(np.mean(closed_loop_pairs(rows, name, "proportional", unseen)[0]))
-        for ref in ("proportional", "behaviour policy"):
-            loop[ref] = float(np.mean(closed_loop_pairs(rows, sfdqn[0], ref, unseen)[1]))
-    return AtAGlance(precision, floors, loop)
+    if not sfdqn or not unseen:
+        return {}
+    out = {
+        name: float(np.mean(closed_loop_pairs(rows, name, "proportional", unseen)[0]))
+        for name in sfdqn
+    }
+    for ref in ("proportional", "behaviour policy"):
+        out[ref] = float(np.mean(closed_loop_pairs(rows, sfdqn[0], ref, unseen)[1]))
+    return out
 
 
 def bottom_line(
@@ -239,25 +256,14 @@ def bottom_line(
         f"intervals over seeds), against {_pct(refs['constant'])} for the best single action "
         f"repeated everywhere and {_pct(refs['random'])} for a random policy."
     )
-    rows = results.get("closed_loop", [])
-    sfdqn = sorted(
-        {r["controller"] for r in rows if r["controller"].startswith("SFDQN")},
-        key=lambda n: ("deep" in n, n),  # the 2-conv model first
-    )
-    unseen = sorted({r["surface"] for r in rows} - {"flat"})
-    if sfdqn and unseen:
-        # every model, each paired with the references on the same (surface, world) runs
-        kept = []
-        for name in sfdqn:
-            a, _ = closed_loop_pairs(rows, name, "proportional", unseen)
-            kept.append(f"{name} {_pct(float(np.mean(a)))}")
-        _, b = closed_loop_pairs(rows, sfdqn[0], "behaviour policy", unseen)
-        _, p = closed_loop_pairs(rows, sfdqn[0], "proportional", unseen)
+    shares = _unseen_shares(results.get("closed_loop", []))
+    if shares:
+        kept = [f"{n} {_pct(v)}" for n, v in shares.items() if n.startswith("SFDQN")]
         text += (
             f" In closed loop on unseen surfaces, the share of steps in the contact band is "
-            f"{' and '.join(kept)}, against {_pct(float(np.mean(p)))} for a proportional "
+            f"{' and '.join(kept)}, against {_pct(shares['proportional'])} for a proportional "
             f"controller (the strongest simple rule on the same ContactRate) and "
-            f"{_pct(float(np.mean(b)))} for the behaviour policy."
+            f"{_pct(shares['behaviour policy'])} for the behaviour policy."
         )
     fitted = _fitted_row(results)
     if fitted is not None:
