@@ -130,6 +130,45 @@ def probe_policies(tmp: Path) -> None:
         case("policy files", label, load_as(path))
 
 
+def probe_policy_names(tmp: Path) -> None:
+    """A valid policy file of one run stored under another run's name: each case a copy."""
+    from sfdqn.networks import NetworkConfig, build_q_net
+    from sfdqn.policy import PolicyRun, SFDQNPolicy
+
+    def stamped(name: str, weights: str, seed: int, model: str = "shallow") -> SFDQNPolicy:
+        torch.manual_seed(seed)
+        run = PolicyRun(name=name, weights=weights, seed=seed, key=f"key-{name}")  # type: ignore[arg-type]
+        net = build_q_net(NetworkConfig(model=model, image_input="raw"))  # type: ignore[arg-type]
+        return SFDQNPolicy(net, run=run)
+
+    made = {
+        "shallow-per_unit-s0.policy.pt": stamped("shallow-per_unit-s0", "final", 0),
+        "shallow-per_unit-s1.policy.pt": stamped("shallow-per_unit-s1", "final", 1),
+        "shallow-per_unit-s0.best.policy.pt": stamped("shallow-per_unit-s0", "best", 0),
+        "deep-per_unit-s0.policy.pt": stamped("deep-per_unit-s0", "final", 0, "deep"),
+    }
+    for copied, over, label in (
+        ("shallow-per_unit-s1.policy.pt", "shallow-per_unit-s0.policy.pt", "seed 1 over seed 0"),
+        ("shallow-per_unit-s0.policy.pt", "shallow-per_unit-s1.policy.pt", "seed 0 over seed 1"),
+        ("deep-per_unit-s0.policy.pt", "shallow-per_unit-s0.policy.pt", "a deep over a shallow"),
+        ("shallow-per_unit-s0.policy.pt", "shallow-per_unit-s0.best.policy.pt", "final over best"),
+        ("shallow-per_unit-s0.best.policy.pt", "shallow-per_unit-s0.policy.pt", "best over final"),
+    ):
+        folder = tmp / label.replace(" ", "-")
+        folder.mkdir()
+        made[copied].save(folder / copied)
+        shutil.copy(folder / copied, folder / over)
+        case("policy names", label, lambda path=folder / over: SFDQNPolicy.load(path) and None)
+    run = PolicyRun("shallow-per_unit-s0", "final", 0, "key-another-config")
+    kept = tmp / "kept.pt"
+    made["shallow-per_unit-s0.policy.pt"].save(kept)
+    case(
+        "policy names",
+        "another key than expected",
+        lambda: SFDQNPolicy.load(kept, run=run) and None,
+    )
+
+
 def probe_checkpoints(tmp: Path) -> None:
     from sfdqn.checkpoint import load_checkpoint, save_checkpoint
     from sfdqn.dataset import synthetic_dataset
@@ -568,7 +607,13 @@ def main() -> int:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="sfdqn-probe-") as folder:
         tmp = Path(folder)
-        for probe in (probe_policies, probe_checkpoints, probe_records, probe_datasets):
+        for probe in (
+            probe_policies,
+            probe_policy_names,
+            probe_checkpoints,
+            probe_records,
+            probe_datasets,
+        ):
             sub = tmp / probe.__name__
             sub.mkdir()
             probe(sub)

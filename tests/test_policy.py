@@ -203,3 +203,93 @@ def test_a_policy_of_the_format_before_is_named(tmp_path):
     torch.save(with_digest({"format": "sfdqn-policy-2", "network": {}, "state_dict": {}}), path)
     with pytest.raises(ValueError, match="policy format sfdqn-policy-2, this code reads"):
         SFDQNPolicy.load(path)
+
+
+def _stamped(name: str, weights: str = "final", seed: int = 0, key: str = "k") -> SFDQNPolicy:
+    from sfdqn.policy import PolicyRun
+
+    torch.manual_seed(seed)
+    run = PolicyRun(name=name, weights=weights, seed=seed, key=key)
+    return SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")), run=run)
+
+
+def test_a_policy_states_its_run_and_is_refused_under_another_runs_name(tmp_path):
+    """Two seeds swapped, the final weights over the best: each file still says whose it is."""
+    import shutil
+
+    from sfdqn.policy import PolicyRun
+
+    s0, s1 = tmp_path / "net-s0.policy.pt", tmp_path / "net-s1.policy.pt"
+    _stamped("net-s0").save(s0)
+    _stamped("net-s1", seed=1).save(s1)
+    assert SFDQNPolicy.load(s0).run == PolicyRun("net-s0", "final", 0, "k")
+    shutil.copy(s1, s0)  # s1's weights under s0's name
+    with pytest.raises(ValueError, match=r"states run net-s1 \(seed 1, final weights\), whose"):
+        SFDQNPolicy.load(s0)
+    best = tmp_path / "net-s1.best.policy.pt"
+    shutil.copy(s1, best)  # the final weights over the best
+    with pytest.raises(ValueError, match=r"final weights.*not the policy its name stands for"):
+        SFDQNPolicy.load(best)
+    with pytest.raises(ValueError, match=r"named net-s1\.policy\.pt"):  # save refuses it too
+        _stamped("net-s1", seed=1).save(best)
+    keep = tmp_path / "robot.pt"  # a copy under a name of its own keeps its run
+    shutil.copy(s1, keep)
+    assert SFDQNPolicy.load(keep).run.describe() == "run net-s1 (seed 1, final weights)"
+    expected = PolicyRun("net-s1", "final", 1, "other-key")  # what a store expects
+    with pytest.raises(ValueError, match=r"key 'k' \(expected 'other-key'\)"):
+        SFDQNPolicy.load(keep, run=expected)
+    with pytest.raises(TypeError, match="run must be a PolicyRun"):
+        SFDQNPolicy.load(keep, run={"name": "net-s1"})
+
+
+def test_a_policy_without_a_run_loads_under_any_name(policy, tmp_path):
+    """Weights not made by a training run (and format-3 files) state no run: no name to check."""
+    from sfdqn.fileio import with_digest
+
+    path = tmp_path / "anything-s9.policy.pt"
+    policy.save(path)
+    assert SFDQNPolicy.load(path).run is None
+    old = tmp_path / "old3.policy.pt"
+    state = {k: v.clone() for k, v in policy.q_net.state_dict().items()}
+    from dataclasses import asdict
+
+    obj = {"format": "sfdqn-policy-3", "network": asdict(policy.q_net.cfg), "contact": {}}
+    torch.save(with_digest({**obj, "state_dict": state}), old)
+    back = SFDQNPolicy.load(old)
+    assert back.run is None
+    for k, v in back.q_net.state_dict().items():
+        assert torch.equal(v, state[k])
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("name", "", "PolicyRun.name must be a non-empty file name"),
+        ("name", "a/b", "PolicyRun.name must be a non-empty file name"),
+        ("weights", "last", "PolicyRun.weights must be 'final' or 'best'"),
+        ("seed", -1, "PolicyRun.seed must be an int >= 0"),
+        ("seed", True, "PolicyRun.seed must be an int >= 0"),
+        ("key", None, "PolicyRun.key must be a non-empty file name"),
+    ],
+)
+def test_a_policy_run_checks_its_fields(field, value, match):
+    from sfdqn.policy import PolicyRun
+
+    values = {"name": "net-s0", "weights": "final", "seed": 0, "key": "k"} | {field: value}
+    with pytest.raises(ValueError, match=match):
+        PolicyRun(**values)
+
+
+def test_a_policy_file_with_a_damaged_run_is_refused(policy, tmp_path):
+    from dataclasses import asdict
+
+    from sfdqn.fileio import with_digest
+    from sfdqn.policy import POLICY_FORMAT
+
+    state = policy.q_net.state_dict()
+    base = {"format": POLICY_FORMAT, "network": asdict(policy.q_net.cfg), "contact": {}}
+    for label, extra in (("oddrun", {"run": [1, 2]}), ("part", {"run": {"seed": 0}})):
+        path = tmp_path / f"{label}.pt"
+        torch.save(with_digest({**base, **extra, "state_dict": state}), path)
+        with pytest.raises(ValueError, match="policy file is damaged"):
+            SFDQNPolicy.load(path)

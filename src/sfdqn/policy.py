@@ -16,9 +16,11 @@ image ``|I - B|`` (``difference``) or the threshold filter's mask (``mask``); th
 depend on the sensor's own background, not on the one the simulator was drawn from, and need
 it captured before the first decision.
 
-Policy files hold only plain data (the network config and weights) and a SHA-256 of that
+Policy files hold only plain data (the network and contact configs, the weights and, for a
+policy a training run wrote, the run it came from: :class:`PolicyRun`) and a SHA-256 of that
 content (:mod:`sfdqn.fileio`); they are read with ``torch.load(weights_only=True)``, and a
-file whose checksum fails or whose weights are not finite is refused.
+file whose checksum fails or whose weights are not finite is refused, as is a file that states
+one run and is stored under another run's name.
 :meth:`SFDQNPolicy.export_torchscript` writes a TorchScript module for use outside Python (C++
 ``torch::jit::load``) that runs the same pipeline: raw frame, background image and joints in;
 Q values, action and ContactRate out, as :meth:`SFDQNPolicy.decide` gives them.
@@ -30,7 +32,7 @@ import os
 import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import torch
@@ -43,11 +45,65 @@ from sfdqn.dataset import NUM_JOINT_FEATURES
 from sfdqn.fileio import atomic_write, nonfinite_entries, verify_digest, with_digest
 from sfdqn.networks import NetworkConfig, QNetwork
 
-__all__ = ["POLICY_FORMAT", "PolicyOutput", "SFDQNPolicy"]
+__all__ = ["POLICY_FORMAT", "PolicyOutput", "PolicyRun", "SFDQNPolicy"]
 
-POLICY_FORMAT: str = "sfdqn-policy-3"
+POLICY_FORMAT: str = "sfdqn-policy-4"
 """Format tag of a policy file; bump on any change of its layout. 2: a SHA-256 of the content
-(:mod:`sfdqn.fileio`) is stored with it and checked on load."""
+(:mod:`sfdqn.fileio`) is stored with it and checked on load; 3: the contact config; 4: the
+training run the weights came from (:class:`PolicyRun`, or none)."""
+
+READ_FORMATS: tuple[str, ...] = ("sfdqn-policy-3", POLICY_FORMAT)
+"""The formats :meth:`SFDQNPolicy.load` reads: a format-3 file states no run (its store's
+record still names it by SHA-256, :func:`sfdqn.experiments.store.load_record`)."""
+
+POLICY_SUFFIX: str = ".policy.pt"
+"""How a store names a run's final weights (``<run>.policy.pt``; the best ``<run>.best.policy.pt``).
+A file that states its run must carry that run's name if it is named so."""
+
+WeightsRole = Literal["final", "best"]
+
+
+@dataclass(frozen=True)
+class PolicyRun:
+    """The training run a policy file came from, as the file itself states it.
+
+    A store names each run's weights ``<name>.policy.pt`` (final) and
+    ``<name>.best.policy.pt`` (best on D_val); a valid policy of another run copied over one of
+    them (two seeds swapped, a deep model over a shallow one, the final weights over the best)
+    would otherwise read as that run. The model, network input and threshold travel in the
+    file's network and contact configs; this names the rest.
+
+    Attributes:
+        name: The run's name in its store, e.g. ``shallow-per_unit-s0``.
+        weights: ``final`` (the weights after M timeSteps) or ``best`` (the best evaluation).
+        seed: The training seed.
+        key: The run's training key (:func:`sfdqn.experiments.stages.training_key`): a
+            fingerprint of everything the weights were made from.
+    """
+
+    name: str
+    weights: WeightsRole
+    seed: int
+    key: str
+
+    def __post_init__(self) -> None:
+        for attr in ("name", "key"):
+            value = getattr(self, attr)
+            if not isinstance(value, str) or not value or "/" in value or "\0" in value:
+                raise ValueError(f"PolicyRun.{attr} must be a non-empty file name, got {value!r}")
+        if self.weights not in ("final", "best"):
+            raise ValueError(f"PolicyRun.weights must be 'final' or 'best', got {self.weights!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"PolicyRun.seed must be an int >= 0, got {self.seed!r}")
+
+    @property
+    def file_name(self) -> str:
+        """The name its store gives the file: ``<name>.policy.pt`` or ``<name>.best.policy.pt``."""
+        return f"{self.name}{'.best' if self.weights == 'best' else ''}{POLICY_SUFFIX}"
+
+    def describe(self) -> str:
+        """One phrase: ``run shallow-per_unit-s0 (seed 0, final weights)``."""
+        return f"run {self.name} (seed {self.seed}, {self.weights} weights)"
 
 
 class PolicyOutput(NamedTuple):
@@ -72,15 +128,20 @@ class SFDQNPolicy:
         q_net: The trained Q-network (Fig. 5), in eval mode.
         background: The no-contact image of the sensor in use, or None until captured.
         contact_cfg: Frame geometry and threshold of the pipeline (Sec. III-A).
+        run: The training run the weights came from, or None (weights made otherwise);
+            :meth:`save` writes it into the file and :meth:`load` checks it.
     """
 
     q_net: QNetwork
     background: Background | None = None
     contact_cfg: ContactConfig = field(default_factory=ContactConfig)
+    run: PolicyRun | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.q_net, QNetwork):
             raise TypeError(f"q_net must be a sfdqn QNetwork, got {type(self.q_net).__name__}")
+        if self.run is not None and not isinstance(self.run, PolicyRun):
+            raise TypeError(f"run must be a PolicyRun or None, got {type(self.run).__name__}")
         _check_finite(self.q_net.state_dict())
         self.q_net.eval()
 
@@ -104,17 +165,21 @@ class SFDQNPolicy:
 
         The contact config (threshold and ContactRate scale, Sec. III-A) travels with the weights:
         the network's input (the mask, the disc) and every ContactRate the policy reports depend on
-        it, so :meth:`load` restores it.
+        it, so :meth:`load` restores it. So does :attr:`run`, the training run that made them.
 
         Raises:
-            ValueError: A weight is NaN or infinite (such a policy is never written).
+            ValueError: A weight is NaN or infinite (such a policy is never written), or the
+                policy states a run and ``path`` is named as another run's file
+                (``<other>.policy.pt``).
         """
         _check_finite(self.q_net.state_dict())
+        _check_file_name(Path(path), self.run)
         obj = with_digest(
             {
                 "format": POLICY_FORMAT,
                 "network": asdict(self.q_net.cfg),
                 "contact": asdict(self.contact_cfg),
+                "run": None if self.run is None else asdict(self.run),
                 "state_dict": {k: v.detach().cpu() for k, v in self.q_net.state_dict().items()},
             }
         )
@@ -125,19 +190,25 @@ class SFDQNPolicy:
         cls,
         path: str | os.PathLike[str],
         contact_cfg: ContactConfig | None = None,
+        *,
+        run: PolicyRun | None = None,
         **kwargs: Any,
     ) -> SFDQNPolicy:
         """Read a policy file written by :meth:`save`, refusing anything but plain data.
 
         The policy keeps the contact config it was trained with (stored in the file).
         ``contact_cfg``, when given, must equal it: a policy read at another threshold would
-        make another input from the same frame and report other ContactRates.
+        make another input from the same frame and report other ContactRates. A file that
+        states its training run (:class:`PolicyRun`) and is named as a store names a run's
+        weights (``<name>.policy.pt``, ``<name>.best.policy.pt``) must carry its own run's
+        name; ``run``, when given, must equal the stated run (a store passes the run it expects).
 
         Raises:
             FileNotFoundError: No file at ``path``.
-            ValueError: The file is not a plain-data policy file of this format, fails its
-                checksum, is incomplete, or holds non-finite weights; or ``contact_cfg``
-                disagrees with the stored one. The message names the file.
+            ValueError: The file is not a plain-data policy file of a format this code reads,
+                fails its checksum, is incomplete, or holds non-finite weights; ``contact_cfg``
+                disagrees with the stored one; or the stated run is not the one the file's name
+                or ``run`` asks for. The message names the file.
         """
         path = Path(path)
         if not path.is_file():
@@ -147,7 +218,7 @@ class SFDQNPolicy:
         except Exception as exc:  # any failure to parse the file: damaged or not plain data
             first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise ValueError(f"{path}: refused: not a plain-data policy file ({first})") from exc
-        if not isinstance(obj, dict) or obj.get("format") != POLICY_FORMAT:
+        if not isinstance(obj, dict) or obj.get("format") not in READ_FORMATS:
             found = obj.get("format") if isinstance(obj, dict) else None
             if isinstance(found, str) and found.startswith("sfdqn-policy-"):
                 raise ValueError(
@@ -162,8 +233,26 @@ class SFDQNPolicy:
             state = obj["state_dict"]
             if not isinstance(state, dict):
                 raise TypeError(f"state_dict is a {type(state).__name__}, not a dict")
+            stated = obj.get("run")  # None: weights no training run stated (and format 3)
+            if stated is not None:
+                if not isinstance(stated, dict):
+                    raise TypeError(f"run is a {type(stated).__name__}, not a dict")
+                stated = stored_config(PolicyRun, stated, "run")
         except (KeyError, TypeError, RuntimeError, ValueError) as exc:
             raise ValueError(f"{path}: policy file is damaged: {_one_line(exc)}") from exc
+        _check_file_name(path, stated)
+        if run is not None:
+            if not isinstance(run, PolicyRun):
+                raise TypeError(f"run must be a PolicyRun, got {type(run).__name__}")
+            if stated is not None and stated != run:
+                differ = ", ".join(
+                    f"{k} {v!r} (expected {getattr(run, k)!r})"
+                    for k, v in asdict(stated).items()
+                    if getattr(run, k) != v
+                )
+                raise ValueError(
+                    f"{path}: the file states another run than the one it stands for: {differ}"
+                )
         if contact_cfg is not None and contact_cfg != contact:
             if not isinstance(contact_cfg, ContactConfig):
                 raise TypeError(f"contact_cfg must be a ContactConfig, got {contact_cfg!r}")
@@ -177,7 +266,7 @@ class SFDQNPolicy:
                 "contact_cfg (it keeps its own) or train it at the contact config you use"
             )
         try:
-            return cls.from_state_dict(state, network, contact_cfg=contact, **kwargs)
+            return cls.from_state_dict(state, network, contact_cfg=contact, run=stated, **kwargs)
         except (KeyError, TypeError, RuntimeError, ValueError) as exc:
             raise ValueError(f"{path}: policy file is damaged: {_one_line(exc)}") from exc
 
@@ -615,6 +704,17 @@ class _Pipeline(torch.nn.Module):
         diff = (image.to(torch.int32) - background.to(torch.int32)).abs()
         changed = (diff > self.threshold).sum(dim=[1, 2])
         return changed.to(torch.float64) / self.pixels * self.scale
+
+
+def _check_file_name(path: Path, run: PolicyRun | None) -> None:
+    """Refuse a policy of ``run`` named as another run's file (``<other>[.best].policy.pt``)."""
+    if run is None or not path.name.endswith(POLICY_SUFFIX) or path.name == run.file_name:
+        return
+    raise ValueError(
+        f"{path}: the file states {run.describe()}, whose file is named {run.file_name}: it is "
+        f"not the policy its name stands for (swapped or copied over); give it its own name, or "
+        f"a name that does not end in {POLICY_SUFFIX}"
+    )
 
 
 def _check_finite(state_dict: dict[str, torch.Tensor]) -> None:

@@ -41,7 +41,7 @@ from sfdqn.fileio import atomic_write, content_digest
 if TYPE_CHECKING:
     from sfdqn.config import ContactConfig
     from sfdqn.env import EnvConfig
-    from sfdqn.policy import SFDQNPolicy
+    from sfdqn.policy import PolicyRun, SFDQNPolicy
     from sfdqn.presets import ReproduceConfig
 
 __all__ = [
@@ -425,10 +425,11 @@ class TrainRecord:
         raise AttributeError(name)
 
     def policy(self) -> SFDQNPolicy:
-        """The final weights as an :class:`sfdqn.policy.SFDQNPolicy`."""
+        """The final weights as an :class:`sfdqn.policy.SFDQNPolicy` (checked to be this run's)."""
         from sfdqn.policy import SFDQNPolicy
 
-        return SFDQNPolicy.load(self.policy_path)
+        run = policy_run(self.name, "final", int(self.meta["seed"]), self.meta["fingerprint"])
+        return SFDQNPolicy.load(self.policy_path, run=run)
 
 
 class FinishedRun(Protocol):
@@ -469,11 +470,12 @@ def save_record(
     policy_path = store.path(f"{name}.policy.pt")
     best_path = store.path(f"{name}.best.policy.pt")
     contact = ContactConfig() if contact is None else contact
-    for state, path in (
-        (history.last_state_dict, policy_path),
-        (history.best_state_dict, best_path),
+    for state, path, weights in (
+        (history.last_state_dict, policy_path, "final"),
+        (history.best_state_dict, best_path, "best"),
     ):
-        SFDQNPolicy.from_state_dict(state, network, contact_cfg=contact).save(path)
+        run = policy_run(name, weights, int(history.meta["seed"]), key)  # the file states it
+        SFDQNPolicy.from_state_dict(state, network, contact_cfg=contact, run=run).save(path)
     meta = {
         **history.meta,
         "fingerprint": key,
@@ -496,6 +498,13 @@ def save_record(
     }
     atomic_write(store.path(f"{name}.npz"), lambda h: np.savez(h, **arrays))
     return TrainRecord(name, curves, meta, policy_path, best_path)
+
+
+def policy_run(name: str, weights: str, seed: int, key: str) -> PolicyRun:
+    """The :class:`sfdqn.policy.PolicyRun` a stored run's ``weights`` file states."""
+    from sfdqn.policy import PolicyRun
+
+    return PolicyRun(name=Path(name).name, weights=weights, seed=seed, key=key)  # type: ignore[arg-type]
 
 
 _RECORD_VERSION_KEY = "__format_version__"
@@ -576,8 +585,11 @@ def load_record(store: Store, name: str, key: str, *, report: bool = False) -> T
         curves, meta = read_record(path)
         if meta.get("fingerprint") != key:
             return None
-        SFDQNPolicy.load(policy_path)
-        SFDQNPolicy.load(best_path)
+        seed = meta.get("seed")
+        if isinstance(seed, bool) or not isinstance(seed, int):
+            raise ValueError(f"{path}: training record names no seed (got {seed!r})")
+        SFDQNPolicy.load(policy_path, run=policy_run(name, "final", seed, key))
+        SFDQNPolicy.load(best_path, run=policy_run(name, "best", seed, key))
         named = meta.get("files")
         if not isinstance(named, dict):
             raise ValueError(f"{path}: training record names no policy files (an older record)")
