@@ -15,7 +15,7 @@ import pytest
 
 from sfdqn.executors import LocalExecutor
 from sfdqn.experiments.sweep import run_sweep
-from unit_helpers import ctrl_c_able
+from unit_helpers import ctrl_c_able, sweep_table_science
 
 pytestmark = pytest.mark.slow
 
@@ -121,7 +121,7 @@ def reference_sweep(tmp_path_factory):
     spec = root / "interrupt.toml"
     spec.write_text(SPEC)
     result = run_sweep(spec, data_dir=root, executor=LocalExecutor(2), progress=False)
-    return spec, root, result.table_path.read_bytes()
+    return spec, root, sweep_table_science(result.table_path)
 
 
 @pytest.mark.parametrize(
@@ -136,5 +136,5 @@ def test_ctrl_c_on_a_sweep_and_the_rerun(reference_sweep, executor, tmp_path):
     rerun = start(["sweep", str(spec), *executor], tmp_path)
     _, err = rerun.communicate(timeout=300)
     assert rerun.returncode == 0, err
-    assert (tmp_path / "smoke" / "sweep" / "interrupt.csv").read_bytes() == table
+    assert sweep_table_science(tmp_path / "smoke" / "sweep" / "interrupt.csv") == table
     assert hashes(tmp_path, "runs/*.pt") == hashes(root, "runs/*.pt")

@@ -19,6 +19,7 @@ from sfdqn.experiments.sweep import (
     set_field,
 )
 from sfdqn.presets import ReproduceConfig
+from unit_helpers import sweep_table_science
 
 SMOKE_2X2 = Path(__file__).parents[1] / "sweeps" / "smoke-2x2.toml"
 
@@ -155,7 +156,10 @@ def test_sweep_table_is_tidy_and_read_back(local_sweep):
     table = result.table
     assert len(table) == 8
     assert list(table.columns[:4]) == ["point", "dqn.gamma", "env.arm.delta", "seed"]
-    assert [*METRICS, "run", "error"] == list(table.columns[4:])
+    assert [*METRICS, "run", "record_sha256", "error"] == list(table.columns[4:])
+    for run, named in zip(table["run"], table["record_sha256"], strict=True):  # its record
+        record = root / "smoke" / "sweep" / f"{run}.npz"
+        assert named == hashlib.sha256(record.read_bytes()).hexdigest()
     assert (table["error"] == "").all()
     assert table["final_precision"].between(0, 1).all()
     assert result.trained == 8
@@ -170,7 +174,7 @@ def test_dask_local_cluster_gives_the_same_table_and_bytes(local_sweep, tmp_path
     root, result = local_sweep
     with DaskExecutor("local", workers=2) as ex:
         other = run_sweep(SMOKE_2X2, data_dir=tmp_path, executor=ex, progress=False)
-    assert other.table_path.read_bytes() == result.table_path.read_bytes()
+    assert sweep_table_science(other.table_path) == sweep_table_science(result.table_path)
     assert tree_bytes(tmp_path, "*.pt") == tree_bytes(root, "*.pt")  # every policy's weights
     assert len(tree_bytes(root, "*.pt")) == 16
     for name in tree_bytes(root, "datasets/*.npz"):
@@ -183,7 +187,7 @@ def test_dask_local_cluster_gives_the_same_table_and_bytes(local_sweep, tmp_path
 def test_one_worker_in_this_process_gives_the_same_bytes(local_sweep, tmp_path):
     root, result = local_sweep
     serial = run_sweep(SMOKE_2X2, data_dir=tmp_path, executor=LocalExecutor(1), progress=False)
-    assert serial.table_path.read_bytes() == result.table_path.read_bytes()
+    assert sweep_table_science(serial.table_path) == sweep_table_science(result.table_path)
     assert tree_bytes(tmp_path, "*.pt") == tree_bytes(root, "*.pt")
 
 
@@ -204,7 +208,7 @@ def test_rerun_reuses_and_resumes(local_sweep, tmp_path):
     )
     assert resumed.trained == 4
     assert {p: p.stat().st_mtime_ns for p in kept} == kept  # the finished runs untouched
-    assert resumed.table_path.read_bytes() == result.table_path.read_bytes()
+    assert sweep_table_science(resumed.table_path) == sweep_table_science(result.table_path)
 
 
 @pytest.mark.slow
@@ -228,6 +232,47 @@ def test_a_failing_run_is_reported_and_the_others_complete(tmp_path, capfd):
     assert "failed after 2 attempts" in err
     assert '"dqn.lr": 1e+30' in err  # its config
     assert "Traceback" in err
+
+
+@pytest.mark.slow
+def test_a_table_that_fails_its_checks_is_refused_until_the_sweep_writes_it_again(
+    local_sweep, tmp_path
+):
+    """An edited cell, a missing .sha256, a record swapped under a row: refused, then healed."""
+    from sfdqn.experiments.conditions_map.tables import load_summary
+    from sfdqn.experiments.sweep import SweepTableError
+
+    root, result = local_sweep
+    work = tmp_path / "copy"
+    shutil.copytree(root, work)
+    table = work / "smoke" / "sweep" / "smoke-2x2.csv"
+    sums = table.with_name("smoke-2x2.csv.sha256")
+    text = table.read_text()
+    value = repr(float(result.table.loc[0, "final_precision"]))
+    assert value in text
+    table.write_text(text.replace(value, "0.999", 1))  # a number edited, its hash kept
+    with pytest.raises(SweepTableError, match=r"does not match smoke-2x2\.csv\.sha256"):
+        read_sweep(SMOKE_2X2, data_dir=work)
+    table.write_text(text)
+    assert read_sweep(SMOKE_2X2, data_dir=work).equals(result.table)
+    sums.unlink()  # a table of the format before, or one whose sum was never written
+    with pytest.raises(SweepTableError, match=r"no smoke-2x2.csv.sha256 beside it.*sfdqn sweep"):
+        read_sweep(SMOKE_2X2, data_dir=work)
+    shutil.copy(root / "smoke" / "sweep" / sums.name, sums)
+    runs = list(result.table["run"])
+    a, b = (work / "smoke" / "sweep" / f"{run}.npz" for run in runs[:2])
+    a_bytes, b_bytes = a.read_bytes(), b.read_bytes()
+    a.write_bytes(b_bytes)  # another valid record under the first row's run
+    with pytest.raises(SweepTableError, match=f"record .* of run {runs[0]} is missing or not"):
+        read_sweep(SMOKE_2X2, data_dir=work)
+    summary = load_summary(SMOKE_2X2, data_dir=work)  # the book's reader: no table, the reason
+    assert summary.summary is None
+    assert "fails its check" in summary.note
+    a.write_bytes(a_bytes)
+    table.write_text(text.replace(value, "0.999", 1))
+    again = run_sweep(SMOKE_2X2, data_dir=work, executor=LocalExecutor(1), progress=False)
+    assert again.trained == 0  # every stored run reused, the table written again
+    assert read_sweep(SMOKE_2X2, data_dir=work).equals(result.table)
 
 
 def test_read_sweep_before_it_ran(tmp_path):

@@ -74,3 +74,21 @@ def ctrl_c_able() -> None:
     KeyboardInterrupt handler and a test's Ctrl-C would do nothing.
     """
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def sweep_table_science(path) -> str:
+    """A sweep table's text without its ``record_sha256`` column.
+
+    Each row names its training record by SHA-256, and a record holds its run's wall time, so
+    that column differs between two runs of the same sweep; every other cell must not.
+    """
+    import csv
+    import io
+
+    rows = list(csv.reader(io.StringIO(path.read_text(encoding="utf-8"))))
+    drop = rows[0].index("record_sha256")
+    out = io.StringIO()
+    csv.writer(out, lineterminator="\n").writerows(
+        [cell for i, cell in enumerate(row) if i != drop] for row in rows
+    )
+    return out.getvalue()

@@ -23,6 +23,7 @@ Run both with ``sfdqn map-closed-loop [SPEC] [--workers N]`` after the map
 from __future__ import annotations
 
 import hashlib
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -440,9 +441,14 @@ def _map_cells(spec: Any, data_dir: Path | None) -> tuple[Any, Store, list[MapCe
 def _stored(
     spec: Any, data_dir: Path | None, file_of: Any, version: int = -1
 ) -> dict[str, object] | None:
+    from sfdqn.experiments.sweep import SweepTableError
+
     try:
         spec, store, cells = _map_cells(spec, data_dir)
     except FileNotFoundError:
+        return None
+    except SweepTableError as exc:  # the map's table fails its check: nothing stored stands
+        print(f"sfdqn: {' '.join(str(exc).split())}", file=sys.stderr, flush=True)
         return None
     if not cells or not store.path(file_of(spec)).is_file():
         return None

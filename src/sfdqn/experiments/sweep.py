@@ -25,7 +25,10 @@ its full config and reused while it holds; an interrupted sweep resumes (finishe
 unfinished ones continue from their checkpoints). A run that raises is retried once, then
 reported with its config and traceback, and never stops the others. The result is one tidy
 table, one row per point and seed: the fields that vary, the seed, the metrics
-(:data:`METRICS`), written to ``sweep/<name>.csv`` and read back by :func:`read_sweep`.
+(:data:`METRICS`), the run's name and the SHA-256 of its training record (which names its
+policy files by SHA-256 in turn), written to ``sweep/<name>.csv`` beside
+``<name>.csv.sha256`` (the table's own SHA-256, in ``sha256sum`` format) and read back by
+:func:`read_sweep`, which refuses a table that fails either check (:class:`SweepTableError`).
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from sfdqn.experiments.store import (
     Store,
     data_root,
     dataset_key,
+    file_sha256,
     load_record,
 )
 from sfdqn.experiments.sweep_spec import (
@@ -71,6 +75,7 @@ __all__ = [
     "SweepResult",
     "SweepSpec",
     "SweepSpecError",
+    "SweepTableError",
     "field_paths",
     "load_spec",
     "read_sweep",
@@ -102,6 +107,19 @@ the highest D_test precision of the curve (descriptive: chosen on the test set, 
 result); ``test_share_in_band``: the in-band share of D_test's states (the weight of
 ``final_precision_in``); ``data_share_in_band``, ``data_unsafe``: the dataset's in-band share of
 units and its unsafe contacts."""
+
+
+class SweepTableError(ValueError):
+    """A sweep's table that cannot be trusted.
+
+    Edited, damaged, of an older format, or made from records that have changed since. The
+    message names the file and the command that writes it again (every stored run is reused).
+    """
+
+
+TABLE_COLUMNS_AFTER_METRICS: tuple[str, ...] = ("run", "record_sha256", "error")
+"""The table's last columns: the run's name in the sweep's store, the SHA-256 of its training
+record (empty where it failed) and its error (empty where it ran)."""
 
 
 def sweep_table_path(spec: SweepSpec, data_dir: Path | None = None) -> Path:
@@ -215,6 +233,7 @@ def _train(task: _RunTask) -> dict[str, Any]:
     )
     done = load_record(store, run.name, run.key)
     rec = done or train_run(run, store, progress=False)
+    record_sha256 = file_sha256(store.path(f"{run.name}.npz"))  # the row stands for this file
     c = rec.curves
     best = int(rec.meta["best_step"])
     row = int(np.searchsorted(c["eval_steps"], best))
@@ -236,6 +255,7 @@ def _train(task: _RunTask) -> dict[str, Any]:
         "test_share_in_band": float(np.mean(in_band(test_cr, task.cfg.env.reward))),
         "data_share_in_band": float(np.mean(in_band(data_cr, task.cfg.env.reward))),
         "data_unsafe": int(ds.terminated.sum()),
+        "record_sha256": record_sha256,
         "trained": done is None,
     }
 
@@ -249,7 +269,8 @@ class SweepResult:
         spec: The checked spec.
         table: One row per point and seed: ``point``, the varying fields (the point's value, or
             the base preset's where it sets none), ``seed``, the :data:`METRICS`, ``run`` (its name
-            in the store) and ``error`` (empty when it ran).
+            in the store), ``record_sha256`` (its training record's SHA-256) and ``error``
+            (empty when it ran).
         table_path: Where the table was written.
         failures: The runs (and datasets) that failed after their retry.
         trained: Runs trained by this call (the others were reused).
@@ -355,9 +376,11 @@ def _run(spec: SweepSpec, store: Store, executor: Executor, progress: bool) -> S
         row |= {k: _cell(_value(spec.configs[i], k)) for k in spec.varying}
         row["seed"] = seed
         if isinstance(result, TaskFailure):
-            row |= {m: float("nan") for m in METRICS} | {"run": run.name, "error": result.error}
+            row |= {m: float("nan") for m in METRICS}
+            row |= {"run": run.name, "record_sha256": "", "error": result.error}
         else:
-            row |= {m: result[m] for m in METRICS} | {"run": run.name, "error": ""}
+            row |= {m: result[m] for m in METRICS}
+            row |= {"run": run.name, "record_sha256": result["record_sha256"], "error": ""}
         rows.append(row)
     for failure in failures:
         _report(spec, failure, runs)
@@ -366,6 +389,8 @@ def _run(spec: SweepSpec, store: Store, executor: Executor, progress: bool) -> S
     text = pd.DataFrame(rows).to_csv(index=False)
     path = store.path(f"{spec.name}.csv")
     atomic_write(path, lambda h: h.write(text), text=True)
+    sums = _checksum_line(path.name, text)  # written after the table: a table without its
+    atomic_write(_checksum_path(path), lambda h: h.write(sums), text=True)  # sum is refused
     table = _parse_table(text)  # as read_sweep will read it
     trained = sum(1 for r in done if isinstance(r, dict) and r["trained"])
     return SweepResult(spec, table, path, failures, trained)
@@ -395,17 +420,55 @@ def _report(spec: SweepSpec, failure: TaskFailure, runs: list[tuple[int, int, _R
     )
 
 
+def _checksum_path(table: Path) -> Path:
+    return table.with_name(table.name + ".sha256")
+
+
+def _checksum_line(name: str, text: str) -> str:
+    import hashlib
+
+    return f"{hashlib.sha256(text.encode('utf-8')).hexdigest()}  {name}\n"  # as sha256sum
+
+
 def read_sweep(spec: str | Path | SweepSpec, data_dir: Path | None = None) -> pd.DataFrame:
-    """The table a sweep wrote, for the notebooks (one row per point and seed).
+    """The table a sweep wrote, for the notebooks (one row per point and seed), checked.
+
+    The table must match its ``.sha256`` file (no cell edited), and each run that ran must
+    still have the training record the table was made from (its SHA-256).
 
     Raises:
         FileNotFoundError: The sweep has not run yet; the message gives the command.
+        SweepTableError: The table fails a check; the message names it and the command that
+            writes it again from the stored runs.
     """
     spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
     path = sweep_table_path(spec, data_dir)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no table yet; run: sfdqn sweep {spec.path}")
-    return _parse_table(path.read_text(encoding="utf-8"))
+    again = f"run: sfdqn sweep {spec.path} (it reuses every stored run)"
+    text = path.read_text(encoding="utf-8")
+    sums = _checksum_path(path)
+    if not sums.is_file():
+        raise SweepTableError(f"{path}: no {sums.name} beside it (an older table): {again}")
+    if sums.read_text(encoding="utf-8") != _checksum_line(path.name, text):
+        raise SweepTableError(
+            f"{path}: the table does not match {sums.name} (edited or damaged): {again}"
+        )
+    try:
+        table = _parse_table(text)
+    except (ValueError, KeyError) as exc:
+        raise SweepTableError(f"{path}: not a sweep table ({exc}): {again}") from exc
+    store = _store(spec, data_dir)
+    for run, named, error in zip(table["run"], table["record_sha256"], table["error"], strict=True):
+        if error:
+            continue
+        record = store.path(f"{run}.npz")
+        if not record.is_file() or file_sha256(record) != named:
+            raise SweepTableError(
+                f"{path}: the training record {record.name} of run {run} is missing or not the "
+                f"one the table was made from (SHA-256 differs): {again}"
+            )
+    return table
 
 
 def _parse_table(text: str) -> pd.DataFrame:
@@ -414,8 +477,13 @@ def _parse_table(text: str) -> pd.DataFrame:
 
     import pandas as pd
 
-    table = pd.read_csv(io.StringIO(text))
-    table["error"] = ["" if pd.isna(v) else str(v) for v in table["error"]]
+    text_columns = dict.fromkeys(TABLE_COLUMNS_AFTER_METRICS, str)  # a hash never reads as a number
+    table = pd.read_csv(io.StringIO(text), dtype=text_columns, keep_default_na=True)
+    missing = [c for c in (*METRICS, *TABLE_COLUMNS_AFTER_METRICS) if c not in table.columns]
+    if missing:
+        raise KeyError(f"the table lacks the column(s) {', '.join(missing)}")
+    for column in ("record_sha256", "error"):  # empty (a failed run, a run that ran) is ""
+        table[column] = ["" if pd.isna(v) else str(v) for v in table[column]]
     return table
 
 

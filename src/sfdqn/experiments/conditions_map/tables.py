@@ -59,13 +59,18 @@ def load_summary(path: str | Path, data_dir: Path | None = None) -> SweepTable:
 
     ``data_dir``: where the sweep wrote its table (``data/`` by default).
     """
-    from sfdqn.experiments.sweep import load_spec, read_sweep, summarise_sweep
+    import sys
+
+    from sfdqn.experiments.sweep import SweepTableError, load_spec, read_sweep, summarise_sweep
 
     spec = load_spec(path)
     try:
         summary = summarise_sweep(read_sweep(spec, data_dir))
     except FileNotFoundError as exc:
         return SweepTable(spec, None, f"The sweep {spec.name} has not run on this machine: {exc}")
+    except SweepTableError as exc:  # never read a table that fails its checks: say so, once
+        print(f"sfdqn: {' '.join(str(exc).split())}", file=sys.stderr, flush=True)
+        return SweepTable(spec, None, f"The sweep {spec.name}'s table fails its check: {exc}")
     return SweepTable(spec, summary, f"{spec.name}: {len(spec.points)} cells.")
 
 
