@@ -530,3 +530,36 @@ def test_a_peak_interval_over_most_of_the_run_is_said_not_located():
     results["learning_curves"]["deep"]["precision"] = [late, late]
     row = _by_claim(results)["deep model: peak after about 5,000 steps"]
     assert "not located" not in row["companion"]  # a point: located, and judged as before
+
+
+def test_interval_sensitivity_marks_the_verdicts_that_move_with_the_method():
+    """Finals 0.70, 0.72, 0.74 against the band 0.75-0.85: the percentile interval ends below
+    0.75 (about 0.733), Student's t above it (0.72 + 4.303 x 0.02 / sqrt 3 = 0.770)."""
+    from sfdqn.claims.sensitivity import interval_sensitivity
+
+    results = {
+        "learning_curves": {
+            "shallow": {"eval_steps": STEPS, "precision": _flat_curves([0.70, 0.72, 0.74])},
+            "deep": {"eval_steps": STEPS, "precision": _flat_curves([0.6] * 3)},
+        }
+    }
+    found = interval_sensitivity(results)
+    assert found.methods == ("percentile", "BCa", "t")
+    rows = {r.claim: r for r in found.rows}
+    moved = rows["shallow model: share of proper actions"]
+    assert moved.verdicts[0] == "differs"  # the rules' method
+    assert moved.verdicts[2] == "reproduced"  # Student's t
+    assert moved.fragile
+    assert not rows["deep model: share of proper actions"].fragile  # [0.6, 0.6] under all
+    assert "shallow model: share of proper actions (percentile: differs" in found.words()
+    assert "read this row as fragile" in found.words() or "read these rows" in found.words()
+    table = found.table()
+    assert table.loc["shallow model: share of proper actions", "fragile"] == "yes"
+    assert [r["verdict"] for r in claims_table(results)] == [r.verdicts[0] for r in found.rows]
+    marked = {r["claim"]: r["other intervals"] for r in found.annotate(claims_table(results))}
+    assert marked["shallow model: share of proper actions"].endswith("t: reproduced")
+    assert marked["deep model: share of proper actions"] == "same"
+    with pytest.raises(ValueError, match="claims table of the same results"):
+        found.annotate(claims_table(results)[1:])
+    steady = {"learning_curves": {"deep": results["learning_curves"]["deep"]}}
+    assert "none of them hangs on how the interval is made" in interval_sensitivity(steady).words()

@@ -6,6 +6,15 @@ seeds) with its percentile bootstrap interval (:func:`bootstrap_interval`,
 :class:`Interval` as JSON (:meth:`Interval.to_json`, :meth:`Interval.from_json`) and a reader
 prints it with :func:`format_interval`, in one style: ``51.2 % [48.0 %, 54.3 %]`` for a share,
 the estimate alone with ``(1 seed, no interval)`` where there was nothing to resample.
+
+The percentile bootstrap is the method the claim rules were written with
+(:data:`RULE_METHOD`). Each function also computes the two others a reader may prefer
+(:data:`IntervalMethod`): SciPy's bias-corrected and accelerated bootstrap
+(``scipy.stats.bootstrap(method="BCa")``) and, for means, Student's t. With the few seeds
+of the book no bootstrap reaches its nominal coverage
+(:func:`sfdqn.experiments.interval_coverage.interval_coverage` measures how far each falls
+short); the appendix reads every verdict under all three
+(:func:`sfdqn.claims.sensitivity.interval_sensitivity`).
 """
 
 from __future__ import annotations
@@ -20,8 +29,11 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "CONFIDENCE",
+    "INTERVAL_METHODS",
     "N_RESAMPLES",
+    "RULE_METHOD",
     "Interval",
+    "IntervalMethod",
     "bootstrap_interval",
     "format_interval",
     "format_value",
@@ -35,6 +47,19 @@ CONFIDENCE: float = 0.95
 N_RESAMPLES: int = 10_000
 """Bootstrap resamples per interval. Assumption: enough that the interval's ends move by well
 under a percentage point between generator seeds, at a fraction of a second per interval."""
+
+
+IntervalMethod = Literal["percentile", "BCa", "t"]
+"""How an interval is made from the values: ``percentile``, the quantiles of the bootstrap
+distribution (the rules' method); ``BCa``, SciPy's bias-corrected and accelerated bootstrap
+(a jackknife estimate of the skew; zero width where every value is the same); ``t``, Student's
+t interval of a mean (n - 1 degrees of freedom; Welch's for two unpaired sets), for means only."""
+
+INTERVAL_METHODS: tuple[str, ...] = ("percentile", "BCa", "t")
+"""Every :data:`IntervalMethod`, the rules' first."""
+
+RULE_METHOD: str = "percentile"
+"""The method every interval of the book and every claim rule uses (the rule as committed)."""
 
 
 @dataclass(frozen=True)
@@ -196,6 +221,74 @@ def _resampled(
     return np.array([statistic(x[row]) for row in idx], dtype=np.float64)
 
 
+def _check_method(method: str, statistic: object) -> None:
+    if method not in INTERVAL_METHODS:
+        raise ValueError(f"method must be one of {INTERVAL_METHODS}, got {method!r}")
+    if method == "t" and statistic is not None:
+        raise ValueError("method 't' is an interval of a mean: give no statistic, or a bootstrap")
+
+
+def _scipy_bca(
+    statistic: Callable[..., float],
+    sizes: tuple[int, ...],
+    rng: np.random.Generator,
+    n_resamples: int,
+    confidence: float,
+    *,
+    means_of: tuple[NDArray[np.float64], ...] | None = None,
+) -> tuple[float, float]:
+    """``scipy.stats.bootstrap(method="BCa")``'s ends for ``statistic`` of index samples.
+
+    SciPy resamples the indices ``0..size-1`` of each sample (one per entry of ``sizes``) and
+    ``statistic`` reads the values at them, so a value of any shape (a seed's whole curve) is
+    resampled as one. ``means_of``: the 1-D samples themselves, when the statistic is their
+    mean (one sample) or the difference of their means (two): SciPy then computes it on whole
+    batches of resamples, with the same draws. Where the bootstrap distribution is a single
+    value (every value the same) BCa is 0/0: the interval is that value, of zero width. NaN ends
+    where BCa cannot be made otherwise (a jackknife with no spread, as for a median of few values).
+    """
+    import warnings
+
+    from scipy import stats
+
+    if means_of is not None:
+        data: tuple[NDArray[np.float64], ...] = means_of
+
+        def of_data(*xs: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
+            out = xs[0].mean(axis=axis)
+            return out - xs[1].mean(axis=axis) if len(xs) == 2 else out
+
+        whole, vectorized, stat = float(of_data(*data)), True, of_data
+    else:
+        data = tuple(np.arange(n, dtype=np.float64) for n in sizes)
+
+        def of_indices(*idx: NDArray[np.float64]) -> float:
+            return float(statistic(*(i.astype(np.int64) for i in idx)))
+
+        whole, vectorized, stat = of_indices(*data), False, of_indices  # type: ignore[assignment]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # 0/0 in a degenerate jackknife; SciPy's own warning
+        found = stats.bootstrap(
+            data,
+            stat,
+            method="BCa",
+            n_resamples=n_resamples,
+            confidence_level=confidence,
+            vectorized=vectorized,
+            random_state=rng,
+        )
+    if np.ptp(found.bootstrap_distribution) == 0:
+        return whole, whole
+    return float(found.confidence_interval.low), float(found.confidence_interval.high)
+
+
+def _t_ends(mean: float, se: float, df: float, confidence: float) -> tuple[float, float]:
+    from scipy import stats
+
+    half = float(stats.t.ppf((1 + confidence) / 2, df)) * se
+    return mean - half, mean + half
+
+
 def bootstrap_interval(
     values: ArrayLike,
     rng: np.random.Generator,
@@ -203,6 +296,7 @@ def bootstrap_interval(
     statistic: Callable[[NDArray[np.float64]], float] | None = None,
     n_resamples: int = N_RESAMPLES,
     confidence: float = CONFIDENCE,
+    method: IntervalMethod = "percentile",
 ) -> Interval:
     """Percentile bootstrap interval of a statistic over seeds.
 
@@ -223,8 +317,10 @@ def bootstrap_interval(
             (vectorised) when None.
         n_resamples: Number of bootstrap resamples; :data:`N_RESAMPLES` by default.
         confidence: Coverage of the interval; :data:`CONFIDENCE` (0.95) by default.
+        method: :data:`IntervalMethod`; the percentile bootstrap (the rules') by default.
     """
     _check_bootstrap(n_resamples, confidence)
+    _check_method(method, statistic)
     x = _sample(values, "values", finite=statistic is None)
     if statistic is None and x.ndim != 1:
         raise ValueError(f"values must be 1-D for the mean, got shape {x.shape}")
@@ -232,6 +328,14 @@ def bootstrap_interval(
     estimate = float(x.mean()) if statistic is None else float(statistic(x))
     if n < 2:
         return Interval(estimate, np.nan, np.nan, n, confidence)
+    if method == "t":
+        low, high = _t_ends(estimate, float(x.std(ddof=1)) / math.sqrt(n), n - 1, confidence)
+        return Interval(estimate, low, high, n, confidence)
+    if method == "BCa":
+        stat = (lambda i: x[i].mean()) if statistic is None else (lambda i: statistic(x[i]))
+        means = (x,) if statistic is None else None
+        low, high = _scipy_bca(stat, (n,), rng, n_resamples, confidence, means_of=means)
+        return Interval(estimate, low, high, n, confidence)
     idx = rng.integers(0, n, size=(n_resamples, n))
     low, high = _ends(_resampled(x, idx, statistic), confidence)
     return Interval(estimate, low, high, n, confidence)
@@ -245,6 +349,7 @@ def paired_bootstrap_interval(
     statistic: Callable[[NDArray[np.float64]], float] | None = None,
     n_resamples: int = N_RESAMPLES,
     confidence: float = CONFIDENCE,
+    method: IntervalMethod = "percentile",
 ) -> Interval:
     """Percentile bootstrap interval of ``statistic(a) - statistic(b)`` over pairs.
 
@@ -260,18 +365,28 @@ def paired_bootstrap_interval(
         statistic: As for :func:`bootstrap_interval`; the mean when None.
         n_resamples: Number of bootstrap resamples.
         confidence: Coverage of the interval.
+        method: :data:`IntervalMethod` (``t`` is the paired t interval of the mean difference).
     """
     _check_bootstrap(n_resamples, confidence)
+    _check_method(method, statistic)
     x = _sample(a, "a", finite=True)
     y = _sample(b, "b", finite=True)
     if x.ndim != 1 or x.shape != y.shape:
         raise ValueError(f"a and b must be 1-D and paired (same length), got {x.shape}, {y.shape}")
     if statistic is None:
-        return bootstrap_interval(x - y, rng, n_resamples=n_resamples, confidence=confidence)
+        return bootstrap_interval(
+            x - y, rng, n_resamples=n_resamples, confidence=confidence, method=method
+        )
     n = x.shape[0]
     estimate = float(statistic(x) - statistic(y))
     if n < 2:
         return Interval(estimate, np.nan, np.nan, n, confidence)
+    if method == "BCa":  # one set of indices for both: the pairs are resampled as pairs
+        stat = statistic
+        low, high = _scipy_bca(
+            lambda i: stat(x[i]) - stat(y[i]), (n,), rng, n_resamples, confidence
+        )
+        return Interval(estimate, low, high, n, confidence)
     idx = rng.integers(0, n, size=(n_resamples, n))
     boot = _resampled(x, idx, statistic) - _resampled(y, idx, statistic)
     low, high = _ends(boot, confidence)
@@ -285,6 +400,7 @@ def two_sample_bootstrap_interval(
     *,
     n_resamples: int = N_RESAMPLES,
     confidence: float = CONFIDENCE,
+    method: IntervalMethod = "percentile",
 ) -> Interval:
     """Percentile bootstrap interval of ``mean(a) - mean(b)`` for two unpaired sets of seeds.
 
@@ -298,8 +414,10 @@ def two_sample_bootstrap_interval(
         rng: The generator the resamples are drawn from.
         n_resamples: Number of bootstrap resamples.
         confidence: Coverage of the interval.
+        method: :data:`IntervalMethod` (``t``: Welch's interval, Welch-Satterthwaite df).
     """
     _check_bootstrap(n_resamples, confidence)
+    _check_method(method, None)
     x = _sample(a, "a", finite=True)
     y = _sample(b, "b", finite=True)
     if x.ndim != 1 or y.ndim != 1:
@@ -308,6 +426,23 @@ def two_sample_bootstrap_interval(
     n = min(x.shape[0], y.shape[0])
     if n < 2:
         return Interval(estimate, np.nan, np.nan, n, confidence)
+    if method == "t":
+        va, vb = x.var(ddof=1) / x.shape[0], y.var(ddof=1) / y.shape[0]
+        se = math.sqrt(va + vb)
+        df = (va + vb) ** 2 / (va**2 / (x.shape[0] - 1) + vb**2 / (y.shape[0] - 1)) if se else 1.0
+        low, high = _t_ends(estimate, se, df, confidence)
+        return Interval(estimate, low, high, n, confidence)
+    if method == "BCa":
+        sizes = (x.shape[0], y.shape[0])
+        low, high = _scipy_bca(
+            lambda i, j: x[i].mean() - y[j].mean(),
+            sizes,
+            rng,
+            n_resamples,
+            confidence,
+            means_of=(x, y),
+        )
+        return Interval(estimate, low, high, n, confidence)
     ia = rng.integers(0, x.shape[0], size=(n_resamples, x.shape[0]))
     ib = rng.integers(0, y.shape[0], size=(n_resamples, y.shape[0]))
     low, high = _ends(x[ia].mean(axis=1) - y[ib].mean(axis=1), confidence)

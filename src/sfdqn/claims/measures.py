@@ -14,7 +14,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from sfdqn.claims.rules import ClaimRules
 from sfdqn.intervals import (
+    RULE_METHOD,
     Interval,
+    IntervalMethod,
     bootstrap_interval,
     paired_bootstrap_interval,
     two_sample_bootstrap_interval,
@@ -92,11 +94,15 @@ class Bootstrap:
         rules: The levels of the intervals.
         rng_seed: The seed of every stream.
         prefix: The first part of every stream's name.
+        method: How the intervals are made (:data:`sfdqn.intervals.IntervalMethod`): the rules'
+            percentile bootstrap, or another for :mod:`sfdqn.claims.sensitivity`. Under ``t``
+            an interval of a statistic that is not a mean (the peak step) is BCa's.
     """
 
     rules: ClaimRules
     rng_seed: int
     prefix: str = "claims"
+    method: IntervalMethod = RULE_METHOD  # type: ignore[assignment]
 
     def stream(self, name: str) -> np.random.Generator:
         """The generator of the interval named ``name``."""
@@ -109,12 +115,14 @@ class Bootstrap:
         statistic: Callable[[NDArray[np.float64]], float] | None = None,
     ) -> Interval:
         """:func:`sfdqn.intervals.bootstrap_interval` over seeds (the mean unless ``statistic``)."""
+        method = "BCa" if self.method == "t" and statistic is not None else self.method
         return bootstrap_interval(
             values,
             self.stream(name),
             statistic=statistic,
             n_resamples=self.rules.n_resamples,
             confidence=self.rules.confidence,
+            method=method,  # type: ignore[arg-type]
         )
 
     def paired(self, a: ArrayLike, b: ArrayLike, name: str) -> Interval:
@@ -125,6 +133,7 @@ class Bootstrap:
             self.stream(name),
             n_resamples=self.rules.n_resamples,
             confidence=self.rules.confidence,
+            method=self.method,
         )
 
     def two_sample(self, a: ArrayLike, b: ArrayLike, name: str) -> Interval:
@@ -135,4 +144,5 @@ class Bootstrap:
             self.stream(name),
             n_resamples=self.rules.n_resamples,
             confidence=self.rules.confidence,
+            method=self.method,
         )

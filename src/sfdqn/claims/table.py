@@ -20,7 +20,7 @@ import numpy as np
 from sfdqn.claims.holds import MAP_CLAIMS, NOT_A_MAP_CLAIM
 from sfdqn.claims.measures import Bootstrap, mean_curve, peak_step, seed_stability
 from sfdqn.claims.rules import BY_KEY, ClaimRules
-from sfdqn.intervals import Interval, format_interval, format_value
+from sfdqn.intervals import RULE_METHOD, Interval, IntervalMethod, format_interval, format_value
 from sfdqn.metrics import chance_corrected, curve_final, weighted_precision
 
 __all__ = ["Reading", "claims_table"]
@@ -361,6 +361,7 @@ def claims_table(
     rng_seed: int = 0,
     *,
     holds: dict[str, str] | None = None,
+    method: IntervalMethod = RULE_METHOD,  # type: ignore[assignment]
 ) -> list[dict[str, str]]:
     """The paper's claims beside the companion's measurements, with a verdict per claim.
 
@@ -379,13 +380,16 @@ def claims_table(
         holds: :func:`~sfdqn.claims.holds.holds_under` of the conditions map: adds a ``holds under``
             entry to each row (the cells where the claim holds, "no cell", or
             :data:`~sfdqn.claims.holds.NOT_A_MAP_CLAIM`).
+        method: How every interval is made (:data:`sfdqn.intervals.IntervalMethod`); the rules
+            were written for the percentile bootstrap, the default. Another method reads the
+            same data for :func:`sfdqn.claims.sensitivity.interval_sensitivity`.
 
     Returns:
         One dict per row: ``claim``, ``paper``, ``metric``, ``companion``, ``verdict`` (one of
         ``reproduced``, ``differs``, ``not testable in simulation``), and ``holds under`` with
         ``holds``.
     """
-    boot = Bootstrap(rules, rng_seed)
+    boot = Bootstrap(rules, rng_seed, method=method)
     curves = results.get("learning_curves", {})
     readings = [r for m, c in curves.items() for r in _model_readings(m, c, results, boot)]
     readings += _stability(curves, boot)
