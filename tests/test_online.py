@@ -50,9 +50,13 @@ def test_sb3_dqn_has_the_network_of_fig_5():
     ]
 
 
-def test_one_run_is_deterministic():
+def test_one_run_is_deterministic(tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where SB3's logger makes folders
     task = ("dqn", 0, TINY, SMOKE.env, SMOKE.closed_loop, ("flat",), (100,), 0.9)
     first, again = online_task(task), online_task(task)
+    assert not list(tmp_path.glob("SB3-*"))  # no SB3-<time> folder left behind
     strip = [{k: v for k, v in p.items() if k != "seconds"} for p in first]
     assert strip == [{k: v for k, v in p.items() if k != "seconds"} for p in again]
     assert [p["steps"] for p in first] == [40]

@@ -179,6 +179,7 @@ def online_task(task: tuple) -> list[dict[str, object]]:
     import gymnasium as gym
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
 
     from sfdqn.env import ENV_ID
 
@@ -186,6 +187,9 @@ def online_task(task: tuple) -> list[dict[str, object]]:
     torch.set_num_threads(1)
     train_env = gym.make(ENV_ID, cfg=replace(env_cfg, fast_observation=True))
     model = _make_model(algorithm, train_env, cfg, gamma, seed)
+    # a logger with no outputs: SB3's default makes a folder /tmp/SB3-<time> per learn() call
+    # even when it writes nothing there
+    model.set_logger(Logger(folder=None, output_formats=[]))
     points: list[dict[str, object]] = []
     clock = {"train": 0.0, "since": time.perf_counter()}
 
