@@ -1,6 +1,7 @@
 """Chapter 8's ablations typed (sfdqn.experiments.ablations, band_probe, background) and the
 learner sweep's reading, by hand."""
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -173,3 +174,46 @@ def test_network_findings_follow_the_numbers():
     assert "neither clearly cost nor clearly buy" in text
     with pytest.raises(ValueError, match="the row 'shallow_literal' is missing"):
         network_findings({"shallow": strided})
+
+
+def test_seed_cell_shows_the_seeds_with_three_or_fewer():
+    """Values 0.2, 0.3, 0.4: mean 0.3; with 3 seeds the cell lists them, with 4 it does not."""
+    from sfdqn.experiments.ablation_reading import seed_cell
+
+    three = seed_cell([0.2, 0.3, 0.4], "t/three")
+    assert three.startswith("0.300 [")
+    assert three.endswith("(seeds 0.200, 0.300, 0.400)")
+    four = seed_cell([0.2, 0.3, 0.4, 0.5], "t/four")
+    assert four.startswith("0.350 [")
+    assert "seeds" not in four
+    assert seed_cell([0.2, float("nan"), 0.4], "t/nan").endswith(
+        "(seeds 0.200, 0.400); 1 unfinished"
+    )
+    assert seed_cell([0.25], "t/one") == "0.250 (1 seed, no interval)"
+    assert seed_cell([0.2, 0.3, 0.4], "t/three") == three  # the same generator, the same cell
+    with pytest.raises(ValueError, match="no finite value"):
+        seed_cell([float("nan")], "t/none")
+
+
+def test_seed_table_reads_final_true_and_best_precision():
+    from types import SimpleNamespace
+
+    from sfdqn.experiments.ablation_reading import seed_table
+
+    def run(level, best):
+        curve = np.full(20, level)
+        return SimpleNamespace(
+            precision=curve,
+            true_precision=curve + 0.1,
+            meta={"best_precision": best, "seconds_this_call": 2.0},
+        )
+
+    table = seed_table({"a": [run(0.2, 0.5), run(0.4, 0.7)]}, "learner")
+    row = table.loc["a"]
+    assert row["seeds"] == 2
+    assert row["final precision"].startswith("0.300 [")
+    assert row["final precision"].endswith("(seeds 0.200, 0.400)")
+    assert row["final true precision"].startswith("0.400 [")
+    assert row["best precision (chosen on D_val)"].startswith("0.600 [")
+    assert row["seconds per run"] == 2.0
+    assert table.index.name == "learner"

@@ -1,13 +1,15 @@
-"""Chapter 8's readings of its ablations in words: the literal network and the learner sweep.
+"""Chapter 8's readings of its ablations: the literal network, the learner sweep, seed tables.
 
 Each function takes a study's result (:func:`sfdqn.experiments.ablations.network_ablation`'s
 rows, the learner sweep's summary) and returns Markdown whose every comparison is computed from
-it; intervals print with :func:`sfdqn.intervals.format_interval`.
+it; intervals print with :func:`sfdqn.intervals.format_interval`. :func:`seed_table` is the
+table of runs compared over a few seeds: each value with its interval and, with
+:data:`SHOW_SEEDS` seeds or fewer, the seeds' own values.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -19,7 +21,65 @@ from sfdqn.seeding import rng
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["learner_findings", "network_findings"]
+    from sfdqn.experiments.store import TrainRecord
+
+__all__ = ["SHOW_SEEDS", "learner_findings", "network_findings", "seed_cell", "seed_table"]
+
+SHOW_SEEDS: int = 3
+"""With this many seeds or fewer a cell shows the seeds' own values beside the interval: a
+bootstrap over so few values covers the truth well below 95 % (appendix A measures it)."""
+
+
+def seed_cell(values: Sequence[float], name: str, digits: int = 3) -> str:
+    """``0.276 [0.209, 0.382] (seeds 0.236, 0.209, 0.382)``: mean, interval, the seeds' values.
+
+    The interval is the book's percentile bootstrap, from the generator named ``name``
+    (``rng(0, "findings/<name>")``, as :func:`sfdqn.experiments.reading.final_interval`); the
+    seeds' values are listed when there are :data:`SHOW_SEEDS` or fewer. NaN values (unfinished
+    seeds) are left out and counted.
+
+    Raises:
+        ValueError: No finite value.
+    """
+    x = np.asarray(values, dtype=np.float64)
+    finite = x[np.isfinite(x)]
+    if finite.size == 0:
+        raise ValueError(f"seed_cell({name!r}): no finite value among {len(x)}")
+    iv = bootstrap_interval(finite, rng(0, f"findings/{name}"))
+    text = format_interval(iv, "number", digits)
+    if finite.size <= SHOW_SEEDS and iv.has_interval:
+        text += " (seeds " + ", ".join(f"{v:.{digits}f}" for v in finite) + ")"
+    if finite.size < x.size:
+        text += f"; {x.size - finite.size} unfinished"
+    return text
+
+
+def seed_table(runs: Mapping[str, Sequence[TrainRecord]], name: str) -> pd.DataFrame:
+    """One row per set of runs: seeds, final and final true precision, best precision, time.
+
+    Each metric over the set's seeds is a :func:`seed_cell` (interval, and the seeds' values with
+    three seeds or fewer); *final* is the mean of the last
+    :data:`sfdqn.metrics.FINAL_EVALUATIONS` evaluations, as on every page. ``name`` names the
+    bootstrap's generators (with the row and the metric).
+    """
+    import pandas as pd
+
+    from sfdqn.metrics import curve_final
+
+    rows = {}
+    for label, recs in runs.items():
+        finals = [float(curve_final(np.asarray(r.precision))) for r in recs]
+        trues = [float(curve_final(np.asarray(r.true_precision))) for r in recs]
+        bests = [float(r.meta["best_precision"]) for r in recs]
+        seconds = [float(r.meta.get("seconds_this_call", np.nan)) for r in recs]
+        rows[label] = {
+            "seeds": len(recs),
+            "final precision": seed_cell(finals, f"{name}/{label}/final"),
+            "final true precision": seed_cell(trues, f"{name}/{label}/true"),
+            "best precision (chosen on D_val)": seed_cell(bests, f"{name}/{label}/best"),
+            "seconds per run": round(float(np.nanmean(seconds)), 1) if recs else np.nan,
+        }
+    return pd.DataFrame(rows).T.rename_axis(index=name)
 
 
 def _apart(a: Interval, b: Interval) -> str:
