@@ -269,6 +269,13 @@ def test_one_factor_cells_and_the_map_table():
     table = map_table(summary, spec)
     assert table.index.names == ["env.arm.delta", "dqn.gamma"]
     assert list(table.columns)[-2:] == ["D_test in band", "final precision in band"]
+    assert "final_precision low" in table.columns
+    one_seed = summary.assign(**{"final_precision low": float("nan")})
+    one_seed["final_precision high"] = float("nan")  # the reduced map: no cell has an interval
+    shown = map_table(one_seed, spec)
+    assert "final_precision low" not in shown.columns
+    assert "final_precision high" not in shown.columns
+    assert not shown.isna().any().any()
 
 
 def test_map_loop_table_by_hand():

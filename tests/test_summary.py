@@ -233,7 +233,8 @@ def test_gap_answer_reads_the_reduced_map():
     )
     text = gap_answer({"test_class_shares": [0.2, 0.5, 0.3]}, reduced)
     assert "**Data.** Across the map shown above the highest final precision is 78.0 %" in text
-    assert "(delta = 0.001 rad)" in text
+    assert "78.0 % (1 seed, no interval) (delta = 0.001 rad)" in text  # never "[nan %, nan %]"
+    assert "nan" not in text
 
 
 def test_gap_answer_data_line_above_the_paper():

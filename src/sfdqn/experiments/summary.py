@@ -27,7 +27,7 @@ from sfdqn.experiments.real_frames import RealFrameResult
 from sfdqn.experiments.tabular import CLEAR_GAP as _CLEAR_GAP
 from sfdqn.experiments.tabular import TabularConfig, TabularResult
 from sfdqn.experiments.tabular_reading import tabular_lines
-from sfdqn.intervals import Interval, format_interval, format_value
+from sfdqn.intervals import CONFIDENCE, Interval, format_interval, format_value
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -478,13 +478,17 @@ def gap_answer(
         share = row.get("test_share_in_band", np.nan)
         ours = results.get("test_class_shares", [np.nan, np.nan, np.nan])[1]
 
-        def one(x: float) -> str:
-            return f"{100 * x:.1f} %"
-
+        n = int(row["seeds"]) if "seeds" in row.index else (2 if np.isfinite(hi) else 1)
+        best = Interval(
+            float(row["final_precision"]),
+            float(row["final_precision low"]),
+            float(hi),
+            n,
+            CONFIDENCE,
+        )
         text = (
             f"- **Data.** Across the map shown above the highest final precision is "
-            f"{one(row['final_precision'])} [{one(row['final_precision low'])}, {one(hi)}] "
-            f"({cell_label(row)}), with "
+            f"{format_interval(best)} ({cell_label(row)}), with "
             f"{_pct(share)} of its D_test in the band (the book's D_test: {_pct(ours)}): "
         )
         if reach:

@@ -132,9 +132,16 @@ MAP_COLUMNS: dict[str, str] = {
 
 
 def map_table(summary: pd.DataFrame, spec: SweepSpec) -> pd.DataFrame:
-    """The map's table: one row per cell, indexed by the fields the map varies."""
+    """The map's table: one row per cell, indexed by the fields the map varies.
+
+    The interval's columns are left out where no cell has an interval (one seed a cell, as in
+    the reduced map): a column of NaN says nothing a reader can use.
+    """
     varying = [f for f in spec.varying if f in summary]
-    return summary.set_index(varying)[list(MAP_COLUMNS)].rename(columns=MAP_COLUMNS)
+    columns = [
+        c for c in MAP_COLUMNS if not (c.startswith("final_precision ") and summary[c].isna().all())
+    ]
+    return summary.set_index(varying)[columns].rename(columns=MAP_COLUMNS)
 
 
 def stored_map_studies(spec: SweepSpec) -> tuple[MapClosedLoopResult | None, MapRealResult | None]:
