@@ -162,6 +162,7 @@ def test_coverage_words_follow_the_numbers():
         return CoverageResult(CoverageConfig(seed_counts=(3,)), 0.95, rows)
 
     low = result(0.76, 0.72, 0.96).words()
+    assert "With 3 seeds the rules" in low
     assert "markedly less often" in low
     assert "Student's t comes near its label" in low
     assert "markedly less often" not in result(0.94, 0.95, 0.95).words()

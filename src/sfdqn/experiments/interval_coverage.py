@@ -125,7 +125,8 @@ class CoverageResult:
         short = [n for n, c in zip(self.config.seed_counts, rule, strict=True) if c < 0.9]
         text = f"Nominal coverage {nominal}; measured: " + "; ".join(parts) + "."
         if short:
-            ns = ", ".join(str(n) for n in short)
+            ns = " and ".join([", ".join(str(n) for n in short[:-1]), str(short[-1])][-2:])
+            ns = str(short[0]) if len(short) == 1 else ns
             text += (
                 f" With {ns} seeds the rules' {RULE_METHOD} interval covers the true mean "
                 f"markedly less often than its label says: read such an interval as the spread "
