@@ -481,7 +481,7 @@ def test_ceiling_reading_by_hand():
     assert "coarse estimate" not in many
     assert "only if at most" not in many
     assert ceiling_findings(None) == ""
-    from sfdqn.experiments.summary import why_findings
+    from sfdqn.experiments.why_reading import why_findings
 
     line = why_findings({"ceiling": ceiling_json()})
     assert "scores 75 % [60 %, 90 %] on the paper's metric with ties broken at random, 50 %" in line

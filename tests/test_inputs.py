@@ -338,7 +338,7 @@ def test_the_chapter_reads_the_study_from_its_numbers():
 
     from sfdqn.experiments.input_study.reading import input_findings
     from sfdqn.experiments.input_study.result import InputStudyResult
-    from sfdqn.experiments.summary import gap_answer
+    from sfdqn.experiments.why_reading import gap_answer
 
     typed = InputStudyResult.from_json
 

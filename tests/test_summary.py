@@ -16,7 +16,8 @@ from hand_results import (
 )
 from sfdqn.claims import claims_table
 from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
-from sfdqn.experiments.summary import bottom_line, deviation_findings, gap_answer, why_findings
+from sfdqn.experiments.summary import bottom_line, deviation_findings
+from sfdqn.experiments.why_reading import gap_answer, why_findings
 
 
 def test_bottom_line_counts_the_verdicts():
@@ -288,10 +289,10 @@ def test_bottom_line_reads_the_ceiling_and_the_real_presses():
 
 
 def test_tabular_lines_need_the_study_and_the_2conv_curves():
-    from sfdqn.experiments.summary import _tabular_lines
+    from sfdqn.experiments.why_reading import stored_tabular_lines
 
-    assert _tabular_lines({"learning_curves": {}}) == []
-    assert _tabular_lines({"tabular": None, "learning_curves": {"shallow": {}}}) == []
+    assert stored_tabular_lines({"learning_curves": {}}) == []
+    assert stored_tabular_lines({"tabular": None, "learning_curves": {"shallow": {}}}) == []
 
 
 def test_the_lookahead_estimate_is_read_in_chapter_9_not_8():

@@ -1,10 +1,10 @@
-"""What the book's studies say together: the introduction's bottom line, chapters 8 and 9's answers.
+"""What the book's studies say together: the introduction's bottom line, chapter 8's opening.
 
-:func:`bottom_line` opens the introduction, :func:`gap_answer` reads chapter 9's question (which
-of objective, representation, data and learner the gap to the paper's ~80 % lies in) and
-:func:`deviation_findings` opens chapter 8, :func:`why_findings` closes chapter 9. Each reads
-``results.json`` (:func:`sfdqn.reproduce.reproduce`) through the studies' own typed results
-where a study has one (:class:`~sfdqn.experiments.ceiling.CeilingResult`,
+:func:`bottom_line` opens the introduction (with :func:`at_a_glance`, its figure's numbers)
+and :func:`deviation_findings` opens chapter 8; chapter 9's answers live in
+:mod:`sfdqn.experiments.why_reading`. Each reads ``results.json``
+(:func:`sfdqn.reproduce.reproduce`) through the studies' own typed results where a study has one
+(:class:`~sfdqn.experiments.ceiling.CeilingResult`,
 :class:`~sfdqn.experiments.real_frames.RealFrameResult`).
 """
 
@@ -12,52 +12,26 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
+from sfdqn.experiments.ceiling import lookahead_interval
 from sfdqn.experiments.closed_loop import closed_loop_pairs
-from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, control_line
 from sfdqn.experiments.input_study.reading import INPUT_NAMES
 from sfdqn.experiments.input_study.result import InputStudyResult
-from sfdqn.experiments.map_results import MapClosedLoopResult
 from sfdqn.experiments.reading import final_interval, model_label, ordered_models
 from sfdqn.experiments.real_frames import RealFrameResult
 from sfdqn.experiments.tabular import CLEAR_GAP as _CLEAR_GAP
-from sfdqn.experiments.tabular import TabularConfig, TabularResult
-from sfdqn.experiments.tabular_reading import tabular_lines
-from sfdqn.intervals import CONFIDENCE, Interval, format_interval, format_value
-
-if TYPE_CHECKING:
-    import pandas as pd
+from sfdqn.experiments.why_reading import fitted_row, stored_ceiling
+from sfdqn.intervals import Interval, format_interval, format_value
 
 __all__ = [
     "AtAGlance",
     "at_a_glance",
     "bottom_line",
     "deviation_findings",
-    "gap_answer",
-    "why_findings",
 ]
-
-
-_TABLE_WIDTH = TabularConfig().bin_width
-"""The tabular learner's default bin width: the row the deviation text reads."""
-
-
-def _tabular_lines(results: dict[str, Any]) -> list[str]:
-    """The tabular reading (``tabular_reading.tabular_lines``) of ``results.json``'s study."""
-    tab, curves = results.get("tabular"), results.get("learning_curves", {})
-    if not tab or "shallow" not in curves:
-        return []
-    return tabular_lines(TabularResult.from_json(tab), curves["shallow"]["precision"])
-
-
-def _ceiling(results: Mapping[str, Any]) -> CeilingResult | None:
-    """The ceiling study of ``results``, typed, or None where it did not run."""
-    found = results.get("ceiling")
-    return CeilingResult.from_json(found) if found else None
 
 
 def _real_frames(results: Mapping[str, Any]) -> RealFrameResult | None:
@@ -121,35 +95,6 @@ def deviation_findings(results: dict[str, Any]) -> str:
             + "."
         )
     return "\n".join(lines) if lines else "- No ablations in these results."
-
-
-def why_findings(results: dict[str, Any]) -> str:
-    """Chapter 9's closing reading: the tabular learner and the lookahead estimate.
-
-    The tabular learner is read against the network; the lookahead estimate of the Eq. 2-greedy
-    precision is named a lower bound, with the number of states it rests on.
-    """
-    lines = _tabular_lines(results)
-    ceiling = _ceiling(results)
-    if ceiling is not None:
-        exp = ceiling.paper.expected
-        lines.append(
-            f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound "
-            f"with the oracle after the first action; its interval a stratified bootstrap over "
-            f"the states): the Eq. 2-greedy policy scores "
-            f"{_iv(lookahead_interval(ceiling))} on the paper's metric with ties broken at "
-            f"random, {_pct(exp.class_precision.get('in'))} in the band."
-        )
-    return "\n".join(lines) if lines else "- Neither the table nor the lookahead ran here."
-
-
-def _fitted_row(results: dict[str, Any]) -> dict[str, Any] | None:
-    """The fitted-Q-iteration row of the tabular study at the default bin width, if it ran."""
-    rows = results.get("tabular", {}).get("rows", [])
-    return next(
-        (r for r in rows if r["bin_width"] == _TABLE_WIDTH and r["learner"].startswith("fitted")),
-        None,
-    )
 
 
 @dataclass(frozen=True)
@@ -265,7 +210,7 @@ def bottom_line(
             f"controller (the strongest simple rule on the same ContactRate) and "
             f"{_pct(shares['behaviour policy'])} for the behaviour policy."
         )
-    fitted = _fitted_row(results)
+    fitted = fitted_row(results)
     if fitted is not None:
         finals = [
             final_interval(c["precision"], f"final/{m}").estimate
@@ -281,7 +226,7 @@ def bottom_line(
                 else "no more than the networks reach."
             )
         )
-    ceiling = _ceiling(results)
+    ceiling = stored_ceiling(results)
     if ceiling is not None:
         text += (
             f" A lookahead estimate of Eq. 2's greedy policy (Q by simulator rollouts from "
@@ -353,167 +298,3 @@ def bottom_line(
                     + "; the presses also shaped the inputs, so the score is in-sample."
                 )
     return text
-
-
-def gap_answer(
-    results: Mapping[str, Any],
-    summary: pd.DataFrame | None = None,
-    inputs: InputStudyResult | None = None,
-    loop: MapClosedLoopResult | None = None,
-) -> str:
-    """Chapter 9: which of objective, representation, data and learner the gap to ~80 % is in.
-
-    Reads the lookahead estimate (objective), the tabular learner against the 2-conv network
-    (representation), the offline alternatives (learner) and, when ``summary`` (the conditions
-    map's :func:`~sfdqn.experiments.sweep.summarise_sweep`) is given, the map's best cell
-    (data); with ``inputs`` (:func:`sfdqn.experiments.input_study.stored_input_study`), what the
-    network's input changes (representation); with ``loop`` (the map in closed loop,
-    :func:`sfdqn.experiments.map_closed_loop.map_closed_loop`), what it changes in control.
-    Each line says what its numbers show on this run; nothing is asserted without one.
-    """
-    lines = []
-    curves = results.get("learning_curves", {})
-    net = (
-        final_interval(curves["shallow"]["precision"], "answer/shallow")
-        if "shallow" in curves
-        else None
-    )
-    ceiling = _ceiling(results)
-    fitted = _fitted_row(results)
-    if ceiling is not None:
-        best = ceiling.paper.best
-        look = lookahead_interval(ceiling)
-        table_reaches = fitted is not None and fitted["precision"] >= PAPER_PRECISION
-        if look.estimate >= PAPER_PRECISION:
-            conclusion = "Eq. 2 allows the paper's ~80 % on this D_test."
-        elif look.has_interval and look.high >= PAPER_PRECISION:
-            conclusion = (
-                f"its interval over the {look.n} states reaches the paper's ~80 %, so these "
-                "states cannot say whether Eq. 2's greedy policy stays below it"
-                + (
-                    f"; the table fitted with Eq. 2 on the same data reaches "
-                    f"{_pct(fitted['precision'])}."
-                    if table_reaches
-                    else "."
-                )
-            )
-        elif table_reaches:
-            conclusion = (
-                "with random ties Eq. 2's greedy policy stays below the paper's ~80 %, yet the "
-                f"table fitted with Eq. 2 on the same data reaches {_pct(fitted['precision'])} "
-                "(its ties go to the lowest action index, not at random"
-                + (
-                    f"; in the band it picks an 'unchanged' action for "
-                    f"{_pct(fitted['class_precision'][1])} of the states"
-                    if fitted.get("class_precision")
-                    else ""
-                )
-                + "): Eq. 2 does not forbid ~80 %, it leaves it to how a learner breaks ties."
-            )
-        else:
-            conclusion = (
-                "Eq. 2 alone does not lead to the paper's ~80 % on this D_test; a learner must "
-                "also prefer staying still among actions Eq. 2 pays the same."
-            )
-        lines.append(
-            f"- **Objective.** A lookahead estimate of Eq. 2's greedy policy "
-            f"({ceiling.num_states} exact D_test states, the oracle after the first action: a "
-            f"lower bound, its interval over those states) scores {_iv(look)} on the paper's "
-            f"metric when it breaks its ties at random and {_pct(best.precision)} only if every "
-            f"tie goes "
-            "to an 'unchanged' action: " + conclusion
-        )
-    if net is not None and fitted is not None:
-        gap = fitted["precision"] - net.estimate
-        lines.append(
-            f"- **Representation.** On the same D_train units, a table over ContactRate "
-            f"reaches {_pct(fitted['precision'])} and the 2-conv network {_iv(net)}: "
-            + (
-                f"the network loses {100 * gap:.0f} points that the objective and the data allow."
-                if gap > _CLEAR_GAP
-                else "the network is not the limit."
-            )
-        )
-    if inputs is not None and inputs.has(("raw", "mask")):
-
-        def est(kind: str, when: str) -> float:
-            return inputs.estimate(kind, "sim", when, "precision")
-
-        lines.append(
-            f"- **Input.** The same network and schedule on the thresholded mask instead of the "
-            f"raw frame ({len(inputs.seeds)} seeds): final {_pct(est('mask', 'final'))} "
-            f"against {_pct(est('raw', 'final'))}, best weights {_pct(est('mask', 'best'))} "
-            f"against {_pct(est('raw', 'best'))}: "
-            + (
-                'how the paper\'s "preprocessed image" is read is a large part of the gap.'
-                if est("mask", "final") - est("raw", "final") > _CLEAR_GAP
-                else "the input is not what holds the network back."
-            )
-        )
-    alts = results.get("offline_alternatives", {})
-    if alts:
-        finals = {
-            name: final_interval(c["precision"], f"answer/{name}") for name, c in alts.items()
-        }
-        top = max(finals, key=lambda k: finals[k].estimate)
-        parts = "; ".join(f"{n} {_iv(iv)}" for n, iv in finals.items())
-        others = [iv for n, iv in finals.items() if n != top]
-        clear = all(
-            finals[top].has_interval and iv.has_interval and finals[top].low > iv.high
-            for iv in others
-        )
-        lines.append(
-            f"- **Learner.** The offline alternatives on the same data end at {parts}: "
-            + (
-                f"{top} is clearly above the others."
-                if clear and others
-                else f"{top} is highest, but the intervals overlap: no update rule is clearly "
-                "better."
-            )
-        )
-    if summary is not None and len(summary):
-        row = summary.loc[summary["final_precision"].idxmax()]
-        hi = row["final_precision high"]
-        reach = np.isfinite(hi) and hi >= PAPER_PRECISION
-        share = row.get("test_share_in_band", np.nan)
-        ours = results.get("test_class_shares", [np.nan, np.nan, np.nan])[1]
-
-        n = int(row["seeds"]) if "seeds" in row.index else (2 if np.isfinite(hi) else 1)
-        best = Interval(
-            float(row["final_precision"]),
-            float(row["final_precision low"]),
-            float(hi),
-            n,
-            CONFIDENCE,
-        )
-        text = (
-            f"- **Data.** Across the map shown above the highest final precision is "
-            f"{format_interval(best)} ({cell_label(row)}), with "
-            f"{_pct(share)} of its D_test in the band (the book's D_test: {_pct(ours)}): "
-        )
-        if reach:
-            low = row["final_precision low"]
-            text += (
-                "its interval lies above the paper's ~80 %."
-                if np.isfinite(low) and low > PAPER_PRECISION
-                else "its interval reaches the paper's ~80 %."
-            )
-        else:
-            text += "no cell's interval reaches the paper's ~80 %"
-            if np.isfinite(share) and np.isfinite(ours) and share < ours - _CLEAR_GAP:
-                text += (
-                    "; the best cell holds fewer in-band states, the class the paper's rule "
-                    "judges hardest."
-                )
-            else:
-                text += "."
-        lines.append(text)
-    elif summary is None:
-        lines.append(
-            "- **Data.** Whether the paper's ~80 % holds under other conditions is the "
-            "conditions map's question; it runs in the full book (`make book-full`; alone "
-            "`sfdqn sweep sweeps/conditions-map.toml`)."
-        )
-    if loop is not None:
-        lines.append(control_line(loop))
-    return "\n".join(lines) if lines else "- Nothing to read in these results."
