@@ -103,6 +103,7 @@ def all_configs() -> list[type]:
     from sfdqn.env import EnvConfig
     from sfdqn.experiments.band_probe import BandProbeConfig
     from sfdqn.experiments.ceiling import CeilingConfig
+    from sfdqn.experiments.interval_coverage import CoverageConfig
     from sfdqn.experiments.online import OnlineConfig
     from sfdqn.experiments.real_frames import RealBenchmarkConfig
     from sfdqn.experiments.tabular import TabularConfig
@@ -137,6 +138,7 @@ def all_configs() -> list[type]:
         ReproduceConfig,
         ClaimRules,
         TransferRules,
+        CoverageConfig,
     ]
 
 
