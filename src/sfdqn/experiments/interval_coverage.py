@@ -34,7 +34,7 @@ class CoverageConfig:
         reps: Sets of n values drawn per n. Assumption: 400, a coverage to about +-2 points.
         n_resamples: Bootstrap resamples per interval. Assumption: 2,000 (the book's intervals
             use 10,000; the ends move by far less than the coverage's own error).
-        mean: The true mean. Assumption: 0.5, a precision as the book's.
+        mean: The true mean, in [0, 1]. Assumption: 0.5, a precision as the book's.
         sd: The spread of one seed's value. Assumption: 0.05, about the spread of the 2-conv
             model's final precision over its 10 seeds.
         seed: The generator's seed.
@@ -52,7 +52,7 @@ class CoverageConfig:
         check_ints(self, "reps", "n_resamples", low=1)
         check_ints(self, "seed", low=0)
         check_reals(self, "sd", low=0.0, low_open=True)
-        check_reals(self, "mean")
+        check_reals(self, "mean", low=0.0, high=1.0)  # a precision
 
     @classmethod
     def smoke(cls) -> CoverageConfig:
