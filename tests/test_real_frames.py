@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -383,6 +384,7 @@ def test_real_frame_benchmark_end_to_end(few_real: RealGelSight) -> None:
     rng = np.random.default_rng(0)
     ds = synthetic_dataset(200, rng)
     train, test = ds.split(0.3, np.random.default_rng(1), block_units=20)
+    torch.manual_seed(0)  # the same network whatever ran before in this worker
     policy = SFDQNPolicy(build_q_net(NetworkConfig(image_input="raw")))
     cfg = RealBenchmarkConfig(alphas=(0.0, 1.0, 2.0), joint_samples=3)
     out = real_frame_benchmark(
@@ -408,7 +410,8 @@ def test_real_frame_benchmark_end_to_end(few_real: RealGelSight) -> None:
     decision = policy.decide(few_real.frames[1], joints)
     assert decision.action == acts[1]
     assert decision.contact_rate == pytest.approx(fs.contact_rates[1])
-    np.testing.assert_allclose(out.q_values["net"][1], decision.q_values, rtol=1e-5)
+    # float32: a batch and a single frame may round differently (3e-8 seen on a Q near 0)
+    np.testing.assert_allclose(out.q_values["net"][1], decision.q_values, rtol=1e-5, atol=1e-6)
     assert out.q_values["net"].shape == (len(few_real.frames), 9)
     # the simulated set mirrors the semi-real set's ContactRates, state by state
     assert len(out.sets["simulated"].images) == len(out.sets["semi-real"].images)
