@@ -266,6 +266,8 @@ def test_current_results_follow_the_files_the_config_and_the_source(tmp_path, mo
 
     cfg = ReproduceConfig.smoke()
     store = Store(tmp_path)
+    # a results.json of two fields: its sections' readers are tested in test_store_heals
+    monkeypatch.setattr(rp, "check_results", lambda results: None)
     (tmp_path / "train").mkdir()
     (tmp_path / "train" / "run.npz").write_bytes(b"weights")
     (tmp_path / "sweep").mkdir()

@@ -195,3 +195,20 @@ def test_current_results_are_read_while_another_run_holds_the_store(smoke_refere
     assert not waited, "reproduce waited for the lock although its results were current"
     stored = json.loads((tmp_path / "smoke" / "results.json").read_text())
     assert json.dumps(found, sort_keys=True) == json.dumps(stored, sort_keys=True)
+
+
+def test_a_results_file_whose_checksum_was_made_to_match_is_read_by_its_studies(base, work):
+    """Content no study writes (a word for a share), its checksum recomputed to match: refused
+    by the closed-loop study's reader, said once, and made again from the stored stages."""
+    from sfdqn.experiments.store import content_checksum
+
+    path = work / "smoke" / "results.json"
+    results = json.loads(path.read_text())
+    results.pop("results_checksum")
+    results["closed_loop"][0]["share_in_band"] = "high"
+    path.write_text(json.dumps({**results, "results_checksum": content_checksum(results)}))
+    proc = reproduce(work)
+    assert_healed(proc, base, work, [path])
+    said = [line for line in proc.stderr.splitlines() if str(path) in line]
+    assert "section 'closed_loop'" in said[0]
+    assert "'share_in_band' must be a number" in said[0]

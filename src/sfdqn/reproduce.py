@@ -30,6 +30,7 @@ from sfdqn.experiments.ceiling import ceiling_study
 from sfdqn.experiments.closed_loop import closed_loop_study
 from sfdqn.experiments.pool import run_pool
 from sfdqn.experiments.real_frames import real_frame_study
+from sfdqn.experiments.results_schema import check_results
 from sfdqn.experiments.speed_limit import speed_limit_study
 from sfdqn.experiments.stages import TrainingRun
 from sfdqn.experiments.tabular import tabular_study
@@ -78,8 +79,10 @@ def current_results(
     """``results.json`` if made from ``cfg``, this source and these files, else None.
 
     ``results.json`` carries a SHA-256 of its content (``results_checksum``): one edited by hand,
-    even with its key kept, is not current. One that does not parse (truncated) or was edited is
-    said on one line of stderr
+    even with its key kept, is not current; and every section must read as its study's typed
+    result (:func:`sfdqn.experiments.results_schema.check_results`), so one whose checksum was
+    made to match content no study writes is not current either. One that does not parse
+    (truncated), was edited or fails a section's reader is said on one line of stderr
     (:func:`sfdqn.experiments.store.recompute_notice`, unless ``report`` is False) before it
     is made again.
     """
@@ -87,11 +90,17 @@ def current_results(
     found = store.read_json("results.json")
     if isinstance(found, dict) and found.get("results_key") == st.results_key(cfg, store):
         content = {k: v for k, v in found.items() if k != "results_checksum"}
-        if found.get("results_checksum") == st.content_checksum(content):
-            return found
-        if report:
-            st.recompute_notice(ValueError(f"{path}: its content does not match its checksum"))
-        return None
+        if found.get("results_checksum") != st.content_checksum(content):
+            if report:
+                st.recompute_notice(ValueError(f"{path}: its content does not match its checksum"))
+            return None
+        try:
+            check_results(found)
+        except ValueError as exc:
+            if report:
+                st.recompute_notice(ValueError(f"{path}: {exc}"))
+            return None
+        return found
     if report and found is None and path.is_file():
         st.recompute_notice(ValueError(f"{path}: unreadable JSON"))
     return None
