@@ -245,22 +245,14 @@ class SFDQNPolicy:
             if not isinstance(run, PolicyRun):
                 raise TypeError(f"run must be a PolicyRun, got {type(run).__name__}")
             if stated is not None and stated != run:
-                differ = ", ".join(
-                    f"{k} {v!r} (expected {getattr(run, k)!r})"
-                    for k, v in asdict(stated).items()
-                    if getattr(run, k) != v
-                )
+                differ = _differences(stated, run, "expected", quote=True)
                 raise ValueError(
                     f"{path}: the file states another run than the one it stands for: {differ}"
                 )
         if contact_cfg is not None and contact_cfg != contact:
             if not isinstance(contact_cfg, ContactConfig):
                 raise TypeError(f"contact_cfg must be a ContactConfig, got {contact_cfg!r}")
-            differ = ", ".join(
-                f"{k} {v} (given {getattr(contact_cfg, k)})"
-                for k, v in asdict(contact).items()
-                if getattr(contact_cfg, k) != v
-            )
+            differ = _differences(contact, contact_cfg, "given")
             raise ValueError(
                 f"{path}: the policy was trained with contact {differ}: load it without "
                 "contact_cfg (it keeps its own) or train it at the contact config you use"
@@ -704,6 +696,16 @@ class _Pipeline(torch.nn.Module):
         diff = (image.to(torch.int32) - background.to(torch.int32)).abs()
         changed = (diff > self.threshold).sum(dim=[1, 2])
         return changed.to(torch.float64) / self.pixels * self.scale
+
+
+def _differences(stored: Any, asked: Any, word: str, *, quote: bool = False) -> str:
+    """The fields where dataclass ``stored`` differs from ``asked``: ``threshold 30 (given 10)``."""
+    show = repr if quote else str
+    return ", ".join(
+        f"{k} {show(v)} ({word} {show(getattr(asked, k))})"
+        for k, v in asdict(stored).items()
+        if getattr(asked, k) != v
+    )
 
 
 def _check_file_name(path: Path, run: PolicyRun | None) -> None:

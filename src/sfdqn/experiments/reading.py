@@ -12,11 +12,19 @@ from collections.abc import Iterable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sfdqn.intervals import Interval, bootstrap_interval
+from sfdqn.intervals import Interval, bootstrap_interval, format_interval, format_value
 from sfdqn.metrics import curve_final
 from sfdqn.seeding import rng
 
-__all__ = ["MODEL_LABELS", "compare_words", "final_interval", "model_label", "ordered_models"]
+__all__ = [
+    "MODEL_LABELS",
+    "compare_words",
+    "final_interval",
+    "model_label",
+    "ordered_models",
+    "whole_interval",
+    "whole_percent",
+]
 
 MODEL_LABELS: dict[str, str] = {"shallow": "2-conv", "deep": "10-conv"}
 """The Q-networks of Fig. 5 by the number of their convolution layers, as the book names them."""
@@ -62,3 +70,13 @@ def compare_words(iv: Interval, value: float) -> str:
     if iv.high < value:
         return "below"
     return "indistinguishable from"
+
+
+def whole_percent(x: float | None) -> str:
+    """A share in whole percent, as the summaries write it: ``51 %`` (``n/a`` when missing)."""
+    return format_value(x, digits=0)
+
+
+def whole_interval(iv: Interval) -> str:
+    """An interval in whole percent, as the summaries write it: ``51 % [48 %, 54 %]``."""
+    return format_interval(iv, digits=0)

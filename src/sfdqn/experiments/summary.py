@@ -20,11 +20,17 @@ from sfdqn.experiments.ceiling import lookahead_interval
 from sfdqn.experiments.closed_loop import closed_loop_pairs
 from sfdqn.experiments.input_study.reading import INPUT_NAMES
 from sfdqn.experiments.input_study.result import InputStudyResult
-from sfdqn.experiments.reading import final_interval, model_label, ordered_models
+from sfdqn.experiments.reading import (
+    final_interval,
+    model_label,
+    ordered_models,
+)
+from sfdqn.experiments.reading import whole_interval as _iv
+from sfdqn.experiments.reading import whole_percent as _pct
 from sfdqn.experiments.real_frames import RealFrameResult
 from sfdqn.experiments.tabular import CLEAR_GAP as _CLEAR_GAP
 from sfdqn.experiments.why_reading import fitted_row, stored_ceiling
-from sfdqn.intervals import Interval, format_interval, format_value
+from sfdqn.intervals import Interval
 
 __all__ = [
     "AtAGlance",
@@ -38,14 +44,6 @@ def _real_frames(results: Mapping[str, Any]) -> RealFrameResult | None:
     """The real-frame study of ``results``, typed, or None where it did not run."""
     found = results.get("real_frames")
     return RealFrameResult.from_json(found) if found else None
-
-
-def _pct(x: float | None) -> str:
-    return format_value(x, digits=0)
-
-
-def _iv(iv: Interval) -> str:
-    return format_interval(iv, digits=0)
 
 
 _DEGENERATE_NO_CONTACT = 0.5

@@ -21,10 +21,12 @@ from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, contro
 from sfdqn.experiments.input_study.result import InputStudyResult
 from sfdqn.experiments.map_results import MapClosedLoopResult
 from sfdqn.experiments.reading import final_interval
+from sfdqn.experiments.reading import whole_interval as _iv
+from sfdqn.experiments.reading import whole_percent as _pct
 from sfdqn.experiments.tabular import CLEAR_GAP as _CLEAR_GAP
 from sfdqn.experiments.tabular import TabularConfig, TabularResult
 from sfdqn.experiments.tabular_reading import tabular_lines
-from sfdqn.intervals import CONFIDENCE, Interval, format_interval, format_value
+from sfdqn.intervals import CONFIDENCE, Interval, format_interval
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -48,14 +50,6 @@ def stored_ceiling(results: Mapping[str, Any]) -> CeilingResult | None:
     """The ceiling study of ``results``, typed, or None where it did not run."""
     found = results.get("ceiling")
     return CeilingResult.from_json(found) if found else None
-
-
-def _pct(x: float | None) -> str:
-    return format_value(x, digits=0)
-
-
-def _iv(iv: Interval) -> str:
-    return format_interval(iv, digits=0)
 
 
 def why_findings(results: dict[str, Any]) -> str:
