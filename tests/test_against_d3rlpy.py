@@ -5,10 +5,12 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sfdqn.dataset import synthetic_dataset
 from sfdqn.experiments.against_d3rlpy import (
     STORE_NAME,
+    algorithm2_label,
     comparison_key,
     d3rlpy_findings,
     stored_comparison,
@@ -82,3 +84,31 @@ def test_findings_say_when_the_intervals_do_not_overlap(tmp_path):
     key = comparison_key("smoke", 400, (0, 1, 2), ("dqn", "double_dqn", "discrete_cql"))
     store.cached_json(STORE_NAME, key, lambda: payload((0.20, 0.18, 0.22), (0.50, 0.45, 0.55)))
     assert "do not overlap" in d3rlpy_findings(stored_comparison(store, "smoke", 400))
+
+
+def test_the_per_unit_reading_is_read_beside_d3rlpy(tmp_path):
+    store = Store(tmp_path / "smoke")
+    store.root.mkdir(parents=True)
+    key = comparison_key("smoke", 400, (0, 1, 2), ("dqn", "double_dqn", "discrete_cql"))
+    held = payload((0.40, 0.38, 0.42), (0.30, 0.28, 0.32))
+    iv = {"estimate": 0.5, "low": 0.45, "high": 0.55, "n": 3, "confidence": 0.95}
+    held["learners"][algorithm2_label("per_unit", "squared")] = {
+        "runs": [{"seed": s, "final": 0.5, "ms_per_step": 9.0} for s in range(3)],
+        "final": iv,
+        "ms_per_step": 9.0,
+    }
+    store.cached_json(STORE_NAME, key, lambda: held)
+    text = d3rlpy_findings(stored_comparison(store, "smoke", 400))
+    assert "per-unit" in text and "above d3rlpy's DQN" in text
+    assert "costs 9.00 ms" in text
+    # a comparison stored before the per-unit reading ran is another question
+    older = comparison_key("smoke", 400, (0, 1, 2), ("dqn", "double_dqn", "discrete_cql"), ())
+    assert older != key
+
+
+def test_reading_labels_name_update_and_loss():
+    assert algorithm2_label("per_unit", "squared") == "Algorithm 2 (per-unit, squared)"
+    assert algorithm2_label("minibatch", "huber") == "Algorithm 2 (minibatch, Huber)"
+    for bad in (("per-unit", "squared"), ("minibatch", "l1")):
+        with pytest.raises(ValueError, match="unknown"):
+            algorithm2_label(*bad)

@@ -153,3 +153,62 @@ def test_findings_say_what_the_offline_dataset_bought():
     assert "above every online learner's interval" in online_findings(result, high)
     assert "not clearly above them" in online_findings(result, low)
     assert "What the offline dataset bought" not in online_findings(result)
+
+
+def test_map_input_references_take_the_cell_that_differs_in_its_input_only():
+    from sfdqn.experiments.map_results import MapClosedLoopResult, MapLoopCell
+    from sfdqn.experiments.online import OnlinePoint, map_input_references
+
+    point = OnlinePoint("dqn", 0, 10, 0.2, {"flat": 0.2}, 1.0)
+    result = OnlineResult(
+        config=OnlineConfig(algorithms=("dqn",), seeds=(0,), budgets=(10,)),
+        dataset_units=100,
+        surfaces=("flat", "sine"),
+        world_seeds=(1, 2),
+        points=(point,),
+        references={},
+    )
+    book = ReproduceConfig.companion()
+    delta = book.env.arm.delta
+    fields = lambda kind, d: {"env.arm.delta": d, "dqn.network.image_input": kind}  # noqa: E731
+    cells = (
+        MapLoopCell(0, fields("disc", 2 * delta), (0, 1), 4, {}),  # another step: not the book's
+        MapLoopCell(1, fields("disc", delta), (0, 1), 4, {}),
+        MapLoopCell(2, fields("mask", delta), (0,), 4, {}),
+    )
+    rows = []
+    for cell, share in ((0, 0.9), (1, None), (2, 0.3)):
+        for seed in (0, 1):
+            for surface in ("flat", "sine"):
+                for world in (1, 2):
+                    value = share if share is not None else 0.5 + 0.1 * seed
+                    rows.append({"cell": cell, "policy_seed": seed, "surface": surface,
+                                 "seed": world, "share_in_band": value})  # fmt: skip
+            rows.append({"cell": cell, "policy_seed": None, "surface": "flat", "seed": 1,
+                         "share_in_band": 1.0, "controller": "proportional"})  # fmt: skip
+    rows = [r for r in rows if not (r["cell"] == 2 and r["policy_seed"] == 1)]
+    rows.append({"cell": 2, "policy_seed": 1, "surface": "flat", "seed": 1, "share_in_band": 0.3})
+    loop = MapClosedLoopResult(1, "conditions-map", ("flat", "sine"), (1, 2), cells, tuple(rows), 1)
+    refs = map_input_references(result, loop, book, kinds=("disc", "mask", "difference"))
+    assert list(refs) == ["SFDQN (shallow, disc input)", "SFDQN (shallow, mask input)"]
+    disc = refs["SFDQN (shallow, disc input)"]
+    assert disc.n == 2 and disc.estimate == pytest.approx(0.55)  # seeds 0.5 and 0.6
+    mask = refs["SFDQN (shallow, mask input)"]
+    assert mask.n == 1 and mask.estimate == pytest.approx(0.3)  # seed 1 covers one world only
+
+
+def test_findings_say_how_to_draw_the_disc_line():
+    from sfdqn.experiments.online import OnlinePoint
+    from sfdqn.intervals import Interval
+
+    result = OnlineResult(
+        config=OnlineConfig(algorithms=("dqn",), seeds=(0,), budgets=(10,)),
+        dataset_units=100,
+        surfaces=("flat",),
+        world_seeds=(1,),
+        points=(OnlinePoint("dqn", 0, 10, 0.2, {"flat": 0.2}, 1.0),),
+        references={"proportional": Interval(0.9, np.nan, np.nan, 1, 0.95)},
+    )
+    assert "sfdqn map-closed-loop" in online_findings(result, map_loop_ran=False)
+    assert "map-closed-loop" not in online_findings(result, map_loop_ran=True)
+    assert "map-closed-loop" not in online_findings(result)

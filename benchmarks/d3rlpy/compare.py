@@ -10,10 +10,13 @@ the preset's runs read it), with Fig. 5's network (d3rlpy's encoder is the proje
 standardisation (D_train's statistics), batch T = 10, target sync every C = 500 steps, Adam at
 lr 1e-4, gamma of the preset, M steps; each is scored with the project's own paper precision
 (Sec. V-B) on D_test's distinct states every E steps, and "final" is the mean of the last 10
-evaluations, as the book reads its runs. Algorithm 2's minibatch reading runs in the same
-sitting twice: with Eq. 5's squared TD error (the project's) and with the Huber loss that
-d3rlpy's DQN uses (``DQNConfig(loss="huber")``, delta 1: the same function). Times are wall
-seconds per gradient step, evaluation excluded, on this machine in this run.
+evaluations, as the book reads its runs. Algorithm 2 runs in the same sitting three ways: its
+per-unit reading (the book's default: T gradient steps of one unit per timeStep), and its
+minibatch reading (one gradient step on the T units, as d3rlpy's) with Eq. 5's squared TD error
+(the project's) and with the Huber loss that d3rlpy's DQN uses (``DQNConfig(loss="huber")``,
+delta 1: the same function). Times are wall milliseconds per timeStep (T = 10 units consumed:
+one gradient step for d3rlpy and the minibatch reading, ten for the per-unit one), evaluation
+excluded, on this machine in this run.
 
 Writes ``d3rlpy.json`` in the preset's results folder and prints the table.
 """
@@ -27,6 +30,8 @@ from dataclasses import replace
 
 import numpy as np
 import torch
+
+from sfdqn.experiments.against_d3rlpy import ALGORITHM2_READINGS as READINGS
 
 ALGOS = ("dqn", "double_dqn", "discrete_cql")
 FINAL_EVALUATIONS = 10
@@ -195,13 +200,16 @@ def run_task(task: tuple) -> dict:
     preset, steps, kind, name, seed = task
     cfg, _, fit_ds, val_ds, net_test, evaluator = prepared(preset, steps)
     if kind == "sfdqn":
-        dqn = replace(cfg.dqn, update="minibatch", loss=name)
+        from sfdqn.experiments.against_d3rlpy import algorithm2_label
+
+        update, loss = name
+        dqn = replace(cfg.dqn, update=update, loss=loss)
         history = train(fit_ds, net_test, dqn, seed=seed, runtime=RuntimeConfig(),
                         dataset_val=val_ds, progress=False)  # fmt: skip
-        # the gradient steps alone, as train runs them (no evaluation): 2,000 after 200
+        # the timeSteps alone, as train runs them (no evaluation): 2,000 after 200
         ms = 1000 * measure_step_seconds(fit_ds, dqn, steps=2000, warmup=200, seed=seed)
         final = float(np.mean(history.precision[-FINAL_EVALUATIONS:]))
-        label = f"Algorithm 2 (minibatch, {'squared' if name == 'squared' else 'Huber'})"
+        label = algorithm2_label(update, loss)
     else:
         rows = torch.arange(evaluator.num_states)
         images, joints = evaluator.images.numpy(), evaluator.joints.numpy()
@@ -241,9 +249,7 @@ def main() -> None:
     if steps < base.dqn.eval_every * FINAL_EVALUATIONS:
         raise SystemExit(f"--steps must be at least {base.dqn.eval_every * FINAL_EVALUATIONS}")
     cfg, store, *_ = prepared(args.preset, steps)  # collects the dataset once, if missing
-    tasks = [
-        (args.preset, steps, "sfdqn", loss, s) for loss in ("squared", "huber") for s in args.seeds
-    ]
+    tasks = [(args.preset, steps, "sfdqn", r, s) for r in READINGS for s in args.seeds]
     tasks += [(args.preset, steps, "d3rlpy", a, s) for a in args.algos for s in args.seeds]
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         done = pool.map(run_task, tasks, chunksize=1)
@@ -251,7 +257,7 @@ def main() -> None:
     results: dict[str, list[dict[str, float]]] = {}
     for r in done:
         results.setdefault(r.pop("label"), []).append(r)
-    print(f"\n{'learner':36s} {'final precision (seeds)':28s} ms per gradient step")
+    print(f"\n{'learner':36s} {'final precision (seeds)':28s} ms per timeStep (T units)")
     table = {}
     for label, runs in results.items():
         finals = np.asarray([r["final"] for r in runs])
@@ -267,13 +273,14 @@ def main() -> None:
         "steps": steps,
         "seeds": args.seeds,
         "image_input": cfg.dqn.network.image_input,
+        "readings": [list(r) for r in READINGS],
         "threads_per_run": 1,
         "workers": args.workers,
         "versions": {"d3rlpy": d3rlpy.__version__, "torch": torch.__version__},
         "learners": table,
     }
     store.path(STORE_NAME).unlink(missing_ok=True)  # this run's result, not an earlier one
-    key = comparison_key(cfg.preset, steps, args.seeds, args.algos)
+    key = comparison_key(cfg.preset, steps, args.seeds, args.algos, READINGS)
     store.cached_json(STORE_NAME, key, lambda: payload)  # with its key and content checksum
     print(f"\nwritten: {store.path(STORE_NAME)}")
 

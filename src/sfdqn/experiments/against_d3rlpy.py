@@ -18,10 +18,12 @@ from sfdqn.intervals import Interval, format_interval, format_value
 
 __all__ = [
     "ALGORITHM2_LABELS",
+    "ALGORITHM2_READINGS",
     "D3RLPY_ALGOS",
     "STORE_NAME",
     "LibraryComparison",
     "LibraryRow",
+    "algorithm2_label",
     "comparison_key",
     "d3rlpy_findings",
     "stored_comparison",
@@ -29,16 +31,42 @@ __all__ = [
 
 STORE_NAME = "d3rlpy.json"
 D3RLPY_ALGOS: tuple[str, ...] = ("dqn", "double_dqn", "discrete_cql")
-ALGORITHM2_LABELS: tuple[str, ...] = (
-    "Algorithm 2 (minibatch, squared)",
-    "Algorithm 2 (minibatch, Huber)",
+# Algorithm 2's readings run beside d3rlpy's learners: (update, loss)
+ALGORITHM2_READINGS: tuple[tuple[str, str], ...] = (
+    ("per_unit", "squared"),
+    ("minibatch", "squared"),
+    ("minibatch", "huber"),
 )
 
 
-def comparison_key(preset: str, steps: int, seeds: Sequence[int], algos: Sequence[str]) -> str:
+def algorithm2_label(update: str, loss: str) -> str:
+    """``Algorithm 2 (per-unit, squared)``, ... : a reading of Algorithm 2 as the table names it."""
+    if update not in ("per_unit", "minibatch"):
+        raise ValueError(f"unknown update {update!r}: choose per_unit or minibatch")
+    if loss not in ("squared", "huber"):
+        raise ValueError(f"unknown loss {loss!r}: choose squared or huber")
+    return f"Algorithm 2 ({update.replace('_', '-')}, {'squared' if loss == 'squared' else 'Huber'})"
+
+
+ALGORITHM2_LABELS: tuple[str, ...] = tuple(algorithm2_label(*r) for r in ALGORITHM2_READINGS)
+
+
+def comparison_key(
+    preset: str,
+    steps: int,
+    seeds: Sequence[int],
+    algos: Sequence[str],
+    readings: Sequence[tuple[str, str]] = ALGORITHM2_READINGS,
+) -> str:
     """The key the comparison is stored under: what it ran."""
     return fingerprint(
-        {"preset": preset, "steps": int(steps), "seeds": list(seeds), "algos": list(algos)}
+        {
+            "preset": preset,
+            "steps": int(steps),
+            "seeds": list(seeds),
+            "algos": list(algos),
+            "readings": [list(r) for r in readings],
+        }
     )
 
 
@@ -50,7 +78,9 @@ class LibraryRow:
         label: ``Algorithm 2 (minibatch, squared)``, ..., ``d3rlpy dqn``.
         finals: Final paper precision on D_test of each seed (mean of the last 10 evaluations).
         final: Their mean and 95 % bootstrap interval.
-        ms_per_step: Mean wall milliseconds per gradient step (one thread, evaluation excluded).
+        ms_per_step: Mean wall milliseconds per timeStep of T units (one gradient step for
+            d3rlpy and the minibatch reading, T for the per-unit one; one thread, evaluation
+            excluded).
     """
 
     label: str
@@ -148,20 +178,37 @@ def d3rlpy_findings(c: LibraryComparison) -> str:
         out.append(
             f"With Eq. 5's squared error Algorithm 2 ends at {format_interval(squared.final)}."
         )
+    per_unit = c.row(algorithm2_label("per_unit", "squared"))
+    if per_unit is not None:
+        text = (
+            f"The book's own reading (per-unit: T gradient steps of one unit each, as the box "
+            f"reads) ends at {format_interval(per_unit.final)}"
+        )
+        if theirs is not None:
+            text += (
+                ", its intervals overlapping d3rlpy's DQN"
+                if _overlap(per_unit.final, theirs.final)
+                else (
+                    ", above d3rlpy's DQN"
+                    if per_unit.final.low > theirs.final.high
+                    else ", below d3rlpy's DQN"
+                )
+            )
+        out.append(text + ".")
     double = c.row("d3rlpy double_dqn")
     if double is not None:
         out.append(f"d3rlpy's DoubleDQN ends at {format_interval(double.final)}.")
     cql = c.row("d3rlpy discrete_cql")
     if cql is not None:
-        dqns = [r for r in (ours, theirs, squared, double) if r is not None]
+        dqns = [r for r in (ours, theirs, squared, per_unit, double) if r is not None]
         above = all(cql.final.low > r.final.high for r in dqns)
         out.append(
             f"DiscreteCQL (alpha = 1) ends at {format_interval(cql.final)}"
             + (
                 ", above the interval of every DQN reading here: on this dataset its penalty on "
-                "the Q values of actions the data did not take is worth more than Algorithm 2's "
-                "minibatch readings (chapter 8 compares the project's own conservative option "
-                "with the per-unit default)."
+                "the Q values of actions the data did not take is worth more than every reading "
+                "of Algorithm 2 (chapter 8 compares the project's own conservative option with "
+                "the per-unit default)."
                 if above
                 else ", not clearly above the DQN readings."
             )
@@ -170,6 +217,12 @@ def d3rlpy_findings(c: LibraryComparison) -> str:
         out.append(
             f"One gradient step costs {theirs.ms_per_step:.1f} ms in d3rlpy and "
             f"{ours.ms_per_step:.2f} ms in the project's engine "
-            f"({theirs.ms_per_step / ours.ms_per_step:.0f}x; one thread a run, two runs at a time)."
+            f"({theirs.ms_per_step / ours.ms_per_step:.0f}x; one thread a run, two runs at a time)"
+            + (
+                f"; the per-unit reading's timeStep (T = 10 one-unit steps) costs "
+                f"{per_unit.ms_per_step:.2f} ms."
+                if per_unit is not None
+                else "."
+            )
         )
     return " ".join(out)

@@ -45,7 +45,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sfdqn.experiments.online_reading import online_findings, sfdqn_references
+from sfdqn.experiments.online_reading import (
+    map_input_references,
+    online_findings,
+    sfdqn_references,
+)
 from sfdqn.experiments.online_result import (
     ALGORITHMS,
     STORE_NAME,
@@ -68,6 +72,7 @@ __all__ = [
     "OnlineConfig",
     "OnlinePoint",
     "OnlineResult",
+    "map_input_references",
     "online_findings",
     "online_study",
     "sfdqn_references",

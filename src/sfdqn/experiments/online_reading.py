@@ -21,9 +21,13 @@ from sfdqn.seeding import rng
 
 if TYPE_CHECKING:
     from sfdqn.experiments.closed_loop import ClosedLoopResult
+    from sfdqn.experiments.map_results import MapClosedLoopResult
+    from sfdqn.presets import ReproduceConfig
 from sfdqn.experiments.online_result import OnlineResult
 
-__all__ = ["online_findings", "sfdqn_references"]
+__all__ = ["map_input_references", "online_findings", "sfdqn_references"]
+
+INPUT_FIELD = "dqn.network.image_input"
 
 
 def sfdqn_references(result: OnlineResult, loop: ClosedLoopResult) -> dict[str, Interval]:
@@ -42,11 +46,71 @@ def sfdqn_references(result: OnlineResult, loop: ClosedLoopResult) -> dict[str, 
                 per_seed.setdefault(int(r.policy_seed or 0), {})[(r.surface, r.seed)] = (
                     r.metrics.share_in_band
                 )
-        complete = [
-            np.mean(list(v.values())) for _, v in sorted(per_seed.items()) if set(v) == worlds
-        ]
-        if complete:
-            out[name] = bootstrap_interval(np.asarray(complete), rng(0, f"online-ref-{name}"))
+        iv = _per_seed_interval(per_seed, worlds, name)
+        if iv is not None:
+            out[name] = iv
+    return out
+
+
+def _per_seed_interval(
+    shares: Mapping[int, Mapping[tuple[str, int], float]], worlds: set[tuple[str, int]], name: str
+) -> Interval | None:
+    complete = [np.mean(list(v.values())) for _, v in sorted(shares.items()) if set(v) == worlds]
+    if not complete:
+        return None
+    return bootstrap_interval(np.asarray(complete), rng(0, f"online-ref-{name}"))
+
+
+def map_input_references(
+    result: OnlineResult,
+    loop_map: MapClosedLoopResult,
+    cfg: ReproduceConfig,
+    kinds: tuple[str, ...] = ("disc",),
+) -> dict[str, Interval]:
+    """The conditions map's SFDQN runs of other network inputs on the study's worlds.
+
+    For each input of ``kinds`` (:class:`sfdqn.networks.NetworkConfig`'s ``image_input``), the
+    map's cell that differs from ``cfg`` (the book's preset) in that input only: each training
+    seed's mean share in band over the online study's surfaces and world seeds, then the mean
+    over seeds with its 95 % bootstrap interval, as :func:`sfdqn_references`. An input without
+    such a cell, or whose runs did not cover every one of those worlds, is left out. The map
+    runs the 2-conv network, as the online learners' torso.
+    """
+    from sfdqn.experiments.sweep_spec import field_paths
+
+    book = field_paths(cfg)
+    worlds = {(s, w) for s in result.surfaces for w in result.world_seeds}
+
+    def same(field: str, value: object) -> bool:
+        mine = book.get(field)
+        if isinstance(value, (int, float)) and isinstance(mine, (int, float)):
+            return bool(np.isclose(float(value), float(mine)))
+        return value == mine
+
+    out: dict[str, Interval] = {}
+    for kind in kinds:
+        cell = next(
+            (
+                c
+                for c in loop_map.cells
+                if c.fields.get(INPUT_FIELD) == kind
+                and all(same(f, v) for f, v in c.fields.items() if f != INPUT_FIELD)
+            ),
+            None,
+        )
+        if cell is None:
+            continue
+        shares: dict[int, dict[tuple[str, int], float]] = {}
+        for r in loop_map.rows:
+            if r.get("cell") == cell.point and r.get("policy_seed") is not None:
+                world = (str(r["surface"]), int(r["seed"]))  # type: ignore[call-overload]
+                if world in worlds:
+                    seed = int(r["policy_seed"])  # type: ignore[call-overload]
+                    shares.setdefault(seed, {})[world] = float(r["share_in_band"])  # type: ignore[arg-type]
+        name = f"SFDQN (shallow, {kind} input)"
+        iv = _per_seed_interval(shares, worlds, name)
+        if iv is not None:
+            out[name] = iv
     return out
 
 
@@ -55,11 +119,17 @@ def _share(iv: Interval) -> str:
     return format_interval(iv) if iv.n > 1 else format_value(iv.estimate)
 
 
-def online_findings(result: OnlineResult, sfdqn: Mapping[str, Interval] | None = None) -> str:
+def online_findings(
+    result: OnlineResult,
+    sfdqn: Mapping[str, Interval] | None = None,
+    map_loop_ran: bool | None = None,
+) -> str:
     """The study in words: each learner at N and at its largest budget, against the references.
 
     The references ran on the same worlds (surfaces and world seeds): the proportional
-    controller, and ``sfdqn`` (:func:`sfdqn_references`) where given.
+    controller, and ``sfdqn`` (:func:`sfdqn_references`, :func:`map_input_references`) where
+    given. ``map_loop_ran=False`` adds how to draw the disc input's line (chapter 9's conditions
+    map in closed loop has not run).
     """
     n = result.dataset_units
     prop = result.references.get("proportional")
@@ -113,5 +183,11 @@ def online_findings(result: OnlineResult, sfdqn: Mapping[str, Interval] | None =
             f" What the offline dataset bought: trained offline on the N = {n:,} units of "
             f"Algorithm 1, {'; '.join(bought)} after {last:,} of their own steps (SB3's "
             "defaults, untuned, but for the network, gamma and the target sync)."
+        )
+    if map_loop_ran is False:
+        text += (
+            " The line of the best input of chapter 10 (the disc, from chapter 9's conditions map "
+            "in closed loop on these worlds) is drawn where `sfdqn sweep "
+            "sweeps/conditions-map.toml` and `sfdqn map-closed-loop` have run; they have not here."
         )
     return text
