@@ -99,7 +99,8 @@ def test_the_per_unit_reading_is_read_beside_d3rlpy(tmp_path):
     }
     store.cached_json(STORE_NAME, key, lambda: held)
     text = d3rlpy_findings(stored_comparison(store, "smoke", 400))
-    assert "per-unit" in text and "above d3rlpy's DQN" in text
+    assert "per-unit" in text
+    assert "above d3rlpy's DQN" in text
     assert "costs 9.00 ms" in text
     # a comparison stored before the per-unit reading ran is another question
     older = comparison_key("smoke", 400, (0, 1, 2), ("dqn", "double_dqn", "discrete_cql"), ())

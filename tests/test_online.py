@@ -192,9 +192,11 @@ def test_map_input_references_take_the_cell_that_differs_in_its_input_only():
     refs = map_input_references(result, loop, book, kinds=("disc", "mask", "difference"))
     assert list(refs) == ["SFDQN (shallow, disc input)", "SFDQN (shallow, mask input)"]
     disc = refs["SFDQN (shallow, disc input)"]
-    assert disc.n == 2 and disc.estimate == pytest.approx(0.55)  # seeds 0.5 and 0.6
+    assert disc.n == 2
+    assert disc.estimate == pytest.approx(0.55)
     mask = refs["SFDQN (shallow, mask input)"]
-    assert mask.n == 1 and mask.estimate == pytest.approx(0.3)  # seed 1 covers one world only
+    assert mask.n == 1
+    assert mask.estimate == pytest.approx(0.3)
 
 
 def test_findings_say_how_to_draw_the_disc_line():

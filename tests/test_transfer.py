@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from dataclasses import asdict, fields
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -36,48 +37,48 @@ def _run(real: float, sim: float, weights: str = "final") -> dict:
 def test_met_when_both_intervals_clear_the_bounds():
     runs = [_run(r, r + 0.01) for r in (0.82, 0.85, 0.83, 0.84, 0.86)]
     out = transfer_verdict(runs)
-    assert out["verdict"] == "met"
-    assert out["real"]["estimate"] == pytest.approx(0.84)
-    assert out["gap"]["estimate"] == pytest.approx(0.01)
-    assert out["real"]["low"] >= 0.82
-    assert out["real"]["high"] <= 0.86
-    assert out["per_seed"] == [0.82, 0.85, 0.83, 0.84, 0.86]
-    assert out["reading"].startswith("met: class-balanced precision 0.84 [")
+    assert out.verdict == "met"
+    assert out.real.estimate == pytest.approx(0.84)
+    assert out.gap.estimate == pytest.approx(0.01)
+    assert out.real.low >= 0.82
+    assert out.real.high <= 0.86
+    assert out.per_seed == (0.82, 0.85, 0.83, 0.84, 0.86)
+    assert out.reading.startswith("met: class-balanced precision 0.84 [")
 
 
 def test_met_on_average_when_the_interval_reaches_below():
     runs = [_run(r, r) for r in (0.95, 0.65, 0.9, 0.85, 0.7)]  # mean 0.81
     out = transfer_verdict(runs)
-    assert out["real"]["estimate"] == pytest.approx(0.81)
-    assert out["real"]["low"] < 0.8
-    assert out["verdict"] == "met on average"
+    assert out.real.estimate == pytest.approx(0.81)
+    assert out.real.low < 0.8
+    assert out.verdict == "met on average"
 
 
 def test_not_met_by_the_mean_or_by_the_gap():
     low = [_run(0.7, 0.7) for _ in range(5)]
-    assert transfer_verdict(low)["verdict"] == "not met"
+    assert transfer_verdict(low).verdict == "not met"
     gap = [_run(0.85, 0.95) for _ in range(5)]  # real high, but 0.10 below the simulation
     out = transfer_verdict(gap)
-    assert out["gap"]["estimate"] == pytest.approx(0.10)
-    assert out["verdict"] == "not met"
+    assert out.gap.estimate == pytest.approx(0.10)
+    assert out.verdict == "not met"
     # a policy better on real frames than in simulation has a negative gap: fine
-    assert transfer_verdict([_run(0.9, 0.8) for _ in range(5)])["verdict"] == "met"
+    assert transfer_verdict([_run(0.9, 0.8) for _ in range(5)]).verdict == "met"
 
 
 def test_too_few_seeds_and_the_threshold_is_inclusive():
-    assert transfer_verdict([_run(0.9, 0.9)] * 3)["verdict"] == "too few seeds"
+    assert transfer_verdict([_run(0.9, 0.9)] * 3).verdict == "too few seeds"
     exact = transfer_verdict([_run(0.8, 0.85)] * 5)  # at the bounds: met
-    assert exact["verdict"] == "met"
+    assert exact.verdict == "met"
     rules = TransferRules(min_seeds=3)
-    assert transfer_verdict([_run(0.9, 0.9)] * 3, rules)["verdict"] == "met"
+    assert transfer_verdict([_run(0.9, 0.9)] * 3, rules).verdict == "met"
 
 
 def test_best_weights_are_read_when_asked():
     runs = [{**_run(0.5, 0.5), **{}} for _ in range(5)]
     for run in runs:
         run["real"]["best"] = _run(0.9, 0.9)["real"]["final"]
-    assert transfer_verdict(runs)["verdict"] == "not met"
-    assert transfer_verdict(runs, TransferRules(weights="best"))["verdict"] == "met"
+    assert transfer_verdict(runs).verdict == "not met"
+    assert transfer_verdict(runs, TransferRules(weights="best")).verdict == "met"
 
 
 def test_bad_input_is_named():
@@ -109,17 +110,17 @@ def test_same_seed_same_interval():
 def test_verdict_follows_the_bounds(reals, shift):
     sims = [min(1.0, max(0.0, r + shift)) for r in reals]
     out = transfer_verdict([_run(r, s) for r, s in zip(reals, sims, strict=True)])
-    assert out["verdict"] in TRANSFER_VERDICTS
-    real, gap = out["real"], out["gap"]
-    assert real["low"] <= real["estimate"] <= real["high"]
-    if out["verdict"] == "met":
-        assert real["low"] >= 0.8
-        assert gap["high"] <= 0.05
-    if out["verdict"] in ("met", "met on average"):
-        assert real["estimate"] >= 0.8
-        assert gap["estimate"] <= 0.05
+    assert out.verdict in TRANSFER_VERDICTS
+    real, gap = out.real, out.gap
+    assert real.low <= real.estimate <= real.high
+    if out.verdict == "met":
+        assert real.low >= 0.8
+        assert gap.high <= 0.05
+    if out.verdict in ("met", "met on average"):
+        assert real.estimate >= 0.8
+        assert gap.estimate <= 0.05
     else:
-        assert real["estimate"] < 0.8 or gap["estimate"] > 0.05
+        assert real.estimate < 0.8 or gap.estimate > 0.05
 
 
 PINNED_TRANSFER_VALUES = {
@@ -171,16 +172,17 @@ def test_history_records_the_rule_now():
 def test_the_verdict_stores_intervals_and_reads_them_in_one_style():
     runs = [_run(r, r + 0.02) for r in (0.82, 0.84, 0.86, 0.84, 0.84)]
     out = transfer_verdict(runs)
-    assert set(out["real"]) == {"estimate", "low", "high", "n", "confidence"}
-    assert out["real"]["n"] == 5
-    assert out["real"]["confidence"] == 0.95
-    real = f"{out['real']['estimate']:.2f} [{out['real']['low']:.2f}, {out['real']['high']:.2f}]"
-    assert f"class-balanced precision {real} on the real presses" in out["reading"]
-    assert "a gap of +0.02 [+0.02, +0.02] (goal at most 0.05)" in out["reading"]
+    assert set(out.to_json()["real"]) == {"estimate", "low", "high", "n", "confidence"}
+    assert out.real.n == 5
+    assert out.real.confidence == 0.95
+    real = f"{out.real.estimate:.2f} [{out.real.low:.2f}, {out.real.high:.2f}]"
+    assert f"class-balanced precision {real} on the real presses" in out.reading
+    assert "a gap of +0.02 [+0.02, +0.02] (goal at most 0.05)" in out.reading
     one = transfer_verdict([_run(0.9, 0.9)])
-    assert one["verdict"] == "too few seeds"
-    assert one["real"]["low"] is None  # no interval from one seed, stored as null
-    assert "precision 0.90 (1 seed, no interval) on the real presses" in one["reading"]
+    assert one.verdict == "too few seeds"
+    assert one.to_json()["real"]["low"] is None  # no interval from one seed, stored as null
+    assert np.isnan(one.real.low)
+    assert "precision 0.90 (1 seed, no interval) on the real presses" in one.reading
 
 
 def _study(kind_scores):

@@ -45,7 +45,8 @@ def algorithm2_label(update: str, loss: str) -> str:
         raise ValueError(f"unknown update {update!r}: choose per_unit or minibatch")
     if loss not in ("squared", "huber"):
         raise ValueError(f"unknown loss {loss!r}: choose squared or huber")
-    return f"Algorithm 2 ({update.replace('_', '-')}, {'squared' if loss == 'squared' else 'Huber'})"
+    name = "squared" if loss == "squared" else "Huber"
+    return f"Algorithm 2 ({update.replace('_', '-')}, {name})"
 
 
 ALGORITHM2_LABELS: tuple[str, ...] = tuple(algorithm2_label(*r) for r in ALGORITHM2_READINGS)

@@ -266,16 +266,16 @@ def bottom_line(
         default, goal = NetworkConfig().image_input, TransferRules()
         if default in transfer.kinds:
             out = transfer_verdict([dict(r) for r in transfer.runs.get(default, ())], goal)
-            real = out["real"]
+            real = out.real
             verdict = {
                 "met on average": "met on average, its interval reaching below it",
                 "too few seeds": "not judged (too few seeds)",
-            }.get(out["verdict"], out["verdict"])
+            }.get(out.verdict, out.verdict)
             text += (
                 f" For a real sensor, the default input ({INPUT_NAMES.get(default, default)}) "
-                f"scores {real['estimate']:.2f} [{real['low']:.2f}, {real['high']:.2f}] "
-                f"class-balanced on the real presses over {real['n']} seeds, "
-                f"{out['simulated']['estimate']:.2f} on simulated states of the same ContactRate: "
+                f"scores {real.estimate:.2f} [{real.low:.2f}, {real.high:.2f}] "
+                f"class-balanced on the real presses over {real.n} seeds, "
+                f"{out.simulated.estimate:.2f} on simulated states of the same ContactRate: "
                 f"the goal of at least {goal.real_target:g} is {verdict} (chapter 10's rule)."
             )
             runs = transfer.runs.get(default, ())

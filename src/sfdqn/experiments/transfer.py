@@ -34,7 +34,7 @@ import numpy as np
 
 from sfdqn.claims import RuleChange
 from sfdqn.config import check_choice, check_ints, check_reals
-from sfdqn.intervals import format_interval, format_value
+from sfdqn.intervals import Interval, format_interval, format_value
 from sfdqn.metrics import (
     CONFIDENCE,
     N_RESAMPLES,
@@ -49,6 +49,7 @@ __all__ = [
     "TRANSFER_RULE_HISTORY",
     "TRANSFER_VERDICTS",
     "TransferRules",
+    "TransferVerdict",
     "transfer_rule",
     "transfer_verdict",
 ]
@@ -166,12 +167,47 @@ def _scores(runs: Sequence[dict[str, Any]], weights: str) -> tuple[np.ndarray, n
     return r, s
 
 
+@dataclass(frozen=True)
+class TransferVerdict:
+    """The goal's verdict on one input's runs (:func:`transfer_verdict`).
+
+    Attributes:
+        verdict: One of :data:`TRANSFER_VERDICTS`.
+        real: Mean class-balanced precision on the real presses, with its interval over seeds.
+        simulated: The same on the D_test states matched to them by ContactRate.
+        gap: Simulated minus real, paired by seed.
+        per_seed: The real scores, one per training seed.
+        rule: The rule in words (:func:`transfer_rule`).
+        reading: The verdict in one sentence.
+    """
+
+    verdict: str
+    real: Interval
+    simulated: Interval
+    gap: Interval
+    per_seed: tuple[float, ...]
+    rule: str
+    reading: str
+
+    def to_json(self) -> dict[str, object]:
+        """The verdict as plain JSON (intervals as :meth:`Interval.to_json`)."""
+        return {
+            "verdict": self.verdict,
+            "real": self.real.to_json(),
+            "simulated": self.simulated.to_json(),
+            "gap": self.gap.to_json(),
+            "per_seed": list(self.per_seed),
+            "rule": self.rule,
+            "reading": self.reading,
+        }
+
+
 def transfer_verdict(
     runs: Sequence[dict[str, Any]],
     rules: TransferRules = TransferRules(),
     *,
     seed: int = 0,
-) -> dict[str, Any]:
+) -> TransferVerdict:
     """The goal's verdict from an input study's runs of one input (``runs[kind]``).
 
     Args:
@@ -182,10 +218,10 @@ def transfer_verdict(
         seed: Seeds the bootstrap's generator (the same seed gives the same interval).
 
     Returns:
-        ``verdict`` (one of :data:`TRANSFER_VERDICTS`), ``real`` and ``simulated`` (mean
-        class-balanced precision with interval), ``gap`` (simulated minus real, paired by seed),
-        ``per_seed`` (the real scores), ``rule`` (:func:`transfer_rule`) and ``reading``, the
-        verdict in one sentence.
+        The typed verdict (:class:`TransferVerdict`): ``verdict`` (one of
+        :data:`TRANSFER_VERDICTS`), ``real`` and ``simulated`` (mean class-balanced precision
+        with interval), ``gap`` (simulated minus real, paired by seed), ``per_seed`` (the real
+        scores), ``rule`` (:func:`transfer_rule`) and ``reading``, the verdict in one sentence.
     """
     if not isinstance(rules, TransferRules):
         raise TypeError(f"rules must be TransferRules, got {type(rules).__name__}")
@@ -217,12 +253,12 @@ def transfer_verdict(
         f"{rules.max_gap:g}); {n} seed{'s' if n != 1 else ''}, {rules.weights} weights, "
         f"{pct} intervals"
     )
-    return {
-        "verdict": verdict,
-        "real": real_iv.to_json(),
-        "simulated": sim_iv.to_json(),
-        "gap": gap_iv.to_json(),
-        "per_seed": real.tolist(),
-        "rule": transfer_rule(rules),
-        "reading": reading,
-    }
+    return TransferVerdict(
+        verdict=verdict,
+        real=real_iv,
+        simulated=sim_iv,
+        gap=gap_iv,
+        per_seed=tuple(float(x) for x in real),
+        rule=transfer_rule(rules),
+        reading=reading,
+    )

@@ -206,7 +206,7 @@ def transfer_findings(
     ContactRates) and ``reward`` (the :class:`~sfdqn.config.RewardConfig` of the band), it also
     says how close the presses outside the band lie to its edges.
     """
-    from sfdqn.experiments.transfer import TransferRules, transfer_verdict
+    from sfdqn.experiments.transfer import TransferRules, TransferVerdict, transfer_verdict
     from sfdqn.networks import NetworkConfig
 
     rules = TransferRules() if rules is None else rules
@@ -222,7 +222,7 @@ def transfer_findings(
 
     default = NetworkConfig().image_input
     other = "best" if rules.weights == "final" else "final"
-    verdicts: dict[str, dict[str, dict[str, Any]]] = {}  # kind -> weights -> verdict
+    verdicts: dict[str, dict[str, TransferVerdict]] = {}  # kind -> weights -> verdict
     lines = []
     _check(study, "study")
     for kind in study.kinds:
@@ -264,13 +264,13 @@ def transfer_findings(
         mark = " (the default, `NetworkConfig().image_input`)" if kind == default else ""
         plain = [float(s["precision"]) for s in scores]
         lines.append(
-            f"- **{kind}**{mark}: {out['reading']}. Per class on the real presses (mean over "
+            f"- **{kind}**{mark}: {out.reading}. Per class on the real presses (mean over "
             f"seeds): {classes}; plain precision {_pct(float(np.mean(plain)))} (seeds "
             f"{_pct(min(plain))} to {_pct(max(plain))}).{tail}"
             + (
                 f" A reading, not the verdict: with the {other} weights"
                 + (" (chosen on the simulated D_val)" if other == "best" else "")
-                + f", {alt['reading']}."
+                + f", {alt.reading}."
                 if alt is not None
                 else ""
             )
@@ -280,8 +280,8 @@ def transfer_findings(
         lines.append(
             f"- **What a hardware user should expect**: a policy on the default input "
             f"({INPUT_NAMES.get(default, default)}) scores a class-balanced precision of "
-            f"{_pct(best['real']['estimate'])} on these presses with the weights chosen on the "
-            f"simulated D_val, and {_pct(final['real']['estimate'])} with the final ones; "
+            f"{_pct(best.real.estimate)} on these presses with the weights chosen on the "
+            f"simulated D_val, and {_pct(final.real.estimate)} with the final ones; "
             "deploy the former. "
             + (
                 "It sees ContactRate and the joints and nothing of the contact's shape, so it "
