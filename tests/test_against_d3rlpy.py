@@ -113,3 +113,26 @@ def test_reading_labels_name_update_and_loss():
     for bad in (("per-unit", "squared"), ("minibatch", "l1")):
         with pytest.raises(ValueError, match="unknown"):
             algorithm2_label(*bad)
+
+
+def test_the_per_unit_seeds_are_checked_against_the_books_runs(tmp_path):
+    store = Store(tmp_path / "smoke")
+    store.root.mkdir(parents=True)
+    key = comparison_key("smoke", 400, (0, 1, 2), ("dqn", "double_dqn", "discrete_cql"))
+    held = payload((0.40, 0.38, 0.42), (0.30, 0.28, 0.32))
+    iv = {"estimate": 0.5, "low": 0.45, "high": 0.55, "n": 3, "confidence": 0.95}
+    finals = {0: 0.48, 1: 0.5, 2: 0.52}
+    held["learners"][algorithm2_label("per_unit", "squared")] = {
+        "runs": [{"seed": s, "final": f, "ms_per_step": 9.0} for s, f in finals.items()],
+        "final": iv,
+        "ms_per_step": 9.0,
+    }
+    store.cached_json(STORE_NAME, key, lambda: held)
+    found = stored_comparison(store, "smoke", 400)
+    assert found.row(algorithm2_label("per_unit", "squared")).seeds == (0, 1, 2)
+    assert "trains what the book's does" in d3rlpy_findings(found, finals)
+    text = d3rlpy_findings(found, {0: 0.48, 1: 0.51})
+    assert "Its 2 seeds end" in text
+    assert "only to within 0.010" in text
+    assert "Its " not in d3rlpy_findings(found, {7: 0.5})
+    assert "Its " not in d3rlpy_findings(found)

@@ -78,6 +78,7 @@ class LibraryRow:
     Attributes:
         label: ``Algorithm 2 (minibatch, squared)``, ..., ``d3rlpy dqn``.
         finals: Final paper precision on D_test of each seed (mean of the last 10 evaluations).
+        seeds: The training seed of each of ``finals``.
         final: Their mean and 95 % bootstrap interval.
         ms_per_step: Mean wall milliseconds per timeStep of T units (one gradient step for
             d3rlpy and the minibatch reading, T for the per-unit one; one thread, evaluation
@@ -88,6 +89,7 @@ class LibraryRow:
     finals: tuple[float, ...]
     final: Interval
     ms_per_step: float
+    seeds: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,7 @@ class LibraryComparison:
                     finals=tuple(rj.number(r, "final", label) for r in runs),
                     final=Interval.from_json(rj.record(v.get("final"), label)),
                     ms_per_step=rj.number(v, "ms_per_step", label),
+                    seeds=tuple(rj.integer(r, "seed", label) for r in runs),
                 )
             )
         versions = rj.mapping(d, "versions", where)
@@ -150,11 +153,14 @@ def _overlap(a: Interval, b: Interval) -> bool:
     return a.low <= b.high and b.low <= a.high
 
 
-def d3rlpy_findings(c: LibraryComparison) -> str:
+def d3rlpy_findings(c: LibraryComparison, book_finals: Mapping[int, float] | None = None) -> str:
     """The comparison in words: do the DQN readings agree, how do the others do, what a step costs.
 
     Agreement is read as the overlap of the two 95 % intervals over seeds (the expectation
-    written before the run: the DQN readings agree within their intervals).
+    written before the run: the DQN readings agree within their intervals). ``book_finals``
+    (training seed -> final precision of the book's own runs of the same model and update,
+    chapter 6) checks that the comparison's environment trains the per-unit reading as the
+    book's does: the same seeds should give the same finals.
     """
     ours = c.row("Algorithm 2 (minibatch, Huber)")
     theirs = c.row("d3rlpy dqn")
@@ -196,6 +202,23 @@ def d3rlpy_findings(c: LibraryComparison) -> str:
                 )
             )
         out.append(text + ".")
+        shared = [
+            (f, book_finals[sd]) for sd, f in zip(per_unit.seeds, per_unit.finals, strict=False)
+            if book_finals is not None and sd in book_finals
+        ]  # fmt: skip
+        if shared:
+            apart = max(abs(a - b) for a, b in shared)
+            out.append(
+                f"Its {len(shared)} seeds end where this chapter's runs of the same seeds end"
+                + (
+                    f" (at most {apart:.1e} apart): the comparison's own environment trains "
+                    "what the book's does."
+                    if apart <= 1e-6
+                    else f" only to within {apart:.3f}: the comparison's environment does not "
+                    "train exactly what the book's does (another library version or floating-"
+                    "point path), so read its rows against each other, not against chapter 6."
+                )
+            )
     double = c.row("d3rlpy double_dqn")
     if double is not None:
         out.append(f"d3rlpy's DoubleDQN ends at {format_interval(double.final)}.")
