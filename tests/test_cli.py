@@ -13,9 +13,14 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.mark.parametrize("sub", ["collect", "train", "evaluate", "reproduce"])
-def test_help(sub, tmp_path):
-    out = run(sub, "--help", data_dir=tmp_path).stdout
-    assert "--preset" in out
+def test_help(sub, capsys):
+    """In this process (the commands' own runs below are subprocesses)."""
+    from sfdqn.cli import main
+
+    with pytest.raises(SystemExit) as done:
+        main([sub, "--help"])
+    assert done.value.code in (0, None)
+    assert "--preset" in capsys.readouterr().out
 
 
 def test_collect_train_evaluate(tmp_path):

@@ -104,16 +104,26 @@ def assert_healed(proc, base, work, damaged):
     assert results_of(work / "smoke") == results_of(base / "smoke")
 
 
-def test_a_flipped_bit_in_a_policy_is_recomputed(base, work):
+def test_a_flipped_bit_and_valid_policies_under_the_wrong_names_are_recomputed(base, work):
+    """One rerun for two kinds of damage to the closed loop's policies: a flipped bit in the
+    first seed's, and the next two seeds' files swapped (each loads, neither is the one its
+    record names)."""
     smoke = work / "smoke"
     policy = smoke / f"{RUN}.policy.pt"
     flip_sign_of_largest(policy, "head.2.bias")
-    (smoke / "closed_loop.json").unlink()  # the closed loop reads this policy again
+    s1 = smoke / "train/shallow-per_unit-s1.policy.pt"
+    s2 = smoke / "train/shallow-per_unit-s2.policy.pt"
+    a, b = s1.read_bytes(), s2.read_bytes()
+    s1.write_bytes(b)
+    s2.write_bytes(a)
+    (smoke / "closed_loop.json").unlink()  # the closed loop reads these policies again
     proc = reproduce(work)
-    assert_healed(proc, base, work, [policy])
+    assert_healed(proc, base, work, [policy, s1, s2])
     good = state_of(base / "smoke" / f"{RUN}.policy.pt")
     again = state_of(policy)
     assert all(torch.equal(good[k], again[k]) for k in good)
+    assert s1.read_bytes() == a
+    assert s2.read_bytes() == b
 
 
 def test_damaged_files_of_every_kind_are_recomputed(base, work):
@@ -153,21 +163,6 @@ def test_damaged_files_of_every_kind_are_recomputed(base, work):
     OfflineDataset.load(dataset)
     read_record(record)
     SFDQNPolicy.load(best)
-
-
-def test_a_valid_policy_under_the_wrong_name_is_refused(base, work):
-    """Swap two runs' policy files: each loads, neither is the one its record names."""
-    smoke = work / "smoke"
-    s0 = smoke / "train/shallow-per_unit-s0.policy.pt"
-    s1 = smoke / "train/shallow-per_unit-s1.policy.pt"
-    a, b = s0.read_bytes(), s1.read_bytes()
-    s0.write_bytes(b)
-    s1.write_bytes(a)
-    (smoke / "closed_loop.json").unlink()  # the closed loop reads these policies again
-    proc = reproduce(work)
-    assert_healed(proc, base, work, [s0, s1])
-    assert s0.read_bytes() == a
-    assert s1.read_bytes() == b
 
 
 def test_current_results_are_read_while_another_run_holds_the_store(smoke_reference, tmp_path):
