@@ -14,6 +14,7 @@ from sfdqn.experiments.conditions_map.reading import (
     map_closed_loop_findings,
     map_findings,
     map_real_findings,
+    one_factor_takeaway,
 )
 from sfdqn.experiments.conditions_map.tables import (
     SweepTable,
@@ -39,5 +40,6 @@ __all__ = [
     "map_real_findings",
     "map_table",
     "one_factor_cells",
+    "one_factor_takeaway",
     "stored_map_studies",
 ]

@@ -35,6 +35,7 @@ __all__ = [
     "map_closed_loop_findings",
     "map_findings",
     "map_real_findings",
+    "one_factor_takeaway",
 ]
 
 _CLEAR_GAP = 0.05  # a difference of precision this large is read as a difference
@@ -45,6 +46,36 @@ def _pct(x: float | None) -> str:
 
 
 PAPER_PRECISION = 0.8  # "about 80 %" of Sec. V-B, the level the map is read against
+
+
+_FACTOR_NAMES = {"env.arm.delta": "the step δ (rad)", "dqn.gamma": "the discount γ"}
+
+
+def one_factor_takeaway(cells: Any, field: str, metric: str = "final_precision") -> str:
+    """One sentence beside a one-factor figure of the map (:func:`one_factor_cells`' frames).
+
+    The raw image's ``metric`` at the factor's smallest and largest value, and its highest
+    cell with its interval against the paper's ~80 %. Descriptive, as :func:`map_findings`.
+    """
+    if cells is None or len(cells) == 0 or field not in cells:
+        return f"The map holds no cell varying {field} alone."
+    rows = cells.sort_values(field)
+    first, last = rows.iloc[0], rows.iloc[-1]
+    best = rows.loc[rows[metric].idxmax()]
+    low, high = best.get(f"{metric} low", np.nan), best.get(f"{metric} high", np.nan)
+    interval = "" if np.isnan(low) else f" [{_pct(low)}, {_pct(high)}]"
+    verdict = (
+        "its interval reaches"
+        if not np.isnan(high) and high >= PAPER_PRECISION
+        else ("reaches" if best[metric] >= PAPER_PRECISION else "stays below")
+    )
+    name = _FACTOR_NAMES.get(field, field)
+    return (
+        f"Varied alone, {name} takes the raw image's {metric.replace('_', ' ')} from "
+        f"{_pct(first[metric])} at {first[field]:g} to {_pct(last[metric])} at {last[field]:g}; "
+        f"the highest cell, {_pct(best[metric])}{interval} at {best[field]:g}, {verdict} the "
+        "paper's ~80 %."
+    )
 
 
 def map_findings(summary: Any, metric: str = "final_precision") -> str:
