@@ -305,3 +305,26 @@ def test_map_loop_table_by_hand():
     assert rows[1]["real, joints ±0.05 rad: actions kept"] == "0.80"
     assert rows[1]["env.arm.delta"] == 0.001
     assert map_loop_table(loop, None)[1]["simulated, same ContactRate"] == "–"
+
+
+def test_one_factor_takeaway_names_the_ends_and_the_highest_cell():
+    import pandas as pd
+
+    from sfdqn.experiments.conditions_map import one_factor_takeaway
+
+    cells = pd.DataFrame(
+        {
+            "env.arm.delta": [0.001, 0.0003, 0.2],
+            "final_precision": [0.79, 0.49, 0.56],
+            "final_precision low": [0.78, 0.47, 0.5],
+            "final_precision high": [0.81, 0.51, 0.6],
+        }
+    )
+    text = one_factor_takeaway(cells, "env.arm.delta")
+    assert "from 49 % at 0.0003 to 56 % at 0.2" in text
+    assert "79 % [78 %, 81 %] at 0.001, its interval reaches the paper's ~80 %" in text
+    lower = cells.assign(**{"final_precision high": [0.79, 0.51, 0.6]})
+    assert "stays below" in one_factor_takeaway(lower, "env.arm.delta")
+    one_seed = cells.assign(**{"final_precision low": float("nan")})
+    assert "79 % at 0.001, stays below" in one_factor_takeaway(one_seed, "env.arm.delta")
+    assert "no cell" in one_factor_takeaway(cells.iloc[:0], "env.arm.delta")

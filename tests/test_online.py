@@ -214,3 +214,24 @@ def test_findings_say_how_to_draw_the_disc_line():
     assert "sfdqn map-closed-loop" in online_findings(result, map_loop_ran=False)
     assert "map-closed-loop" not in online_findings(result, map_loop_ran=True)
     assert "map-closed-loop" not in online_findings(result)
+
+
+def test_findings_read_each_sfdqn_line_against_the_proportional_controller():
+    from sfdqn.experiments.online import OnlinePoint
+    from sfdqn.intervals import Interval
+
+    result = OnlineResult(
+        config=OnlineConfig(algorithms=("dqn",), seeds=(0,), budgets=(10,)),
+        dataset_units=100,
+        surfaces=("flat",),
+        world_seeds=(1,),
+        points=(OnlinePoint("dqn", 0, 10, 0.2, {"flat": 0.2}, 1.0),),
+        references={"proportional": Interval(0.9, np.nan, np.nan, 1, 0.95)},
+    )
+    lines = {
+        "SFDQN (a)": Interval(0.5, 0.4, 0.6, 3, 0.95),
+        "SFDQN (b)": Interval(0.89, 0.85, 0.95, 3, 0.95),
+    }
+    text = online_findings(result, lines)
+    assert "SFDQN (a) -40.0 points (below it)" in text
+    assert "SFDQN (b) -1.0 points (its interval holding it)" in text

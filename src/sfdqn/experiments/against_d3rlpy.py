@@ -211,8 +211,8 @@ def d3rlpy_findings(c: LibraryComparison, book_finals: Mapping[int, float] | Non
             out.append(
                 f"Its {len(shared)} seeds end where this chapter's runs of the same seeds end"
                 + (
-                    f" (at most {apart:.1e} apart): the comparison's own environment trains "
-                    "what the book's does."
+                    (" (to the bit)" if apart == 0 else f" (at most {apart:.1e} apart)")
+                    + ": the comparison's own environment trains what the book's does."
                     if apart <= 1e-6
                     else f" only to within {apart:.3f}: the comparison's environment does not "
                     "train exactly what the book's does (another library version or floating-"

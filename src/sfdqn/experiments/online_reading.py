@@ -178,6 +178,24 @@ def online_findings(
             f"{name} keeps {format_interval(iv)}, "
             + ("above every online learner's interval" if above else "not clearly above them")
         )
+    if prop is not None and sfdqn:
+        against = []
+        for name, iv in sfdqn.items():
+            gap = iv.estimate - prop.estimate
+            side = (
+                "above it"
+                if iv.has_interval and iv.low > prop.estimate
+                else "below it"
+                if iv.has_interval and iv.high < prop.estimate
+                else "its interval holding it"
+                if iv.has_interval
+                else ("above it" if gap > 0 else "below it")
+            )
+            against.append(f"{name} {gap * 100:+.1f} points ({side})")
+        text += (
+            f" Against the proportional controller ({format_value(prop.estimate)}, the strongest "
+            f"simple rule on the same ContactRate): {'; '.join(against)}."
+        )
     if bought:
         text += (
             f" What the offline dataset bought: trained offline on the N = {n:,} units of "

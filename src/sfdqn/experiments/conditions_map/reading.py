@@ -63,10 +63,11 @@ def one_factor_takeaway(cells: Any, field: str, metric: str = "final_precision")
     first, last = rows.iloc[0], rows.iloc[-1]
     best = rows.loc[rows[metric].idxmax()]
     low, high = best.get(f"{metric} low", np.nan), best.get(f"{metric} high", np.nan)
-    interval = "" if np.isnan(low) else f" [{_pct(low)}, {_pct(high)}]"
+    has_interval = bool(np.isfinite(low) and np.isfinite(high))  # one seed: none
+    interval = f" [{_pct(low)}, {_pct(high)}]" if has_interval else ""
     verdict = (
         "its interval reaches"
-        if not np.isnan(high) and high >= PAPER_PRECISION
+        if has_interval and high >= PAPER_PRECISION
         else ("reaches" if best[metric] >= PAPER_PRECISION else "stays below")
     )
     name = _FACTOR_NAMES.get(field, field)
