@@ -16,6 +16,9 @@ verdicts::
     .venv/bin/python benchmarks/fp_paths.py --preset companion --workers 2   # ~15 min, 2 cores
 
 The other path's runs go to ``<data-dir>/fp-generic/<preset>/`` and are reused by a second call.
+The table's verdicts on both paths are stored beside the preset's results (``fp_paths.json``,
+:mod:`sfdqn.claims.fp_path`, under a key of the claims table they were made from); the
+introduction's claims table reads them into its "other FP path" column.
 """
 
 from __future__ import annotations
@@ -33,13 +36,11 @@ from pathlib import Path
 import numpy as np
 
 from sfdqn.claims import claims_table
+from sfdqn.claims.fp_path import FP_PATHS_FILE, OTHER_PATH, FpPathResult, fp_paths_key
 from sfdqn.experiments.learning_result import CurveSummary
-from sfdqn.experiments.store import TrainRecord, data_root, read_record
+from sfdqn.experiments.store import Store, TrainRecord, data_root, read_record
 from sfdqn.metrics import curve_final
 from sfdqn.presets import ReproduceConfig
-
-OTHER_PATH = {"NUMBA_CPU_NAME": "generic", "ATEN_CPU_CAPABILITY": "default"}
-"""The other floating-point path: no AVX2, no FMA in Numba's code, ATen's plain kernels."""
 
 SFDQN = Path(sys.executable).with_name("sfdqn")
 
@@ -115,6 +116,10 @@ def main() -> int:
         if row["controller"].startswith("SFDQN") and key in shares:
             for field in ("share_in_band", "contact_losses", "unsafe_contacts"):
                 row[field] = shares[key][field]
+    result = FpPathResult.from_tables(claims_table(base), claims_table(moved), len(runs))
+    store = Store.for_preset(cfg.preset, root.parent)
+    store.path(FP_PATHS_FILE).unlink(missing_ok=True)  # this run's result, not an earlier one
+    store.cached_json(FP_PATHS_FILE, fp_paths_key(claims_table(base)), result.to_json)
     before = {r["claim"]: r for r in claims_table(base)}
     after = {r["claim"]: r for r in claims_table(moved)}
     print()
@@ -126,6 +131,7 @@ def main() -> int:
             print(f"{claim}\n  store  : {row['companion']}\n           -> {row['verdict']}")
             print(f"  generic: {new['companion']}\n           -> {new['verdict']}")
     print(f"\n{changed} of {len(before)} verdicts change with the floating-point path.")
+    print(f"written: {store.path(FP_PATHS_FILE)}")
     return 0
 
 

@@ -276,3 +276,26 @@ def test_shared_local_workers_serve_every_stage_inside():
     assert shared._pool is None  # closed with the block
     with local_executor(2) as alone:
         assert alone is not shared
+
+
+def test_sigint_held_delivers_the_ctrl_c_after_its_block():
+    """What starts a worker or loads torch runs whole; the Ctrl-C comes right after."""
+    import os
+    import signal
+
+    from sfdqn.executors import sigint_held
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # even if run in background
+    reached = False
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with sigint_held():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)
+                reached = True  # the block ran to its end
+        assert reached
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+        with sigint_held():  # no Ctrl-C: nothing raised
+            pass
+    finally:
+        signal.signal(signal.SIGINT, before)

@@ -31,6 +31,8 @@ errors and body are in :mod:`sfdqn.commands`.
 """
 
 import argparse
+import os
+import signal
 import sys
 from collections.abc import Callable
 from dataclasses import asdict, replace
@@ -59,8 +61,9 @@ from sfdqn.commands.studies import (
     online_study_command,
     sweep_command,
 )
+from sfdqn.executors import sigint_held
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "main", "run"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -167,6 +170,10 @@ def main(argv: list[str] | None = None) -> int:
     command, debug = pre.command, pre.debug
     rest = argv[argv.index(command) + 1 :]
     try:
+        # torch's C++ start-up calls back into Python: a Ctrl-C there is a C++ exception that
+        # aborts the process (SIGABRT) instead of a KeyboardInterrupt; held until it is loaded
+        with sigint_held():
+            import torch  # noqa: F401
         args = parse(command, rest, defaults(command, getattr(pre, "preset", "companion")), debug)
         # which flags were written, for two flags of one field (commands.options.aliased);
         # the parsed flags are a frozen dataclass, so the note is attached past its __setattr__
@@ -191,5 +198,22 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def run() -> NoReturn:
+    """The ``sfdqn`` program: :func:`main`, then exit with its status.
+
+    After a Ctrl-C (status 130, its one line printed, every worker already stopped and every
+    partial file removed while the stack unwound) the process ends at once, without Python's
+    teardown: a Ctrl-C there, or one still on its way, would otherwise end it with the signal
+    instead of 130.
+    """
+    status = main()
+    if status == 130:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
+    sys.exit(status)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

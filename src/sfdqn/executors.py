@@ -48,6 +48,7 @@ __all__ = [
     "make_executor",
     "raise_failures",
     "shared_local_workers",
+    "sigint_held",
 ]
 
 EXECUTORS: tuple[str, ...] = ("local", "dask")
@@ -343,6 +344,34 @@ def _thread_lock_for_progress_bars() -> None:
     tqdm.set_lock(threading.RLock())
 
 
+@contextlib.contextmanager
+def sigint_held() -> Iterator[None]:
+    """A Ctrl-C during the block is held and raised (``KeyboardInterrupt``) when it ends.
+
+    For what must run whole: a worker's start (an interrupted spawn handshake leaves a
+    half-started child that prints its own traceback) and torch's import (its C++ start-up
+    calls back into Python, where a ``KeyboardInterrupt`` becomes a C++ exception that aborts
+    the process). Python runs signal handlers in the main thread only, so the hold is made
+    there by a handler that notes the signal; elsewhere, and where SIGINT is ignored, it does
+    nothing.
+    """
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or previous in (
+        signal.SIG_IGN,
+        None,
+    ):
+        yield
+        return
+    caught: list[int] = []
+    signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if caught:  # now, as it would have been
+            signal.raise_signal(signal.SIGINT)
+
+
 def _worker_main(conn: Any, parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _thread_lock_for_progress_bars()
@@ -392,7 +421,10 @@ class _Pool:
     def _start_worker(self) -> None:
         ours, theirs = self.ctx.Pipe()
         proc = self.ctx.Process(target=_worker_main, args=(theirs, os.getpid()), daemon=True)
-        proc.start()
+        # Ctrl-C waits until the worker is started: a KeyboardInterrupt inside the spawn
+        # handshake would leave a half-started child that prints its own traceback
+        with sigint_held():
+            proc.start()
         theirs.close()
         self.workers.append(_Worker(proc, ours))
 

@@ -336,6 +336,7 @@ NOT_STAGE_INPUTS: tuple[str, ...] = (
     "closed_loop.gif",
     "online.json",
     "d3rlpy.json",
+    "fp_paths.json",
 )
 """The store's files that no stage of ``reproduce`` reads: ``results.json`` itself, the sweeps'
 folder, the standalone input study's files (``inputs.json``, its image-only and other-seeds
