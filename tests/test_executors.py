@@ -286,13 +286,17 @@ def test_sigint_held_delivers_the_ctrl_c_after_its_block():
     from sfdqn.executors import sigint_held
 
     before = signal.signal(signal.SIGINT, signal.default_int_handler)  # even if run in background
-    reached = False
+    reached = []
+
+    def held_block() -> None:
+        with sigint_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+            reached.append(True)  # the block ran to its end
+
     try:
         with pytest.raises(KeyboardInterrupt):
-            with sigint_held():
-                os.kill(os.getpid(), signal.SIGINT)
-                time.sleep(0.05)
-                reached = True  # the block ran to its end
+            held_block()
         assert reached
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
         with sigint_held():  # no Ctrl-C: nothing raised
