@@ -116,12 +116,13 @@ def main() -> int:
         if row["controller"].startswith("SFDQN") and key in shares:
             for field in ("share_in_band", "contact_losses", "unsafe_contacts"):
                 row[field] = shares[key][field]
-    result = FpPathResult.from_tables(claims_table(base), claims_table(moved), len(runs))
+    table, moved_table = claims_table(base), claims_table(moved)
+    result = FpPathResult.from_tables(table, moved_table, len(runs))
     store = Store.for_preset(cfg.preset, root.parent)
     store.path(FP_PATHS_FILE).unlink(missing_ok=True)  # this run's result, not an earlier one
-    store.cached_json(FP_PATHS_FILE, fp_paths_key(claims_table(base)), result.to_json)
-    before = {r["claim"]: r for r in claims_table(base)}
-    after = {r["claim"]: r for r in claims_table(moved)}
+    store.cached_json(FP_PATHS_FILE, fp_paths_key(table), result.to_json)
+    before = {r["claim"]: r for r in table}
+    after = {r["claim"]: r for r in moved_table}
     print()
     changed = 0
     for claim, row in before.items():

@@ -86,18 +86,24 @@ def test_findings_say_when_the_intervals_do_not_overlap(tmp_path):
     assert "do not overlap" in d3rlpy_findings(stored_comparison(store, "smoke", 400))
 
 
-def test_the_per_unit_reading_is_read_beside_d3rlpy(tmp_path):
+def with_per_unit(tmp_path, finals: dict[int, float]) -> tuple[Store, str]:
+    """A stored comparison with a per-unit row at 0.5 [0.45, 0.55] (9 ms) of these finals."""
     store = Store(tmp_path / "smoke")
     store.root.mkdir(parents=True)
     key = comparison_key("smoke", 400, (0, 1, 2), ("dqn", "double_dqn", "discrete_cql"))
     held = payload((0.40, 0.38, 0.42), (0.30, 0.28, 0.32))
     iv = {"estimate": 0.5, "low": 0.45, "high": 0.55, "n": 3, "confidence": 0.95}
     held["learners"][algorithm2_label("per_unit", "squared")] = {
-        "runs": [{"seed": s, "final": 0.5, "ms_per_step": 9.0} for s in range(3)],
+        "runs": [{"seed": s, "final": f, "ms_per_step": 9.0} for s, f in finals.items()],
         "final": iv,
         "ms_per_step": 9.0,
     }
     store.cached_json(STORE_NAME, key, lambda: held)
+    return store, key
+
+
+def test_the_per_unit_reading_is_read_beside_d3rlpy(tmp_path):
+    store, key = with_per_unit(tmp_path, {0: 0.5, 1: 0.5, 2: 0.5})
     text = d3rlpy_findings(stored_comparison(store, "smoke", 400))
     assert "per-unit" in text
     assert "above d3rlpy's DQN" in text
@@ -116,18 +122,8 @@ def test_reading_labels_name_update_and_loss():
 
 
 def test_the_per_unit_seeds_are_checked_against_the_books_runs(tmp_path):
-    store = Store(tmp_path / "smoke")
-    store.root.mkdir(parents=True)
-    key = comparison_key("smoke", 400, (0, 1, 2), ("dqn", "double_dqn", "discrete_cql"))
-    held = payload((0.40, 0.38, 0.42), (0.30, 0.28, 0.32))
-    iv = {"estimate": 0.5, "low": 0.45, "high": 0.55, "n": 3, "confidence": 0.95}
     finals = {0: 0.48, 1: 0.5, 2: 0.52}
-    held["learners"][algorithm2_label("per_unit", "squared")] = {
-        "runs": [{"seed": s, "final": f, "ms_per_step": 9.0} for s, f in finals.items()],
-        "final": iv,
-        "ms_per_step": 9.0,
-    }
-    store.cached_json(STORE_NAME, key, lambda: held)
+    store, _ = with_per_unit(tmp_path, finals)
     found = stored_comparison(store, "smoke", 400)
     assert found.row(algorithm2_label("per_unit", "squared")).seeds == (0, 1, 2)
     assert "trains what the book's does" in d3rlpy_findings(found, finals)

@@ -199,7 +199,8 @@ def test_map_input_references_take_the_cell_that_differs_in_its_input_only():
     assert mask.estimate == pytest.approx(0.3)
 
 
-def test_findings_say_how_to_draw_the_disc_line():
+def one_learner_result() -> OnlineResult:
+    """One DQN point at 20 % in band, the proportional controller at 90 %."""
     from sfdqn.experiments.online import OnlinePoint
     from sfdqn.intervals import Interval
 
@@ -211,23 +212,20 @@ def test_findings_say_how_to_draw_the_disc_line():
         points=(OnlinePoint("dqn", 0, 10, 0.2, {"flat": 0.2}, 1.0),),
         references={"proportional": Interval(0.9, np.nan, np.nan, 1, 0.95)},
     )
+    return result
+
+
+def test_findings_say_how_to_draw_the_disc_line():
+    result = one_learner_result()
     assert "sfdqn map-closed-loop" in online_findings(result, map_loop_ran=False)
     assert "map-closed-loop" not in online_findings(result, map_loop_ran=True)
     assert "map-closed-loop" not in online_findings(result)
 
 
 def test_findings_read_each_sfdqn_line_against_the_proportional_controller():
-    from sfdqn.experiments.online import OnlinePoint
     from sfdqn.intervals import Interval
 
-    result = OnlineResult(
-        config=OnlineConfig(algorithms=("dqn",), seeds=(0,), budgets=(10,)),
-        dataset_units=100,
-        surfaces=("flat",),
-        world_seeds=(1,),
-        points=(OnlinePoint("dqn", 0, 10, 0.2, {"flat": 0.2}, 1.0),),
-        references={"proportional": Interval(0.9, np.nan, np.nan, 1, 0.95)},
-    )
+    result = one_learner_result()
     lines = {
         "SFDQN (a)": Interval(0.5, 0.4, 0.6, 3, 0.95),
         "SFDQN (b)": Interval(0.89, 0.85, 0.95, 3, 0.95),

@@ -61,7 +61,6 @@ from sfdqn.commands.studies import (
     online_study_command,
     sweep_command,
 )
-from sfdqn.executors import sigint_held
 
 __all__ = ["build_parser", "main", "run"]
 
@@ -170,6 +169,8 @@ def main(argv: list[str] | None = None) -> int:
     command, debug = pre.command, pre.debug
     rest = argv[argv.index(command) + 1 :]
     try:
+        from sfdqn.executors import sigint_held
+
         # torch's C++ start-up calls back into Python: a Ctrl-C there is a C++ exception that
         # aborts the process (SIGABRT) instead of a KeyboardInterrupt; held until it is loaded
         with sigint_held():
