@@ -216,6 +216,35 @@ def test_ctrl_c_is_status_130_and_one_line(tmp_path):
     assert not Path(tmp_path / "companion" / "dataset.npz").exists()
 
 
+def test_help_into_a_closed_pipe_is_quiet_and_status_141():
+    """``sfdqn train --help | head``: the reader went away; no error line, no traceback."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before the first line is written
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "sfdqn.cli", "train", "--help"],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        os.close(write_end)
+    assert proc.returncode == 141, proc.stderr
+    assert proc.stderr == ""
+
+
+def test_a_broken_pipe_that_is_not_stdout_is_an_error(monkeypatch, capsys):
+    from sfdqn import cli
+
+    def broken(args):
+        raise BrokenPipeError(32, "Broken pipe")  # a worker's connection, say: stdout is fine
+
+    monkeypatch.setitem(cli._RUN, "collect", broken)
+    assert cli.main(["collect", "--preset", "smoke"]) == 2
+    assert "BrokenPipeError" in capsys.readouterr().err
+
+
 # ------------------------------------------------------------- the studies that run on their own
 def flat(out):
     """tyro's ``--help`` as one line of words (the boxes' text, joined)."""

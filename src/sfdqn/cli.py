@@ -24,7 +24,8 @@ name (a fingerprint of that config), never over the preset's.
 
 Every error is one line on stderr and exit status 2, a bad value with the config's own message
 (``--debug`` shows the traceback, or tyro's full message, instead). Ctrl-C exits with status 130
-and one line saying how to resume.
+and one line saying how to resume. When the reader of its output goes away (``sfdqn train
+--help | head``: a closed pipe) it stops quietly with status 141, as a program SIGPIPE ends.
 
 This module holds the top-level parser, ``main`` and ``reproduce``; each subcommand's flags,
 errors and body are in :mod:`sfdqn.commands`.
@@ -32,6 +33,7 @@ errors and body are in :mod:`sfdqn.commands`.
 
 import argparse
 import os
+import select
 import signal
 import sys
 from collections.abc import Callable
@@ -156,13 +158,34 @@ _RESUME = {
 }
 
 
+READER_GONE = 141
+"""The status after the reader of stdout went away (128 + SIGPIPE, as a shell reports a program
+the signal ended, ``yes | head``): nothing is printed, since nobody reads it."""
+
+
+def _stdout_gone() -> bool:
+    """Whether stdout is a pipe whose reader has gone (``poll`` reports an error on its end).
+
+    A broken pipe elsewhere (a worker's connection) is an error like any other. Where ``poll``
+    is missing (Windows), a broken pipe is taken to be stdout's.
+    """
+    if not hasattr(select, "poll"):  # pragma: no cover - not on Linux or macOS
+        return True
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(event & select.POLLERR for _, event in poller.poll(0))
+    except (OSError, ValueError):  # no file descriptor (a captured stdout): not a pipe
+        return False
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``sfdqn`` command.
 
     Returns:
         0 on success; 1 when some runs of a sweep failed; 2 after an error, printed on one
         line of stderr (with ``--debug``, the error propagates with its traceback); 130 when
-        interrupted.
+        interrupted; :data:`READER_GONE` (141) when stdout's reader went away.
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     pre, _ = build_parser().parse_known_args(argv)
@@ -190,6 +213,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sfdqn {command}: error: {exc} (see sfdqn {command} --help)", file=sys.stderr)
         return 2
     except Exception as exc:
+        if isinstance(exc, BrokenPipeError) and not debug and _stdout_gone():
+            return READER_GONE
         if debug:
             worker = getattr(exc, "traceback", "")  # a worker's failure: its own traceback
             if worker:
@@ -213,6 +238,8 @@ def run() -> NoReturn:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(130)
+    if status == READER_GONE:  # the text still buffered would fail again at exit: to /dev/null
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     sys.exit(status)
 
 
