@@ -30,7 +30,7 @@ from sfdqn.experiments.ceiling import ceiling_study
 from sfdqn.experiments.closed_loop import closed_loop_study
 from sfdqn.experiments.pool import run_pool
 from sfdqn.experiments.real_frames import real_frame_study
-from sfdqn.experiments.results_schema import check_results
+from sfdqn.experiments.results import check_results
 from sfdqn.experiments.speed_limit import speed_limit_study
 from sfdqn.experiments.stages import TrainingRun
 from sfdqn.experiments.tabular import tabular_study
@@ -80,7 +80,7 @@ def current_results(
 
     ``results.json`` carries a SHA-256 of its content (``results_checksum``): one edited by hand,
     even with its key kept, is not current; and every section must read as its study's typed
-    result (:func:`sfdqn.experiments.results_schema.check_results`), so one whose checksum was
+    result (:func:`sfdqn.experiments.results.check_results`), so one whose checksum was
     made to match content no study writes is not current either. One that does not parse
     (truncated), was edited or fails a section's reader is said on one line of stderr
     (:func:`sfdqn.experiments.store.recompute_notice`, unless ``report`` is False) before it
