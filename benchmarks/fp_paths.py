@@ -38,6 +38,7 @@ import numpy as np
 from sfdqn.claims import claims_table
 from sfdqn.claims.fp_path import FP_PATHS_FILE, OTHER_PATH, FpPathResult, fp_paths_key
 from sfdqn.experiments.learning_result import CurveSummary
+from sfdqn.experiments.results import Results
 from sfdqn.experiments.store import Store, TrainRecord, data_root, read_record
 from sfdqn.metrics import curve_final
 from sfdqn.presets import ReproduceConfig
@@ -116,7 +117,8 @@ def main() -> int:
         if row["controller"].startswith("SFDQN") and key in shares:
             for field in ("share_in_band", "contact_losses", "unsafe_contacts"):
                 row[field] = shares[key][field]
-    table, moved_table = claims_table(base), claims_table(moved)
+    table = claims_table(Results.from_json(base))
+    moved_table = claims_table(Results.from_json(moved))
     result = FpPathResult.from_tables(table, moved_table, len(runs))
     store = Store.for_preset(cfg.preset, root.parent)
     store.path(FP_PATHS_FILE).unlink(missing_ok=True)  # this run's result, not an earlier one

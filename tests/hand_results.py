@@ -1,4 +1,11 @@
-"""Hand-built results for the readers' tests: ``results.json`` and the studies' own JSON."""
+"""Hand-built results for the readers' tests: ``results.json`` and the studies' own JSON.
+
+:func:`typed` makes a whole :class:`sfdqn.experiments.results.Results` around the sections a test
+writes by hand: a curve needs only its ``precision`` (the other curves are NaN, as for runs that
+stored none), a closed-loop row only its controller, surface, seed and share, and every section
+a test leaves out is a small one of its study (no runs, no rows), the lookahead of
+:func:`ceiling_json`, and no real-frame scores or references.
+"""
 
 import numpy as np
 
@@ -294,3 +301,128 @@ def input_result(d):
     empty = {"sim": {}, "real": {}}
     summary = {k: d.get("summary", {}).get(k, empty) for k in d["kinds"]}
     return InputStudyResult.from_json({"seeds": []} | d | {"summary": summary})
+
+
+_REFERENCES = {
+    "random": 0.33,
+    "behaviour": 0.41,
+    "constant": 0.51,
+    "random_true": 0.59,
+    "behaviour_true": 0.7,
+    "constant_true": 0.73,
+    "oracle": 1.0,
+    "oracle_paper": 1.0,
+}
+
+_DATASET = {
+    "num_units": 12000,
+    "num_episodes": 40,
+    "action_counts": [100] * 9,
+    "max_contact_rate": 120.0,
+    "states_above_300": 0,
+    "share_reward": 0.45,
+    "train_units": 9600,
+    "test_units": 2400,
+    "val_units": 960,
+}
+
+
+def curve(d):
+    """A whole learning curve around ``d`` (at least its ``precision``, seeds x evaluations)."""
+    prec = np.atleast_2d(np.asarray(d["precision"], dtype=np.float64))
+    s, k = prec.shape
+    nan = np.full((s, k), np.nan)
+    return {
+        "eval_steps": list(range(100, 100 * k + 1, 100)),
+        "seeds": list(range(s)),
+        "precision": prec.tolist(),
+        "true_precision": nan.tolist(),
+        "val_precision": prec.tolist(),
+        "class_precision": np.full((s, k, 3), np.nan).tolist(),
+        "best_step": [0] * s,
+        "best_precision": [np.nan] * s,
+        "best_true_precision": [np.nan] * s,
+        "seconds": [np.nan] * s,
+    } | dict(d)
+
+
+def loop_row(d):
+    """A whole closed-loop row around ``d`` (controller, surface, seed, share in band)."""
+    return {
+        "policy_seed": None,
+        "steps": 100,
+        "mean_abs_error": 0.0,
+        "contact_losses": 0,
+        "share_no_contact": 0.0,
+        "unsafe_contacts": 0,
+        "max_contact_rate": 30.0,
+        "trace": [],
+    } | {k: int(v) if k == "contact_losses" else v for k, v in d.items()}
+
+
+def tabular_row(d):
+    """A whole tabular row around ``d`` (at least its learner, bin width and precision)."""
+    return {
+        "sweeps": 1,
+        "true_precision": np.nan,
+        "class_precision": [],
+        "action_counts": [0] * 9,
+        "lower_switch": None,
+        "upper_switch": None,
+    } | d
+
+
+def full(d):
+    """``results.json`` around the sections of ``d`` (see the module's docstring)."""
+    speed = {
+        "base_speeds": [],
+        "finger_periods": [],
+        "vs_base_speed": {},
+        "vs_finger_period": {},
+        "delta_factors": [],
+        "vs_delta": {},
+    }
+    out = {
+        "preset": "hand",
+        "references": _REFERENCES,
+        "test_class_shares": [0.2, 0.5, 0.3],
+        "dataset": _DATASET,
+        "learning_curves": {},
+        "update_modes": {},
+        "band_probe": {"accuracy": 0.5, "majority": 0.5, "steps": 100, "lr": 0.001},
+        "closed_loop": [],
+        "speed_limit": speed,
+        "ablations": {},
+        "network_ablation": {},
+        "input_scaling": {},
+        "offline_alternatives": {},
+        "background": {"rows": []},
+        "tabular": {"gamma": 0.9, "rows": []},
+        "ceiling": ceiling_json(),
+        "real_frames": real_json() | {"summary": [], "references": {}},
+        "timings": {},
+        "total_seconds": 1.0,
+        "results_key": "hand-made",
+    } | dict(d)
+    out["references"] = _REFERENCES | dict(out["references"])
+    out["dataset"] = _DATASET | dict(out["dataset"])
+    for section in ("learning_curves", "update_modes", "offline_alternatives"):
+        out[section] = {k: curve(v) for k, v in out[section].items()}
+    out["closed_loop"] = [loop_row(r) for r in out["closed_loop"]]
+    out["speed_limit"] = speed | dict(out["speed_limit"])
+    vs = out["speed_limit"]["vs_base_speed"]
+    if vs and not out["speed_limit"]["base_speeds"]:  # one speed per value of the curves
+        n = len(next(iter(vs.values())))
+        out["speed_limit"]["base_speeds"] = [0.1 * (i + 1) for i in range(n)]
+    rows = out["tabular"].get("rows", [])
+    out["tabular"] = (
+        {"gamma": 0.9} | dict(out["tabular"]) | {"rows": [tabular_row(r) for r in rows]}
+    )
+    return out
+
+
+def typed(d):
+    """:class:`sfdqn.experiments.results.Results` around the sections of ``d``."""
+    from sfdqn.experiments.results import Results
+
+    return Results.from_json(full(d))

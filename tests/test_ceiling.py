@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from hand_results import ceiling_json, results
+from hand_results import ceiling_json, results, typed
 from sfdqn.behaviour import collect
 from sfdqn.dataset import DatasetConfig
 from sfdqn.experiments.ceiling import (
@@ -457,7 +457,7 @@ def test_the_q_table_is_the_same_in_one_process_or_two(smoke_store, tmp_path):
 
 
 def test_ceiling_reading_by_hand():
-    text = ceiling_findings(CeilingResult.from_json(ceiling_json()), results())
+    text = ceiling_findings(CeilingResult.from_json(ceiling_json()), typed(results()))
     assert "16 exact D_test states (3 below, 10 in, 3 above the band" in text
     iv = lookahead_interval(CeilingResult.from_json(ceiling_json()))
     assert iv.estimate == pytest.approx(0.75)  # 0.2 * 1 + 0.5 * 0.5 + 0.3 * 1, by hand
@@ -476,14 +476,14 @@ def test_ceiling_reading_by_hand():
     assert "this estimate." in text
     assert "coarse estimate" in text
     many = ceiling_findings(
-        CeilingResult.from_json(ceiling_json(in_states=40, share=None)), results()
+        CeilingResult.from_json(ceiling_json(in_states=40, share=None)), typed(results())
     )
     assert "coarse estimate" not in many
     assert "only if at most" not in many
     assert ceiling_findings(None) == ""
     from sfdqn.experiments.why_reading import why_findings
 
-    line = why_findings({"ceiling": ceiling_json()})
+    line = why_findings(typed({"ceiling": ceiling_json()}))
     assert "scores 75 % [60 %, 90 %] on the paper's metric with ties broken at random, 50 %" in line
 
 

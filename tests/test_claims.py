@@ -5,7 +5,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from hand_results import typed
 from sfdqn.claims import VERDICTS, ClaimRules, claims_table, peak_step, seed_stability, stability
+
+
+def table_of(results, *args, **kwargs):
+    """:func:`claims_table` of hand-built results, completed by :func:`hand_results.typed`."""
+    return claims_table(typed(results), *args, **kwargs)
 
 
 def test_peak_step_first_within_tolerance():
@@ -54,7 +60,7 @@ def _results(final_shallow, final_deep, peak_at):
 
 
 def test_claims_table_verdicts():
-    rows = {r["claim"]: r["verdict"] for r in claims_table(_results(0.81, 0.6, 5000))}
+    rows = {r["claim"]: r["verdict"] for r in table_of(_results(0.81, 0.6, 5000))}
     assert rows["shallow model: share of proper actions"] == "reproduced"
     assert rows["deep model: share of proper actions"] == "differs"
     assert rows["shallow model: peak after about 5,000 steps"] == "reproduced"
@@ -62,7 +68,7 @@ def test_claims_table_verdicts():
     assert rows["the behaviour policy gives an even action distribution"] == "reproduced"
     assert rows["no dataset state above ContactRate 300"] == "reproduced"
     assert rows["runs on a KUKA youBot with a real GelSight"] == "not testable in simulation"
-    late = {r["claim"]: r["verdict"] for r in claims_table(_results(0.8, 0.8, 10000))}
+    late = {r["claim"]: r["verdict"] for r in table_of(_results(0.8, 0.8, 10000))}
     assert late["deep model: peak after about 5,000 steps"] == "differs"
 
 
@@ -78,11 +84,11 @@ def _flat_curves(finals, peak_at=5_000):
 
 
 def _by_claim(results, **kw):
-    return {r["claim"]: r for r in claims_table(results, **kw)}
+    return {r["claim"]: r for r in table_of(results, **kw)}
 
 
 def test_rows_have_the_columns_and_verdicts():
-    for row in claims_table(_results(0.81, 0.6, 5000)):
+    for row in table_of(_results(0.81, 0.6, 5000)):
         assert list(row) == ["claim", "paper", "metric", "companion", "verdict"]
         assert row["verdict"] in VERDICTS
 
@@ -158,15 +164,13 @@ def test_theoretical_maximum_reads_the_paper_precision_over_the_paper_ceiling():
     reading = rows["reading: shallow model: share of the theoretical maximum, true precision"]
     assert reading["companion"].startswith("87.5 % [87.5 %, 87.5 %] (final true precision 70.0 %")
     assert reading["verdict"] == "reproduced"
-    assert "on the true metric" not in reading["companion"]  # no floors given, none shown
-    results["references"] |= {"random_true": 0.59, "constant_true": 0.73}
+    results["references"] |= {"random_true": 0.6, "constant_true": 0.75}  # the floors beside it
     reading = _by_claim(results)[
         "reading: shallow model: share of the theoretical maximum, true precision"
     ]
     assert reading["companion"].endswith(
-        "; on the true metric a random policy 59.0 %, the best constant action 73.0 %"
+        "; on the true metric a random policy 60.0 %, the best constant action 75.0 %"
     )
-    del results["references"]["random_true"], results["references"]["constant_true"]
     results["references"]["oracle_paper"] = 0.5
     main = _by_claim(results)["shallow model: share of the theoretical maximum"]
     assert main["companion"].startswith("90.0 % [90.0 %, 90.0 %]")
@@ -314,8 +318,8 @@ def test_wood_surface_one_world_seed_and_missing_references():
     assert row["verdict"] == "reproduced"
     # without the behaviour policy the rule cannot be applied: no row
     loop = [r for r in _loop([0.0, 0.0, 0.0]) if r["controller"] != "behaviour policy"]
-    assert not any("wood" in r["claim"] for r in claims_table({"closed_loop": loop}))
-    # older rows without policy_seed or the proportional controller
+    assert not any("wood" in r["claim"] for r in table_of({"closed_loop": loop}))
+    # rows that name no policy seed, and no proportional controller
     loop = [
         {k: v for k, v in r.items() if k != "policy_seed"}
         for r in _loop([0.0, 0.0, 0.0])
@@ -381,8 +385,8 @@ def test_chance_corrected_and_class_decomposition_in_the_precision_row():
         "below / in / above the band: 80.0 % / 80.0 % / 80.0 % on 25.0 % / 50.0 % / 25.0 % of "
         "D_test (weighted sum 80.0 %)" in row["companion"]
     )
-    # without the optional keys the row is still there, shorter
-    del results["test_class_shares"]
+    # a run that stored no class precision (NaN): the row is still there, shorter
+    del results["learning_curves"]["deep"]["class_precision"]
     row = _by_claim(results)["deep model: share of proper actions"]
     assert "below / in / above" not in row["companion"]
 
@@ -398,22 +402,25 @@ def test_intervals_are_seeded_and_independent_of_other_rows():
             for m in ("shallow", "deep")
         }
     }
-    a = claims_table(results, rng_seed=3)
-    assert a == claims_table(results, rng_seed=3)
+    a = table_of(results, rng_seed=3)
+    assert a == table_of(results, rng_seed=3)
     # 10,000 resamples: another seed moves the ends by less than the 0.1 % shown
-    assert a == claims_table(results, rng_seed=4)
+    assert a == table_of(results, rng_seed=4)
     few = replace(ClaimRules(), n_resamples=20)
-    assert claims_table(results, few, rng_seed=3) != claims_table(results, few, rng_seed=4)
-    alone = claims_table(
-        {"learning_curves": {"deep": results["learning_curves"]["deep"]}}, rng_seed=3
-    )
+    assert table_of(results, few, rng_seed=3) != table_of(results, few, rng_seed=4)
+    alone = table_of({"learning_curves": {"deep": results["learning_curves"]["deep"]}}, rng_seed=3)
     deep = [r for r in a if r["claim"].startswith("deep model")]
     assert deep == [r for r in alone if r["claim"].startswith("deep model")]
 
 
-def test_missing_sections_leave_rows_out():
-    rows = claims_table({"learning_curves": {}})
-    assert [r["claim"] for r in rows] == ["runs on a KUKA youBot with a real GelSight"]
+def test_absent_runs_leave_rows_out():
+    """No learning curve, closed-loop run, speed or shifted membrane: the dataset's rows only."""
+    rows = table_of({"learning_curves": {}})
+    assert [r["claim"] for r in rows] == [
+        "the behaviour policy gives an even action distribution",
+        "no dataset state above ContactRate 300",
+        "runs on a KUKA youBot with a real GelSight",
+    ]
 
 
 # --- "holds under": the conditions map judged cell by cell --------------------------------------
@@ -543,7 +550,7 @@ def test_interval_sensitivity_marks_the_verdicts_that_move_with_the_method():
             "deep": {"eval_steps": STEPS, "precision": _flat_curves([0.6] * 3)},
         }
     }
-    found = interval_sensitivity(results)
+    found = interval_sensitivity(typed(results))
     assert found.methods == ("percentile", "BCa", "t")
     rows = {r.claim: r for r in found.rows}
     moved = rows["shallow model: share of proper actions"]
@@ -555,11 +562,14 @@ def test_interval_sensitivity_marks_the_verdicts_that_move_with_the_method():
     assert "read this row as fragile" in found.words() or "read these rows" in found.words()
     table = found.table()
     assert table.loc["shallow model: share of proper actions", "fragile"] == "yes"
-    assert [r["verdict"] for r in claims_table(results)] == [r.verdicts[0] for r in found.rows]
-    marked = {r["claim"]: r["other intervals"] for r in found.annotate(claims_table(results))}
+    assert [r["verdict"] for r in table_of(results)] == [r.verdicts[0] for r in found.rows]
+    marked = {r["claim"]: r["other intervals"] for r in found.annotate(table_of(results))}
     assert marked["shallow model: share of proper actions"].endswith("t: reproduced")
     assert marked["deep model: share of proper actions"] == "same"
     with pytest.raises(ValueError, match="claims table of the same results"):
-        found.annotate(claims_table(results)[1:])
+        found.annotate(table_of(results)[1:])
     steady = {"learning_curves": {"deep": results["learning_curves"]["deep"]}}
-    assert "none of them hangs on how the interval is made" in interval_sensitivity(steady).words()
+    assert (
+        "none of them hangs on how the interval is made"
+        in interval_sensitivity(typed(steady)).words()
+    )

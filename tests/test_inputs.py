@@ -334,8 +334,6 @@ def _study(raw, mask, real_mask):
 
 
 def test_the_chapter_reads_the_study_from_its_numbers():
-    import json
-
     from sfdqn.experiments.input_study.reading import input_findings
     from sfdqn.experiments.input_study.result import InputStudyResult
     from sfdqn.experiments.why_reading import gap_answer
@@ -351,7 +349,9 @@ def test_the_chapter_reads_the_study_from_its_numbers():
         typed(_study(0.43, 0.70, 0.85))
     )
     assert "has not run here" in input_findings(None)
-    results = json.loads(json.dumps({"learning_curves": {}}))
+    from hand_results import typed as typed_results
+
+    results = typed_results({})
     assert "a large part of the gap" in gap_answer(results, None, typed(_study(0.43, 0.72, 0.6)))
     assert "not what holds the network back" in gap_answer(
         results, None, typed(_study(0.43, 0.45, 0.6))

@@ -1,5 +1,6 @@
 """The reproduce pipeline: caching, fingerprints, parallel runs, damaged files, its layout."""
 
+import types
 from dataclasses import replace
 
 import numpy as np
@@ -266,8 +267,9 @@ def test_current_results_follow_the_files_the_config_and_the_source(tmp_path, mo
 
     cfg = ReproduceConfig.smoke()
     store = Store(tmp_path)
-    # a results.json of two fields: its sections' readers are tested in test_store_heals
-    monkeypatch.setattr(rp, "check_results", lambda results: None)
+    # a results.json of two fields, returned as read: its sections' readers are tested in
+    # test_results and test_store_heals
+    monkeypatch.setattr(rp, "Results", types.SimpleNamespace(from_json=lambda results: results))
     (tmp_path / "train").mkdir()
     (tmp_path / "train" / "run.npz").write_bytes(b"weights")
     (tmp_path / "sweep").mkdir()

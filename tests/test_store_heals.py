@@ -180,7 +180,9 @@ def test_current_results_are_read_while_another_run_holds_the_store(smoke_refere
     with store.path(".lock").open("a+") as held:
         fcntl.flock(held, fcntl.LOCK_EX)  # as a running reproduce holds it
         reader = threading.Thread(
-            target=lambda: found.update(reproduce(ReproduceConfig.smoke(), store, progress=False)),
+            target=lambda: found.update(
+                r=reproduce(ReproduceConfig.smoke(), store, progress=False)
+            ),
             daemon=True,
         )
         reader.start()
@@ -189,7 +191,8 @@ def test_current_results_are_read_while_another_run_holds_the_store(smoke_refere
     reader.join(timeout=60)  # the lock is released: a reader that waited ends now
     assert not waited, "reproduce waited for the lock although its results were current"
     stored = json.loads((tmp_path / "smoke" / "results.json").read_text())
-    assert json.dumps(found, sort_keys=True) == json.dumps(stored, sort_keys=True)
+    del stored["results_checksum"]
+    assert json.dumps(found["r"].to_json(), sort_keys=True) == json.dumps(stored, sort_keys=True)
 
 
 def test_a_results_file_whose_checksum_was_made_to_match_is_read_by_its_studies(base, work):

@@ -13,6 +13,7 @@ from hand_results import (
     real_json,
     results,
     tabular_results,
+    typed,
 )
 from sfdqn.claims import claims_table
 from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
@@ -21,7 +22,7 @@ from sfdqn.experiments.why_reading import gap_answer, why_findings
 
 
 def test_bottom_line_counts_the_verdicts():
-    r = results()
+    r = typed(results())
     table = claims_table(r)
     text = bottom_line(r, table)
     testable = [
@@ -42,13 +43,16 @@ def test_deviation_text():
             "share_in_band": 0.05,
             "share_no_contact": 0.64,
             "unsafe": 636,
+            "episodes": 40,
+            "max_contact_rate": 300.0,
             "seeds": [0, 1, 2],
-            "best_precision_mean": 0.81,
-            "final_precision_mean": 0.22,
-            "final_true_precision_mean": 0.3,
+            "best_precision": [0.8, 0.81, 0.82],
+            "best_step": [100, 100, 100],
+            "final_precision": [0.21, 0.22, 0.23],
+            "final_true_precision": [0.3, 0.3, 0.3],
         }
     }
-    text = deviation_findings(r)
+    text = deviation_findings(typed(r))
     assert "best (chosen on D_val) 81 %, final 22 %" in text
     assert "on degenerate data (64 % of units without contact, 636 unsafe contacts)" in text
 
@@ -56,14 +60,14 @@ def test_deviation_text():
 def test_bottom_line_names_the_table_when_it_ran():
     r = tabular_results(0.82, [0.48, 0.50, 0.52])
     r["references"] = {"constant": 0.51, "random": 1 / 3}
-    text = bottom_line(r, [])
+    text = bottom_line(typed(r), [])
     assert "A table of Q over ContactRate bins" in text
     assert "ends at 82 % (chapter 9): what the data and the objective allow" in text
     low = tabular_results(0.50, [0.48, 0.50, 0.52])
     low["references"] = r["references"]
-    assert "no more than the networks reach" in bottom_line(low, [])
+    assert "no more than the networks reach" in bottom_line(typed(low), [])
     del r["tabular"]
-    assert "ContactRate bins" not in bottom_line(r, [])
+    assert "ContactRate bins" not in bottom_line(typed(r), [])
 
 
 def test_gap_answer_by_hand():
@@ -76,7 +80,7 @@ def test_gap_answer_by_hand():
     res["tabular"] = {
         "rows": [{"learner": "fitted Q iteration", "bin_width": 2.0, "precision": 0.82}]
     }
-    text = gap_answer(res)
+    text = gap_answer(typed(res))
     look = lookahead_interval(CeilingResult.from_json(res["ceiling"]))
     assert look.high < 0.8
     assert (
@@ -89,11 +93,12 @@ def test_gap_answer_by_hand():
     assert "yet the table fitted with Eq. 2 on the same data reaches 82 %" in text
     assert "it leaves it to how a learner breaks ties" in text
     res["tabular"]["rows"][0]["class_precision"] = [1.0, 0.9, 1.0]
-    assert "in the band it picks an 'unchanged' action for 90 % of the states" in gap_answer(res)
+    text = gap_answer(typed(res))
+    assert "in the band it picks an 'unchanged' action for 90 % of the states" in text
     res["tabular"]["rows"][0]["precision"] = 0.7
-    assert "Eq. 2 alone does not lead to the paper's ~80 %" in gap_answer(res)
+    assert "Eq. 2 alone does not lead to the paper's ~80 %" in gap_answer(typed(res))
     res["tabular"]["rows"][0]["precision"] = 0.82
-    text = gap_answer(res)
+    text = gap_answer(typed(res))
     assert "a table over ContactRate reaches 82 %" in text
     assert "the network loses" in text
     assert "it runs in the full book (`make book-full`; alone `sfdqn sweep" in text
@@ -107,26 +112,28 @@ def test_gap_answer_by_hand():
             "test_share_in_band": [0.5, 0.25],
         }
     )
-    text = gap_answer(res, summary)
+    text = gap_answer(typed(res), summary)
     assert "78.9 % [77.4 %, 79.7 %] (delta = 0.001 rad, gamma = 0.9)" in text
     assert "no cell's interval reaches the paper's ~80 %; the best cell holds fewer" in text
     summary.loc[1, "final_precision high"] = 0.81
-    assert "its interval reaches the paper's ~80 %" in gap_answer(res, summary)
+    assert "its interval reaches the paper's ~80 %" in gap_answer(typed(res), summary)
     # 16 states, 5 of 10 in-band ones hit: 75 % [60 %, 90 %] reaches 80 %: undecided
     res["ceiling"] = ceiling_json()
-    text = gap_answer(res)
+    text = gap_answer(typed(res))
     assert (
         "its interval over the 16 states reaches the paper's ~80 %, so these states cannot say "
         "whether Eq. 2's greedy policy stays below it; the table fitted with Eq. 2 on the same "
         "data reaches 82 %." in text
     )
     res["ceiling"] = ceiling_json(p_in_expected=1.0)  # every state hit: 100 %
-    assert "Eq. 2 allows the paper's ~80 %" in gap_answer(res)
+    assert "Eq. 2 allows the paper's ~80 %" in gap_answer(typed(res))
 
 
 def test_bottom_line_reads_the_input_study_when_it_has_run():
     r = tabular_results(0.82, [0.48, 0.50, 0.52])
     r["references"] = {"constant": 0.51, "random": 1 / 3}
+    with_refs = typed({**r, "real_frames": real_json()})
+    r = typed(r)
 
     def iv(x):
         return {"estimate": x, "low": x - 0.01, "high": x + 0.01, "n": 3}
@@ -175,7 +182,6 @@ def test_bottom_line_reads_the_input_study_when_it_has_run():
         return {"real": {"final": scores}}
 
     plain = {"kinds": ["disc"], "runs": {"disc": [run_plain(0.4), run_plain(0.6)] * 3}}
-    with_refs = {**r, "real_frames": real_json()}
     text = bottom_line(with_refs, [], input_result(study), input_result(plain))
     assert (
         "Its plain precision there is 50 %, against 83 % for the best constant action and "
@@ -207,12 +213,12 @@ def test_gap_answer_control_line_by_hand():
         }
 
     loop = {"cells": [cell("raw", 0.41), cell("mask", 0.91), cell("raw", 0.5, delta=0.002)]}
-    text = gap_answer({}, None, None, loop_result(loop["cells"]))
+    text = gap_answer(typed({}), None, None, loop_result(loop["cells"]))
     assert "**Control.** In closed loop at delta = 0.0003 rad" in text
     assert "raw 41 % [36 %, 46 %]; mask 91 % [86 %, 96 %]; the proportional controller 97 %" in text
     assert "comes 6 points below it, 50 points above the raw frame's network" in text
     loop = {"cells": [cell("raw", 0.41), cell("mask", 0.43)]}
-    assert "the input decides" not in gap_answer({}, None, None, loop_result(loop["cells"]))
+    assert "the input decides" not in gap_answer(typed({}), None, None, loop_result(loop["cells"]))
 
 
 def test_gap_answer_reads_the_reduced_map():
@@ -232,7 +238,7 @@ def test_gap_answer_reads_the_reduced_map():
             "test_share_in_band": [0.5, 0.3, 0.5],
         }
     )
-    text = gap_answer({"test_class_shares": [0.2, 0.5, 0.3]}, reduced)
+    text = gap_answer(typed({"test_class_shares": [0.2, 0.5, 0.3]}), reduced)
     assert "**Data.** Across the map shown above the highest final precision is 78.0 %" in text
     assert "78.0 % (1 seed, no interval) (delta = 0.001 rad)" in text  # never "[nan %, nan %]"
     assert "nan" not in text
@@ -255,21 +261,21 @@ def test_gap_answer_data_line_above_the_paper():
             "test_share_in_band": [0.5, 0.25],
         }
     )
-    text = gap_answer({"test_class_shares": [0.2, 0.5, 0.3]}, summary)
+    text = gap_answer(typed({"test_class_shares": [0.2, 0.5, 0.3]}), summary)
     assert "(delta = 0.001 rad, gamma = 0.9, input mask)" in text
     assert "its interval lies above the paper's ~80 %." in text
 
 
 def test_tabular_reading_follows_the_numbers():
-    assert "ContactRate bins" not in deviation_findings(tabular_results(0.82, [0.5, 0.5]))
-    text = why_findings(tabular_results(0.82, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    assert "ContactRate bins" not in deviation_findings(typed(tabular_results(0.82, [0.5, 0.5])))
+    text = why_findings(typed(tabular_results(0.82, [0.48, 0.50, 0.52, 0.49, 0.51])))
     assert "ends at 82 % paper precision (true 98 %)" in text
     assert "from the probes (every action of every state) 83 %" in text
     assert "the gap lies with the network" in text
     assert "for 67 % of the states" in text
-    text = why_findings(tabular_results(0.50, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    text = why_findings(typed(tabular_results(0.50, [0.48, 0.50, 0.52, 0.49, 0.51])))
     assert "the table and the network do not clearly differ" in text
-    text = why_findings(tabular_results(0.30, [0.48, 0.50, 0.52, 0.49, 0.51]))
+    text = why_findings(typed(tabular_results(0.30, [0.48, 0.50, 0.52, 0.49, 0.51])))
     assert "the network does better than a table" in text
 
 
@@ -277,7 +283,7 @@ def test_bottom_line_reads_the_ceiling_and_the_real_presses():
     r = results()
     r["ceiling"] = ceiling_json()
     r["real_frames"] = real_json(balanced=0.47)
-    text = bottom_line(r, claims_table(r))
+    text = bottom_line(typed(r), claims_table(typed(r)))
     assert (
         "scores 75 % [60 %, 90 %] on the paper's metric when it breaks its ties at random" in text
     )
@@ -285,28 +291,33 @@ def test_bottom_line_reads_the_ceiling_and_the_real_presses():
     bad = copy.deepcopy(r)
     del bad["ceiling"]["eq2_greedy"]["paper"]["best"]["precision"]
     with pytest.raises(ValueError, match=r"ceiling.eq2_greedy.paper.best.precision"):
-        bottom_line(bad, [])
+        typed(bad)
 
 
 def test_tabular_lines_need_the_study_and_the_2conv_curves():
-    from sfdqn.experiments.why_reading import stored_tabular_lines
+    from sfdqn.experiments.why_reading import tabular_reading_lines
 
-    assert stored_tabular_lines({"learning_curves": {}}) == []
-    assert stored_tabular_lines({"tabular": None, "learning_curves": {"shallow": {}}}) == []
+    assert tabular_reading_lines(typed({})) == []
+    assert (
+        tabular_reading_lines(typed({"learning_curves": {"shallow": {"precision": [[0.5]]}}})) == []
+    )
+    table = tabular_results(0.82, [0.48, 0.50, 0.52])
+    assert tabular_reading_lines(typed({**table, "learning_curves": {}})) == []
+    assert tabular_reading_lines(typed(table))
 
 
 def test_the_lookahead_estimate_is_read_in_chapter_9_not_8():
     r = results()
     r["ceiling"] = ceiling_json()
     ceiling = CeilingResult.from_json(r["ceiling"])
-    text = why_findings(r)
+    text = why_findings(typed(r))
     assert (
         f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound" in text
     )
     assert "scores 75 % [60 %, 90 %] on the paper's metric" in text  # by hand: test_ceiling
-    assert "lookahead" not in deviation_findings(r)
-    assert "ceiling" not in deviation_findings(r)
-    assert why_findings({}) == "- Neither the table nor the lookahead ran here."
+    assert "lookahead" not in deviation_findings(typed(r))
+    assert "ceiling" not in deviation_findings(typed(r))
+    assert why_findings(typed({})).startswith("- The lookahead estimate")  # no table: one line
 
 
 def test_the_bottom_line_reads_every_model_in_closed_loop():
@@ -317,7 +328,7 @@ def test_the_bottom_line_reads_every_model_in_closed_loop():
         if row["controller"] == "SFDQN (shallow)"
     ]
     r["closed_loop"] = r["closed_loop"] + deep
-    text = bottom_line(r, claims_table(r))
+    text = bottom_line(typed(r), claims_table(typed(r)))
     shallow = np.mean(  # unseen surfaces only: plank; each world's two policy seeds averaged
         [row["share_in_band"] for row in r["closed_loop"]
          if row["controller"] == "SFDQN (shallow)" and row["surface"] == "plank"]
@@ -335,7 +346,7 @@ def test_the_introduction_figure_reads_the_bottom_line_numbers():
     from sfdqn.plotting.book import plot_at_a_glance
 
     r = results()
-    glance = at_a_glance(r)
+    glance = at_a_glance(typed(r))
     assert list(glance.precision) == ["2-conv"]
     assert glance.precision["2-conv"] == final_interval(
         r["learning_curves"]["shallow"]["precision"], "final/shallow"
@@ -355,6 +366,6 @@ def test_the_introduction_figure_reads_the_bottom_line_numbers():
     ]
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert labels == ["the paper's ~80%", "best constant action", "random policy"]
-    assert len(plot_at_a_glance(at_a_glance({**r, "closed_loop": []})).axes) == 1
-    with pytest.raises(ValueError, match="learning_curves is missing or empty"):
-        at_a_glance({})
+    assert len(plot_at_a_glance(at_a_glance(typed({**r, "closed_loop": []}))).axes) == 1
+    with pytest.raises(ValueError, match="learning_curves is empty"):
+        at_a_glance(typed({}))

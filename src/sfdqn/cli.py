@@ -125,15 +125,15 @@ def _reproduce(args: Any) -> int:
     results = current_results(cfg, store, report=False)  # reproduce() says it, once
     if results is not None:
         print(f"results: {store.path('results.json')} (current: nothing changed since it was made)")
-        print(f"as made in {results['total_seconds']:.0f} s:")
+        print(f"as made in {results.total_seconds:.0f} s:")
     else:
         executor = make_executor(args.executor, workers=workers, scheduler=args.scheduler)
         try:
             results = reproduce(cfg, store, progress=not args.quiet, executor=executor)
         finally:
             executor.close()
-        print(f"results: {store.path('results.json')} ({results['total_seconds']:.0f} s)")
-    for stage, seconds in sorted(results["timings"].items(), key=lambda kv: -kv[1]):
+        print(f"results: {store.path('results.json')} ({results.total_seconds:.0f} s)")
+    for stage, seconds in sorted(results.timings.items(), key=lambda kv: -kv[1]):
         print(f"  {stage:16s} {seconds:8.1f} s")
     return 0
 

@@ -30,7 +30,7 @@ from sfdqn.experiments.ceiling import ceiling_study
 from sfdqn.experiments.closed_loop import closed_loop_study
 from sfdqn.experiments.pool import run_pool
 from sfdqn.experiments.real_frames import real_frame_study
-from sfdqn.experiments.results import check_results
+from sfdqn.experiments.results import Results
 from sfdqn.experiments.speed_limit import speed_limit_study
 from sfdqn.experiments.stages import TrainingRun
 from sfdqn.experiments.tabular import tabular_study
@@ -45,7 +45,7 @@ def reproduce(
     *,
     progress: bool = True,
     executor: Executor | None = None,
-) -> dict[str, Any]:
+) -> Results:
     """Run (or reuse) every stage and write ``results.json``, the store locked meanwhile.
 
     Returns ``results.json`` as it is if nothing it was made from changed
@@ -53,7 +53,8 @@ def reproduce(
     second run on the same store waits for the first (a lock file), then reuses every current
     stage. Training runs go to ``executor`` (default: ``cfg.workers`` local processes); the
     results do not depend on it. On Ctrl-C the workers stop, partial files go, and a rerun
-    resumes. Returns the JSON of ``results.json`` (lists, not arrays).
+    resumes. Returns ``results.json`` read back typed (:class:`~sfdqn.experiments.results.Results`:
+    each section its study's result).
     """
     store = st.Store.for_preset(cfg.preset) if store is None else store
     # current results are read without the lock: every file is written whole (atomically) and
@@ -75,12 +76,12 @@ def reproduce(
 
 def current_results(
     cfg: ReproduceConfig, store: st.Store, *, report: bool = True
-) -> dict[str, Any] | None:
-    """``results.json`` if made from ``cfg``, this source and these files, else None.
+) -> Results | None:
+    """``results.json``, typed, if made from ``cfg``, this source and these files, else None.
 
     ``results.json`` carries a SHA-256 of its content (``results_checksum``): one edited by hand,
     even with its key kept, is not current; and every section must read as its study's typed
-    result (:func:`sfdqn.experiments.results.check_results`), so one whose checksum was
+    result (:meth:`sfdqn.experiments.results.Results.from_json`), so one whose checksum was
     made to match content no study writes is not current either. One that does not parse
     (truncated), was edited or fails a section's reader is said on one line of stderr
     (:func:`sfdqn.experiments.store.recompute_notice`, unless ``report`` is False) before it
@@ -95,18 +96,17 @@ def current_results(
                 st.recompute_notice(ValueError(f"{path}: its content does not match its checksum"))
             return None
         try:
-            check_results(found)
+            return Results.from_json(found)
         except ValueError as exc:
             if report:
                 st.recompute_notice(ValueError(f"{path}: {exc}"))
             return None
-        return found
     if report and found is None and path.is_file():
         st.recompute_notice(ValueError(f"{path}: unreadable JSON"))
     return None
 
 
-def _stages(cfg: ReproduceConfig, store: st.Store, progress: bool, executor: Any) -> dict[str, Any]:
+def _stages(cfg: ReproduceConfig, store: st.Store, progress: bool, executor: Any) -> Results:
     started, p = time.perf_counter(), progress
     timings: dict[str, float] = {}
 
@@ -189,4 +189,4 @@ def _stages(cfg: ReproduceConfig, store: st.Store, progress: bool, executor: Any
     results = json.loads(json.dumps(results, default=st.json_default))
     results["results_checksum"] = st.content_checksum(results)  # checked by current_results
     store.write_json("results.json", results)
-    return store.read_json("results.json")
+    return Results.from_json(store.read_json("results.json"))

@@ -6,8 +6,8 @@ words and its *judge*, the same rule applied to the measured value. The values i
 the fields of :class:`ClaimRules`; rules and metrics are first written before their runs,
 and every change of a rule since it was first written is a literal :class:`RuleChange` in
 :data:`RULE_HISTORY` (:mod:`sfdqn.claims.history`), with its reason. :func:`claims_table`
-(:mod:`sfdqn.claims.table`) reads the ``results`` dict of :func:`sfdqn.reproduce.reproduce` and
-returns the "paper vs companion" table of the introduction, every headline number with its
+(:mod:`sfdqn.claims.table`) reads the typed results of :func:`sfdqn.reproduce.reproduce`
+(:class:`~sfdqn.experiments.results.Results`) and returns the "paper vs companion" table of the introduction, every headline number with its
 bootstrap interval over seeds (:mod:`sfdqn.intervals`); :func:`holds_under`
 (:mod:`sfdqn.claims.holds`) judges the learning-curve claims cell by cell in the conditions map.
 """

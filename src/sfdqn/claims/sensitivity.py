@@ -10,9 +10,8 @@ data. How far each method's coverage falls short with the book's seed counts is 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from sfdqn.claims.rules import ClaimRules
 from sfdqn.claims.table import claims_table
@@ -20,6 +19,8 @@ from sfdqn.intervals import INTERVAL_METHODS, RULE_METHOD
 
 if TYPE_CHECKING:
     import pandas as pd
+
+    from sfdqn.experiments.results import Results
 
 __all__ = ["IntervalSensitivity", "MethodRow", "interval_sensitivity"]
 
@@ -123,19 +124,16 @@ class IntervalSensitivity:
 
 
 def interval_sensitivity(
-    results: Mapping[str, Any], rules: ClaimRules = ClaimRules(), rng_seed: int = 0
+    results: Results, rules: ClaimRules = ClaimRules(), rng_seed: int = 0
 ) -> IntervalSensitivity:
     """The claims table of ``results`` under each of :data:`sfdqn.intervals.INTERVAL_METHODS`.
 
     Args:
-        results: The ``results`` dict of :func:`sfdqn.reproduce.reproduce`.
+        results: The typed results of :func:`sfdqn.reproduce.reproduce`.
         rules: The values of the rules (the same for every method).
         rng_seed: The bootstrap's seed, as for :func:`sfdqn.claims.claims_table`.
     """
-    tables = [
-        claims_table(dict(results), rules, rng_seed, method=method)  # type: ignore[arg-type]
-        for method in INTERVAL_METHODS
-    ]
+    tables = [claims_table(results, rules, rng_seed, method=method) for method in INTERVAL_METHODS]
     first = tables[0]
     for method, table in zip(INTERVAL_METHODS, tables, strict=True):
         if [r["claim"] for r in table] != [r["claim"] for r in first]:  # the same readings

@@ -1,7 +1,8 @@
 """The "paper vs companion" table of the introduction: each claim's metric read off the results.
 
-Each reader below measures one claim of :data:`sfdqn.claims.rules.CLAIMS` on the ``results`` dict of
-:func:`sfdqn.reproduce.reproduce` and returns :class:`Reading` s: the measurement in words and
+Each reader below measures one claim of :data:`sfdqn.claims.rules.CLAIMS` on the typed results of
+:func:`sfdqn.reproduce.reproduce` (:class:`~sfdqn.experiments.results.Results`) and returns
+:class:`Reading` s: the measurement in words and
 the value the claim's :attr:`~sfdqn.claims.rules.Claim.judge` reads. :func:`claims_table` composes
 them into rows, in the order of the book's table: per model its learning-curve claims, then the
 comparison of the models, the dataset, the closed loop, the speed sweep, the membrane, the robot.
@@ -11,17 +12,25 @@ Every interval and share is written by :func:`sfdqn.intervals.format_interval` a
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from sfdqn.claims.holds import MAP_CLAIMS, NOT_A_MAP_CLAIM
 from sfdqn.claims.measures import Bootstrap, mean_curve, peak_step, seed_stability
 from sfdqn.claims.rules import BY_KEY, ClaimRules
 from sfdqn.intervals import RULE_METHOD, Interval, IntervalMethod, format_interval, format_value
 from sfdqn.metrics import chance_corrected, curve_final, weighted_precision
+
+if TYPE_CHECKING:
+    from sfdqn.experiments.background import BackgroundRow
+    from sfdqn.experiments.closed_loop import ClosedLoopRow
+    from sfdqn.experiments.dataset_reading import DatasetSummary
+    from sfdqn.experiments.learning_result import CurveSummary, References
+    from sfdqn.experiments.results import Results
 
 __all__ = ["Reading", "claims_table"]
 
@@ -66,40 +75,36 @@ def _seeds(n: int, total: int | None = None, what: str = "seeds") -> str:
 # ------------------------------------------------------------------ the learning curves
 def _precision(
     model: str,
-    c: Mapping[str, Any],
+    c: CurveSummary,
     done: np.ndarray,
-    results: Mapping[str, Any],
+    results: Results,
     seeds: str,
     boot: Bootstrap,
 ) -> Reading:
     """Final paper precision over the finished seeds (``done``), its references, its classes."""
-    refs = results.get("references", {})
+    refs = results.references
     last = boot.rules.final_evaluations
-    prec = np.atleast_2d(np.asarray(c["precision"], dtype=np.float64))
+    prec = np.atleast_2d(c.precision)
     finals = np.atleast_1d(curve_final(prec, last))[done]
     final = boot.interval(finals, f"{model}/precision")
-    extra = ""
-    if "constant" in refs:
-        extra += f"; best constant action {_pct(refs['constant'])}"
-    oracle_paper = float(refs.get("oracle_paper", 1.0))
-    if "random" in refs and oracle_paper > float(refs["random"]):
-        cc = chance_corrected(finals, float(refs["random"]), oracle_paper)
+    extra = f"; best constant action {_pct(refs.constant)}"
+    if refs.oracle_paper > refs.random:
+        cc = chance_corrected(finals, refs.random, refs.oracle_paper)
         extra += f"; chance-corrected {format_interval(boot.interval(cc, f'{model}/chance'))}"
-    if "class_precision" in c and "test_class_shares" in results:
-        per = np.asarray(c["class_precision"], dtype=np.float64)  # (S, K, 3)
-        if per.ndim == 3 and per.shape[:2] == prec.shape:
-            k = per.shape[2]
-            by_seed = curve_final(per.transpose(0, 2, 1).reshape(-1, per.shape[1]), last)
-            p_k = mean_curve(np.asarray(by_seed).reshape(-1, k)[done])
-            w_k = np.asarray(results["test_class_shares"], dtype=np.float64)
-            total_k = weighted_precision(w_k, p_k)
-            extra += (
-                "; below / in / above the band: "
-                + " / ".join(_pct(p) for p in p_k)
-                + " on "
-                + " / ".join(_pct(w) for w in w_k)
-                + f" of D_test (weighted sum {_pct(total_k)})"
-            )
+    per = c.class_precision  # (S, K, 3)
+    k = per.shape[2]
+    by_seed = curve_final(per.transpose(0, 2, 1).reshape(-1, per.shape[1]), last)
+    p_k = mean_curve(np.asarray(by_seed).reshape(-1, k)[done])
+    if np.all(np.isfinite(p_k)):  # (a run that stored no class precision: NaN)
+        w_k = results.test_class_shares
+        total_k = weighted_precision(w_k, p_k)
+        extra += (
+            "; below / in / above the band: "
+            + " / ".join(_pct(p) for p in p_k)
+            + " on "
+            + " / ".join(_pct(w) for w in w_k)
+            + f" of D_test (weighted sum {_pct(total_k)})"
+        )
     text = f"{format_interval(final)} (final, {seeds}){extra}"
     return Reading("precision", text, final, model=model)
 
@@ -139,18 +144,13 @@ def _maximum(
 
 
 def _maximum_true(
-    model: str,
-    c: Mapping[str, Any],
-    ceiling: float,
-    boot: Bootstrap,
-    refs: Mapping[str, Any] | None = None,
+    model: str, c: CurveSummary, ceiling: float, boot: Bootstrap, refs: References
 ) -> list[Reading]:
     """Final true precision over the true metric's ceiling (a labelled reading).
 
-    Beside it the floors on the same metric (a random policy, the best constant action) where
-    ``refs`` has them.
+    Beside it the floors on the same metric (a random policy, the best constant action).
     """
-    true = np.atleast_2d(np.asarray(c["true_precision"], dtype=np.float64))
+    true = np.atleast_2d(c.true_precision)
     true_finals = np.atleast_1d(curve_final(true, boot.rules.final_evaluations))
     ok = np.isfinite(true_finals)
     if not ok.any():
@@ -160,25 +160,19 @@ def _maximum_true(
         f"{format_interval(share)} (final true precision {_pct(float(np.mean(true_finals[ok])))}"
         f" over the true ceiling {_pct(ceiling)}, {_seeds(int(ok.sum()), len(ok))})"
     )
-    floors = [
-        f"{label} {_pct(float(refs[key]))}"
-        for key, label in (
-            ("random_true", "a random policy"),
-            ("constant_true", "the best constant action"),
-        )
-        if refs and key in refs
-    ]
-    if floors:
-        text += "; on the true metric " + ", ".join(floors)
+    text += (
+        f"; on the true metric a random policy {_pct(refs.random_true)}, the best constant "
+        f"action {_pct(refs.constant_true)}"
+    )
     return [Reading("theoretical_maximum_true", text, share, model=model)]
 
 
 def _model_readings(
-    model: str, c: Mapping[str, Any], results: Mapping[str, Any], boot: Bootstrap
+    model: str, c: CurveSummary, results: Results, boot: Bootstrap
 ) -> list[Reading]:
     """The learning-curve claims of one model, its finished seeds only."""
-    refs = results.get("references", {})
-    prec = np.atleast_2d(np.asarray(c["precision"], dtype=np.float64))
+    refs = results.references
+    prec = np.atleast_2d(c.precision)
     finals = np.atleast_1d(curve_final(prec, boot.rules.final_evaluations))
     done = np.isfinite(finals)
     if not done.any():
@@ -186,24 +180,23 @@ def _model_readings(
     seeds = _seeds(int(done.sum()), len(finals))
     out = [
         _precision(model, c, done, results, seeds, boot),
-        _peak(model, np.asarray(c["eval_steps"]), prec[done], seeds, boot),
+        _peak(model, c.eval_steps, prec[done], seeds, boot),
     ]
-    oracle_paper = float(refs.get("oracle_paper", 1.0))
-    if oracle_paper > 0:
-        out.append(_maximum(model, finals[done], oracle_paper, seeds, boot))
-    if "true_precision" in c and float(refs.get("oracle", 0.0)) > 0:
-        out += _maximum_true(model, c, refs["oracle"], boot, refs)
+    if refs.oracle_paper > 0:
+        out.append(_maximum(model, finals[done], refs.oracle_paper, seeds, boot))
+    if refs.oracle > 0:
+        out += _maximum_true(model, c, refs.oracle, boot, refs)
     return out
 
 
-def _stability(curves: Mapping[str, Any], boot: Bootstrap) -> list[Reading]:
+def _stability(curves: Mapping[str, CurveSummary], boot: Bootstrap) -> list[Reading]:
     """Shallow minus deep standard deviation of late precision, each model's seeds on their own."""
     if not {"shallow", "deep"} <= set(curves):
         return []
     after = boot.rules.stable_after
     s = {}
     for m in ("shallow", "deep"):
-        per_seed = seed_stability(curves[m]["eval_steps"], curves[m]["precision"], after)
+        per_seed = seed_stability(curves[m].eval_steps, curves[m].precision, after)
         s[m] = per_seed[np.isfinite(per_seed)]
     if not (len(s["shallow"]) and len(s["deep"])):
         return []
@@ -219,13 +212,11 @@ def _stability(curves: Mapping[str, Any], boot: Bootstrap) -> list[Reading]:
 
 
 # ------------------------------------------------------------------ the dataset
-def _dataset(ds: Mapping[str, Any] | None) -> list[Reading]:
+def _dataset(ds: DatasetSummary) -> list[Reading]:
     """The behaviour policy's action counts and the dataset's highest ContactRates."""
-    if ds is None:
-        return []
-    counts = np.asarray(ds["action_counts"], dtype=np.float64)
+    counts = ds.action_counts.astype(np.float64)
     ratio = counts.max() / max(counts.min(), 1.0)
-    above = ds["states_above_300"]
+    above = ds.states_above_300
     return [
         Reading(
             "even_actions",
@@ -234,8 +225,8 @@ def _dataset(ds: Mapping[str, Any] | None) -> list[Reading]:
         ),
         Reading(
             "no_high_contact",
-            f"{above} of {format_value(ds['num_units'], 'count')} "
-            f"(max {format_value(ds['max_contact_rate'], 'number', 0)})",
+            f"{above} of {format_value(ds.num_units, 'count')} "
+            f"(max {format_value(ds.max_contact_rate, 'number', 0)})",
             above,
         ),
     ]
@@ -243,15 +234,15 @@ def _dataset(ds: Mapping[str, Any] | None) -> list[Reading]:
 
 # ------------------------------------------------------------------ the closed loop
 def _per_world(
-    loop: list[dict[str, Any]], controller: str, surface: str, key: str = "share_in_band"
+    loop: Sequence[ClosedLoopRow], controller: str, surface: str, key: str = "share_in_band"
 ) -> dict[int, float]:
-    """World seed -> the controller's mean ``key`` on ``surface`` (mean over policy seeds)."""
+    """World seed -> the controller's mean metric ``key`` on ``surface`` (over policy seeds)."""
     by: dict[int, list[float]] = {}
     for r in loop:
-        if r["controller"] == controller and r["surface"] == surface:
-            value = float(r[key])
+        if r.controller == controller and r.surface == surface:
+            value = float(getattr(r.metrics, key))
             if np.isfinite(value):
-                by.setdefault(int(r["seed"]), []).append(value)
+                by.setdefault(r.seed, []).append(value)
     return {w: float(np.mean(v)) for w, v in sorted(by.items())}
 
 
@@ -261,10 +252,10 @@ def _minus(ours: dict[int, float], ref: dict[int, float], name: str, boot: Boots
     return boot.paired([ours[w] for w in common], [ref[w] for w in common], name)
 
 
-def _wood_surface(loop: list[dict[str, Any]], boot: Bootstrap) -> list[Reading]:
+def _wood_surface(loop: Sequence[ClosedLoopRow], boot: Bootstrap) -> list[Reading]:
     """Each SFDQN controller on the plank, paired by world seed with the references."""
     surface = "plank"
-    names = sorted({r["controller"] for r in loop if r["controller"].startswith("SFDQN")})
+    names = sorted({r.controller for r in loop if r.controller.startswith("SFDQN")})
     rand = _per_world(loop, "random", surface)
     behave = _per_world(loop, "behaviour policy", surface)
     prop = _per_world(loop, "proportional", surface)
@@ -287,9 +278,9 @@ def _wood_surface(loop: list[dict[str, Any]], boot: Bootstrap) -> list[Reading]:
             d_p = _minus(ours, prop, f"{name}/proportional", boot)
             text += f", minus proportional {format_interval(d_p, 'points')} (not judged)"
         policy_seeds = {
-            r.get("policy_seed")
+            r.policy_seed
             for r in loop
-            if r["controller"] == name and r["surface"] == surface and "policy_seed" in r
+            if r.controller == name and r.surface == surface and r.policy_seed is not None
         }
         text += f" (paired over {_seeds(len(ours), what='world seeds')}"
         text += f"; {len(policy_seeds)} policy seeds)" if policy_seeds else ")"
@@ -297,7 +288,7 @@ def _wood_surface(loop: list[dict[str, Any]], boot: Bootstrap) -> list[Reading]:
     return out
 
 
-def _velocity(speed: Mapping[str, Any]) -> list[Reading]:
+def _velocity(speed: Mapping[str, NDArray[np.float64]]) -> list[Reading]:
     """Share in band at the slowest and the fastest base speed: SFDQN, then the untrained."""
     out = []
     for key, selected in (
@@ -305,7 +296,7 @@ def _velocity(speed: Mapping[str, Any]) -> list[Reading]:
         ("velocity_bound_untrained", [k for k in _UNTRAINED if k in speed]),
     ):
         for name in selected:
-            slowest, fastest = speed[name][0], speed[name][-1]
+            slowest, fastest = float(speed[name][0]), float(speed[name][-1])
             text = (
                 f"share in band {_pct(slowest)} at the slowest base speed, {_pct(fastest)} at "
                 "the fastest (means over world seeds, no interval)"
@@ -315,15 +306,15 @@ def _velocity(speed: Mapping[str, Any]) -> list[Reading]:
 
 
 # ------------------------------------------------------------------ the sensor and the robot
-def _membrane(rows: list[dict[str, Any]]) -> list[Reading]:
+def _membrane(rows: Sequence[BackgroundRow]) -> list[Reading]:
     """No-contact ContactRate after the largest sideways shift of the membrane at gain 1."""
-    moved = [r for r in rows if r["shift_px"] > 0 and r["gain"] == 1.0]
+    moved = [r for r in rows if r.shift_px > 0 and r.gain == 1.0]
     if not moved:
         return []
-    worst = max(moved, key=lambda r: r["shift_px"])
-    rate = worst["no_contact_rate"]
+    worst = max(moved, key=lambda r: r.shift_px)
+    rate = worst.no_contact_rate
     text = (
-        f"no-contact ContactRate {format_value(rate, 'number', 0)} after a {worst['shift_px']} "
+        f"no-contact ContactRate {format_value(rate, 'number', 0)} after a {worst.shift_px} "
         "px shift of the membrane (real frames, one measurement)"
     )
     return [Reading("membrane", text, rate)]
@@ -356,7 +347,7 @@ def _row(r: Reading, rules: ClaimRules, holds: Mapping[str, str] | None) -> dict
 
 
 def claims_table(
-    results: dict[str, Any],
+    results: Results,
     rules: ClaimRules = ClaimRules(),
     rng_seed: int = 0,
     *,
@@ -369,11 +360,11 @@ def claims_table(
     :data:`~sfdqn.claims.rules.CLAIMS` and applies its rule with the values of ``rules``.
     Headline numbers carry their percentile bootstrap interval over seeds at
     ``rules.confidence`` and the number of seeds. Rows whose data are absent from ``results``
-    (older stores, unfinished runs) are left out; optional keys (``oracle_paper``,
-    ``test_class_shares``, ``class_precision``, ``policy_seed``) only add to a row.
+    (a model without finished seeds, no SFDQN run on the plank, no shifted membrane) are left
+    out.
 
     Args:
-        results: The ``results`` dict of :func:`sfdqn.reproduce.reproduce`.
+        results: The typed results of :func:`sfdqn.reproduce.reproduce`.
         rules: The values of the rules.
         rng_seed: Seed of the bootstrap; each interval draws from its own named child stream
             (:func:`sfdqn.seeding.rng`), so a row's interval does not depend on the other rows.
@@ -390,12 +381,12 @@ def claims_table(
         ``holds``.
     """
     boot = Bootstrap(rules, rng_seed, method=method)
-    curves = results.get("learning_curves", {})
+    curves = results.learning_curves
     readings = [r for m, c in curves.items() for r in _model_readings(m, c, results, boot)]
     readings += _stability(curves, boot)
-    readings += _dataset(results.get("dataset"))
-    readings += _wood_surface(results.get("closed_loop", []), boot)
-    readings += _velocity(results.get("speed_limit", {}).get("vs_base_speed", {}))
-    readings += _membrane(results.get("background", {}).get("rows", []))
+    readings += _dataset(results.dataset)
+    readings += _wood_surface(results.closed_loop.rows, boot)
+    readings += _velocity(results.speed_limit.vs_base_speed)
+    readings += _membrane(results.background.rows)
     readings.append(_REAL_ROBOT)
     return [_row(r, rules, holds) for r in readings]

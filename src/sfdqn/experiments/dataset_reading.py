@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sfdqn.claims import ClaimRules
+from sfdqn.claims.rules import ClaimRules
 from sfdqn.experiments import result_json as rj
 from sfdqn.intervals import format_value
 from sfdqn.metrics import BAND_CLASSES

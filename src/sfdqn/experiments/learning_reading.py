@@ -28,7 +28,7 @@ from sfdqn.seeding import rng
 if TYPE_CHECKING:
     import pandas as pd
 
-    from sfdqn.claims import ClaimRules
+    from sfdqn.claims.rules import ClaimRules
 
 __all__ = ["curve_table", "learning_curve_findings", "training_run_findings"]
 
@@ -53,7 +53,7 @@ def curve_table(
     """
     import pandas as pd
 
-    from sfdqn.claims import peak_step, stability
+    from sfdqn.claims.measures import peak_step, stability
 
     def with_interval(iv: Interval) -> str:
         return format_interval(iv, "number", 3)

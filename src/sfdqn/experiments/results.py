@@ -22,11 +22,11 @@ from sfdqn.experiments import result_json as rj
 from sfdqn.experiments.ablations import NetworkRow, ScalingRow, ThresholdDeltaRow
 from sfdqn.experiments.background import BackgroundResult
 from sfdqn.experiments.band_probe import BandProbeResult
-from sfdqn.experiments.ceiling import CeilingResult
+from sfdqn.experiments.ceiling.result import CeilingResult
 from sfdqn.experiments.closed_loop import ClosedLoopResult
 from sfdqn.experiments.dataset_reading import DatasetSummary
 from sfdqn.experiments.learning_result import CurveSummary, LearningCurvesResult, References
-from sfdqn.experiments.real_frames import RealFrameResult
+from sfdqn.experiments.real_frames.result import RealFrameResult
 from sfdqn.experiments.speed_limit import SpeedLimitResult
 from sfdqn.experiments.tabular import TabularResult
 

@@ -2,22 +2,21 @@
 
 :func:`bottom_line` opens the introduction (with :func:`at_a_glance`, its figure's numbers)
 and :func:`deviation_findings` opens chapter 8; chapter 9's answers live in
-:mod:`sfdqn.experiments.why_reading`. Each reads ``results.json``
-(:func:`sfdqn.reproduce.reproduce`) through the studies' own typed results where a study has one
-(:class:`~sfdqn.experiments.ceiling.CeilingResult`,
-:class:`~sfdqn.experiments.real_frames.RealFrameResult`).
+:mod:`sfdqn.experiments.why_reading`. Each reads the typed results of
+:func:`sfdqn.reproduce.reproduce` (:class:`~sfdqn.experiments.results.Results`: each section its
+study's result).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sfdqn.experiments.ceiling import lookahead_interval
-from sfdqn.experiments.closed_loop import closed_loop_pairs
+from sfdqn.experiments.closed_loop import ClosedLoopRow, closed_loop_pairs
 from sfdqn.experiments.input_study.reading import INPUT_NAMES
 from sfdqn.experiments.input_study.result import InputStudyResult
 from sfdqn.experiments.reading import (
@@ -27,10 +26,12 @@ from sfdqn.experiments.reading import (
 )
 from sfdqn.experiments.reading import whole_interval as _iv
 from sfdqn.experiments.reading import whole_percent as _pct
-from sfdqn.experiments.real_frames import RealFrameResult
 from sfdqn.experiments.tabular import CLEAR_GAP as _CLEAR_GAP
-from sfdqn.experiments.why_reading import fitted_row, stored_ceiling
+from sfdqn.experiments.why_reading import fitted_row
 from sfdqn.intervals import Interval
+
+if TYPE_CHECKING:
+    from sfdqn.experiments.results import Results
 
 __all__ = [
     "AtAGlance",
@@ -40,52 +41,47 @@ __all__ = [
 ]
 
 
-def _real_frames(results: Mapping[str, Any]) -> RealFrameResult | None:
-    """The real-frame study of ``results``, typed, or None where it did not run."""
-    found = results.get("real_frames")
-    return RealFrameResult.from_json(found) if found else None
-
-
 _DEGENERATE_NO_CONTACT = 0.5
 """A dataset most of whose units have no contact is called degenerate in the text: its precision
 is mostly a judgement of states where the sensor touches nothing."""
 
 
-def deviation_findings(results: dict[str, Any]) -> str:
+def deviation_findings(results: Results) -> str:
     """Chapter 8: what the ablations and the offline alternatives did to precision."""
     lines = []
-    abl = results.get("ablations", {})
-    for label, row in abl.items():
-        best, final = row.get("best_precision_mean"), row.get("final_precision_mean")
-        if best is None:
+    for label, row in results.ablations.items():
+        runs = row.runs
+        if not len(runs.seeds):
             continue
         note = ""
-        if row["share_no_contact"] > _DEGENERATE_NO_CONTACT:
+        if row.share_no_contact > _DEGENERATE_NO_CONTACT:
             note = (
-                f" on degenerate data ({_pct(row['share_no_contact'])} of units without "
-                f"contact, {row['unsafe']} unsafe contacts): a precision on such data says "
+                f" on degenerate data ({_pct(row.share_no_contact)} of units without "
+                f"contact, {row.unsafe} unsafe contacts): a precision on such data says "
                 "little about following a surface"
             )
         lines.append(
-            f"- {label}: in-band share of the data {_pct(row['share_in_band'])}; best "
-            f"(chosen on D_val) {_pct(best)}, final {_pct(final)}, final true precision "
-            f"{_pct(row['final_true_precision_mean'])} (means over {len(row['seeds'])} seeds)"
-            f"{note}."
+            f"- {label}: in-band share of the data {_pct(row.share_in_band)}; best "
+            f"(chosen on D_val) {_pct(float(np.mean(runs.best_precision)))}, final "
+            f"{_pct(float(np.mean(runs.final_precision)))}, final true precision "
+            f"{_pct(float(np.mean(runs.final_true_precision)))} (means over {len(runs.seeds)} "
+            f"seeds){note}."
         )
-    scaling = results.get("input_scaling", {})
+    scaling = results.input_scaling
     if {"standardised (default)", "raw inputs"} <= set(scaling):
         s, r = scaling["standardised (default)"], scaling["raw inputs"]
         lines.append(
-            f"- Input standardisation: final precision {_pct(s['final_precision_mean'])} with it, "
-            f"{_pct(r['final_precision_mean'])} on raw inputs, whose greedy policy uses "
-            f"{np.mean(r['greedy_actions_used']):.1f} actions on average against "
-            f"{np.mean(s['greedy_actions_used']):.1f}."
+            f"- Input standardisation: final precision "
+            f"{_pct(float(np.mean(s.runs.final_precision)))} with it, "
+            f"{_pct(float(np.mean(r.runs.final_precision)))} on raw inputs, whose greedy policy "
+            f"uses {np.mean(r.greedy_actions_used):.1f} actions on average against "
+            f"{np.mean(s.greedy_actions_used):.1f}."
         )
-    alts = results.get("offline_alternatives", {})
+    alts = results.offline_alternatives
     if alts:
         parts = []
         for name, c in alts.items():
-            iv = final_interval(c["precision"], f"alt/{name}")
+            iv = final_interval(c.precision, f"alt/{name}")
             parts.append(f"{name} {_iv(iv)}")
         lines.append(
             "- Offline alternatives, final paper precision over the ablation seeds: "
@@ -112,47 +108,43 @@ class AtAGlance:
     closed_loop: Mapping[str, float]
 
 
-def at_a_glance(results: dict[str, Any]) -> AtAGlance:
-    """:class:`AtAGlance` from ``results.json`` (:func:`sfdqn.reproduce.reproduce`).
+def at_a_glance(results: Results) -> AtAGlance:
+    """:class:`AtAGlance` from the results of :func:`sfdqn.reproduce.reproduce`.
 
     Raises:
         ValueError: ``results`` holds no learning curves.
     """
-    curves = results.get("learning_curves") or {}
+    curves = results.learning_curves
     if not curves:
-        raise ValueError("results.learning_curves is missing or empty")
+        raise ValueError("results.learning_curves is empty")
     precision = {
-        model_label(m): final_interval(curves[m]["precision"], f"final/{m}")
+        model_label(m): final_interval(curves[m].precision, f"final/{m}")
         for m in ordered_models(curves)
     }
-    refs = results.get("references", {})
-    floors = {
-        label: float(refs[key])
-        for key, label in (("constant", "best constant action"), ("random", "random policy"))
-        if key in refs
-    }
+    refs = results.references
+    floors = {"best constant action": refs.constant, "random policy": refs.random}
     loop = {  # "SFDQN (shallow)" -> "SFDQN 2-conv", as the precision's labels
         (
             f"SFDQN {model_label(name.removeprefix('SFDQN (').removesuffix(')'))}"
             if name.startswith("SFDQN")
             else name
         ): share
-        for name, share in _unseen_shares(results.get("closed_loop", [])).items()
+        for name, share in _unseen_shares(results.closed_loop.rows).items()
     }
     return AtAGlance(precision, floors, loop)
 
 
-def _unseen_shares(rows: list[dict[str, Any]]) -> dict[str, float]:
+def _unseen_shares(rows: Sequence[ClosedLoopRow]) -> dict[str, float]:
     """Share in band on the unseen surfaces, paired by (surface, world) run.
 
     Each SFDQN model (2-conv first), then the proportional controller and the behaviour policy
     on the first model's runs; empty without SFDQN runs or unseen surfaces.
     """
     sfdqn = sorted(
-        {r["controller"] for r in rows if r["controller"].startswith("SFDQN")},
+        {r.controller for r in rows if r.controller.startswith("SFDQN")},
         key=lambda n: ("deep" in n, n),  # the 2-conv model first
     )
-    unseen = sorted({r["surface"] for r in rows} - {"flat"})
+    unseen = sorted({r.surface for r in rows} - {"flat"})
     if not sfdqn or not unseen:
         return {}
     out = {
@@ -165,7 +157,7 @@ def _unseen_shares(rows: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def bottom_line(
-    results: dict[str, Any],
+    results: Results,
     table: list[dict[str, str]],
     inputs: InputStudyResult | None = None,
     transfer: InputStudyResult | None = None,
@@ -182,24 +174,24 @@ def bottom_line(
     testable = [v for v in verdicts if v != "not testable in simulation"]
     reproduced = sum(v == "reproduced" for v in testable)
     headline = all(
-        final_interval(c["precision"], f"final/{m}").high < 0.75
-        for m, c in results["learning_curves"].items()
+        final_interval(c.precision, f"final/{m}").high < 0.75
+        for m, c in results.learning_curves.items()
     )
-    refs = results["references"]
+    refs = results.references
     parts = []
-    for model in ordered_models(results["learning_curves"]):
-        c = results["learning_curves"][model]
-        iv = final_interval(c["precision"], f"final/{model}")
+    for model in ordered_models(results.learning_curves):
+        c = results.learning_curves[model]
+        iv = final_interval(c.precision, f"final/{model}")
         parts.append(f"the {model_label(model)} model ends at {_iv(iv)}")
     text = (
         f"**Bottom line.** Of the {len(testable)} rows of the claims table that a simulation can "
         f"test (a claim per model counts once per model), {reproduced} "
         f"{'is' if reproduced == 1 else 'are'} reproduced here. The headline, '80 % of the "
         f"actions are proper', {'is not' if headline else 'may be'}: {', '.join(parts)} (95 % "
-        f"intervals over seeds), against {_pct(refs['constant'])} for the best single action "
-        f"repeated everywhere and {_pct(refs['random'])} for a random policy."
+        f"intervals over seeds), against {_pct(refs.constant)} for the best single action "
+        f"repeated everywhere and {_pct(refs.random)} for a random policy."
     )
-    shares = _unseen_shares(results.get("closed_loop", []))
+    shares = _unseen_shares(results.closed_loop.rows)
     if shares:
         kept = [f"{n} {_pct(v)}" for n, v in shares.items() if n.startswith("SFDQN")]
         text += (
@@ -211,42 +203,40 @@ def bottom_line(
     fitted = fitted_row(results)
     if fitted is not None:
         finals = [
-            final_interval(c["precision"], f"final/{m}").estimate
-            for m, c in results["learning_curves"].items()
+            final_interval(c.precision, f"final/{m}").estimate
+            for m, c in results.learning_curves.items()
         ]
-        above = fitted["precision"] > max(finals) + _CLEAR_GAP
+        above = fitted.precision > max(finals) + _CLEAR_GAP
         text += (
             f" A table of Q over ContactRate bins, fitted on the same data with the same Eq. 2 "
-            f"and discount, ends at {_pct(fitted['precision'])} (chapter 9): "
+            f"and discount, ends at {_pct(fitted.precision)} (chapter 9): "
             + (
                 "what the data and the objective allow is not what the networks learn."
                 if above
                 else "no more than the networks reach."
             )
         )
-    ceiling = stored_ceiling(results)
-    if ceiling is not None:
+    ceiling = results.ceiling
+    text += (
+        f" A lookahead estimate of Eq. 2's greedy policy (Q by simulator rollouts from "
+        f"{ceiling.num_states} exact D_test states with the oracle after the first action: a "
+        f"lower bound, its interval over those states) scores "
+        f"{_iv(lookahead_interval(ceiling))} on the paper's metric when it breaks "
+        "its ties at random: inside the band Eq. 2 pays moving and staying alike, and the "
+        "paper counts only staying."
+    )
+    real_frames = results.real_frames
+    balanced = real_frames.real_balanced()
+    if balanced:
+        real_refs = real_frames.references["real"]
         text += (
-            f" A lookahead estimate of Eq. 2's greedy policy (Q by simulator rollouts from "
-            f"{ceiling.num_states} exact D_test states with the oracle after the first action: a "
-            f"lower bound, its interval over those states) scores "
-            f"{_iv(lookahead_interval(ceiling))} on the paper's metric when it breaks "
-            "its ties at random: inside the band Eq. 2 pays moving and staying alike, and the "
-            "paper counts only staying."
+            f" On the 48 real GelSight presses the highest class-balanced precision of a "
+            f"trained policy is {_pct(max(balanced))}, against "
+            f"{_pct(real_refs.random.balanced_precision)} for a random policy or a single action "
+            f"and {_pct(real_refs.contact_rate_rule.balanced_precision)} for the rule that reads "
+            "the press's ContactRate (chapter 7; the presses also chose the threshold and "
+            "the optics, so these scores are in-sample)."
         )
-    real_frames = _real_frames(results)
-    if real_frames is not None:
-        balanced = real_frames.real_balanced()
-        if balanced:
-            refs = real_frames.references["real"]
-            text += (
-                f" On the 48 real GelSight presses the highest class-balanced precision of a "
-                f"trained policy is {_pct(max(balanced))}, against "
-                f"{_pct(refs.random.balanced_precision)} for a random policy or a single action "
-                f"and {_pct(refs.contact_rate_rule.balanced_precision)} for the rule that reads "
-                "the press's ContactRate (chapter 7; the presses also chose the threshold and "
-                "the optics, so these scores are in-sample)."
-            )
     if inputs is not None and inputs.has(("raw", "mask")):
         est = inputs.estimate
 
@@ -279,13 +269,13 @@ def bottom_line(
                 f"the goal of at least {goal.real_target:g} is {verdict} (chapter 10's rule)."
             )
             runs = transfer.runs.get(default, ())
-            if runs and real_frames is not None:
+            if runs and "real" in real_frames.references:
                 plain = [float(r["real"][goal.weights]["precision"]) for r in runs]
-                refs = real_frames.references["real"]
+                real_refs = real_frames.references["real"]
                 text += (
                     f" Its plain precision there is {_pct(float(np.mean(plain)))}, against "
-                    f"{_pct(refs.best_constant.precision)} for the best constant action and "
-                    f"{_pct(refs.contact_rate_rule.precision)} for the rule that reads the "
+                    f"{_pct(real_refs.best_constant.precision)} for the best constant action and "
+                    f"{_pct(real_refs.contact_rate_rule.precision)} for the rule that reads the "
                     "press's ContactRate"
                     + (
                         ", which the disc draws: a hand-made contact-area feature, not the "

@@ -2,21 +2,19 @@
 
 :func:`gap_answer` opens chapter 9 (where the gap to the paper's ~80 % lies, line by line, each
 line from its own study) and :func:`why_findings` closes it (the tabular learner and the
-lookahead estimate). Both read ``results.json`` (:func:`sfdqn.reproduce.reproduce`) through the
-studies' typed results (:class:`~sfdqn.experiments.ceiling.CeilingResult`,
-:class:`~sfdqn.experiments.tabular.TabularResult`); :func:`stored_ceiling`,
-:func:`stored_tabular_lines` and :func:`fitted_row` are shared with the introduction's bottom
-line (:mod:`sfdqn.experiments.summary`).
+lookahead estimate). Both read the typed results of :func:`sfdqn.reproduce.reproduce`
+(:class:`~sfdqn.experiments.results.Results`); :func:`tabular_reading_lines` and
+:func:`fitted_row` are shared with the introduction's bottom line
+(:mod:`sfdqn.experiments.summary`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
+from sfdqn.experiments.ceiling import lookahead_interval
 from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, control_line
 from sfdqn.experiments.input_study.result import InputStudyResult
 from sfdqn.experiments.map_results import MapClosedLoopResult
@@ -24,65 +22,63 @@ from sfdqn.experiments.reading import final_interval
 from sfdqn.experiments.reading import whole_interval as _iv
 from sfdqn.experiments.reading import whole_percent as _pct
 from sfdqn.experiments.tabular import CLEAR_GAP as _CLEAR_GAP
-from sfdqn.experiments.tabular import TabularConfig, TabularResult
+from sfdqn.experiments.tabular import TabularConfig, TabularRow
 from sfdqn.experiments.tabular_reading import tabular_lines
 from sfdqn.intervals import CONFIDENCE, Interval, format_interval
 
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["fitted_row", "gap_answer", "stored_ceiling", "stored_tabular_lines", "why_findings"]
+    from sfdqn.experiments.results import Results
+
+__all__ = ["fitted_row", "gap_answer", "tabular_reading_lines", "why_findings"]
 
 
 _TABLE_WIDTH = TabularConfig().bin_width
 """The tabular learner's default bin width: the row the deviation text reads."""
 
 
-def stored_tabular_lines(results: dict[str, Any]) -> list[str]:
-    """The tabular reading (``tabular_reading.tabular_lines``) of ``results.json``'s study."""
-    tab, curves = results.get("tabular"), results.get("learning_curves", {})
-    if not tab or "shallow" not in curves:
+def tabular_reading_lines(results: Results) -> list[str]:
+    """The tabular reading (``tabular_reading.tabular_lines``) against the 2-conv network."""
+    curves = results.learning_curves
+    if not results.tabular.rows or "shallow" not in curves:
         return []
-    return tabular_lines(TabularResult.from_json(tab), curves["shallow"]["precision"])
+    return tabular_lines(results.tabular, curves["shallow"].precision)
 
 
-def stored_ceiling(results: Mapping[str, Any]) -> CeilingResult | None:
-    """The ceiling study of ``results``, typed, or None where it did not run."""
-    found = results.get("ceiling")
-    return CeilingResult.from_json(found) if found else None
-
-
-def why_findings(results: dict[str, Any]) -> str:
+def why_findings(results: Results) -> str:
     """Chapter 9's closing reading: the tabular learner and the lookahead estimate.
 
     The tabular learner is read against the network; the lookahead estimate of the Eq. 2-greedy
     precision is named a lower bound, with the number of states it rests on.
     """
-    lines = stored_tabular_lines(results)
-    ceiling = stored_ceiling(results)
-    if ceiling is not None:
-        exp = ceiling.paper.expected
-        lines.append(
-            f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound "
-            f"with the oracle after the first action; its interval a stratified bootstrap over "
-            f"the states): the Eq. 2-greedy policy scores "
-            f"{_iv(lookahead_interval(ceiling))} on the paper's metric with ties broken at "
-            f"random, {_pct(exp.class_precision.get('in'))} in the band."
-        )
-    return "\n".join(lines) if lines else "- Neither the table nor the lookahead ran here."
+    lines = tabular_reading_lines(results)
+    ceiling = results.ceiling
+    exp = ceiling.paper.expected
+    lines.append(
+        f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound "
+        f"with the oracle after the first action; its interval a stratified bootstrap over "
+        f"the states): the Eq. 2-greedy policy scores "
+        f"{_iv(lookahead_interval(ceiling))} on the paper's metric with ties broken at "
+        f"random, {_pct(exp.class_precision.get('in'))} in the band."
+    )
+    return "\n".join(lines)
 
 
-def fitted_row(results: dict[str, Any]) -> dict[str, Any] | None:
+def fitted_row(results: Results) -> TabularRow | None:
     """The fitted-Q-iteration row of the tabular study at the default bin width, if it ran."""
-    rows = results.get("tabular", {}).get("rows", [])
     return next(
-        (r for r in rows if r["bin_width"] == _TABLE_WIDTH and r["learner"].startswith("fitted")),
+        (
+            r
+            for r in results.tabular.rows
+            if r.bin_width == _TABLE_WIDTH and r.learner.startswith("fitted")
+        ),
         None,
     )
 
 
 def gap_answer(
-    results: Mapping[str, Any],
+    results: Results,
     summary: pd.DataFrame | None = None,
     inputs: InputStudyResult | None = None,
     loop: MapClosedLoopResult | None = None,
@@ -98,62 +94,60 @@ def gap_answer(
     Each line says what its numbers show on this run; nothing is asserted without one.
     """
     lines = []
-    curves = results.get("learning_curves", {})
+    curves = results.learning_curves
     net = (
-        final_interval(curves["shallow"]["precision"], "answer/shallow")
+        final_interval(curves["shallow"].precision, "answer/shallow")
         if "shallow" in curves
         else None
     )
-    ceiling = stored_ceiling(results)
+    ceiling = results.ceiling
     fitted = fitted_row(results)
-    if ceiling is not None:
-        best = ceiling.paper.best
-        look = lookahead_interval(ceiling)
-        table_reaches = fitted is not None and fitted["precision"] >= PAPER_PRECISION
-        if look.estimate >= PAPER_PRECISION:
-            conclusion = "Eq. 2 allows the paper's ~80 % on this D_test."
-        elif look.has_interval and look.high >= PAPER_PRECISION:
-            conclusion = (
-                f"its interval over the {look.n} states reaches the paper's ~80 %, so these "
-                "states cannot say whether Eq. 2's greedy policy stays below it"
-                + (
-                    f"; the table fitted with Eq. 2 on the same data reaches "
-                    f"{_pct(fitted['precision'])}."
-                    if table_reaches
-                    else "."
-                )
+    best = ceiling.paper.best
+    look = lookahead_interval(ceiling)
+    table_reaches = fitted is not None and fitted.precision >= PAPER_PRECISION
+    if look.estimate >= PAPER_PRECISION:
+        conclusion = "Eq. 2 allows the paper's ~80 % on this D_test."
+    elif look.has_interval and look.high >= PAPER_PRECISION:
+        conclusion = (
+            f"its interval over the {look.n} states reaches the paper's ~80 %, so these "
+            "states cannot say whether Eq. 2's greedy policy stays below it"
+            + (
+                f"; the table fitted with Eq. 2 on the same data reaches {_pct(fitted.precision)}."
+                if table_reaches
+                else "."
             )
-        elif table_reaches:
-            conclusion = (
-                "with random ties Eq. 2's greedy policy stays below the paper's ~80 %, yet the "
-                f"table fitted with Eq. 2 on the same data reaches {_pct(fitted['precision'])} "
-                "(its ties go to the lowest action index, not at random"
-                + (
-                    f"; in the band it picks an 'unchanged' action for "
-                    f"{_pct(fitted['class_precision'][1])} of the states"
-                    if fitted.get("class_precision")
-                    else ""
-                )
-                + "): Eq. 2 does not forbid ~80 %, it leaves it to how a learner breaks ties."
-            )
-        else:
-            conclusion = (
-                "Eq. 2 alone does not lead to the paper's ~80 % on this D_test; a learner must "
-                "also prefer staying still among actions Eq. 2 pays the same."
-            )
-        lines.append(
-            f"- **Objective.** A lookahead estimate of Eq. 2's greedy policy "
-            f"({ceiling.num_states} exact D_test states, the oracle after the first action: a "
-            f"lower bound, its interval over those states) scores {_iv(look)} on the paper's "
-            f"metric when it breaks its ties at random and {_pct(best.precision)} only if every "
-            f"tie goes "
-            "to an 'unchanged' action: " + conclusion
         )
+    elif table_reaches:
+        conclusion = (
+            "with random ties Eq. 2's greedy policy stays below the paper's ~80 %, yet the "
+            f"table fitted with Eq. 2 on the same data reaches {_pct(fitted.precision)} "
+            "(its ties go to the lowest action index, not at random"
+            + (
+                f"; in the band it picks an 'unchanged' action for "
+                f"{_pct(fitted.class_precision[1])} of the states"
+                if len(fitted.class_precision)
+                else ""
+            )
+            + "): Eq. 2 does not forbid ~80 %, it leaves it to how a learner breaks ties."
+        )
+    else:
+        conclusion = (
+            "Eq. 2 alone does not lead to the paper's ~80 % on this D_test; a learner must "
+            "also prefer staying still among actions Eq. 2 pays the same."
+        )
+    lines.append(
+        f"- **Objective.** A lookahead estimate of Eq. 2's greedy policy "
+        f"({ceiling.num_states} exact D_test states, the oracle after the first action: a "
+        f"lower bound, its interval over those states) scores {_iv(look)} on the paper's "
+        f"metric when it breaks its ties at random and {_pct(best.precision)} only if every "
+        f"tie goes "
+        "to an 'unchanged' action: " + conclusion
+    )
     if net is not None and fitted is not None:
-        gap = fitted["precision"] - net.estimate
+        gap = fitted.precision - net.estimate
         lines.append(
             f"- **Representation.** On the same D_train units, a table over ContactRate "
-            f"reaches {_pct(fitted['precision'])} and the 2-conv network {_iv(net)}: "
+            f"reaches {_pct(fitted.precision)} and the 2-conv network {_iv(net)}: "
             + (
                 f"the network loses {100 * gap:.0f} points that the objective and the data allow."
                 if gap > _CLEAR_GAP
@@ -176,11 +170,9 @@ def gap_answer(
                 else "the input is not what holds the network back."
             )
         )
-    alts = results.get("offline_alternatives", {})
+    alts = results.offline_alternatives
     if alts:
-        finals = {
-            name: final_interval(c["precision"], f"answer/{name}") for name, c in alts.items()
-        }
+        finals = {name: final_interval(c.precision, f"answer/{name}") for name, c in alts.items()}
         top = max(finals, key=lambda k: finals[k].estimate)
         parts = "; ".join(f"{n} {_iv(iv)}" for n, iv in finals.items())
         others = [iv for n, iv in finals.items() if n != top]
@@ -202,7 +194,7 @@ def gap_answer(
         hi = row["final_precision high"]
         reach = np.isfinite(hi) and hi >= PAPER_PRECISION
         share = row.get("test_share_in_band", np.nan)
-        ours = results.get("test_class_shares", [np.nan, np.nan, np.nan])[1]
+        ours = float(results.test_class_shares[1])
 
         n = int(row["seeds"]) if "seeds" in row.index else (2 if np.isfinite(hi) else 1)
         best = Interval(

@@ -8,7 +8,7 @@ the Eq. 2-greedy precision (its Q is below Q*), from the few states it rests on;
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,6 +16,9 @@ from sfdqn.experiments.ceiling.result import CeilingResult
 from sfdqn.experiments.reading import compare_words, final_interval
 from sfdqn.intervals import CONFIDENCE, N_RESAMPLES, Interval, format_interval, format_value
 from sfdqn.seeding import rng
+
+if TYPE_CHECKING:
+    from sfdqn.experiments.results import Results
 
 __all__ = [
     "ceiling_cost",
@@ -76,27 +79,21 @@ def _pct(x: float | None) -> str:
     return format_value(x, digits=0)
 
 
-def network_final(results: Mapping[str, object] | None, name: str) -> Interval | None:
-    """The 2-conv network's final precision in ``results`` (``results.json``), or None.
+def network_final(results: Results | None, name: str) -> Interval | None:
+    """The 2-conv network's final precision in ``results``, or None without it.
 
     ``name`` names the bootstrap's generator (:func:`~sfdqn.experiments.reading.final_interval`).
     """
-    curves = (results or {}).get("learning_curves", {})
-    if not isinstance(curves, Mapping) or "shallow" not in curves:
+    if results is None or "shallow" not in results.learning_curves:
         return None
-    shallow = curves["shallow"]
-    if not isinstance(shallow, Mapping) or "precision" not in shallow:
-        raise ValueError("results.learning_curves.shallow.precision is missing")
-    return final_interval(np.asarray(shallow["precision"], dtype=np.float64), name)
+    return final_interval(results.learning_curves["shallow"].precision, name)
 
 
-def ceiling_findings(
-    ceiling: CeilingResult | None, results: Mapping[str, object] | None = None
-) -> str:
+def ceiling_findings(ceiling: CeilingResult | None, results: Results | None = None) -> str:
     """Chapter 9: what Eq. 2's greedy policy scores on the paper's metric (the lookahead).
 
-    ``results`` (``results.json``, for the 2-conv network's final precision beside it) is
-    optional. Empty without a ceiling.
+    ``results`` (:func:`sfdqn.reproduce.reproduce`'s, for the 2-conv network's final precision
+    beside it) is optional. Empty without a ceiling.
     """
     if ceiling is None:
         return ""

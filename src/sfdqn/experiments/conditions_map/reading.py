@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sfdqn.claims import ClaimRules
+from sfdqn.claims.rules import ClaimRules
 from sfdqn.experiments.input_study.reading import INPUT_NAMES
 from sfdqn.experiments.map_results import (
     MapClosedLoopResult,

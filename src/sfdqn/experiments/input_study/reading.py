@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from sfdqn.claims import ClaimRules
+from sfdqn.claims.rules import ClaimRules
 from sfdqn.experiments.input_study.result import InputStudyResult, InputSummary
 from sfdqn.experiments.stored import StoredInterval, format_stored
 from sfdqn.intervals import format_value
