@@ -7,8 +7,9 @@ the fields of :class:`ClaimRules`; rules and metrics are first written before th
 and every change of a rule since it was first written is a literal :class:`RuleChange` in
 :data:`RULE_HISTORY` (:mod:`sfdqn.claims.history`), with its reason. :func:`claims_table`
 (:mod:`sfdqn.claims.table`) reads the typed results of :func:`sfdqn.reproduce.reproduce`
-(:class:`~sfdqn.experiments.results.Results`) and returns the "paper vs companion" table of the introduction, every headline number with its
-bootstrap interval over seeds (:mod:`sfdqn.intervals`); :func:`holds_under`
+(:class:`~sfdqn.experiments.results.Results`) and returns the "paper vs companion" table of the
+introduction, every headline number with its bootstrap interval over seeds
+(:mod:`sfdqn.intervals`); :func:`holds_under`
 (:mod:`sfdqn.claims.holds`) judges the learning-curve claims cell by cell in the conditions map.
 """
 

@@ -176,7 +176,7 @@ class Results:
             results_key=str(read("results_key", lambda v: rj.text({"k": v}, "k", where))),
         )
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         """``results.json``'s layout (without its checksum, which the store adds)."""
 
         def each(rows: Mapping[str, Any]) -> dict[str, object]:
