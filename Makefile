@@ -83,6 +83,7 @@ book-full: $(STAMP) d3rlpy-env
 	$(BIN)/sfdqn input-study --preset companion --sensor randomized
 	$(BIN)/sfdqn input-study --preset companion --kinds centred_mask disc --seeds 0 1 2 3 4 5 6 7 8 9
 	$(BIN)/sfdqn online-study --preset companion --workers 2
+	$(BIN)/sfdqn lookahead --preset companion
 	$(D3RLPY_VENV)/bin/python benchmarks/d3rlpy/compare.py --preset companion --workers 2
 	SFDQN_PRESET=companion $(BIN)/python book/build.py . --all --config book/_config.yml \
 		--toc book/_toc.yml -W --keep-going

@@ -15,20 +15,25 @@ from hand_results import ceiling_json, results, typed
 from sfdqn.behaviour import collect
 from sfdqn.dataset import DatasetConfig
 from sfdqn.experiments.ceiling import (
+    LOOKAHEAD_FILE,
     CeilingConfig,
     CeilingResult,
+    LookaheadConfig,
     ceiling_findings,
     ceiling_study,
     class_summary,
     horizon_for_bound,
     in_band_gaps,
     lookahead_interval,
+    lookahead_study,
+    more_states_findings,
     q_table_for_states,
     recollect_snapshots,
     rollout_q,
     rollout_rng_states,
     select_states,
     share_for_precision,
+    stored_lookahead,
     strict_good,
     tie_break_hits,
     truncation_bound,
@@ -522,3 +527,88 @@ def test_ceiling_tables_by_hand():
     }
     assert references == [{"policy": "random", "paper precision": 1 / 3}]
     assert ceiling_cost(ceiling).startswith("16 states, 54 rollouts: ")
+
+
+# ------------------------------------------------------ the lookahead on more states (ch. 9)
+def test_lookahead_config_validation():
+    base = CeilingConfig()
+    wide = LookaheadConfig().ceiling(base)
+    assert wide.states_per_class == (100, 300, 100)
+    assert wide == replace(base, states_per_class=(100, 300, 100))  # the sample only
+    assert LookaheadConfig(rollouts=4).ceiling(base).rollouts == 4
+    with pytest.raises(ValueError, match="at least one state"):
+        LookaheadConfig(states_per_class=(0, 0, 0))
+    with pytest.raises(ValueError, match="states_per_class"):
+        LookaheadConfig(states_per_class=(1, 2))
+    with pytest.raises(ValueError, match="states_per_class"):
+        LookaheadConfig(states_per_class=(1, -2, 1))
+    with pytest.raises(ValueError, match="rollouts"):
+        LookaheadConfig(rollouts=1)
+
+
+def test_the_lookahead_on_more_states_is_stored_apart(smoke_store):
+    store, ds = smoke_store
+    _, test_ds = get_split(SMOKE, ds)
+    book = ceiling_study(SMOKE, store, test_ds, SMOKE.ceiling, ds=ds, progress=False)
+    book_bytes = store.path("ceiling.json").read_bytes()
+    study = LookaheadConfig(states_per_class=(2, 3, 2))
+    store.path(LOOKAHEAD_FILE).unlink(missing_ok=True)
+    assert stored_lookahead(SMOKE, store, study) is None  # not run
+    wide = lookahead_study(SMOKE, store, study, progress=False)
+    assert wide.config == study.ceiling(SMOKE.ceiling)
+    assert wide.num_states == sum(wide.subset_class_counts.values()) > book.num_states
+    assert store.path("ceiling.json").read_bytes() == book_bytes  # the book's own stays
+    found = stored_lookahead(SMOKE, store, study)
+    assert json.dumps(found.to_json(), sort_keys=True) == json.dumps(wide.to_json(), sort_keys=True)
+    assert stored_lookahead(SMOKE, store, LookaheadConfig(states_per_class=(1, 1, 1))) is None
+    again = lookahead_study(SMOKE, store, study, progress=False)  # read back, not recomputed
+    assert again.cost.total_seconds == wide.cost.total_seconds
+    with pytest.raises(TypeError, match="LookaheadConfig"):
+        lookahead_study(SMOKE, store, SMOKE.ceiling, progress=False)
+
+
+def test_more_states_read_against_the_book_by_hand():
+    book = CeilingResult.from_json(ceiling_json())  # 16 states: 75 % [60 %, 90 %]
+    # 46 states, none of the 40 in-band ones hit: 0.2 + 0.5 * 0 + 0.3 = 0.5, every resample too
+    wide = CeilingResult.from_json(ceiling_json(p_in_expected=0.0, in_states=40))
+    text = more_states_findings(wide, book)
+    assert text.startswith(
+        "On 46 of D_test's 80 distinct states (3 below, 40 in and 3 above the band, weighted "
+        "back by D_test's class shares), the lookahead estimate of Eq. 2's greedy policy "
+        "scores 50.0 % [50.0 %, 50.0 %] on the paper's metric"
+    )
+    assert "against 75.0 % [60.0 %, 90.0 %] on the book's 16 states" in text
+    assert "the interval is 0 points wide instead of 30" in text
+    assert "the two do not agree (their intervals are apart)" in text  # [50, 50] vs [60, 90]
+    assert "Its interval lies below the paper's 80 %" in text
+    assert "would it score 100 %" in text  # every tie to 'unchanged': ceiling_json's best
+    assert "near-tie" not in text  # ceiling_json: no decision within 2 SE of eps
+    every = CeilingResult.from_json(ceiling_json(p_in_expected=1.0, in_states=40))
+    assert "Its interval lies above the paper's 80 %." in more_states_findings(every, book)
+    same = more_states_findings(book, book)
+    assert "the two agree (their intervals overlap)" in same
+    assert "Its interval reaches the paper's 80 %: the states cannot settle it." in same
+    close = ceiling_json()
+    close["monte_carlo"]["decisions_within_2se_of_eps"] = 3
+    assert "3 of the 16 states hold a near-tie within two standard errors of eps (2 rollouts" in (
+        more_states_findings(CeilingResult.from_json(close), book)
+    )
+    with pytest.raises(TypeError, match="wide must be a CeilingResult"):
+        more_states_findings(ceiling_json(), book)
+
+
+def test_the_answers_read_the_longer_lookahead_where_it_ran():
+    from hand_results import typed
+    from sfdqn.experiments.summary import bottom_line
+    from sfdqn.experiments.why_reading import gap_answer, why_findings
+
+    r = typed(results())
+    wide = CeilingResult.from_json(ceiling_json(p_in_expected=0.1, in_states=40))
+    for read in (
+        lambda la: gap_answer(r, lookahead=la),
+        lambda la: why_findings(r, lookahead=la),
+        lambda la: bottom_line(r, [], lookahead=la),
+    ):
+        assert "16 exact D_test states" in read(None)
+        assert "46 exact D_test states" in read(wide)
+        assert "16 exact D_test states" not in read(wide)

@@ -277,8 +277,19 @@ def test_the_studies_help_names_every_field(tmp_path):
     assert "SPEC The map's sweep spec" in flat(out)
     assert [f.name for f in dataclasses.fields(MapClosedLoopConfig)] == ["spec", "workers"]
 
+    from sfdqn.experiments.ceiling import LookaheadConfig
+
+    out = run("lookahead", "--help", data_dir=tmp_path).stdout
+    for f in dataclasses.fields(LookaheadConfig):
+        assert f"--{f.name.replace('_', '-')}" in out, f.name
+    for flag in ("--preset", "--data-dir", "--quiet", "--debug"):
+        assert flag in out
+    assert "--states-per-class INT INT INT D_test's distinct states drawn" in flat(out)
+    assert "--dqn.gamma" not in out  # the preset's settings, not flags
+
     out = run("--help", data_dir=tmp_path).stdout
     assert "input-study" in out
+    assert "lookahead" in out
     assert "map-closed-loop" in out
 
 
@@ -293,6 +304,9 @@ def test_the_studies_help_names_every_field(tmp_path):
         (("input-study", "--kinds", "edges"), ("invalid choice 'edges'", "--kinds")),
         (("input-study", "--sensor", "nope"), ("invalid choice 'nope'", "--sensor")),
         (("input-study", "--preset", "nope"), ("invalid choice",)),
+        (("lookahead", "--states-per-class", "0", "0", "0"), ("at least one state",)),
+        (("lookahead", "--states-per-class", "1", "2"), ("--states-per-class",)),
+        (("lookahead", "--rollouts", "1"), ("rollouts",)),
         (("map-closed-loop", "--workers", "0"), ("workers must be a positive integer, got 0",)),
         (("map-closed-loop", "--workers", "x"), ("--workers",)),
         (("map-closed-loop", "--preset", "smoke"), ("Unrecognized options: --preset",)),
@@ -565,3 +579,21 @@ def test_an_empty_list_flag_is_refused(tmp_path, capsys):
                  "--surfaces"])  # fmt: skip
     assert code == 2
     assert "give at least one surface" in capsys.readouterr().err
+
+
+def test_lookahead_command_on_the_smoke_preset(smoke_reference, tmp_path, capsys):
+    """``sfdqn lookahead``: the long lookahead in the preset's folder, beside ceiling.json."""
+    import shutil
+
+    from sfdqn.cli import main
+
+    shutil.copytree(smoke_reference / "smoke", tmp_path / "smoke")
+    book = (tmp_path / "smoke" / "ceiling.json").read_bytes()
+    argv = ["lookahead", "--preset", "smoke", "--quiet", "--data-dir", str(tmp_path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "lookahead estimate of Eq. 2's greedy policy on 6 of D_test's" in out
+    assert "(2 below, 2 in, 2 above the band)" in out
+    assert "lookahead.json" in out
+    assert (tmp_path / "smoke" / "lookahead.json").is_file()
+    assert (tmp_path / "smoke" / "ceiling.json").read_bytes() == book

@@ -299,6 +299,7 @@ def test_current_results_follow_the_files_the_config_and_the_source(tmp_path, mo
         "closed_loop.gif",
         "online.json",  # chapter 7 writes it while the other chapters read the results
         "d3rlpy.json",
+        "lookahead.json",  # chapter 9's long study, beside the results
     ):
         (tmp_path / name).write_bytes(b"not read by any stage")
     (tmp_path / ".x.tmp").write_bytes(b"partial")

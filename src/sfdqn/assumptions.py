@@ -102,7 +102,7 @@ def all_configs() -> list[type]:
     from sfdqn.dqn import DQNConfig
     from sfdqn.env import EnvConfig
     from sfdqn.experiments.band_probe import BandProbeConfig
-    from sfdqn.experiments.ceiling import CeilingConfig
+    from sfdqn.experiments.ceiling import CeilingConfig, LookaheadConfig
     from sfdqn.experiments.interval_coverage import CoverageConfig
     from sfdqn.experiments.online import OnlineConfig
     from sfdqn.experiments.real_frames import RealBenchmarkConfig
@@ -134,6 +134,7 @@ def all_configs() -> list[type]:
         BandProbeConfig,
         TabularConfig,
         CeilingConfig,
+        LookaheadConfig,
         RealBenchmarkConfig,
         ReproduceConfig,
         ClaimRules,

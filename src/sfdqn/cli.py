@@ -4,10 +4,12 @@ Every subcommand but ``sweep`` and ``map-closed-loop`` takes ``--preset companio
 and writes under ``data/<preset>/`` (or ``--data-dir``). ``sfdqn reproduce --preset companion``
 regenerates every number and figure of the book; a second run reuses every stage that is
 complete and valid. ``sfdqn sweep SPEC`` runs the grid of runs a TOML file describes and writes
-one table. Three studies run on their own, after ``reproduce``: ``sfdqn input-study`` (the
+one table. Four studies run on their own, after ``reproduce``: ``sfdqn input-study`` (the
 network's input, :class:`sfdqn.experiments.input_study.InputStudyConfig`), ``sfdqn
 online-study`` (Stable-Baselines3's learners online in the same world,
-:class:`sfdqn.experiments.online.OnlineConfig`) and ``sfdqn map-closed-loop [SPEC]`` (the
+:class:`sfdqn.experiments.online.OnlineConfig`), ``sfdqn lookahead`` (chapter 9's lookahead
+estimate on 500 states, :class:`sfdqn.experiments.ceiling.LookaheadConfig`) and ``sfdqn
+map-closed-loop [SPEC]`` (the
 conditions map's cells in closed loop and on real frames, after ``sfdqn sweep SPEC``;
 :class:`sfdqn.experiments.map_closed_loop.MapClosedLoopConfig`). ``sfdqn export-minari`` writes
 the offline dataset as a Minari dataset.
@@ -59,6 +61,7 @@ from sfdqn.commands.runs import (
 )
 from sfdqn.commands.studies import (
     input_study_command,
+    lookahead_command,
     map_closed_loop_command,
     online_study_command,
     sweep_command,
@@ -147,6 +150,7 @@ _RUN: dict[str, Callable[[Any], int]] = {
     "sweep": sweep_command,
     "input-study": input_study_command,
     "online-study": online_study_command,
+    "lookahead": lookahead_command,
     "map-closed-loop": map_closed_loop_command,
 }
 
@@ -154,6 +158,7 @@ _RESUME = {
     "evaluate": "run the same command again (evaluate stores nothing)",
     "input-study": "run the same command again (its dataset is kept, its runs start over)",
     "online-study": "run the same command again (its runs start over)",
+    "lookahead": "run the same command again (its rollouts start over)",
     "map-closed-loop": "run the same command again (its runs start over)",
 }
 

@@ -36,6 +36,7 @@ def command_classes() -> dict[str, type]:
     """The dataclass of each subcommand's flags (built on first use: tyro is imported here)."""
     import tyro
 
+    from sfdqn.experiments.ceiling.lookahead import LookaheadConfig
     from sfdqn.experiments.input_study import InputStudyConfig
     from sfdqn.experiments.map_closed_loop import MapClosedLoopConfig
     from sfdqn.experiments.online import OnlineConfig
@@ -222,6 +223,18 @@ def command_classes() -> dict[str, type]:
         study: Annotated[OnlineConfig, tyro.conf.arg(name="")] = field(default_factory=OnlineConfig)
 
     @dataclass(frozen=True)
+    class Lookahead(_Common):
+        """The lookahead estimate of chapter 9 on many of D_test's states (stored apart).
+
+        Attributes:
+            study: The study's sample (:class:`LookaheadConfig`).
+        """
+
+        study: Annotated[LookaheadConfig, tyro.conf.arg(name="")] = field(
+            default_factory=LookaheadConfig
+        )
+
+    @dataclass(frozen=True)
     class MapClosedLoop:
         """Each cell of a conditions map in closed loop and on the real-frame benchmark.
 
@@ -249,6 +262,7 @@ def command_classes() -> dict[str, type]:
         "sweep": Sweep,
         "input-study": InputStudy,
         "online-study": OnlineStudy,
+        "lookahead": Lookahead,
         "map-closed-loop": MapClosedLoop,
     }
 
@@ -323,6 +337,10 @@ DESCRIPTIONS = {
     "each budget of environment steps, and run each in closed loop on chapter 7's surfaces "
     "and world seeds beside the proportional controller and the stored SFDQN runs; the result "
     "is online.json in the preset's results folder.",
+    "lookahead": "Estimate, as chapter 9 does on 16 states, the precision of Eq. 2's greedy "
+    "policy by simulator rollouts from a larger stratified sample of D_test's exact states "
+    "(the preset's dataset, collected when missing); the result is lookahead.json in the "
+    "preset's results folder, beside the book's own estimate.",
     "map-closed-loop": "Run each cell of the conditions map SPEC (after `sfdqn sweep SPEC`) in "
     "closed loop, against the proportional controller on the same worlds, and on the "
     "real-frame benchmark; print one line per cell; the results are cached beside the map's "
@@ -338,12 +356,13 @@ HELPS = {
     "sweep": "run a grid of training runs described by a TOML file",
     "input-study": "compare the network's inputs in simulation and on real frames",
     "online-study": "SB3's DQN and PPO learning online in the same world",
+    "lookahead": "the lookahead estimate on many of D_test's states",
     "map-closed-loop": "run the conditions map's cells in closed loop and on real frames",
 }
 
 NO_PRESET = ("sweep", "map-closed-loop")  # the commands without --preset
 # the commands without ReproduceConfig's flags
-NO_CONFIG = ("sweep", "input-study", "online-study", "map-closed-loop")
+NO_CONFIG = ("sweep", "input-study", "online-study", "lookahead", "map-closed-loop")
 NOTE = "An error is one line and exit status 2."
 
 
@@ -394,6 +413,11 @@ def defaults(command: str, preset_name: str) -> Any:
 
         study = OnlineConfig.smoke() if preset_name == "smoke" else OnlineConfig()
         return cls(preset=preset_name, study=study)
+    if command == "lookahead":
+        from sfdqn.experiments.ceiling.lookahead import LookaheadConfig
+
+        sample = LookaheadConfig.smoke() if preset_name == "smoke" else LookaheadConfig()
+        return cls(preset=preset_name, study=sample)
     from sfdqn.presets import ReproduceConfig
 
     cfg = ReproduceConfig.named(preset_name)

@@ -1,4 +1,6 @@
-"""``sfdqn sweep``, ``input-study``, ``online-study``, ``map-closed-loop``: beside ``reproduce``.
+"""``sfdqn sweep``, ``input-study``, ``online-study``, ``lookahead``, ``map-closed-loop``.
+
+The studies that run beside ``reproduce``.
 
 Each takes the parsed flags (:mod:`sfdqn.commands.flags`), prints one table or one line per
 cell and returns the exit status (``sweep``: 1 when some runs failed).
@@ -98,6 +100,29 @@ def input_study_command(args: Any) -> int:
         print(f"raw final precision, this study / the stored learning-curve run: {pairs}")
     where = store.path(study_file(study.image_only, result.seeds))
     print(f"({time.perf_counter() - t0:.1f} s; results in {where})")
+    return 0
+
+
+def lookahead_command(args: Any) -> int:
+    """``sfdqn lookahead``: chapter 9's lookahead estimate on many of D_test's states."""
+    import time
+
+    from sfdqn.experiments.ceiling import LOOKAHEAD_FILE, lookahead_interval, lookahead_study
+    from sfdqn.intervals import format_interval
+    from sfdqn.presets import ReproduceConfig
+
+    cfg = ReproduceConfig.named(args.preset)
+    store = checked_store(args, args.preset)
+    t0 = time.perf_counter()
+    result = lookahead_study(cfg, store, args.study, progress=not args.quiet)
+    counts = result.subset_class_counts
+    print(
+        f"lookahead estimate of Eq. 2's greedy policy on {result.num_states} of D_test's "
+        f"{result.num_test_states} states ({counts['below']} below, {counts['in']} in, "
+        f"{counts['above']} above the band): {format_interval(lookahead_interval(result))} "
+        "paper precision, ties broken at random"
+    )
+    print(f"({time.perf_counter() - t0:.1f} s; result in {store.path(LOOKAHEAD_FILE)})")
     return 0
 
 

@@ -337,13 +337,15 @@ NOT_STAGE_INPUTS: tuple[str, ...] = (
     "online.json",
     "d3rlpy.json",
     "fp_paths.json",
+    "lookahead.json",
 )
 """The store's files that no stage of ``reproduce`` reads: ``results.json`` itself, the sweeps'
 folder, the standalone input study's files (``inputs.json``, its image-only and other-seeds
-variants), chapter 7's animation (drawn while the book renders) and the library comparisons'
+variants), chapter 7's animation (drawn while the book renders), the library comparisons'
 results (``online.json``, which chapter 7 may write while the book renders, and
-``d3rlpy.json``): a file written beside the results while the chapters run must not make them
-stale for the chapters still running. Shell-style patterns."""
+``d3rlpy.json``), the claims on the other floating-point path and the long lookahead
+(``lookahead.json``): a file written beside the results while the chapters run must not make
+them stale for the chapters still running. Shell-style patterns."""
 
 
 def results_key(cfg: ReproduceConfig, store: Store) -> str:

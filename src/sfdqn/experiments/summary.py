@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sfdqn.experiments.ceiling import lookahead_interval
+from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
 from sfdqn.experiments.closed_loop import ClosedLoopRow, closed_loop_pairs
 from sfdqn.experiments.input_study.reading import INPUT_NAMES
 from sfdqn.experiments.input_study.result import InputStudyResult
@@ -161,6 +161,7 @@ def bottom_line(
     table: list[dict[str, str]],
     inputs: InputStudyResult | None = None,
     transfer: InputStudyResult | None = None,
+    lookahead: CeilingResult | None = None,
 ) -> str:
     """The introduction's bottom line, from the results and the claims table.
 
@@ -168,7 +169,9 @@ def bottom_line(
     sentence on what the thresholded mask as the network's input changes; with ``transfer``
     (the longer input study of chapter 10's goal, when it has run and holds the default input),
     the goal's verdict for ``NetworkConfig()``'s default input
-    (:func:`sfdqn.experiments.transfer.transfer_verdict`).
+    (:func:`sfdqn.experiments.transfer.transfer_verdict`); with ``lookahead`` (the long
+    lookahead study, :func:`~sfdqn.experiments.ceiling.stored_lookahead`, where it has run) its
+    estimate instead of the book's 16 states.
     """
     verdicts = [row["verdict"] for row in table if not row["claim"].startswith("reading")]
     testable = [v for v in verdicts if v != "not testable in simulation"]
@@ -216,7 +219,7 @@ def bottom_line(
                 else "no more than the networks reach."
             )
         )
-    ceiling = results.ceiling
+    ceiling = results.ceiling if lookahead is None else lookahead
     text += (
         f" A lookahead estimate of Eq. 2's greedy policy (Q by simulator rollouts from "
         f"{ceiling.num_states} exact D_test states with the oracle after the first action: a "

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sfdqn.experiments.ceiling import lookahead_interval
+from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
 from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, control_line
 from sfdqn.experiments.input_study.result import InputStudyResult
 from sfdqn.experiments.map_results import MapClosedLoopResult
@@ -46,14 +46,16 @@ def tabular_reading_lines(results: Results) -> list[str]:
     return tabular_lines(results.tabular, curves["shallow"].precision)
 
 
-def why_findings(results: Results) -> str:
+def why_findings(results: Results, lookahead: CeilingResult | None = None) -> str:
     """Chapter 9's closing reading: the tabular learner and the lookahead estimate.
 
     The tabular learner is read against the network; the lookahead estimate of the Eq. 2-greedy
-    precision is named a lower bound, with the number of states it rests on.
+    precision is named a lower bound, with the number of states it rests on: the long study's
+    (``lookahead``, :func:`~sfdqn.experiments.ceiling.stored_lookahead`) where it has run, the
+    book's 16 states otherwise.
     """
     lines = tabular_reading_lines(results)
-    ceiling = results.ceiling
+    ceiling = results.ceiling if lookahead is None else lookahead
     exp = ceiling.paper.expected
     lines.append(
         f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound "
@@ -82,6 +84,7 @@ def gap_answer(
     summary: pd.DataFrame | None = None,
     inputs: InputStudyResult | None = None,
     loop: MapClosedLoopResult | None = None,
+    lookahead: CeilingResult | None = None,
 ) -> str:
     """Chapter 9: which of objective, representation, data and learner the gap to ~80 % is in.
 
@@ -90,8 +93,11 @@ def gap_answer(
     map's :func:`~sfdqn.experiments.sweep.summarise_sweep`) is given, the map's best cell
     (data); with ``inputs`` (:func:`sfdqn.experiments.input_study.stored_input_study`), what the
     network's input changes (representation); with ``loop`` (the map in closed loop,
-    :func:`sfdqn.experiments.map_closed_loop.map_closed_loop`), what it changes in control.
-    Each line says what its numbers show on this run; nothing is asserted without one.
+    :func:`sfdqn.experiments.map_closed_loop.map_closed_loop`), what it changes in control;
+    with ``lookahead`` (the long study on 500 states,
+    :func:`~sfdqn.experiments.ceiling.stored_lookahead`), the objective's line reads it instead
+    of the book's 16 states. Each line says what its numbers show on this run; nothing is
+    asserted without one.
     """
     lines = []
     curves = results.learning_curves
@@ -100,7 +106,7 @@ def gap_answer(
         if "shallow" in curves
         else None
     )
-    ceiling = results.ceiling
+    ceiling = results.ceiling if lookahead is None else lookahead
     fitted = fitted_row(results)
     best = ceiling.paper.best
     look = lookahead_interval(ceiling)

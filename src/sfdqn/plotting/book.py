@@ -197,6 +197,14 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             18,
         ),
         FullBookBox(
+            "The lookahead on 500 states",
+            "The same lookahead estimate on 500 of D_test's distinct states (100 below, 300 in "
+            "and 100 above the band) in place of the book's 16: whether Eq. 2's greedy policy "
+            "stays below the paper's ~80 % on D_test, with an interval a few states cannot give.",
+            "sfdqn lookahead --preset {preset}",
+            16,
+        ),
+        FullBookBox(
             "The online study",
             "Stable-Baselines3's DQN and PPO learning online in the same world at four budgets, "
             "3 seeds each, on this chapter's surfaces and world seeds: what the offline dataset "

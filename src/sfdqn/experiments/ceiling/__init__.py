@@ -31,6 +31,8 @@ asks the simulator itself what a perfect learner of Eq. 2 would do on the states
 * :func:`ceiling_study`: all of it on a seeded random subset of D_test's distinct states, whose
   exact simulator states are recovered by collecting Algorithm 1's dataset again with a hook
   (:func:`sfdqn.behaviour.collect`'s ``on_frame``) and checked byte for byte against it.
+* :func:`lookahead_study`: the same on a larger sample (500 states), ``sfdqn lookahead``, stored
+  apart (:func:`stored_lookahead`).
 """
 
 from __future__ import annotations
@@ -50,11 +52,18 @@ from sfdqn.experiments.ceiling.greedy import (
     strict_good,
     tie_break_hits,
 )
+from sfdqn.experiments.ceiling.lookahead import (
+    LOOKAHEAD_FILE,
+    LookaheadConfig,
+    lookahead_study,
+    stored_lookahead,
+)
 from sfdqn.experiments.ceiling.reading import (
     ceiling_cost,
     ceiling_findings,
     ceiling_tables,
     lookahead_interval,
+    more_states_findings,
 )
 from sfdqn.experiments.ceiling.result import (
     CeilingCost,
@@ -85,6 +94,7 @@ from sfdqn.experiments.ceiling.study import (
 
 __all__ = [
     "CEILING_VERSION",
+    "LOOKAHEAD_FILE",
     "RECOLLECTED_ARRAYS",
     "CeilingConfig",
     "CeilingCost",
@@ -92,6 +102,7 @@ __all__ = [
     "CeilingState",
     "ClassScores",
     "InBandGaps",
+    "LookaheadConfig",
     "MonteCarlo",
     "QEstimate",
     "RolloutQ",
@@ -108,6 +119,8 @@ __all__ = [
     "horizon_for_bound",
     "in_band_gaps",
     "lookahead_interval",
+    "lookahead_study",
+    "more_states_findings",
     "q_table_for_states",
     "recollect",
     "recollect_snapshots",
@@ -116,6 +129,7 @@ __all__ = [
     "select_states",
     "share_for_precision",
     "split_frame_origins",
+    "stored_lookahead",
     "strict_good",
     "tie_break_hits",
     "truncation_bound",

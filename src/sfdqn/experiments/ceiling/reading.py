@@ -25,6 +25,7 @@ __all__ = [
     "ceiling_findings",
     "ceiling_tables",
     "lookahead_interval",
+    "more_states_findings",
     "network_final",
 ]
 
@@ -186,3 +187,59 @@ def ceiling_cost(ceiling: CeilingResult) -> str:
         f"{cost.q_cpu_seconds:.0f} s of CPU for Q, {cost.recollect_seconds:.0f} s to "
         "collect again"
     )
+
+
+def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float = 0.8) -> str:
+    """The long lookahead (``sfdqn lookahead``) read against the book's: chapter 9.
+
+    Both estimates with their intervals over states (:func:`lookahead_interval`), how much
+    narrower the larger sample's is, whether the two agree (their intervals overlap), where
+    the larger one lies against ``target`` (the paper's 80 %), and how many of its states hold
+    a decision the rollouts do not settle (a near-tie within two standard errors of ``eps``).
+
+    Raises:
+        TypeError: ``wide`` or ``book`` is not a :class:`CeilingResult`.
+    """
+    for name, value in (("wide", wide), ("book", book)):
+        if not isinstance(value, CeilingResult):
+            raise TypeError(f"{name} must be a CeilingResult, got {type(value).__name__}")
+    many, few = lookahead_interval(wide), lookahead_interval(book)
+    counts = wide.subset_class_counts
+    text = (
+        f"On {wide.num_states} of D_test's {wide.num_test_states} distinct states "
+        f"({counts['below']} below, {counts['in']} in and {counts['above']} above the band, "
+        f"weighted back by D_test's class shares), the lookahead estimate of Eq. 2's greedy "
+        f"policy scores {format_interval(many)} on the paper's metric with ties broken at "
+        f"random, against {format_interval(few)} on the book's {book.num_states} states"
+    )
+    if many.has_interval and few.has_interval:
+        text += (
+            f": the interval is {100 * many.width:.0f} points wide instead of {100 * few.width:.0f}"
+        )
+        agree = many.low <= few.high and few.low <= many.high
+        text += (
+            ", and the two agree (their intervals overlap). "
+            if agree
+            else ", and the two do not agree (their intervals are apart): the book's 16 states "
+            "are not a fair sample of D_test. "
+        )
+    else:
+        text += ". "
+    if many.has_interval and many.high < target:
+        text += (
+            f"Its interval lies below the paper's {_pct(target)}: with its ties broken at random "
+            f"Eq. 2's greedy policy does not reach it on D_test, and only if every tie went to "
+            f"an 'unchanged' action would it score {_pct(wide.paper.best.precision)}."
+        )
+    elif many.has_interval and many.low > target:
+        text += f"Its interval lies above the paper's {_pct(target)}."
+    else:
+        text += f"Its interval reaches the paper's {_pct(target)}: the states cannot settle it."
+    close = wide.monte_carlo.decisions_within_2se_of_eps
+    if close:
+        text += (
+            f" {close} of the {wide.num_states} states hold a near-tie within two standard "
+            f"errors of eps ({wide.config.rollouts} rollouts each): more rollouts would settle "
+            "them, which this study does not do."
+        )
+    return text

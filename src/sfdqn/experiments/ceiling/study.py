@@ -214,6 +214,7 @@ def ceiling_study(
     *,
     ds: OfflineDataset | None = None,
     progress: bool = True,
+    file: str = "ceiling.json",
 ) -> CeilingResult:
     """The lookahead estimate on D_test's states (chapter 9), cached as ``ceiling.json``.
 
@@ -224,6 +225,8 @@ def ceiling_study(
         ceiling_cfg: The study's settings; :class:`CeilingConfig` by default.
         ds: The whole dataset; ``get_dataset(cfg, store)`` when None.
         progress: Show progress bars.
+        file: The store's file of the result (the long study on many states has its own,
+            :data:`~sfdqn.experiments.ceiling.lookahead.LOOKAHEAD_FILE`).
 
     Returns:
         The typed result (:class:`~sfdqn.experiments.ceiling.CeilingResult`; its ``to_json()``
@@ -237,7 +240,6 @@ def ceiling_study(
     """
     from sfdqn.dataset import OfflineDataset
     from sfdqn.experiments.stages import get_dataset
-    from sfdqn.experiments.store import fingerprint
     from sfdqn.presets import ReproduceConfig
 
     ceiling_cfg = CeilingConfig() if ceiling_cfg is None else ceiling_cfg
@@ -250,7 +252,24 @@ def ceiling_study(
     ds = get_dataset(cfg, store, progress=progress) if ds is None else ds
     if not isinstance(ds, OfflineDataset):
         raise TypeError(f"ds must be an OfflineDataset, got {type(ds).__name__}")
-    key = fingerprint(
+    found = store.cached_json(
+        file,
+        ceiling_key(cfg, ds, test_ds, ceiling_cfg),
+        lambda: _ceiling_json(cfg, ds, test_ds, ceiling_cfg, progress),
+    )
+    return CeilingResult.from_json(found)
+
+
+def ceiling_key(
+    cfg: ReproduceConfig, ds: OfflineDataset, test_ds: OfflineDataset, ceiling_cfg: CeilingConfig
+) -> str:
+    """The key of a stored lookahead estimate.
+
+    It names :data:`CEILING_VERSION`, the world, the data, D_test and the study's settings.
+    """
+    from sfdqn.experiments.store import fingerprint
+
+    return fingerprint(
         {
             "version": CEILING_VERSION,
             "env": asdict(cfg.env),
@@ -259,10 +278,6 @@ def ceiling_study(
             "ceiling": asdict(ceiling_cfg),
         }
     )
-    found = store.cached_json(
-        "ceiling.json", key, lambda: _ceiling_json(cfg, ds, test_ds, ceiling_cfg, progress)
-    )
-    return CeilingResult.from_json(found)
 
 
 def _ceiling_json(
