@@ -227,9 +227,10 @@ def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float
         text += ". "
     if many.has_interval and many.high < target:
         text += (
-            f"Its interval lies below the paper's {_pct(target)}: with its ties broken at random "
-            f"Eq. 2's greedy policy does not reach it on D_test, and only if every tie went to "
-            f"an 'unchanged' action would it score {_pct(wide.paper.best.precision)}."
+            f"Its interval lies below the paper's {_pct(target)}: on D_test this estimate of "
+            "Eq. 2's greedy policy, ties broken at random, stays below it (a lower bound: the "
+            "oracle acts after the first action), and only if every tie went to an "
+            f"'unchanged' action would it score {_pct(wide.paper.best.precision)}."
         )
     elif many.has_interval and many.low > target:
         text += f"Its interval lies above the paper's {_pct(target)}."
