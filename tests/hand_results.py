@@ -294,13 +294,55 @@ def real_map_result(cells):
     )
 
 
+def run_json(d):
+    """A whole input-study run around ``d``: per weights of ``d["real"]`` at least its
+    ``balanced_precision`` (the plain precision defaults to it) and the sets it names."""
+
+    def real(r):
+        sets = {
+            name: {"precision": m.get("balanced_precision", np.nan)} | m
+            for name, m in r.get("sets", {}).items()
+        }
+        return (
+            {
+                "precision": r.get("balanced_precision", np.nan),
+                "class_precision": [None, None, None],
+                "action_counts": [0] * 9,
+            }
+            | r
+            | {"sets": sets}
+        )
+
+    sim = {"precision": 0.5, "true_precision": None, "class_precision": [None, None, None]}
+    return (
+        {
+            "seed": 0,
+            "final": sim | {"last_precision": 0.5},
+            "best": sim | {"step": 100, "val_precision": 0.5},
+            "training_key": "hand-made",
+        }
+        | d
+        | {"real": {w: real(r) for w, r in d.get("real", {}).items()}}
+    )
+
+
+def input_runs(runs):
+    """Typed runs (:class:`~sfdqn.experiments.input_study.result.InputRun`) around ``runs``."""
+    from sfdqn.experiments.input_study.result import InputRun
+
+    return [InputRun.from_json(run_json(r), f"run {i}") for i, r in enumerate(runs)]
+
+
 def input_result(d):
-    """An input study around ``d`` (at least its ``kinds``): seeds and summary filled in."""
+    """An input study around ``d`` (at least its ``kinds``): seeds, summary and runs filled in."""
     from sfdqn.experiments.input_study.result import InputStudyResult
 
     empty = {"sim": {}, "real": {}}
     summary = {k: d.get("summary", {}).get(k, empty) for k in d["kinds"]}
-    return InputStudyResult.from_json({"seeds": []} | d | {"summary": summary})
+    runs = {k: [run_json(r) for r in v] for k, v in d.get("runs", {}).items()}
+    return InputStudyResult.from_json(
+        {"seeds": []} | d | {"summary": summary} | ({"runs": runs} if runs else {})
+    )
 
 
 _REFERENCES = {

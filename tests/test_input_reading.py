@@ -59,12 +59,25 @@ def test_input_table_by_hand():
 def test_input_result_reads_and_writes_its_json():
     import pytest
 
-    d = _study(0.67, 0.72) | {"num_steps": 800, "runs": {"mask": [{"seed": 0}]}, "method": {}}
+    from hand_results import run_json
+
+    run = run_json({"seed": 0, "real": {"final": {"balanced_precision": 0.6, "sets": {}}}})
+    d = _study(0.67, 0.72) | {"num_steps": 800, "runs": {"mask": [run]}, "method": {}}
     r = typed(d)
     assert r.to_json() == d
     assert r.estimate("mask", "real", "final", "balanced_precision") == 0.67
     assert r.score("mask", "sim", "best", "precision").n == 3
-    assert r.runs["mask"][0]["seed"] == 0
+    assert r.runs["mask"][0].seed == 0
+    assert r.runs["mask"][0].scores("final").balanced_precision == 0.6
+    with pytest.raises(ValueError, match="holds no real-frame scores of its best weights"):
+        r.runs["mask"][0].scores("best")
+    with pytest.raises(ValueError, match=r"holds no simulated-real\.balanced_precision"):
+        r.runs["mask"][0].scores("final").on("simulated-real")
+    with pytest.raises(ValueError, match=r"inputs.runs.mask\[0\].final is missing"):
+        typed(d | {"runs": {"mask": [{"seed": 0}]}})
+    broken = run_json({"real": {"final": {"precision": 0.5, "balanced_precision": "high"}}})
+    with pytest.raises(ValueError, match=r"inputs.runs.mask\[0\].real.final.balanced_precision"):
+        typed(d | {"runs": {"mask": [broken]}})
     with pytest.raises(ValueError, match=r"no sets\.final\.precision"):
         r.score("mask", "sets", "final", "precision")
     bad = _study(0.67, 0.72)

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hand_results import input_runs
 from sfdqn.experiments.transfer import (
     TRANSFER_GOAL,
     TRANSFER_RULE_HISTORY,
@@ -18,6 +19,11 @@ from sfdqn.experiments.transfer import (
     transfer_rule,
     transfer_verdict,
 )
+
+
+def verdict_of(runs, *args, **kwargs):
+    """:func:`transfer_verdict` of hand-built runs, typed (:func:`hand_results.input_runs`)."""
+    return transfer_verdict(input_runs(runs), *args, **kwargs)
 
 
 def _run(real: float, sim: float, weights: str = "final") -> dict:
@@ -36,7 +42,7 @@ def _run(real: float, sim: float, weights: str = "final") -> dict:
 
 def test_met_when_both_intervals_clear_the_bounds():
     runs = [_run(r, r + 0.01) for r in (0.82, 0.85, 0.83, 0.84, 0.86)]
-    out = transfer_verdict(runs)
+    out = verdict_of(runs)
     assert out.verdict == "met"
     assert out.real.estimate == pytest.approx(0.84)
     assert out.gap.estimate == pytest.approx(0.01)
@@ -48,7 +54,7 @@ def test_met_when_both_intervals_clear_the_bounds():
 
 def test_met_on_average_when_the_interval_reaches_below():
     runs = [_run(r, r) for r in (0.95, 0.65, 0.9, 0.85, 0.7)]  # mean 0.81
-    out = transfer_verdict(runs)
+    out = verdict_of(runs)
     assert out.real.estimate == pytest.approx(0.81)
     assert out.real.low < 0.8
     assert out.verdict == "met on average"
@@ -56,42 +62,44 @@ def test_met_on_average_when_the_interval_reaches_below():
 
 def test_not_met_by_the_mean_or_by_the_gap():
     low = [_run(0.7, 0.7) for _ in range(5)]
-    assert transfer_verdict(low).verdict == "not met"
+    assert verdict_of(low).verdict == "not met"
     gap = [_run(0.85, 0.95) for _ in range(5)]  # real high, but 0.10 below the simulation
-    out = transfer_verdict(gap)
+    out = verdict_of(gap)
     assert out.gap.estimate == pytest.approx(0.10)
     assert out.verdict == "not met"
     # a policy better on real frames than in simulation has a negative gap: fine
-    assert transfer_verdict([_run(0.9, 0.8) for _ in range(5)]).verdict == "met"
+    assert verdict_of([_run(0.9, 0.8) for _ in range(5)]).verdict == "met"
 
 
 def test_too_few_seeds_and_the_threshold_is_inclusive():
-    assert transfer_verdict([_run(0.9, 0.9)] * 3).verdict == "too few seeds"
-    exact = transfer_verdict([_run(0.8, 0.85)] * 5)  # at the bounds: met
+    assert verdict_of([_run(0.9, 0.9)] * 3).verdict == "too few seeds"
+    exact = verdict_of([_run(0.8, 0.85)] * 5)  # at the bounds: met
     assert exact.verdict == "met"
     rules = TransferRules(min_seeds=3)
-    assert transfer_verdict([_run(0.9, 0.9)] * 3, rules).verdict == "met"
+    assert verdict_of([_run(0.9, 0.9)] * 3, rules).verdict == "met"
 
 
 def test_best_weights_are_read_when_asked():
     runs = [{**_run(0.5, 0.5), **{}} for _ in range(5)]
     for run in runs:
         run["real"]["best"] = _run(0.9, 0.9)["real"]["final"]
-    assert transfer_verdict(runs).verdict == "not met"
-    assert transfer_verdict(runs, TransferRules(weights="best")).verdict == "met"
+    assert verdict_of(runs).verdict == "not met"
+    assert verdict_of(runs, TransferRules(weights="best")).verdict == "met"
 
 
 def test_bad_input_is_named():
     with pytest.raises(ValueError, match="empty"):
-        transfer_verdict([])
+        verdict_of([])
     with pytest.raises(TypeError, match="sequence"):
         transfer_verdict({"a": 1})  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="run 1 holds no real-frame scores"):
-        transfer_verdict([_run(0.8, 0.8), {"real": {}}])
+    with pytest.raises(ValueError, match=r"run 1 \(seed 0\) holds no real-frame scores"):
+        verdict_of([_run(0.8, 0.8), {"real": {}}])
+    with pytest.raises(TypeError, match="run 0 must be an InputRun"):
+        transfer_verdict([_run(0.8, 0.8)])  # the stored JSON, not the typed run
     with pytest.raises(ValueError, match="finite"):
-        transfer_verdict([_run(float("nan"), 0.8)] * 5)
+        verdict_of([_run(float("nan"), 0.8)] * 5)
     with pytest.raises(TypeError, match="TransferRules"):
-        transfer_verdict([_run(0.8, 0.8)], rules={"real_target": 0.8})  # type: ignore[arg-type]
+        verdict_of([_run(0.8, 0.8)], rules={"real_target": 0.8})  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="real_target"):
         TransferRules(real_target=1.5)
     with pytest.raises(ValueError, match="weights"):
@@ -102,14 +110,14 @@ def test_bad_input_is_named():
 
 def test_same_seed_same_interval():
     runs = [_run(r, 0.8) for r in (0.6, 0.9, 0.75, 0.95, 0.85, 0.7)]
-    assert transfer_verdict(runs, seed=3) == transfer_verdict(runs, seed=3)
+    assert verdict_of(runs, seed=3) == verdict_of(runs, seed=3)
 
 
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.floats(0, 1), min_size=5, max_size=12), st.floats(-0.3, 0.3))
 def test_verdict_follows_the_bounds(reals, shift):
     sims = [min(1.0, max(0.0, r + shift)) for r in reals]
-    out = transfer_verdict([_run(r, s) for r, s in zip(reals, sims, strict=True)])
+    out = verdict_of([_run(r, s) for r, s in zip(reals, sims, strict=True)])
     assert out.verdict in TRANSFER_VERDICTS
     real, gap = out.real, out.gap
     assert real.low <= real.estimate <= real.high
@@ -171,14 +179,14 @@ def test_history_records_the_rule_now():
 
 def test_the_verdict_stores_intervals_and_reads_them_in_one_style():
     runs = [_run(r, r + 0.02) for r in (0.82, 0.84, 0.86, 0.84, 0.84)]
-    out = transfer_verdict(runs)
+    out = verdict_of(runs)
     assert set(out.to_json()["real"]) == {"estimate", "low", "high", "n", "confidence"}
     assert out.real.n == 5
     assert out.real.confidence == 0.95
     real = f"{out.real.estimate:.2f} [{out.real.low:.2f}, {out.real.high:.2f}]"
     assert f"class-balanced precision {real} on the real presses" in out.reading
     assert "a gap of +0.02 [+0.02, +0.02] (goal at most 0.05)" in out.reading
-    one = transfer_verdict([_run(0.9, 0.9)])
+    one = verdict_of([_run(0.9, 0.9)])
     assert one.verdict == "too few seeds"
     assert one.to_json()["real"]["low"] is None  # no interval from one seed, stored as null
     assert np.isnan(one.real.low)
@@ -246,9 +254,10 @@ def test_plot_transfer_draws_one_marker_per_seed():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from hand_results import input_result
     from sfdqn.plotting.closed_loop import plot_transfer
 
-    study = _study({"a": [(0.8, 0.9, 0.9)] * 4, "b": [(0.3, 0.7, 0.1)] * 2})
+    study = input_result(_study({"a": [(0.8, 0.9, 0.9)] * 4, "b": [(0.3, 0.7, 0.1)] * 2}))
     fig = plot_transfer(study)
     ax = fig.axes[0]
     assert [len(c.get_offsets()) for c in ax.collections[1:]] == [4, 2]

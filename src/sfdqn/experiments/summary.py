@@ -258,7 +258,7 @@ def bottom_line(
 
         default, goal = NetworkConfig().image_input, TransferRules()
         if default in transfer.kinds:
-            out = transfer_verdict([dict(r) for r in transfer.runs.get(default, ())], goal)
+            out = transfer_verdict(transfer.runs.get(default, ()), goal)
             real = out.real
             verdict = {
                 "met on average": "met on average, its interval reaching below it",
@@ -273,7 +273,7 @@ def bottom_line(
             )
             runs = transfer.runs.get(default, ())
             if runs and "real" in real_frames.references:
-                plain = [float(r["real"][goal.weights]["precision"]) for r in runs]
+                plain = [float(r.scores(goal.weights).precision) for r in runs]
                 real_refs = real_frames.references["real"]
                 text += (
                     f" Its plain precision there is {_pct(float(np.mean(plain)))}, against "

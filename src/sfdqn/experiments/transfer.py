@@ -28,12 +28,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from sfdqn.claims import RuleChange
+from sfdqn.claims.history import RuleChange
 from sfdqn.config import check_choice, check_ints, check_reals
+from sfdqn.experiments.input_study.result import InputRun
 from sfdqn.intervals import Interval, format_interval, format_value
 from sfdqn.metrics import (
     CONFIDENCE,
@@ -148,19 +148,22 @@ TRANSFER_RULE_HISTORY: tuple[RuleChange, ...] = (
 generated from the code); the newest is the rule now (a test compares them)."""
 
 
-def _scores(runs: Sequence[dict[str, Any]], weights: str) -> tuple[np.ndarray, np.ndarray]:
+def _scores(runs: Sequence[InputRun], weights: str) -> tuple[np.ndarray, np.ndarray]:
     """Per seed: the real presses' and the same-ContactRate simulated states' scores."""
     real, sim = [], []
     for i, run in enumerate(runs):
-        try:
-            scores = run["real"][weights]
-            real.append(float(scores["balanced_precision"]))
-            sim.append(float(scores["sets"][SIMULATED_SET]["balanced_precision"]))
-        except (KeyError, TypeError) as err:
+        if not isinstance(run, InputRun):
+            raise TypeError(
+                f"run {i} must be an InputRun (an input study's runs[kind] entry), got "
+                f"{type(run).__name__}"
+            )
+        if weights not in run.real:
             raise ValueError(
-                f"run {i} holds no real-frame scores of its {weights} weights (an input study's "
-                f"runs[kind] entry is expected): missing {err}"
-            ) from err
+                f"run {i} (seed {run.seed}) holds no real-frame scores of its {weights} weights"
+            )
+        scores = run.real[weights]
+        real.append(float(scores.balanced_precision))
+        sim.append(float(scores.on(SIMULATED_SET)))
     r, s = np.asarray(real), np.asarray(sim)
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(s))):
         raise ValueError("the real-frame scores must be finite")
@@ -203,7 +206,7 @@ class TransferVerdict:
 
 
 def transfer_verdict(
-    runs: Sequence[dict[str, Any]],
+    runs: Sequence[InputRun],
     rules: TransferRules = TransferRules(),
     *,
     seed: int = 0,
@@ -211,9 +214,9 @@ def transfer_verdict(
     """The goal's verdict from an input study's runs of one input (``runs[kind]``).
 
     Args:
-        runs: One dict per training seed, as :func:`sfdqn.experiments.input_study.input_study`
-            stores them: ``run["real"][weights]["balanced_precision"]`` and
-            ``run["real"][weights]["sets"]["simulated-real"]["balanced_precision"]``.
+        runs: One :class:`~sfdqn.experiments.input_study.result.InputRun` per training seed
+            (an input study's ``runs[kind]``): its weights' class-balanced precision on the
+            real presses and on the benchmark's ``simulated-real`` set.
         rules: The goal's values.
         seed: Seeds the bootstrap's generator (the same seed gives the same interval).
 
@@ -226,7 +229,7 @@ def transfer_verdict(
     if not isinstance(rules, TransferRules):
         raise TypeError(f"rules must be TransferRules, got {type(rules).__name__}")
     if isinstance(runs, (str, bytes, dict)) or not isinstance(runs, Sequence):
-        raise TypeError("runs must be a sequence of per-seed run dicts")
+        raise TypeError("runs must be a sequence of per-seed runs (InputRun)")
     if not runs:
         raise ValueError("runs is empty: no seed to judge")
     real, sim = _scores(runs, rules.weights)

@@ -19,6 +19,7 @@ from sfdqn.intervals import Interval
 from sfdqn.plotting import FONT_SIZE, PAGE_WIDTH
 
 if TYPE_CHECKING:
+    from sfdqn.experiments.input_study.result import InputStudyResult
     from sfdqn.experiments.online import OnlineResult
 
 __all__ = [
@@ -254,28 +255,25 @@ def plot_input_study(study: Mapping[str, object]) -> Figure:
     return fig
 
 
-def plot_transfer(
-    study: Mapping[str, object], target: float = 0.8, max_gap: float = 0.05
-) -> Figure:
+def plot_transfer(study: InputStudyResult, target: float = 0.8, max_gap: float = 0.05) -> Figure:
     """Each training seed's policy: real presses against simulated states of the same ContactRate.
 
-    ``study`` is :func:`sfdqn.experiments.input_study.input_study`'s result; one marker per seed and
-    input, the final weights' class-balanced precision on the real presses (y) against the
-    D_test states matched to them (x, the benchmark's ``simulated-real`` set). The goal of
+    ``study`` is :func:`sfdqn.experiments.input_study.input_study`'s typed result; one marker per
+    seed and input, the final weights' class-balanced precision on the real presses (y) against
+    the D_test states matched to them (x, the benchmark's ``simulated-real`` set). The goal of
     :class:`sfdqn.experiments.transfer.TransferRules` is the shaded corner: y at least
     ``target`` and at most ``max_gap`` below x.
     """
-    runs = study["runs"]
-    kinds = list(study["kinds"])  # type: ignore[call-overload]
+    runs, kinds = study.runs, list(study.kinds)
     fig, ax = plt.subplots(figsize=(PAGE_WIDTH * 0.6, 3.4), layout="constrained")
     grid = np.linspace(0, 1, 101)
     ax.fill_between(grid, np.maximum(target, grid - max_gap), 1.02, color="0.9", lw=0)
     ax.plot(grid, grid, color="gray", lw=0.6, ls=":")
     ax.axhline(target, color="gray", ls="--", lw=0.8)
     for kind, marker in zip(kinds, "osD^v", strict=False):
-        rows = runs[kind]  # type: ignore[index]
-        x = [r["real"]["final"]["sets"]["simulated-real"]["balanced_precision"] for r in rows]
-        y = [r["real"]["final"]["balanced_precision"] for r in rows]
+        rows = runs.get(kind, ())
+        x = [r.scores("final").on("simulated-real") for r in rows]
+        y = [r.scores("final").balanced_precision for r in rows]
         ax.scatter(x, y, marker=marker, label=f"{kind} ({len(rows)} seeds)", alpha=0.8)
     ax.set_xlim(0, 1.02)
     ax.set_ylim(0, 1.02)

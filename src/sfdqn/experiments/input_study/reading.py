@@ -226,15 +226,15 @@ def transfer_findings(
     lines = []
     _check(study, "study")
     for kind in study.kinds:
-        runs = [dict(r) for r in study.runs.get(kind, ())]
+        runs = study.runs.get(kind, ())
         out = transfer_verdict(runs, rules)
         verdicts[kind] = {rules.weights: out}
-        scores = [r["real"][rules.weights] for r in runs]
-        sim = [s["sets"]["simulated-real"]["balanced_precision"] for s in scores]
-        failed = [i for i, s in enumerate(scores) if s["precision"] < 1 / 3]
+        scores = [r.scores(rules.weights) for r in runs]
+        sim = [s.on("simulated-real") for s in scores]
+        failed = [i for i, s in enumerate(scores) if s.precision < 1 / 3]
         if failed:
             rest = [i for i in range(len(runs)) if i not in failed]
-            seeds = ", ".join(str(runs[i]["seed"]) for i in failed)
+            seeds = ", ".join(str(runs[i].seed) for i in failed)
             s_fail = float(np.mean([sim[i] for i in failed]))
             tail = (
                 f" {len(failed)} of {len(runs)} seeds {'fails' if len(failed) == 1 else 'fail'} "
@@ -252,17 +252,15 @@ def transfer_findings(
             tail = " No seed fails on the real presses outright."
         per_class = []
         for c in range(len(BAND_CLASSES)):
-            values = [
-                s["class_precision"][c] for s in scores if s["class_precision"][c] is not None
-            ]
+            values = [s.class_precision[c] for s in scores if s.class_precision[c] is not None]
             per_class.append(_pct(float(np.mean(values))) if values else "–")
         classes = ", ".join(f"{n} {p}" for n, p in zip(BAND_CLASSES, per_class, strict=True))
-        has_other = all(other in r["real"] for r in runs)
+        has_other = all(other in r.real for r in runs)
         alt = transfer_verdict(runs, replace(rules, weights=other)) if has_other else None
         if alt is not None:
             verdicts[kind][other] = alt
         mark = " (the default, `NetworkConfig().image_input`)" if kind == default else ""
-        plain = [float(s["precision"]) for s in scores]
+        plain = [float(s.precision) for s in scores]
         lines.append(
             f"- **{kind}**{mark}: {out.reading}. Per class on the real presses (mean over "
             f"seeds): {classes}; plain precision {_pct(float(np.mean(plain)))} (seeds "

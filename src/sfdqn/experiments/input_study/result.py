@@ -1,11 +1,11 @@
 """The network-input study's result, typed: what ``inputs*.json`` holds (chapter 10).
 
 :meth:`InputStudyResult.from_json` reads :func:`sfdqn.experiments.input_study.input_study`'s JSON:
-its inputs (``kinds``), seeds, and per input the summary over seeds (each score an interval),
-checking every field it reads (a ValueError names the one it rejects); each seed's run stays as
-stored, for :func:`sfdqn.experiments.transfer.transfer_verdict`, and so does what no reader
-reads (the method, costs, the datasets' checks). :meth:`InputStudyResult.to_json` writes the
-same JSON back, key for key.
+its inputs (``kinds``), seeds, per input the summary over seeds (each score an interval) and
+each seed's run (:class:`InputRun`: its scores on D_test and on the real presses, read by
+:func:`sfdqn.experiments.transfer.transfer_verdict`), checking every field it reads (a
+ValueError names the one it rejects); what no reader reads (the method, costs, the datasets'
+checks) stays as stored. :meth:`InputStudyResult.to_json` writes the same JSON back, key for key.
 """
 
 from __future__ import annotations
@@ -13,9 +13,20 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from sfdqn.experiments.stored import StoredInterval, count, counts, record, text, value
+from sfdqn.experiments.stored import (
+    Number,
+    StoredInterval,
+    count,
+    counts,
+    mapping,
+    number,
+    optional_number,
+    record,
+    text,
+    value,
+)
 
-__all__ = ["InputStudyResult", "InputSummary"]
+__all__ = ["InputRun", "InputStudyResult", "InputSummary", "RealScores", "SimScores"]
 
 Scores = Mapping[str, Mapping[str, StoredInterval]]
 """Weights ("final", "best") -> metric -> its interval over the seeds."""
@@ -82,6 +93,162 @@ class InputSummary:
         return out
 
 
+def _optional_numbers(d: Mapping[str, object], key: str, where: str) -> tuple[Number | None, ...]:
+    v = value(d, key, where)
+    if not isinstance(v, list | tuple):
+        raise ValueError(f"{where}.{key} must be a list, got {type(v).__name__}")
+    return tuple(optional_number({"x": x}, "x", f"{where}.{key}[{i}]") for i, x in enumerate(v))
+
+
+@dataclass(frozen=True)
+class SimScores:
+    """One set of weights of one run scored on D_test (the final or the best weights).
+
+    Attributes:
+        precision: Paper precision (Sec. V-B); for the final weights the book's "final", the
+            mean of the last evaluations.
+        true_precision: The same judged by the simulator's ground truth (None: not measured).
+        class_precision: Precision below, in and above the band (None where a class is empty).
+        extra: What the weights add, as stored: ``last_precision`` (the last evaluation) for
+            the final weights; ``step`` and ``val_precision`` (where D_val chose them) for the
+            best.
+    """
+
+    precision: Number
+    true_precision: Number | None
+    class_precision: tuple[Number | None, ...]
+    extra: Mapping[str, Number]
+
+    _READ = ("precision", "true_precision", "class_precision")
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> SimScores:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        return cls(
+            number(d, "precision", where),
+            optional_number(d, "true_precision", where),
+            _optional_numbers(d, "class_precision", where),
+            {str(k): number(d, k, where) for k in d if k not in cls._READ},
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON these scores are stored as, key for key."""
+        head = {"step": self.extra["step"]} if "step" in self.extra else {}
+        return (
+            head
+            | {
+                "precision": self.precision,
+                "true_precision": self.true_precision,
+                "class_precision": list(self.class_precision),
+            }
+            | {k: v for k, v in self.extra.items() if k != "step"}
+        )
+
+
+@dataclass(frozen=True)
+class RealScores:
+    """One set of weights of one run scored on the real presses and the benchmark's sets.
+
+    Attributes:
+        precision: Paper precision on the 48 real presses.
+        balanced_precision: The mean of the three band classes' precisions there.
+        class_precision: Precision below, in and above the band (None where a class is empty).
+        action_counts: (9,) how often each action is the greedy one on the presses.
+        sets: Benchmark set (``real``, ``semi-real``, ``simulated-real``, ...) -> its
+            ``precision`` and ``balanced_precision``.
+    """
+
+    precision: Number
+    balanced_precision: Number
+    class_precision: tuple[Number | None, ...]
+    action_counts: tuple[int, ...]
+    sets: Mapping[str, Mapping[str, Number]]
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> RealScores:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+
+        def metrics(v: object, at: str) -> dict[str, Number]:
+            m = record(v, at)
+            return {k: number(m, k, at) for k in ("precision", "balanced_precision")}
+
+        return cls(
+            number(d, "precision", where),
+            number(d, "balanced_precision", where),
+            _optional_numbers(d, "class_precision", where),
+            counts(d, "action_counts", where),
+            mapping(d, "sets", where, metrics),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON these scores are stored as, key for key."""
+        return {
+            "precision": self.precision,
+            "balanced_precision": self.balanced_precision,
+            "class_precision": list(self.class_precision),
+            "action_counts": list(self.action_counts),
+            "sets": {k: dict(v) for k, v in self.sets.items()},
+        }
+
+    def on(self, benchmark_set: str, metric: str = "balanced_precision") -> Number:
+        """``metric`` on one of the benchmark's sets; ValueError where the set is missing."""
+        try:
+            return self.sets[benchmark_set][metric]
+        except KeyError:
+            raise ValueError(f"the run holds no {benchmark_set}.{metric}") from None
+
+
+@dataclass(frozen=True)
+class InputRun:
+    """One training seed of one input in the input study.
+
+    Attributes:
+        seed: The training seed.
+        final: The final weights on D_test.
+        best: The weights chosen on D_val, on D_test.
+        real: Weights (``final``, ``best``) -> their scores on the real presses.
+        training_key: The key of the run (as a stored training run of the same settings has).
+    """
+
+    seed: int
+    final: SimScores
+    best: SimScores
+    real: Mapping[str, RealScores]
+    training_key: str
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> InputRun:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        return cls(
+            count(d, "seed", where),
+            SimScores.from_json(value(d, "final", where), f"{where}.final"),
+            SimScores.from_json(value(d, "best", where), f"{where}.best"),
+            mapping(d, "real", where, RealScores.from_json),
+            text(d, "training_key", where),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON the run is stored as, key for key."""
+        return {
+            "seed": self.seed,
+            "final": self.final.to_json(),
+            "best": self.best.to_json(),
+            "real": {w: r.to_json() for w, r in self.real.items()},
+            "training_key": self.training_key,
+        }
+
+    def scores(self, weights: str) -> RealScores:
+        """The real-frame scores of ``weights``; ValueError where the run holds none."""
+        if weights not in self.real:
+            raise ValueError(
+                f"run of seed {self.seed} holds no real-frame scores of its {weights} weights"
+            )
+        return self.real[weights]
+
+
 _READ = ("kinds", "seeds", "num_steps", "summary", "runs")
 
 
@@ -89,15 +256,15 @@ _READ = ("kinds", "seeds", "num_steps", "summary", "runs")
 class InputStudyResult:
     """The input study: per input (``kinds``) over ``seeds``, its summary and its runs.
 
-    ``num_steps`` is M of the runs (None where not stored); ``runs`` maps each input to one
-    stored record per seed; ``stored`` holds the result's other fields as stored.
+    ``num_steps`` is M of the runs (None where not stored); ``runs`` maps each input to its
+    :class:`InputRun` per seed; ``stored`` holds the result's other fields as stored.
     """
 
     kinds: tuple[str, ...]
     seeds: tuple[int, ...]
     num_steps: int | None
     summary: Mapping[str, InputSummary]
-    runs: Mapping[str, tuple[Mapping[str, object], ...]]
+    runs: Mapping[str, tuple[InputRun, ...]]
     stored: Mapping[str, object]
 
     def has(self, kinds: Sequence[str]) -> bool:
@@ -131,7 +298,7 @@ class InputStudyResult:
             {str(k): InputSummary.from_json(v, f"{w}.summary.{k}") for k, v in summary.items()},
             {
                 str(k): tuple(
-                    record(r, f"{w}.runs.{k}[{i}]")
+                    InputRun.from_json(r, f"{w}.runs.{k}[{i}]")
                     for i, r in enumerate(_list(runs, k, f"{w}.runs"))
                 )
                 for k in runs
@@ -147,7 +314,7 @@ class InputStudyResult:
             out["num_steps"] = self.num_steps
         out["summary"] = {k: v.to_json() for k, v in self.summary.items()}
         if self.runs:
-            out["runs"] = {k: [dict(r) for r in v] for k, v in self.runs.items()}
+            out["runs"] = {k: [r.to_json() for r in v] for k, v in self.runs.items()}
         return out
 
 

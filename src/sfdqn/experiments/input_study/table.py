@@ -73,9 +73,8 @@ def stored_raw_runs(store: Store, result: InputStudyResult) -> list[tuple[int, f
     out = []
     model, update = result.stored["model"], result.stored["update"]
     for run in result.runs.get("raw", ()):
-        seed, final = run["seed"], run["final"]
-        name = f"train/{model}-{update}-s{seed}"
-        rec = load_record(store, name, str(run["training_key"]))
+        name = f"train/{model}-{update}-s{run.seed}"
+        rec = load_record(store, name, run.training_key)
         if rec is not None:
-            out.append((seed, final["precision"], float(curve_final(rec.curves["precision"]))))
+            out.append((run.seed, run.final.precision, float(curve_final(rec.curves["precision"]))))
     return out
