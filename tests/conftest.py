@@ -18,7 +18,9 @@ from filelock import FileLock
 
 @pytest.fixture(scope="session")
 def smoke_reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A data folder holding ``smoke/``: a complete smoke ``reproduce`` (read-only)."""
+    """A data folder holding ``smoke/``: a complete smoke ``reproduce`` and the smoke sample of
+    ``sfdqn lookahead`` (read-only)."""
+    from sfdqn.experiments.ceiling import LookaheadConfig, lookahead_study
     from sfdqn.experiments.store import Store
     from sfdqn.presets import ReproduceConfig
     from sfdqn.reproduce import reproduce
@@ -30,7 +32,10 @@ def smoke_reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
     done = root / ".complete"
     with FileLock(str(shared / "smoke-reference.lock")):
         if not done.is_file():
-            reproduce(ReproduceConfig.smoke(), Store.for_preset("smoke", root), progress=False)
+            cfg, store = ReproduceConfig.smoke(), Store.for_preset("smoke", root)
+            reproduce(cfg, store, progress=False)
+            # chapter 9's long lookahead on the smoke sample: the notebooks read it (nbval)
+            lookahead_study(cfg, store, LookaheadConfig.for_preset("smoke"), progress=False)
             done.touch()
     return root
 

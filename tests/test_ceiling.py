@@ -546,6 +546,12 @@ def test_lookahead_config_validation():
         LookaheadConfig(rollouts=1)
 
 
+def test_the_book_reads_the_presets_own_sample():
+    assert LookaheadConfig.for_preset("smoke") == LookaheadConfig.smoke()
+    assert LookaheadConfig.for_preset("companion") == LookaheadConfig()
+    assert LookaheadConfig.for_preset("paper") == LookaheadConfig()
+
+
 def test_the_lookahead_on_more_states_is_stored_apart(smoke_store):
     store, ds = smoke_store
     _, test_ds = get_split(SMOKE, ds)
@@ -561,8 +567,11 @@ def test_the_lookahead_on_more_states_is_stored_apart(smoke_store):
     found = stored_lookahead(SMOKE, store, study)
     assert json.dumps(found.to_json(), sort_keys=True) == json.dumps(wide.to_json(), sort_keys=True)
     assert stored_lookahead(SMOKE, store, LookaheadConfig(states_per_class=(1, 1, 1))) is None
-    again = lookahead_study(SMOKE, store, study, progress=False)  # read back, not recomputed
+    # read back, not recomputed, whatever the number of processes
+    again = lookahead_study(SMOKE, store, study, workers=1, progress=False)
     assert again.cost.total_seconds == wide.cost.total_seconds
+    with pytest.raises(ValueError, match="workers must be a positive integer"):
+        lookahead_study(SMOKE, store, study, workers=0, progress=False)
     with pytest.raises(TypeError, match="LookaheadConfig"):
         lookahead_study(SMOKE, store, SMOKE.ceiling, progress=False)
 
@@ -588,6 +597,19 @@ def test_more_states_read_against_the_book_by_hand():
     same = more_states_findings(book, book)
     assert "the two agree (their intervals overlap)" in same
     assert "Its interval reaches the paper's 80 %: the states cannot settle it." in same
+    more = ceiling_json(p_in_expected=0.0, in_states=40)
+    more["config"]["rollouts"] = 4
+    assert (
+        "the book's 16 states are not a fair sample of D_test, or their 2 rollouts against 4"
+        in (more_states_findings(CeilingResult.from_json(more), book))
+    )
+    lone = ceiling_json(in_states=1)
+    lone["states"] = lone["states"][3:4]  # one in-band state and nothing else: no interval
+    lone["num_states"], lone["subset_class_counts"] = 1, {"below": 0, "in": 1, "above": 0}
+    lone["test_class_shares"] = {"below": 0.0, "in": 1.0, "above": 0.0}
+    text = more_states_findings(CeilingResult.from_json(lone), book)
+    assert "It has no interval (too few states), so it cannot be read against" in text
+    assert "reaches the paper's" not in text
     close = ceiling_json()
     close["monte_carlo"]["decisions_within_2se_of_eps"] = 3
     assert "3 of the 16 states hold a near-tie within two standard errors of eps (2 rollouts" in (

@@ -234,15 +234,22 @@ def test_help_into_a_closed_pipe_is_quiet_and_status_141():
     assert proc.stderr == ""
 
 
-def test_a_broken_pipe_that_is_not_stdout_is_an_error(monkeypatch, capsys):
-    from sfdqn import cli
-
-    def broken(args):
-        raise BrokenPipeError(32, "Broken pipe")  # a worker's connection, say: stdout is fine
-
-    monkeypatch.setitem(cli._RUN, "collect", broken)
-    assert cli.main(["collect", "--preset", "smoke"]) == 2
-    assert "BrokenPipeError" in capsys.readouterr().err
+def test_a_broken_pipe_that_is_not_stdout_is_an_error(tmp_path):
+    """A broken connection elsewhere (a worker's, say) while stdout's reader still reads."""
+    script = (
+        "import sys\n"
+        "from sfdqn import cli\n"
+        "def broken(args):\n"
+        "    raise BrokenPipeError(32, 'Broken pipe')\n"
+        "cli._RUN['collect'] = broken\n"
+        "sys.exit(cli.main(['collect', '--preset', 'smoke']))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, cwd=tmp_path
+    )  # stdout: a pipe that is read to its end
+    assert proc.returncode == 2, proc.stderr
+    assert "BrokenPipeError" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
 
 
 # ------------------------------------------------------------- the studies that run on their own
@@ -285,6 +292,7 @@ def test_the_studies_help_names_every_field(tmp_path):
     for flag in ("--preset", "--data-dir", "--quiet", "--debug"):
         assert flag in out
     assert "--states-per-class INT INT INT D_test's distinct states drawn" in flat(out)
+    assert "--workers {None}|INT Processes for the rollouts" in flat(out)
     assert "--dqn.gamma" not in out  # the preset's settings, not flags
 
     out = run("--help", data_dir=tmp_path).stdout
@@ -597,3 +605,9 @@ def test_lookahead_command_on_the_smoke_preset(smoke_reference, tmp_path, capsys
     assert "lookahead.json" in out
     assert (tmp_path / "smoke" / "lookahead.json").is_file()
     assert (tmp_path / "smoke" / "ceiling.json").read_bytes() == book
+    assert "not the sample the book reads" not in out
+    assert main([*argv, "--states-per-class", "1", "1", "1", "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "(not the sample the book reads, (2, 2, 2) with 2 rollouts" in out
+    assert main([*argv, "--workers", "0"]) == 2
+    assert "--workers: must be a positive integer, got 0" in capsys.readouterr().err

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sfdqn.experiments.learning_result import LearningCurvesResult
-from sfdqn.experiments.results import SECTIONS, Results, check_results
+from sfdqn.experiments.results import SECTIONS, Results
 
 
 @pytest.fixture(scope="module")
@@ -55,8 +55,6 @@ def test_content_no_study_writes_is_refused_naming_its_section(stored, edit, mat
     edit(bad)
     with pytest.raises(ValueError, match=match):
         Results.from_json(bad)
-    with pytest.raises(ValueError, match=match):
-        check_results(bad)
 
 
 def test_a_file_that_is_not_an_object_is_refused():

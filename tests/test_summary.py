@@ -89,14 +89,22 @@ def test_gap_answer_by_hand():
     )
     assert "exact D_test states, the oracle after the first action: a lower bound" in text
     # the table reaches 82 % with the same Eq. 2: the estimate alone does not cap precision
-    assert "Eq. 2 alone does not lead" not in text
-    assert "yet the table fitted with Eq. 2 on the same data reaches 82 %" in text
+    assert "nothing here shows that Eq. 2 alone leads" not in text
+    assert (
+        "with random ties this lower bound stays below the paper's ~80 % (it cannot show that "
+        "Eq. 2's greedy policy does), and the table fitted with Eq. 2 on the same data reaches "
+        "82 %" in text
+    )
     assert "it leaves it to how a learner breaks ties" in text
     res["tabular"]["rows"][0]["class_precision"] = [1.0, 0.9, 1.0]
     text = gap_answer(typed(res))
     assert "in the band it picks an 'unchanged' action for 90 % of the states" in text
     res["tabular"]["rows"][0]["precision"] = 0.7
-    assert "Eq. 2 alone does not lead to the paper's ~80 %" in gap_answer(typed(res))
+    assert (
+        "this lower bound stays below the paper's ~80 % and no table fitted with Eq. 2 reaches "
+        "it: nothing here shows that Eq. 2 alone leads to ~80 % on this D_test"
+        in gap_answer(typed(res))
+    )
     res["tabular"]["rows"][0]["precision"] = 0.82
     text = gap_answer(typed(res))
     assert "a table over ContactRate reaches 82 %" in text

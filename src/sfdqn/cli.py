@@ -26,8 +26,9 @@ name (a fingerprint of that config), never over the preset's.
 
 Every error is one line on stderr and exit status 2, a bad value with the config's own message
 (``--debug`` shows the traceback, or tyro's full message, instead). Ctrl-C exits with status 130
-and one line saying how to resume. When the reader of its output goes away (``sfdqn train
---help | head``: a closed pipe) it stops quietly with status 141, as a program SIGPIPE ends.
+and one line saying how to resume. When the reader of a subcommand's output goes away (``sfdqn
+train --help | head``: a closed pipe) it stops quietly with status 141, as a program SIGPIPE
+ends (the top level's own ``sfdqn --help`` is argparse's, which ends with 0).
 
 This module holds the top-level parser, ``main`` and ``reproduce``; each subcommand's flags,
 errors and body are in :mod:`sfdqn.commands`.

@@ -95,7 +95,7 @@ def _precision(
     k = per.shape[2]
     by_seed = curve_final(per.transpose(0, 2, 1).reshape(-1, per.shape[1]), last)
     p_k = mean_curve(np.asarray(by_seed).reshape(-1, k)[done])
-    if np.all(np.isfinite(p_k)):  # (a run that stored no class precision: NaN)
+    if np.any(np.isfinite(p_k)):  # a run that stored no class precision: all NaN
         w_k = results.test_class_shares
         total_k = weighted_precision(w_k, p_k)
         extra += (

@@ -227,9 +227,12 @@ def command_classes() -> dict[str, type]:
         """The lookahead estimate of chapter 9 on many of D_test's states (stored apart).
 
         Attributes:
+            workers: Processes for the rollouts (default: the preset's); the result does not
+                depend on them.
             study: The study's sample (:class:`LookaheadConfig`).
         """
 
+        workers: int | None = None
         study: Annotated[LookaheadConfig, tyro.conf.arg(name="")] = field(
             default_factory=LookaheadConfig
         )
@@ -416,8 +419,7 @@ def defaults(command: str, preset_name: str) -> Any:
     if command == "lookahead":
         from sfdqn.experiments.ceiling.lookahead import LookaheadConfig
 
-        sample = LookaheadConfig.smoke() if preset_name == "smoke" else LookaheadConfig()
-        return cls(preset=preset_name, study=sample)
+        return cls(preset=preset_name, study=LookaheadConfig.for_preset(preset_name))
     from sfdqn.presets import ReproduceConfig
 
     cfg = ReproduceConfig.named(preset_name)

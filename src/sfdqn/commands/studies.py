@@ -107,21 +107,33 @@ def lookahead_command(args: Any) -> int:
     """``sfdqn lookahead``: chapter 9's lookahead estimate on many of D_test's states."""
     import time
 
-    from sfdqn.experiments.ceiling import LOOKAHEAD_FILE, lookahead_interval, lookahead_study
+    from sfdqn.experiments.ceiling import (
+        LOOKAHEAD_FILE,
+        LookaheadConfig,
+        lookahead_interval,
+        lookahead_study,
+    )
     from sfdqn.intervals import format_interval
     from sfdqn.presets import ReproduceConfig
 
+    positive(args.workers, "--workers")
     cfg = ReproduceConfig.named(args.preset)
     store = checked_store(args, args.preset)
     t0 = time.perf_counter()
-    result = lookahead_study(cfg, store, args.study, progress=not args.quiet)
+    result = lookahead_study(cfg, store, args.study, workers=args.workers, progress=not args.quiet)
     counts = result.subset_class_counts
     print(
         f"lookahead estimate of Eq. 2's greedy policy on {result.num_states} of D_test's "
-        f"{result.num_test_states} states ({counts['below']} below, {counts['in']} in, "
-        f"{counts['above']} above the band): {format_interval(lookahead_interval(result))} "
-        "paper precision, ties broken at random"
+        f"{result.num_test_states} distinct states ({counts['below']} below, {counts['in']} "
+        f"in, {counts['above']} above the band): "
+        f"{format_interval(lookahead_interval(result))} paper precision, ties broken at random"
     )
+    book = LookaheadConfig.for_preset(args.preset)
+    if args.study != book:
+        print(
+            f"(not the sample the book reads, {book.states_per_class} with {book.rollouts} "
+            "rollouts: chapter 9 shows its box until that one runs, and it replaces this file)"
+        )
     print(f"({time.perf_counter() - t0:.1f} s; result in {store.path(LOOKAHEAD_FILE)})")
     return 0
 

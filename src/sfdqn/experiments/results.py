@@ -30,7 +30,7 @@ from sfdqn.experiments.real_frames.result import RealFrameResult
 from sfdqn.experiments.speed_limit import SpeedLimitResult
 from sfdqn.experiments.tabular import TabularResult
 
-__all__ = ["SECTIONS", "Results", "check_results"]
+__all__ = ["SECTIONS", "Results"]
 
 T = TypeVar("T")
 
@@ -177,7 +177,7 @@ class Results:
         )
 
     def to_json(self) -> dict[str, object]:
-        """``results.json``'s layout (without its checksum, which the store adds)."""
+        """``results.json``'s layout (without its checksum, which ``reproduce`` adds)."""
 
         def each(rows: Mapping[str, Any]) -> dict[str, object]:
             return {k: v.to_json() for k, v in rows.items()}
@@ -204,13 +204,3 @@ class Results:
             "total_seconds": self.total_seconds,
             "results_key": self.results_key,
         }
-
-
-def check_results(results: Mapping[str, Any]) -> None:
-    """Read every section of ``results`` with its study's reader (:meth:`Results.from_json`).
-
-    Raises:
-        ValueError: A section is missing, or its study's reader refuses it; the message names
-            the section and the field.
-    """
-    Results.from_json(results)

@@ -28,12 +28,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sfdqn.claims.history import RuleChange
 from sfdqn.config import check_choice, check_ints, check_reals
-from sfdqn.experiments.input_study.result import InputRun
 from sfdqn.intervals import Interval, format_interval, format_value
 from sfdqn.metrics import (
     CONFIDENCE,
@@ -42,6 +42,9 @@ from sfdqn.metrics import (
     paired_bootstrap_interval,
 )
 from sfdqn.seeding import rng as child_rng
+
+if TYPE_CHECKING:
+    from sfdqn.experiments.input_study.result import InputRun
 
 __all__ = [
     "SIMULATED_SET",
@@ -150,6 +153,8 @@ generated from the code); the newest is the rule now (a test compares them)."""
 
 def _scores(runs: Sequence[InputRun], weights: str) -> tuple[np.ndarray, np.ndarray]:
     """Per seed: the real presses' and the same-ContactRate simulated states' scores."""
+    from sfdqn.experiments.input_study.result import InputRun
+
     real, sim = [], []
     for i, run in enumerate(runs):
         if not isinstance(run, InputRun):

@@ -125,8 +125,9 @@ def gap_answer(
         )
     elif table_reaches:
         conclusion = (
-            "with random ties Eq. 2's greedy policy stays below the paper's ~80 %, yet the "
-            f"table fitted with Eq. 2 on the same data reaches {_pct(fitted.precision)} "
+            "with random ties this lower bound stays below the paper's ~80 % (it cannot show "
+            "that Eq. 2's greedy policy does), and the table fitted with Eq. 2 on the same data "
+            f"reaches {_pct(fitted.precision)} "
             "(its ties go to the lowest action index, not at random"
             + (
                 f"; in the band it picks an 'unchanged' action for "
@@ -138,8 +139,9 @@ def gap_answer(
         )
     else:
         conclusion = (
-            "Eq. 2 alone does not lead to the paper's ~80 % on this D_test; a learner must "
-            "also prefer staying still among actions Eq. 2 pays the same."
+            "this lower bound stays below the paper's ~80 % and no table fitted with Eq. 2 "
+            "reaches it: nothing here shows that Eq. 2 alone leads to ~80 % on this D_test; a "
+            "learner would also have to prefer staying still among actions Eq. 2 pays the same."
         )
     lines.append(
         f"- **Objective.** A lookahead estimate of Eq. 2's greedy policy "

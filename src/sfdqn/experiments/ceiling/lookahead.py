@@ -59,30 +59,49 @@ class LookaheadConfig:
         """Two states per class, for tests."""
         return cls(states_per_class=(2, 2, 2))
 
+    @classmethod
+    def for_preset(cls, preset: str) -> LookaheadConfig:
+        """The sample the book reads for ``preset``: :meth:`smoke`'s for the smoke preset."""
+        return cls.smoke() if preset == "smoke" else cls()
+
     def ceiling(self, base: CeilingConfig) -> CeilingConfig:
         """``base`` (the preset's settings) with this study's sample and rollouts."""
         return replace(base, states_per_class=self.states_per_class, rollouts=self.rollouts)
 
 
 def lookahead_study(
-    cfg: ReproduceConfig, store: Store, study: LookaheadConfig, *, progress: bool = True
+    cfg: ReproduceConfig,
+    store: Store,
+    study: LookaheadConfig,
+    *,
+    workers: int | None = None,
+    progress: bool = True,
 ) -> CeilingResult:
     """The lookahead estimate on ``study``'s sample of the preset's D_test, cached.
 
-    Reused while its key holds (the preset's world and data, D_test, the settings); the
-    dataset is the preset's (collected when missing).
+    Reused while its key holds (the preset's world and data, D_test, the settings: not the
+    number of ``workers``, processes for the rollouts, ``cfg.workers`` by default); the dataset
+    is the preset's (collected when missing). The store is locked meanwhile, as by
+    ``reproduce``: a run beside another waits for it instead of collecting the dataset twice.
     """
+    from dataclasses import replace as with_workers
+
     from sfdqn.experiments.ceiling.study import ceiling_study
     from sfdqn.experiments.stages import get_dataset, get_split
 
     if not isinstance(study, LookaheadConfig):
         raise TypeError(f"study must be a LookaheadConfig, got {type(study).__name__}")
-    ds = get_dataset(cfg, store, progress=progress)
-    _, test_ds = get_split(cfg, ds)
-    return ceiling_study(
-        cfg, store, test_ds, study.ceiling(cfg.ceiling), ds=ds, progress=progress,
-        file=LOOKAHEAD_FILE,
-    )  # fmt: skip
+    if workers is not None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        cfg = with_workers(cfg, workers=workers)
+    with store.lock(command="lookahead"):
+        ds = get_dataset(cfg, store, progress=progress)
+        _, test_ds = get_split(cfg, ds)
+        return ceiling_study(
+            cfg, store, test_ds, study.ceiling(cfg.ceiling), ds=ds, progress=progress,
+            file=LOOKAHEAD_FILE,
+        )  # fmt: skip
 
 
 def stored_lookahead(
@@ -90,13 +109,13 @@ def stored_lookahead(
 ) -> CeilingResult | None:
     """The stored long lookahead on the preset's data, or None where it has not run.
 
-    ``study`` defaults to :class:`LookaheadConfig`'s sample; a file made with other settings or
-    from other data is not this study (None).
+    ``study`` defaults to the preset's sample (:meth:`LookaheadConfig.for_preset`); a file made
+    with other settings or from other data is not this study (None).
     """
     from sfdqn.experiments.ceiling.study import ceiling_key
     from sfdqn.experiments.stages import get_dataset, get_split
 
-    study = LookaheadConfig() if study is None else study
+    study = LookaheadConfig.for_preset(cfg.preset) if study is None else study
     if not store.path(LOOKAHEAD_FILE).is_file():
         return None
 

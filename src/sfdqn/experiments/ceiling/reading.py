@@ -217,22 +217,35 @@ def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float
             f": the interval is {100 * many.width:.0f} points wide instead of {100 * few.width:.0f}"
         )
         agree = many.low <= few.high and few.low <= many.high
-        text += (
-            ", and the two agree (their intervals overlap). "
-            if agree
-            else ", and the two do not agree (their intervals are apart): the book's 16 states "
-            "are not a fair sample of D_test. "
-        )
+        if agree:
+            text += ", and the two agree (their intervals overlap). "
+        else:
+            text += (
+                f", and the two do not agree (their intervals are apart): the book's "
+                f"{book.num_states} states are not a fair sample of D_test"
+                + (
+                    f", or their {book.config.rollouts} rollouts against "
+                    f"{wide.config.rollouts} differ too much"
+                    if book.config.rollouts != wide.config.rollouts
+                    else ""
+                )
+                + ". "
+            )
     else:
         text += ". "
-    if many.has_interval and many.high < target:
+    if not many.has_interval:
+        text += (
+            "It has no interval (too few states), so it cannot be read against the paper's "
+            f"{_pct(target)}."
+        )
+    elif many.high < target:
         text += (
             f"Its interval lies below the paper's {_pct(target)}: on D_test this estimate of "
             "Eq. 2's greedy policy, ties broken at random, stays below it (a lower bound: the "
             "oracle acts after the first action), and only if every tie went to an "
             f"'unchanged' action would it score {_pct(wide.paper.best.precision)}."
         )
-    elif many.has_interval and many.low > target:
+    elif many.low > target:
         text += f"Its interval lies above the paper's {_pct(target)}."
     else:
         text += f"Its interval reaches the paper's {_pct(target)}: the states cannot settle it."

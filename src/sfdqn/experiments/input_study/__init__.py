@@ -30,7 +30,7 @@ again (:func:`sfdqn.experiments.ceiling.recollect`), and the tests check that bo
 
 ``raw`` is the book's input: with the preset's M its runs are the learning-curve runs of
 :mod:`sfdqn.experiments.learning_curves` (same data, config, runtime and seeds, so the same
-training key, ``runs[kind][i]["training_key"]``), a check of the study.
+training key, ``runs[kind][i].training_key``), a check of the study.
 
 Run it with ``sfdqn input-study --preset companion [--steps M] [--seeds 0 1 2]``
 (:class:`InputStudyConfig`: every flag).
