@@ -319,6 +319,9 @@ def run_json(d):
             "seed": 0,
             "final": sim | {"last_precision": 0.5},
             "best": sim | {"step": 100, "val_precision": 0.5},
+            "boundaries": {
+                w: {"lower": 20.0, "upper": 40.0, "agreement": 1.0} for w in ("final", "best")
+            },
             "training_key": "hand-made",
         }
         | d

@@ -108,3 +108,51 @@ def test_the_short_answer_reads_what_has_run(monkeypatch):
     assert reading.input_answer(None, "l", 1, 2, 3) == "goal of l"
     assert reading.input_answer("s", "l", 1, 2, 3) == "inputs of s\ngoal of l"
     assert seen == [(1, 2, 3), (1, 2, 3)]  # the rates, band and rules reach the verdict
+
+
+def test_learned_boundaries_are_read_against_the_band():
+    import pytest
+
+    from hand_results import input_result, run_json
+    from sfdqn.experiments.input_study.edges import boundary_findings, boundary_intervals
+
+    def run(lower, upper, seed=0):
+        r = run_json({"seed": seed, "real": {"final": {"balanced_precision": 0.5, "sets": {}}}})
+        r["boundaries"]["final"] = {"lower": lower, "upper": upper, "agreement": 0.9}
+        return r
+
+    study = input_result(
+        {
+            "kinds": ["mask", "disc"],
+            "runs": {
+                "mask": [run(25.0, 38.0), run(27.0, 39.0), run(26.0, None)],
+                "disc": [run(19.0, 41.0), run(None, 40.5)],
+            },
+        }
+    )
+    lower, upper, no_lower, no_upper = boundary_intervals(study, "mask")
+    assert lower.estimate == pytest.approx(26.0)
+    assert upper.estimate == pytest.approx(38.5)
+    assert (no_lower, no_upper) == (0, 1)
+    presses = [16, 22, 24, 26, 30, 39, 41, 42]
+    text = boundary_findings(study, real_rates=presses)
+    assert "against the band [20, 40]" in text
+    assert (
+        "- **mask** (final weights, 3 seeds): increase below ContactRate 26.0 [25.0, 27.0] "
+        "(above 20; 2 of the 8 real presses lie between); decrease above ContactRate 38.5 "
+        "[38.0, 39.0] (below 40; 1 seed never decreases; 1 of the 8 real presses lie between)."
+    ) in text
+    assert "increase below ContactRate 19.0 (1 seed, no interval) (below 20; 1 seed never" in text
+    assert "The two boundaries reproduce 90 % of its greedy classes." in text
+    assert "decrease above ContactRate 40.8 [40.5, 41.0] (above 40; 0 of the 8" in text
+    on_edge = input_result(
+        {"kinds": ["mask"], "runs": {"mask": [run(19.0, 40.0), run(21.0, 40.0)]}}
+    )
+    assert "(its interval holds 20)" in boundary_findings(on_edge)
+    never = input_result({"kinds": ["mask"], "runs": {"mask": [run(None, None)] * 2}})
+    assert "no seed's policy ever increases the contact" in boundary_findings(never)
+    assert boundary_findings(None) == ""
+    with pytest.raises(TypeError, match="InputStudyResult"):
+        boundary_findings({"kinds": []})
+    with pytest.raises(ValueError, match="no learned boundaries of 'raw'"):
+        boundary_intervals(study, "raw")

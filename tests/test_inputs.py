@@ -251,6 +251,10 @@ def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
                 assert 0.0 <= run["real"][weights]["precision"] <= 1.0
                 assert 0.0 <= run["real"][weights]["balanced_precision"] <= 1.0
                 assert sum(run["real"][weights]["action_counts"]) == 48
+                edges = run["boundaries"][weights]  # the learned boundaries on D_test
+                assert 0.0 <= edges["agreement"] <= 1.0
+                for edge in (edges["lower"], edges["upper"]):
+                    assert edge is None or np.isfinite(edge)
         for where, metrics in (
             ("sim", ("precision", "true_precision")),
             ("real", ("precision", "balanced_precision")),

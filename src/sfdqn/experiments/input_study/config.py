@@ -34,14 +34,16 @@ __all__ = [
 STUDY_FILE = "inputs.json"
 """The study's file in the store (beside the sweeps, outside ``results.json``'s key)."""
 
-INPUTS_VERSION: int = 4
+INPUTS_VERSION: int = 5
 """Part of the key of ``inputs.json``; bump it when the study's arithmetic or output changes.
 2: each kind trains a network whose config names it (``NetworkConfig.image_input``), on the
 dataset's recorded backgrounds; the real presses go through the policy's own pipeline.
 3: "final" precision is the book's (:func:`sfdqn.metrics.curve_final`, the mean of the last
 evaluations), as the learning curves and the map read it; the last evaluation is kept as
 ``last_precision``.
-4: each run's training key covers the contact config its policy files carry."""
+4: each run's training key covers the contact config its policy files carry.
+5: each run holds its weights' learned boundaries on D_test (``boundaries``,
+:func:`sfdqn.experiments.boundaries.switch_points`)."""
 
 
 BENCHMARK_SETS: tuple[str, ...] = ("real", "semi-real", "simulated", "simulated-real")

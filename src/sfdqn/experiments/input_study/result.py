@@ -26,7 +26,14 @@ from sfdqn.experiments.stored import (
     value,
 )
 
-__all__ = ["InputRun", "InputStudyResult", "InputSummary", "RealScores", "SimScores"]
+__all__ = [
+    "InputRun",
+    "InputStudyResult",
+    "InputSummary",
+    "LearnedBoundaries",
+    "RealScores",
+    "SimScores",
+]
 
 Scores = Mapping[str, Mapping[str, StoredInterval]]
 """Weights ("final", "best") -> metric -> its interval over the seeds."""
@@ -201,6 +208,35 @@ class RealScores:
 
 
 @dataclass(frozen=True)
+class LearnedBoundaries:
+    """Where one policy's greedy action switches class along ContactRate on D_test.
+
+    :func:`sfdqn.experiments.boundaries.switch_points` of the policy's greedy actions on D_test's
+    distinct states: ``lower``, below which it increases the contact (None: it never does);
+    ``upper``, above which it decreases it (None: never); ``agreement``, the share of states
+    whose class the two reproduce.
+    """
+
+    lower: Number | None
+    upper: Number | None
+    agreement: Number
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> LearnedBoundaries:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        return cls(
+            optional_number(d, "lower", where),
+            optional_number(d, "upper", where),
+            number(d, "agreement", where),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON these boundaries are stored as."""
+        return {"lower": self.lower, "upper": self.upper, "agreement": self.agreement}
+
+
+@dataclass(frozen=True)
 class InputRun:
     """One training seed of one input in the input study.
 
@@ -209,6 +245,7 @@ class InputRun:
         final: The final weights on D_test.
         best: The weights chosen on D_val, on D_test.
         real: Weights (``final``, ``best``) -> their scores on the real presses.
+        boundaries: Weights -> their learned boundaries on D_test.
         training_key: The key of the run (as a stored training run of the same settings has).
     """
 
@@ -216,6 +253,7 @@ class InputRun:
     final: SimScores
     best: SimScores
     real: Mapping[str, RealScores]
+    boundaries: Mapping[str, LearnedBoundaries]
     training_key: str
 
     @classmethod
@@ -227,6 +265,7 @@ class InputRun:
             SimScores.from_json(value(d, "final", where), f"{where}.final"),
             SimScores.from_json(value(d, "best", where), f"{where}.best"),
             mapping(d, "real", where, RealScores.from_json),
+            mapping(d, "boundaries", where, LearnedBoundaries.from_json),
             text(d, "training_key", where),
         )
 
@@ -237,6 +276,7 @@ class InputRun:
             "final": self.final.to_json(),
             "best": self.best.to_json(),
             "real": {w: r.to_json() for w, r in self.real.items()},
+            "boundaries": {w: b.to_json() for w, b in self.boundaries.items()},
             "training_key": self.training_key,
         }
 

@@ -266,11 +266,45 @@ def _seed_run(
             "class_precision": [_nan_to_none(float(p)) for p in history.class_precision[row]],
         },
         "real": _real_scores(plan, dqn_kind, history, raw),
+        "boundaries": _boundaries(plan, dqn_kind, history, raw[1]),
         "training_key": training_key(
             dqn_kind, plan.cfg.runtime, seed, fit_ds, test_ds, val_ds, plan.cfg.env.contact
         ),
     }
     return run, train_seconds
+
+
+def _boundaries(
+    plan: _Plan, dqn_kind: DQNConfig, history: TrainHistory, raw_test: OfflineDataset
+) -> dict[str, dict[str, float | None]]:
+    """The final and the best weights' learned boundaries on D_test's distinct states.
+
+    Each policy's greedy action on every distinct D_test state, read through its own pipeline
+    (the raw frame against its episode's background), and the ContactRates where the action's
+    class switches from increase to unchanged to decrease
+    (:func:`sfdqn.experiments.boundaries.switch_points`), to be read against the band.
+    """
+    from sfdqn.experiments.boundaries import switch_points
+    from sfdqn.experiments.real_frames.sets import subsets_of
+    from sfdqn.policy import SFDQNPolicy
+
+    frames = np.unique(raw_test.obs_index)
+    images, joints = raw_test.images[frames], raw_test.joints[frames]
+    backgrounds = raw_test.frame_backgrounds()[frames]
+    rates = raw_test.contact_rates[frames].astype(np.float64)
+    subsets = subsets_of(raw_test)
+    out = {}
+    for weights, state in (("final", history.last_state_dict), ("best", history.best_state_dict)):
+        policy = SFDQNPolicy.from_state_dict(
+            state, dqn_kind.network, contact_cfg=plan.cfg.env.contact
+        )
+        found = switch_points(rates, policy.greedy_actions(images, joints, backgrounds), subsets)
+        out[weights] = {
+            "lower": found.lower,
+            "upper": found.upper,
+            "agreement": found.agreement,
+        }
+    return out
 
 
 def _real_scores(

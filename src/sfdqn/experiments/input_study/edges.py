@@ -1,0 +1,119 @@
+"""Where each input's policies put the band's edges: the learned boundaries, read (chapter 10).
+
+An input that carries ContactRate (the mask's pixel count, the disc) lets a policy draw two
+boundaries on it: below the lower one its greedy action increases the contact, above the upper
+one it decreases it (:func:`sfdqn.experiments.boundaries.switch_points`, stored per run as
+:class:`~sfdqn.experiments.input_study.result.LearnedBoundaries`). Read against the band
+[cr_min, cr_max] of Eq. 2 they say where a policy loses the paper's precision: Eq. 2 is
+indifferent inside the band (every action that keeps the contact in it is paid the same), so a
+lower boundary above cr_min calls a light in-band press "increase", which Eq. 2 pays as well as
+staying and the paper's precision counts wrong.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from sfdqn.config import RewardConfig
+from sfdqn.experiments.input_study.result import InputStudyResult
+from sfdqn.intervals import Interval, bootstrap_interval, format_interval, format_value
+from sfdqn.seeding import rng
+
+__all__ = ["boundary_findings", "boundary_intervals"]
+
+
+def boundary_intervals(
+    study: InputStudyResult, kind: str, weights: str = "final"
+) -> tuple[Interval | None, Interval | None, int, int]:
+    """The lower and upper boundary of ``kind``'s ``weights`` over its seeds, with intervals.
+
+    Returns:
+        (lower, upper, seeds without a lower, seeds without an upper): each boundary's mean over
+        the seeds that have one, with its 95 % bootstrap interval (None where no seed has one).
+
+    Raises:
+        ValueError: The study holds no runs of ``kind`` or none with ``weights``.
+    """
+    runs = study.runs.get(kind, ())
+    found = [r.boundaries[weights] for r in runs if weights in r.boundaries]
+    if not found:
+        raise ValueError(f"the input study holds no learned boundaries of {kind!r} ({weights})")
+
+    def over_seeds(values: Sequence[float | None], name: str) -> tuple[Interval | None, int]:
+        known = np.array([v for v in values if v is not None], dtype=np.float64)
+        missing = len(values) - len(known)
+        if not len(known):
+            return None, missing
+        return bootstrap_interval(known, rng(0, f"findings/edges/{kind}/{weights}/{name}")), missing
+
+    lower, no_lower = over_seeds([b.lower for b in found], "lower")
+    upper, no_upper = over_seeds([b.upper for b in found], "upper")
+    return lower, upper, no_lower, no_upper
+
+
+def _side(iv: Interval, edge: float) -> str:
+    """Where an interval lies against an edge: "above", "below" or "on" (it holds the edge)."""
+    low, high = (iv.low, iv.high) if iv.has_interval else (iv.estimate, iv.estimate)
+    return "above" if low > edge else "below" if high < edge else "on"
+
+
+def boundary_findings(
+    study: InputStudyResult | None,
+    reward: RewardConfig | None = None,
+    real_rates: Sequence[float] | None = None,
+) -> str:
+    """Each input's learned boundaries (final weights) read against the band, in words.
+
+    With ``real_rates`` (the real presses' ContactRates), how many presses lie between a
+    boundary and the edge it should sit on: the presses the policy's boundary misreads.
+    Empty where the study has not run.
+    """
+    if study is None:
+        return ""
+    if not isinstance(study, InputStudyResult):
+        raise TypeError(f"study must be an InputStudyResult, got {type(study).__name__}")
+    reward = RewardConfig() if reward is None else reward
+    rates = None if real_rates is None else np.asarray(real_rates, dtype=np.float64)
+    lines = []
+    for kind in study.kinds:
+        if not study.runs.get(kind):
+            continue
+        lower, upper, no_lower, no_upper = boundary_intervals(study, kind)
+        parts = []
+        for name, iv, edge, missing, verb in (
+            ("increase below", lower, reward.cr_min, no_lower, "increases"),
+            ("decrease above", upper, reward.cr_max, no_upper, "decreases"),
+        ):
+            if iv is None:
+                parts.append(f"no seed's policy ever {verb} the contact")
+                continue
+            side = _side(iv, edge)
+            text = f"{name} ContactRate {format_interval(iv, 'number', 1)}"
+            text += f" ({side} {edge:g}" if side != "on" else f" (its interval holds {edge:g}"
+            if missing:
+                text += f"; {missing} seed{'s' if missing > 1 else ''} never {verb}"
+            if rates is not None and side != "on":
+                lo, hi = sorted((edge, iv.estimate))
+                n = int(np.sum((rates > lo) & (rates < hi)))
+                text += f"; {n} of the {len(rates)} real presses lie between"
+            parts.append(text + ")")
+        agree = np.mean([r.boundaries["final"].agreement for r in study.runs[kind]])
+        lines.append(
+            f"- **{kind}** (final weights, {len(study.runs[kind])} seeds): "
+            + "; ".join(parts)
+            + f". The two boundaries reproduce {format_value(float(agree), 'percent', 0)} of its "
+            "greedy classes."
+        )
+    if not lines:
+        return ""
+    return (
+        f"Learned boundaries on D_test (where the greedy action switches from increase to "
+        f"unchanged, and from unchanged to decrease; mean over seeds with its interval), "
+        f"against the band [{reward.cr_min:g}, {reward.cr_max:g}]. A lower boundary above "
+        f"{reward.cr_min:g} calls light in-band states 'increase', an upper one below "
+        f"{reward.cr_max:g} calls heavy ones 'decrease': Eq. 2 pays either as well as staying "
+        "while the contact stays in the band, and the paper's precision counts both wrong.\n"
+        + "\n".join(lines)
+    )
