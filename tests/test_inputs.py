@@ -406,4 +406,4 @@ def test_the_image_only_study_has_its_own_network_and_file():
     mixed = {"raw": both["summary"]["raw"], "mask": without["summary"]["mask"]}
     helps = image_only_findings(typed(with_joints), typed(without | {"summary": mixed}))
     assert "dropping the joints helps" in helps
-    assert "has not run here" in image_only_findings(with_joints, None)
+    assert image_only_findings(with_joints, None) == ""  # the chapter shows its box

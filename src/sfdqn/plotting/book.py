@@ -180,6 +180,22 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             10,
         ),
         FullBookBox(
+            "The image-only variant",
+            "The 2-conv network on the raw frame, the mask and the centred mask without its "
+            "joint input, 3 seeds each: whether the joints help the network or mislead it on "
+            "the real presses.",
+            "sfdqn input-study --preset {preset} --kinds raw mask centred_mask --image-only",
+            5,
+        ),
+        FullBookBox(
+            "The randomised-sensor study",
+            "The same inputs on a dataset collected with a randomised simulated sensor (gel, "
+            "light and noise drawn per episode): whether a varied simulation carries better to "
+            "the real presses.",
+            "sfdqn input-study --preset {preset} --sensor randomized",
+            7,
+        ),
+        FullBookBox(
             "The ten-seed transfer runs",
             "The two candidate inputs (the centred mask and the disc) with ten seeds each, "
             "judged by the real-sensor rule written before they ran.",

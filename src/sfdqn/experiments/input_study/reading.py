@@ -355,15 +355,11 @@ def sensor_findings(
 
     For each input both studies hold, the final paper precision on D_test (each on its own
     simulated data) and the class-balanced precision on the real presses, from the preset's
-    sensor and from :meth:`~sfdqn.sim.gelsight.GelSightConfig.randomized`; or how to run the
-    randomised study when it has not run.
+    sensor and from :meth:`~sfdqn.sim.gelsight.GelSightConfig.randomized`. Empty where either
+    is missing (the chapter shows the study's box, :data:`sfdqn.plotting.book.FULL_BOOK_STUDIES`).
     """
     if randomized is None or study is None:
-        return (
-            "- The randomised-sensor study has not run here: `sfdqn input-study "
-            "--preset companion --sensor randomized` (a new dataset, then the same runs, about "
-            "7 minutes on the 2-core machine) fills this part."
-        )
+        return ""
     _check(study, "study")
     _check(randomized, "randomized")
     kinds = [k for k in study.kinds if k in randomized.kinds]
@@ -413,15 +409,12 @@ def image_only_findings(
     """Chapter 10: the input study's networks without their joint input, beside Fig. 5's.
 
     For each input both studies hold, the final paper precision on D_test and the
-    class-balanced precision on the real presses with and without the joints; or how to run the
-    image-only study when it has not run.
+    class-balanced precision on the real presses with and without the joints. Empty where the
+    image-only study is missing (the chapter shows its box,
+    :data:`sfdqn.plotting.book.FULL_BOOK_STUDIES`).
     """
     if image_only is None:
-        return (
-            "- The image-only variant has not run here: `sfdqn input-study "
-            "--preset companion --kinds raw mask centred_mask --image-only` (about 5 minutes) "
-            "fills it."
-        )
+        return ""
     _check(image_only, "image_only")
     kinds = [k for k in image_only.kinds if study is not None and k in study.kinds]
     if not kinds:
