@@ -9,6 +9,29 @@ a test leaves out is a small one of its study (no runs, no rows), the lookahead 
 
 import numpy as np
 
+_REFERENCES = {
+    "random": 0.33,
+    "behaviour": 0.41,
+    "constant": 0.51,
+    "random_true": 0.59,
+    "behaviour_true": 0.7,
+    "constant_true": 0.73,
+    "oracle": 1.0,
+    "oracle_paper": 1.0,
+}
+
+_DATASET = {
+    "num_units": 12000,
+    "num_episodes": 40,
+    "action_counts": [100] * 9,
+    "max_contact_rate": 120.0,
+    "states_above_300": 0,
+    "share_reward": 0.45,
+    "train_units": 9600,
+    "test_units": 2400,
+    "val_units": 960,
+}
+
 
 def results(final_shallow=0.5, rising=False):
     k = 40
@@ -55,28 +78,9 @@ def results(final_shallow=0.5, rising=False):
                     }
                 )
     return {
-        "references": {
-            "random": 0.33,
-            "behaviour": 0.41,
-            "constant": 0.51,
-            "random_true": 0.59,
-            "behaviour_true": 0.7,
-            "constant_true": 0.73,
-            "oracle": 1.0,
-            "oracle_paper": 1.0,
-        },
+        "references": dict(_REFERENCES),
         "test_class_shares": [0.2, 0.5, 0.3],
-        "dataset": {
-            "num_units": 12000,
-            "num_episodes": 40,
-            "action_counts": [100] * 9,
-            "max_contact_rate": 120.0,
-            "states_above_300": 0,
-            "share_reward": 0.45,
-            "train_units": 9600,
-            "test_units": 2400,
-            "val_units": 960,
-        },
+        "dataset": dict(_DATASET),
         "learning_curves": {"shallow": curves},
         "closed_loop": loop,
         "speed_limit": {"vs_base_speed": {"SFDQN (shallow)": [0.5, 0.2]}},
@@ -346,30 +350,6 @@ def input_result(d):
     return InputStudyResult.from_json(
         {"seeds": []} | d | {"summary": summary} | ({"runs": runs} if runs else {})
     )
-
-
-_REFERENCES = {
-    "random": 0.33,
-    "behaviour": 0.41,
-    "constant": 0.51,
-    "random_true": 0.59,
-    "behaviour_true": 0.7,
-    "constant_true": 0.73,
-    "oracle": 1.0,
-    "oracle_paper": 1.0,
-}
-
-_DATASET = {
-    "num_units": 12000,
-    "num_episodes": 40,
-    "action_counts": [100] * 9,
-    "max_contact_rate": 120.0,
-    "states_above_300": 0,
-    "share_reward": 0.45,
-    "train_units": 9600,
-    "test_units": 2400,
-    "val_units": 960,
-}
 
 
 def curve(d):

@@ -187,7 +187,7 @@ def _stages(cfg: ReproduceConfig, store: st.Store, progress: bool, executor: Any
         "results_key": st.results_key(cfg, store),
     }
     results = json.loads(json.dumps(results, default=st.json_default))
-    Results.from_json(results)  # every section reads as its study's result, before it is stored
+    typed = Results.from_json(results)  # every section reads as its study's, before it is stored
     results["results_checksum"] = st.content_checksum(results)  # checked by current_results
     store.write_json("results.json", results)
-    return Results.from_json(store.read_json("results.json"))
+    return typed

@@ -19,6 +19,7 @@ from sfdqn.experiments.ceiling.config import CeilingConfig
 from sfdqn.experiments.ceiling.result import CeilingResult
 
 if TYPE_CHECKING:
+    from sfdqn.dataset import OfflineDataset
     from sfdqn.experiments.store import Store
     from sfdqn.presets import ReproduceConfig
 
@@ -105,12 +106,17 @@ def lookahead_study(
 
 
 def stored_lookahead(
-    cfg: ReproduceConfig, store: Store, study: LookaheadConfig | None = None
+    cfg: ReproduceConfig,
+    store: Store,
+    study: LookaheadConfig | None = None,
+    *,
+    ds: OfflineDataset | None = None,
 ) -> CeilingResult | None:
     """The stored long lookahead on the preset's data, or None where it has not run.
 
     ``study`` defaults to the preset's sample (:meth:`LookaheadConfig.for_preset`); a file made
-    with other settings or from other data is not this study (None).
+    with other settings or from other data is not this study (None). ``ds``, the preset's
+    dataset where the caller holds it, spares loading it again.
     """
     from sfdqn.experiments.ceiling.study import ceiling_key
     from sfdqn.experiments.stages import get_dataset, get_split
@@ -119,7 +125,7 @@ def stored_lookahead(
     if not store.path(LOOKAHEAD_FILE).is_file():
         return None
 
-    ds = get_dataset(cfg, store, progress=False)
+    ds = get_dataset(cfg, store, progress=False) if ds is None else ds
     _, test_ds = get_split(cfg, ds)
     found = store.stored_json(
         LOOKAHEAD_FILE, ceiling_key(cfg, ds, test_ds, study.ceiling(cfg.ceiling))

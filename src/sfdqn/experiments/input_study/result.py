@@ -141,16 +141,11 @@ class SimScores:
 
     def to_json(self) -> dict[str, object]:
         """The JSON these scores are stored as, key for key."""
-        head = {"step": self.extra["step"]} if "step" in self.extra else {}
-        return (
-            head
-            | {
-                "precision": self.precision,
-                "true_precision": self.true_precision,
-                "class_precision": list(self.class_precision),
-            }
-            | {k: v for k, v in self.extra.items() if k != "step"}
-        )
+        return {
+            "precision": self.precision,
+            "true_precision": self.true_precision,
+            "class_precision": list(self.class_precision),
+        } | dict(self.extra)
 
 
 @dataclass(frozen=True)
