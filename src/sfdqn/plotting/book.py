@@ -189,9 +189,9 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
         ),
         FullBookBox(
             "The randomised-sensor study",
-            "The same inputs on a dataset collected with a randomised simulated sensor (gel, "
-            "light and noise drawn per episode): whether a varied simulation carries better to "
-            "the real presses.",
+            "The same inputs on a dataset collected with a randomised simulated sensor (its "
+            "background shifted, a lighting gradient, more camera noise, a wider gain and "
+            "offset spread): whether a varied simulation carries better to the real presses.",
             "sfdqn input-study --preset {preset} --sensor randomized",
             7,
         ),
