@@ -312,6 +312,8 @@ def run_json(d):
                 "precision": r.get("balanced_precision", np.nan),
                 "class_precision": [None, None, None],
                 "action_counts": [0] * 9,
+                "actions": [],
+                "thresholds": {},
             }
             | r
             | {"sets": sets}

@@ -15,13 +15,16 @@ from sfdqn.experiments.input_study import (
     episode_backgrounds,
     frame_episodes,
     input_study,
+    real_inputs,
     stored_input_study,
     with_network_input,
 )
 from sfdqn.experiments.stages import get_dataset, get_split, run_key, validation_split
 from sfdqn.experiments.store import Store
 from sfdqn.inputs import INPUT_KINDS, network_input
+from sfdqn.metrics import band_class
 from sfdqn.presets import ReproduceConfig
+from sfdqn.real_data import real_gelsight
 from sfdqn.seeding import child_seed
 
 SHAPE = (48, 64)
@@ -242,6 +245,15 @@ def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
     assert first["num_steps"] == 20
     assert set(first) >= {"runs", "summary", "real_frames", "backgrounds", "datasets", "cost"}
     assert first["real_frames"]["n"] == 48
+    shifted = first["real_frames"]["threshold_class_counts"]
+    assert set(shifted) == {"-1", "+1"}
+    for shift, classes in shifted.items():  # the presses' classes at the moved threshold
+        moved = replace(SMOKE.env.contact, threshold=SMOKE.env.contact.threshold + int(shift))
+        rates = real_inputs(replace(SMOKE, env=replace(SMOKE.env, contact=moved))).rates
+        assert (
+            list(classes.values())
+            == np.bincount(band_class(rates, SMOKE.env.reward), minlength=3).tolist()
+        )
     assert first["backgrounds"]["episodes"] == ds.num_episodes
     for kind in INPUT_KINDS:
         assert [r["seed"] for r in first["runs"][kind]] == [0, 1]
@@ -251,6 +263,13 @@ def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
                 assert 0.0 <= run["real"][weights]["precision"] <= 1.0
                 assert 0.0 <= run["real"][weights]["balanced_precision"] <= 1.0
                 assert sum(run["real"][weights]["action_counts"]) == 48
+                # each press's greedy action, and the scores with the threshold moved
+                acts = run["real"][weights]["actions"]
+                counted = np.bincount(acts, minlength=9).tolist()
+                assert counted == run["real"][weights]["action_counts"]
+                assert set(run["real"][weights]["thresholds"]) == {"-1", "+1"}
+                for moved in run["real"][weights]["thresholds"].values():
+                    assert 0.0 <= moved["balanced_precision"] <= 1.0
                 edges = run["boundaries"][weights]  # the learned boundaries on D_test
                 assert 0.0 <= edges["agreement"] <= 1.0
                 for edge in (edges["lower"], edges["upper"]):
@@ -265,6 +284,12 @@ def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
                     assert set(iv) == {"estimate", "low", "high", "n"}
                     assert iv["n"] == 2
                     assert iv["low"] <= iv["estimate"] <= iv["high"]
+        for shift in ("-1", "+1"):
+            iv = first["summary"][kind]["thresholds"][shift]["final"]["balanced_precision"]
+            seeds = [r["real"]["final"]["thresholds"][shift] for r in first["runs"][kind]]
+            assert iv["estimate"] == pytest.approx(
+                np.mean([m["balanced_precision"] for m in seeds])
+            )
         final = [r["final"]["precision"] for r in first["runs"][kind]]
         assert first["summary"][kind]["sim"]["final"]["precision"]["estimate"] == pytest.approx(
             np.mean(final)
@@ -407,3 +432,36 @@ def test_the_image_only_study_has_its_own_network_and_file():
     helps = image_only_findings(typed(with_joints), typed(without | {"summary": mixed}))
     assert "dropping the joints helps" in helps
     assert image_only_findings(with_joints, None) == ""  # the chapter shows its box
+
+
+def test_shifted_real_scores_follow_the_policys_threshold(smoke_store):
+    """At the study's threshold, the benchmark's real row; moved, the presses' classes move."""
+    import torch
+
+    from sfdqn.experiments.input_study.study import shifted_real_scores
+    from sfdqn.experiments.real_frames import RealBenchmarkConfig, real_frame_benchmark
+    from sfdqn.networks import QNetwork
+    from sfdqn.policy import SFDQNPolicy
+
+    _, ds = smoke_store
+    split = get_split(SMOKE, ds)
+    torch.manual_seed(0)
+    network = replace(SMOKE.dqn.network, image_input="mask")
+    net = QNetwork(network)
+    contact = SMOKE.env.contact
+    policy = SFDQNPolicy(net, contact_cfg=contact)
+    bench = real_frame_benchmark(
+        {"p": policy}, *split, cfg=RealBenchmarkConfig(contact=contact), reward_cfg=SMOKE.env.reward
+    )
+    row = bench.table[(bench.table["policy"] == "p") & (bench.table["set"] == "real")].iloc[0]
+    here = shifted_real_scores(policy, real_gelsight(), split, SMOKE.env.reward)
+    assert here.precision == pytest.approx(row["precision"])
+    assert here.balanced_precision == pytest.approx(row["balanced_precision"])
+    for shift in (-1, 1):
+        moved = replace(contact, threshold=contact.threshold + shift)
+        found = shifted_real_scores(
+            SFDQNPolicy(net, contact_cfg=moved), real_gelsight(), split, SMOKE.env.reward
+        )
+        rates = real_inputs(replace(SMOKE, env=replace(SMOKE.env, contact=moved))).rates
+        classes = np.bincount(band_class(rates, SMOKE.env.reward), minlength=3)
+        assert found.class_counts.tolist() == classes.tolist()

@@ -19,6 +19,7 @@ from sfdqn.intervals import Interval
 from sfdqn.plotting import FONT_SIZE, PAGE_WIDTH
 
 if TYPE_CHECKING:
+    from sfdqn.actions import ActionSubsets
     from sfdqn.experiments.input_study.result import InputStudyResult
     from sfdqn.experiments.online import OnlineResult
 
@@ -27,6 +28,7 @@ __all__ = [
     "plot_closed_loop_traces",
     "plot_curves",
     "plot_input_study",
+    "plot_learned_boundaries",
     "plot_network_inputs",
     "plot_online_study",
     "plot_real_frames",
@@ -252,6 +254,72 @@ def plot_input_study(study: Mapping[str, object]) -> Figure:
         title_fontsize=FONT_SIZE - 1,
         ncols=3,
     )
+    return fig
+
+
+def plot_learned_boundaries(
+    study: InputStudyResult,
+    real_rates: NDArray[np.float64],
+    subsets: ActionSubsets,
+    reward: RewardConfig | None = None,
+    weights: str = "final",
+) -> Figure:
+    """Each seed's greedy class on the real presses against their ContactRate, with its boundaries.
+
+    One row per input and seed: a marker per real press at its ContactRate (Eq. 1), coloured by
+    the class of the policy's greedy action there (increase, unchanged, decrease, Algorithm 1's
+    A_ic, A_uc, A_dc); the vertical bars are the boundaries the same weights learned on D_test
+    (:class:`~sfdqn.experiments.input_study.result.LearnedBoundaries`), the shaded span the band
+    of Eq. 2. A marker outside its colour's span of the band is a press the paper's rule counts
+    wrong.
+
+    Raises:
+        ValueError: A run holds no greedy actions of ``weights``, or not one per press.
+    """
+    from sfdqn.experiments.boundaries import action_classes
+
+    reward = RewardConfig() if reward is None else reward
+    rates = np.asarray(real_rates, dtype=np.float64)
+    kinds = [k for k in study.kinds if study.runs.get(k)]
+    rows = [(k, r) for k in kinds for r in study.runs[k]]
+    if not rows:
+        raise ValueError("the input study holds no runs to draw")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 0.9 + 0.24 * len(rows)), layout="constrained")
+    ax.axvspan(reward.cr_min, reward.cr_max, color="0.92", lw=0)
+    styles = (
+        ("increase", "tab:blue", "^"),
+        ("unchanged", "0.45", "o"),
+        ("decrease", "tab:red", "v"),
+    )
+    labels, y = [], len(rows) - 1
+    for kind, run in rows:
+        real = run.scores(weights)
+        if len(real.actions) != len(rates):
+            raise ValueError(
+                f"run of seed {run.seed} ({kind}) holds {len(real.actions)} greedy actions of "
+                f"its {weights} weights for {len(rates)} presses"
+            )
+        classes = action_classes(np.asarray(real.actions, dtype=np.int64), subsets)
+        for c, (name, colour, marker) in enumerate(styles):
+            hit = classes == c
+            first = name if not labels else None
+            ax.scatter(
+                rates[hit], np.full(hit.sum(), y), s=16, c=colour, marker=marker, label=first
+            )
+        edges = run.boundaries.get(weights)
+        for edge in () if edges is None else (edges.lower, edges.upper):
+            if edge is not None:
+                ax.plot([edge, edge], [y - 0.4, y + 0.4], color="black", lw=1.2)
+        labels.append((y, f"{kind} s{run.seed}"))
+        y -= 1
+    ax.set_yticks([p for p, _ in labels], [t for _, t in labels], fontsize=FONT_SIZE - 1)
+    ax.set_ylim(-0.7, len(rows) - 0.3)
+    low = min(float(rates.min()), reward.cr_min) - 5
+    high = max(float(rates.max()), reward.cr_max) + 5
+    ax.set_xlim(low, high)
+    ax.set_xlabel("ContactRate of the real press (Eq. 1); shaded: the band of Eq. 2")
+    ax.plot([], [], color="black", lw=1.2, label="boundary learned on D_test")
+    fig.legend(fontsize=FONT_SIZE - 1, loc="outside lower center", ncols=4, frameon=False)
     return fig
 
 

@@ -25,6 +25,7 @@ __all__ = [
     "INPUTS_VERSION",
     "SENSORS",
     "STUDY_FILE",
+    "THRESHOLD_SHIFTS",
     "InputStudyConfig",
     "check_args",
     "study_dqn",
@@ -34,7 +35,7 @@ __all__ = [
 STUDY_FILE = "inputs.json"
 """The study's file in the store (beside the sweeps, outside ``results.json``'s key)."""
 
-INPUTS_VERSION: int = 5
+INPUTS_VERSION: int = 6
 """Part of the key of ``inputs.json``; bump it when the study's arithmetic or output changes.
 2: each kind trains a network whose config names it (``NetworkConfig.image_input``), on the
 dataset's recorded backgrounds; the real presses go through the policy's own pipeline.
@@ -43,7 +44,15 @@ evaluations), as the learning curves and the map read it; the last evaluation is
 ``last_precision``.
 4: each run's training key covers the contact config its policy files carry.
 5: each run holds its weights' learned boundaries on D_test (``boundaries``,
-:func:`sfdqn.experiments.boundaries.switch_points`)."""
+:func:`sfdqn.experiments.boundaries.switch_points`).
+6: each weights' greedy action on every real press (``actions``) and its scores with the
+threshold filter moved by each of :data:`THRESHOLD_SHIFTS` (``thresholds``)."""
+
+THRESHOLD_SHIFTS: tuple[int, ...] = (-1, 1)
+"""Grey levels by which the study moves the threshold filter of Sec. III-A (the whole pipeline:
+each real press's ContactRate, so its band class, and the policy's own input) to see how far a
+real-frame score rests on the threshold chapter 1 chose. Assumption: one grey level either way,
+the least change of the filter; a press a changed pixel from a band edge can change its class."""
 
 
 BENCHMARK_SETS: tuple[str, ...] = ("real", "semi-real", "simulated", "simulated-real")

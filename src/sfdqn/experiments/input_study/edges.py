@@ -21,7 +21,7 @@ from sfdqn.experiments.input_study.result import InputStudyResult
 from sfdqn.intervals import Interval, bootstrap_interval, format_interval, format_value
 from sfdqn.seeding import rng
 
-__all__ = ["boundary_findings", "boundary_intervals"]
+__all__ = ["boundary_findings", "boundary_intervals", "threshold_findings"]
 
 
 def boundary_intervals(
@@ -117,3 +117,99 @@ def boundary_findings(
         "while the contact stays in the band, and the paper's precision counts both wrong.\n"
         + "\n".join(lines)
     )
+
+
+def _seeds(values: Sequence[float]) -> str:
+    return ", ".join(f"{v:.2f}" for v in values)
+
+
+def threshold_findings(study: InputStudyResult | None, threshold: int) -> str:
+    """Each input's real-frame score with the threshold filter one grey level either way, read.
+
+    ``threshold`` is the study's threshold of the filter (Sec. III-A; chapter 1 chose it on the
+    real presses). Per input, the final weights' class-balanced and plain precision on the real
+    presses at each level, the mean over seeds with its interval and the seeds themselves, the
+    largest move of one seed, and whether the inputs keep their order. Empty where the study
+    has not run or holds no shifted scores.
+    """
+    if study is None:
+        return ""
+    if not isinstance(study, InputStudyResult):
+        raise TypeError(f"study must be an InputStudyResult, got {type(study).__name__}")
+    if isinstance(threshold, bool) or not isinstance(threshold, int):
+        raise TypeError(f"threshold must be an integer number of grey levels, got {threshold!r}")
+    kinds = [k for k in study.kinds if study.runs.get(k)]
+    shifts = sorted(
+        {s for k in kinds for r in study.runs[k] for s in r.scores("final").thresholds},
+        key=int,
+    )
+    if not kinds or not shifts:
+        return ""
+    levels = [(s, threshold + int(s)) for s in shifts]
+    levels.insert(next(i for i, (s, _) in enumerate(levels) if int(s) > 0), ("0", threshold))
+
+    def scores(kind: str, shift: str, metric: str) -> list[float]:
+        out = []
+        for r in study.runs[kind]:
+            real = r.scores("final")
+            if shift == "0":
+                out.append(float(getattr(real, metric)))
+            elif shift in real.thresholds:
+                out.append(float(real.thresholds[shift][metric]))
+            else:
+                raise ValueError(f"run of seed {r.seed} ({kind}) holds no score at shift {shift}")
+        return out
+
+    counts = study.stored.get("real_frames", {})
+    shifted_counts = counts.get("threshold_class_counts", {}) if isinstance(counts, dict) else {}
+    here = counts.get("class_counts") if isinstance(counts, dict) else None
+    lines = []
+    if here and shifted_counts:
+        by_level = {"0": here} | shifted_counts
+        parts = []
+        for s, level in levels:
+            c = by_level.get(s)
+            if c:
+                parts.append(f"at {level}, {c['below']}/{c['in']}/{c['above']}")
+        lines.append(
+            "The real presses below/in/above the band with the filter's threshold at each level "
+            f"({'; '.join(parts)}): a press's class, so its right actions, moves with the "
+            "threshold, while the ContactRate rule scores 1.00 at every level by construction."
+        )
+    moves: dict[str, float] = {}
+    means: dict[str, list[float]] = {}
+    for kind in kinds:
+        bal = {s: scores(kind, s, "balanced_precision") for s, _ in levels}
+        plain = {s: scores(kind, s, "precision") for s, _ in levels}
+        base = np.array(bal["0"])
+        moves[kind] = max(float(np.max(np.abs(np.array(v) - base))) for v in bal.values())
+        means[kind] = [float(np.mean(bal[s])) for s, _ in levels]
+        cells = []
+        for s, level in levels:
+            iv = bootstrap_interval(np.array(bal[s]), rng(0, f"findings/threshold/{kind}/{s}"))
+            cells.append(
+                f"{format_interval(iv, 'number', 2)} at {level} (seeds {_seeds(bal[s])}; plain "
+                f"{format_value(float(np.mean(plain[s])), 'number', 2)})"
+            )
+        lines.append(
+            f"- **{kind}** (final weights, {len(base)} seeds), class-balanced on the real "
+            f"presses: {'; '.join(cells)}. One seed's score moves by at most "
+            f"{moves[kind]:.2f}."
+        )
+    orders = [tuple(sorted(kinds, key=lambda k, i=i: -means[k][i])) for i in range(len(levels))]
+    worst = max(moves, key=moves.__getitem__)
+    if len(kinds) > 1:
+        verdict = (
+            "the inputs keep their order at the three levels"
+            if len(set(orders)) == 1
+            else "the inputs' order by mean changes with the level ("
+            + "; ".join(
+                f"at {lv}: {' > '.join(o)}" for (_, lv), o in zip(levels, orders, strict=True)
+            )
+            + ")"
+        )
+        lines.append(
+            f"One grey level of the threshold moves one seed's class-balanced score by up to "
+            f"{moves[worst]:.2f} ({worst}), and {verdict}."
+        )
+    return "\n".join(lines)

@@ -59,12 +59,14 @@ class InputSummary:
     """One input's scores over the seeds: in simulation, on the real presses, on each set.
 
     ``sim`` on D_test, ``real`` on the real presses, ``sets`` on each set of the real-frame
-    benchmark (None in a result from before it).
+    benchmark (None in a result from before it), ``thresholds`` on the real presses with the
+    threshold filter moved (``"-1"``, ``"+1"`` grey levels; None in a result without them).
     """
 
     sim: Scores
     real: Scores
     sets: Mapping[str, Scores] | None = None
+    thresholds: Mapping[str, Scores] | None = None
 
     def score(self, where: str, weights: str, metric: str) -> StoredInterval:
         """The interval of ``metric`` with ``weights`` in ``where`` ("sim", "real" or a set)."""
@@ -80,16 +82,20 @@ class InputSummary:
     def from_json(cls, d: object, where: str) -> InputSummary:
         """Read the JSON at ``where``; a ValueError names the field it rejects."""
         d = record(d, where)
-        sets = None
-        if "sets" in d:
-            sets = {
-                str(k): _scores(v, f"{where}.sets.{k}")
-                for k, v in record(d["sets"], f"{where}.sets").items()
+
+        def by_name(key: str) -> dict[str, dict[str, dict[str, StoredInterval]]] | None:
+            if key not in d:
+                return None
+            return {
+                str(k): _scores(v, f"{where}.{key}.{k}")
+                for k, v in record(d[key], f"{where}.{key}").items()
             }
+
         return cls(
             _scores(value(d, "sim", where), f"{where}.sim"),
             _scores(value(d, "real", where), f"{where}.real"),
-            sets,
+            by_name("sets"),
+            by_name("thresholds"),
         )
 
     def to_json(self) -> dict[str, object]:
@@ -97,6 +103,8 @@ class InputSummary:
         out: dict[str, object] = {"sim": _scores_json(self.sim), "real": _scores_json(self.real)}
         if self.sets is not None:
             out["sets"] = {k: _scores_json(v) for k, v in self.sets.items()}
+        if self.thresholds is not None:
+            out["thresholds"] = {k: _scores_json(v) for k, v in self.thresholds.items()}
         return out
 
 
@@ -159,6 +167,9 @@ class RealScores:
         action_counts: (9,) how often each action is the greedy one on the presses.
         sets: Benchmark set (``real``, ``semi-real``, ``simulated-real``, ...) -> its
             ``precision`` and ``balanced_precision``.
+        actions: The greedy action on each real press, in the presses' order.
+        thresholds: Threshold shift (``"-1"``, ``"+1"`` grey levels) -> ``precision`` and
+            ``balanced_precision`` on the real presses with the threshold filter so moved.
     """
 
     precision: Number
@@ -166,6 +177,8 @@ class RealScores:
     class_precision: tuple[Number | None, ...]
     action_counts: tuple[int, ...]
     sets: Mapping[str, Mapping[str, Number]]
+    actions: tuple[int, ...]
+    thresholds: Mapping[str, Mapping[str, Number]]
 
     @classmethod
     def from_json(cls, d: object, where: str) -> RealScores:
@@ -182,6 +195,8 @@ class RealScores:
             _optional_numbers(d, "class_precision", where),
             counts(d, "action_counts", where),
             mapping(d, "sets", where, metrics),
+            counts(d, "actions", where),
+            mapping(d, "thresholds", where, metrics),
         )
 
     def to_json(self) -> dict[str, object]:
@@ -192,6 +207,8 @@ class RealScores:
             "class_precision": list(self.class_precision),
             "action_counts": list(self.action_counts),
             "sets": {k: dict(v) for k, v in self.sets.items()},
+            "actions": list(self.actions),
+            "thresholds": {k: dict(v) for k, v in self.thresholds.items()},
         }
 
     def on(self, benchmark_set: str, metric: str = "balanced_precision") -> Number:

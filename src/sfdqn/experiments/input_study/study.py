@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -21,6 +21,7 @@ from sfdqn.experiments.input_study.config import (
     BENCHMARK_SETS,
     DEFAULT_SEEDS,
     INPUTS_VERSION,
+    THRESHOLD_SHIFTS,
     check_args,
     study_dqn,
     study_file,
@@ -162,6 +163,12 @@ def _compute(plan: _Plan, dqn: DQNConfig) -> dict[str, object]:
         datasets[kind], runs[kind], seconds[kind] = _kind_runs(plan, kind, raw, bar)
     bar.close()
     counts = np.bincount(band_class(real_rates, cfg.env.reward), minlength=len(BAND_CLASSES))
+    shifted = {}
+    for shift in THRESHOLD_SHIFTS:
+        moved = replace(cfg.env.contact, threshold=cfg.env.contact.threshold + shift)
+        rates = real_inputs(replace(cfg, env=replace(cfg.env, contact=moved)), plan.real_frames)
+        found = np.bincount(band_class(rates.rates, cfg.env.reward), minlength=len(BAND_CLASSES))
+        shifted[_shift_name(shift)] = dict(zip(BAND_CLASSES, found.tolist(), strict=True))
     return {
         "version": INPUTS_VERSION,
         "model": dqn.network.model,
@@ -176,6 +183,7 @@ def _compute(plan: _Plan, dqn: DQNConfig) -> dict[str, object]:
             "n": len(real_rates),
             "class_counts": dict(zip(BAND_CLASSES, counts.tolist(), strict=True)),
             "rates": [float(real_rates.min()), float(real_rates.max())],
+            "threshold_class_counts": shifted,
             "joints": "D_train mean",
         },
         "backgrounds": {
@@ -313,7 +321,12 @@ def _real_scores(
     history: TrainHistory,
     raw: tuple[OfflineDataset, OfflineDataset],
 ) -> dict[str, dict[str, Any]]:
-    """The final and the best weights scored on the real presses and the benchmark's sets."""
+    """The final and the best weights scored on the real presses and the benchmark's sets.
+
+    Beside each weights' scores, its greedy action on every real press (``actions``) and its
+    scores on the real presses with the threshold filter moved by each of
+    :data:`~sfdqn.experiments.input_study.config.THRESHOLD_SHIFTS` (:func:`_shifted_scores`).
+    """
     from sfdqn.experiments.real_frames import RealBenchmarkConfig, real_frame_benchmark
     from sfdqn.policy import SFDQNPolicy
 
@@ -321,17 +334,65 @@ def _real_scores(
     scores = {}
     for weights, state in (("final", history.last_state_dict), ("best", history.best_state_dict)):
         policy = SFDQNPolicy.from_state_dict(state, dqn_kind.network, contact_cfg=contact)
-        scores[weights] = _benchmark_scores(
-            real_frame_benchmark(
-                {"policy": policy},
-                raw[0],
-                raw[1],
-                real=plan.real_frames,
-                cfg=RealBenchmarkConfig(contact=contact),
-                reward_cfg=plan.cfg.env.reward,
-            )
+        bench = real_frame_benchmark(
+            {"policy": policy},
+            raw[0],
+            raw[1],
+            real=plan.real_frames,
+            cfg=RealBenchmarkConfig(contact=contact),
+            reward_cfg=plan.cfg.env.reward,
         )
+        scores[weights] = _benchmark_scores(bench) | {
+            "actions": bench.actions[("policy", "real")].tolist(),
+            "thresholds": {
+                _shift_name(d): _shifted_scores(plan, dqn_kind, state, raw, d)
+                for d in THRESHOLD_SHIFTS
+            },
+        }
     return scores
+
+
+def _shift_name(shift: int) -> str:
+    """The JSON key of a threshold shift: ``"-1"``, ``"+1"``."""
+    return f"{shift:+d}"
+
+
+def _shifted_scores(
+    plan: _Plan,
+    dqn_kind: DQNConfig,
+    state: Any,
+    raw: tuple[OfflineDataset, OfflineDataset],
+    shift: int,
+) -> dict[str, float]:
+    """One weights' precision on the real presses with the threshold filter moved by ``shift``."""
+    from sfdqn.policy import SFDQNPolicy
+
+    moved = replace(plan.cfg.env.contact, threshold=plan.cfg.env.contact.threshold + shift)
+    policy = SFDQNPolicy.from_state_dict(state, dqn_kind.network, contact_cfg=moved)
+    found = shifted_real_scores(policy, plan.real_frames, raw, plan.cfg.env.reward)
+    return {"precision": found.precision, "balanced_precision": found.balanced_precision}
+
+
+def shifted_real_scores(
+    policy: Any,
+    real_frames: RealGelSight,
+    split: tuple[OfflineDataset, OfflineDataset],
+    reward: Any,
+) -> Any:
+    """A policy's Sec. V-B scores on the real presses through its own pipeline's threshold.
+
+    The policy's contact config (``policy.contact_cfg``) sets the whole pipeline: each press's
+    ContactRate (Eq. 1), so its band class and good actions (A_ic, A_dc, A_uc of D_test, the
+    second of ``split``), and the policy's input (the mask and the disc at the same threshold);
+    the joints are D_train's mean (the first of ``split``), as the benchmark gives them. With the
+    study's own threshold it is the benchmark's ``real`` row; :func:`_shifted_scores` moves it.
+    """
+    from sfdqn.experiments.real_frames import mean_joints, real_set, score_actions
+    from sfdqn.experiments.real_frames.sets import subsets_of
+
+    fs = real_set(real_frames, mean_joints(split[0]), policy.contact_cfg)
+    acts = policy.greedy_actions(fs.images, fs.joints, fs.backgrounds)
+    return score_actions(acts, fs.contact_rates, subsets_of(split[1]), reward)
 
 
 def _summary(kind: str, mine: list[dict[str, Any]]) -> dict[str, Any]:
@@ -364,6 +425,19 @@ def _summary(kind: str, mine: list[dict[str, Any]]) -> dict[str, Any]:
                 for w in weights
             }
             for name in BENCHMARK_SETS
+        },
+        "thresholds": {
+            shift: {
+                w: {
+                    m: _interval(
+                        [r["real"][w]["thresholds"][shift][m] for r in mine],
+                        f"{kind}/threshold{shift}/{w}/{m}",
+                    )
+                    for m in ("precision", "balanced_precision")
+                }
+                for w in weights
+            }
+            for shift in map(_shift_name, THRESHOLD_SHIFTS)
         },
     }
 
@@ -482,6 +556,11 @@ _METHOD = {
         "B + alpha (I - B) and the D_test states of the nearest ContactRate to the semi-real "
         "(simulated) and to the real states (simulated-real), each state with its own "
         "background."
+    ),
+    "thresholds": (
+        "each weights' scores on the real presses again with the threshold filter of Sec. "
+        "III-A one grey level lower and one higher (THRESHOLD_SHIFTS): each press's ContactRate, "
+        "band class and good actions at that level, and the policy's input made at it."
     ),
     "intervals": (
         "mean over seeds with a 95 % percentile bootstrap interval over seeds "
