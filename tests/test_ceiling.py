@@ -544,6 +544,63 @@ def test_lookahead_config_validation():
         LookaheadConfig(states_per_class=(1, -2, 1))
     with pytest.raises(ValueError, match="rollouts"):
         LookaheadConfig(rollouts=1)
+    with pytest.raises(ValueError, match="tie_rollouts must be 0 or more than rollouts"):
+        LookaheadConfig(tie_rollouts=2)
+    with pytest.raises(ValueError, match="tie_rollouts"):
+        LookaheadConfig(tie_rollouts=-1)
+    assert LookaheadConfig(tie_rollouts=0).tie_rollouts == 0
+
+
+def _estimate(returns):
+    from sfdqn.experiments.ceiling.rollouts import QEstimate
+
+    r = np.asarray(returns, dtype=np.float64)
+    shape = r.shape
+    se = r.std(axis=2, ddof=1) / math.sqrt(shape[2])
+    zeros = np.zeros(shape, dtype=np.int64)
+    return QEstimate(r.mean(axis=2), se, r, zeros + 5, zeros.astype(bool), 1.0, 2.0)
+
+
+def test_near_ties_and_their_further_rollouts_by_hand():
+    from sfdqn.experiments.ceiling.study import near_ties, refine_near_ties, rollout_counts
+
+    # state 0: action 0 best by far (Q 10 against 0 and 1); state 1: action 1 (Q 9.75) lies
+    # 0.25 below the best (Q 10), eps = 0.2 puts the line at 9.8, 0.05 away; the pair's
+    # returns differ by 0 and 0.5: standard error 0.25, so 0.05 < 2 x 0.25 is a near-tie
+    est = _estimate(
+        [
+            [[10.0, 10.0], [0.0, 0.0], [1.0, 1.0]],
+            [[10.0, 10.0], [10.0, 9.5], [0.0, 0.0]],
+        ]
+    )
+    assert near_ties(est.returns, 0.2).tolist() == [[False, False, False], [False, True, False]]
+    asked = []
+
+    def more(states, first):
+        asked.append((states.tolist(), first))
+        return _estimate([[[10.0, 10.0], [9.0, 9.0], [0.0, 0.0]]])
+
+    out, tied = refine_near_ties(est, more, 0.2, 4)
+    assert tied.tolist() == [1]
+    assert asked == [([1], 2)]
+    assert rollout_counts(out.returns).tolist() == [2, 4]
+    assert np.isnan(out.returns[0, :, 2:]).all()  # state 0 kept its two rollouts
+    assert out.q[0].tolist() == est.q[0].tolist()
+    assert out.q[1].tolist() == [10.0, pytest.approx(9.375), 0.0]  # (10 + 9.5 + 9 + 9) / 4
+    assert out.se[1, 1] == pytest.approx(np.std([10.0, 9.5, 9.0, 9.0], ddof=1) / 2)
+    assert (out.seconds, out.cpu_seconds) == (2.0, 4.0)
+    assert out.steps.sum() == est.steps.sum() + 5 * 3 * 2
+    # now 9.375 against the line 9.8: 0.425 away, two errors of the pair 2 x 0.24 = 0.48
+    assert near_ties(out.returns, 0.2)[1, 1]
+    with pytest.raises(ValueError, match="total must exceed the 2 rollouts"):
+        refine_near_ties(est, more, 0.2, 2)
+    with pytest.raises(ValueError, match="more rollouts of shape"):
+        refine_near_ties(est, lambda states, first: est, 0.2, 4)
+    calm = _estimate([[[10.0, 10.0], [0.0, 0.0], [1.0, 1.0]]])
+    same, none = refine_near_ties(calm, more, 0.2, 4)  # nothing close: no further rollout
+    assert none.size == 0
+    assert len(asked) == 1
+    assert same.q.tolist() == calm.q.tolist()
 
 
 def test_the_book_reads_the_presets_own_sample():
@@ -562,6 +619,23 @@ def test_the_lookahead_on_more_states_is_stored_apart(smoke_store):
     assert stored_lookahead(SMOKE, store, study) is None  # not run
     wide = lookahead_study(SMOKE, store, study, progress=False)
     assert wide.config == study.ceiling(SMOKE.ceiling)
+    # the states that held a near-tie got six rollouts, the others kept two and their Q
+    assert wide.ties is not None
+    assert wide.ties.rollouts == study.tie_rollouts == 6
+    assert [s.rollouts for s in wide.states].count(6) == wide.ties.states
+    assert {s.rollouts for s in wide.states} <= {2, 6}
+    assert wide.cost.rollouts == 9 * sum(s.rollouts for s in wide.states)
+    plain = ceiling_study(
+        SMOKE, store, test_ds, study.ceiling(SMOKE.ceiling), ds=ds, progress=False,
+        file="plain.json",
+    )  # fmt: skip
+    assert plain.ties is None
+    assert all(s.rollouts is None for s in plain.states)
+    assert plain.monte_carlo.decisions_within_2se_of_eps == wide.ties.decisions_before
+    for a, b in zip(plain.states, wide.states, strict=True):
+        assert a.frame == b.frame
+        if b.rollouts == 2:
+            assert a.q == b.q
     assert wide.num_states == sum(wide.subset_class_counts.values()) > book.num_states
     assert store.path("ceiling.json").read_bytes() == book_bytes  # the book's own stays
     found = stored_lookahead(SMOKE, store, study)
@@ -612,9 +686,37 @@ def test_more_states_read_against_the_book_by_hand():
     assert "reaches the paper's" not in text
     close = ceiling_json()
     close["monte_carlo"]["decisions_within_2se_of_eps"] = 3
-    assert "3 of the 16 states hold a near-tie within two standard errors of eps (2 rollouts" in (
-        more_states_findings(CeilingResult.from_json(close), book)
-    )
+    assert (
+        "3 decisions (a state and an action) on the 16 states lie within two standard errors "
+        "of eps (2 rollouts each): more rollouts would settle them, which this study did not run."
+    ) in more_states_findings(CeilingResult.from_json(close), book)
+    refined = copy.deepcopy(close)
+    refined["tie_refinement"] = {
+        "rollouts": 6,
+        "first_rollouts": 2,
+        "states": 5,
+        "decisions_before": 9,
+        "states_changed": 2,
+        "paper_expected_before": 0.7,
+        "seconds": 10.0,
+        "cpu_seconds": 19.0,
+    }
+    assert CeilingResult.from_json(refined).to_json() == refined  # read and written back
+    text = more_states_findings(CeilingResult.from_json(refined), book)
+    assert (
+        "After 2 rollouts, 5 of the 16 states held a near-tie within two standard errors of eps "
+        "(9 decisions); they got 6 rollouts each, which changed the Eq. 2-greedy set of 2 "
+        "states; the estimate was 70 % before them and is 75 % after. 3 decisions (a state and "
+        "an action) remain within two standard errors of eps after them: still more rollouts "
+        "could move those."
+    ) in text
+    assert "did not run" not in text
+    refined["monte_carlo"]["decisions_within_2se_of_eps"] = 0
+    refined["tie_refinement"]["paper_expected_before"] = None
+    text = more_states_findings(CeilingResult.from_json(refined), book)
+    assert "changed the Eq. 2-greedy set of 2 states. No decision remains within" in text
+    refined["tie_refinement"]["states"] = 0  # no near-tie to refine: nothing said
+    assert "near-tie" not in more_states_findings(CeilingResult.from_json(refined), book)
     with pytest.raises(TypeError, match="wide must be a CeilingResult"):
         more_states_findings(ceiling_json(), book)
 

@@ -315,6 +315,7 @@ def test_the_studies_help_names_every_field(tmp_path):
         (("lookahead", "--states-per-class", "0", "0", "0"), ("at least one state",)),
         (("lookahead", "--states-per-class", "1", "2"), ("--states-per-class",)),
         (("lookahead", "--rollouts", "1"), ("rollouts",)),
+        (("lookahead", "--tie-rollouts", "2"), ("tie_rollouts must be 0 or more than",)),
         (("map-closed-loop", "--workers", "0"), ("workers must be a positive integer, got 0",)),
         (("map-closed-loop", "--workers", "x"), ("--workers",)),
         (("map-closed-loop", "--preset", "smoke"), ("Unrecognized options: --preset",)),
@@ -608,6 +609,6 @@ def test_lookahead_command_on_the_smoke_preset(smoke_reference, tmp_path, capsys
     assert "not the sample the book reads" not in out
     assert main([*argv, "--states-per-class", "1", "1", "1", "--workers", "1"]) == 0
     out = capsys.readouterr().out
-    assert "(not the sample the book reads, (2, 2, 2) with 2 rollouts" in out
+    assert "(not the sample the book reads, (2, 2, 2) with 2 rollouts and 4 for near-ties" in out
     assert main([*argv, "--workers", "0"]) == 2
     assert "--workers: must be a positive integer, got 0" in capsys.readouterr().err

@@ -156,3 +156,107 @@ def test_learned_boundaries_are_read_against_the_band():
         boundary_findings({"kinds": []})
     with pytest.raises(ValueError, match="no learned boundaries of 'raw'"):
         boundary_intervals(study, "raw")
+
+
+def _shifted_run(seed, at, below, above, actions=()):
+    from hand_results import run_json
+
+    real = {
+        "balanced_precision": at,
+        "precision": at - 0.3,
+        "sets": {},
+        "actions": list(actions),
+        "thresholds": {
+            "-1": {"precision": below - 0.3, "balanced_precision": below},
+            "+1": {"precision": above - 0.3, "balanced_precision": above},
+        },
+    }
+    return run_json({"seed": seed, "real": {"final": real}})
+
+
+def test_threshold_findings_by_hand():
+    import pytest
+
+    from hand_results import input_result
+    from sfdqn.experiments.input_study.edges import threshold_findings
+
+    counts = {"below": 3, "in": 40, "above": 5}
+    study = input_result(
+        {
+            "kinds": ["mask", "disc"],
+            "real_frames": {
+                "class_counts": counts,
+                "threshold_class_counts": {
+                    "-1": {"below": 2, "in": 40, "above": 6},
+                    "+1": {"below": 4, "in": 40, "above": 4},
+                },
+            },
+            "runs": {
+                "mask": [_shifted_run(0, 0.6, 0.5, 0.7), _shifted_run(1, 0.6, 0.5, 0.7)],
+                "disc": [_shifted_run(0, 0.8, 0.9, 0.4), _shifted_run(1, 0.8, 0.7, 0.6)],
+            },
+        }
+    )
+    text = threshold_findings(study, 13)
+    assert "(at 12, 2/40/6; at 13, 3/40/5; at 14, 4/40/4)" in text
+    assert (
+        "- **mask** (final weights, 2 seeds), class-balanced on the real presses: "
+        "0.50 [0.50, 0.50] at 12 (seeds 0.50, 0.50; plain 0.20); 0.60 [0.60, 0.60] at 13 "
+        "(seeds 0.60, 0.60; plain 0.30); 0.70 [0.70, 0.70] at 14 (seeds 0.70, 0.70; plain "
+        "0.40). One seed's score moves by at most 0.10."
+    ) in text
+    assert "0.80 [0.70, 0.90] at 12 (seeds 0.90, 0.70; plain 0.50)" in text
+    assert "One seed's score moves by at most 0.40." in text  # disc, seed 0 at 14
+    assert "by up to 0.40 (disc), and the inputs' order by mean changes with the level (" in text
+    assert "at 13: disc > mask; at 14: mask > disc)" in text
+    same = input_result(
+        {
+            "kinds": ["mask", "disc"],
+            "runs": {
+                "mask": [_shifted_run(0, 0.6, 0.5, 0.5)],
+                "disc": [_shifted_run(0, 0.8, 0.8, 0.9)],
+            },
+        }
+    )
+    text = threshold_findings(same, 13)
+    assert "the inputs keep their order at the three levels" in text
+    assert "below/in/above" not in text  # no class counts stored
+    assert threshold_findings(None, 13) == ""
+    bare_run = _shifted_run(0, 0.6, 0.5, 0.5)
+    bare_run["real"]["final"]["thresholds"] = {}
+    bare = input_result({"kinds": ["mask"], "runs": {"mask": [bare_run]}})
+    assert threshold_findings(bare, 13) == ""
+    with pytest.raises(TypeError, match="InputStudyResult"):
+        threshold_findings({"kinds": []}, 13)
+    with pytest.raises(TypeError, match="threshold"):
+        threshold_findings(study, 13.0)
+
+
+def test_learned_boundaries_figure_marks_every_press(monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import pytest
+
+    from hand_results import input_result
+    from sfdqn.actions import ActionSubsets
+    from sfdqn.plotting.closed_loop import plot_learned_boundaries
+
+    subsets = ActionSubsets(increase=(0, 1), decrease=(7, 8), unchanged=(2, 3, 4, 5, 6))
+    rates = np.array([15.0, 25.0, 35.0, 45.0])
+    study = input_result(
+        {"kinds": ["disc"], "runs": {"disc": [_shifted_run(0, 0.8, 0.8, 0.8, (0, 4, 8, 8))]}}
+    )
+    fig = plot_learned_boundaries(study, rates, subsets)
+    ax = fig.axes[0]
+    offsets = [c.get_offsets() for c in ax.collections if len(c.get_offsets())]
+    assert sorted(float(x) for o in offsets for x in o[:, 0]) == [15.0, 25.0, 35.0, 45.0]
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["disc s0"]
+    bars = [line.get_xdata()[0] for line in ax.lines if len(line.get_xdata())]
+    assert bars == [20.0, 40.0]  # the hand run's learned boundaries
+    short = input_result(
+        {"kinds": ["disc"], "runs": {"disc": [_shifted_run(0, 0.8, 0.8, 0.8, (0, 4))]}}
+    )
+    with pytest.raises(ValueError, match="holds 2 greedy actions of its final weights for 4"):
+        plot_learned_boundaries(short, rates, subsets)
+    matplotlib.pyplot.close("all")

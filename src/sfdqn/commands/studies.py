@@ -128,11 +128,19 @@ def lookahead_command(args: Any) -> int:
         f"in, {counts['above']} above the band): "
         f"{format_interval(lookahead_interval(result))} paper precision, ties broken at random"
     )
+    if result.ties is not None:
+        ties = result.ties
+        print(
+            f"{ties.states} states held a near-tie after {ties.first_rollouts} rollouts and got "
+            f"{ties.rollouts}; {result.monte_carlo.decisions_within_2se_of_eps} near-tie "
+            f"decisions remain (of {ties.decisions_before})"
+        )
     book = LookaheadConfig.for_preset(args.preset)
     if args.study != book:
         print(
             f"(not the sample the book reads, {book.states_per_class} with {book.rollouts} "
-            "rollouts: chapter 9 shows its box until that one runs, and it replaces this file)"
+            f"rollouts and {book.tie_rollouts} for near-ties: chapter 9 shows its box until "
+            "that one runs, and it replaces this file)"
         )
     print(f"({time.perf_counter() - t0:.1f} s; result in {store.path(LOOKAHEAD_FILE)})")
     return 0

@@ -33,7 +33,8 @@ LOOKAHEAD_FILE = "lookahead.json"
 class LookaheadConfig:
     """The sample of the long lookahead study (the preset's other settings).
 
-    Every setting but these two is the preset's :class:`~sfdqn.experiments.ceiling.CeilingConfig`.
+    Every setting but these three is the preset's
+    :class:`~sfdqn.experiments.ceiling.CeilingConfig`.
 
     Attributes:
         states_per_class: D_test's distinct states drawn below, in and above the band (all of a
@@ -44,21 +45,32 @@ class LookaheadConfig:
             class results are weighted back by D_test's class shares.
         rollouts: Rollouts per (state, action). Assumption: 2, the book's, so the two estimates
             differ in their states only.
+        tie_rollouts: Rollouts in all of a state whose first ``rollouts`` leave a near-tie
+            (:func:`~sfdqn.experiments.ceiling.study.refine_near_ties`); 0 for none.
+            Assumption: 6, three times as many, which shrinks the standard error of a
+            near-tie by a factor of about 1.7 for about twice the cost of the first pass.
     """
 
     states_per_class: tuple[int, int, int] = (100, 300, 100)
     rollouts: int = 2
+    tie_rollouts: int = 6
 
     def __post_init__(self) -> None:
         check_tuple(self, "states_per_class", "int", length=3, low=0)
         if sum(self.states_per_class) < 1:
             raise ValueError("LookaheadConfig.states_per_class must ask for at least one state")
         check_ints(self, "rollouts", low=2)
+        check_ints(self, "tie_rollouts", low=0)
+        if 0 < self.tie_rollouts <= self.rollouts:
+            raise ValueError(
+                f"LookaheadConfig.tie_rollouts must be 0 or more than rollouts ({self.rollouts}), "
+                f"got {self.tie_rollouts}"
+            )
 
     @classmethod
     def smoke(cls) -> LookaheadConfig:
-        """Two states per class, for tests."""
-        return cls(states_per_class=(2, 2, 2))
+        """Two states per class and four rollouts for near-ties, for tests."""
+        return cls(states_per_class=(2, 2, 2), tie_rollouts=4)
 
     @classmethod
     def for_preset(cls, preset: str) -> LookaheadConfig:
@@ -101,7 +113,7 @@ def lookahead_study(
         _, test_ds = get_split(cfg, ds)
         return ceiling_study(
             cfg, store, test_ds, study.ceiling(cfg.ceiling), ds=ds, progress=progress,
-            file=LOOKAHEAD_FILE,
+            file=LOOKAHEAD_FILE, tie_rollouts=study.tie_rollouts,
         )  # fmt: skip
 
 
@@ -128,6 +140,7 @@ def stored_lookahead(
     ds = get_dataset(cfg, store, progress=False) if ds is None else ds
     _, test_ds = get_split(cfg, ds)
     found = store.stored_json(
-        LOOKAHEAD_FILE, ceiling_key(cfg, ds, test_ds, study.ceiling(cfg.ceiling))
+        LOOKAHEAD_FILE,
+        ceiling_key(cfg, ds, test_ds, study.ceiling(cfg.ceiling), study.tie_rollouts),
     )
     return None if found is None else CeilingResult.from_json(found)

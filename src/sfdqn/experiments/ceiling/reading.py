@@ -250,10 +250,31 @@ def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float
     else:
         text += f"Its interval reaches the paper's {_pct(target)}: the states cannot settle it."
     close = wide.monte_carlo.decisions_within_2se_of_eps
-    if close:
+    ties = wide.ties
+    if ties is not None and ties.states:
+        before = ties.paper_expected_before
+        moved = (
+            ""
+            if before is None
+            else f"; the estimate was {_pct(before)} before them and is {_pct(many.estimate)} after"
+        )
         text += (
-            f" {close} of the {wide.num_states} states hold a near-tie within two standard "
-            f"errors of eps ({wide.config.rollouts} rollouts each): more rollouts would settle "
-            "them, which this study does not do."
+            f" After {ties.first_rollouts} rollouts, {ties.states} of the {wide.num_states} "
+            f"states held a near-tie within two standard errors of eps ({ties.decisions_before} "
+            f"decisions); they got {ties.rollouts} rollouts each, which changed the Eq. 2-greedy "
+            f"set of {ties.states_changed} states{moved}."
+        )
+        if close:
+            text += (
+                f" {close} decisions (a state and an action) remain within two standard errors "
+                "of eps after them: still more rollouts could move those."
+            )
+        else:
+            text += " No decision remains within two standard errors of eps."
+    elif close:
+        text += (
+            f" {close} decisions (a state and an action) on the {wide.num_states} states lie "
+            f"within two standard errors of eps ({wide.config.rollouts} rollouts each): more "
+            "rollouts would settle them, which this study did not run."
         )
     return text

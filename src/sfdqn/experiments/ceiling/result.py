@@ -34,6 +34,7 @@ __all__ = [
     "ShareForTarget",
     "ShareSolveRecord",
     "TieBreaks",
+    "TieRefinement",
 ]
 
 _CLASSES = ("below", "in", "above")
@@ -205,6 +206,8 @@ class CeilingState:
     true: tuple[int, ...]
     oracle_first: int
     probe: tuple[Number, ...]
+    rollouts: int | None = None
+    """Rollouts of this state where the study gave near-ties more (None: the config's)."""
 
     @classmethod
     def from_json(cls, d: object, where: str) -> CeilingState:
@@ -224,6 +227,7 @@ class CeilingState:
             counts(d, "true", where),
             count(d, "oracle_first", where),
             numbers(d, "probe", where),
+            count(d, "rollouts", where) if "rollouts" in d else None,
         )
 
     def to_json(self) -> dict[str, object]:
@@ -239,7 +243,7 @@ class CeilingState:
             "true": list(self.true),
             "oracle_first": self.oracle_first,
             "probe": list(self.probe),
-        }
+        } | ({} if self.rollouts is None else {"rollouts": self.rollouts})
 
 
 @dataclass(frozen=True)
@@ -303,6 +307,49 @@ class MonteCarlo:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class TieRefinement:
+    """More rollouts where the first left a near-tie (``sfdqn lookahead``; None in the book's).
+
+    Attributes:
+        rollouts: Rollouts in all of a state that held a near-tie.
+        first_rollouts: Rollouts every state got first (the config's).
+        states: States that got more.
+        decisions_before: Near-tie decisions after the first rollouts (the monte-carlo count
+            is the one after the refinement).
+        states_changed: States whose Eq. 2-greedy set the refinement changed.
+        paper_expected_before: The estimate (paper precision, ties at random, class-weighted)
+            before the refinement; None where a weighted class had no state.
+        seconds: Wall seconds of the further rollouts.
+        cpu_seconds: Their CPU seconds.
+    """
+
+    rollouts: int
+    first_rollouts: int
+    states: int
+    decisions_before: int
+    states_changed: int
+    paper_expected_before: Number | None
+    seconds: Number
+    cpu_seconds: Number
+
+    @classmethod
+    def from_json(cls, d: object, where: str) -> TieRefinement:
+        """Read the JSON at ``where``; a ValueError names the field it rejects."""
+        d = record(d, where)
+        ints = ("rollouts", "first_rollouts", "states", "decisions_before", "states_changed")
+        return cls(
+            *(count(d, f, where) for f in ints),
+            optional_number(d, "paper_expected_before", where),
+            number(d, "seconds", where),
+            number(d, "cpu_seconds", where),
+        )
+
+    def to_json(self) -> dict[str, object]:
+        """The JSON this part is stored as."""
+        return asdict(self)
+
+
 def _config(d: object, where: str) -> CeilingConfig:
     d = record(d, where)
     try:
@@ -327,7 +374,8 @@ class CeilingResult:
 
     ``eq2_greedy`` holds the Eq. 2-greedy policy's scores judged by the paper's rule (``paper``)
     and by the true good sets (``true``); ``references`` each reference policy's scores on the
-    strict, true and paper good sets.
+    strict, true and paper good sets; ``ties`` the further rollouts of the states that held a
+    near-tie, where the study ran them (:class:`TieRefinement`).
     """
 
     config: CeilingConfig
@@ -347,6 +395,7 @@ class CeilingResult:
     cost: CeilingCost
     states: tuple[CeilingState, ...]
     method: Mapping[str, str]
+    ties: TieRefinement | None = None
 
     @property
     def paper(self) -> TieBreaks:
@@ -403,6 +452,11 @@ class CeilingResult:
                 CeilingState.from_json(s, f"{w}.states[{i}]") for i, s in enumerate(states)
             ),
             method=mapping(d, "method", w, words),
+            ties=(
+                TieRefinement.from_json(d["tie_refinement"], f"{w}.tie_refinement")
+                if "tie_refinement" in d
+                else None
+            ),
         )
 
     def to_json(self) -> dict[str, object]:
@@ -428,4 +482,4 @@ class CeilingResult:
             "cost": self.cost.to_json(),
             "states": [s.to_json() for s in self.states],
             "method": dict(self.method),
-        }
+        } | ({} if self.ties is None else {"tie_refinement": self.ties.to_json()})

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, replace
@@ -27,7 +26,7 @@ from sfdqn.experiments.ceiling.greedy import (
     tie_break_hits,
 )
 from sfdqn.experiments.ceiling.result import CeilingResult
-from sfdqn.experiments.ceiling.rollouts import _q_table, rollout_rng_states
+from sfdqn.experiments.ceiling.rollouts import QEstimate, _q_table, rollout_rng_states
 
 
 # ------------------------------------------------------------------- the test states
@@ -174,6 +173,13 @@ def recollect_snapshots(
 
 
 # -------------------------------------------------------------------------- the study
+_TIES_METHOD = (
+    "a state whose first rollouts leave a near-tie (an action other than the best within two "
+    "standard errors of the line max Q - eps, the error that of its difference from the best "
+    "action, rollout by rollout) gets more rollouts of all 9 actions, continuing the same "
+    "generator streams, and its Q is their mean; the count of near-ties is then taken again."
+)
+
 _METHOD = {
     "q": (
         "Q(s, a) = r(s, a) + sum_{t=1}^{H-1} gamma^t r_t (Eq. 2 rewards, Eq. 3 discount), from "
@@ -215,6 +221,7 @@ def ceiling_study(
     ds: OfflineDataset | None = None,
     progress: bool = True,
     file: str = "ceiling.json",
+    tie_rollouts: int = 0,
 ) -> CeilingResult:
     """The lookahead estimate on D_test's states (chapter 9), cached as ``ceiling.json``.
 
@@ -227,6 +234,9 @@ def ceiling_study(
         progress: Show progress bars.
         file: The store's file of the result (the long study on many states has its own,
             :data:`~sfdqn.experiments.ceiling.lookahead.LOOKAHEAD_FILE`).
+        tie_rollouts: 0 (the book's), or the rollouts a state gets in all where its first
+            ``ceiling_cfg.rollouts`` leave a near-tie (:func:`refine_near_ties`); more than
+            ``ceiling_cfg.rollouts``.
 
     Returns:
         The typed result (:class:`~sfdqn.experiments.ceiling.CeilingResult`; its ``to_json()``
@@ -249,35 +259,128 @@ def ceiling_study(
         raise TypeError(f"ceiling_cfg must be a CeilingConfig, got {type(ceiling_cfg).__name__}")
     if not isinstance(test_ds, OfflineDataset):
         raise TypeError(f"test_ds must be an OfflineDataset, got {type(test_ds).__name__}")
+    tie_rollouts = _check_tie_rollouts(tie_rollouts, ceiling_cfg.rollouts)
     ds = get_dataset(cfg, store, progress=progress) if ds is None else ds
     if not isinstance(ds, OfflineDataset):
         raise TypeError(f"ds must be an OfflineDataset, got {type(ds).__name__}")
     found = store.cached_json(
         file,
-        ceiling_key(cfg, ds, test_ds, ceiling_cfg),
-        lambda: _ceiling_json(cfg, ds, test_ds, ceiling_cfg, progress),
+        ceiling_key(cfg, ds, test_ds, ceiling_cfg, tie_rollouts),
+        lambda: _ceiling_json(cfg, ds, test_ds, ceiling_cfg, progress, tie_rollouts),
     )
     return CeilingResult.from_json(found)
 
 
 def ceiling_key(
-    cfg: ReproduceConfig, ds: OfflineDataset, test_ds: OfflineDataset, ceiling_cfg: CeilingConfig
+    cfg: ReproduceConfig,
+    ds: OfflineDataset,
+    test_ds: OfflineDataset,
+    ceiling_cfg: CeilingConfig,
+    tie_rollouts: int = 0,
 ) -> str:
     """The key of a stored lookahead estimate.
 
-    It names :data:`CEILING_VERSION`, the world, the data, D_test and the study's settings.
+    It names :data:`CEILING_VERSION`, the world, the data, D_test and the study's settings, and
+    ``tie_rollouts`` where it is not 0 (so the book's key is the one it had without it).
     """
     from sfdqn.experiments.store import fingerprint
 
-    return fingerprint(
-        {
-            "version": CEILING_VERSION,
-            "env": asdict(cfg.env),
-            "dataset": ds.checksum(),
-            "test": test_ds.checksum(),
-            "ceiling": asdict(ceiling_cfg),
-        }
-    )
+    parts: dict[str, object] = {
+        "version": CEILING_VERSION,
+        "env": asdict(cfg.env),
+        "dataset": ds.checksum(),
+        "test": test_ds.checksum(),
+        "ceiling": asdict(ceiling_cfg),
+    }
+    if tie_rollouts:
+        parts["tie_rollouts"] = tie_rollouts
+    return fingerprint(parts)
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def _check_tie_rollouts(tie_rollouts: object, rollouts: int) -> int:
+    if isinstance(tie_rollouts, bool) or not isinstance(tie_rollouts, int):
+        raise TypeError(f"tie_rollouts must be an integer, got {tie_rollouts!r}")
+    if tie_rollouts and tie_rollouts <= rollouts:
+        raise ValueError(
+            f"tie_rollouts must be 0 or more than the {rollouts} rollouts every state gets, "
+            f"got {tie_rollouts}"
+        )
+    if tie_rollouts < 0:
+        raise ValueError(f"tie_rollouts must be 0 or positive, got {tie_rollouts}")
+    return tie_rollouts
+
+
+# ------------------------------------------------------------------ close decisions
+def rollout_counts(returns: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Rollouts per state of an (n, A, K) return table whose missing rollouts are NaN."""
+    return np.sum(np.isfinite(returns[:, 0, :]), axis=1).astype(np.int64)
+
+
+def _std_error(x: NDArray[np.float64], counts: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Standard error of the mean along the last axis, NaN entries left out (``counts`` each)."""
+    spread = np.nanstd(x, axis=-1, ddof=1) if np.isnan(x).any() else x.std(axis=-1, ddof=1)
+    return spread / np.sqrt(counts).reshape(counts.shape + (1,) * (spread.ndim - 1))
+
+
+def near_ties(returns: NDArray[np.float64], eps: float) -> NDArray[np.bool_]:
+    """(n, A): the actions whose Eq. 2-greedy verdict the rollouts do not settle.
+
+    An action other than a state's best whose Q lies within two standard errors of the line
+    ``max Q - eps`` (:func:`~sfdqn.experiments.ceiling.greedy.strict_good`), the error that of
+    its difference from the best action, rollout by rollout (common random numbers). ``returns``
+    is (n, A, K); NaN marks a rollout a state did not get.
+    """
+    counts = rollout_counts(returns)
+    q = np.nanmean(returns, axis=2) if np.isnan(returns).any() else returns.mean(axis=2)
+    n, a = q.shape
+    best = q.argmax(axis=1)
+    pair = returns - returns[np.arange(n), best][:, None, :]
+    margin = np.abs(q - (q.max(axis=1, keepdims=True) - eps))
+    return (margin < 2 * _std_error(pair, counts)) & (np.arange(a) != best[:, None])
+
+
+def refine_near_ties(
+    est: QEstimate,
+    more: Callable[[NDArray[np.int64], int], QEstimate],
+    eps: float,
+    total: int,
+) -> tuple[QEstimate, NDArray[np.int64]]:
+    """More rollouts for the states that hold a near-tie (:func:`near_ties`).
+
+    ``more(states, first)`` runs rollouts ``first .. total - 1`` of every action of those
+    states (the same generator streams the first rollouts continue, common random numbers
+    within a state). A state without a near-tie keeps its rollouts; missing rollouts are NaN
+    in the returned table, and Q and its error are their mean and standard error.
+
+    Returns:
+        The table with every state's rollouts, and the states that got more.
+    """
+    n, a, k = est.returns.shape
+    if total <= k:
+        raise ValueError(f"total must exceed the {k} rollouts the table holds, got {total}")
+    tied = np.flatnonzero(near_ties(est.returns, eps).any(axis=1)).astype(np.int64)
+    returns = np.full((n, a, total), np.nan)
+    steps = np.zeros((n, a, total), dtype=np.int64)
+    ended = np.zeros((n, a, total), dtype=bool)
+    returns[:, :, :k], steps[:, :, :k], ended[:, :, :k] = est.returns, est.steps, est.terminated
+    seconds, cpu = est.seconds, est.cpu_seconds
+    if tied.size:
+        extra = more(tied, k)
+        if extra.returns.shape != (len(tied), a, total - k):
+            raise ValueError(
+                f"more rollouts of shape {extra.returns.shape}, not {(len(tied), a, total - k)}"
+            )
+        returns[tied, :, k:], steps[tied, :, k:] = extra.returns, extra.steps
+        ended[tied, :, k:] = extra.terminated
+        seconds, cpu = seconds + extra.seconds, cpu + extra.cpu_seconds
+    counts = rollout_counts(returns)
+    q = np.where(np.isin(np.arange(n), tied)[:, None], np.nanmean(returns, axis=2), est.q)
+    se = np.where(np.isin(np.arange(n), tied)[:, None], _std_error(returns, counts), est.se)
+    return QEstimate(q, se, returns, steps, ended, seconds, cpu), tied
 
 
 def _ceiling_json(
@@ -286,6 +389,7 @@ def _ceiling_json(
     test_ds: OfflineDataset,
     cc: CeilingConfig,
     progress: bool,
+    tie_rollouts: int = 0,
 ) -> dict[str, object]:
     """:func:`ceiling_study`'s JSON: the states collected again, their Q table, the scores."""
     from sfdqn.actions import ActionSubsets
@@ -340,10 +444,41 @@ def _ceiling_json(
     gens = [rollout_rng_states(cc.rollout_seed, int(f), cc.rollouts) for f in frames]
     env.close()
     est = _q_table(env.cfg, snapshots, oracle.effects, reward_cfg, cc, gens, cfg.workers, progress)
-    q = est.q
-    strict = strict_good(q, cc.eps)
     paper = paper_good_actions(rates, subsets, reward_cfg)
     true = true_good_actions(ds.probe_contact_rates[frames], rates, reward_cfg)
+    ties: dict[str, object] | None = None
+    if tie_rollouts:
+
+        def more(states: NDArray[np.int64], first: int) -> QEstimate:
+            extra = [
+                rollout_rng_states(cc.rollout_seed, int(frames[i]), tie_rollouts)[first:]
+                for i in states
+            ]
+            snaps = [snapshots[i] for i in states]
+            return _q_table(
+                env.cfg, snaps, oracle.effects, reward_cfg, cc, extra, cfg.workers, progress
+            )
+
+        before = est
+        est, tied = refine_near_ties(before, more, cc.eps, tie_rollouts)
+        strict_before = strict_good(before.q, cc.eps)
+        ties = {
+            "rollouts": tie_rollouts,
+            "first_rollouts": cc.rollouts,
+            "states": len(tied),
+            "decisions_before": int(near_ties(before.returns, cc.eps).sum()),
+            "states_changed": int(np.sum(np.any(strict_before != strict_good(est.q, cc.eps), 1))),
+            "paper_expected_before": _finite_or_none(
+                class_summary(tie_break_hits(strict_before, paper).expected, classes, shares)[
+                    "precision"
+                ]
+            ),
+            "seconds": est.seconds - before.seconds,
+            "cpu_seconds": est.cpu_seconds - before.cpu_seconds,
+        }
+    q = est.q
+    strict = strict_good(q, cc.eps)
+    counts_per_state = rollout_counts(est.returns)
 
     def summary(chosen: NDArray[np.bool_], good: NDArray[np.bool_]) -> dict[str, Any]:
         hits = tie_break_hits(chosen, good)
@@ -374,15 +509,12 @@ def _ceiling_json(
     best_a = q.argmax(axis=1)
     best_uc = uc[q[:, uc].argmax(axis=1)]
     diffs = est.returns[np.arange(n), best_a] - est.returns[np.arange(n), best_uc]
-    gap_se = diffs.std(axis=1, ddof=1) / math.sqrt(cc.rollouts)
+    gap_se = _std_error(diffs, counts_per_state)
     edges = np.asarray(cc.gap_edges, dtype=np.float64)
     counts, _ = np.histogram(gaps[inside], bins=np.append(edges, np.inf))
     in_gaps = gaps[inside]
     # how many strict-good decisions sit within 2 standard errors of the eps line
-    pair = est.returns - est.returns[np.arange(n), best_a][:, None, :]
-    pair_se = pair.std(axis=2, ddof=1) / math.sqrt(cc.rollouts)
-    margin = np.abs(q - (q.max(axis=1, keepdims=True) - cc.eps))
-    fragile = int(np.sum((margin < 2 * pair_se) & (np.arange(NUM_ACTIONS) != best_a[:, None])))
+    fragile = int(near_ties(est.returns, cc.eps).sum())
 
     p_in = greedy["paper"]["expected"]["class_precision"]["in"]
     solves = {}
@@ -394,8 +526,8 @@ def _ceiling_json(
             s = share_for_precision(p, cc.target_precision, 1.0)
             solves[name] = {"p_in": p, "share": s.share, "note": s.note}
     w_in = float(shares[1])
-    rollout_count = n * NUM_ACTIONS * cc.rollouts
-    return {
+    rollout_count = int(counts_per_state.sum()) * NUM_ACTIONS
+    out: dict[str, object] = {
         "config": asdict(cc),
         "truncation_bound": cc.truncation_bound(r_max),
         "r_max": r_max,
@@ -461,7 +593,12 @@ def _ceiling_json(
                 "oracle_first": oracle_first[i],
                 "probe": np.round(ds.probe_contact_rates[frames[i]].astype(float), 3).tolist(),
             }
+            | ({"rollouts": int(counts_per_state[i])} if ties is not None else {})
             for i in range(n)
         ],
         "method": dict(_METHOD),
     }
+    if ties is not None:
+        out["tie_refinement"] = ties
+        out["method"] = dict(_METHOD) | {"ties": _TIES_METHOD}
+    return out
