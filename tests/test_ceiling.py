@@ -706,7 +706,7 @@ def test_more_states_read_against_the_book_by_hand():
     assert (
         "After 2 rollouts, 5 of the 16 states held a near-tie within two standard errors of eps "
         "(9 decisions); they got 6 rollouts each, which changed the Eq. 2-greedy set of 2 "
-        "states; the estimate was 70 % before them and is 75 % after. 3 decisions (a state and "
+        "states; the estimate was 70.0 % before them and is 75.0 % after. 3 decisions (a state and "
         "an action) remain within two standard errors of eps after them: still more rollouts "
         "could move those."
     ) in text

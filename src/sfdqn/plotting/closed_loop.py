@@ -292,7 +292,9 @@ def plot_learned_boundaries(
         ("decrease", "tab:red", "v"),
     )
     labels, y = [], len(rows) - 1
-    for kind, run in rows:
+    for i, (kind, run) in enumerate(rows):
+        if i and rows[i - 1][0] != kind:  # a thin line between two inputs' seeds
+            ax.axhline(y + 0.5, color="0.7", lw=0.5)
         real = run.scores(weights)
         if len(real.actions) != len(rates):
             raise ValueError(

@@ -194,8 +194,9 @@ def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float
 
     Both estimates with their intervals over states (:func:`lookahead_interval`), how much
     narrower the larger sample's is, whether the two agree (their intervals overlap), where
-    the larger one lies against ``target`` (the paper's 80 %), and how many of its states hold
-    a decision the rollouts do not settle (a near-tie within two standard errors of ``eps``).
+    the larger one lies against ``target`` (the paper's 80 %), and the decisions the rollouts
+    do not settle (a near-tie within two standard errors of ``eps``): how many states got more
+    rollouts for them, what that changed, and how many stay close.
 
     Raises:
         TypeError: ``wide`` or ``book`` is not a :class:`CeilingResult`.
@@ -256,7 +257,8 @@ def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float
         moved = (
             ""
             if before is None
-            else f"; the estimate was {_pct(before)} before them and is {_pct(many.estimate)} after"
+            else f"; the estimate was {format_value(before, digits=1)} before them and is "
+            f"{format_value(many.estimate, digits=1)} after"
         )
         text += (
             f" After {ties.first_rollouts} rollouts, {ties.states} of the {wide.num_states} "

@@ -8,6 +8,10 @@ one it decreases it (:func:`sfdqn.experiments.boundaries.switch_points`, stored 
 indifferent inside the band (every action that keeps the contact in it is paid the same), so a
 lower boundary above cr_min calls a light in-band press "increase", which Eq. 2 pays as well as
 staying and the paper's precision counts wrong.
+
+:func:`threshold_findings` reads the other edge a real-frame score rests on: each press's class
+is its own ContactRate at the threshold chapter 1 chose, so the study scores every policy again
+with the threshold filter one grey level either way.
 """
 
 from __future__ import annotations
