@@ -108,6 +108,12 @@ def test_the_short_answer_reads_what_has_run(monkeypatch):
     assert reading.input_answer(None, "l", 1, 2, 3) == "goal of l"
     assert reading.input_answer("s", "l", 1, 2, 3) == "inputs of s\ngoal of l"
     assert seen == [(1, 2, 3), (1, 2, 3)]  # the rates, band and rules reach the verdict
+    from sfdqn.experiments.input_study import edges
+
+    monkeypatch.setattr(
+        edges, "threshold_findings", lambda study, t, brief: f"moved {study} at {t} {brief}"
+    )
+    assert reading.input_answer("s", None, threshold=10) == "inputs of s\n- moved s at 10 True"
 
 
 def test_learned_boundaries_are_read_against_the_band():
@@ -208,6 +214,11 @@ def test_threshold_findings_by_hand():
     assert "0.80 [0.70, 0.90] at 12 (seeds 0.90, 0.70; plain 0.50)" in text
     assert "One seed's score moves by at most 0.40." in text  # disc, seed 0 at 14
     assert "by up to 0.40 (disc), and the inputs' order by mean changes with the level (" in text
+    assert threshold_findings(study, 13, brief=True) == text.splitlines()[-1]
+    assert threshold_findings(study, 13, brief=True).startswith(
+        "One grey level of the threshold filter either way moves one seed's class-balanced "
+        "score on the real presses by up to 0.40 (disc)"
+    )
     assert "at 13: disc > mask; at 14: mask > disc)" in text
     same = input_result(
         {
@@ -219,7 +230,7 @@ def test_threshold_findings_by_hand():
         }
     )
     text = threshold_findings(same, 13)
-    assert "the inputs keep their order at the three levels" in text
+    assert "the inputs keep their order at the 3 levels" in text
     assert "below/in/above" not in text  # no class counts stored
     assert threshold_findings(None, 13) == ""
     bare_run = _shifted_run(0, 0.6, 0.5, 0.5)
@@ -260,3 +271,41 @@ def test_learned_boundaries_figure_marks_every_press(monkeypatch):
     with pytest.raises(ValueError, match="holds 2 greedy actions of its final weights for 4"):
         plot_learned_boundaries(short, rates, subsets)
     matplotlib.pyplot.close("all")
+
+
+def test_press_findings_count_the_figure_by_hand():
+    import pytest
+
+    from hand_results import input_result
+    from sfdqn.actions import ActionSubsets
+    from sfdqn.experiments.input_study.edges import press_findings
+
+    subsets = ActionSubsets(increase=(0, 1), decrease=(7, 8), unchanged=(2, 3, 4, 5, 6))
+    rates = [15.0, 25.0, 30.0, 35.0, 45.0]  # one below, three in, one above the band
+    study = input_result(
+        {
+            "kinds": ["disc"],
+            "runs": {
+                "disc": [
+                    _shifted_run(0, 0.8, 0.8, 0.8, (0, 4, 8, 8, 8)),  # in-band 35 'decrease'
+                    _shifted_run(1, 0.8, 0.8, 0.8, (0, 4, 4, 8, 4)),  # above 45 'unchanged'
+                ]
+            },
+        }
+    )
+    text = press_findings(study, rates, subsets)
+    assert text.startswith("What the figure shows, counted:\n")
+    assert (
+        "- **disc** (final weights, mean over 2 seeds): the class the paper's rule asks for on "
+        "1.5 of the 3 in the band; 1.0 of the 1 below the band; 0.5 of the 1 above the band; its "
+        "most common miss: 1.5 in-band presses called 'decrease'."
+    ) in text
+    perfect = input_result(
+        {"kinds": ["disc"], "runs": {"disc": [_shifted_run(0, 1, 1, 1, (0, 4, 4, 4, 8))]}}
+    )
+    assert "; no miss." in press_findings(perfect, rates, subsets)
+    assert press_findings(None, rates, subsets) == ""
+    with pytest.raises(ValueError, match="holds 5 greedy actions for 4 presses"):
+        press_findings(study, rates[:4], subsets)
+    with pytest.raises(TypeError, match="InputStudyResult"):
+        press_findings({}, rates, subsets)

@@ -20,12 +20,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sfdqn.actions import ActionSubsets
 from sfdqn.config import RewardConfig
 from sfdqn.experiments.input_study.result import InputStudyResult
 from sfdqn.intervals import Interval, bootstrap_interval, format_interval, format_value
 from sfdqn.seeding import rng
 
-__all__ = ["boundary_findings", "boundary_intervals", "threshold_findings"]
+__all__ = ["boundary_findings", "boundary_intervals", "press_findings", "threshold_findings"]
 
 
 def boundary_intervals(
@@ -127,14 +128,17 @@ def _seeds(values: Sequence[float]) -> str:
     return ", ".join(f"{v:.2f}" for v in values)
 
 
-def threshold_findings(study: InputStudyResult | None, threshold: int) -> str:
+def threshold_findings(
+    study: InputStudyResult | None, threshold: int, *, brief: bool = False
+) -> str:
     """Each input's real-frame score with the threshold filter one grey level either way, read.
 
     ``threshold`` is the study's threshold of the filter (Sec. III-A; chapter 1 chose it on the
     real presses). Per input, the final weights' class-balanced and plain precision on the real
     presses at each level, the mean over seeds with its interval and the seeds themselves, the
-    largest move of one seed, and whether the inputs keep their order. Empty where the study
-    has not run or holds no shifted scores.
+    largest move of one seed, and whether the inputs keep their order; with ``brief``, that
+    last sentence alone (for the chapter's short answer). Empty where the study has not run or
+    holds no shifted scores.
     """
     if study is None:
         return ""
@@ -204,7 +208,7 @@ def threshold_findings(study: InputStudyResult | None, threshold: int) -> str:
     worst = max(moves, key=moves.__getitem__)
     if len(kinds) > 1:
         verdict = (
-            "the inputs keep their order at the three levels"
+            f"the inputs keep their order at the {len(levels)} levels"
             if len(set(orders)) == 1
             else "the inputs' order by mean changes with the level ("
             + "; ".join(
@@ -212,8 +216,80 @@ def threshold_findings(study: InputStudyResult | None, threshold: int) -> str:
             )
             + ")"
         )
-        lines.append(
-            f"One grey level of the threshold moves one seed's class-balanced score by up to "
-            f"{moves[worst]:.2f} ({worst}), and {verdict}."
+    else:
+        verdict = "it is the only input studied"
+    last = (
+        f"One grey level of the threshold filter either way moves one seed's class-balanced "
+        f"score on the real presses by up to {moves[worst]:.2f} ({worst}), and {verdict}."
+    )
+    return last if brief else "\n".join([*lines, last])
+
+
+_CLASS_NAMES = ("increase", "unchanged", "decrease")
+_BANDS = ("below", "in", "above")
+
+
+def press_findings(
+    study: InputStudyResult | None,
+    real_rates: Sequence[float],
+    subsets: ActionSubsets,
+    reward: RewardConfig | None = None,
+) -> str:
+    """What each input's final policies do with the real presses: the boundaries figure, read.
+
+    Per input, the mean over seeds of the presses below, in and above the band whose greedy
+    action has the class the paper's rule asks for there (increase below, unchanged in,
+    decrease above: Algorithm 1's A_ic, A_uc, A_dc), and the most common miss. Empty where the
+    study has not run.
+
+    Raises:
+        ValueError: A run holds no greedy action per press.
+    """
+    from sfdqn.experiments.boundaries import action_classes
+    from sfdqn.metrics import band_class
+
+    if study is None:
+        return ""
+    if not isinstance(study, InputStudyResult):
+        raise TypeError(f"study must be an InputStudyResult, got {type(study).__name__}")
+    reward = RewardConfig() if reward is None else reward
+    rates = np.asarray(real_rates, dtype=np.float64)
+    bands = band_class(rates, reward)  # 0 below, 1 in, 2 above: the class each band asks for
+    sizes = np.bincount(bands, minlength=3)
+    lines = []
+    for kind in study.kinds:
+        runs = study.runs.get(kind, ())
+        if not runs:
+            continue
+        table = np.zeros((3, 3))  # band x greedy class, summed over seeds
+        for run in runs:
+            acts = run.scores("final").actions
+            if len(acts) != len(rates):
+                raise ValueError(
+                    f"run of seed {run.seed} ({kind}) holds {len(acts)} greedy actions for "
+                    f"{len(rates)} presses"
+                )
+            chosen = action_classes(np.asarray(acts, dtype=np.int64), subsets)
+            np.add.at(table, (bands, chosen), 1)
+        table /= len(runs)
+        right = "; ".join(
+            f"{table[b, b]:.1f} of the {sizes[b]} {_BANDS[b]} the band"
+            for b in (1, 0, 2)
+            if sizes[b]
         )
-    return "\n".join(lines)
+        misses = table.copy()
+        np.fill_diagonal(misses, 0)
+        b, c = np.unravel_index(int(np.argmax(misses)), misses.shape)
+        miss = (
+            f"its most common miss: {misses[b, c]:.1f} presses {_BANDS[b]} the band called "
+            f"'{_CLASS_NAMES[c]}'"
+            if misses[b, c] > 0
+            else "no miss"
+        ).replace("presses in the band", "in-band presses")
+        lines.append(
+            f"- **{kind}** (final weights, mean over {len(runs)} seeds): the class the paper's "
+            f"rule asks for on {right}; {miss}."
+        )
+    if not lines:
+        return ""
+    return "What the figure shows, counted:\n" + "\n".join(lines)

@@ -468,16 +468,24 @@ def input_answer(
     real_rates: Any = None,
     reward: Any = None,
     rules: Any = None,
+    threshold: int | None = None,
 ) -> str:
     """Chapter 10's short answer: the input study's reading and the ten-seed goal's verdict.
 
     Each part where its study has run (:func:`input_findings`, :func:`transfer_findings` with
-    ``real_rates``, ``reward`` and ``rules``); where neither has, one line saying that both run
-    in the full book and what this build shows instead.
+    ``real_rates``, ``reward`` and ``rules``); with ``threshold`` (the filter's, Sec. III-A),
+    how far one grey level of it moves the real-frame scores
+    (:func:`~sfdqn.experiments.input_study.edges.threshold_findings`); where neither study has
+    run, one line saying that both run in the full book and what this build shows instead.
     """
+    from sfdqn.experiments.input_study.edges import threshold_findings
+
     parts = []
     if study is not None:
         parts.append(input_findings(study))
+        moved = "" if threshold is None else threshold_findings(study, threshold, brief=True)
+        if moved:
+            parts.append(f"- {moved}")
     if longer is not None:
         parts.append(transfer_findings(longer, real_rates, reward, rules))
     if not parts:
