@@ -145,16 +145,20 @@ def test_learned_boundaries_are_read_against_the_band():
     assert "against the band [20, 40]" in text
     assert (
         "- **mask** (final weights, 3 seeds): increase below ContactRate 26.0 [25.0, 27.0] "
-        "(above 20; 2 of the 8 real presses lie between); decrease above ContactRate 38.5 "
-        "[38.0, 39.0] (below 40; 1 seed never decreases; 1 of the 8 real presses lie between)."
+        "(seeds 25.0, 27.0, 26.0; above 20; 2 of the 8 real presses lie between); decrease "
+        "above ContactRate 38.5 [38.0, 39.0] (seeds 38.0, 39.0; below 40; 1 seed never "
+        "decreases; 1 of the 8 real presses lie between)."
     ) in text
-    assert "increase below ContactRate 19.0 (1 seed, no interval) (below 20; 1 seed never" in text
+    assert (
+        "increase below ContactRate 19.0 (1 seed, no interval) (seeds 19.0; below 20; 1 seed"
+        in text
+    )
     assert "The two boundaries reproduce 90 % of its greedy classes." in text
-    assert "decrease above ContactRate 40.8 [40.5, 41.0] (above 40; 0 of the 8" in text
+    assert "decrease above ContactRate 40.8 [40.5, 41.0] (seeds 41.0, 40.5; above 40; 0 of" in text
     on_edge = input_result(
         {"kinds": ["mask"], "runs": {"mask": [run(19.0, 40.0), run(21.0, 40.0)]}}
     )
-    assert "(its interval holds 20)" in boundary_findings(on_edge)
+    assert "(seeds 19.0, 21.0; its interval holds 20)" in boundary_findings(on_edge)
     never = input_result({"kinds": ["mask"], "runs": {"mask": [run(None, None)] * 2}})
     assert "no seed's policy ever increases the contact" in boundary_findings(never)
     assert boundary_findings(None) == ""

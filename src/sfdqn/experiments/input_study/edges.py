@@ -87,16 +87,18 @@ def boundary_findings(
             continue
         lower, upper, no_lower, no_upper = boundary_intervals(study, kind)
         parts = []
-        for name, iv, edge, missing, verb in (
-            ("increase below", lower, reward.cr_min, no_lower, "increases"),
-            ("decrease above", upper, reward.cr_max, no_upper, "decreases"),
+        for name, attr, iv, edge, missing, verb in (
+            ("increase below", "lower", lower, reward.cr_min, no_lower, "increases"),
+            ("decrease above", "upper", upper, reward.cr_max, no_upper, "decreases"),
         ):
             if iv is None:
                 parts.append(f"no seed's policy ever {verb} the contact")
                 continue
             side = _side(iv, edge)
-            text = f"{name} ContactRate {format_interval(iv, 'number', 1)}"
-            text += f" ({side} {edge:g}" if side != "on" else f" (its interval holds {edge:g}"
+            found = [getattr(r.boundaries["final"], attr) for r in study.runs[kind]]
+            seeds = ", ".join(f"{v:.1f}" for v in found if v is not None)
+            text = f"{name} ContactRate {format_interval(iv, 'number', 1)} (seeds {seeds}; "
+            text += f"{side} {edge:g}" if side != "on" else f"its interval holds {edge:g}"
             if missing:
                 text += f"; {missing} seed{'s' if missing > 1 else ''} never {verb}"
             if rates is not None and side != "on":
