@@ -705,8 +705,8 @@ def test_more_states_read_against_the_book_by_hand():
     text = more_states_findings(CeilingResult.from_json(refined), book)
     assert (
         "After 2 rollouts, 5 of the 16 states held a near-tie within two standard errors of eps "
-        "(9 decisions); they got 6 rollouts each, which changed the Eq. 2-greedy set of 2 "
-        "states; the estimate was 70.0 % before them and is 75.0 % after. 3 decisions (a state and "
+        "(9 decisions); they got 6 rollouts each, which settled 6 of those decisions and changed "
+        "the Eq. 2-greedy set of 2 states; the estimate was 70.0 % before them and is 75.0 % after. 3 decisions (a state and "
         "an action) remain within two standard errors of eps after them: still more rollouts "
         "could move those."
     ) in text
@@ -714,7 +714,7 @@ def test_more_states_read_against_the_book_by_hand():
     refined["monte_carlo"]["decisions_within_2se_of_eps"] = 0
     refined["tie_refinement"]["paper_expected_before"] = None
     text = more_states_findings(CeilingResult.from_json(refined), book)
-    assert "changed the Eq. 2-greedy set of 2 states. No decision remains within" in text
+    assert "settled 9 of those decisions and changed the Eq. 2-greedy set of 2 states. No" in text
     refined["tie_refinement"]["states"] = 0  # no near-tie to refine: nothing said
     assert "near-tie" not in more_states_findings(CeilingResult.from_json(refined), book)
     with pytest.raises(TypeError, match="wide must be a CeilingResult"):

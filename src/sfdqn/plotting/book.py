@@ -219,7 +219,7 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "greedy precision lies against the paper's ~80 %, with an interval a few states "
             "cannot give, and six rollouts for every state whose two leave a near-tie.",
             "sfdqn lookahead --preset {preset}",
-            16,
+            25,
         ),
         FullBookBox(
             "The online study",

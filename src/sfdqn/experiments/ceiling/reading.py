@@ -263,8 +263,9 @@ def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float
         text += (
             f" After {ties.first_rollouts} rollouts, {ties.states} of the {wide.num_states} "
             f"states held a near-tie within two standard errors of eps ({ties.decisions_before} "
-            f"decisions); they got {ties.rollouts} rollouts each, which changed the Eq. 2-greedy "
-            f"set of {ties.states_changed} states{moved}."
+            f"decisions); they got {ties.rollouts} rollouts each, which settled "
+            f"{max(0, ties.decisions_before - close)} of those decisions and changed the Eq. "
+            f"2-greedy set of {ties.states_changed} states{moved}."
         )
         if close:
             text += (
