@@ -706,9 +706,9 @@ def test_more_states_read_against_the_book_by_hand():
     assert (
         "After 2 rollouts, 5 of the 16 states held a near-tie within two standard errors of eps "
         "(9 decisions); they got 6 rollouts each, which settled 6 of those decisions and changed "
-        "the Eq. 2-greedy set of 2 states; the estimate was 70.0 % before them and is 75.0 % after. 3 decisions (a state and "
-        "an action) remain within two standard errors of eps after them: still more rollouts "
-        "could move those."
+        "the Eq. 2-greedy set of 2 states; the estimate was 70.0 % before them and is 75.0 % "
+        "after. 3 decisions (a state and an action) remain within two standard errors of eps "
+        "after them: still more rollouts could move those."
     ) in text
     assert "did not run" not in text
     refined["monte_carlo"]["decisions_within_2se_of_eps"] = 0

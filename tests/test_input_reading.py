@@ -208,7 +208,11 @@ def test_threshold_findings_by_hand():
         }
     )
     text = threshold_findings(study, 13)
-    assert "(at 12, 2/40/6; at 13, 3/40/5; at 14, 4/40/4)" in text
+    assert (
+        "(at 12, 2/40/6 (1 or more presses in another class); at 13, 3/40/5; at 14, 4/40/4 (1 or "
+        "more presses in another class))"
+    ) in text
+    assert "\n\nOne grey level" in text  # a paragraph of its own after the list
     assert (
         "- **mask** (final weights, 2 seeds), class-balanced on the real presses: "
         "0.50 [0.50, 0.50] at 12 (seeds 0.50, 0.50; plain 0.20); 0.60 [0.60, 0.60] at 13 "

@@ -180,7 +180,12 @@ def threshold_findings(
         for s, level in levels:
             c = by_level.get(s)
             if c:
-                parts.append(f"at {level}, {c['below']}/{c['in']}/{c['above']}")
+                part = f"at {level}, {c['below']}/{c['in']}/{c['above']}"
+                # a press that changes class leaves one count and joins another: half the sum
+                moved = sum(abs(int(c[k]) - int(here[k])) for k in ("below", "in", "above")) // 2
+                if s != "0" and moved:
+                    part += f" ({moved} or more presses in another class)"
+                parts.append(part)
         lines.append(
             "The real presses below/in/above the band with the filter's threshold at each level "
             f"({'; '.join(parts)}): a press's class, so its right actions, moves with the "
@@ -224,7 +229,7 @@ def threshold_findings(
         f"One grey level of the threshold filter either way moves one seed's class-balanced "
         f"score on the real presses by up to {moves[worst]:.2f} ({worst}), and {verdict}."
     )
-    return last if brief else "\n".join([*lines, last])
+    return last if brief else "\n".join([*lines, "", last])
 
 
 _CLASS_NAMES = ("increase", "unchanged", "decrease")
