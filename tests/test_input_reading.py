@@ -210,24 +210,55 @@ def test_threshold_findings_by_hand():
     text = threshold_findings(study, 13)
     assert (
         "(at 12, 2/40/6 (1 or more presses in another class); at 13, 3/40/5; at 14, 4/40/4 (1 or "
-        "more presses in another class))"
+        "more presses in another class)): a press's class, so its right actions, moves with "
+        "the threshold, while the ContactRate rule scores 1.00 at every level by construction."
     ) in text
-    assert "\n\nOne grey level" in text  # a paragraph of its own after the list
+    assert "the band holds" not in text  # the band keeps its 40 presses at every level
     assert (
         "- **mask** (final weights, 2 seeds), class-balanced on the real presses: "
-        "0.50 [0.50, 0.50] at 12 (seeds 0.50, 0.50; plain 0.20); 0.60 [0.60, 0.60] at 13 "
-        "(seeds 0.60, 0.60; plain 0.30); 0.70 [0.70, 0.70] at 14 (seeds 0.70, 0.70; plain "
-        "0.40). One seed's score moves by at most 0.10."
+        "0.500 [0.500, 0.500] at 12 (seeds 0.500, 0.500; plain precision 0.200); 0.600 [0.600, "
+        "0.600] at 13 (seeds 0.600, 0.600; plain precision 0.300); 0.700 [0.700, 0.700] at 14 "
+        "(seeds 0.700, 0.700; plain precision 0.400). One seed's score moves by at most 0.100."
     ) in text
-    assert "0.80 [0.70, 0.90] at 12 (seeds 0.90, 0.70; plain 0.50)" in text
-    assert "One seed's score moves by at most 0.40." in text  # disc, seed 0 at 14
-    assert "by up to 0.40 (disc), and the inputs' order by mean changes with the level (" in text
+    assert "0.800 [0.700, 0.900] at 12 (seeds 0.900, 0.700; plain precision 0.500)" in text
+    assert "One seed's score moves by at most 0.400." in text  # disc, seed 0 at 14
+    assert "by up to 0.400 (disc), and the inputs' order by mean changes with the level (" in text
+    assert "at 13: disc > mask; at 14: mask > disc)." in text
+    assert "\n\nOne grey level" in text  # a paragraph of its own after the list
     assert threshold_findings(study, 13, brief=True) == text.splitlines()[-1]
     assert threshold_findings(study, 13, brief=True).startswith(
         "One grey level of the threshold filter either way moves one seed's class-balanced "
-        "score on the real presses by up to 0.40 (disc)"
+        "score on the real presses by up to 0.400 (disc)"
     )
-    assert "at 13: disc > mask; at 14: mask > disc)" in text
+    # a class that empties or holds one press, and a band that loses presses, are said
+    emptied = input_result(
+        {
+            "kinds": ["mask", "disc"],
+            "real_frames": {
+                "class_counts": counts,
+                "threshold_class_counts": {
+                    "-1": {"below": 1, "in": 20, "above": 27},
+                    "+1": {"below": 4, "in": 44, "above": 0},
+                },
+            },
+            "runs": {
+                "mask": [_shifted_run(0, 0.6, 0.5, 0.7), _shifted_run(1, 0.7, 0.5, 0.7)],
+                "disc": [_shifted_run(0, 0.65, 0.9, 0.8), _shifted_run(1, 0.75, 0.7, 0.9)],
+            },
+        }
+    )
+    text = threshold_findings(emptied, 13)
+    assert "at 12, 1/20/27 (22 or more presses in another class)" in text
+    assert "by construction; at 12 the band holds 20 of the 48 presses, against 40 at 13." in text
+    assert (
+        "At 12 one press alone lies below the band and weighs as much as its whole class; at 14 "
+        "no press lies above the band, so the class-balanced precision there is the mean of "
+        "fewer classes."
+    ) in text
+    assert (
+        "the inputs' means keep their order at the 3 levels; at 13 the intervals of neighbours "
+        "in that order overlap (disc and mask): a ranking of means, not a separation."
+    ) in text
     same = input_result(
         {
             "kinds": ["mask", "disc"],
@@ -238,7 +269,7 @@ def test_threshold_findings_by_hand():
         }
     )
     text = threshold_findings(same, 13)
-    assert "the inputs keep their order at the 3 levels" in text
+    assert "the inputs' means keep their order at the 3 levels." in text  # one seed: no interval
     assert "below/in/above" not in text  # no class counts stored
     assert threshold_findings(None, 13) == ""
     bare_run = _shifted_run(0, 0.6, 0.5, 0.5)
@@ -305,9 +336,12 @@ def test_press_findings_count_the_figure_by_hand():
     assert text.startswith("What the figure shows, counted:\n")
     assert (
         "- **disc** (final weights, mean over 2 seeds): the class the paper's rule asks for on "
-        "1.5 of the 3 in the band; 1.0 of the 1 below the band; 0.5 of the 1 above the band; its "
-        "most common miss: 1.5 in-band presses called 'decrease'."
+        "1.5 of the 3 in the band (seeds 1, 2); 1.0 of the 1 below the band; 0.5 of the 1 above "
+        "the band; its most common miss: 1.5 in-band presses called 'decrease' (seeds 2, 1)."
     ) in text
+    assert press_findings(study, rates, subsets, threshold=10).startswith(
+        "What the figure shows, counted (ContactRate at the filter's threshold 10):\n"
+    )
     perfect = input_result(
         {"kinds": ["disc"], "runs": {"disc": [_shifted_run(0, 1, 1, 1, (0, 4, 4, 4, 8))]}}
     )

@@ -87,11 +87,13 @@ def test_gap_answer_by_hand():
         f"scores 55 % [{100 * look.low:.0f} %, {100 * look.high:.0f} %] on the paper's metric "
         "when it breaks its ties at random and 100 %" in text
     )
-    assert "exact D_test states, the oracle after the first action: a lower bound" in text
+    assert (
+        "exact D_test states, the oracle after the first action: its Q a lower bound on Q*" in text
+    )
     # the table reaches 82 % with the same Eq. 2: the estimate alone does not cap precision
     assert "nothing here shows that Eq. 2 alone leads" not in text
     assert (
-        "with random ties this lower bound stays below the paper's ~80 % (it cannot show that "
+        "with random ties this estimate stays below the paper's ~80 % (it cannot show that "
         "Eq. 2's greedy policy does), and the table fitted with Eq. 2 on the same data reaches "
         "82 %" in text
     )
@@ -101,7 +103,7 @@ def test_gap_answer_by_hand():
     assert "in the band it picks an 'unchanged' action for 90 % of the states" in text
     res["tabular"]["rows"][0]["precision"] = 0.7
     assert (
-        "this lower bound stays below the paper's ~80 % and no table fitted with Eq. 2 reaches "
+        "this estimate stays below the paper's ~80 % and no table fitted with Eq. 2 reaches "
         "it: nothing here shows that Eq. 2 alone leads to ~80 % on this D_test"
         in gap_answer(typed(res))
     )
@@ -247,9 +249,20 @@ def test_gap_answer_reads_the_reduced_map():
         }
     )
     text = gap_answer(typed({"test_class_shares": [0.2, 0.5, 0.3]}), reduced)
-    assert "**Data.** Across the map shown above the highest final precision is 78.0 %" in text
+    assert (
+        "**Data.** Across the conditions map (below) the highest final precision is 78.0 %" in text
+    )
     assert "78.0 % (1 seed, no interval) (delta = 0.001 rad)" in text  # never "[nan %, nan %]"
     assert "nan" not in text
+    lone = reduced.copy()
+    lone.loc[1, "final_precision"] = 0.81  # one seed at the paper's ~80 %, no interval
+    text = gap_answer(typed({"test_class_shares": [0.2, 0.5, 0.3]}), lone)
+    assert "that cell's one seed reaches the paper's ~80 % but gives no interval, and no cell" in (
+        text
+    )
+    lone.loc[2, ["final_precision low", "final_precision high"]] = [0.6, 0.85]
+    text = gap_answer(typed({"test_class_shares": [0.2, 0.5, 0.3]}), lone)
+    assert "but gives no interval, and another cell's interval reaches it." in text
 
 
 def test_gap_answer_data_line_above_the_paper():
@@ -320,7 +333,7 @@ def test_the_lookahead_estimate_is_read_in_chapter_9_not_8():
     ceiling = CeilingResult.from_json(r["ceiling"])
     text = why_findings(typed(r))
     assert (
-        f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound" in text
+        f"- The lookahead estimate ({ceiling.num_states} exact D_test states; its Q a lower" in text
     )
     assert "scores 75 % [60 %, 90 %] on the paper's metric" in text  # by hand: test_ceiling
     assert "lookahead" not in deviation_findings(typed(r))

@@ -222,8 +222,8 @@ def bottom_line(
     ceiling = results.ceiling if lookahead is None else lookahead
     text += (
         f" A lookahead estimate of Eq. 2's greedy policy (Q by simulator rollouts from "
-        f"{ceiling.num_states} exact D_test states with the oracle after the first action: a "
-        f"lower bound, its interval over those states) scores "
+        f"{ceiling.num_states} exact D_test states with the oracle after the first action: its "
+        f"Q a lower bound on Q*, its interval over those states) scores "
         f"{_iv(lookahead_interval(ceiling))} on the paper's metric when it breaks "
         "its ties at random: inside the band Eq. 2 pays moving and staying alike, and the "
         "paper counts only staying."

@@ -50,17 +50,18 @@ def why_findings(results: Results, lookahead: CeilingResult | None = None) -> st
     """Chapter 9's closing reading: the tabular learner and the lookahead estimate.
 
     The tabular learner is read against the network; the lookahead estimate of the Eq. 2-greedy
-    precision is named a lower bound, with the number of states it rests on: the long study's
-    (``lookahead``, :func:`~sfdqn.experiments.ceiling.stored_lookahead`) where it has run, the
-    book's 16 states otherwise.
+    precision is named an estimate (its Q a lower bound on Q*), with the number of states it
+    rests on: the long study's (``lookahead``,
+    :func:`~sfdqn.experiments.ceiling.stored_lookahead`) where it has run, the book's 16 states
+    otherwise.
     """
     lines = tabular_reading_lines(results)
     ceiling = results.ceiling if lookahead is None else lookahead
     exp = ceiling.paper.expected
     lines.append(
-        f"- The lookahead estimate ({ceiling.num_states} exact D_test states, a lower bound "
-        f"with the oracle after the first action; its interval a stratified bootstrap over "
-        f"the states): the Eq. 2-greedy policy scores "
+        f"- The lookahead estimate ({ceiling.num_states} exact D_test states; its Q a lower "
+        f"bound on Q*, the oracle after the first action; its interval a stratified bootstrap "
+        f"over the states): the Eq. 2-greedy policy scores "
         f"{_iv(lookahead_interval(ceiling))} on the paper's metric with ties broken at "
         f"random, {_pct(exp.class_precision.get('in'))} in the band."
     )
@@ -125,7 +126,7 @@ def gap_answer(
         )
     elif table_reaches:
         conclusion = (
-            "with random ties this lower bound stays below the paper's ~80 % (it cannot show "
+            "with random ties this estimate stays below the paper's ~80 % (it cannot show "
             "that Eq. 2's greedy policy does), and the table fitted with Eq. 2 on the same data "
             f"reaches {_pct(fitted.precision)} "
             "(its ties go to the lowest action index, not at random"
@@ -139,17 +140,16 @@ def gap_answer(
         )
     else:
         conclusion = (
-            "this lower bound stays below the paper's ~80 % and no table fitted with Eq. 2 "
+            "this estimate stays below the paper's ~80 % and no table fitted with Eq. 2 "
             "reaches it: nothing here shows that Eq. 2 alone leads to ~80 % on this D_test; a "
             "learner would also have to prefer staying still among actions Eq. 2 pays the same."
         )
     lines.append(
         f"- **Objective.** A lookahead estimate of Eq. 2's greedy policy "
-        f"({ceiling.num_states} exact D_test states, the oracle after the first action: a "
-        f"lower bound, its interval over those states) scores {_iv(look)} on the paper's "
-        f"metric when it breaks its ties at random and {_pct(best.precision)} only if every "
-        f"tie goes "
-        "to an 'unchanged' action: " + conclusion
+        f"({ceiling.num_states} exact D_test states, the oracle after the first action: its "
+        f"Q a lower bound on Q*, its interval over those states) scores {_iv(look)} on the "
+        f"paper's metric when it breaks its ties at random and {_pct(best.precision)} only if "
+        "every tie goes to the action the paper's rule counts right: " + conclusion
     )
     if net is not None and fitted is not None:
         gap = fitted.precision - net.estimate
@@ -213,7 +213,7 @@ def gap_answer(
             CONFIDENCE,
         )
         text = (
-            f"- **Data.** Across the map shown above the highest final precision is "
+            f"- **Data.** Across the conditions map (below) the highest final precision is "
             f"{format_interval(best)} ({cell_label(row)}), with "
             f"{_pct(share)} of its D_test in the band (the book's D_test: {_pct(ours)}): "
         )
@@ -223,6 +223,14 @@ def gap_answer(
                 "its interval lies above the paper's ~80 %."
                 if np.isfinite(low) and low > PAPER_PRECISION
                 else "its interval reaches the paper's ~80 %."
+            )
+        elif not np.isfinite(hi) and float(row["final_precision"]) >= PAPER_PRECISION:
+            highs = summary["final_precision high"].to_numpy(dtype=np.float64)
+            others = bool(np.any(np.isfinite(highs) & (highs >= PAPER_PRECISION)))
+            text += "that cell's one seed reaches the paper's ~80 % but gives no interval, " + (
+                "and another cell's interval reaches it."
+                if others
+                else "and no cell with an interval reaches it."
             )
         else:
             text += "no cell's interval reaches the paper's ~80 %"

@@ -271,7 +271,8 @@ def plot_learned_boundaries(
     A_ic, A_uc, A_dc); the vertical bars are the boundaries the same weights learned on D_test
     (:class:`~sfdqn.experiments.input_study.result.LearnedBoundaries`), the shaded span the band
     of Eq. 2. A marker outside its colour's span of the band is a press the paper's rule counts
-    wrong.
+    wrong. Within a row the presses sit on three sub-rows, by their order in ContactRate, so that
+    presses of nearly the same ContactRate do not hide each other.
 
     Raises:
         ValueError: A run holds no greedy actions of ``weights``, or not one per press.
@@ -284,13 +285,16 @@ def plot_learned_boundaries(
     rows = [(k, r) for k in kinds for r in study.runs[k]]
     if not rows:
         raise ValueError("the input study holds no runs to draw")
-    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 0.9 + 0.24 * len(rows)), layout="constrained")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH, 0.9 + 0.34 * len(rows)), layout="constrained")
     ax.axvspan(reward.cr_min, reward.cr_max, color="0.92", lw=0)
     styles = (
         ("increase", "tab:blue", "^"),
         ("unchanged", "0.45", "o"),
         ("decrease", "tab:red", "v"),
     )
+    # three sub-rows, by the presses' order in ContactRate: neighbours in rate do not overlap
+    lift = np.empty(len(rates))
+    lift[np.argsort(rates, kind="stable")] = ((np.arange(len(rates)) % 3) - 1) * 0.22
     labels, y = [], len(rows) - 1
     for i, (kind, run) in enumerate(rows):
         if i and rows[i - 1][0] != kind:  # a thin line between two inputs' seeds
@@ -305,9 +309,7 @@ def plot_learned_boundaries(
         for c, (name, colour, marker) in enumerate(styles):
             hit = classes == c
             first = name if not labels else None
-            ax.scatter(
-                rates[hit], np.full(hit.sum(), y), s=16, c=colour, marker=marker, label=first
-            )
+            ax.scatter(rates[hit], y + lift[hit], s=14, c=colour, marker=marker, label=first)
         edges = run.boundaries.get(weights)
         for edge in () if edges is None else (edges.lower, edges.upper):
             if edge is not None:

@@ -1,8 +1,9 @@
 """The lookahead study in words: what Eq. 2's greedy policy scores on the paper's metric.
 
 The study estimates, on a stratified subset of D_test's states, the paper precision of the
-policy greedy in Q of Eq. 2 with the one-step oracle after the first action: a lower bound on
-the Eq. 2-greedy precision (its Q is below Q*), from the few states it rests on;
+policy greedy in Q of Eq. 2 with the one-step oracle after the first action. Its Q is a lower
+bound on Q*, but the precision of the actions greedy in it is not a bound either way on the
+precision of the actions greedy in Q*: an estimate, from the states it rests on;
 :func:`lookahead_interval` gives its bootstrap interval over those states.
 """
 
@@ -111,7 +112,8 @@ def ceiling_findings(ceiling: CeilingResult | None, results: Results | None = No
     solve = share.solves.get("expected")
     n = ceiling.num_states
     text = (
-        f"- **The lookahead estimate** (a lower bound on the Eq. 2-greedy precision). Q(s, a) "
+        f"- **The lookahead estimate** of the Eq. 2-greedy precision (its Q a lower bound on "
+        f"Q*, the oracle after the first action). Q(s, a) "
         f"of Eq. 2 (gamma = {cc.gamma:g}) by the "
         f"simulator's own rollouts: {n} exact D_test states ({counts['below']} below, "
         f"{counts['in']} in, {counts['above']} above the band, weighted back by D_test's class "
@@ -211,7 +213,8 @@ def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float
         f"({counts['below']} below, {counts['in']} in and {counts['above']} above the band, "
         f"weighted back by D_test's class shares), the lookahead estimate of Eq. 2's greedy "
         f"policy scores {format_interval(many)} on the paper's metric with ties broken at "
-        f"random, against {format_interval(few)} on the book's {book.num_states} states"
+        f"random, against {format_interval(few)} on the book's {book.num_states} states "
+        "(each interval over the states alone: the rollouts' noise is not in it)"
     )
     if many.has_interval and few.has_interval:
         text += (
@@ -242,9 +245,10 @@ def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float
     elif many.high < target:
         text += (
             f"Its interval lies below the paper's {_pct(target)}: on D_test this estimate of "
-            "Eq. 2's greedy policy, ties broken at random, stays below it (a lower bound: the "
-            "oracle acts after the first action), and only if every tie went to an "
-            f"'unchanged' action would it score {_pct(wide.paper.best.precision)}."
+            "Eq. 2's greedy policy, ties broken at random, stays below it (an estimate, not a "
+            "bound: the oracle acts after the first action), and only if every tie went to the "
+            f"action the paper's rule counts right would it score "
+            f"{_pct(wide.paper.best.precision)}."
         )
     elif many.low > target:
         text += f"Its interval lies above the paper's {_pct(target)}."

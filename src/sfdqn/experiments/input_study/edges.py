@@ -17,6 +17,7 @@ with the threshold filter one grey level either way.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import pairwise
 
 import numpy as np
 
@@ -127,7 +128,56 @@ def boundary_findings(
 
 
 def _seeds(values: Sequence[float]) -> str:
-    return ", ".join(f"{v:.2f}" for v in values)
+    return ", ".join(f"{v:.3f}" for v in values)
+
+
+def _class_counts_line(
+    study: InputStudyResult, levels: Sequence[tuple[str, int]], threshold: int
+) -> str:
+    """The presses' band classes at each threshold level, in words (empty where not stored)."""
+    stored = study.stored.get("real_frames", {})
+    if not isinstance(stored, dict):
+        return ""
+    here, shifted = stored.get("class_counts"), stored.get("threshold_class_counts")
+    if not here or not shifted:
+        return ""
+    by_level = {"0": here} | dict(shifted)
+    n = sum(int(v) for v in here.values())
+    parts, notes, most = [], [], (0, "")
+    for s, level in levels:
+        c = by_level.get(s)
+        if not c:
+            continue
+        part = f"at {level}, {c['below']}/{c['in']}/{c['above']}"
+        # a press that changes class leaves one count and joins another: half the sum
+        moved = sum(abs(int(c[k]) - int(here[k])) for k in ("below", "in", "above")) // 2
+        if s != "0" and moved:
+            part += f" ({moved} or more presses in another class)"
+            if moved > most[0] and int(c["in"]) != int(here["in"]):
+                most = (moved, f"at {level} the band holds {c['in']} of the {n} presses, "
+                               f"against {here['in']} at {threshold}")  # fmt: skip
+        parts.append(part)
+        empty = [k for k in ("below", "above") if int(c[k]) == 0]
+        single = [k for k in ("below", "above") if int(c[k]) == 1]
+        if empty:
+            notes.append(
+                f"at {level} no press lies {' or '.join(empty)} the band, so the class-balanced "
+                "precision there is the mean of fewer classes"
+            )
+        if single:
+            notes.append(
+                f"at {level} one press alone lies {' and one '.join(single)} the band and "
+                "weighs as much as its whole class"
+            )
+    text = (
+        "The real presses below/in/above the band with the filter's threshold at each level "
+        f"({'; '.join(parts)}): a press's class, so its right actions, moves with the "
+        "threshold, while the ContactRate rule scores 1.00 at every level by construction"
+    )
+    text += f"; {most[1]}" if most[0] else ""
+    said = "; ".join(notes)
+    text += f". {said[:1].upper()}{said[1:]}." if notes else "."
+    return text
 
 
 def threshold_findings(
@@ -136,11 +186,14 @@ def threshold_findings(
     """Each input's real-frame score with the threshold filter one grey level either way, read.
 
     ``threshold`` is the study's threshold of the filter (Sec. III-A; chapter 1 chose it on the
-    real presses). Per input, the final weights' class-balanced and plain precision on the real
-    presses at each level, the mean over seeds with its interval and the seeds themselves, the
-    largest move of one seed, and whether the inputs keep their order; with ``brief``, that
-    last sentence alone (for the chapter's short answer). Empty where the study has not run or
-    holds no shifted scores.
+    real presses). The presses' band classes at each level (how many change, and where a class
+    empties or holds one press, which changes what the class-balanced precision averages); per
+    input, the final weights' class-balanced precision on the real presses at each level, the
+    mean over seeds with its interval and the seeds themselves, its plain precision (the share
+    of all presses given a right action), the largest move of one seed, and whether the
+    inputs' means keep their order (and which neighbours in it their intervals do not tell
+    apart); with ``brief``, that last sentence alone (for the chapter's short answer). Empty
+    where the study has not run or holds no shifted scores.
     """
     if study is None:
         return ""
@@ -170,29 +223,11 @@ def threshold_findings(
                 raise ValueError(f"run of seed {r.seed} ({kind}) holds no score at shift {shift}")
         return out
 
-    counts = study.stored.get("real_frames", {})
-    shifted_counts = counts.get("threshold_class_counts", {}) if isinstance(counts, dict) else {}
-    here = counts.get("class_counts") if isinstance(counts, dict) else None
-    lines = []
-    if here and shifted_counts:
-        by_level = {"0": here} | shifted_counts
-        parts = []
-        for s, level in levels:
-            c = by_level.get(s)
-            if c:
-                part = f"at {level}, {c['below']}/{c['in']}/{c['above']}"
-                # a press that changes class leaves one count and joins another: half the sum
-                moved = sum(abs(int(c[k]) - int(here[k])) for k in ("below", "in", "above")) // 2
-                if s != "0" and moved:
-                    part += f" ({moved} or more presses in another class)"
-                parts.append(part)
-        lines.append(
-            "The real presses below/in/above the band with the filter's threshold at each level "
-            f"({'; '.join(parts)}): a press's class, so its right actions, moves with the "
-            "threshold, while the ContactRate rule scores 1.00 at every level by construction."
-        )
+    counts_line = _class_counts_line(study, levels, threshold)
+    lines = [counts_line] if counts_line else []
     moves: dict[str, float] = {}
     means: dict[str, list[float]] = {}
+    at_threshold: dict[str, Interval] = {}
     for kind in kinds:
         bal = {s: scores(kind, s, "balanced_precision") for s, _ in levels}
         plain = {s: scores(kind, s, "precision") for s, _ in levels}
@@ -202,20 +237,22 @@ def threshold_findings(
         cells = []
         for s, level in levels:
             iv = bootstrap_interval(np.array(bal[s]), rng(0, f"findings/threshold/{kind}/{s}"))
+            if s == "0":
+                at_threshold[kind] = iv
             cells.append(
-                f"{format_interval(iv, 'number', 2)} at {level} (seeds {_seeds(bal[s])}; plain "
-                f"{format_value(float(np.mean(plain[s])), 'number', 2)})"
+                f"{format_interval(iv, 'number', 3)} at {level} (seeds {_seeds(bal[s])}; plain "
+                f"precision {format_value(float(np.mean(plain[s])), 'number', 3)})"
             )
         lines.append(
             f"- **{kind}** (final weights, {len(base)} seeds), class-balanced on the real "
             f"presses: {'; '.join(cells)}. One seed's score moves by at most "
-            f"{moves[kind]:.2f}."
+            f"{moves[kind]:.3f}."
         )
     orders = [tuple(sorted(kinds, key=lambda k, i=i: -means[k][i])) for i in range(len(levels))]
     worst = max(moves, key=moves.__getitem__)
     if len(kinds) > 1:
         verdict = (
-            f"the inputs keep their order at the {len(levels)} levels"
+            f"the inputs' means keep their order at the {len(levels)} levels"
             if len(set(orders)) == 1
             else "the inputs' order by mean changes with the level ("
             + "; ".join(
@@ -223,11 +260,24 @@ def threshold_findings(
             )
             + ")"
         )
+        here = orders[[s for s, _ in levels].index("0")]
+        close = [
+            f"{a} and {b}"
+            for a, b in pairwise(here)
+            if at_threshold[a].has_interval
+            and at_threshold[b].has_interval
+            and at_threshold[a].low <= at_threshold[b].high
+        ]
+        if close:
+            verdict += (
+                f"; at {threshold} the intervals of neighbours in that order overlap "
+                f"({', '.join(close)}): a ranking of means, not a separation"
+            )
     else:
         verdict = "it is the only input studied"
     last = (
         f"One grey level of the threshold filter either way moves one seed's class-balanced "
-        f"score on the real presses by up to {moves[worst]:.2f} ({worst}), and {verdict}."
+        f"score on the real presses by up to {moves[worst]:.3f} ({worst}), and {verdict}."
     )
     return last if brief else "\n".join([*lines, "", last])
 
@@ -241,13 +291,16 @@ def press_findings(
     real_rates: Sequence[float],
     subsets: ActionSubsets,
     reward: RewardConfig | None = None,
+    threshold: int | None = None,
 ) -> str:
     """What each input's final policies do with the real presses: the boundaries figure, read.
 
     Per input, the mean over seeds of the presses below, in and above the band whose greedy
     action has the class the paper's rule asks for there (increase below, unchanged in,
-    decrease above: Algorithm 1's A_ic, A_uc, A_dc), and the most common miss. Empty where the
-    study has not run.
+    decrease above: Algorithm 1's A_ic, A_uc, A_dc), each seed's count in the band, and the
+    most common miss with each seed's count of it (a mean over seeds can describe none of
+    them). ``threshold``, the filter's level the presses' ContactRates were measured at, is
+    named where given. Empty where the study has not run.
 
     Raises:
         ValueError: A run holds no greedy action per press.
@@ -268,8 +321,8 @@ def press_findings(
         runs = study.runs.get(kind, ())
         if not runs:
             continue
-        table = np.zeros((3, 3))  # band x greedy class, summed over seeds
-        for run in runs:
+        tables = np.zeros((len(runs), 3, 3))  # seed x band x greedy class
+        for i, run in enumerate(runs):
             acts = run.scores("final").actions
             if len(acts) != len(rates):
                 raise ValueError(
@@ -277,26 +330,33 @@ def press_findings(
                     f"{len(rates)} presses"
                 )
             chosen = action_classes(np.asarray(acts, dtype=np.int64), subsets)
-            np.add.at(table, (bands, chosen), 1)
-        table /= len(runs)
+            np.add.at(tables[i], (bands, chosen), 1)
+        table = tables.mean(axis=0)
+
+        def per_seed(b: int, c: int, tables: np.ndarray = tables) -> str:
+            return ", ".join(str(int(t[b, c])) for t in tables)
+
         right = "; ".join(
             f"{table[b, b]:.1f} of the {sizes[b]} {_BANDS[b]} the band"
+            + (f" (seeds {per_seed(b, b)})" if b == 1 and len(runs) > 1 else "")
             for b in (1, 0, 2)
             if sizes[b]
         )
         misses = table.copy()
         np.fill_diagonal(misses, 0)
         b, c = np.unravel_index(int(np.argmax(misses)), misses.shape)
+        where = "in-band presses" if b == 1 else f"presses {_BANDS[b]} the band"
         miss = (
-            f"its most common miss: {misses[b, c]:.1f} presses {_BANDS[b]} the band called "
-            f"'{_CLASS_NAMES[c]}'"
+            f"its most common miss: {misses[b, c]:.1f} {where} called '{_CLASS_NAMES[c]}'"
+            + (f" (seeds {per_seed(b, c)})" if len(runs) > 1 else "")
             if misses[b, c] > 0
             else "no miss"
-        ).replace("presses in the band", "in-band presses")
+        )
         lines.append(
             f"- **{kind}** (final weights, mean over {len(runs)} seeds): the class the paper's "
             f"rule asks for on {right}; {miss}."
         )
     if not lines:
         return ""
-    return "What the figure shows, counted:\n" + "\n".join(lines)
+    level = "" if threshold is None else f" (ContactRate at the filter's threshold {threshold})"
+    return f"What the figure shows, counted{level}:\n" + "\n".join(lines)
