@@ -374,9 +374,13 @@ def test_the_chapter_reads_the_study_from_its_numbers():
     assert "accepts mask." in text  # 80 % [79 %, 81 %] lies in 80 % +- 5 %
     assert "these are readings, not the goal's verdict" in text  # 3 seeds: the next section
     assert "accepts none of the inputs" in input_findings(typed(_study(0.43, 0.70, 0.85)))
-    assert "The best transfer comes with the thresholded mask" in input_findings(
-        typed(_study(0.43, 0.70, 0.85))
-    )
+    apart = input_findings(typed(_study(0.43, 0.70, 0.85)))
+    assert "The highest mean comes with the thresholded mask. With 3 seeds" in apart
+    close = input_findings(typed(_study(0.43, 0.70, 0.34)))  # mask 34 % [33, 35] vs raw 33 %
+    assert (
+        "The highest mean comes with the thresholded mask, but its interval overlaps that of "
+        "raw: a ranking of means, not a separation."
+    ) in close
     assert "has not run here" in input_findings(None)
     from hand_results import typed as typed_results
 

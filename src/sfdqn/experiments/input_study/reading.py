@@ -104,6 +104,30 @@ def input_table(
     ]
 
 
+def _apart(study: InputStudyResult, kinds: list[str], top: str, where: str, metric: str) -> str:
+    """Whether ``top``'s interval clears the next input's: words to follow "comes with ...".
+
+    Empty where it clears every other input's interval (or no other input has one); else the
+    inputs whose intervals reach ``top``'s, which a ranking of means does not separate from it.
+    """
+    mine = study.score(top, where, "final", metric)
+    if mine.low is None:
+        return ""
+    reach = [
+        k
+        for k in kinds
+        if k != top
+        and (other := study.score(k, where, "final", metric)).high is not None
+        and other.high >= mine.low
+    ]
+    if not reach:
+        return ""
+    return (
+        f", but its interval overlaps that of {', '.join(reach)}: a ranking of means, not a "
+        "separation"
+    )
+
+
 def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRules()) -> str:
     """Chapter 10's reading of the network-input study (:mod:`sfdqn.experiments.input_study`).
 
@@ -133,7 +157,9 @@ def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRule
         + ". With the best weights (chosen on D_val): "
         + "; ".join(f"{k} {iv(value(k, 'sim', 'best', 'precision'))}" for k in kinds)
         + ".",
-        f"- The highest final precision comes with {INPUT_NAMES.get(top, top)}. The precision "
+        f"- The highest final precision comes with {INPUT_NAMES.get(top, top)}"
+        + _apart(study, kinds, top, "sim", "precision")
+        + ". The precision "
         f"claim's rule (final within {_pct(rules.precision_target)} ± "
         f"{_pct(rules.precision_tolerance)}) accepts "
         + (
@@ -147,7 +173,9 @@ def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRule
         "- **On the real presses** (class-balanced precision of the final weights, the mean of "
         "the per-class precisions): "
         + "; ".join(f"{k} {iv(value(k, 'real', 'final', 'balanced_precision'))}" for k in kinds)
-        + f". The best transfer comes with {INPUT_NAMES.get(real_top, real_top)}. With "
+        + f". The highest mean comes with {INPUT_NAMES.get(real_top, real_top)}"
+        + _apart(study, kinds, real_top, "real", "balanced_precision")
+        + ". With "
         f"{n} seed{'s' if n != 1 else ''} these are readings, not the goal's verdict: its rule "
         "asks for more seeds (the next section).",
     ]
