@@ -177,6 +177,26 @@ def test_bottom_line_reads_the_input_study_when_it_has_run():
     assert "the default input (the mask's area drawn as a disc) scores 0.82 [" in text
     assert "over 5 seeds, 0.82 on simulated states of the same ContactRate" in text
     assert "the goal of at least 0.8 is met on average, its interval reaching below it" in text
+    assert "With the threshold filter moved" not in text  # the runs hold no shifted scores
+
+    def shifted(real, low, high):
+        out = run(real, real)
+        out["real"]["final"]["thresholds"] = {
+            "-1": {"precision": 0.5, "balanced_precision": low},
+            "+1": {"precision": 0.5, "balanced_precision": high},
+        }
+        return out
+
+    moved = {"kinds": ["disc"], "runs": {"disc": [shifted(0.9, 0.85, 0.95)] * 5}}
+    text = bottom_line(r, [], input_result(study), input_result(moved))
+    assert (
+        "With the threshold filter moved by -1 and +1 grey level its mean is 0.85 and 0.95 "
+        "(0.90 at the chosen threshold), on the same side of the goal's 0.8."
+    ) in text
+    across = {"kinds": ["disc"], "runs": {"disc": [shifted(0.9, 0.7, 0.95)] * 5}}
+    assert "across the goal's 0.8: the verdict rests on the threshold chapter 1 chose." in (
+        bottom_line(r, [], input_result(study), input_result(across))
+    )
     few = {"kinds": ["disc"], "runs": {"disc": [run(0.9, 0.9)] * 3}}
     assert "is not judged (too few seeds)" in bottom_line(
         r, [], input_result(study), input_result(few)
