@@ -271,6 +271,12 @@ def test_threshold_findings_by_hand():
     text = threshold_findings(same, 13)
     assert "the inputs' means keep their order at the 3 levels." in text  # one seed: no interval
     assert "below/in/above" not in text  # no class counts stored
+    many = input_result(
+        {"kinds": ["disc"], "runs": {"disc": [_shifted_run(i, 0.8, 0.7, 0.9) for i in range(6)]}}
+    )
+    text = threshold_findings(many, 10)
+    assert "0.700 [0.700, 0.700] at 9 (plain precision 0.400)" in text  # six seeds: not listed
+    assert "and it is the only input studied." in text
     assert threshold_findings(None, 13) == ""
     bare_run = _shifted_run(0, 0.6, 0.5, 0.5)
     bare_run["real"]["final"]["thresholds"] = {}

@@ -127,6 +127,10 @@ def boundary_findings(
     )
 
 
+_SHOWN_SEEDS = 5
+"""Most seeds whose values a reading lists beside their interval (more would bury it)."""
+
+
 def _seeds(values: Sequence[float]) -> str:
     return ", ".join(f"{v:.3f}" for v in values)
 
@@ -189,7 +193,8 @@ def threshold_findings(
     real presses). The presses' band classes at each level (how many change, and where a class
     empties or holds one press, which changes what the class-balanced precision averages); per
     input, the final weights' class-balanced precision on the real presses at each level, the
-    mean over seeds with its interval and the seeds themselves, its plain precision (the share
+    mean over seeds with its interval and, for at most five seeds, the seeds themselves, its
+    plain precision (the share
     of all presses given a right action), the largest move of one seed, and whether the
     inputs' means keep their order (and which neighbours in it their intervals do not tell
     apart); with ``brief``, that last sentence alone (for the chapter's short answer). Empty
@@ -239,9 +244,10 @@ def threshold_findings(
             iv = bootstrap_interval(np.array(bal[s]), rng(0, f"findings/threshold/{kind}/{s}"))
             if s == "0":
                 at_threshold[kind] = iv
+            seeds = f"seeds {_seeds(bal[s])}; " if len(bal[s]) <= _SHOWN_SEEDS else ""
             cells.append(
-                f"{format_interval(iv, 'number', 3)} at {level} (seeds {_seeds(bal[s])}; plain "
-                f"precision {format_value(float(np.mean(plain[s])), 'number', 3)})"
+                f"{format_interval(iv, 'number', 3)} at {level} ({seeds}plain precision "
+                f"{format_value(float(np.mean(plain[s])), 'number', 3)})"
             )
         lines.append(
             f"- **{kind}** (final weights, {len(base)} seeds), class-balanced on the real "
