@@ -17,8 +17,9 @@ import numpy as np
 
 from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
 from sfdqn.experiments.closed_loop import ClosedLoopRow, closed_loop_pairs
+from sfdqn.experiments.input_study.edges import goal_at_thresholds
 from sfdqn.experiments.input_study.reading import INPUT_NAMES
-from sfdqn.experiments.input_study.result import InputRun, InputStudyResult
+from sfdqn.experiments.input_study.result import InputStudyResult
 from sfdqn.experiments.reading import (
     final_interval,
     model_label,
@@ -156,39 +157,6 @@ def _unseen_shares(rows: Sequence[ClosedLoopRow]) -> dict[str, float]:
     return out
 
 
-def _threshold_clause(runs: Sequence[InputRun], weights: str, target: float) -> str:
-    """The same runs' mean class-balanced score with the threshold filter moved, in words.
-
-    Empty where the runs hold no shifted scores; else the mean at each shift and whether any
-    lies on the other side of ``target`` than the mean at the chosen threshold.
-    """
-    shifts = sorted({s for r in runs for s in r.scores(weights).thresholds}, key=int)
-    if not runs or not shifts:
-        return ""
-    here = float(np.mean([float(r.scores(weights).balanced_precision) for r in runs]))
-    moved = {
-        s: float(
-            np.mean([float(r.scores(weights).thresholds[s]["balanced_precision"]) for r in runs])
-        )
-        for s in shifts
-        if all(s in r.scores(weights).thresholds for r in runs)
-    }
-    if not moved:
-        return ""
-    crosses = [s for s, v in moved.items() if (v >= target) != (here >= target)]
-    by = " and ".join(f"{int(s):+d}" for s in moved)
-    means = " and ".join(f"{v:.2f}" for v in moved.values())
-    return (
-        f" With the threshold filter moved by {by} grey level its mean is {means} ({here:.2f} "
-        "at the chosen threshold), "
-        + (
-            f"across the goal's {target:g}: the verdict rests on the threshold chapter 1 chose."
-            if crosses
-            else f"on the same side of the goal's {target:g}."
-        )
-    )
-
-
 def bottom_line(
     results: Results,
     table: list[dict[str, str]],
@@ -305,7 +273,8 @@ def bottom_line(
                 f"the goal of at least {goal.real_target:g} is {verdict} (chapter 10's rule)."
             )
             runs = transfer.runs.get(default, ())
-            text += _threshold_clause(runs, goal.weights, goal.real_target)
+            moved = goal_at_thresholds(runs, goal.weights, goal.real_target)
+            text += f" {moved}" if moved else ""
             if runs and "real" in real_frames.references:
                 plain = [float(r.scores(goal.weights).precision) for r in runs]
                 real_refs = real_frames.references["real"]

@@ -23,11 +23,17 @@ import numpy as np
 
 from sfdqn.actions import ActionSubsets
 from sfdqn.config import RewardConfig
-from sfdqn.experiments.input_study.result import InputStudyResult
+from sfdqn.experiments.input_study.result import InputRun, InputStudyResult
 from sfdqn.intervals import Interval, bootstrap_interval, format_interval, format_value
 from sfdqn.seeding import rng
 
-__all__ = ["boundary_findings", "boundary_intervals", "press_findings", "threshold_findings"]
+__all__ = [
+    "boundary_findings",
+    "boundary_intervals",
+    "goal_at_thresholds",
+    "press_findings",
+    "threshold_findings",
+]
 
 
 def boundary_intervals(
@@ -366,3 +372,39 @@ def press_findings(
         return ""
     level = "" if threshold is None else f" (ContactRate at the filter's threshold {threshold})"
     return f"What the figure shows, counted{level}:\n" + "\n".join(lines)
+
+
+def goal_at_thresholds(runs: Sequence[InputRun], weights: str, target: float) -> str:
+    """The runs' mean class-balanced score on the real presses with the threshold filter moved.
+
+    For the real-frame goal (:class:`~sfdqn.experiments.transfer.TransferRules`' ``real_target``
+    as ``target``): the mean over ``runs`` at each shift of the filter, and whether any lies on
+    the other side of ``target`` than the mean at the chosen threshold. Only that half of the
+    goal: its gap to the simulated states is not measured at the shifted levels. Empty where the
+    runs hold no shifted scores.
+    """
+    shifts = sorted({s for r in runs for s in r.scores(weights).thresholds}, key=int)
+    if not runs or not shifts:
+        return ""
+    here = float(np.mean([float(r.scores(weights).balanced_precision) for r in runs]))
+    moved = {
+        s: float(
+            np.mean([float(r.scores(weights).thresholds[s]["balanced_precision"]) for r in runs])
+        )
+        for s in shifts
+        if all(s in r.scores(weights).thresholds for r in runs)
+    }
+    if not moved:
+        return ""
+    crosses = [s for s, v in moved.items() if (v >= target) != (here >= target)]
+    by = " and ".join(f"{int(s):+d}" for s in moved)
+    means = " and ".join(f"{v:.2f}" for v in moved.values())
+    return (
+        f"With the threshold filter moved by {by} grey level its mean is {means} ({here:.2f} "
+        "at the chosen threshold), "
+        + (
+            f"across the goal's {target:g}: the verdict rests on the threshold chapter 1 chose."
+            if crosses
+            else f"on the same side of the goal's {target:g}."
+        )
+    )
