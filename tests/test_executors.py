@@ -303,3 +303,57 @@ def test_sigint_held_delivers_the_ctrl_c_after_its_block():
             pass
     finally:
         signal.signal(signal.SIGINT, before)
+
+
+def test_a_sigterm_inside_a_c_callback_still_ends_the_worker_quietly():
+    """Numba's compiler calls back into Python through ctypes; a SIGTERM there must still end
+    the worker, and without the "Exception ignored" traceback ctypes prints for it."""
+    code = textwrap.dedent(
+        """
+        import ctypes, os, signal, sys
+        from sfdqn.executors import _exit_again, _raise_exit
+        signal.signal(signal.SIGTERM, _raise_exit)
+        if sys.argv[1] == "hook":
+            sys.unraisablehook = _exit_again
+        def inside():
+            os.kill(os.getpid(), signal.SIGTERM)  # handled here, in the callback
+            for _ in range(1000):
+                pass
+        ctypes.CFUNCTYPE(None)(inside)()
+        for _ in range(10**7):
+            pass
+        print("went on")
+        """
+    )
+    quiet = subprocess.run(
+        [sys.executable, "-c", code, "hook"], capture_output=True, text=True, timeout=60
+    )
+    assert quiet.returncode == 128 + signal.SIGTERM, quiet.stderr
+    assert "Traceback" not in quiet.stderr
+    assert "went on" not in quiet.stdout
+    loud = subprocess.run(  # Python's own hook: the exit is printed and lost
+        [sys.executable, "-c", code, "plain"], capture_output=True, text=True, timeout=60
+    )
+    assert "Exception ignored" in loud.stderr
+    assert "went on" in loud.stdout
+
+
+def test_exit_again_reports_every_other_unraisable(monkeypatch):
+    import types
+
+    from sfdqn import executors
+
+    seen, sent = [], []
+    monkeypatch.setattr(executors.sys, "__unraisablehook__", seen.append)
+    monkeypatch.setattr(executors.os, "kill", lambda pid, sig: sent.append(sig))
+    monkeypatch.setattr(executors, "_EXIT_AGAIN_SECONDS", 0.0)
+    other = types.SimpleNamespace(exc_value=ValueError("x"))
+    executors._exit_again(other)
+    assert seen == [other]
+    assert sent == []
+    executors._exit_again(types.SimpleNamespace(exc_value=SystemExit(128 + signal.SIGTERM)))
+    deadline = time.monotonic() + 10
+    while not sent and time.monotonic() < deadline:  # sent from a timer thread
+        time.sleep(0.01)
+    assert sent == [signal.SIGTERM]
+    assert seen == [other]

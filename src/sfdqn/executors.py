@@ -323,6 +323,28 @@ def _raise_exit(signum: int, frame: object) -> None:  # SIGTERM in a worker: unw
     raise SystemExit(128 + signum)
 
 
+def _exit_again(unraisable: Any) -> None:
+    """A worker's ``sys.unraisablehook``: a SIGTERM's exit that a C callback swallowed, asked again.
+
+    Python runs a signal handler between bytecodes, also those of Python code that C calls back
+    (Numba's compiler, through llvmlite's ctypes callbacks): there :func:`_raise_exit`'s
+    SystemExit cannot unwind, ctypes prints it as "Exception ignored" with a traceback, and the
+    worker goes on. Here it is sent again instead, quietly, a moment later from another thread
+    (sent now, it would be handled inside this hook), to be raised in Python code that can
+    unwind; any other unraisable exception is reported as Python would.
+    """
+    exc = unraisable.exc_value
+    if isinstance(exc, SystemExit) and exc.code == 128 + signal.SIGTERM:
+        threading.Timer(_EXIT_AGAIN_SECONDS, os.kill, (os.getpid(), signal.SIGTERM)).start()
+        return
+    sys.__unraisablehook__(unraisable)
+
+
+_EXIT_AGAIN_SECONDS = 0.01
+"""How long :func:`_exit_again` waits before it asks for the exit again (the C call that
+swallowed it has returned by then, or swallows it once more and is asked again)."""
+
+
 def _watch_parent(parent: int) -> None:
     """End this worker (as if terminated) once its parent process is gone."""
     while True:
@@ -376,6 +398,7 @@ def _worker_main(conn: Any, parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _thread_lock_for_progress_bars()
     signal.signal(signal.SIGTERM, _raise_exit)
+    sys.unraisablehook = _exit_again
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     while True:
         try:
