@@ -381,6 +381,10 @@ def test_the_chapter_reads_the_study_from_its_numbers():
         "The highest mean comes with the thresholded mask, but its interval overlaps that of "
         "raw: a ranking of means, not a separation."
     ) in close
+    three = _study(0.43, 0.70, 0.34)
+    three["kinds"].append("disc")
+    three["summary"]["disc"] = three["summary"]["mask"]
+    assert "overlaps those of raw and disc: a ranking" in input_findings(typed(three))
     assert "has not run here" in input_findings(None)
     from hand_results import typed as typed_results
 

@@ -122,9 +122,10 @@ def _apart(study: InputStudyResult, kinds: list[str], top: str, where: str, metr
     ]
     if not reach:
         return ""
+    names = reach[0] if len(reach) == 1 else ", ".join(reach[:-1]) + f" and {reach[-1]}"
     return (
-        f", but its interval overlaps that of {', '.join(reach)}: a ranking of means, not a "
-        "separation"
+        f", but its interval overlaps {'that' if len(reach) == 1 else 'those'} of {names}: a "
+        "ranking of means, not a separation"
     )
 
 
