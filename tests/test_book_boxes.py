@@ -89,3 +89,15 @@ def test_plain_unmarks_roles_and_literals_by_hand():
     assert plain("no markup, 10 % of `x`") == "no markup, 10 % of `x`"
     with pytest.raises(TypeError, match="text must be a string"):
         plain(None)
+
+
+def test_every_code_cell_hides_its_input():
+    """A reader sees outputs; the code is one click away (the hide-input tag's toggle)."""
+    shown = [
+        f"{path.name}:{cell.get('id')}"
+        for path in sorted((ROOT / "notebooks").glob("*.ipynb"))
+        for cell in json.loads(path.read_text())["cells"]
+        if cell["cell_type"] == "code"
+        and "hide-input" not in cell.get("metadata", {}).get("tags", [])
+    ]
+    assert not shown, f"code cells shown to the reader: {shown}"
