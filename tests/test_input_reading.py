@@ -91,29 +91,55 @@ def test_input_result_reads_and_writes_its_json():
 
 
 def test_the_short_answer_reads_what_has_run(monkeypatch):
-    from sfdqn.experiments.input_study import reading
+    from hand_results import input_result
+    from sfdqn.experiments.input_study import edges, reading
 
     none = reading.input_answer(None, None)
     assert none.startswith("- Both studies this chapter reads run in the full book")
     assert "has not run" not in none  # the book's checks refuse that phrase
-    monkeypatch.setattr(reading, "input_findings", lambda study: f"inputs of {study}")
-    seen = []
 
-    def transfer(study, rates, reward, rules):
-        seen.append((rates, reward, rules))
-        return f"goal of {study}"
+    def iv(x, half=0.02):
+        return {"estimate": x, "low": x - half, "high": x + half, "n": 3}
 
-    monkeypatch.setattr(reading, "transfer_findings", transfer)
-    assert reading.input_answer("s", None) == "inputs of s"
-    assert reading.input_answer(None, "l", 1, 2, 3) == "goal of l"
-    assert reading.input_answer("s", "l", 1, 2, 3) == "inputs of s\ngoal of l"
-    assert seen == [(1, 2, 3), (1, 2, 3)]  # the rates, band and rules reach the verdict
-    from sfdqn.experiments.input_study import edges
+    def kind(sim, real):
+        scores = {"precision": iv(sim), "true_precision": iv(0.9)}
+        balanced = {"precision": iv(real), "balanced_precision": iv(real)}
+        return {"sim": {"final": scores}, "real": {"final": balanced}}
 
-    monkeypatch.setattr(
-        edges, "threshold_findings", lambda study, t, brief: f"moved {study} at {t} {brief}"
+    study = input_result(
+        {
+            "kinds": ["mask", "disc"],
+            "seeds": [0, 1, 2],
+            "summary": {"mask": kind(0.70, 0.65), "disc": kind(0.76, 0.66)},
+        }
     )
-    assert reading.input_answer("s", None, threshold=10) == "inputs of s\n- moved s at 10 True"
+    text = reading.input_answer(study, None)
+    assert text == (
+        "- **The input study** (3 seeds an input): in simulation the highest final precision on "
+        "D_test comes with the mask's area drawn as a disc (76 % [74 %, 78 %]); on the real "
+        "presses the highest class-balanced precision comes with the mask's area drawn as a "
+        "disc (66 % [64 %, 68 %]), but its interval overlaps that of mask: a ranking of means, "
+        "not a separation. Readings, not the goal's verdict (the goal's section below)."
+    )
+
+    def run(real, seed):
+        scores = {
+            "balanced_precision": real,
+            "sets": {"simulated-real": {"balanced_precision": real}},
+        }
+        return {"seed": seed, "real": {"final": scores}}
+
+    longer = input_result({"kinds": ["disc"], "runs": {"disc": [run(0.9, i) for i in range(5)]}})
+    goal = reading.input_answer(None, longer)
+    assert goal == (
+        "- **The goal for a real sensor** (its rule written first, final weights): disc, the "
+        "default input: met (class-balanced 0.90 [0.90, 0.90] over 5 seeds)."
+    )
+    assert reading.input_answer(study, longer) == text + "\n" + goal
+    monkeypatch.setattr(
+        edges, "threshold_findings", lambda study, t, brief: f"moved at {t} {brief}"
+    )
+    assert reading.input_answer(study, None, threshold=10) == text + "\n- moved at 10 True"
 
 
 def test_learned_boundaries_are_read_against_the_band():
@@ -188,7 +214,7 @@ def test_threshold_findings_by_hand():
     import pytest
 
     from hand_results import input_result
-    from sfdqn.experiments.input_study.edges import threshold_findings
+    from sfdqn.experiments.input_study.edges import threshold_findings, threshold_table
 
     counts = {"below": 3, "in": 40, "above": 5}
     study = input_result(
@@ -207,6 +233,17 @@ def test_threshold_findings_by_hand():
             },
         }
     )
+    rows = threshold_table(study, 13)
+    assert rows[0] == {
+        "input": "mask",
+        "class-balanced at 12": "0.500 [0.500, 0.500] (seeds 0.500, 0.500)",
+        "class-balanced at 13": "0.600 [0.600, 0.600] (seeds 0.600, 0.600)",
+        "class-balanced at 14": "0.700 [0.700, 0.700] (seeds 0.700, 0.700)",
+        "plain precision at 12 / 13 / 14": "0.200 / 0.300 / 0.400",
+        "largest move of one seed": "0.100",
+    }
+    assert rows[1]["class-balanced at 12"] == "0.800 [0.700, 0.900] (seeds 0.900, 0.700)"
+    assert rows[1]["largest move of one seed"] == "0.400"  # disc, seed 0 at 14
     text = threshold_findings(study, 13)
     assert (
         "(at 12, 2/40/6 (1 or more presses in another class); at 13, 3/40/5; at 14, 4/40/4 (1 or "
@@ -214,22 +251,10 @@ def test_threshold_findings_by_hand():
         "the threshold, while the ContactRate rule scores 1.00 at every level by construction."
     ) in text
     assert "the band holds" not in text  # the band keeps its 40 presses at every level
-    assert (
-        "- **mask** (final weights, 2 seeds), class-balanced on the real presses: "
-        "0.500 [0.500, 0.500] at 12 (seeds 0.500, 0.500; plain precision 0.200); 0.600 [0.600, "
-        "0.600] at 13 (seeds 0.600, 0.600; plain precision 0.300); 0.700 [0.700, 0.700] at 14 "
-        "(seeds 0.700, 0.700; plain precision 0.400). One seed's score moves by at most 0.100."
-    ) in text
-    assert "0.800 [0.700, 0.900] at 12 (seeds 0.900, 0.700; plain precision 0.500)" in text
-    assert "One seed's score moves by at most 0.400." in text  # disc, seed 0 at 14
     assert "by up to 0.400 (disc), and the inputs' order by mean changes with the level (" in text
     assert "at 13: disc > mask; at 14: mask > disc)." in text
-    assert "\n\nOne grey level" in text  # a paragraph of its own after the list
-    assert threshold_findings(study, 13, brief=True) == text.splitlines()[-1]
-    assert threshold_findings(study, 13, brief=True).startswith(
-        "One grey level of the threshold filter either way moves one seed's class-balanced "
-        "score on the real presses by up to 0.400 (disc)"
-    )
+    assert "\n\nOne grey level" in text  # a paragraph of its own
+    assert threshold_findings(study, 13, brief=True) == text.split("\n\n")[-1]
     # a class that empties or holds one press, and a band that loses presses, are said
     emptied = input_result(
         {
@@ -259,6 +284,11 @@ def test_threshold_findings_by_hand():
         "the inputs' means keep their order at the 3 levels; at 13 the intervals of neighbours "
         "in that order overlap (disc and mask): a ranking of means, not a separation."
     ) in text
+    many = input_result(
+        {"kinds": ["disc"], "runs": {"disc": [_shifted_run(i, 0.8, 0.7, 0.9) for i in range(6)]}}
+    )
+    assert threshold_table(many, 10)[0]["class-balanced at 9"] == "0.700 [0.700, 0.700]"
+    assert "and it is the only input studied." in threshold_findings(many, 10)
     same = input_result(
         {
             "kinds": ["mask", "disc"],
@@ -271,21 +301,17 @@ def test_threshold_findings_by_hand():
     text = threshold_findings(same, 13)
     assert "the inputs' means keep their order at the 3 levels." in text  # one seed: no interval
     assert "below/in/above" not in text  # no class counts stored
-    many = input_result(
-        {"kinds": ["disc"], "runs": {"disc": [_shifted_run(i, 0.8, 0.7, 0.9) for i in range(6)]}}
-    )
-    text = threshold_findings(many, 10)
-    assert "0.700 [0.700, 0.700] at 9 (plain precision 0.400)" in text  # six seeds: not listed
-    assert "and it is the only input studied." in text
     assert threshold_findings(None, 13) == ""
+    assert threshold_table(None, 13) == []
     bare_run = _shifted_run(0, 0.6, 0.5, 0.5)
     bare_run["real"]["final"]["thresholds"] = {}
     bare = input_result({"kinds": ["mask"], "runs": {"mask": [bare_run]}})
     assert threshold_findings(bare, 13) == ""
+    assert threshold_table(bare, 13) == []
     with pytest.raises(TypeError, match="InputStudyResult"):
         threshold_findings({"kinds": []}, 13)
     with pytest.raises(TypeError, match="threshold"):
-        threshold_findings(study, 13.0)
+        threshold_table(study, 13.0)
 
 
 def test_learned_boundaries_figure_marks_every_press(monkeypatch):

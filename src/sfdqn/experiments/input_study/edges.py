@@ -17,6 +17,7 @@ with the threshold filter one grey level either way.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from itertools import pairwise
 
 import numpy as np
@@ -33,6 +34,7 @@ __all__ = [
     "goal_at_thresholds",
     "press_findings",
     "threshold_findings",
+    "threshold_table",
 ]
 
 
@@ -190,35 +192,42 @@ def _class_counts_line(
     return text
 
 
-def threshold_findings(
-    study: InputStudyResult | None, threshold: int, *, brief: bool = False
-) -> str:
-    """Each input's real-frame score with the threshold filter one grey level either way, read.
+@dataclass(frozen=True)
+class _Shifted:
+    """The final weights' real-frame scores of each input at each threshold level."""
 
-    ``threshold`` is the study's threshold of the filter (Sec. III-A; chapter 1 chose it on the
-    real presses). The presses' band classes at each level (how many change, and where a class
-    empties or holds one press, which changes what the class-balanced precision averages); per
-    input, the final weights' class-balanced precision on the real presses at each level, the
-    mean over seeds with its interval and, for at most five seeds, the seeds themselves, its
-    plain precision (the share
-    of all presses given a right action), the largest move of one seed, and whether the
-    inputs' means keep their order (and which neighbours in it their intervals do not tell
-    apart); with ``brief``, that last sentence alone (for the chapter's short answer). Empty
-    where the study has not run or holds no shifted scores.
-    """
+    levels: tuple[tuple[str, int], ...]  # (shift, grey level), the study's own as "0"
+    kinds: tuple[str, ...]
+    balanced: dict[str, dict[str, list[float]]]  # kind -> shift -> one per seed
+    plain: dict[str, dict[str, list[float]]]
+
+    def interval(self, kind: str, shift: str) -> Interval:
+        values = np.array(self.balanced[kind][shift])
+        return bootstrap_interval(values, rng(0, f"findings/threshold/{kind}/{shift}"))
+
+    def move(self, kind: str) -> float:
+        """The largest move of one seed's class-balanced score from the study's threshold."""
+        base = np.array(self.balanced[kind]["0"])
+        return max(float(np.max(np.abs(np.array(v) - base))) for v in self.balanced[kind].values())
+
+    def mean(self, kind: str, shift: str) -> float:
+        return float(np.mean(self.balanced[kind][shift]))
+
+
+def _shifted(study: InputStudyResult | None, threshold: int) -> _Shifted | None:
     if study is None:
-        return ""
+        return None
     if not isinstance(study, InputStudyResult):
         raise TypeError(f"study must be an InputStudyResult, got {type(study).__name__}")
     if isinstance(threshold, bool) or not isinstance(threshold, int):
         raise TypeError(f"threshold must be an integer number of grey levels, got {threshold!r}")
-    kinds = [k for k in study.kinds if study.runs.get(k)]
+    kinds = tuple(k for k in study.kinds if study.runs.get(k))
     shifts = sorted(
         {s for k in kinds for r in study.runs[k] for s in r.scores("final").thresholds},
         key=int,
     )
     if not kinds or not shifts:
-        return ""
+        return None
     levels = [(s, threshold + int(s)) for s in shifts]
     levels.insert(next(i for i, (s, _) in enumerate(levels) if int(s) > 0), ("0", threshold))
 
@@ -234,33 +243,65 @@ def threshold_findings(
                 raise ValueError(f"run of seed {r.seed} ({kind}) holds no score at shift {shift}")
         return out
 
-    counts_line = _class_counts_line(study, levels, threshold)
-    lines = [counts_line] if counts_line else []
-    moves: dict[str, float] = {}
-    means: dict[str, list[float]] = {}
-    at_threshold: dict[str, Interval] = {}
-    for kind in kinds:
-        bal = {s: scores(kind, s, "balanced_precision") for s, _ in levels}
-        plain = {s: scores(kind, s, "precision") for s, _ in levels}
-        base = np.array(bal["0"])
-        moves[kind] = max(float(np.max(np.abs(np.array(v) - base))) for v in bal.values())
-        means[kind] = [float(np.mean(bal[s])) for s, _ in levels]
-        cells = []
-        for s, level in levels:
-            iv = bootstrap_interval(np.array(bal[s]), rng(0, f"findings/threshold/{kind}/{s}"))
-            if s == "0":
-                at_threshold[kind] = iv
-            seeds = f"seeds {_seeds(bal[s])}; " if len(bal[s]) <= _SHOWN_SEEDS else ""
-            cells.append(
-                f"{format_interval(iv, 'number', 3)} at {level} ({seeds}plain precision "
-                f"{format_value(float(np.mean(plain[s])), 'number', 3)})"
-            )
-        lines.append(
-            f"- **{kind}** (final weights, {len(base)} seeds), class-balanced on the real "
-            f"presses: {'; '.join(cells)}. One seed's score moves by at most "
-            f"{moves[kind]:.3f}."
+    return _Shifted(
+        tuple(levels),
+        kinds,
+        {k: {s: scores(k, s, "balanced_precision") for s, _ in levels} for k in kinds},
+        {k: {s: scores(k, s, "precision") for s, _ in levels} for k in kinds},
+    )
+
+
+def threshold_table(study: InputStudyResult | None, threshold: int) -> list[dict[str, str]]:
+    """Each input's real-frame scores with the threshold filter one grey level either way.
+
+    One row per input: the final weights' class-balanced precision on the real presses at each
+    level (the mean over seeds with its interval and, for at most five seeds, the seeds), the
+    plain precision (the share of all presses given a right action) at each level, and the
+    largest move of one seed's class-balanced score from ``threshold``, the study's own level
+    (Sec. III-A; chapter 1 chose it). Empty where the study has not run or holds no shifted
+    scores.
+    """
+    found = _shifted(study, threshold)
+    if found is None:
+        return []
+    rows = []
+    for kind in found.kinds:
+        row = {"input": kind}
+        for s, level in found.levels:
+            cell = format_interval(found.interval(kind, s), "number", 3)
+            values = found.balanced[kind][s]
+            if len(values) <= _SHOWN_SEEDS:
+                cell += f" (seeds {_seeds(values)})"
+            row[f"class-balanced at {level}"] = cell
+        row["plain precision at " + " / ".join(str(lv) for _, lv in found.levels)] = " / ".join(
+            f"{float(np.mean(found.plain[kind][s])):.3f}" for s, _ in found.levels
         )
-    orders = [tuple(sorted(kinds, key=lambda k, i=i: -means[k][i])) for i in range(len(levels))]
+        row["largest move of one seed"] = f"{found.move(kind):.3f}"
+        rows.append(row)
+    return rows
+
+
+def threshold_findings(
+    study: InputStudyResult | None, threshold: int, *, brief: bool = False
+) -> str:
+    """What :func:`threshold_table` shows, read, with the presses' classes at each level.
+
+    ``threshold`` is the study's threshold of the filter (Sec. III-A; chapter 1 chose it on the
+    real presses). The presses' band classes at each level (how many change, and where a class
+    empties or holds one press, which changes what the class-balanced precision averages); the
+    largest move of one seed's class-balanced score, and whether the inputs' means keep their
+    order (and which neighbours in it their intervals do not tell apart); with ``brief``, that
+    last sentence alone (for the chapter's short answer). Empty where the study has not run or
+    holds no shifted scores.
+    """
+    found = _shifted(study, threshold)
+    if found is None:
+        return ""
+    assert study is not None  # _shifted returns None for None
+    counts_line = _class_counts_line(study, found.levels, threshold)
+    kinds, levels = found.kinds, found.levels
+    moves = {k: found.move(k) for k in kinds}
+    orders = [tuple(sorted(kinds, key=lambda k, s=s: -found.mean(k, s))) for s, _ in levels]
     worst = max(moves, key=moves.__getitem__)
     if len(kinds) > 1:
         verdict = (
@@ -273,12 +314,11 @@ def threshold_findings(
             + ")"
         )
         here = orders[[s for s, _ in levels].index("0")]
+        at = {k: found.interval(k, "0") for k in kinds}
         close = [
             f"{a} and {b}"
             for a, b in pairwise(here)
-            if at_threshold[a].has_interval
-            and at_threshold[b].has_interval
-            and at_threshold[a].low <= at_threshold[b].high
+            if at[a].has_interval and at[b].has_interval and at[a].low <= at[b].high
         ]
         if close:
             verdict += (
@@ -291,7 +331,9 @@ def threshold_findings(
         f"One grey level of the threshold filter either way moves one seed's class-balanced "
         f"score on the real presses by up to {moves[worst]:.3f} ({worst}), and {verdict}."
     )
-    return last if brief else "\n".join([*lines, "", last])
+    if brief:
+        return last
+    return "\n\n".join([counts_line, last] if counts_line else [last])
 
 
 _CLASS_NAMES = ("increase", "unchanged", "decrease")

@@ -499,24 +499,55 @@ def input_answer(
     rules: Any = None,
     threshold: int | None = None,
 ) -> str:
-    """Chapter 10's short answer: the input study's reading and the ten-seed goal's verdict.
+    """Chapter 10's short answer: a line each, the sections below read each in full.
 
-    Each part where its study has run (:func:`input_findings`, :func:`transfer_findings` with
-    ``real_rates``, ``reward`` and ``rules``); with ``threshold`` (the filter's, Sec. III-A),
-    how far one grey level of it moves the real-frame scores
-    (:func:`~sfdqn.experiments.input_study.edges.threshold_findings`); where neither study has
-    run, one line saying that both run in the full book and what this build shows instead.
+    With the input study: the inputs that lead in simulation and on the real presses, with
+    their intervals (:func:`_leader`), and with ``threshold`` (the filter's, Sec. III-A) how far
+    one grey level of it moves the real-frame scores
+    (:func:`~sfdqn.experiments.input_study.edges.threshold_findings`). With the longer study: the
+    goal's verdict for each input by ``rules`` (:func:`sfdqn.experiments.transfer.transfer_verdict`;
+    :func:`transfer_findings` reads it in full, with ``real_rates`` and ``reward``, in its
+    section). Where neither study has run, one line saying that both run in the full book.
     """
     from sfdqn.experiments.input_study.edges import threshold_findings
+    from sfdqn.experiments.transfer import TransferRules, transfer_verdict
+    from sfdqn.networks import NetworkConfig
 
     parts = []
     if study is not None:
-        parts.append(input_findings(study))
+        _check(study, "study")
+        kinds = list(study.kinds)
+        n = len(study.seeds)
+        parts.append(
+            f"- **The input study** ({n} seed{'s' if n != 1 else ''} an input): in simulation "
+            + _leader(study, kinds, "sim", "precision", "final precision on D_test")
+            + "; on the real presses "
+            + _leader(study, kinds, "real", "balanced_precision", "class-balanced precision")
+            + ". Readings, not the goal's verdict (the goal's section below)."
+        )
         moved = "" if threshold is None else threshold_findings(study, threshold, brief=True)
         if moved:
             parts.append(f"- {moved}")
     if longer is not None:
-        parts.append(transfer_findings(longer, real_rates, reward, rules))
+        _check(longer, "longer")
+        rules = TransferRules() if rules is None else rules
+        default = NetworkConfig().image_input
+        verdicts = []
+        for kind in longer.kinds:
+            runs = longer.runs.get(kind, ())
+            if not runs:
+                continue
+            out = transfer_verdict(runs, rules)
+            mark = ", the default input" if kind == default else ""
+            verdicts.append(
+                f"{kind}{mark}: {out.verdict} (class-balanced {out.real.estimate:.2f} "
+                f"[{out.real.low:.2f}, {out.real.high:.2f}] over {out.real.n} seeds)"
+            )
+        if verdicts:
+            parts.append(
+                "- **The goal for a real sensor** (its rule written first, "
+                f"{rules.weights} weights): " + "; ".join(verdicts) + "."
+            )
     if not parts:
         return (
             "- Both studies this chapter reads run in the full book (`make book-full`); their "
@@ -524,3 +555,13 @@ def input_answer(
             "where the real and the simulated contacts lie."
         )
     return "\n".join(parts)
+
+
+def _leader(study: InputStudyResult, kinds: list[str], where: str, metric: str, name: str) -> str:
+    """The words "the highest <name> comes with <input> (<interval>)", and what reaches it."""
+    top = max(kinds, key=lambda k: study.estimate(k, where, "final", metric))
+    return (
+        f"the highest {name} comes with {INPUT_NAMES.get(top, top)} "
+        f"({format_stored(study.score(top, where, 'final', metric))})"
+        + _apart(study, kinds, top, where, metric)
+    )
