@@ -13,9 +13,10 @@ parts:
       - file: notebooks/08_deviations
       - file: notebooks/09_why_not_80
       - file: notebooks/10_network_input
+      - file: notebooks/11_real_sensor
   - caption: Appendix
     chapters:
-      - file: notebooks/11_assumptions
+      - file: notebooks/12_assumptions
   - caption: Reference
     chapters:
       - file: book/api

@@ -90,13 +90,14 @@ def test_input_result_reads_and_writes_its_json():
         sensor_findings(d, d)
 
 
-def test_the_short_answer_reads_what_has_run(monkeypatch):
+def test_the_short_answers_read_what_has_run(monkeypatch):
     from hand_results import input_result
     from sfdqn.experiments.input_study import edges, reading
 
-    none = reading.input_answer(None, None)
-    assert none.startswith("- Both studies this chapter reads run in the full book")
+    none = reading.input_answer(None)
+    assert none.startswith("- The input study runs in the full book")
     assert "has not run" not in none  # the book's checks refuse that phrase
+    assert reading.goal_answer(None).startswith("- The ten-seed runs this chapter judges run")
 
     def iv(x, half=0.02):
         return {"estimate": x, "low": x - half, "high": x + half, "n": 3}
@@ -113,33 +114,46 @@ def test_the_short_answer_reads_what_has_run(monkeypatch):
             "summary": {"mask": kind(0.70, 0.65), "disc": kind(0.76, 0.66)},
         }
     )
-    text = reading.input_answer(study, None)
+    text = reading.input_answer(study)
     assert text == (
         "- **The input study** (3 seeds an input): in simulation the highest final precision on "
         "D_test comes with the mask's area drawn as a disc (76 % [74 %, 78 %]); on the real "
         "presses the highest class-balanced precision comes with the mask's area drawn as a "
         "disc (66 % [64 %, 68 %]), but its interval overlaps that of mask: a ranking of means, "
-        "not a separation. Readings, not the goal's verdict (the goal's section below)."
+        "not a separation. Readings, not the goal's verdict (chapter 11)."
     )
+    monkeypatch.setattr(
+        edges, "threshold_findings", lambda study, t, brief: f"moved at {t} {brief}"
+    )
+    assert reading.input_answer(study, threshold=10) == text + "\n- moved at 10 True"
 
-    def run(real, seed):
+    def run(real, seed, shifted=None):
         scores = {
             "balanced_precision": real,
             "sets": {"simulated-real": {"balanced_precision": real}},
         }
+        if shifted is not None:
+            scores["thresholds"] = {
+                k: {"precision": 0.5, "balanced_precision": v} for k, v in shifted.items()
+            }
         return {"seed": seed, "real": {"final": scores}}
 
     longer = input_result({"kinds": ["disc"], "runs": {"disc": [run(0.9, i) for i in range(5)]}})
-    goal = reading.input_answer(None, longer)
-    assert goal == (
-        "- **The goal for a real sensor** (its rule written first, final weights): disc, the "
-        "default input: met (class-balanced 0.90 [0.90, 0.90] over 5 seeds)."
+    assert reading.goal_answer(longer) == (
+        "- **The goal** (its rule written first, final weights): disc, the default input: met "
+        "(class-balanced 0.90 [0.90, 0.90] over 5 seeds)."
     )
-    assert reading.input_answer(study, longer) == text + "\n" + goal
-    monkeypatch.setattr(
-        edges, "threshold_findings", lambda study, t, brief: f"moved at {t} {brief}"
+    moved = input_result(
+        {
+            "kinds": ["disc"],
+            "runs": {"disc": [run(0.9, i, {"-1": 0.7, "+1": 0.95}) for i in range(5)]},
+        }
     )
-    assert reading.input_answer(study, None, threshold=10) == text + "\n- moved at 10 True"
+    assert reading.goal_answer(moved).endswith(
+        "\n- For the default input (disc): with the threshold filter moved by -1 and +1 grey "
+        "level its mean is 0.70 and 0.95 (0.90 at the chosen threshold), across the goal's "
+        "0.8: the verdict rests on the threshold chapter 1 chose."
+    )
 
 
 def test_learned_boundaries_are_read_against_the_band():

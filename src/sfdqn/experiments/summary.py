@@ -168,7 +168,7 @@ def bottom_line(
 
     With ``inputs`` (:func:`sfdqn.experiments.input_study.stored_input_study`, when it has run), a
     sentence on what the thresholded mask as the network's input changes; with ``transfer``
-    (the longer input study of chapter 10's goal, when it has run and holds the default input),
+    (the longer input study of chapter 11's goal, when it has run and holds the default input),
     the goal's verdict for ``NetworkConfig()``'s default input
     (:func:`sfdqn.experiments.transfer.transfer_verdict`); with ``lookahead`` (the long
     lookahead study, :func:`~sfdqn.experiments.ceiling.stored_lookahead`, where it has run) its
@@ -270,7 +270,7 @@ def bottom_line(
                 f"scores {real.estimate:.2f} [{real.low:.2f}, {real.high:.2f}] "
                 f"class-balanced on the real presses over {real.n} seeds, "
                 f"{out.simulated.estimate:.2f} on simulated states of the same ContactRate: "
-                f"the goal of at least {goal.real_target:g} is {verdict} (chapter 10's rule)."
+                f"the goal of at least {goal.real_target:g} is {verdict} (chapter 11's rule)."
             )
             runs = transfer.runs.get(default, ())
             moved = goal_at_thresholds(runs, goal.weights, goal.real_target)

@@ -225,7 +225,7 @@ def transfer_findings(
     reward: Any = None,
     rules: Any = None,
 ) -> str:
-    """Chapter 10: the real-frame goal's verdict for each input of the longer input study.
+    """Chapter 11: the real-frame goal's verdict for each input of the longer input study.
 
     ``study`` is :func:`sfdqn.experiments.input_study.input_study`'s result over many seeds; each
     input is judged by :func:`sfdqn.experiments.transfer.transfer_verdict` with ``rules``
@@ -491,69 +491,81 @@ def image_only_findings(
     )
 
 
-def input_answer(
-    study: InputStudyResult | None,
-    longer: InputStudyResult | None,
-    real_rates: Any = None,
-    reward: Any = None,
-    rules: Any = None,
-    threshold: int | None = None,
-) -> str:
+def input_answer(study: InputStudyResult | None, *, threshold: int | None = None) -> str:
     """Chapter 10's short answer: a line each, the sections below read each in full.
 
-    With the input study: the inputs that lead in simulation and on the real presses, with
-    their intervals (:func:`_leader`), and with ``threshold`` (the filter's, Sec. III-A) how far
-    one grey level of it moves the real-frame scores
-    (:func:`~sfdqn.experiments.input_study.edges.threshold_findings`). With the longer study: the
-    goal's verdict for each input by ``rules`` (:func:`sfdqn.experiments.transfer.transfer_verdict`;
-    :func:`transfer_findings` reads it in full, with ``real_rates`` and ``reward``, in its
-    section). Where neither study has run, one line saying that both run in the full book.
+    The inputs that lead in simulation and on the real presses, with their intervals
+    (:func:`_leader`), and with ``threshold`` (the filter's, Sec. III-A) how far one grey level
+    of it moves the real-frame scores
+    (:func:`~sfdqn.experiments.input_study.edges.threshold_findings`). Where the study has not
+    run, one line saying that it runs in the full book.
     """
     from sfdqn.experiments.input_study.edges import threshold_findings
+
+    if study is None:
+        return (
+            "- The input study runs in the full book (`make book-full`); its section below says "
+            "what it would add. This build shows the inputs themselves and where the real and "
+            "the simulated contacts lie."
+        )
+    _check(study, "study")
+    kinds = list(study.kinds)
+    n = len(study.seeds)
+    parts = [
+        f"- **The input study** ({n} seed{'s' if n != 1 else ''} an input): in simulation "
+        + _leader(study, kinds, "sim", "precision", "final precision on D_test")
+        + "; on the real presses "
+        + _leader(study, kinds, "real", "balanced_precision", "class-balanced precision")
+        + ". Readings, not the goal's verdict (chapter 11)."
+    ]
+    moved = "" if threshold is None else threshold_findings(study, threshold, brief=True)
+    if moved:
+        parts.append(f"- {moved}")
+    return "\n".join(parts)
+
+
+def goal_answer(longer: InputStudyResult | None, rules: Any = None) -> str:
+    """Chapter 11's short answer: the goal's verdict for each input of the ten-seed study.
+
+    Each input judged by ``rules`` (:func:`sfdqn.experiments.transfer.transfer_verdict`;
+    :func:`transfer_findings` reads it in full in the chapter's section), and the real-press
+    half of the goal for the default input with the threshold filter moved, where the runs hold
+    those scores (:func:`~sfdqn.experiments.input_study.edges.goal_at_thresholds`). Where the
+    study has not run, one line saying that it runs in the full book.
+    """
+    from sfdqn.experiments.input_study.edges import goal_at_thresholds
     from sfdqn.experiments.transfer import TransferRules, transfer_verdict
     from sfdqn.networks import NetworkConfig
 
-    parts = []
-    if study is not None:
-        _check(study, "study")
-        kinds = list(study.kinds)
-        n = len(study.seeds)
-        parts.append(
-            f"- **The input study** ({n} seed{'s' if n != 1 else ''} an input): in simulation "
-            + _leader(study, kinds, "sim", "precision", "final precision on D_test")
-            + "; on the real presses "
-            + _leader(study, kinds, "real", "balanced_precision", "class-balanced precision")
-            + ". Readings, not the goal's verdict (the goal's section below)."
-        )
-        moved = "" if threshold is None else threshold_findings(study, threshold, brief=True)
-        if moved:
-            parts.append(f"- {moved}")
-    if longer is not None:
-        _check(longer, "longer")
-        rules = TransferRules() if rules is None else rules
-        default = NetworkConfig().image_input
-        verdicts = []
-        for kind in longer.kinds:
-            runs = longer.runs.get(kind, ())
-            if not runs:
-                continue
-            out = transfer_verdict(runs, rules)
-            mark = ", the default input" if kind == default else ""
-            verdicts.append(
-                f"{kind}{mark}: {out.verdict} (class-balanced {out.real.estimate:.2f} "
-                f"[{out.real.low:.2f}, {out.real.high:.2f}] over {out.real.n} seeds)"
-            )
-        if verdicts:
-            parts.append(
-                "- **The goal for a real sensor** (its rule written first, "
-                f"{rules.weights} weights): " + "; ".join(verdicts) + "."
-            )
-    if not parts:
+    if longer is None:
         return (
-            "- Both studies this chapter reads run in the full book (`make book-full`); their "
-            "sections below say what each would add. This build shows the inputs themselves and "
-            "where the real and the simulated contacts lie."
+            "- The ten-seed runs this chapter judges run in the full book (`make book-full`); "
+            "the box below says what they would add."
         )
+    _check(longer, "longer")
+    rules = TransferRules() if rules is None else rules
+    default = NetworkConfig().image_input
+    verdicts = []
+    for kind in longer.kinds:
+        runs = longer.runs.get(kind, ())
+        if not runs:
+            continue
+        out = transfer_verdict(runs, rules)
+        mark = ", the default input" if kind == default else ""
+        verdicts.append(
+            f"{kind}{mark}: {out.verdict} (class-balanced {out.real.estimate:.2f} "
+            f"[{out.real.low:.2f}, {out.real.high:.2f}] over {out.real.n} seeds)"
+        )
+    parts = []
+    if verdicts:
+        parts.append(
+            f"- **The goal** (its rule written first, {rules.weights} weights): "
+            + "; ".join(verdicts)
+            + "."
+        )
+    moved = goal_at_thresholds(longer.runs.get(default, ()), rules.weights, rules.real_target)
+    if moved:
+        parts.append(f"- For the default input ({default}): {moved[0].lower()}{moved[1:]}")
     return "\n".join(parts)
 
 
