@@ -56,8 +56,11 @@ _REMOTE_SCRIPT = re.compile(
 )
 
 
-MAX_OUTPUT_COLUMNS = 100
-"""Widest output line (characters of a ``<pre>``) that the page shows whole at 1280 px."""
+MAX_OUTPUT_COLUMNS = 80
+"""Widest output line (characters of a ``<pre>``) that the page shows whole at 1280 px: a
+chapter with sections has the page's table of contents on its right, which leaves an output
+box about 81 characters of its monospace font (measured in Chromium: 622 px at 7.6 px a
+character)."""
 
 _NOT_RUN = re.compile(r"\b(has|have) not (yet )?run\b|\bnot run (here|on this machine)\b", re.I)
 _NAN = re.compile(r"(?<![\w.])(nan|NaN)(?![\w(])")
