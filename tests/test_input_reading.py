@@ -126,6 +126,22 @@ def test_the_short_answers_read_what_has_run(monkeypatch):
         edges, "threshold_findings", lambda study, t, brief: f"moved at {t} {brief}"
     )
     assert reading.input_answer(study, threshold=10) == text + "\n- moved at 10 True"
+    import types
+
+    def ref(plain, balanced):
+        return types.SimpleNamespace(precision=plain, balanced_precision=balanced)
+
+    refs = {
+        "contact-rate-rule": ref(1, 1),
+        "best-constant": ref(0.83, 1 / 3),
+        "random": ref(0.3, 0.3),
+    }
+    assert reading.input_answer(study, references=refs) == text + (
+        "\n- **Against the references** on the same presses (plain / class-balanced precision): "
+        "the ContactRate rule 1.00 / 1.00 (by construction: the label is that ContactRate), the "
+        "best constant action 0.83 / 0.33, random 0.30 / 0.30; the inputs' plain precision is "
+        "in the table of the first section."
+    )
 
     def run(real, seed, shifted=None):
         scores = {

@@ -8,6 +8,7 @@ seeds (:func:`transfer_findings`, by :func:`sfdqn.experiments.transfer.transfer_
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -491,14 +492,21 @@ def image_only_findings(
     )
 
 
-def input_answer(study: InputStudyResult | None, *, threshold: int | None = None) -> str:
+def input_answer(
+    study: InputStudyResult | None,
+    *,
+    threshold: int | None = None,
+    references: Mapping[str, Any] | None = None,
+) -> str:
     """Chapter 10's short answer: a line each, the sections below read each in full.
 
     The inputs that lead in simulation and on the real presses, with their intervals
-    (:func:`_leader`), and with ``threshold`` (the filter's, Sec. III-A) how far one grey level
-    of it moves the real-frame scores
-    (:func:`~sfdqn.experiments.input_study.edges.threshold_findings`). Where the study has not
-    run, one line saying that it runs in the full book.
+    (:func:`_leader`); with ``references``
+    (:func:`sfdqn.experiments.real_frames.reference_scores` of the real presses) what the
+    ContactRate rule, the best constant action and random score there, plain and class-balanced;
+    and with ``threshold`` (the filter's, Sec. III-A) how far one grey level of it moves the
+    real-frame scores (:func:`~sfdqn.experiments.input_study.edges.threshold_findings`). Where
+    the study has not run, one line saying that it runs in the full book.
     """
     from sfdqn.experiments.input_study.edges import threshold_findings
 
@@ -518,6 +526,18 @@ def input_answer(study: InputStudyResult | None, *, threshold: int | None = None
         + _leader(study, kinds, "real", "balanced_precision", "class-balanced precision")
         + ". Readings, not the goal's verdict (chapter 11)."
     ]
+    if references is not None:
+        rule, const, rand = (
+            references[k] for k in ("contact-rate-rule", "best-constant", "random")
+        )
+        parts.append(
+            "- **Against the references** on the same presses (plain / class-balanced "
+            f"precision): the ContactRate rule {rule.precision:.2f} / "
+            f"{rule.balanced_precision:.2f} (by construction: the label is that ContactRate), "
+            f"the best constant action {const.precision:.2f} / {const.balanced_precision:.2f}, "
+            f"random {rand.precision:.2f} / {rand.balanced_precision:.2f}; the inputs' plain "
+            "precision is in the table of the first section."
+        )
     moved = "" if threshold is None else threshold_findings(study, threshold, brief=True)
     if moved:
         parts.append(f"- {moved}")
