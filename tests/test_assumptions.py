@@ -98,3 +98,33 @@ def test_runtime_knobs_are_not_science():
     science = {r.field for r in assumptions_of(*all_configs())}
     runtime = {"num_threads", "engine", "conv_backend", "eval_chunk", "flush_denormal"}
     assert not science & runtime
+
+
+def test_module_constants_that_say_assumption_are_listed(tmp_path, monkeypatch):
+    """A module constant whose docstring says "Assumption" joins the register; others do not."""
+    import sys
+
+    from sfdqn.assumptions import module_assumptions
+
+    pkg = tmp_path / "fakepkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text('LIMIT = 3\n"""The largest. Assumption: three is enough."""\n')
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "sub" / "mod.py").write_text(
+        'X: int = 7\n"""Assumption: seven,\n    for a reason."""\n'
+        'Y = 1\n"""Given by the paper."""\n'
+        "Z = 2\n"
+        'def f():\n    """Assumption in a function: not a constant."""\n'
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    rows = module_assumptions("fakepkg")
+    assert [(r.config, r.field, r.value) for r in rows] == [
+        ("fakepkg", "LIMIT", "3"),
+        ("fakepkg.sub.mod", "X", "7"),
+    ]
+    assert rows[1].text == "Assumption: seven, for a reason."
+    for name in [m for m in sys.modules if m.startswith("fakepkg")]:
+        del sys.modules[name]
+    found = {(r.config, r.field) for r in module_assumptions()}
+    assert ("sfdqn.experiments.input_study.config", "THRESHOLD_SHIFTS") in found
+    assert ("sfdqn.intervals", "CONFIDENCE") in found

@@ -5,6 +5,10 @@ field whose value the paper does not give says ``Assumption`` there, with the re
 reads those sections, so appendix A's table is made from the code and cannot drift
 from it.
 
+Values that are module constants rather than config fields (a limit, the intervals' coverage,
+the threshold shifts of the input study) say ``Assumption`` in the docstring under them;
+:func:`module_assumptions` reads those from the package's source.
+
 The table lists the science only: what the runs compute. How they execute (threads, engine,
 convolution kernels, chunk sizes, checkpoint period, worker processes) is
 :class:`sfdqn.runtime.RuntimeConfig` and ``ReproduceConfig.workers``, which change speed (and at
@@ -17,8 +21,17 @@ import dataclasses
 import inspect
 import re
 from dataclasses import dataclass
+from itertools import pairwise
+from pathlib import Path
 
-__all__ = ["Assumption", "all_configs", "assumptions_of", "field_docs", "runtime_configs"]
+__all__ = [
+    "Assumption",
+    "all_configs",
+    "assumptions_of",
+    "field_docs",
+    "module_assumptions",
+    "runtime_configs",
+]
 
 _FIELD = re.compile(r"^(\w+):\s*(.*)$")
 
@@ -90,6 +103,42 @@ def assumptions_of(*configs: type, only_assumptions: bool = True) -> list[Assump
                 continue
             value = getattr(default, f.name)
             rows.append(Assumption(cls.__name__, f.name, repr(value), text))
+    return rows
+
+
+def module_assumptions(package: str = "sfdqn") -> list[Assumption]:
+    """The module constants of ``package`` whose docstring says "Assumption", in module order.
+
+    A constant's docstring is the string statement right after its assignment at module level
+    (as Sphinx reads it); Python keeps no such string at run time, so each module's source is
+    parsed (:mod:`ast`, nothing of it runs but the import that gives the value). ``config`` of
+    each row is the module's name, ``field`` the constant's, ``value`` its ``repr``.
+    """
+    import ast
+    import importlib
+    import importlib.util
+    import pkgutil
+
+    root = importlib.import_module(package)
+    found = pkgutil.walk_packages(root.__path__, prefix=f"{package}.")
+    names = [package, *sorted(m.name for m in found)]
+    rows = []
+    for name in names:
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.origin is None or not spec.origin.endswith(".py"):
+            continue
+        body = ast.parse(Path(spec.origin).read_text(encoding="utf-8")).body
+        for stmt, after in pairwise(body):
+            if not isinstance(stmt, ast.Assign | ast.AnnAssign):
+                continue
+            target = stmt.targets[0] if isinstance(stmt, ast.Assign) else stmt.target
+            doc = after.value.value if isinstance(after, ast.Expr) else None
+            if not isinstance(target, ast.Name) or not isinstance(doc, str):
+                continue
+            if "assumption" not in doc.lower():
+                continue
+            value = getattr(importlib.import_module(name), target.id)
+            rows.append(Assumption(name, target.id, repr(value), " ".join(doc.split())))
     return rows
 
 
