@@ -246,22 +246,27 @@ def test_threshold_findings_by_hand():
     from hand_results import input_result
     from sfdqn.experiments.input_study.edges import threshold_findings, threshold_table
 
-    counts = {"below": 3, "in": 40, "above": 5}
-    study = input_result(
-        {
-            "kinds": ["mask", "disc"],
-            "real_frames": {
-                "class_counts": counts,
-                "threshold_class_counts": {
-                    "-1": {"below": 2, "in": 40, "above": 6},
-                    "+1": {"below": 4, "in": 40, "above": 4},
+    def two_inputs(lower, higher, mask, disc):
+        """Mask and disc, two seeds each ((at, below, above) per seed), presses' classes."""
+        return input_result(
+            {
+                "kinds": ["mask", "disc"],
+                "real_frames": {
+                    "class_counts": {"below": 3, "in": 40, "above": 5},
+                    "threshold_class_counts": {
+                        "-1": dict(zip(("below", "in", "above"), lower, strict=True)),
+                        "+1": dict(zip(("below", "in", "above"), higher, strict=True)),
+                    },
                 },
-            },
-            "runs": {
-                "mask": [_shifted_run(0, 0.6, 0.5, 0.7), _shifted_run(1, 0.6, 0.5, 0.7)],
-                "disc": [_shifted_run(0, 0.8, 0.9, 0.4), _shifted_run(1, 0.8, 0.7, 0.6)],
-            },
-        }
+                "runs": {
+                    "mask": [_shifted_run(i, *m) for i, m in enumerate(mask)],
+                    "disc": [_shifted_run(i, *d) for i, d in enumerate(disc)],
+                },
+            }
+        )
+
+    study = two_inputs(
+        (2, 40, 6), (4, 40, 4), [(0.6, 0.5, 0.7)] * 2, [(0.8, 0.9, 0.4), (0.8, 0.7, 0.6)]
     )
     rows = threshold_table(study, 13)
     assert rows[0] == {
@@ -286,21 +291,11 @@ def test_threshold_findings_by_hand():
     assert "\n\nOne grey level" in text  # a paragraph of its own
     assert threshold_findings(study, 13, brief=True) == text.split("\n\n")[-1]
     # a class that empties or holds one press, and a band that loses presses, are said
-    emptied = input_result(
-        {
-            "kinds": ["mask", "disc"],
-            "real_frames": {
-                "class_counts": counts,
-                "threshold_class_counts": {
-                    "-1": {"below": 1, "in": 20, "above": 27},
-                    "+1": {"below": 4, "in": 44, "above": 0},
-                },
-            },
-            "runs": {
-                "mask": [_shifted_run(0, 0.6, 0.5, 0.7), _shifted_run(1, 0.7, 0.5, 0.7)],
-                "disc": [_shifted_run(0, 0.65, 0.9, 0.8), _shifted_run(1, 0.75, 0.7, 0.9)],
-            },
-        }
+    emptied = two_inputs(
+        (1, 20, 27),
+        (4, 44, 0),
+        [(0.6, 0.5, 0.7), (0.7, 0.5, 0.7)],
+        [(0.65, 0.9, 0.8), (0.75, 0.7, 0.9)],
     )
     text = threshold_findings(emptied, 13)
     assert "at 12, 1/20/27 (22 or more presses in another class)" in text

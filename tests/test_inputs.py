@@ -447,7 +447,13 @@ def test_shifted_real_scores_follow_the_policys_threshold(smoke_store):
     import torch
 
     from sfdqn.experiments.input_study.study import shifted_real_scores
-    from sfdqn.experiments.real_frames import RealBenchmarkConfig, real_frame_benchmark
+    from sfdqn.experiments.real_frames import (
+        RealBenchmarkConfig,
+        mean_joints,
+        real_frame_benchmark,
+        real_set,
+    )
+    from sfdqn.experiments.real_frames.sets import subsets_of
     from sfdqn.networks import QNetwork
     from sfdqn.policy import SFDQNPolicy
 
@@ -462,13 +468,18 @@ def test_shifted_real_scores_follow_the_policys_threshold(smoke_store):
         {"p": policy}, *split, cfg=RealBenchmarkConfig(contact=contact), reward_cfg=SMOKE.env.reward
     )
     row = bench.table[(bench.table["policy"] == "p") & (bench.table["set"] == "real")].iloc[0]
-    here = shifted_real_scores(policy, real_gelsight(), split, SMOKE.env.reward)
+    joints, subsets = mean_joints(split[0]), subsets_of(split[1])
+    frames = real_set(real_gelsight(), joints, contact)
+    here = shifted_real_scores(policy, frames, subsets, SMOKE.env.reward)
     assert here.precision == pytest.approx(row["precision"])
     assert here.balanced_precision == pytest.approx(row["balanced_precision"])
     for shift in (-1, 1):
         moved = replace(contact, threshold=contact.threshold + shift)
         found = shifted_real_scores(
-            SFDQNPolicy(net, contact_cfg=moved), real_gelsight(), split, SMOKE.env.reward
+            SFDQNPolicy(net, contact_cfg=moved),
+            real_set(real_gelsight(), joints, moved),
+            subsets,
+            SMOKE.env.reward,
         )
         rates = real_inputs(replace(SMOKE, env=replace(SMOKE.env, contact=moved))).rates
         classes = np.bincount(band_class(rates, SMOKE.env.reward), minlength=3)

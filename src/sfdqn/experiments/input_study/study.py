@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass, replace
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -33,6 +33,7 @@ from sfdqn.inputs import INPUT_KINDS
 if TYPE_CHECKING:
     from sfdqn.dataset import OfflineDataset
     from sfdqn.dqn import DQNConfig, TrainHistory
+    from sfdqn.experiments.real_frames.sets import FrameSet
     from sfdqn.experiments.store import Store
     from sfdqn.presets import ReproduceConfig
     from sfdqn.real_data import RealGelSight
@@ -74,6 +75,8 @@ class _Plan:
     num_steps: int | None
     image_only: bool
     progress: bool
+    shifted: Mapping[int, FrameSet] = field(default_factory=dict)
+    """Threshold shift -> the real presses as states at that threshold (:func:`_shifted_sets`)."""
 
 
 def input_study(
@@ -154,6 +157,7 @@ def _compute(plan: _Plan, dqn: DQNConfig) -> dict[str, object]:
     check_seconds = time.perf_counter() - t0
     real_rates = plan.real.rates
     raw = get_split(cfg, ds)  # raw images and their backgrounds
+    plan = replace(plan, shifted=_shifted_sets(plan, raw[0]))
     runs: dict[str, list[dict[str, Any]]] = {}
     datasets: dict[str, dict[str, str]] = {}
     seconds: dict[str, list[float]] = {}
@@ -164,10 +168,9 @@ def _compute(plan: _Plan, dqn: DQNConfig) -> dict[str, object]:
     bar.close()
     counts = np.bincount(band_class(real_rates, cfg.env.reward), minlength=len(BAND_CLASSES))
     shifted = {}
-    for shift in THRESHOLD_SHIFTS:
-        moved = replace(cfg.env.contact, threshold=cfg.env.contact.threshold + shift)
-        rates = real_inputs(replace(cfg, env=replace(cfg.env, contact=moved)), plan.real_frames)
-        found = np.bincount(band_class(rates.rates, cfg.env.reward), minlength=len(BAND_CLASSES))
+    for shift, frames in plan.shifted.items():
+        found = band_class(frames.contact_rates, cfg.env.reward)
+        found = np.bincount(found, minlength=len(BAND_CLASSES))
         shifted[_shift_name(shift)] = dict(zip(BAND_CLASSES, found.tolist(), strict=True))
     return {
         "version": INPUTS_VERSION,
@@ -357,6 +360,21 @@ def _shift_name(shift: int) -> str:
     return f"{shift:+d}"
 
 
+def _shifted_sets(plan: _Plan, train_ds: OfflineDataset) -> dict[int, FrameSet]:
+    """The real presses as states at each threshold of :data:`THRESHOLD_SHIFTS`, made once.
+
+    Each shift's filter moves the whole pipeline: each press's ContactRate (Eq. 1), so its band
+    class; the joints are D_train's mean, as the benchmark gives them.
+    """
+    from sfdqn.experiments.real_frames import mean_joints, real_set
+
+    contact, joints = plan.cfg.env.contact, mean_joints(train_ds)
+    return {
+        d: real_set(plan.real_frames, joints, replace(contact, threshold=contact.threshold + d))
+        for d in THRESHOLD_SHIFTS
+    }
+
+
 def _shifted_scores(
     plan: _Plan,
     dqn_kind: DQNConfig,
@@ -365,81 +383,70 @@ def _shifted_scores(
     shift: int,
 ) -> dict[str, float]:
     """One weights' precision on the real presses with the threshold filter moved by ``shift``."""
+    from sfdqn.experiments.real_frames.sets import subsets_of
     from sfdqn.policy import SFDQNPolicy
 
     moved = replace(plan.cfg.env.contact, threshold=plan.cfg.env.contact.threshold + shift)
     policy = SFDQNPolicy.from_state_dict(state, dqn_kind.network, contact_cfg=moved)
-    found = shifted_real_scores(policy, plan.real_frames, raw, plan.cfg.env.reward)
+    found = shifted_real_scores(
+        policy, plan.shifted[shift], subsets_of(raw[1]), plan.cfg.env.reward
+    )
     return {"precision": found.precision, "balanced_precision": found.balanced_precision}
 
 
-def shifted_real_scores(
-    policy: Any,
-    real_frames: RealGelSight,
-    split: tuple[OfflineDataset, OfflineDataset],
-    reward: Any,
-) -> Any:
+def shifted_real_scores(policy: Any, frames: FrameSet, subsets: Any, reward: Any) -> Any:
     """A policy's Sec. V-B scores on the real presses through its own pipeline's threshold.
 
-    The policy's contact config (``policy.contact_cfg``) sets the whole pipeline: each press's
-    ContactRate (Eq. 1), so its band class and good actions (A_ic, A_dc, A_uc of D_test, the
-    second of ``split``), and the policy's input (the mask and the disc at the same threshold);
-    the joints are D_train's mean (the first of ``split``), as the benchmark gives them. With the
-    study's own threshold it is the benchmark's ``real`` row; :func:`_shifted_scores` moves it.
+    ``frames`` are the presses as states made at the policy's contact config
+    (``real_set(real, joints, policy.contact_cfg)``): each press's ContactRate (Eq. 1), so its
+    band class and good actions (``subsets``, A_ic, A_dc, A_uc of D_test), at that threshold,
+    and the policy makes its input (the mask, the disc) at the same one. With the study's own
+    threshold it is the benchmark's ``real`` row; :func:`_shifted_scores` moves it.
     """
-    from sfdqn.experiments.real_frames import mean_joints, real_set, score_actions
-    from sfdqn.experiments.real_frames.sets import subsets_of
+    from sfdqn.experiments.real_frames import score_actions
 
-    fs = real_set(real_frames, mean_joints(split[0]), policy.contact_cfg)
-    acts = policy.greedy_actions(fs.images, fs.joints, fs.backgrounds)
-    return score_actions(acts, fs.contact_rates, subsets_of(split[1]), reward)
+    acts = policy.greedy_actions(frames.images, frames.joints, frames.backgrounds)
+    return score_actions(acts, frames.contact_rates, subsets, reward)
 
 
 def _summary(kind: str, mine: list[dict[str, Any]]) -> dict[str, Any]:
     """One input's summary over its seeds: each score's mean with its 95 % bootstrap interval."""
-    weights = ("final", "best")
+
+    def real(pick: Any, label: str) -> dict[str, Any]:
+        """Per weights, the precision and class-balanced precision of ``pick(run, weights)``."""
+        return {
+            w: {
+                m: _interval([pick(r, w)[m] for r in mine], f"{label}/{w}/{m}")
+                for m in ("precision", "balanced_precision")
+            }
+            for w in _WEIGHTS
+        }
+
     return {
         "sim": {
             w: {
                 m: _interval([r[w][m] for r in mine], f"{kind}/sim/{w}/{m}")
                 for m in ("precision", "true_precision")
             }
-            for w in weights
+            for w in _WEIGHTS
         },
-        "real": {
-            w: {
-                m: _interval([r["real"][w][m] for r in mine], f"{kind}/real/{w}/{m}")
-                for m in ("precision", "balanced_precision")
-            }
-            for w in weights
-        },
+        "real": real(lambda r, w: r["real"][w], f"{kind}/real"),
         "sets": {
-            name: {
-                w: {
-                    m: _interval(
-                        [r["real"][w]["sets"][name][m] for r in mine],
-                        f"{kind}/{name}/{w}/{m}",
-                    )
-                    for m in ("precision", "balanced_precision")
-                }
-                for w in weights
-            }
+            name: real(lambda r, w, name=name: r["real"][w]["sets"][name], f"{kind}/{name}")
             for name in BENCHMARK_SETS
         },
         "thresholds": {
-            shift: {
-                w: {
-                    m: _interval(
-                        [r["real"][w]["thresholds"][shift][m] for r in mine],
-                        f"{kind}/threshold{shift}/{w}/{m}",
-                    )
-                    for m in ("precision", "balanced_precision")
-                }
-                for w in weights
-            }
+            shift: real(
+                lambda r, w, shift=shift: r["real"][w]["thresholds"][shift],
+                f"{kind}/threshold{shift}",
+            )
             for shift in map(_shift_name, THRESHOLD_SHIFTS)
         },
     }
+
+
+_WEIGHTS = ("final", "best")
+"""The weights every run is scored with: its last, and the best on D_val."""
 
 
 def _benchmark_scores(bench: Any) -> dict[str, Any]:
