@@ -30,6 +30,7 @@ from sfdqn.experiments.real_frames import (
     mean_joints,
     nearest_rate_indices,
     random_scores,
+    real_frame_answer,
     real_frame_benchmark,
     real_frame_findings,
     real_frame_table,
@@ -546,6 +547,19 @@ def test_real_frame_reading_by_hand():
     high = RealFrameResult.from_json(real_json(balanced=0.85))
     assert "at least one reaches" in real_frame_findings(high)
     assert real_frame_findings(None) == ""
+
+
+def test_real_frame_answer_by_hand():
+    text = real_frame_answer(RealFrameResult.from_json(real_json()))
+    assert text == (
+        "- **The paper's networks** (the raw frame, final weights) on the 48 real presses: "
+        "2-conv 40 % (3 seeds, no interval) class-balanced (7 % [6 %, 8 %] plain, 3 seeds). On "
+        "the same presses the ContactRate rule scores 100 % class-balanced, a constant action "
+        "33 % (the best one 83 % plain) and random 33 %."
+    )
+    assert real_frame_answer(None) == ""
+    with pytest.raises(TypeError, match="RealFrameResult"):
+        real_frame_answer({"summary": []})
 
 
 def test_real_frame_result_reads_and_writes_its_json():

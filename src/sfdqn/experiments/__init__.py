@@ -23,7 +23,7 @@
 * :mod:`~sfdqn.experiments.ceiling` -- the lookahead estimate: Q(s, a) of Eq. 2 by the simulator's
   own rollouts from D_test's exact states, and what its greedy policy scores (chapter 9).
 * :mod:`~sfdqn.experiments.real_frames` -- the trained policies on real GelSight frames, a
-  semi-real set and matched simulated states (chapter 7).
+  semi-real set and matched simulated states (chapter 11).
 * :mod:`~sfdqn.experiments.sweep` -- grids of training runs from a TOML spec (chapter 9's map).
 * :mod:`~sfdqn.experiments.realism` -- the simulated sensor against the real one (chapter 3).
 * :mod:`~sfdqn.experiments.render_speed` -- how fast the simulated sensor renders (chapter 3).

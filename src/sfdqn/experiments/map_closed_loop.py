@@ -11,7 +11,7 @@ the share of steps in the band of SFDQN (the mean over its seeds), of the propor
 controller and of the oracle, each the mean over the (surface, world) pairs with a 95 % bootstrap
 interval over the pairs, and the paired difference SFDQN − proportional.
 
-:func:`map_real_frames` scores the same policies on chapter 7's real-frame benchmark
+:func:`map_real_frames` scores the same policies on chapter 11's real-frame benchmark
 (:func:`sfdqn.experiments.real_frames.real_frame_benchmark`: the 48 real presses, the semi-real
 set and the D_test states of the cell's own data nearest in ContactRate), so that a cell's
 transfer to a real sensor can be read beside its simulated score.

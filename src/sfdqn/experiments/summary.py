@@ -238,7 +238,7 @@ def bottom_line(
             f"trained policy is {_pct(max(balanced))}, against "
             f"{_pct(real_refs.random.balanced_precision)} for a random policy or a single action "
             f"and {_pct(real_refs.contact_rate_rule.balanced_precision)} for the rule that reads "
-            "the press's ContactRate (chapter 7; the presses also chose the threshold and "
+            "the press's ContactRate (chapter 11; the presses also chose the threshold and "
             "the optics, so these scores are in-sample)."
         )
     if inputs is not None and inputs.has(("raw", "mask")):

@@ -59,6 +59,7 @@ from sfdqn.experiments.real_frames.benchmark import (
     real_frame_benchmark,
 )
 from sfdqn.experiments.real_frames.reading import (
+    real_frame_answer,
     real_frame_findings,
     real_frame_table,
     real_reference_table,
@@ -123,6 +124,7 @@ __all__ = [
     "mean_joints",
     "nearest_rate_indices",
     "random_scores",
+    "real_frame_answer",
     "real_frame_benchmark",
     "real_frame_findings",
     "real_frame_study",

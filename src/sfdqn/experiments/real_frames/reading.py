@@ -1,4 +1,4 @@
-"""The real-frame study in words: the trained policies on real GelSight presses (chapter 7)."""
+"""The real-frame study in words: the trained policies on real GelSight presses (chapter 11)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,13 @@ from sfdqn.experiments.stored import StoredInterval
 from sfdqn.intervals import Unit, format_interval, format_value
 from sfdqn.metrics import BAND_CLASSES
 
-__all__ = ["BALANCED_GOAL", "real_frame_findings", "real_frame_table", "real_reference_table"]
+__all__ = [
+    "BALANCED_GOAL",
+    "real_frame_answer",
+    "real_frame_findings",
+    "real_frame_table",
+    "real_reference_table",
+]
 
 BALANCED_GOAL: float = 0.8
 """The class-balanced precision on the real presses a hardware user would need (the paper's
@@ -32,7 +38,7 @@ def _est(row: RealSummaryRow, col: str) -> str:
 
 
 def real_frame_table(real: RealFrameResult) -> list[dict[str, object]]:
-    """Chapter 7's table: per model, weights and set, each score and its interval (fractions)."""
+    """Chapter 11's table: per model, weights and set, each score and its interval (fractions)."""
     labels = {
         "precision": "precision",
         "balanced_precision": "class-balanced",
@@ -48,7 +54,7 @@ def real_frame_table(real: RealFrameResult) -> list[dict[str, object]]:
 
 
 def real_reference_table(real: RealFrameResult) -> list[dict[str, object]]:
-    """Chapter 7's references on every set: random, the best constant action, the ContactRate rule.
+    """Chapter 11's references on every set: random, the best constant action, the ContactRate rule.
 
     Plain and class-balanced precision side by side; the rule scores 1 by construction.
     """
@@ -69,7 +75,7 @@ def real_reference_table(real: RealFrameResult) -> list[dict[str, object]]:
 
 
 def real_frame_findings(real: RealFrameResult | None) -> str:
-    """Chapter 7: the trained policies on real GelSight frames, beside matched simulated states.
+    """Chapter 11: the trained policies on real GelSight frames, beside matched simulated states.
 
     ``real`` is :func:`sfdqn.experiments.real_frames.real_frame_study`'s result, typed; empty
     without one.
@@ -152,3 +158,36 @@ def real_frame_findings(real: RealFrameResult | None) -> str:
             "real-textured frames, the gap is the simulated sensor's."
         )
     return "\n".join(lines)
+
+
+def real_frame_answer(real: RealFrameResult | None) -> str:
+    """Chapter 11's short answer for the paper's networks, on the real presses.
+
+    Each model's final weights, class-balanced and plain, against the references on the same
+    presses (the ContactRate rule, the best constant action, random). One list item; empty
+    without a study. :func:`real_frame_findings` reads the study in full.
+    """
+    if real is None:
+        return ""
+    if not isinstance(real, RealFrameResult):
+        raise TypeError(f"real must be a RealFrameResult, got {type(real).__name__}")
+    refs = real.references["real"]
+    scores = []
+    for model in dict.fromkeys(r.model for r in real.summary):
+        row = real.row(model, "final", "real")
+        if row is None:
+            continue
+        scores.append(
+            f"{model_label(model)} {_est(row, 'balanced_precision')} class-balanced "
+            f"({_est(row, 'precision')} plain, {row.seeds} seeds)"
+        )
+    if not scores:
+        return ""
+    return (
+        "- **The paper's networks** (the raw frame, final weights) on the "
+        f"{sum(real.class_counts['real'])} real presses: " + "; ".join(scores) + ". On the same "
+        f"presses the ContactRate rule scores {_pct(refs.contact_rate_rule.balanced_precision)} "
+        f"class-balanced, a constant action {_pct(refs.best_constant.balanced_precision)} "
+        f"(the best one {_pct(refs.best_constant.precision)} plain) and random "
+        f"{_pct(refs.random.balanced_precision)}."
+    )
