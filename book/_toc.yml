@@ -17,6 +17,8 @@ parts:
   - caption: Appendix
     chapters:
       - file: notebooks/12_assumptions
+      - file: notebooks/13_assumptions_learning
+      - file: notebooks/14_rule_changes
   - caption: Reference
     chapters:
       - file: book/api

@@ -128,3 +128,46 @@ def test_module_constants_that_say_assumption_are_listed(tmp_path, monkeypatch):
     found = {(r.config, r.field) for r in module_assumptions()}
     assert ("sfdqn.experiments.input_study.config", "THRESHOLD_SHIFTS") in found
     assert ("sfdqn.intervals", "CONFIDENCE") in found
+
+
+def test_the_two_parts_split_the_register():
+    """Appendix A's part and appendix B's: disjoint, together every config and constant."""
+    from sfdqn.assumptions import PARTS, all_configs, module_assumptions
+    from sfdqn.dataset import DatasetConfig
+    from sfdqn.networks import NetworkConfig
+    from sfdqn.sim.gelsight import GelSightConfig
+
+    world, learning = (all_configs(p) for p in PARTS)
+    assert world + learning == all_configs()
+    assert GelSightConfig in world
+    assert world[-1] is DatasetConfig
+    assert NetworkConfig in learning
+    constants = [{(r.config, r.field) for r in module_assumptions(part=p)} for p in PARTS]
+    assert not constants[0] & constants[1]
+    assert constants[0] | constants[1] == {(r.config, r.field) for r in module_assumptions()}
+    assert ("sfdqn.env", "MAX_EPISODE_STEPS") in constants[0]  # EnvConfig's module
+    assert ("sfdqn.intervals", "CONFIDENCE") in constants[1]  # a module with no config
+    for bad in ("World", "rules", 1):
+        with pytest.raises(ValueError, match="part must be one of"):
+            all_configs(bad)
+        with pytest.raises(ValueError, match="part must be one of"):
+            module_assumptions(part=bad)
+
+
+def test_each_appendix_table_holds_its_part_in_plain_words():
+    from sfdqn.assumptions import all_configs, assumptions_of, module_assumptions
+    from sfdqn.plotting.book import assumption_table
+
+    world, learning = assumption_table("world"), assumption_table("learning")
+    assert len(world) + len(learning) == len(assumptions_of(*all_configs())) + len(
+        module_assumptions()
+    )
+    assert list(world.columns) == ["value", "reason"]
+    assert world.loc[("ContactConfig", "threshold"), "value"] == "10"
+    assert learning.loc[("sfdqn.intervals", "CONFIDENCE"), "value"] == "0.95"
+    assert not world.index.intersection(learning.index).size
+    assert not any("``" in r or ":class:" in r for r in [*world["reason"], *learning["reason"]])
+    with pytest.raises(ValueError, match="part must"):
+        assumption_table(None)
+    with pytest.raises(ValueError, match="part must be one of"):
+        assumption_table("rules")

@@ -1,9 +1,10 @@
-"""Every value the paper does not give, gathered from the configs' own docstrings. Appendix A.
+"""Every value the paper does not give, gathered from the configs' own docstrings. Appendices A, B.
 
 Each config dataclass documents its fields in a Google-style ``Attributes:`` section, and every
 field whose value the paper does not give says ``Assumption`` there, with the reason. This module
-reads those sections, so appendix A's table is made from the code and cannot drift
-from it.
+reads those sections, so the tables of appendices A and B are made from the code and cannot
+drift from it. The two appendices split the configs in :data:`PARTS`: appendix A the world, its
+sensor and the data collected in it; appendix B the learning, the studies and the rules.
 
 Values that are module constants rather than config fields (a limit, the intervals' coverage,
 the threshold shifts of the input study) say ``Assumption`` in the docstring under them;
@@ -25,6 +26,7 @@ from itertools import pairwise
 from pathlib import Path
 
 __all__ = [
+    "PARTS",
     "Assumption",
     "all_configs",
     "assumptions_of",
@@ -34,6 +36,18 @@ __all__ = [
 ]
 
 _FIELD = re.compile(r"^(\w+):\s*(.*)$")
+
+PARTS: tuple[str, ...] = ("world", "learning")
+"""The two parts of the register, one appendix each: ``"world"``, the configs of the simulated
+robot, surface and sensor, the reward, the behaviour policy and the dataset (chapters 1-4,
+appendix A); ``"learning"``, those of the network, Algorithm 2 and every later study and rule
+(chapters 5-11, appendix B). A module constant belongs to the part of the configs defined in
+its module (``"learning"`` where its module defines none)."""
+
+
+def _check_part(part: str | None) -> None:
+    if part is not None and part not in PARTS:
+        raise ValueError(f"part must be one of {PARTS} or None, got {part!r}")
 
 
 @dataclass(frozen=True)
@@ -106,8 +120,11 @@ def assumptions_of(*configs: type, only_assumptions: bool = True) -> list[Assump
     return rows
 
 
-def module_assumptions(package: str = "sfdqn") -> list[Assumption]:
+def module_assumptions(package: str = "sfdqn", part: str | None = None) -> list[Assumption]:
     """The module constants of ``package`` whose docstring says "Assumption", in module order.
+
+    With ``part`` (one of :data:`PARTS`), only the constants of that part: ``"world"`` those of
+    a module that defines a config of :func:`all_configs` ``("world")``, ``"learning"`` the rest.
 
     A constant's docstring is the string statement right after its assignment at module level
     (as Sphinx reads it); Python keeps no such string at run time, so each module's source is
@@ -119,6 +136,7 @@ def module_assumptions(package: str = "sfdqn") -> list[Assumption]:
     import importlib.util
     import pkgutil
 
+    _check_part(part)
     root = importlib.import_module(package)
     found = pkgutil.walk_packages(root.__path__, prefix=f"{package}.")
     names = [package, *sorted(m.name for m in found)]
@@ -139,11 +157,19 @@ def module_assumptions(package: str = "sfdqn") -> list[Assumption]:
                 continue
             value = getattr(importlib.import_module(name), target.id)
             rows.append(Assumption(name, target.id, repr(value), " ".join(doc.split())))
-    return rows
+    if part is None:
+        return rows
+    world = {cls.__module__ for cls in all_configs("world")}
+    return [r for r in rows if (r.config in world) == (part == "world")]
 
 
-def all_configs() -> list[type]:
-    """Every config dataclass of the package, in the order of the pipeline (chapters 1-10)."""
+def all_configs(part: str | None = None) -> list[type]:
+    """Every config dataclass of the package, in the order of the pipeline (chapters 1-11).
+
+    With ``part`` (one of :data:`PARTS`), only that part's: ``"world"`` up to and including
+    :class:`~sfdqn.dataset.DatasetConfig`, ``"learning"`` the rest.
+    """
+    _check_part(part)
     from sfdqn.behaviour import BehaviourConfig, CollectConfig, SubsetConfig
     from sfdqn.claims import ClaimRules
     from sfdqn.config import ContactConfig, RewardConfig, ThresholdSelection
@@ -164,7 +190,7 @@ def all_configs() -> list[type]:
     from sfdqn.sim.surface import SurfaceConfig
     from sfdqn.sim.youbot import ArmConfig
 
-    return [
+    configs = [
         ContactConfig,
         ThresholdSelection,
         RewardConfig,
@@ -190,6 +216,10 @@ def all_configs() -> list[type]:
         TransferRules,
         CoverageConfig,
     ]
+    if part is None:
+        return configs
+    split = configs.index(DatasetConfig) + 1
+    return configs[:split] if part == "world" else configs[split:]
 
 
 def runtime_configs() -> list[type]:

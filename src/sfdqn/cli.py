@@ -1,4 +1,4 @@
-"""The ``sfdqn`` command: collect, export, train, evaluate, reproduce, sweep, studies. Appendix A.
+"""The ``sfdqn`` command: collect, export, train, evaluate, reproduce, sweep, studies. Appendix B.
 
 Every subcommand but ``sweep`` and ``map-closed-loop`` takes ``--preset companion|paper|smoke``
 and writes under ``data/<preset>/`` (or ``--data-dir``). ``sfdqn reproduce --preset companion``

@@ -1,8 +1,8 @@
 """Frozen configuration dataclasses, one per stage of the paper's pipeline, and their checks.
 
 Every field that comes from the paper names its place (section, equation, algorithm). Every
-field the paper does not give is marked ``assumption`` with the reason; the book's appendix A
-lists them all.
+field the paper does not give is marked ``assumption`` with the reason; the book's appendices A
+and B list them all.
 
 Every config of the package checks every field in ``__post_init__`` with the ``check_*``
 functions below, so that a nonsensical value (a NaN learning rate, a step count of 1.5, a

@@ -30,7 +30,7 @@ reference runs :func:`timestep` in autograd; the compiled CPU engine runs the sa
 Numba. Which engine, threads and kernels a run uses is :class:`sfdqn.runtime.RuntimeConfig`,
 apart from the science in :class:`DQNConfig`.
 
-What the paper leaves open, and what we chose (appendix A lists every assumption):
+What the paper leaves open, and what we chose (appendix B lists every assumption):
 
 ===============  =========================  =======================================================
 item             our value                  reason (assumption)

@@ -13,7 +13,7 @@ The percentile bootstrap is the method the claim rules were written with
 (``scipy.stats.bootstrap(method="BCa")``) and, for means, Student's t. With the few seeds
 of the book no bootstrap reaches its nominal coverage
 (:func:`sfdqn.experiments.interval_coverage.interval_coverage` measures how far each falls
-short); the appendix reads every verdict under all three
+short); appendix C reads every verdict under all three
 (:func:`sfdqn.claims.sensitivity.interval_sensitivity`).
 """
 

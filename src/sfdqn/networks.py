@@ -6,7 +6,7 @@ followed by 2 dense layers that output one Q value per action (9). Sec. IV-C: th
 has 2 conv layers (8 filters 4x4, then 16 filters 3x3), the *deep* model 10 (five 4x4, then five
 3x3). "The fully connected layers use default settings."
 
-What the paper leaves open, and what we chose (appendix A copies this table):
+What the paper leaves open, and what we chose (appendix B copies this table):
 
 ===================  ============================  ================================================
 item                 our value                     reason (assumption)

@@ -4,7 +4,7 @@ The scientific configs (:class:`~sfdqn.dqn.DQNConfig`, :class:`~sfdqn.networks.N
 ...) say what Algorithm 2 computes; :class:`RuntimeConfig` says how fast it runs. None of these
 knobs is the paper's, and none changes the algorithm, but several change the low digits of the
 weights (the order of float32 sums), so a stored run records its runtime and is keyed by it.
-The assumptions table of appendix A lists the science only and points here.
+The assumptions tables of appendices A and B list the science only and point here.
 
 :func:`sfdqn.dqn.measure_step_seconds` times a timeStep under a runtime.
 """

@@ -1,4 +1,4 @@
-"""Every verdict of the claims table under each way of making an interval. Appendix A.
+"""Every verdict of the claims table under each way of making an interval. Appendix C.
 
 The claim rules were written for the percentile bootstrap (:data:`sfdqn.intervals.RULE_METHOD`)
 and stay so. :func:`interval_sensitivity` reads the same results with SciPy's BCa bootstrap and

@@ -27,7 +27,7 @@ __all__ = ["SHOW_SEEDS", "learner_findings", "network_findings", "seed_cell", "s
 
 SHOW_SEEDS: int = 3
 """With this many seeds or fewer a cell shows the seeds' own values beside the interval: a
-bootstrap over so few values covers the truth well below 95 % (appendix A measures it)."""
+bootstrap over so few values covers the truth well below 95 % (appendix C measures it)."""
 
 
 def seed_cell(values: Sequence[float], name: str, digits: int = 3) -> str:

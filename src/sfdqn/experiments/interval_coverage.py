@@ -1,4 +1,4 @@
-"""How often an interval over a few seeds covers the truth, for each method. Appendix A.
+"""How often an interval over a few seeds covers the truth, for each method. Appendix C.
 
 The book's intervals are over 10, 5 or 3 seeds. A bootstrap interval is only as good as the
 resamples of so few values: with 3 seeds there are 10 distinct resamples. This study draws

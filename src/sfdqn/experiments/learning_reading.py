@@ -174,7 +174,7 @@ def learning_curve_findings(result: LearningCurvesResult) -> str:
             lines.append(trend)
     lines.append(
         "- Where this leaves the paper: see the claims table of the introduction, judged by the "
-        "rules of `sfdqn.claims`; appendix A's rule history says when each rule changed, and "
+        "rules of `sfdqn.claims`; appendix C's rule history says when each rule changed, and "
         "which changes came after numbers existed."
     )
     return "\n".join(lines)

@@ -28,6 +28,7 @@ if TYPE_CHECKING:
 __all__ = [
     "FULL_BOOK_STUDIES",
     "FullBookBox",
+    "assumption_table",
     "full_book_box",
     "plain",
     "plot_at_a_glance",
@@ -57,6 +58,45 @@ def plain(text: str) -> str:
     if not isinstance(text, str):
         raise TypeError(f"text must be a string, got {type(text).__name__}")
     return _LITERAL.sub(r"\1", _ROLE.sub(r"\1", text))
+
+
+def _short(value: str) -> str:
+    """A default as the register prints it: a float to 6 significant digits (1/255: 0.00392157)."""
+    try:
+        return f"{float(value):.6g}" if "." in value else value
+    except ValueError:
+        return value
+
+
+def assumption_table(part: str) -> pd.DataFrame:
+    """One appendix's register: every assumption of ``part`` (:data:`sfdqn.assumptions.PARTS`).
+
+    One row per config field and per module constant that says "Assumption"
+    (:func:`sfdqn.assumptions.all_configs`, :func:`~sfdqn.assumptions.module_assumptions`),
+    indexed by config (a constant's module) and field, with its default and its reason in
+    plain words (:func:`plain`).
+
+    Raises:
+        ValueError: ``part`` is not one of the parts (or is ``None``: one appendix, one part).
+    """
+    from sfdqn.assumptions import all_configs, assumptions_of, module_assumptions
+
+    if part is None:
+        raise ValueError("part must name one appendix's part, got None")
+    rows = assumptions_of(*all_configs(part)) + module_assumptions(part=part)
+    table = pd.DataFrame(
+        [
+            {
+                "config": r.config,
+                "field": r.field,
+                "value": _short(r.value),
+                "reason": plain(r.text),
+            }
+            for r in rows
+        ],
+        columns=["config", "field", "value", "reason"],
+    )
+    return table.set_index(["config", "field"])
 
 
 def tidy(df: pd.DataFrame, digits: int = 3, axis: str = "columns") -> pd.DataFrame:
