@@ -27,6 +27,9 @@ from sfdqn.experiments.ceiling import (
     lookahead_interval,
     lookahead_study,
     more_states_findings,
+    open_tie_bracket,
+    open_tie_span,
+    open_tie_words,
     q_table_for_states,
     recollect_snapshots,
     rollout_q,
@@ -625,12 +628,16 @@ def test_the_lookahead_on_more_states_is_stored_apart(smoke_store):
     assert [s.rollouts for s in wide.states].count(6) == wide.ties.states
     assert {s.rollouts for s in wide.states} <= {2, 6}
     assert wide.cost.rollouts == 9 * sum(s.rollouts for s in wide.states)
+    # the decisions left open, state by state: the monte-carlo count, never the best action
+    open_ties = [s.open_ties for s in wide.states]
+    assert sum(len(o) for o in open_ties) == wide.monte_carlo.decisions_within_2se_of_eps
+    assert all(int(np.argmax(s.q)) not in s.open_ties for s in wide.states)
     plain = ceiling_study(
         SMOKE, store, test_ds, study.ceiling(SMOKE.ceiling), ds=ds, progress=False,
         file="plain.json",
     )  # fmt: skip
     assert plain.ties is None
-    assert all(s.rollouts is None for s in plain.states)
+    assert all(s.rollouts is None and s.open_ties is None for s in plain.states)
     assert plain.monte_carlo.decisions_within_2se_of_eps == wide.ties.decisions_before
     for a, b in zip(plain.states, wide.states, strict=True):
         assert a.frame == b.frame
@@ -736,3 +743,102 @@ def test_the_answers_read_the_longer_lookahead_where_it_ran():
         assert "16 exact D_test states" in read(None)
         assert "46 exact D_test states" in read(wide)
         assert "16 exact D_test states" not in read(wide)
+
+
+def test_open_near_ties_decided_either_way_bound_the_estimate_by_hand():
+    """Each open near-tie against the paper's rule, then for it (Eq. 2-greedy set |G|)."""
+    book = CeilingResult.from_json(ceiling_json())
+    refined = ceiling_json()
+    refined["monte_carlo"]["decisions_within_2se_of_eps"] = 10
+    refined["tie_refinement"] = {
+        "rollouts": 6,
+        "first_rollouts": 2,
+        "states": 10,
+        "decisions_before": 12,
+        "states_changed": 0,
+        "paper_expected_before": 0.75,
+        "seconds": 10.0,
+        "cpu_seconds": 19.0,
+    }
+    for state in refined["states"]:
+        state["rollouts"] = 6
+        # in the band: a hit {3} may also hold the wrong 0, a miss {0} may also hold the right 4
+        state["open"] = {(3,): [0], (0,): [4]}.get(tuple(state["strict"]), [])
+        if state["class"] != "in":
+            state["open"] = []
+    wide = CeilingResult.from_json(refined)
+    assert wide.to_json() == refined  # "open" read and written back
+    against, for_ = open_tie_bracket(wide)
+    # against: hits {3, 0} score 1/2, misses {0} 0 -> in 0.25; 0.2 + 0.5 * 0.25 + 0.3 = 0.625
+    # for: hits {3} score 1, misses {0, 4} 1/2 -> in 0.75; 0.2 + 0.5 * 0.75 + 0.3 = 0.875
+    assert against.estimate == pytest.approx(0.625)
+    assert for_.estimate == pytest.approx(0.875)
+    assert lookahead_interval(wide).estimate == pytest.approx(0.75)  # as the means put them
+    assert against.low < against.estimate < against.high
+    text = more_states_findings(wide, book)
+    assert (
+        "Were every one of them decided against the paper's rule, the estimate would be "
+        f"62.5 % [{100 * against.low:.1f} %, {100 * against.high:.1f} %]; were every one decided "
+        f"for it, 87.5 % [{100 * for_.low:.1f} %, {100 * for_.high:.1f} %]. Over the states and "
+        f"these open decisions together, it lies in [{100 * against.low:.1f} %, "
+        f"{100 * for_.high:.1f} %], which reaches the paper's 80 %."
+    ) in text
+    low = copy.deepcopy(refined)
+    for state in low["states"]:
+        if state["class"] == "in":
+            state["strict"], state["open"] = [0], []
+    low["states"][3] = low["states"][3] | {"open": [4]}  # one open decision, far below 80 %
+    text = more_states_findings(CeilingResult.from_json(low), book)
+    assert "together, it lies in [" in text
+    assert text.endswith(", below the paper's 80 %.")
+    for state in refined["states"]:
+        state["open"] = []  # nothing open: no bracket
+    assert open_tie_bracket(CeilingResult.from_json(refined)) is None
+    assert open_tie_bracket(book) is None  # the book's 16 states store no open near-ties
+    with pytest.raises(ValueError, match="needs each state's open near-ties"):
+        lookahead_interval(book, open_ties="against")
+    with pytest.raises(ValueError, match="open_ties must be one of"):
+        lookahead_interval(wide, open_ties="worst")
+    with pytest.raises(TypeError, match="CeilingResult"):
+        open_tie_bracket(refined)
+
+
+def test_the_answers_carry_the_open_near_ties():
+    from hand_results import typed
+    from sfdqn.experiments.summary import bottom_line
+    from sfdqn.experiments.why_reading import gap_answer, why_findings
+
+    r = typed(results())
+    # 40 in-band states, 12 hits {3}; every miss {0} may also hold the right 4: as the means
+    # put them 0.2 + 0.5 * 0.3 + 0.3 = 0.65, every open one for the rule 0.2 + 0.5 * 0.65 + 0.3
+    d = ceiling_json(p_in_expected=0.3, in_states=40)
+    d["tie_refinement"] = {
+        "rollouts": 6,
+        "first_rollouts": 2,
+        "states": 28,
+        "decisions_before": 30,
+        "states_changed": 0,
+        "paper_expected_before": 0.65,
+        "seconds": 10.0,
+        "cpu_seconds": 19.0,
+    }
+    d["states"] = [
+        s | {"rollouts": 6, "open": [4] if s["class"] == "in" and s["strict"] == [0] else []}
+        for s in d["states"]
+    ]
+    wide = CeilingResult.from_json(d)
+    look, (low, high) = lookahead_interval(wide), open_tie_span(wide)
+    assert look.high < 0.8 <= high
+    words = (
+        f" (with its 28 open near-tie decisions all against or all for the paper's rule, "
+        f"{100 * low:.1f} % to {100 * high:.1f} % over the states)"
+    )
+    assert open_tie_words(wide) == words
+    for read in (gap_answer(r, lookahead=wide), why_findings(r, lookahead=wide)):
+        assert words in read
+    assert words in bottom_line(r, [], lookahead=wide)
+    assert (
+        "its interval over the 46 states and its open near-ties reaches the paper's ~80 %"
+        in gap_answer(r, lookahead=wide)
+    )
+    assert open_tie_words(CeilingResult.from_json(ceiling_json())) == ""

@@ -112,6 +112,7 @@ def lookahead_command(args: Any) -> int:
         LookaheadConfig,
         lookahead_interval,
         lookahead_study,
+        open_tie_words,
     )
     from sfdqn.intervals import format_interval
     from sfdqn.presets import ReproduceConfig
@@ -127,6 +128,7 @@ def lookahead_command(args: Any) -> int:
         f"{result.num_test_states} distinct states ({counts['below']} below, {counts['in']} "
         f"in, {counts['above']} above the band): "
         f"{format_interval(lookahead_interval(result))} paper precision, ties broken at random"
+        f"{open_tie_words(result)}"
     )
     if result.ties is not None:
         ties = result.ties

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
+from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval, open_tie_words
 from sfdqn.experiments.closed_loop import ClosedLoopRow, closed_loop_pairs
 from sfdqn.experiments.input_study.edges import goal_at_thresholds
 from sfdqn.experiments.input_study.reading import INPUT_NAMES
@@ -226,8 +226,8 @@ def bottom_line(
         f"{ceiling.num_states} exact D_test states with the oracle after the first action: its "
         f"Q a lower bound on Q*, its interval over those states) scores "
         f"{_iv(lookahead_interval(ceiling))} on the paper's metric when it breaks "
-        "its ties at random: inside the band Eq. 2 pays moving and staying alike, and the "
-        "paper counts only staying."
+        f"its ties at random{open_tie_words(ceiling)}: inside the band Eq. 2 pays moving and "
+        "staying alike, and the paper counts only staying."
     )
     real_frames = results.real_frames
     balanced = real_frames.real_balanced()

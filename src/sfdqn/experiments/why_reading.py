@@ -14,7 +14,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval
+from sfdqn.experiments.ceiling import (
+    CeilingResult,
+    lookahead_interval,
+    open_tie_span,
+    open_tie_words,
+)
 from sfdqn.experiments.conditions_map import PAPER_PRECISION, cell_label, control_line
 from sfdqn.experiments.input_study.result import InputStudyResult
 from sfdqn.experiments.map_results import MapClosedLoopResult
@@ -63,7 +68,7 @@ def why_findings(results: Results, lookahead: CeilingResult | None = None) -> st
         f"bound on Q*, the oracle after the first action; its interval a stratified bootstrap "
         f"over the states): the Eq. 2-greedy policy scores "
         f"{_iv(lookahead_interval(ceiling))} on the paper's metric with ties broken at "
-        f"random, {_pct(exp.class_precision.get('in'))} in the band."
+        f"random{open_tie_words(ceiling)}, {_pct(exp.class_precision.get('in'))} in the band."
     )
     return "\n".join(lines)
 
@@ -111,12 +116,15 @@ def gap_answer(
     fitted = fitted_row(results)
     best = ceiling.paper.best
     look = lookahead_interval(ceiling)
+    span = open_tie_span(ceiling)  # the states and the open near-ties together
     table_reaches = fitted is not None and fitted.precision >= PAPER_PRECISION
     if look.estimate >= PAPER_PRECISION:
         conclusion = "Eq. 2 allows the paper's ~80 % on this D_test."
-    elif look.has_interval and look.high >= PAPER_PRECISION:
+    elif look.has_interval and max(look.high, span[1] if span else 0.0) >= PAPER_PRECISION:
         conclusion = (
-            f"its interval over the {look.n} states reaches the paper's ~80 %, so these "
+            f"its interval over the {look.n} states"
+            + ("" if look.high >= PAPER_PRECISION else " and its open near-ties")
+            + " reaches the paper's ~80 %, so these "
             "states cannot say whether Eq. 2's greedy policy stays below it"
             + (
                 f"; the table fitted with Eq. 2 on the same data reaches {_pct(fitted.precision)}."
@@ -148,7 +156,8 @@ def gap_answer(
         f"- **Objective.** A lookahead estimate of Eq. 2's greedy policy "
         f"({ceiling.num_states} exact D_test states, the oracle after the first action: its "
         f"Q a lower bound on Q*, its interval over those states) scores {_iv(look)} on the "
-        f"paper's metric when it breaks its ties at random and {_pct(best.precision)} only if "
+        f"paper's metric when it breaks its ties at random{open_tie_words(ceiling)} and "
+        f"{_pct(best.precision)} only if "
         "every tie goes to the action the paper's rule counts right: " + conclusion
     )
     if net is not None and fitted is not None:

@@ -257,7 +257,8 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "The same lookahead estimate on 500 of D_test's distinct states (100 below, 300 in "
             "and 100 above the band) in place of the book's 16: where this estimate of Eq. 2's "
             "greedy precision lies against the paper's ~80 %, with an interval a few states "
-            "cannot give, and six rollouts for every state whose two leave a near-tie.",
+            "cannot give, six rollouts for every state whose two leave a near-tie, and the "
+            "estimate's span with the near-ties still open decided either way.",
             "sfdqn lookahead --preset {preset}",
             25,
         ),

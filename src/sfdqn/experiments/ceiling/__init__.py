@@ -39,6 +39,7 @@ from __future__ import annotations
 
 from sfdqn.experiments.ceiling.config import (
     CEILING_VERSION,
+    TIES_VERSION,
     CeilingConfig,
     horizon_for_bound,
     truncation_bound,
@@ -64,6 +65,9 @@ from sfdqn.experiments.ceiling.reading import (
     ceiling_tables,
     lookahead_interval,
     more_states_findings,
+    open_tie_bracket,
+    open_tie_span,
+    open_tie_words,
 )
 from sfdqn.experiments.ceiling.result import (
     CeilingCost,
@@ -96,6 +100,7 @@ __all__ = [
     "CEILING_VERSION",
     "LOOKAHEAD_FILE",
     "RECOLLECTED_ARRAYS",
+    "TIES_VERSION",
     "CeilingConfig",
     "CeilingCost",
     "CeilingResult",
@@ -121,6 +126,9 @@ __all__ = [
     "lookahead_interval",
     "lookahead_study",
     "more_states_findings",
+    "open_tie_bracket",
+    "open_tie_span",
+    "open_tie_words",
     "q_table_for_states",
     "recollect",
     "recollect_snapshots",

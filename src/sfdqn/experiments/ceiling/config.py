@@ -20,6 +20,11 @@ CEILING_VERSION: int = 2
 """Part of the key of ``ceiling.json``; bump it when the study's arithmetic or output changes.
 2: CPU seconds in the cost."""
 
+TIES_VERSION: int = 2
+"""Part of the key of a study that refines near-ties (``tie_rollouts`` > 0), beside
+:data:`CEILING_VERSION`; bump it when that study's output changes (the book's 16-state key does
+not name it). 2: each state's open near-ties stored."""
+
 
 # ------------------------------------------------------------------------ the truncation
 def horizon_for_bound(gamma: float, r_max: float, bound: float) -> int:
@@ -43,6 +48,7 @@ def horizon_for_bound(gamma: float, r_max: float, bound: float) -> int:
 
 __all__ = [
     "CEILING_VERSION",
+    "TIES_VERSION",
     "CeilingConfig",
     "_check_count",
     "_check_gamma",

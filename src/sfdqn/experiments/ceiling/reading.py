@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sfdqn.experiments.ceiling.result import CeilingResult
+from sfdqn.experiments.ceiling.result import CeilingResult, CeilingState
 from sfdqn.experiments.reading import compare_words, final_interval
 from sfdqn.intervals import CONFIDENCE, N_RESAMPLES, Interval, format_interval, format_value
 from sfdqn.seeding import rng
@@ -28,13 +28,39 @@ __all__ = [
     "lookahead_interval",
     "more_states_findings",
     "network_final",
+    "open_tie_bracket",
+    "open_tie_span",
+    "open_tie_words",
 ]
 
 _CLASSES = ("below", "in", "above")
 
 
+_OPEN_TIES = ("random", "against", "for")
+"""How :func:`lookahead_interval` reads the decisions the rollouts leave open."""
+
+
+def _greedy_set(state: CeilingState, open_ties: str) -> set[int]:
+    """A state's Eq. 2-greedy set, its open near-ties decided as ``open_ties`` says."""
+    chosen = set(state.strict)
+    if open_ties == "random":
+        return chosen
+    if state.open_ties is None:
+        raise ValueError(
+            "open_ties other than 'random' needs each state's open near-ties, which only a study "
+            "that refines near-ties stores (sfdqn lookahead)"
+        )
+    near, right = set(state.open_ties), set(state.paper)
+    if open_ties == "against":  # the right ones out, the wrong ones in
+        return (chosen - (near & right)) | (near - right)
+    return (chosen - (near - right)) | (near & right)
+
+
 def lookahead_interval(
-    ceiling: CeilingResult, seed: int = 0, n_resamples: int = N_RESAMPLES
+    ceiling: CeilingResult,
+    seed: int = 0,
+    n_resamples: int = N_RESAMPLES,
+    open_ties: str = "random",
 ) -> Interval:
     r"""The lookahead estimate's paper precision (ties broken at random) with its interval.
 
@@ -47,12 +73,23 @@ def lookahead_interval(
     a few states a class it is wide, and honestly so: it is the uncertainty of the states
     studied, not of the rollouts' noise.
 
+    ``open_ties`` reads the decisions the rollouts leave open (each state's near-ties,
+    :attr:`CeilingState.open_ties`): ``"random"`` as the rollouts' means put them (the study's
+    estimate); ``"against"`` every open decision against the paper's rule (a near-tie the rule
+    counts right out of the greedy set, one it counts wrong in), ``"for"`` every one for it.
+    The two bound what the open decisions could do to the estimate (the ratio
+    :math:`|G \cap G_{paper}| / |G|` falls with each right action out and each wrong one in).
+
     Raises:
-        ValueError: A class that D_test holds has no studied state (no estimate).
+        ValueError: A class that D_test holds has no studied state (no estimate); ``open_ties``
+            is not one of ``random``, ``against``, ``for``, or is not ``random`` for a study
+            that stored no open near-ties.
     """
+    if open_ties not in _OPEN_TIES:
+        raise ValueError(f"open_ties must be one of {_OPEN_TIES}, got {open_ties!r}")
     hits: dict[str, list[float]] = {k: [] for k in _CLASSES}
     for state in ceiling.states:
-        chosen = set(state.strict)
+        chosen = _greedy_set(state, open_ties)
         hits[state.band_class].append(
             len(chosen & set(state.paper)) / len(chosen) if chosen else 0.0
         )
@@ -77,8 +114,59 @@ def lookahead_interval(
     return Interval(estimate, float(low), float(high), n, CONFIDENCE)
 
 
+def open_tie_bracket(ceiling: CeilingResult) -> tuple[Interval, Interval] | None:
+    """The estimate with every open near-tie against the paper's rule, and with every one for it.
+
+    Each with its interval over the states (:func:`lookahead_interval`); together, from the
+    first's low end to the second's high end, the estimate's interval over the states and the
+    decisions the rollouts leave open. None where the study stored no open near-ties (the
+    book's 16 states) or where none is open.
+    """
+    if not isinstance(ceiling, CeilingResult):
+        raise TypeError(f"ceiling must be a CeilingResult, got {type(ceiling).__name__}")
+    if any(s.open_ties is None for s in ceiling.states) or not any(
+        s.open_ties for s in ceiling.states
+    ):
+        return None
+    return lookahead_interval(ceiling, open_ties="against"), lookahead_interval(
+        ceiling, open_ties="for"
+    )
+
+
+def open_tie_span(ceiling: CeilingResult) -> tuple[float, float] | None:
+    """The estimate's span over the states and the open near-ties together.
+
+    From the low end of :func:`open_tie_bracket`'s "against" interval to the high end of its
+    "for" interval; None without both.
+    """
+    bracket = open_tie_bracket(ceiling)
+    if bracket is None or not (bracket[0].has_interval and bracket[1].has_interval):
+        return None
+    return bracket[0].low, bracket[1].high
+
+
+def open_tie_words(ceiling: CeilingResult) -> str:
+    """`` (with its N open near-tie decisions ..., X to Y over the states)``, or empty.
+
+    The clause that follows the estimate's interval wherever a reading quotes it
+    (:func:`open_tie_span`); empty where the study stored no open near-ties or none is open.
+    """
+    span = open_tie_span(ceiling)
+    if span is None:
+        return ""
+    n = sum(len(s.open_ties or ()) for s in ceiling.states)
+    return (
+        f" (with its {n} open near-tie decisions all against or all for the paper's rule, "
+        f"{_pct1(span[0])} to {_pct1(span[1])} over the states)"
+    )
+
+
 def _pct(x: float | None) -> str:
     return format_value(x, digits=0)
+
+
+def _pct1(x: float) -> str:
+    return format_value(x, digits=1)
 
 
 def network_final(results: Results | None, name: str) -> Interval | None:
@@ -276,6 +364,22 @@ def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float
                 f" {close} decisions (a state and an action) remain within two standard errors "
                 "of eps after them: still more rollouts could move those."
             )
+            bracket = open_tie_bracket(wide)
+            if bracket is not None:
+                against, for_ = bracket
+                text += (
+                    f" Were every one of them decided against the paper's rule, the estimate "
+                    f"would be {format_interval(against)}; were every one decided for it, "
+                    f"{format_interval(for_)}. Over the states and these open decisions "
+                    f"together, it lies in [{_pct1(against.low)}, {_pct1(for_.high)}]"
+                    + (
+                        f", below the paper's {_pct(target)}."
+                        if for_.has_interval and for_.high < target
+                        else f", which reaches the paper's {_pct(target)}."
+                        if for_.has_interval
+                        else "."
+                    )
+                )
         else:
             text += " No decision remains within two standard errors of eps."
     elif close:

@@ -208,6 +208,9 @@ class CeilingState:
     probe: tuple[Number, ...]
     rollouts: int | None = None
     """Rollouts of this state where the study gave near-ties more (None: the config's)."""
+    open_ties: tuple[int, ...] | None = None
+    """The actions whose Eq. 2-greedy verdict the rollouts leave open after the refinement
+    (:func:`~sfdqn.experiments.ceiling.study.near_ties`; None where the study gave no more)."""
 
     @classmethod
     def from_json(cls, d: object, where: str) -> CeilingState:
@@ -228,22 +231,27 @@ class CeilingState:
             count(d, "oracle_first", where),
             numbers(d, "probe", where),
             count(d, "rollouts", where) if "rollouts" in d else None,
+            counts(d, "open", where) if "open" in d else None,
         )
 
     def to_json(self) -> dict[str, object]:
         """The JSON this part is stored as."""
-        return {
-            "frame": self.frame,
-            "contact_rate": self.contact_rate,
-            "class": self.band_class,
-            "q": list(self.q),
-            "se": list(self.se),
-            "strict": list(self.strict),
-            "paper": list(self.paper),
-            "true": list(self.true),
-            "oracle_first": self.oracle_first,
-            "probe": list(self.probe),
-        } | ({} if self.rollouts is None else {"rollouts": self.rollouts})
+        return (
+            {
+                "frame": self.frame,
+                "contact_rate": self.contact_rate,
+                "class": self.band_class,
+                "q": list(self.q),
+                "se": list(self.se),
+                "strict": list(self.strict),
+                "paper": list(self.paper),
+                "true": list(self.true),
+                "oracle_first": self.oracle_first,
+                "probe": list(self.probe),
+            }
+            | ({} if self.rollouts is None else {"rollouts": self.rollouts})
+            | ({} if self.open_ties is None else {"open": list(self.open_ties)})
+        )
 
 
 @dataclass(frozen=True)

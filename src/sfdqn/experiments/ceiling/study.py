@@ -17,7 +17,12 @@ if TYPE_CHECKING:
     from sfdqn.env import EnvSnapshot
     from sfdqn.experiments.store import Store
     from sfdqn.presets import ReproduceConfig
-from sfdqn.experiments.ceiling.config import CEILING_VERSION, CeilingConfig, _check_count
+from sfdqn.experiments.ceiling.config import (
+    CEILING_VERSION,
+    TIES_VERSION,
+    CeilingConfig,
+    _check_count,
+)
 from sfdqn.experiments.ceiling.greedy import (
     class_summary,
     in_band_gaps,
@@ -281,7 +286,8 @@ def ceiling_key(
     """The key of a stored lookahead estimate.
 
     It names :data:`CEILING_VERSION`, the world, the data, D_test and the study's settings, and
-    ``tie_rollouts`` where it is not 0 (so the book's key is the one it had without it).
+    ``tie_rollouts`` and :data:`TIES_VERSION` where it is not 0 (so the book's key is the one it
+    had without them).
     """
     from sfdqn.experiments.store import fingerprint
 
@@ -294,6 +300,7 @@ def ceiling_key(
     }
     if tie_rollouts:
         parts["tie_rollouts"] = tie_rollouts
+        parts["ties_version"] = TIES_VERSION
     return fingerprint(parts)
 
 
@@ -514,7 +521,8 @@ def _ceiling_json(
     counts, _ = np.histogram(gaps[inside], bins=np.append(edges, np.inf))
     in_gaps = gaps[inside]
     # how many strict-good decisions sit within 2 standard errors of the eps line
-    fragile = int(near_ties(est.returns, cc.eps).sum())
+    open_ties = near_ties(est.returns, cc.eps)
+    fragile = int(open_ties.sum())
 
     p_in = greedy["paper"]["expected"]["class_precision"]["in"]
     solves = {}
@@ -593,7 +601,14 @@ def _ceiling_json(
                 "oracle_first": oracle_first[i],
                 "probe": np.round(ds.probe_contact_rates[frames[i]].astype(float), 3).tolist(),
             }
-            | ({"rollouts": int(counts_per_state[i])} if ties is not None else {})
+            | (
+                {
+                    "rollouts": int(counts_per_state[i]),
+                    "open": np.flatnonzero(open_ties[i]).tolist(),
+                }
+                if ties is not None
+                else {}
+            )
             for i in range(n)
         ],
         "method": dict(_METHOD),
