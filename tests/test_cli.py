@@ -193,3 +193,31 @@ def test_a_second_reproduce_on_one_folder_waits(tmp_path):
     free = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert free.returncode == 0, free.stderr
     assert free.stdout.strip() == "got it"
+
+
+def test_a_waiting_lock_says_so_unless_told_not_to(tmp_path):
+    """The CLI's wait is said on stderr; the book's chapters (no progress) wait without a word."""
+    import time
+
+    from sfdqn.experiments.store import Store
+
+    store = Store(tmp_path / "smoke")
+    waiter = (
+        "import sys; from pathlib import Path; from sfdqn.experiments.store import Store\n"
+        "store = Store(Path(sys.argv[2]))\n"
+        "print('trying', flush=True)\n"
+        "with store.lock(announce=sys.argv[1] == 'yes'): print('got it')\n"
+    )
+    for announce in ("yes", "no"):
+        with store.lock():
+            proc = subprocess.Popen(
+                [sys.executable, "-c", waiter, announce, str(store.root)],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            )  # fmt: skip
+            assert proc.stdout.readline().strip() == "trying"  # imported: it asks for the lock
+            time.sleep(1.0)
+            assert proc.poll() is None  # it cannot end while the lock is held
+        out, err = proc.communicate(timeout=60)
+        assert out.strip() == "got it"
+        said = f"sfdqn reproduce (pid {os.getpid()}) is using this folder; waiting" in err
+        assert said == (announce == "yes"), err

@@ -62,7 +62,7 @@ def reproduce(
     found = current_results(cfg, store, report=False)
     if found is not None:
         return found
-    with store.lock():
+    with store.lock(announce=progress):  # the book's chapters ask for no progress
         found = current_results(cfg, store)
         if found is not None:
             return found

@@ -151,13 +151,16 @@ class Store:
         return self.root / name
 
     @contextmanager
-    def lock(self, *, wait: bool = True, command: str = "reproduce") -> Iterator[None]:
+    def lock(
+        self, *, wait: bool = True, command: str = "reproduce", announce: bool = True
+    ) -> Iterator[None]:
         """Hold the store's lock file (``.lock``) for the whole of a ``reproduce`` (or sweep).
 
         A second run on the same folder waits for the first (saying on one line of stderr which
         command holds it: the holder writes ``sfdqn <command> (pid N)`` into the lock file) and
         then reuses everything it made, instead of doing all the work twice; with
-        ``wait=False`` it raises ``RuntimeError`` instead. The lock is the operating system's
+        ``wait=False`` it raises ``RuntimeError`` instead; with ``announce=False`` it waits
+        without the line (a caller that asked for no progress). The lock is the operating system's
         (``flock``): it goes with the process that held it, even if it is killed. On taking it,
         the leftovers of writes killed midway are removed (:meth:`remove_stale_partial_files`).
         """
@@ -172,11 +175,13 @@ class Store:
                 holder = handle.read().strip() or "another sfdqn command"
                 if not wait:
                     raise RuntimeError(f"{self.root}: {holder} is using this folder") from None
-                print(
-                    f"sfdqn: {self.root}: {holder} is using this folder; waiting for it to finish",
-                    file=sys.stderr,
-                    flush=True,
-                )
+                if announce:
+                    print(
+                        f"sfdqn: {self.root}: {holder} is using this folder; waiting for it to "
+                        "finish",
+                        file=sys.stderr,
+                        flush=True,
+                    )
                 fcntl.flock(handle, fcntl.LOCK_EX)
             handle.seek(0)
             handle.truncate()
