@@ -60,7 +60,7 @@ test: lint
 # book/build.py is `jupyter-book build` with the chapters executed in parallel processes
 # (SFDQN_BOOK_JOBS of them, default min(2 x cores, 8)).
 PRESET ?= companion
-# The companion book also runs the reduced conditions map (chapter 9; about 2 minutes).
+# The companion book also runs the reduced conditions map (chapter 10; about 2 minutes).
 book: $(STAMP)
 	$(BIN)/sfdqn reproduce --preset $(PRESET)
 	$(if $(filter companion,$(PRESET)),$(BIN)/sfdqn sweep sweeps/reduced-map.toml)

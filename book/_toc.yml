@@ -12,13 +12,14 @@ parts:
       - file: notebooks/07_closed_loop
       - file: notebooks/08_deviations
       - file: notebooks/09_why_not_80
-      - file: notebooks/10_network_input
-      - file: notebooks/11_real_sensor
+      - file: notebooks/10_conditions_map
+      - file: notebooks/11_network_input
+      - file: notebooks/12_real_sensor
   - caption: Appendix
     chapters:
-      - file: notebooks/12_assumptions
-      - file: notebooks/13_assumptions_learning
-      - file: notebooks/14_rule_changes
+      - file: notebooks/13_assumptions
+      - file: notebooks/14_assumptions_learning
+      - file: notebooks/15_rule_changes
   - caption: Reference
     chapters:
       - file: book/api

@@ -120,7 +120,7 @@ def test_the_short_answers_read_what_has_run(monkeypatch):
         "D_test comes with the mask's area drawn as a disc (76 % [74 %, 78 %]); on the real "
         "presses the highest class-balanced precision comes with the mask's area drawn as a "
         "disc (66 % [64 %, 68 %]), but its interval overlaps that of mask: a ranking of means, "
-        "not a separation. Readings, not the goal's verdict (chapter 11)."
+        "not a separation. Readings, not the goal's verdict (chapter 12)."
     )
     monkeypatch.setattr(
         edges, "threshold_findings", lambda study, t, brief: f"moved at {t} {brief}"

@@ -418,7 +418,7 @@ def test_the_image_only_study_has_its_own_network_and_file():
     assert study_dqn(SMOKE, image_only=True).network.joint_units == 0
     assert study_file() == STUDY_FILE
     assert study_file(True) != STUDY_FILE
-    # other seeds get a file of their own, so a longer study keeps chapter 10's table
+    # other seeds get a file of their own, so a longer study keeps chapter 11's table
     assert study_file(seeds=(0, 1, 2)) == STUDY_FILE
     assert study_file(seeds=range(10)) == "inputs-seeds-0-9.json"
     assert study_file(True, seeds=(4, 2)) == "inputs-image-only-seeds-4-2.json"

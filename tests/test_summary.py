@@ -161,7 +161,7 @@ def test_bottom_line_reads_the_input_study_when_it_has_run():
     }
     text = bottom_line(r, [], input_result(study))
     assert "from 43 % to 72 % final and 83 % with the weights chosen on D_val" in text
-    assert "67 % class-balanced on the real presses (3 seeds, chapter 10)" in text
+    assert "67 % class-balanced on the real presses (3 seeds, chapter 11)" in text
     assert "thresholded mask" not in bottom_line(r, [])
     assert "thresholded mask" not in bottom_line(r, [], input_result({**study, "kinds": ["raw"]}))
 
@@ -270,9 +270,18 @@ def test_gap_answer_reads_the_reduced_map():
     )
     text = gap_answer(typed({"test_class_shares": [0.2, 0.5, 0.3]}), reduced)
     assert (
-        "**Data.** Across the conditions map (below) the highest final precision is 78.0 %" in text
+        "**Data.** Across the conditions map (chapter 10) the highest final precision is 78.0 %"
+        in text
     )
     assert "78.0 % (1 seed, no interval) (delta = 0.001 rad)" in text  # never "[nan %, nan %]"
+    # chapter 10's own answer: the same line, the map below it, and nothing without a map
+    from sfdqn.experiments.why_reading import map_answer
+
+    own = map_answer(typed({"test_class_shares": [0.2, 0.5, 0.3]}), reduced)
+    assert own.startswith("- **Data.** Across the conditions map (below) the highest final")
+    assert "**Control.**" not in own  # the map has not run in closed loop
+    assert "runs in the full book" in map_answer(typed({}), None)
+    assert map_answer(typed({}), reduced.iloc[:0]) == "- The conditions map holds no cell to read."
     assert "nan" not in text
     lone = reduced.copy()
     lone.loc[1, "final_precision"] = 0.81  # one seed at the paper's ~80 %, no interval

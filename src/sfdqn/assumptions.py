@@ -41,7 +41,7 @@ PARTS: tuple[str, ...] = ("world", "learning")
 """The two parts of the register, one appendix each: ``"world"``, the configs of the simulated
 robot, surface and sensor, the reward, the behaviour policy and the dataset (chapters 1-4,
 appendix A); ``"learning"``, those of the network, Algorithm 2 and every later study and rule
-(chapters 5-11, appendix B). A module constant belongs to the part of the configs defined in
+(chapters 5-12, appendix B). A module constant belongs to the part of the configs defined in
 its module (``"learning"`` where its module defines none)."""
 
 
@@ -164,7 +164,7 @@ def module_assumptions(package: str = "sfdqn", part: str | None = None) -> list[
 
 
 def all_configs(part: str | None = None) -> list[type]:
-    """Every config dataclass of the package, in the order of the pipeline (chapters 1-11).
+    """Every config dataclass of the package, in the order of the pipeline (chapters 1-12).
 
     With ``part`` (one of :data:`PARTS`), only that part's: ``"world"`` up to and including
     :class:`~sfdqn.dataset.DatasetConfig`, ``"learning"`` the rest.

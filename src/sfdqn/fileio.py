@@ -1,4 +1,4 @@
-"""Atomic file writes and checksums of stored content. Chapters 4-10.
+"""Atomic file writes and checksums of stored content. Chapters 4-12.
 
 Every file the package writes (datasets, checkpoints, policies, results) goes through
 :func:`atomic_write`: the content goes to a temporary file in the target's folder, is flushed to

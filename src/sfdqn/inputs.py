@@ -20,14 +20,14 @@ disc          the mask's pixel count, as a disc     the mask's area only: its Co
 on the image's centre pixel (row 24, column 32), the shift rounded half up in exact integer
 arithmetic (:func:`centre_shift`). The paper's rule of proper actions depends on ContactRate
 only, which does not depend on where the contact lies; the simulated contacts lie where the flat
-board meets the domed gel, while a real press may lie anywhere on the gel (chapter 10 measures
+board meets the domed gel, while a real press may lie anywhere on the gel (chapter 11 measures
 both), and a network that has only seen contacts in one place does not read them elsewhere.
 
 ``disc`` goes one step further, for the same reason: it keeps only the mask's pixel count
 (Eq. 1's ContactRate times 3.072) and draws that many pixels as a disc on the centre, the pixels
 nearest :data:`CENTRE` first (:data:`DISC_RANK`). Two masks of the same area give the same disc,
 whatever their shape: the simulated contact is a set of the gel's bright stripes spread over the
-contact patch, a real ball press one compact blob (chapter 10), and a network trained on the one
+contact patch, a real ball press one compact blob (chapter 11), and a network trained on the one
 does not read the other. A network on the disc sees ContactRate and the joints, nothing of the
 contact's shape or place; that is all the paper's rule of proper actions and its reward (Eq. 2)
 read, and less than a network could use to choose between the two joints.

@@ -126,7 +126,7 @@ def conv_specs(model: str) -> tuple[ConvSpec, ...]:
 PAPER_IMAGE_INPUT: InputKind = "raw"
 """The network input of the paper presets: the 64x48 grayscale image, the reading of Sec. III-A
 ("prior to feeding these images into the SFDQN", the colour is removed and the image resized).
-``NetworkConfig``'s default is another (``disc``, chosen by chapter 10's numbers)."""
+``NetworkConfig``'s default is another (``disc``, chosen by chapter 11's numbers)."""
 
 
 @dataclass(frozen=True)
@@ -172,7 +172,7 @@ class NetworkConfig:
             resizes to 64x48, and only then turns to the background and ContactRate: the
             reading chapters 5-7 and the claims are judged on. The default is ``disc``, the
             input for a policy of one's own and for a real sensor. Assumption, chosen by
-            chapter 10's input study (:mod:`sfdqn.experiments.input_study`), which measures
+            chapter 11's input study (:mod:`sfdqn.experiments.input_study`), which measures
             every input on the 48 real presses, on simulated states of the same ContactRate
             and in closed loop (the numbers are there, computed, not here). The disc is a
             hand-made contact-area feature, not the paper's end-to-end reading of the image.

@@ -1,7 +1,7 @@
 """The studies of the book, one module per question; :mod:`sfdqn.reproduce` runs them all.
 
 * :mod:`~sfdqn.experiments.store` -- the results folder: the dataset of Algorithm 1, its split and
-  the training runs of Algorithm 2, each reused while its fingerprint holds (chapters 4-10).
+  the training runs of Algorithm 2, each reused while its fingerprint holds (chapters 4-12).
 * :mod:`~sfdqn.experiments.pool` -- the missing training runs in parallel processes, longest
   first (chapters 5-8).
 * :mod:`~sfdqn.experiments.learning_curves` -- Fig. 7 with its spread over seeds, precision floors
@@ -19,12 +19,12 @@
   and the data without the network (chapter 9).
 * :mod:`~sfdqn.experiments.input_study` -- the network's input (raw frame, ``|I - B|`` or the
   mask) in simulation and on real frames; a standalone study the book shows when it has run
-  (chapter 10).
+  (chapter 11).
 * :mod:`~sfdqn.experiments.ceiling` -- the lookahead estimate: Q(s, a) of Eq. 2 by the simulator's
   own rollouts from D_test's exact states, and what its greedy policy scores (chapter 9).
 * :mod:`~sfdqn.experiments.real_frames` -- the trained policies on real GelSight frames, a
-  semi-real set and matched simulated states (chapter 11).
-* :mod:`~sfdqn.experiments.sweep` -- grids of training runs from a TOML spec (chapter 9's map).
+  semi-real set and matched simulated states (chapter 12).
+* :mod:`~sfdqn.experiments.sweep` -- grids of training runs from a TOML spec (chapter 10's map).
 * :mod:`~sfdqn.experiments.realism` -- the simulated sensor against the real one (chapter 3).
 * :mod:`~sfdqn.experiments.render_speed` -- how fast the simulated sensor renders (chapter 3).
 

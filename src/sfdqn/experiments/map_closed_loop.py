@@ -1,6 +1,6 @@
 """The conditions map in closed loop and on real frames: each cell's final policies.
 
-Chapter 9's map (``sweeps/conditions-map.toml``) judges each cell offline, by the paper's
+Chapter 10's map (``sweeps/conditions-map.toml``) judges each cell offline, by the paper's
 precision on D_test. Chapter 7 found the book's networks no better in closed loop than their
 behaviour policy while a proportional controller keeps almost every step in the band. This
 study asks the same of every cell: each cell's final policies (one per training seed) follow
@@ -11,7 +11,7 @@ the share of steps in the band of SFDQN (the mean over its seeds), of the propor
 controller and of the oracle, each the mean over the (surface, world) pairs with a 95 % bootstrap
 interval over the pairs, and the paired difference SFDQN − proportional.
 
-:func:`map_real_frames` scores the same policies on chapter 11's real-frame benchmark
+:func:`map_real_frames` scores the same policies on chapter 12's real-frame benchmark
 (:func:`sfdqn.experiments.real_frames.real_frame_benchmark`: the 48 real presses, the semi-real
 set and the D_test states of the cell's own data nearest in ContactRate), so that a cell's
 transfer to a real sensor can be read beside its simulated score.
@@ -456,7 +456,7 @@ def _stored(
 
 
 DEFAULT_SPEC: Path = Path("sweeps/conditions-map.toml")
-"""The map's spec, relative to the checkout (chapter 9's conditions map)."""
+"""The map's spec, relative to the checkout (chapter 10's conditions map)."""
 
 
 @dataclass(frozen=True)

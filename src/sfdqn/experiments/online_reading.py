@@ -128,7 +128,7 @@ def online_findings(
 
     The references ran on the same worlds (surfaces and world seeds): the proportional
     controller, and ``sfdqn`` (:func:`sfdqn_references`, :func:`map_input_references`) where
-    given. ``map_loop_ran=False`` adds how to draw the disc input's line (chapter 9's conditions
+    given. ``map_loop_ran=False`` adds how to draw the disc input's line (chapter 10's conditions
     map in closed loop has not run).
     """
     n = result.dataset_units
@@ -204,7 +204,7 @@ def online_findings(
         )
     if map_loop_ran is False:
         text += (
-            " The line of the best input of chapter 10 (the disc, from chapter 9's conditions map "
+            " The line of the best input of chapter 11 (the disc, from chapter 10's conditions map "
             "in closed loop on these worlds) is drawn where `sfdqn sweep "
             "sweeps/conditions-map.toml` and `sfdqn map-closed-loop` have run; they have not here."
         )

@@ -84,7 +84,7 @@ class Results:
         background: The membrane's background shifts (chapter 8).
         tabular: The tabular learners on ContactRate bins (chapter 9).
         ceiling: The lookahead estimate of Eq. 2's greedy precision (chapter 9).
-        real_frames: The policies on the real GelSight presses (chapter 11).
+        real_frames: The policies on the real GelSight presses (chapter 12).
         timings: Stage -> seconds it took in the run that made the file.
         total_seconds: Seconds of that run.
         results_key: The key of what the results were made from (config, source, files).

@@ -1,4 +1,4 @@
-"""The stages that compute: the dataset of Algorithm 1, its split, the training runs. Chapters 4-10.
+"""The stages that compute: the dataset of Algorithm 1, its split, the training runs. Chapters 4-12.
 
 The store (:mod:`sfdqn.experiments.store`) keeps files, keys and records and runs nothing; this
 module is the one caller of the collection (:func:`sfdqn.behaviour.collect`, Algorithm 1,

@@ -1,4 +1,4 @@
-"""The results folder: every stage's output, reused while its fingerprint holds. Chapters 4-10.
+"""The results folder: every stage's output, reused while its fingerprint holds. Chapters 4-12.
 
 This module keeps the files, their keys and records, checks their integrity and holds the lock;
 it runs no stage and imports no learner. :mod:`sfdqn.experiments.stages` collects the dataset

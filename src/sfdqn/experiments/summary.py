@@ -168,7 +168,7 @@ def bottom_line(
 
     With ``inputs`` (:func:`sfdqn.experiments.input_study.stored_input_study`, when it has run), a
     sentence on what the thresholded mask as the network's input changes; with ``transfer``
-    (the longer input study of chapter 11's goal, when it has run and holds the default input),
+    (the longer input study of chapter 12's goal, when it has run and holds the default input),
     the goal's verdict for ``NetworkConfig()``'s default input
     (:func:`sfdqn.experiments.transfer.transfer_verdict`); with ``lookahead`` (the long
     lookahead study, :func:`~sfdqn.experiments.ceiling.stored_lookahead`, where it has run) its
@@ -238,7 +238,7 @@ def bottom_line(
             f"trained policy is {_pct(max(balanced))}, against "
             f"{_pct(real_refs.random.balanced_precision)} for a random policy or a single action "
             f"and {_pct(real_refs.contact_rate_rule.balanced_precision)} for the rule that reads "
-            "the press's ContactRate (chapter 11; the presses also chose the threshold and "
+            "the press's ContactRate (chapter 12; the presses also chose the threshold and "
             "the optics, so these scores are in-sample)."
         )
     if inputs is not None and inputs.has(("raw", "mask")):
@@ -251,7 +251,7 @@ def bottom_line(
             f"{_pct(est('mask', 'sim', 'best', 'precision'))} with the weights chosen on D_val, "
             "and scores "
             f"{_pct(est('mask', 'real', 'final', 'balanced_precision'))} class-balanced on the "
-            f"real presses ({len(inputs.seeds)} seeds, chapter 10)."
+            f"real presses ({len(inputs.seeds)} seeds, chapter 11)."
         )
     if transfer is not None:
         from sfdqn.experiments.transfer import TransferRules, transfer_verdict
@@ -270,7 +270,7 @@ def bottom_line(
                 f"scores {real.estimate:.2f} [{real.low:.2f}, {real.high:.2f}] "
                 f"class-balanced on the real presses over {real.n} seeds, "
                 f"{out.simulated.estimate:.2f} on simulated states of the same ContactRate: "
-                f"the goal of at least {goal.real_target:g} is {verdict} (chapter 11's rule)."
+                f"the goal of at least {goal.real_target:g} is {verdict} (chapter 12's rule)."
             )
             runs = transfer.runs.get(default, ())
             moved = goal_at_thresholds(runs, goal.weights, goal.real_target)

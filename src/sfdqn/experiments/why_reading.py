@@ -36,7 +36,14 @@ if TYPE_CHECKING:
 
     from sfdqn.experiments.results import Results
 
-__all__ = ["fitted_row", "gap_answer", "tabular_reading_lines", "why_findings"]
+__all__ = [
+    "data_line",
+    "fitted_row",
+    "gap_answer",
+    "map_answer",
+    "tabular_reading_lines",
+    "why_findings",
+]
 
 
 _TABLE_WIDTH = TabularConfig().bin_width
@@ -83,6 +90,81 @@ def fitted_row(results: Results) -> TabularRow | None:
         ),
         None,
     )
+
+
+def data_line(results: Results, summary: pd.DataFrame | None, where: str) -> str | None:
+    """The answers' data line: the conditions map's highest cell against the paper's ~80 %.
+
+    ``where`` says where the map is shown (``"below"``, ``"chapter 10"``). None for an empty
+    map; where no map has run, the line that says where it runs.
+    """
+    if summary is not None and len(summary):
+        row = summary.loc[summary["final_precision"].idxmax()]
+        hi = row["final_precision high"]
+        reach = np.isfinite(hi) and hi >= PAPER_PRECISION
+        share = row.get("test_share_in_band", np.nan)
+        ours = float(results.test_class_shares[1])
+
+        n = int(row["seeds"]) if "seeds" in row.index else (2 if np.isfinite(hi) else 1)
+        best = Interval(
+            float(row["final_precision"]),
+            float(row["final_precision low"]),
+            float(hi),
+            n,
+            CONFIDENCE,
+        )
+        text = (
+            f"- **Data.** Across the conditions map ({where}) the highest final precision is "
+            f"{format_interval(best)} ({cell_label(row)}), with "
+            f"{_pct(share)} of its D_test in the band (the book's D_test: {_pct(ours)}): "
+        )
+        if reach:
+            low = row["final_precision low"]
+            text += (
+                "its interval lies above the paper's ~80 %."
+                if np.isfinite(low) and low > PAPER_PRECISION
+                else "its interval reaches the paper's ~80 %."
+            )
+        elif not np.isfinite(hi) and float(row["final_precision"]) >= PAPER_PRECISION:
+            highs = summary["final_precision high"].to_numpy(dtype=np.float64)
+            others = bool(np.any(np.isfinite(highs) & (highs >= PAPER_PRECISION)))
+            text += "that cell's one seed reaches the paper's ~80 % but gives no interval, " + (
+                "and another cell's interval reaches it."
+                if others
+                else "and no cell with an interval reaches it."
+            )
+        else:
+            text += "no cell's interval reaches the paper's ~80 %"
+            if np.isfinite(share) and np.isfinite(ours) and share < ours - _CLEAR_GAP:
+                text += (
+                    "; the best cell holds fewer in-band states, the class the paper's rule "
+                    "judges hardest."
+                )
+            else:
+                text += "."
+        return text
+    if summary is None:
+        return (
+            "- **Data.** Whether the paper's ~80 % holds under other conditions is the "
+            "conditions map's question; it runs in the full book (`make book-full`; alone "
+            "`sfdqn sweep sweeps/conditions-map.toml`)."
+        )
+    return None
+
+
+def map_answer(
+    results: Results, summary: pd.DataFrame | None, loop: MapClosedLoopResult | None = None
+) -> str:
+    """Chapter 10's short answer: the map's highest cell, and each input in closed loop.
+
+    The data line of :func:`gap_answer` (:func:`data_line`) and, where the map has run in
+    closed loop, its control line (:func:`~sfdqn.experiments.conditions_map.control_line`).
+    """
+    lines = [data_line(results, summary, "below")]
+    if loop is not None:
+        lines.append(control_line(loop))
+    found = [line for line in lines if line]
+    return "\n".join(found) if found else "- The conditions map holds no cell to read."
 
 
 def gap_answer(
@@ -206,57 +288,9 @@ def gap_answer(
                 "better."
             )
         )
-    if summary is not None and len(summary):
-        row = summary.loc[summary["final_precision"].idxmax()]
-        hi = row["final_precision high"]
-        reach = np.isfinite(hi) and hi >= PAPER_PRECISION
-        share = row.get("test_share_in_band", np.nan)
-        ours = float(results.test_class_shares[1])
-
-        n = int(row["seeds"]) if "seeds" in row.index else (2 if np.isfinite(hi) else 1)
-        best = Interval(
-            float(row["final_precision"]),
-            float(row["final_precision low"]),
-            float(hi),
-            n,
-            CONFIDENCE,
-        )
-        text = (
-            f"- **Data.** Across the conditions map (below) the highest final precision is "
-            f"{format_interval(best)} ({cell_label(row)}), with "
-            f"{_pct(share)} of its D_test in the band (the book's D_test: {_pct(ours)}): "
-        )
-        if reach:
-            low = row["final_precision low"]
-            text += (
-                "its interval lies above the paper's ~80 %."
-                if np.isfinite(low) and low > PAPER_PRECISION
-                else "its interval reaches the paper's ~80 %."
-            )
-        elif not np.isfinite(hi) and float(row["final_precision"]) >= PAPER_PRECISION:
-            highs = summary["final_precision high"].to_numpy(dtype=np.float64)
-            others = bool(np.any(np.isfinite(highs) & (highs >= PAPER_PRECISION)))
-            text += "that cell's one seed reaches the paper's ~80 % but gives no interval, " + (
-                "and another cell's interval reaches it."
-                if others
-                else "and no cell with an interval reaches it."
-            )
-        else:
-            text += "no cell's interval reaches the paper's ~80 %"
-            if np.isfinite(share) and np.isfinite(ours) and share < ours - _CLEAR_GAP:
-                text += (
-                    "; the best cell holds fewer in-band states, the class the paper's rule "
-                    "judges hardest."
-                )
-            else:
-                text += "."
-        lines.append(text)
-    elif summary is None:
-        lines.append(
-            "- **Data.** Whether the paper's ~80 % holds under other conditions is the "
-            "conditions map's question; it runs in the full book (`make book-full`; alone "
-            "`sfdqn sweep sweeps/conditions-map.toml`)."
-        )
+    line = data_line(results, summary, "chapter 10")
+    if line is not None:
+        lines.append(line)
     if loop is not None:
         lines.append(control_line(loop))
     return "\n".join(lines) if lines else "- Nothing to read in these results."

@@ -93,7 +93,7 @@ class ArmConfig:
             (``youbot_driver``, ``config/youbot-manipulator.cfg``) gives 4000 ticks per motor
             turn and gear ratios of 1:100 (joint 3) and 1:71 (joint 4), one tick 1.6e-5 and
             2.2e-5 rad; gear backlash and the position controller add more, and no reachable
-            data sheet states the arm's repeatability. Chapter 9 maps 2e-5 (the encoder tick),
+            data sheet states the arm's repeatability. Chapter 10 maps 2e-5 (the encoder tick),
             1e-4 and 3e-4 rad (one default step).
     """
 

@@ -1,4 +1,4 @@
-"""The conditions map of chapter 9: its sweeps as they ran here, its tables, and its readings.
+"""The conditions map of chapter 10: its sweeps as they ran here, its tables, and its readings.
 
 :mod:`~sfdqn.experiments.conditions_map.tables` loads the sweeps and lays out their cells;
 :mod:`~sfdqn.experiments.conditions_map.reading` reads them in words.

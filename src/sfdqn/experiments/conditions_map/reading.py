@@ -1,4 +1,4 @@
-"""The conditions map of chapter 9 in words: its cells offline, in closed loop and on real presses.
+"""The conditions map of chapter 10 in words: its cells offline, in closed loop and on real presses.
 
 The map is ``sweeps/conditions-map.toml`` (:mod:`sfdqn.experiments.sweep`); its cells in closed
 loop and on the real presses are :mod:`sfdqn.experiments.map_closed_loop`'s. The readers here take
@@ -80,7 +80,7 @@ def one_factor_takeaway(cells: Any, field: str, metric: str = "final_precision")
 
 
 def map_findings(summary: Any, metric: str = "final_precision") -> str:
-    """Chapter 9's reading of a conditions map (:func:`~sfdqn.experiments.sweep.summarise_sweep`).
+    """Chapter 10's reading of a conditions map (:func:`~sfdqn.experiments.sweep.summarise_sweep`).
 
     Names the cell with the highest mean ``metric`` and its interval, the cells whose interval
     reaches the paper's ~80 % (or that none does), and the spread across the cells. Descriptive:
@@ -159,7 +159,7 @@ def factor_findings(
     delta: float | None = None,
     gamma: float | None = None,
 ) -> str:
-    """Chapter 9: the map's crossed factors, read cell against cell.
+    """Chapter 10: the map's crossed factors, read cell against cell.
 
     ``delta`` and ``gamma`` are the preset's (the map's most frequent values when None).
 
@@ -242,7 +242,7 @@ def factor_findings(
 def map_closed_loop_findings(
     result: MapClosedLoopResult | None, summary: pd.DataFrame | None = None
 ) -> str:
-    """Chapter 9: the map's cells in closed loop (:mod:`sfdqn.experiments.map_closed_loop`).
+    """Chapter 10: the map's cells in closed loop (:mod:`sfdqn.experiments.map_closed_loop`).
 
     Names the cell whose SFDQN keeps the largest share of steps in the band, its paired
     difference to the proportional controller, the cells where SFDQN is not measurably behind it
@@ -298,7 +298,7 @@ def _value(x: float | None) -> float:
 
 
 def map_real_findings(result: MapRealResult | None, rules: ClaimRules = ClaimRules()) -> str:
-    """Chapter 9: the map's cells on the real presses (``map_closed_loop.map_real_frames``).
+    """Chapter 10: the map's cells on the real presses (``map_closed_loop.map_real_frames``).
 
     Names the cell whose final policies score the highest class-balanced precision on the real
     presses, that score's interval, the same policies on simulated states of the same

@@ -1,4 +1,4 @@
-"""The conditions map's tables for chapter 9: the sweeps as they ran here, and their cells.
+"""The conditions map's tables for chapter 10: the sweeps as they ran here, and their cells.
 
 :func:`load_summary` reads a sweep's summary when it has run (and says so when it has not);
 :func:`load_map` the conditions map, or the reduced map ``make book`` runs in its place;
@@ -79,7 +79,7 @@ def load_map(sweeps: str | Path, data_dir: Path | None = None) -> SweepTable:
 
     The reduced map (``reduced-map.toml``, one seed per cell: no interval) stands in where the
     full map has not run; ``spec`` stays the full map's, whose closed-loop and real-frame
-    studies chapter 9 reads next.
+    studies chapter 10 reads next.
     """
     sweeps = Path(sweeps)
     full = load_summary(sweeps / "conditions-map.toml", data_dir)
@@ -128,7 +128,7 @@ MAP_COLUMNS: dict[str, str] = {
     "test_share_in_band": "D_test in band",
     "final_precision_in": "final precision in band",
 }
-"""The columns chapter 9's map table shows, and their headings."""
+"""The columns chapter 10's map table shows, and their headings."""
 
 
 def map_table(summary: pd.DataFrame, spec: SweepSpec) -> pd.DataFrame:

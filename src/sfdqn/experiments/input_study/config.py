@@ -1,4 +1,4 @@
-"""The input study's settings: its files, version, seeds, sensors and flags (chapter 10).
+"""The input study's settings: its files, version, seeds, sensors and flags (chapter 11).
 
 :func:`study_dqn` is the network each input trains (the first model of the preset, reading that
 image), :func:`study_file` the study's file in the store, :class:`InputStudyConfig` the flags of
@@ -86,14 +86,14 @@ def study_dqn(
 
 
 DEFAULT_SEEDS: tuple[int, ...] = (0, 1, 2)
-"""The study's training seeds unless told otherwise (chapter 10's table)."""
+"""The study's training seeds unless told otherwise (chapter 11's table)."""
 
 
 def study_file(image_only: bool = False, seeds: Sequence[int] = DEFAULT_SEEDS) -> str:
     """The study's file in the store: :data:`STUDY_FILE` or its image-only variant's.
 
     Seeds other than :data:`DEFAULT_SEEDS` get a file of their own (``inputs-seeds-0-9.json``
-    for seeds 0 to 9), so a longer study does not replace chapter 10's table.
+    for seeds 0 to 9), so a longer study does not replace chapter 11's table.
     """
     name = STUDY_FILE.replace(".json", "-image-only.json") if image_only else STUDY_FILE
     seeds = tuple(int(s) for s in seeds)

@@ -1,4 +1,4 @@
-"""Where each input's policies put the band's edges: the learned boundaries, read (chapter 10).
+"""Where each input's policies put the band's edges: the learned boundaries, read (chapter 11).
 
 An input that carries ContactRate (the mask's pixel count, the disc) lets a policy draw two
 boundaries on it: below the lower one its greedy action increases the contact, above the upper

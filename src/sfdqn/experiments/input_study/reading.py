@@ -1,4 +1,4 @@
-"""The network-input study of chapter 10 in words (:mod:`sfdqn.experiments.input_study`).
+"""The network-input study of chapter 11 in words (:mod:`sfdqn.experiments.input_study`).
 
 Its inputs in simulation and on the real presses (:func:`input_findings`), without the joints
 (:func:`image_only_findings`), on the randomised sensor (:func:`sensor_findings`), where the
@@ -72,7 +72,7 @@ def input_table(
     image_only: InputStudyResult | None = None,
     randomized: InputStudyResult | None = None,
 ) -> list[dict[str, str]]:
-    """Chapter 10's table of the input study: one row per input (and per variant that ran).
+    """Chapter 11's table of the input study: one row per input (and per variant that ran).
 
     ``study``, ``image_only`` and ``randomized`` are
     :func:`~sfdqn.experiments.input_study.stored_input_study`'s results for the preset's sensor,
@@ -131,7 +131,7 @@ def _apart(study: InputStudyResult, kinds: list[str], top: str, where: str, metr
 
 
 def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRules()) -> str:
-    """Chapter 10's reading of the network-input study (:mod:`sfdqn.experiments.input_study`).
+    """Chapter 11's reading of the network-input study (:mod:`sfdqn.experiments.input_study`).
 
     Names, for each input, the final and the best (chosen on D_val) paper precision on D_test
     with their intervals over seeds, which input the precision claim's own rule (final within
@@ -226,7 +226,7 @@ def transfer_findings(
     reward: Any = None,
     rules: Any = None,
 ) -> str:
-    """Chapter 11: the real-frame goal's verdict for each input of the longer input study.
+    """Chapter 12: the real-frame goal's verdict for each input of the longer input study.
 
     ``study`` is :func:`sfdqn.experiments.input_study.input_study`'s result over many seeds; each
     input is judged by :func:`sfdqn.experiments.transfer.transfer_verdict` with ``rules``
@@ -354,7 +354,7 @@ def transfer_findings(
 
 
 def contact_location_findings(real: Any, sim: Any) -> str:
-    """Chapter 10: where the real and the simulated contacts lie on the 48 x 64 image.
+    """Chapter 11: where the real and the simulated contacts lie on the 48 x 64 image.
 
     ``real`` and ``sim`` are the (n, 2) mask centroids of
     :func:`sfdqn.experiments.input_study.contact_centroids`. Names both ranges and how many real
@@ -381,7 +381,7 @@ def sensor_findings(
     randomized: InputStudyResult | None,
     rules: ClaimRules = ClaimRules(),
 ) -> str:
-    """Chapter 10: the input study on the randomised simulated sensor, beside the preset's.
+    """Chapter 11: the input study on the randomised simulated sensor, beside the preset's.
 
     For each input both studies hold, the final paper precision on D_test (each on its own
     simulated data) and the class-balanced precision on the real presses, from the preset's
@@ -436,7 +436,7 @@ def image_only_findings(
     image_only: InputStudyResult | None,
     rules: ClaimRules = ClaimRules(),
 ) -> str:
-    """Chapter 10: the input study's networks without their joint input, beside Fig. 5's.
+    """Chapter 11: the input study's networks without their joint input, beside Fig. 5's.
 
     For each input both studies hold, the final paper precision on D_test and the
     class-balanced precision on the real presses with and without the joints. Empty where the
@@ -498,7 +498,7 @@ def input_answer(
     threshold: int | None = None,
     references: Mapping[str, Any] | None = None,
 ) -> str:
-    """Chapter 10's short answer: a line each, the sections below read each in full.
+    """Chapter 11's short answer: a line each, the sections below read each in full.
 
     The inputs that lead in simulation and on the real presses, with their intervals
     (:func:`_leader`); with ``references``
@@ -524,7 +524,7 @@ def input_answer(
         + _leader(study, kinds, "sim", "precision", "final precision on D_test")
         + "; on the real presses "
         + _leader(study, kinds, "real", "balanced_precision", "class-balanced precision")
-        + ". Readings, not the goal's verdict (chapter 11)."
+        + ". Readings, not the goal's verdict (chapter 12)."
     ]
     if references is not None:
         rule, const, rand = (
@@ -545,7 +545,7 @@ def input_answer(
 
 
 def goal_answer(longer: InputStudyResult | None, rules: Any = None) -> str:
-    """Chapter 11's short answer: the goal's verdict for each input of the ten-seed study.
+    """Chapter 12's short answer: the goal's verdict for each input of the ten-seed study.
 
     Each input judged by ``rules`` (:func:`sfdqn.experiments.transfer.transfer_verdict`;
     :func:`transfer_findings` reads it in full in the chapter's section), and the real-press

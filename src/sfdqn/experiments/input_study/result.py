@@ -1,4 +1,4 @@
-"""The network-input study's result, typed: what ``inputs*.json`` holds (chapter 10).
+"""The network-input study's result, typed: what ``inputs*.json`` holds (chapter 11).
 
 :meth:`InputStudyResult.from_json` reads :func:`sfdqn.experiments.input_study.input_study`'s JSON:
 its inputs (``kinds``), seeds, per input the summary over seeds (each score an interval) and

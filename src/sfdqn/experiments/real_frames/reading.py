@@ -1,4 +1,4 @@
-"""The real-frame study in words: the trained policies on real GelSight presses (chapter 11)."""
+"""The real-frame study in words: the trained policies on real GelSight presses (chapter 12)."""
 
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ def _est(row: RealSummaryRow, col: str) -> str:
 
 
 def real_frame_table(real: RealFrameResult) -> list[dict[str, object]]:
-    """Chapter 11's table: per model, weights and set, each score and its interval (fractions)."""
+    """Chapter 12's table: per model, weights and set, each score and its interval (fractions)."""
     labels = {
         "precision": "precision",
         "balanced_precision": "class-balanced",
@@ -54,7 +54,7 @@ def real_frame_table(real: RealFrameResult) -> list[dict[str, object]]:
 
 
 def real_reference_table(real: RealFrameResult) -> list[dict[str, object]]:
-    """Chapter 11's references on every set: random, the best constant action, the ContactRate rule.
+    """Chapter 12's references on every set: random, the best constant action, the ContactRate rule.
 
     Plain and class-balanced precision side by side; the rule scores 1 by construction.
     """
@@ -75,7 +75,7 @@ def real_reference_table(real: RealFrameResult) -> list[dict[str, object]]:
 
 
 def real_frame_findings(real: RealFrameResult | None) -> str:
-    """Chapter 11: the trained policies on real GelSight frames, beside matched simulated states.
+    """Chapter 12: the trained policies on real GelSight frames, beside matched simulated states.
 
     ``real`` is :func:`sfdqn.experiments.real_frames.real_frame_study`'s result, typed; empty
     without one.
@@ -161,7 +161,7 @@ def real_frame_findings(real: RealFrameResult | None) -> str:
 
 
 def real_frame_answer(real: RealFrameResult | None) -> str:
-    """Chapter 11's short answer for the paper's networks, on the real presses.
+    """Chapter 12's short answer for the paper's networks, on the real presses.
 
     Each model's final weights, class-balanced and plain, against the references on the same
     presses (the ContactRate rule, the best constant action, random). One list item; empty

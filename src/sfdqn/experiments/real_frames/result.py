@@ -134,7 +134,7 @@ def _pair(d: Mapping[str, object], key: str, where: str) -> tuple[Number, ...]:
 
 @dataclass(frozen=True)
 class RealFrameResult:
-    """Chapter 11's real-frame study: see :func:`~sfdqn.experiments.real_frames.real_frame_study`.
+    """Chapter 12's real-frame study: see :func:`~sfdqn.experiments.real_frames.real_frame_study`.
 
     Keys of ``class_counts``, ``rate_gaps`` and ``references`` are the sets; of
     ``real_actions`` and ``joint_offsets`` ``"<model>/<weights>"``; ``joint_offsets`` maps each

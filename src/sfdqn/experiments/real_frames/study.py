@@ -1,4 +1,4 @@
-"""The book's real-frame stage (chapter 11): every learning-curve policy on the benchmark."""
+"""The book's real-frame stage (chapter 12): every learning-curve policy on the benchmark."""
 
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ def real_frame_study(
 ) -> RealFrameResult:
     """Every learning-curve policy, final and best weights, on real and matched simulated states.
 
-    The book's summary of :func:`real_frame_benchmark` (chapter 11): per model and weights, the
+    The book's summary of :func:`real_frame_benchmark` (chapter 12): per model and weights, the
     mean over training seeds of each score on each of :data:`STUDY_SETS`, with its 95 %
     bootstrap interval over seeds (:func:`sfdqn.metrics.bootstrap_interval`); the references of
     each set; its class counts; the chosen actions on the real presses, summed over seeds; and
