@@ -408,3 +408,35 @@ def test_press_findings_count_the_figure_by_hand():
         press_findings(study, rates[:4], subsets)
     with pytest.raises(TypeError, match="InputStudyResult"):
         press_findings({}, rates, subsets)
+
+
+def test_real_against_simulated_says_above_or_below():
+    from hand_results import input_result
+    from sfdqn.experiments.input_study.reading import input_findings
+
+    def iv(x):
+        return {"estimate": x, "low": x - 0.02, "high": x + 0.02, "n": 3}
+
+    def kind(real, simulated):
+        scores = {"precision": iv(0.7), "true_precision": iv(0.9)}
+        return {
+            "sim": {"final": scores, "best": scores},
+            "real": {"final": {"precision": iv(real), "balanced_precision": iv(real)}},
+            "sets": {
+                "simulated-real": {"final": {"balanced_precision": iv(simulated)}},
+                "semi-real": {"final": {"balanced_precision": iv(0.5)}},
+            },
+        }
+
+    study = input_result(
+        {
+            "kinds": ["mask", "disc"],
+            "seeds": [0, 1, 2],
+            "num_steps": 1000,
+            "summary": {"mask": kind(0.65, 0.82), "disc": kind(0.86, 0.84)},
+        }
+    )
+    text = input_findings(study)
+    assert "mask 82 % [80 %, 84 %] in simulation, 17.0 points above real" in text
+    assert "disc 84 % [82 %, 86 %] in simulation, 2.0 points below real" in text
+    assert "-2.0 points" not in text

@@ -196,7 +196,11 @@ def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRule
             "nearest to each press, class-balanced, final weights): "
             + "; ".join(
                 f"{k} {iv(balanced(k, 'simulated-real'))} in simulation, "
-                f"{gaps[k] * 100:+.1f} points above real"
+                + (
+                    f"{gaps[k] * 100:.1f} points above real"
+                    if gaps[k] >= 0
+                    else f"{-gaps[k] * 100:.1f} points below real"
+                )
                 for k in kinds
             )
             + ". On the semi-real set (each press scaled toward and away from the real "
