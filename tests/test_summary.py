@@ -274,6 +274,8 @@ def test_gap_answer_reads_the_reduced_map():
         in text
     )
     assert "78.0 % (1 seed, no interval) (delta = 0.001 rad)" in text  # never "[nan %, nan %]"
+    assert "it lies below the paper's ~80 %, and with one seed a cell no interval says" in text
+    assert "no cell's interval" not in text  # no cell has one
     # chapter 10's own answer: the same line, the map below it, and nothing without a map
     from sfdqn.experiments.why_reading import map_answer
 

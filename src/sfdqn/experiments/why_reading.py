@@ -134,7 +134,13 @@ def data_line(results: Results, summary: pd.DataFrame | None, where: str) -> str
                 else "and no cell with an interval reaches it."
             )
         else:
-            text += "no cell's interval reaches the paper's ~80 %"
+            highs = summary["final_precision high"].to_numpy(dtype=np.float64)
+            text += (
+                "no cell's interval reaches the paper's ~80 %"
+                if np.isfinite(highs).any()
+                else "it lies below the paper's ~80 %, and with one seed a cell no interval "
+                "says how far"
+            )
             if np.isfinite(share) and np.isfinite(ours) and share < ours - _CLEAR_GAP:
                 text += (
                     "; the best cell holds fewer in-band states, the class the paper's rule "
