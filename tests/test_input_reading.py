@@ -30,6 +30,7 @@ def test_sensor_findings_by_hand():
         "(+17.0 points)" in text
     )
     assert "84 %, at or above the goal's 80 % (3 seeds: a reading, not the goal's verdict" in text
+    assert "which chapter 12 gives for the preset's sensor" in text
     short = sensor_findings(typed(_study(0.67, 0.72)), typed(_study(0.70, 0.70)))
     assert "10 points short of the goal's 80 %" in short
     assert sensor_findings(typed(_study(0.67, 0.72)), None) == ""  # the chapter shows its box

@@ -372,7 +372,8 @@ def test_the_chapter_reads_the_study_from_its_numbers():
     text = input_findings(typed(_study(0.43, 0.80, 0.67)))
     assert "raw 43 % [42 %, 44 %]; mask 80 % [79 %, 81 %]" in text
     assert "accepts mask." in text  # 80 % [79 %, 81 %] lies in 80 % +- 5 %
-    assert "these are readings, not the goal's verdict" in text  # 3 seeds: the next section
+    assert "these are readings, not the goal's verdict" in text  # 3 seeds: chapter 12
+    assert "asks for more seeds (chapter 12)." in text
     assert "accepts none of the inputs" in input_findings(typed(_study(0.43, 0.70, 0.85)))
     apart = input_findings(typed(_study(0.43, 0.70, 0.85)))
     assert "The highest mean comes with the thresholded mask. With 3 seeds" in apart

@@ -179,7 +179,7 @@ def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRule
         + _apart(study, kinds, real_top, "real", "balanced_precision")
         + ". With "
         f"{n} seed{'s' if n != 1 else ''} these are readings, not the goal's verdict: its rule "
-        "asks for more seeds (the next section).",
+        "asks for more seeds (chapter 12).",
     ]
     if all(study.summary[k].sets for k in kinds):
 
@@ -429,7 +429,7 @@ def sensor_findings(
                 else f"{(rules.precision_target - top) * 100:.0f} points short of"
             )
             + f" the goal's {_pct(rules.precision_target)} ({len(randomized.seeds)} seeds: a "
-            "reading, not the goal's verdict, which the next section gives for the preset's "
+            "reading, not the goal's verdict, which chapter 12 gives for the preset's "
             "sensor).",
         ]
     )
