@@ -105,6 +105,7 @@ def data_line(results: Results, summary: pd.DataFrame | None, where: str) -> str
         share = row.get("test_share_in_band", np.nan)
         ours = float(results.test_class_shares[1])
 
+        highs = summary["final_precision high"].to_numpy(dtype=np.float64)
         n = int(row["seeds"]) if "seeds" in row.index else (2 if np.isfinite(hi) else 1)
         best = Interval(
             float(row["final_precision"]),
@@ -126,7 +127,6 @@ def data_line(results: Results, summary: pd.DataFrame | None, where: str) -> str
                 else "its interval reaches the paper's ~80 %."
             )
         elif not np.isfinite(hi) and float(row["final_precision"]) >= PAPER_PRECISION:
-            highs = summary["final_precision high"].to_numpy(dtype=np.float64)
             others = bool(np.any(np.isfinite(highs) & (highs >= PAPER_PRECISION)))
             text += "that cell's one seed reaches the paper's ~80 % but gives no interval, " + (
                 "and another cell's interval reaches it."
@@ -134,7 +134,6 @@ def data_line(results: Results, summary: pd.DataFrame | None, where: str) -> str
                 else "and no cell with an interval reaches it."
             )
         else:
-            highs = summary["final_precision high"].to_numpy(dtype=np.float64)
             text += (
                 "no cell's interval reaches the paper's ~80 %"
                 if np.isfinite(highs).any()

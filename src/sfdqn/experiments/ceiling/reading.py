@@ -139,7 +139,11 @@ def open_tie_span(ceiling: CeilingResult) -> tuple[float, float] | None:
     From the low end of :func:`open_tie_bracket`'s "against" interval to the high end of its
     "for" interval; None without both.
     """
-    bracket = open_tie_bracket(ceiling)
+    return _span(open_tie_bracket(ceiling))
+
+
+def _span(bracket: tuple[Interval, Interval] | None) -> tuple[float, float] | None:
+    """From the low end of a bracket's "against" interval to the high end of its "for" one."""
     if bracket is None or not (bracket[0].has_interval and bracket[1].has_interval):
         return None
     return bracket[0].low, bracket[1].high
@@ -370,16 +374,19 @@ def more_states_findings(wide: CeilingResult, book: CeilingResult, target: float
                 text += (
                     f" Were every one of them decided against the paper's rule, the estimate "
                     f"would be {format_interval(against)}; were every one decided for it, "
-                    f"{format_interval(for_)}. Over the states and these open decisions "
-                    f"together, it lies in [{_pct1(against.low)}, {_pct1(for_.high)}]"
-                    + (
-                        f", below the paper's {_pct(target)}."
-                        if for_.has_interval and for_.high < target
-                        else f", which reaches the paper's {_pct(target)}."
-                        if for_.has_interval
-                        else "."
-                    )
+                    f"{format_interval(for_)}."
                 )
+                span = _span(bracket)
+                if span is not None:
+                    text += (
+                        " Over the states and these open decisions together, it lies in "
+                        f"[{_pct1(span[0])}, {_pct1(span[1])}]"
+                        + (
+                            f", below the paper's {_pct(target)}."
+                            if span[1] < target
+                            else f", which reaches the paper's {_pct(target)}."
+                        )
+                    )
         else:
             text += " No decision remains within two standard errors of eps."
     elif close:
