@@ -25,11 +25,11 @@ def _study(real_balanced: float, sim: float) -> dict:
 
 def test_sensor_findings_by_hand():
     text = sensor_findings(typed(_study(0.67, 0.72)), typed(_study(0.84, 0.70)))
+    assert "D_test / real presses (class-balanced): mask -2 / +17." in text  # 0.70-0.72, 0.84-0.67
     assert (
-        "mask: simulation 72 % → 70 %, real (class-balanced) 67 % → 84 % [79 %, 89 %] "
-        "(+17.0 points)" in text
-    )
-    assert "84 %, at or above the goal's 80 % (3 seeds: a reading, not the goal's verdict" in text
+        "the thresholded mask: 84 % [79 %, 89 %], at or above the goal's 80 % (3 seeds: a "
+        "reading, not the goal's verdict"
+    ) in text
     assert "which chapter 12 gives for the preset's sensor" in text
     short = sensor_findings(typed(_study(0.67, 0.72)), typed(_study(0.70, 0.70)))
     assert "10 points short of the goal's 80 %" in short
@@ -177,7 +177,11 @@ def test_learned_boundaries_are_read_against_the_band():
     import pytest
 
     from hand_results import input_result, run_json
-    from sfdqn.experiments.input_study.edges import boundary_findings, boundary_intervals
+    from sfdqn.experiments.input_study.edges import (
+        boundary_findings,
+        boundary_intervals,
+        boundary_table,
+    )
 
     def run(lower, upper, seed=0):
         r = run_json({"seed": seed, "real": {"final": {"balanced_precision": 0.5, "sets": {}}}})
@@ -198,29 +202,44 @@ def test_learned_boundaries_are_read_against_the_band():
     assert upper.estimate == pytest.approx(38.5)
     assert (no_lower, no_upper) == (0, 1)
     presses = [16, 22, 24, 26, 30, 39, 41, 42]
+    rows = {r["input"]: r for r in boundary_table(study, real_rates=presses)}
+    assert rows["mask"] == {
+        "input": "mask",
+        "seeds": "3",
+        "increase below": "26.0 [25.0, 27.0] (25.0, 27.0, 26.0)",
+        "against 20": "above",
+        "presses between it and 20": "2",  # 22 and 24
+        "decrease above": "38.5 [38.0, 39.0] (38.0, 39.0); 1 seed never",
+        "against 40": "below",
+        "presses between it and 40": "1",  # 39
+        "greedy classes the two reproduce": "90 %",
+    }
+    assert rows["disc"]["increase below"] == "19.0 (1 seed, no interval); 1 seed never"
+    assert rows["disc"]["against 20"] == "below"
+    assert rows["disc"]["decrease above"] == "40.8 [40.5, 41.0] (41.0, 40.5)"
+    assert rows["disc"]["presses between it and 40"] == "0"
     text = boundary_findings(study, real_rates=presses)
-    assert "against the band [20, 40]" in text
+    assert text.startswith("Learned boundaries on D_test, against the band [20, 40]: ")
     assert (
-        "- **mask** (final weights, 3 seeds): increase below ContactRate 26.0 [25.0, 27.0] "
-        "(seeds 25.0, 27.0, 26.0; above 20; 2 of the 8 real presses lie between); decrease "
-        "above ContactRate 38.5 [38.0, 39.0] (seeds 38.0, 39.0; below 40; 1 seed never "
-        "decreases; 1 of the 8 real presses lie between)."
+        "the lower boundary lies above 20 for mask; below 20 for disc; the upper boundary lies "
+        "below 40 for mask; above 40 for disc."
     ) in text
-    assert (
-        "increase below ContactRate 19.0 (1 seed, no interval) (seeds 19.0; below 20; 1 seed"
-        in text
-    )
-    assert "The two boundaries reproduce 90 % of its greedy classes." in text
-    assert "decrease above ContactRate 40.8 [40.5, 41.0] (seeds 41.0, 40.5; above 40; 0 of" in text
+    assert "is mask's lower one: 2 of the 8 lie between it and its edge." in text
     on_edge = input_result(
         {"kinds": ["mask"], "runs": {"mask": [run(19.0, 40.0), run(21.0, 40.0)]}}
     )
-    assert "(seeds 19.0, 21.0; its interval holds 20)" in boundary_findings(on_edge)
+    assert boundary_table(on_edge)[0]["against 20"] == "holds it"
+    assert "lies on 20 (its interval holds it) for every input" in boundary_findings(on_edge)
+    assert "misreads" not in boundary_findings(on_edge)  # no presses given
     never = input_result({"kinds": ["mask"], "runs": {"mask": [run(None, None)] * 2}})
-    assert "no seed's policy ever increases the contact" in boundary_findings(never)
+    assert boundary_table(never)[0]["increase below"] == "never (no seed's policy increases)"
+    assert "lies nowhere (no seed's policy reaches it) for every input" in boundary_findings(never)
+    assert boundary_table(None) == []
     assert boundary_findings(None) == ""
     with pytest.raises(TypeError, match="InputStudyResult"):
         boundary_findings({"kinds": []})
+    with pytest.raises(TypeError, match="InputStudyResult"):
+        boundary_table({"kinds": []})
     with pytest.raises(ValueError, match="no learned boundaries of 'raw'"):
         boundary_intervals(study, "raw")
 
@@ -375,7 +394,7 @@ def test_press_findings_count_the_figure_by_hand():
 
     from hand_results import input_result
     from sfdqn.actions import ActionSubsets
-    from sfdqn.experiments.input_study.edges import press_findings
+    from sfdqn.experiments.input_study.edges import press_findings, press_table
 
     subsets = ActionSubsets(increase=(0, 1), decrease=(7, 8), unchanged=(2, 3, 4, 5, 6))
     rates = [15.0, 25.0, 30.0, 35.0, 45.0]  # one below, three in, one above the band
@@ -390,42 +409,56 @@ def test_press_findings_count_the_figure_by_hand():
             },
         }
     )
+    (row,) = press_table(study, rates, subsets)
+    assert row == {
+        "input": "disc",
+        "seeds": "2",
+        "right below the band (of 1)": "1.0 (1, 1)",
+        "right in the band (of 3)": "1.5 (1, 2)",
+        "right above the band (of 1)": "0.5 (1, 0)",
+        "most common miss": "1.5 (2, 1) in-band presses called 'decrease'",
+    }
     text = press_findings(study, rates, subsets)
-    assert text.startswith("What the figure shows, counted:\n")
-    assert (
-        "- **disc** (final weights, mean over 2 seeds): the class the paper's rule asks for on "
-        "1.5 of the 3 in the band (seeds 1, 2); 1.0 of the 1 below the band; 0.5 of the 1 above "
-        "the band; its most common miss: 1.5 in-band presses called 'decrease' (seeds 2, 1)."
-    ) in text
+    assert text == (
+        "Counted, the presses given the class the paper's rule asks for, mean over seeds: in "
+        "the band 1.5 of 3 for every input; below the band all 1 for every input; above the "
+        "band 0.5 of 1 for every input. The most common miss: in-band presses called "
+        "'decrease' for disc."
+    )
     assert press_findings(study, rates, subsets, threshold=10).startswith(
-        "What the figure shows, counted (ContactRate at the filter's threshold 10):\n"
+        "Counted (ContactRate at the filter's threshold 10), the presses"
     )
     perfect = input_result(
         {"kinds": ["disc"], "runs": {"disc": [_shifted_run(0, 1, 1, 1, (0, 4, 4, 4, 8))]}}
     )
-    assert "; no miss." in press_findings(perfect, rates, subsets)
+    assert press_table(perfect, rates, subsets)[0]["most common miss"] == "none"
+    assert "most common miss" not in press_findings(perfect, rates, subsets)
     assert press_findings(None, rates, subsets) == ""
     with pytest.raises(ValueError, match="holds 5 greedy actions for 4 presses"):
         press_findings(study, rates[:4], subsets)
     with pytest.raises(TypeError, match="InputStudyResult"):
         press_findings({}, rates, subsets)
+    with pytest.raises(ValueError, match="holds 5 greedy actions for 4 presses"):
+        press_table(study, rates[:4], subsets)
 
 
-def test_real_against_simulated_says_above_or_below():
+def test_real_against_simulated_reads_the_differences_in_points():
     from hand_results import input_result
     from sfdqn.experiments.input_study.reading import input_findings
 
     def iv(x):
         return {"estimate": x, "low": x - 0.02, "high": x + 0.02, "n": 3}
 
-    def kind(real, simulated):
-        scores = {"precision": iv(0.7), "true_precision": iv(0.9)}
+    def kind(real, simulated, plain, semi, best=0.7):
         return {
-            "sim": {"final": scores, "best": scores},
-            "real": {"final": {"precision": iv(real), "balanced_precision": iv(real)}},
+            "sim": {
+                "final": {"precision": iv(0.7), "true_precision": iv(0.9)},
+                "best": {"precision": iv(best)},
+            },
+            "real": {"final": {"precision": iv(plain), "balanced_precision": iv(real)}},
             "sets": {
                 "simulated-real": {"final": {"balanced_precision": iv(simulated)}},
-                "semi-real": {"final": {"balanced_precision": iv(0.5)}},
+                "semi-real": {"final": {"balanced_precision": iv(semi)}},
             },
         }
 
@@ -434,10 +467,18 @@ def test_real_against_simulated_says_above_or_below():
             "kinds": ["mask", "disc"],
             "seeds": [0, 1, 2],
             "num_steps": 1000,
-            "summary": {"mask": kind(0.65, 0.82), "disc": kind(0.86, 0.84)},
+            "summary": {
+                "mask": kind(0.65, 0.82, plain=0.9, semi=0.46, best=0.68),
+                "disc": kind(0.86, 0.84, plain=0.64, semi=0.76, best=0.75),
+            },
         }
     )
     text = input_findings(study)
-    assert "mask 82 % [80 %, 84 %] in simulation, 17.0 points above real" in text
-    assert "disc 84 % [82 %, 86 %] in simulation, 2.0 points below real" in text
-    assert "-2.0 points" not in text
+    # real minus simulated: mask 0.65 - 0.82, disc 0.86 - 0.84
+    assert "the real score minus the simulated one: mask -17, disc +2 points" in text
+    assert "within 5 points of simulated or above it: disc." in text
+    assert "On the semi-real set" in text
+    assert "disc leads with 76 % and mask trails with 46 %" in text
+    # mask leads the plain precision, disc the class-balanced one
+    assert "The plain precision is led by mask (90 %): the two scores weigh" in text
+    assert "lie -2 to +5 points from the final ones" in text  # best - final: -0.02, +0.05

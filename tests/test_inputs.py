@@ -370,17 +370,22 @@ def test_the_chapter_reads_the_study_from_its_numbers():
     typed = InputStudyResult.from_json
 
     text = input_findings(typed(_study(0.43, 0.80, 0.67)))
-    assert "raw 43 % [42 %, 44 %]; mask 80 % [79 %, 81 %]" in text
+    assert "mask leads the final paper precision on D_test with 80 %; raw trails with 43 %" in text
+    assert "The best weights (chosen on D_val) lie 10 points above the final ones." in text
     assert "accepts mask." in text  # 80 % [79 %, 81 %] lies in 80 % +- 5 %
+    assert "The plain precision is led by" not in text  # mask leads both real scores
     assert "these are readings, not the goal's verdict" in text  # 3 seeds: chapter 12
     assert "asks for more seeds (chapter 12)." in text
     assert "accepts none of the inputs" in input_findings(typed(_study(0.43, 0.70, 0.85)))
     apart = input_findings(typed(_study(0.43, 0.70, 0.85)))
-    assert "The highest mean comes with the thresholded mask. With 3 seeds" in apart
+    assert (
+        "mask leads the class-balanced precision (the mean of the per-class precisions) "
+        "with 85 %; raw trails with 33 %. With 3 seeds" in apart
+    )
     close = input_findings(typed(_study(0.43, 0.70, 0.34)))  # mask 34 % [33, 35] vs raw 33 %
     assert (
-        "The highest mean comes with the thresholded mask, but its interval overlaps that of "
-        "raw: a ranking of means, not a separation."
+        "mask leads the class-balanced precision (the mean of the per-class precisions) with "
+        "34 %, but its interval overlaps that of raw: a ranking of means, not a separation"
     ) in close
     three = _study(0.43, 0.70, 0.34)
     three["kinds"].append("disc")
@@ -428,9 +433,11 @@ def test_the_image_only_study_has_its_own_network_and_file():
     with_joints, without = _study(0.43, 0.72, 0.60), _study(0.43, 0.70, 0.75)
     typed = InputStudyResult.from_json
     text = image_only_findings(typed(with_joints), typed(without))
-    assert "mask: D_test 70 % without the joints against 72 % with them" in text
-    assert "real presses (class-balanced) 75 % against 60 %" in text
-    assert "no clear difference" in text  # raw does not move: not every input gains
+    # D_test / real presses, in points, without the joints minus with them
+    assert "D_test / real presses (class-balanced): raw 0 / 0, mask -2 / +15." in text
+    assert "not move the real presses' score the same way" in text  # raw 0, mask +15
+    quiet = image_only_findings(typed(with_joints), typed(_study(0.43, 0.70, 0.62)))
+    assert "the joints make no clear difference on the real presses" in quiet  # 0 and +2
     assert "accepts the image-only" not in text  # 70 % [69 %, 71 %] is outside 80 % +- 5 %
     assert "accepts the image-only mask." in image_only_findings(
         typed(with_joints), typed(_study(0.43, 0.76, 0.6))

@@ -31,8 +31,10 @@ from sfdqn.seeding import rng
 __all__ = [
     "boundary_findings",
     "boundary_intervals",
+    "boundary_table",
     "goal_at_thresholds",
     "press_findings",
+    "press_table",
     "threshold_findings",
     "threshold_table",
 ]
@@ -73,70 +75,163 @@ def _side(iv: Interval, edge: float) -> str:
     return "above" if low > edge else "below" if high < edge else "on"
 
 
+_SHOWN_SEEDS = 5
+"""Most seeds whose values a reading lists beside their interval (more would bury it)."""
+
+
+@dataclass(frozen=True)
+class _Boundary:
+    """One learned boundary of one input, over its seeds, read against its band edge."""
+
+    interval: Interval | None  # None where no seed's policy crosses it
+    seeds: tuple[float, ...]  # each seed's boundary that has one
+    missing: int  # seeds whose policy never takes that class
+    edge: float  # the band edge it should sit on (cr_min or cr_max)
+    side: str  # "above", "below" or "on" the edge ("" where interval is None)
+    between: int | None  # real presses between it and the edge (None: no presses, or "on")
+
+
+def _boundaries(
+    study: InputStudyResult, kind: str, reward: RewardConfig, rates: np.ndarray | None
+) -> tuple[_Boundary, _Boundary]:
+    lower, upper, no_lower, no_upper = boundary_intervals(study, kind)
+    out = []
+    for attr, iv, edge, missing in (
+        ("lower", lower, reward.cr_min, no_lower),
+        ("upper", upper, reward.cr_max, no_upper),
+    ):
+        found = tuple(
+            v for r in study.runs[kind] if (v := getattr(r.boundaries["final"], attr)) is not None
+        )
+        side = "" if iv is None else _side(iv, edge)
+        between = None
+        if iv is not None and rates is not None and side != "on":
+            lo, hi = sorted((edge, iv.estimate))
+            between = int(np.sum((rates > lo) & (rates < hi)))
+        out.append(_Boundary(iv, found, missing, edge, side, between))
+    return out[0], out[1]
+
+
+def _and(names: Sequence[str]) -> str:
+    """Names joined as words: "a", "a and b", "a, b and c"."""
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" and {names[-1]}"
+
+
+def _checked(study: InputStudyResult | None) -> InputStudyResult | None:
+    if study is not None and not isinstance(study, InputStudyResult):
+        raise TypeError(f"study must be an InputStudyResult, got {type(study).__name__}")
+    return study
+
+
+def boundary_table(
+    study: InputStudyResult | None,
+    reward: RewardConfig | None = None,
+    real_rates: Sequence[float] | None = None,
+) -> list[dict[str, str]]:
+    """Each input's learned boundaries (final weights) against the band: a row per input.
+
+    The ContactRate below which its greedy action increases the contact and above which it
+    decreases it (mean over seeds with its interval, and the seeds themselves where they are
+    few; how many seeds never take that class), where each lies against its band edge, and,
+    with ``real_rates`` (the real presses' ContactRates), how many presses lie between a
+    boundary and its edge: the presses that boundary misreads. Empty where the study has not
+    run.
+    """
+    if _checked(study) is None:
+        return []
+    assert study is not None
+    reward = RewardConfig() if reward is None else reward
+    rates = None if real_rates is None else np.asarray(real_rates, dtype=np.float64)
+    rows = []
+    for kind in study.kinds:
+        if not study.runs.get(kind):
+            continue
+        row = {"input": kind, "seeds": str(len(study.runs[kind]))}
+        for name, b, verb in zip(
+            ("increase below", "decrease above"),
+            _boundaries(study, kind, reward, rates),
+            ("increases", "decreases"),
+            strict=True,
+        ):
+            if b.interval is None:
+                cell = f"never (no seed's policy {verb})"
+            else:
+                cell = format_interval(b.interval, "number", 1)
+                if 1 < len(b.seeds) <= _SHOWN_SEEDS:
+                    cell += f" ({', '.join(f'{v:.1f}' for v in b.seeds)})"
+                if b.missing:
+                    cell += f"; {b.missing} seed{'s' if b.missing > 1 else ''} never"
+            row[name] = cell
+            row[f"against {b.edge:g}"] = (
+                "–" if not b.side else "holds it" if b.side == "on" else b.side
+            )
+            if rates is not None:
+                row[f"presses between it and {b.edge:g}"] = (
+                    "–" if b.between is None else str(b.between)
+                )
+        agree = np.mean([r.boundaries["final"].agreement for r in study.runs[kind]])
+        row["greedy classes the two reproduce"] = format_value(float(agree), "percent", 0)
+        rows.append(row)
+    return rows
+
+
 def boundary_findings(
     study: InputStudyResult | None,
     reward: RewardConfig | None = None,
     real_rates: Sequence[float] | None = None,
 ) -> str:
-    """Each input's learned boundaries (final weights) read against the band, in words.
+    """What :func:`boundary_table` shows, read: where the inputs put each boundary.
 
-    With ``real_rates`` (the real presses' ContactRates), how many presses lie between a
-    boundary and the edge it should sit on: the presses the policy's boundary misreads.
-    Empty where the study has not run.
+    Which inputs' lower (upper) boundary lies above, below or on its band edge, what a boundary
+    inside the band does to the paper's precision, and, with ``real_rates``, the boundary that
+    misreads the most real presses. Empty where the study has not run.
     """
-    if study is None:
+    if _checked(study) is None:
         return ""
-    if not isinstance(study, InputStudyResult):
-        raise TypeError(f"study must be an InputStudyResult, got {type(study).__name__}")
+    assert study is not None
     reward = RewardConfig() if reward is None else reward
     rates = None if real_rates is None else np.asarray(real_rates, dtype=np.float64)
-    lines = []
-    for kind in study.kinds:
-        if not study.runs.get(kind):
-            continue
-        lower, upper, no_lower, no_upper = boundary_intervals(study, kind)
-        parts = []
-        for name, attr, iv, edge, missing, verb in (
-            ("increase below", "lower", lower, reward.cr_min, no_lower, "increases"),
-            ("decrease above", "upper", upper, reward.cr_max, no_upper, "decreases"),
-        ):
-            if iv is None:
-                parts.append(f"no seed's policy ever {verb} the contact")
-                continue
-            side = _side(iv, edge)
-            found = [getattr(r.boundaries["final"], attr) for r in study.runs[kind]]
-            seeds = ", ".join(f"{v:.1f}" for v in found if v is not None)
-            text = f"{name} ContactRate {format_interval(iv, 'number', 1)} (seeds {seeds}; "
-            text += f"{side} {edge:g}" if side != "on" else f"its interval holds {edge:g}"
-            if missing:
-                text += f"; {missing} seed{'s' if missing > 1 else ''} never {verb}"
-            if rates is not None and side != "on":
-                lo, hi = sorted((edge, iv.estimate))
-                n = int(np.sum((rates > lo) & (rates < hi)))
-                text += f"; {n} of the {len(rates)} real presses lie between"
-            parts.append(text + ")")
-        agree = np.mean([r.boundaries["final"].agreement for r in study.runs[kind]])
-        lines.append(
-            f"- **{kind}** (final weights, {len(study.runs[kind])} seeds): "
-            + "; ".join(parts)
-            + f". The two boundaries reproduce {format_value(float(agree), 'percent', 0)} of its "
-            "greedy classes."
-        )
-    if not lines:
+    kinds = [k for k in study.kinds if study.runs.get(k)]
+    if not kinds:
         return ""
-    return (
-        f"Learned boundaries on D_test (where the greedy action switches from increase to "
-        f"unchanged, and from unchanged to decrease; mean over seeds with its interval), "
-        f"against the band [{reward.cr_min:g}, {reward.cr_max:g}]. A lower boundary above "
+    found = {k: _boundaries(study, k, reward, rates) for k in kinds}
+    parts = []
+    for i, name in enumerate(("lower", "upper")):
+        edge = found[kinds[0]][i].edge
+        by_side: dict[str, list[str]] = {}
+        for k in kinds:
+            by_side.setdefault(found[k][i].side, []).append(k)
+        where = {
+            "above": f"above {edge:g}",
+            "below": f"below {edge:g}",
+            "on": f"on {edge:g} (its interval holds it)",
+            "": "nowhere (no seed's policy reaches it)",
+        }
+        groups = [
+            f"{where[side]} for " + ("every input" if len(ks) == len(kinds) else _and(ks))
+            for side, ks in by_side.items()
+        ]
+        parts.append(f"the {name} boundary lies " + "; ".join(groups))
+    text = (
+        f"Learned boundaries on D_test, against the band [{reward.cr_min:g}, "
+        f"{reward.cr_max:g}]: " + "; ".join(parts) + ". A lower boundary above "
         f"{reward.cr_min:g} calls light in-band states 'increase', an upper one below "
         f"{reward.cr_max:g} calls heavy ones 'decrease': Eq. 2 pays either as well as staying "
-        "while the contact stays in the band, and the paper's precision counts both wrong.\n"
-        + "\n".join(lines)
+        "while the contact stays in the band, and the paper's precision counts both wrong."
     )
-
-
-_SHOWN_SEEDS = 5
-"""Most seeds whose values a reading lists beside their interval (more would bury it)."""
+    counted = [
+        (b.between, k, name)
+        for k in kinds
+        for name, b in zip(("lower", "upper"), found[k], strict=True)
+        if b.between
+    ]
+    if counted and rates is not None:
+        n, k, name = max(counted)
+        text += (
+            f" The boundary that misreads the most real presses is {k}'s {name} one: {n} of "
+            f"the {len(rates)} lie between it and its edge."
+        )
+    return text
 
 
 def _seeds(values: Sequence[float]) -> str:
@@ -340,42 +435,24 @@ _CLASS_NAMES = ("increase", "unchanged", "decrease")
 _BANDS = ("below", "in", "above")
 
 
-def press_findings(
-    study: InputStudyResult | None,
+def _press_counts(
+    study: InputStudyResult,
     real_rates: Sequence[float],
     subsets: ActionSubsets,
-    reward: RewardConfig | None = None,
-    threshold: int | None = None,
-) -> str:
-    """What each input's final policies do with the real presses: the boundaries figure, read.
-
-    Per input, the mean over seeds of the presses below, in and above the band whose greedy
-    action has the class the paper's rule asks for there (increase below, unchanged in,
-    decrease above: Algorithm 1's A_ic, A_uc, A_dc), each seed's count in the band, and the
-    most common miss with each seed's count of it (a mean over seeds can describe none of
-    them). ``threshold``, the filter's level the presses' ContactRates were measured at, is
-    named where given. Empty where the study has not run.
-
-    Raises:
-        ValueError: A run holds no greedy action per press.
-    """
+    reward: RewardConfig,
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The presses per band and, per input, a (seed, band, greedy class) table of counts."""
     from sfdqn.experiments.boundaries import action_classes
     from sfdqn.metrics import band_class
 
-    if study is None:
-        return ""
-    if not isinstance(study, InputStudyResult):
-        raise TypeError(f"study must be an InputStudyResult, got {type(study).__name__}")
-    reward = RewardConfig() if reward is None else reward
     rates = np.asarray(real_rates, dtype=np.float64)
     bands = band_class(rates, reward)  # 0 below, 1 in, 2 above: the class each band asks for
-    sizes = np.bincount(bands, minlength=3)
-    lines = []
+    out = {}
     for kind in study.kinds:
         runs = study.runs.get(kind, ())
         if not runs:
             continue
-        tables = np.zeros((len(runs), 3, 3))  # seed x band x greedy class
+        tables = np.zeros((len(runs), 3, 3))
         for i, run in enumerate(runs):
             acts = run.scores("final").actions
             if len(acts) != len(rates):
@@ -385,35 +462,123 @@ def press_findings(
                 )
             chosen = action_classes(np.asarray(acts, dtype=np.int64), subsets)
             np.add.at(tables[i], (bands, chosen), 1)
-        table = tables.mean(axis=0)
+        out[kind] = tables
+    return np.bincount(bands, minlength=3), out
 
-        def per_seed(b: int, c: int, tables: np.ndarray = tables) -> str:
-            return ", ".join(str(int(t[b, c])) for t in tables)
 
-        right = "; ".join(
-            f"{table[b, b]:.1f} of the {sizes[b]} {_BANDS[b]} the band"
-            + (f" (seeds {per_seed(b, b)})" if b == 1 and len(runs) > 1 else "")
-            for b in (1, 0, 2)
-            if sizes[b]
+def _miss(tables: np.ndarray) -> tuple[int, int] | None:
+    """The (band, class) of the most common miss over the seeds' mean, None where none."""
+    misses = tables.mean(axis=0)
+    np.fill_diagonal(misses, 0)
+    b, c = np.unravel_index(int(np.argmax(misses)), misses.shape)
+    return (int(b), int(c)) if misses[b, c] > 0 else None
+
+
+def _where(band: int) -> str:
+    return "in-band presses" if band == 1 else f"presses {_BANDS[band]} the band"
+
+
+def press_table(
+    study: InputStudyResult | None,
+    real_rates: Sequence[float],
+    subsets: ActionSubsets,
+    reward: RewardConfig | None = None,
+) -> list[dict[str, str]]:
+    """What each input's final policies do with the real presses: the boundaries figure, counted.
+
+    One row per input: the mean over seeds of the presses below, in and above the band whose
+    greedy action has the class the paper's rule asks for there (increase below, unchanged in,
+    decrease above: Algorithm 1's A_ic, A_uc, A_dc), with each seed's count where they are
+    few, and the most common miss with each seed's count of it (a mean over seeds can describe
+    none of them). Empty where the study has not run.
+
+    Raises:
+        ValueError: A run holds no greedy action per press.
+    """
+    if _checked(study) is None:
+        return []
+    assert study is not None
+    reward = RewardConfig() if reward is None else reward
+    sizes, counts = _press_counts(study, real_rates, subsets, reward)
+    rows = []
+    for kind, tables in counts.items():
+        few = len(tables) <= _SHOWN_SEEDS and len(tables) > 1
+
+        def cell(b: int, c: int, tables: np.ndarray = tables, few: bool = few) -> str:
+            seeds = ", ".join(str(int(t[b, c])) for t in tables)
+            return f"{tables[:, b, c].mean():.1f}" + (f" ({seeds})" if few else "")
+
+        row = {"input": kind, "seeds": str(len(tables))}
+        for b in (0, 1, 2):
+            if sizes[b]:
+                row[f"right {_BANDS[b]} the band (of {sizes[b]})"] = cell(b, b)
+        miss = _miss(tables)
+        row["most common miss"] = (
+            "none"
+            if miss is None
+            else f"{cell(*miss)} {_where(miss[0])} called '{_CLASS_NAMES[miss[1]]}'"
         )
-        misses = table.copy()
-        np.fill_diagonal(misses, 0)
-        b, c = np.unravel_index(int(np.argmax(misses)), misses.shape)
-        where = "in-band presses" if b == 1 else f"presses {_BANDS[b]} the band"
-        miss = (
-            f"its most common miss: {misses[b, c]:.1f} {where} called '{_CLASS_NAMES[c]}'"
-            + (f" (seeds {per_seed(b, c)})" if len(runs) > 1 else "")
-            if misses[b, c] > 0
-            else "no miss"
-        )
-        lines.append(
-            f"- **{kind}** (final weights, mean over {len(runs)} seeds): the class the paper's "
-            f"rule asks for on {right}; {miss}."
-        )
-    if not lines:
+        rows.append(row)
+    return rows
+
+
+def press_findings(
+    study: InputStudyResult | None,
+    real_rates: Sequence[float],
+    subsets: ActionSubsets,
+    reward: RewardConfig | None = None,
+    threshold: int | None = None,
+) -> str:
+    """What :func:`press_table` shows, read: the inputs' range in each band and their misses.
+
+    For each band, the range over inputs of the presses given the class the paper's rule asks
+    for (or that every input gets all of them right), and which inputs miss most by which
+    class: the table's boundaries seen on the real presses. ``threshold``, the filter's level
+    the presses' ContactRates were measured at, is named where given. Empty where the study has
+    not run.
+    """
+    if _checked(study) is None:
         return ""
+    assert study is not None
+    reward = RewardConfig() if reward is None else reward
+    sizes, counts = _press_counts(study, real_rates, subsets, reward)
+    if not counts:
+        return ""
+    right = {k: t.mean(axis=0).diagonal() for k, t in counts.items()}
+    parts = []
+    for b in (1, 0, 2):
+        if not sizes[b]:
+            continue
+        values = {k: float(r[b]) for k, r in right.items()}
+        lo, hi = min(values, key=values.__getitem__), max(values, key=values.__getitem__)
+        if values[lo] == values[hi]:
+            same = (
+                f"all {sizes[b]}" if values[lo] == sizes[b] else f"{values[lo]:.1f} of {sizes[b]}"
+            )
+            parts.append(f"{_BANDS[b]} the band {same} for every input")
+        else:
+            parts.append(
+                f"{_BANDS[b]} the band {values[lo]:.1f} ({lo}) to {values[hi]:.1f} ({hi}) of "
+                f"{sizes[b]}"
+            )
+    by_miss: dict[str, list[str]] = {}
+    for k, t in counts.items():
+        miss = _miss(t)
+        if miss is not None:
+            key = f"{_where(miss[0])} called '{_CLASS_NAMES[miss[1]]}'"
+            by_miss.setdefault(key, []).append(k)
     level = "" if threshold is None else f" (ContactRate at the filter's threshold {threshold})"
-    return f"What the figure shows, counted{level}:\n" + "\n".join(lines)
+    text = (
+        f"Counted{level}, the presses given the class the paper's rule asks for, mean over "
+        "seeds: " + "; ".join(parts) + "."
+    )
+    if by_miss:
+        text += (
+            " The most common miss: "
+            + "; ".join(f"{m} for {_and(ks)}" for m, ks in by_miss.items())
+            + "."
+        )
+    return text
 
 
 def goal_at_thresholds(runs: Sequence[InputRun], weights: str, target: float) -> str:

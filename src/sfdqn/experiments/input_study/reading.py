@@ -130,13 +130,43 @@ def _apart(study: InputStudyResult, kinds: list[str], top: str, where: str, metr
     )
 
 
-def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRules()) -> str:
-    """Chapter 11's reading of the network-input study (:mod:`sfdqn.experiments.input_study`).
+def _points(delta: float) -> str:
+    """A difference of two fractions in whole percentage points, signed: "+9", "-19", "0"."""
+    v = round(delta * 100)
+    return "0" if v == 0 else f"{v:+d}"
 
-    Names, for each input, the final and the best (chosen on D_val) paper precision on D_test
-    with their intervals over seeds, which input the precision claim's own rule (final within
-    ``precision_target`` ± ``precision_tolerance``) accepts, and the class-balanced precision on
-    the real presses; or says how to run the study when it has not run.
+
+def _point_range(deltas: list[float]) -> str:
+    """Differences in points as words: "3 to 17 points above", "-2 to +5 points from"."""
+    lo, hi = round(min(deltas) * 100), round(max(deltas) * 100)
+    span = f"{lo}" if lo == hi else f"{lo} to {hi}"
+    if lo >= 0:
+        return f"{span} points above"
+    if hi <= 0:
+        return f"{-hi if lo == hi else f'{-hi} to {-lo}'} points below"
+    return f"{_points(lo / 100)} to {_points(hi / 100)} points from"
+
+
+def _extremes(
+    study: InputStudyResult, kinds: list[str], where: str, metric: str
+) -> tuple[str, str]:
+    """The inputs with the highest and the lowest final ``metric`` in ``where``."""
+
+    def key(k: str) -> float:
+        return study.estimate(k, where, "final", metric)
+
+    return max(kinds, key=key), min(kinds, key=key)
+
+
+def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRules()) -> str:
+    """Chapter 11's reading of the network-input study's table (:func:`input_table`).
+
+    The table gives every input's scores with their intervals; this reads them: which input
+    leads and which trails in simulation and on the real presses (and whether the leader's
+    interval clears the next one's), how far the best weights (chosen on D_val) lie from the
+    final ones, which input the precision claim's own rule (final within ``precision_target``
+    ± ``precision_tolerance``) accepts, and each input's real score minus its score on the
+    simulated states of the same ContactRate. Says how to run the study when it has not run.
     """
     if study is None:
         return (
@@ -145,25 +175,26 @@ def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRule
         )
     _check(study, "study")
     kinds = list(study.kinds)
-    iv = format_stored
-    value = study.score
-    passes = [k for k in kinds if _accepted(value(k, "sim", "final", "precision"), rules)]
-    top = max(kinds, key=lambda k: study.estimate(k, "sim", "final", "precision"))
-    real_top = max(kinds, key=lambda k: study.estimate(k, "real", "final", "balanced_precision"))
+    passes = [k for k in kinds if _accepted(study.score(k, "sim", "final", "precision"), rules)]
     if study.num_steps is None:
         raise ValueError("inputs.num_steps is missing")
     n, steps = len(study.seeds), study.num_steps
+
+    def est(k: str, where: str, metric: str, weights: str = "final") -> float:
+        return study.estimate(k, where, weights, metric)
+
+    top, low = _extremes(study, kinds, "sim", "precision")
+    gains = [est(k, "sim", "precision", "best") - est(k, "sim", "precision") for k in kinds]
+    real_top, real_low = _extremes(study, kinds, "real", "balanced_precision")
+    plain_top = max(kinds, key=lambda k: est(k, "real", "precision"))
     lines = [
-        f"- **In simulation** ({n} seeds each, M = {steps:,}), final paper precision on D_test: "
-        + "; ".join(f"{k} {iv(value(k, 'sim', 'final', 'precision'))}" for k in kinds)
-        + ". With the best weights (chosen on D_val): "
-        + "; ".join(f"{k} {iv(value(k, 'sim', 'best', 'precision'))}" for k in kinds)
-        + ".",
-        f"- The highest final precision comes with {INPUT_NAMES.get(top, top)}"
+        f"- **In simulation** ({n} seeds each, M = {steps:,}): {top} leads the final paper "
+        f"precision on D_test with {_pct(est(top, 'sim', 'precision'))}"
         + _apart(study, kinds, top, "sim", "precision")
-        + ". The precision "
-        f"claim's rule (final within {_pct(rules.precision_target)} ± "
-        f"{_pct(rules.precision_tolerance)}) accepts "
+        + f"; {low} trails with {_pct(est(low, 'sim', 'precision'))}. The best weights "
+        f"(chosen on D_val) lie {_point_range(gains)} the final ones. The precision claim's "
+        f"rule (final within {_pct(rules.precision_target)} "
+        f"± {_pct(rules.precision_tolerance)}) accepts "
         + (
             ", ".join(
                 k + (" (not a reading of the paper)" if k in _NOT_PAPER else "") for k in passes
@@ -172,47 +203,39 @@ def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRule
             else "none of the inputs"
         )
         + ".",
-        "- **On the real presses** (class-balanced precision of the final weights, the mean of "
-        "the per-class precisions): "
-        + "; ".join(f"{k} {iv(value(k, 'real', 'final', 'balanced_precision'))}" for k in kinds)
-        + f". The highest mean comes with {INPUT_NAMES.get(real_top, real_top)}"
+        f"- **On the real presses** (final weights): {real_top} leads the class-balanced "
+        f"precision (the mean of the per-class precisions) with "
+        f"{_pct(est(real_top, 'real', 'balanced_precision'))}"
         + _apart(study, kinds, real_top, "real", "balanced_precision")
-        + ". With "
-        f"{n} seed{'s' if n != 1 else ''} these are readings, not the goal's verdict: its rule "
-        "asks for more seeds (chapter 12).",
+        + f"; {real_low} trails with {_pct(est(real_low, 'real', 'balanced_precision'))}. "
+        + (
+            f"The plain precision is led by {plain_top} "
+            f"({_pct(est(plain_top, 'real', 'precision'))}): the two scores weigh the classes "
+            "differently. "
+            if plain_top != real_top
+            else ""
+        )
+        + f"With {n} seed{'s' if n != 1 else ''} these are readings, not the goal's verdict: "
+        "its rule asks for more seeds (chapter 12).",
     ]
     if all(study.summary[k].sets for k in kinds):
-
-        def balanced(k: str, where: str) -> StoredInterval:
-            return study.score(k, where, "final", "balanced_precision")
-
         gaps = {
-            k: study.estimate(k, "simulated-real", "final", "balanced_precision")
-            - study.estimate(k, "real", "final", "balanced_precision")
+            k: est(k, "real", "balanced_precision") - est(k, "simulated-real", "balanced_precision")
             for k in kinds
         }
+        near = [k for k in kinds if gaps[k] >= -0.05]
+        semi_top, semi_low = _extremes(study, kinds, "semi-real", "balanced_precision")
         lines.append(
             "- **Real against simulated states of the same ContactRate** (the D_test state "
-            "nearest to each press, class-balanced, final weights): "
-            + "; ".join(
-                f"{k} {iv(balanced(k, 'simulated-real'))} in simulation, "
-                + (
-                    f"{gaps[k] * 100:.1f} points above real"
-                    if gaps[k] >= 0
-                    else f"{-gaps[k] * 100:.1f} points below real"
-                )
-                for k in kinds
-            )
+            "nearest each press; class-balanced, final weights), the real score minus the "
+            "simulated one: "
+            + ", ".join(f"{k} {_points(gaps[k])}" for k in kinds)
+            + " points; within 5 points of simulated or above it: "
+            + (", ".join(near) if near else "none")
             + ". On the semi-real set (each press scaled toward and away from the real "
-            "background, which adds states below and above the band): "
-            + "; ".join(f"{k} {iv(balanced(k, 'semi-real'))}" for k in kinds)
-            + ". Within 5 points of simulated: "
-            + (
-                ", ".join(k for k in kinds if gaps[k] <= 0.05)
-                if any(gaps[k] <= 0.05 for k in kinds)
-                else "none"
-            )
-            + "."
+            f"background, which adds states below and above the band) {semi_top} leads with "
+            f"{_pct(est(semi_top, 'semi-real', 'balanced_precision'))} and {semi_low} trails "
+            f"with {_pct(est(semi_low, 'semi-real', 'balanced_precision'))}."
         )
     if "mask" in kinds:
         lines.append(
@@ -380,6 +403,20 @@ def contact_location_findings(real: Any, sim: Any) -> str:
     )
 
 
+def _moves(kinds: list[str], before: InputStudyResult, after: InputStudyResult) -> str:
+    """Each input's change of D_test's final precision and of its real class-balanced score."""
+
+    def move(k: str, where: str, metric: str) -> str:
+        return _points(
+            after.estimate(k, where, "final", metric) - before.estimate(k, where, "final", metric)
+        )
+
+    return ", ".join(
+        f"{k} {move(k, 'sim', 'precision')} / {move(k, 'real', 'balanced_precision')}"
+        for k in kinds
+    )
+
+
 def sensor_findings(
     study: InputStudyResult | None,
     randomized: InputStudyResult | None,
@@ -387,42 +424,27 @@ def sensor_findings(
 ) -> str:
     """Chapter 11: the input study on the randomised simulated sensor, beside the preset's.
 
-    For each input both studies hold, the final paper precision on D_test (each on its own
-    simulated data) and the class-balanced precision on the real presses, from the preset's
-    sensor and from :meth:`~sfdqn.sim.gelsight.GelSightConfig.randomized`. Empty where either
-    is missing (the chapter shows the study's box, :data:`sfdqn.plotting.book.FULL_BOOK_STUDIES`).
+    For each input both studies hold, how far the randomised sensor
+    (:meth:`~sfdqn.sim.gelsight.GelSightConfig.randomized`) moves the final paper precision on
+    D_test (each on its own simulated data) and the class-balanced precision on the real
+    presses, in points; and its best real-frame score against the goal's. Empty where either is
+    missing (the chapter shows the study's box, :data:`sfdqn.plotting.book.FULL_BOOK_STUDIES`).
     """
     if randomized is None or study is None:
         return ""
     _check(study, "study")
     _check(randomized, "randomized")
     kinds = [k for k in study.kinds if k in randomized.kinds]
-
-    def est(result: InputStudyResult, kind: str, where: str, metric: str) -> float:
-        return result.estimate(kind, where, "final", metric)
-
-    iv = format_stored
-
-    rows = []
-    for k in kinds:
-        real = randomized.score(k, "real", "final", "balanced_precision")
-        delta = est(randomized, k, "real", "balanced_precision") - est(
-            study, k, "real", "balanced_precision"
-        )
-        rows.append(
-            f"{k}: simulation {_pct(est(study, k, 'sim', 'precision'))} → "
-            f"{_pct(est(randomized, k, 'sim', 'precision'))}, real (class-balanced) "
-            f"{_pct(est(study, k, 'real', 'balanced_precision'))} → {iv(real)} "
-            f"({delta * 100:+.1f} points)"
-        )
-    best = max(kinds, key=lambda k: est(randomized, k, "real", "balanced_precision"))
-    top = est(randomized, best, "real", "balanced_precision")
+    best = max(kinds, key=lambda k: randomized.estimate(k, "real", "final", "balanced_precision"))
+    top = randomized.estimate(best, "real", "final", "balanced_precision")
     return "\n".join(
         [
-            "- **Trained on the randomised sensor** (final weights, preset's sensor → "
-            "randomised): " + "; ".join(rows) + ".",
+            "- **Trained on the randomised sensor** (final weights; the table's \"randomised "
+            "sensor\" rows), the change from the preset's sensor in points, D_test / real "
+            "presses (class-balanced): " + _moves(kinds, study, randomized) + ".",
             f"- The best real-frame score with the randomised sensor comes with "
-            f"{INPUT_NAMES.get(best, best)}: {_pct(top)}, "
+            f"{INPUT_NAMES.get(best, best)}: "
+            f"{format_stored(randomized.score(best, 'real', 'final', 'balanced_precision'))}, "
             + (
                 "at or above"
                 if top >= rules.precision_target
@@ -442,10 +464,10 @@ def image_only_findings(
 ) -> str:
     """Chapter 11: the input study's networks without their joint input, beside Fig. 5's.
 
-    For each input both studies hold, the final paper precision on D_test and the
-    class-balanced precision on the real presses with and without the joints. Empty where the
-    image-only study is missing (the chapter shows its box,
-    :data:`sfdqn.plotting.book.FULL_BOOK_STUDIES`).
+    For each input both studies hold, how far dropping the joints moves the final paper
+    precision on D_test and the class-balanced precision on the real presses, in points, and
+    whether it helps or hurts the transfer for every input. Empty where the image-only study is
+    missing (the chapter shows its box, :data:`sfdqn.plotting.book.FULL_BOOK_STUDIES`).
     """
     if image_only is None:
         return ""
@@ -455,29 +477,20 @@ def image_only_findings(
         return "- The image-only study holds no input that the input study also holds."
 
     assert study is not None  # kinds is empty without it
-
-    def est(result: InputStudyResult, kind: str, where: str, metric: str) -> float:
-        return result.estimate(kind, where, "final", metric)
-
-    parts, changes = [], []
-    for k in kinds:
-        sim_with, sim_without = (
-            est(study, k, "sim", "precision"),
-            est(image_only, k, "sim", "precision"),
-        )
-        real_with = est(study, k, "real", "balanced_precision")
-        real_without = est(image_only, k, "real", "balanced_precision")
-        parts.append(
-            f"{k}: D_test {_pct(sim_without)} without the joints against {_pct(sim_with)} with "
-            f"them, real presses (class-balanced) {_pct(real_without)} against {_pct(real_with)}"
-        )
-        changes.append(real_without - real_with)
+    changes = [
+        image_only.estimate(k, "real", "final", "balanced_precision")
+        - study.estimate(k, "real", "final", "balanced_precision")
+        for k in kinds
+    ]
     verdict = (
         "dropping the joints helps the transfer"
         if min(changes) > _CLEAR_GAP
         else "dropping the joints hurts the transfer"
         if max(changes) < -_CLEAR_GAP
         else "the joints make no clear difference on the real presses"
+        if max(abs(c) for c in changes) <= _CLEAR_GAP
+        else "dropping the joints does not move the real presses' score the same way for "
+        "every input"
     )
     accepted = [
         k
@@ -491,8 +504,12 @@ def image_only_findings(
         else ""
     )
     return (
-        f"- **Without the joints** (the image-only network, `joint_units = 0`, "
-        f"{len(image_only.seeds)} seeds): " + "; ".join(parts) + f". So {verdict}." + rule
+        f"- **Without the joints** (`joint_units = 0`, {len(image_only.seeds)} seeds; the "
+        'table\'s "image only" rows), the change from the network with them in points, '
+        "D_test / real presses (class-balanced): "
+        + _moves(kinds, study, image_only)
+        + f". So {verdict}."
+        + rule
     )
 
 
