@@ -540,6 +540,12 @@ def test_real_frame_reading_by_hand():
         "(3 seeds, no interval)" in text
     )
     assert "none reaches the 0.8 class-balanced precision" in text
+    # simulated in-band 0.1 (below half), semi-real above the band 0.16 against simulated 0.95
+    assert (
+        "in the band 2-conv fails in simulation too, so the failure is the learner's; above the "
+        "band 2-conv fails only on real-textured frames, so the gap is the simulated sensor's."
+    ) in text
+    assert "below the band 2-conv" not in text  # 0.99 simulated, 1.0 semi-real: served
     assert "- 3 of the 48 presses lie within one changed pixel of a band edge" in text
     assert "The rule that picks the action from each press's own ContactRate scores 100 %" in text
     assert "changes the action on 10 % at 0.01 rad, 75 % at 0.2 rad of the real presses" in text

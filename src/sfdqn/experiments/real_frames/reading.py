@@ -153,11 +153,52 @@ def real_frame_findings(real: RealFrameResult | None) -> str:
         )
         lines.append(
             f"- The highest class-balanced precision on the real presses is {_pct(top)}: "
-            f"{verdict}. Where a policy fails in the band it fails there in simulation too (the "
-            "learning curves' in-band precision); where it fails above the band only on "
-            "real-textured frames, the gap is the simulated sensor's."
+            f"{verdict}." + _where_they_fail(real)
         )
     return "\n".join(lines)
+
+
+_FAILED: float = 0.5
+"""A class whose states a policy serves right fewer than half the time is read as failed (an
+assumption of the reading, not of the paper)."""
+
+
+def _where_they_fail(real: RealFrameResult) -> str:
+    """Whose each failed class is: the learner's, or the simulated sensor's.
+
+    The learner's where the class fails on simulated frames too, the simulated sensor's where
+    it fails only on the semi-real (real-textured) ones. Reads each model's final weights on the
+    ``simulated`` and ``semi-real`` sets, class by class (:data:`_FAILED`); empty where no
+    class fails or the sets are missing.
+    """
+    found: dict[tuple[str, str], list[str]] = {}  # (band, whose) -> models
+    for model in dict.fromkeys(r.model for r in real.summary):
+        sim, semi = real.row(model, "final", "simulated"), real.row(model, "final", "semi-real")
+        if sim is None or semi is None:
+            continue
+        for band in ("below", "in", "above"):
+            s, r = (row.scores[f"precision_{band}"].estimate for row in (sim, semi))
+            if s is None or r is None:
+                continue
+            whose = "learner" if s < _FAILED else "sensor" if r < _FAILED else ""
+            if whose:
+                found.setdefault((band, whose), []).append(model_label(model))
+    words = {
+        "learner": "fail{s} in simulation too, so the failure is the learner's",
+        "sensor": "fail{s} only on real-textured frames, so the gap is the simulated sensor's",
+    }
+    parts = [
+        f"{'in the band' if band == 'in' else f'{band} the band'} "
+        f"{' and '.join(models)} {words[whose].format(s='s' if len(models) == 1 else '')}"
+        for (band, whose), models in found.items()
+    ]
+    if not parts:
+        return ""
+    return (
+        " Final weights, a class read as failed below half its states right: "
+        + "; ".join(parts)
+        + "."
+    )
 
 
 def real_frame_answer(real: RealFrameResult | None) -> str:
