@@ -13,6 +13,8 @@ network unused, its scripts run (MathJax included), and the rendered DOM is chec
   with doubled backslashes (``\\\\frac``: a raw docstring that escaped them), which MathJax
   typesets without an error but wrongly;
 * MyST roles shown as text (``{cite}``, ``{doc}``, ...) and raw Sphinx roles (``:cite:p:``);
+* MyST directives shown as text (a fence such as ````` ````{admonition} ````` that was not
+  parsed: a backtick fence's info string may not hold backticks);
 * progress bars (tqdm) in cell outputs;
 * scripts and style sheets loaded from the network (the book must work offline);
 * in cell outputs, what a reader should never be shown: a study that "has not run", NaN, the
@@ -43,6 +45,7 @@ _SCRIPT_STYLE = re.compile(r"<(script|style)\b[^>]*>.*?</\1>", re.DOTALL | re.IG
 _TAG = re.compile(r"<[^>]+>")
 _TRUNCATED = re.compile(r"\d[\d,]* rows × \d[\d,]* columns|\[\d+ rows x \d+ columns\]")
 _RAW_ROLE = re.compile(r"\{(cite|cite:p|cite:t|doc|ref|numref|eq|math|term)\}`|:cite:[pt]?:`")
+_RAW_DIRECTIVE = re.compile(r"(`{3,}|:{3,})\{[a-z][a-z-]*\}")  # a fence MyST did not parse
 _TQDM = re.compile(r"\d{1,3}%\|[^|\n]{0,80}\|\s*\d+/\d+|\d+(\.\d+)?(it|s)/(s|it)\]")
 _CELL_OUTPUT = re.compile(r'class="cell_output[^"]*"')
 _NEXT_CELL = re.compile(r'<div class="cell[ "]|<section\b|</section>')
@@ -246,6 +249,8 @@ def check_dom(page: str, dom: str, source: str = "") -> list[Problem]:
             problems.append(Problem(page, "doubled backslash in TeX", " ".join(tex.split())[:120]))
     for m in _RAW_ROLE.finditer(text):
         problems.append(Problem(page, "raw role", _snippet(text, m)))
+    for m in _RAW_DIRECTIVE.finditer(text):
+        problems.append(Problem(page, "raw directive", _snippet(text, m)))
     for start in _CELL_OUTPUT.finditer(body):
         stop = _NEXT_CELL.search(body, start.end())
         chunk = body[start.end() : stop.start() if stop else len(body)]

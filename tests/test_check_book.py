@@ -57,6 +57,15 @@ def test_a_clean_output_passes(check):
     assert check.check_dom("ch.html", CLEAN) == []
 
 
+def test_a_directive_shown_as_text_fails(check):
+    """A fence MyST did not parse (its title held backticks) shows its markup to the reader."""
+    shown = "<p>````{admonition} <code>run</code> the loop :class: dropdown</p>"
+    dom = f"<html><body>{shown}</body></html>"
+    assert {p.kind for p in check.check_dom("ch.html", dom)} == {"raw directive"}
+    parsed = "<html><body><details><summary>the loop</summary><pre>x</pre></details></body></html>"
+    assert check.check_dom("ch.html", parsed) == []
+
+
 def test_prose_outside_outputs_may_name_nan_and_paths(check):
     """The API page documents NaN and example paths in prose: only outputs are held to it."""
     dom = "<html><body><p>NaN for a class with no states; data in /tmp/x.</p></body></html>"

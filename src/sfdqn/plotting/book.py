@@ -133,7 +133,9 @@ class FullBookBox:
         command: The command that runs it (then ``make book-full`` or ``make book`` shows it);
             in :data:`FULL_BOOK_STUDIES` it may hold ``{preset}``, which :func:`full_book_box`
             fills in.
-        minutes: About how long it takes on the 2-core reference machine.
+        minutes: About how long it takes on the 2-core reference machine (an AMD EPYC with
+            AVX-512, one ``make book-full`` timed step by step under light load, rounded up);
+            a machine without AVX-512 or with other work running takes longer.
     """
 
     title: str
@@ -186,7 +188,7 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "one per minibatch), 3 seeds each: whether the conservative learner's gain holds "
             "under either reading.",
             "sfdqn sweep sweeps/learner-readings.toml",
-            7,
+            2,
         ),
         FullBookBox(
             "The full conditions map",
@@ -194,7 +196,7 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "3 seeds a cell, in place of the reduced map's one seed: where, if anywhere, the "
             "paper's ~80 % holds, with intervals.",
             "sfdqn sweep sweeps/conditions-map.toml",
-            28,
+            10,
         ),
         FullBookBox(
             "The map in closed loop",
@@ -202,14 +204,14 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "controller on the same worlds, and scored on the real presses: whether a cell's "
             "offline precision is also its control.",
             "sfdqn map-closed-loop sweeps/conditions-map.toml --workers 2",
-            9,
+            4,
         ),
         FullBookBox(
             "The finish-depth sweep",
             "The simulated board's grain halved and doubled: how much the results lean on "
             "this assumption of the simulated surface.",
             "sfdqn sweep sweeps/finish-depth.toml",
-            5,
+            2,
         ),
         FullBookBox(
             "The input study",
@@ -217,7 +219,7 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "image alone, and with a randomised sensor), scored in simulation and on the 48 "
             "real presses: which image the network should read.",
             "sfdqn input-study --preset {preset}",
-            10,
+            5,
         ),
         FullBookBox(
             "The image-only variant",
@@ -225,7 +227,7 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "joint input, 3 seeds each: whether the joints help the network or mislead it on "
             "the real presses.",
             "sfdqn input-study --preset {preset} --kinds raw mask centred_mask --image-only",
-            5,
+            3,
         ),
         FullBookBox(
             "The randomised-sensor study",
@@ -241,7 +243,7 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "judged by the real-sensor rule written before they ran.",
             "sfdqn input-study --preset {preset} --kinds centred_mask disc "
             "--seeds 0 1 2 3 4 5 6 7 8 9",
-            10,
+            7,
         ),
         FullBookBox(
             "The d3rlpy comparison",
@@ -250,7 +252,7 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "whether the DQN coded here is the DQN a library gives.",
             "make d3rlpy-env && .venv-d3rlpy/bin/python benchmarks/d3rlpy/compare.py "
             "--preset {preset} --workers 2",
-            18,
+            14,
         ),
         FullBookBox(
             "The lookahead on 500 states",
@@ -260,7 +262,7 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "cannot give, six rollouts for every state whose two leave a near-tie, and the "
             "estimate's span with the near-ties still open decided either way.",
             "sfdqn lookahead --preset {preset}",
-            25,
+            17,
         ),
         FullBookBox(
             "The online study",
@@ -268,7 +270,7 @@ FULL_BOOK_STUDIES: dict[str, FullBookBox] = {
             "3 seeds each, on this chapter's surfaces and world seeds: what the offline dataset "
             "bought.",
             "sfdqn online-study --preset {preset} --workers 2",
-            8,
+            6,
         ),
     )
 }

@@ -171,7 +171,7 @@ def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRule
     if study is None:
         return (
             "- The input study has not run here: `sfdqn input-study --preset "
-            "companion` (about 6 minutes on the 2-core machine) fills this section."
+            "companion` (about 5 minutes on the 2-core machine) fills this section."
         )
     _check(study, "study")
     kinds = list(study.kinds)
@@ -270,7 +270,7 @@ def transfer_findings(
     if study is None:
         return (
             "- The longer study has not run here: `sfdqn input-study --preset "
-            "companion --kinds centred_mask disc --seeds 0 1 2 3 4 5 6 7 8 9` (about 10 minutes "
+            "companion --kinds centred_mask disc --seeds 0 1 2 3 4 5 6 7 8 9` (about 7 minutes "
             "on the 2-core machine) fills this part."
         )
     from dataclasses import replace
