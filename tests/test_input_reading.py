@@ -203,21 +203,19 @@ def test_learned_boundaries_are_read_against_the_band():
     assert (no_lower, no_upper) == (0, 1)
     presses = [16, 22, 24, 26, 30, 39, 41, 42]
     rows = {r["input"]: r for r in boundary_table(study, real_rates=presses)}
-    assert rows["mask"] == {
-        "input": "mask",
-        "seeds": "3",
+    assert rows["mask (3 seeds)"] == {
+        "input": "mask (3 seeds)",
         "increase below": "26.0 [25.0, 27.0] (25.0, 27.0, 26.0)",
-        "against 20": "above",
-        "presses between it and 20": "2",  # 22 and 24
+        "against 20": "above; 2 presses between",  # 22 and 24
         "decrease above": "38.5 [38.0, 39.0] (38.0, 39.0); 1 seed never",
-        "against 40": "below",
-        "presses between it and 40": "1",  # 39
-        "greedy classes the two reproduce": "90 %",
+        "against 40": "below; 1 press between",  # 39
+        "greedy classes reproduced": "90 %",
     }
-    assert rows["disc"]["increase below"] == "19.0 (1 seed, no interval); 1 seed never"
-    assert rows["disc"]["against 20"] == "below"
-    assert rows["disc"]["decrease above"] == "40.8 [40.5, 41.0] (41.0, 40.5)"
-    assert rows["disc"]["presses between it and 40"] == "0"
+    disc = rows["disc (2 seeds)"]
+    assert disc["increase below"] == "19.0 (1 seed, no interval); 1 seed never"
+    assert disc["against 20"] == "below; 0 presses between"  # none in 19-20; 16 lies below
+    assert disc["decrease above"] == "40.8 [40.5, 41.0] (41.0, 40.5)"
+    assert disc["against 40"] == "above; 0 presses between"
     text = boundary_findings(study, real_rates=presses)
     assert text.startswith("Learned boundaries on D_test, against the band [20, 40]: ")
     assert (
@@ -228,7 +226,7 @@ def test_learned_boundaries_are_read_against_the_band():
     on_edge = input_result(
         {"kinds": ["mask"], "runs": {"mask": [run(19.0, 40.0), run(21.0, 40.0)]}}
     )
-    assert boundary_table(on_edge)[0]["against 20"] == "holds it"
+    assert boundary_table(on_edge)[0]["against 20"] == "holds it"  # no presses given
     assert "lies on 20 (its interval holds it) for every input" in boundary_findings(on_edge)
     assert "misreads" not in boundary_findings(on_edge)  # no presses given
     never = input_result({"kinds": ["mask"], "runs": {"mask": [run(None, None)] * 2}})
@@ -411,8 +409,7 @@ def test_press_findings_count_the_figure_by_hand():
     )
     (row,) = press_table(study, rates, subsets)
     assert row == {
-        "input": "disc",
-        "seeds": "2",
+        "input": "disc (2 seeds)",
         "right below the band (of 1)": "1.0 (1, 1)",
         "right in the band (of 3)": "1.5 (1, 2)",
         "right above the band (of 1)": "0.5 (1, 0)",

@@ -146,7 +146,8 @@ def boundary_table(
     for kind in study.kinds:
         if not study.runs.get(kind):
             continue
-        row = {"input": kind, "seeds": str(len(study.runs[kind]))}
+        n = len(study.runs[kind])
+        row = {"input": f"{kind} ({n} seed{'s' if n != 1 else ''})"}
         for name, b, verb in zip(
             ("increase below", "decrease above"),
             _boundaries(study, kind, reward, rates),
@@ -162,15 +163,12 @@ def boundary_table(
                 if b.missing:
                     cell += f"; {b.missing} seed{'s' if b.missing > 1 else ''} never"
             row[name] = cell
-            row[f"against {b.edge:g}"] = (
-                "–" if not b.side else "holds it" if b.side == "on" else b.side
-            )
-            if rates is not None:
-                row[f"presses between it and {b.edge:g}"] = (
-                    "–" if b.between is None else str(b.between)
-                )
+            side = "–" if not b.side else "holds it" if b.side == "on" else b.side
+            if b.between is not None:
+                side += f"; {b.between} press{'es' if b.between != 1 else ''} between"
+            row[f"against {b.edge:g}"] = side
         agree = np.mean([r.boundaries["final"].agreement for r in study.runs[kind]])
-        row["greedy classes the two reproduce"] = format_value(float(agree), "percent", 0)
+        row["greedy classes reproduced"] = format_value(float(agree), "percent", 0)
         rows.append(row)
     return rows
 
@@ -508,7 +506,8 @@ def press_table(
             seeds = ", ".join(str(int(t[b, c])) for t in tables)
             return f"{tables[:, b, c].mean():.1f}" + (f" ({seeds})" if few else "")
 
-        row = {"input": kind, "seeds": str(len(tables))}
+        n = len(tables)
+        row = {"input": f"{kind} ({n} seed{'s' if n != 1 else ''})"}
         for b in (0, 1, 2):
             if sizes[b]:
                 row[f"right {_BANDS[b]} the band (of {sizes[b]})"] = cell(b, b)
