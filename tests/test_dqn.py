@@ -510,3 +510,24 @@ def test_step_costs_time_every_mode_of_a_model(data):
         step_costs(data[0], ["shallow"], steps=0)
     with pytest.raises(ValueError, match="models is empty"):
         step_costs(data[0], [], steps=1)
+
+
+def test_step_cost_findings_read_the_ratios_by_hand():
+    from sfdqn.experiments.step_cost import StepCost, step_cost_findings
+
+    def cost(model, update, engine, ms):
+        return StepCost(model, update, engine, seconds=ms / 1e3, num_steps=20_000)
+
+    costs = [
+        cost("shallow", "minibatch", "torch", 0.5),
+        cost("shallow", "per_unit", "numba", 0.3),  # 0.3 ms x 20,000 = 6 s = 0.1 min
+        cost("shallow", "per_unit", "torch", 3.0),
+        cost("shallow_literal", "minibatch", "torch", 10.0),
+    ]
+    text = step_cost_findings(costs)
+    assert "runs a timeStep 10.0 times as fast as `torch` for shallow" in text
+    assert "the paper's protocol takes 0.1 min for shallow that way." in text
+    assert "a minibatch timeStep costs 20.0 times the strided one for shallow_literal" in text
+    assert step_cost_findings(costs[:1]) == ""  # no pair to compare
+    with pytest.raises(ValueError, match="seconds must be positive"):
+        step_cost_findings([cost("shallow", "minibatch", "torch", 0.0)])

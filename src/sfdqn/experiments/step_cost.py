@@ -15,7 +15,7 @@ from sfdqn.dataset import OfflineDataset
 from sfdqn.dqn import DQNConfig, measure_step_seconds, with_model
 from sfdqn.runtime import RuntimeConfig
 
-__all__ = ["StepCost", "step_cost_rows", "step_costs"]
+__all__ = ["StepCost", "step_cost_findings", "step_cost_rows", "step_costs"]
 
 
 @dataclass(frozen=True)
@@ -75,3 +75,50 @@ def step_cost_rows(costs: Sequence[StepCost]) -> list[dict[str, str | float]]:
         }
         for c in costs
     ]
+
+
+def step_cost_findings(costs: Sequence[StepCost]) -> str:
+    """What :func:`step_cost_rows`' table shows, read: the ratios between its rows.
+
+    For each model timed per unit with both engines, how many times faster the compiled engine
+    runs a timeStep than the reference, and the paper's protocol in minutes that way; for each
+    literal (stride-1) network, how many times its minibatch timeStep costs that of the strided
+    network it reads literally. Empty where no ratio can be formed.
+
+    Raises:
+        ValueError: A cost's seconds are not positive.
+    """
+    for c in costs:
+        if not c.seconds > 0:
+            raise ValueError(f"{c.model} {c.update} {c.engine}: seconds must be positive")
+    by = {(c.model, c.update, c.engine): c for c in costs}
+    lines = []
+    fast = [
+        (m, by[(m, "per_unit", "torch")].seconds / by[(m, "per_unit", "numba")].seconds)
+        for m in dict.fromkeys(c.model for c in costs)
+        if (m, "per_unit", "numba") in by and (m, "per_unit", "torch") in by
+    ]
+    if fast:
+        lines.append(
+            "- Per unit, the compiled engine (`numba`) runs a timeStep "
+            + ", ".join(f"{r:.1f} times as fast as `torch` for {m}" for m, r in fast)
+            + "; the paper's protocol takes "
+            + ", ".join(
+                f"{by[(m, 'per_unit', 'numba')].paper_minutes:.1f} min for {m}" for m, _ in fast
+            )
+            + " that way."
+        )
+    literal = [
+        (c.model, c.seconds / by[(base, "minibatch", "torch")].seconds)
+        for c in costs
+        if c.model.endswith("_literal")
+        and c.update == "minibatch"
+        and (base := c.model.removesuffix("_literal"), "minibatch", "torch") in by
+    ]
+    if literal:
+        lines.append(
+            "- Read literally (every convolution at stride 1), a minibatch timeStep costs "
+            + ", ".join(f"{r:.1f} times the strided one for {m}" for m, r in literal)
+            + ": the strides the paper does not give decide much of what a run costs on a CPU."
+        )
+    return "\n".join(lines)
