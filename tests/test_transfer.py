@@ -239,6 +239,7 @@ def test_transfer_findings_read_each_verdict():
     assert "A reading, not the verdict: with the best weights" in lines[0]
     assert "What a hardware user should expect" in lines[2]
     assert "class-balanced precision of 84 % on these presses with the weights chosen" in lines[2]
+    assert "carries to the real presses, so deploy the weights chosen on D_val" in lines[2]
     assert "plain precision of 40 % on this set and a class-balanced one of 33 %" in lines[3]
     assert "the 2 presses below and the 1 above the band as much as the 2 in it" in lines[3]
     assert "by up to 0.33" in lines[3]
@@ -246,6 +247,12 @@ def test_transfer_findings_read_each_verdict():
     assert "the 1 above at 41.0-41.0 (bound 40)" in lines[3]
     assert "has not run here" in transfer_findings(None)
     assert len(transfer_findings(study).splitlines()) == 3  # no rates: no make-up line
+    worse = _study({"disc": [(0.84, 0.85, 0.9)] * 5})
+    for run in worse["runs"]["disc"]:  # the weights chosen on D_val score lower on the presses
+        run["real"]["best"] = dict(run["real"]["final"], balanced_precision=0.7)
+    advice = transfer_findings(input_result(worse)).splitlines()[1]
+    assert "84 % with the final ones; the choice made on simulated data does not carry" in advice
+    assert "deploy" not in advice
 
 
 def test_plot_transfer_draws_one_marker_per_seed():

@@ -337,7 +337,13 @@ def transfer_findings(
             f"({INPUT_NAMES.get(default, default)}) scores a class-balanced precision of "
             f"{_pct(best.real.estimate)} on these presses with the weights chosen on the "
             f"simulated D_val, and {_pct(final.real.estimate)} with the final ones; "
-            "deploy the former. "
+            + (
+                "the choice made on simulated data carries to the real presses, so deploy the "
+                "weights chosen on D_val (read in-sample: these presses also chose the input). "
+                if best.real.estimate >= final.real.estimate
+                else "the choice made on simulated data does not carry to the real presses, and "
+                "choosing the weights on these presses instead would score them in-sample. "
+            )
             + (
                 "It sees ContactRate and the joints and nothing of the contact's shape, so it "
                 "cannot use the shape to choose between the two joints. An input that keeps the "
