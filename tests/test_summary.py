@@ -33,6 +33,11 @@ def test_bottom_line_counts_the_verdicts():
     assert f"Of the {len(testable)} rows" in text
     assert f"{sum(v == 'reproduced' for v in testable)} " in text
     assert "is not: the 2-conv model ends at 50 %" in text
+    from sfdqn.claims.rules import ClaimRules
+
+    # the bound is the precision rule's own: a target of 55 % +- 5 % reaches the 2-conv's 50 %
+    lowered = bottom_line(r, table, rules=ClaimRules(precision_target=0.55))
+    assert "may be: the 2-conv model ends at 50 %" in lowered
     assert "against 96 % for a proportional controller" in text
 
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sfdqn.claims.rules import ClaimRules
 from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval, open_tie_words
 from sfdqn.experiments.closed_loop import ClosedLoopRow, closed_loop_pairs
 from sfdqn.experiments.input_study.edges import goal_at_thresholds
@@ -163,8 +164,12 @@ def bottom_line(
     inputs: InputStudyResult | None = None,
     transfer: InputStudyResult | None = None,
     lookahead: CeilingResult | None = None,
+    rules: ClaimRules = ClaimRules(),
 ) -> str:
     """The introduction's bottom line, from the results and the claims table.
+
+    The headline "is not" reproduced where every model's final interval lies below the
+    precision claim's own bound (``rules``: ``precision_target`` less ``precision_tolerance``).
 
     With ``inputs`` (:func:`sfdqn.experiments.input_study.stored_input_study`, when it has run), a
     sentence on what the thresholded mask as the network's input changes; with ``transfer``
@@ -178,7 +183,8 @@ def bottom_line(
     testable = [v for v in verdicts if v != "not testable in simulation"]
     reproduced = sum(v == "reproduced" for v in testable)
     headline = all(
-        final_interval(c.precision, f"final/{m}").high < 0.75
+        final_interval(c.precision, f"final/{m}").high
+        < rules.precision_target - rules.precision_tolerance
         for m, c in results.learning_curves.items()
     )
     refs = results.references

@@ -30,6 +30,7 @@ __all__ = [
 ]
 
 _CLEAR_GAP = 0.05  # a difference of precision this large is read as a difference
+_RANDOM = 1 / 3  # a random choice among the three classes: the floor a failed seed lies below
 
 
 def _pct(x: float | None) -> str:
@@ -288,14 +289,15 @@ def transfer_findings(
         verdicts[kind] = {rules.weights: out}
         scores = [r.scores(rules.weights) for r in runs]
         sim = [s.on("simulated-real") for s in scores]
-        failed = [i for i, s in enumerate(scores) if s.precision < 1 / 3]
+        failed = [i for i, s in enumerate(scores) if s.precision < _RANDOM]
         if failed:
             rest = [i for i in range(len(runs)) if i not in failed]
             seeds = ", ".join(str(runs[i].seed) for i in failed)
             s_fail = float(np.mean([sim[i] for i in failed]))
             tail = (
                 f" {len(failed)} of {len(runs)} seeds {'fails' if len(failed) == 1 else 'fail'} "
-                f"on the real presses outright (plain precision below a random policy's 33 %: "
+                f"on the real presses outright (plain precision below a random policy's "
+                f"{_pct(_RANDOM)}: "
                 f"seed{'s' if len(failed) != 1 else ''} {seeds}); on the simulated states of "
                 f"the same ContactRate {'it scores' if len(failed) == 1 else 'they score'} "
                 f"{_pct(s_fail)}"
