@@ -175,6 +175,36 @@ def smoke_store(tmp_path_factory):
     return store, ds
 
 
+def test_matched_set_reads_the_states_again_at_a_moved_threshold(smoke_store):
+    """At the dataset's own filter Eq. 1 gives back the stored ContactRates; one grey level
+    higher no state reads more contact, and the match follows the rates read there."""
+    from sfdqn.experiments.real_frames import matched_set
+    from sfdqn.experiments.real_frames.sets import pool_rates_at
+
+    _, ds = smoke_store
+    test = get_split(SMOKE, ds)[1]
+    frames = np.unique(test.obs_index)
+    contact = SMOKE.env.contact
+    stored = test.contact_rates[frames].astype(np.float64)
+    np.testing.assert_allclose(pool_rates_at(test, frames, contact), stored, atol=1e-4)
+    higher = replace(contact, threshold=contact.threshold + 1)
+    moved = pool_rates_at(test, frames, higher)
+    assert np.all(moved <= stored + 1e-4)
+    assert np.any(moved < stored - 1e-4)  # some pixel sits exactly one grey level above
+    picked = [int(np.argmax(moved)), int(np.argmin(moved))]
+    fs = matched_set(test, moved[picked], "simulated-real", contact=higher)
+    np.testing.assert_allclose(fs.contact_rates, moved[picked])
+    assert fs.rate_gap == 0.0
+    np.testing.assert_allclose(
+        matched_set(test, moved[picked]).contact_rates,
+        stored[[int(np.argmin(np.abs(stored - t))) for t in moved[picked]]],
+    )  # without contact: the stored rates, as before
+    with pytest.raises(ValueError, match="no recorded backgrounds"):
+        pool_rates_at(replace(test, backgrounds=None), frames, higher)
+    with pytest.raises(TypeError, match="ContactConfig"):
+        pool_rates_at(test, frames, 11)
+
+
 def test_episode_backgrounds_are_the_ones_contact_rate_uses(smoke_store):
     _, ds = smoke_store
     backgrounds = episode_backgrounds(SMOKE, ds)
@@ -270,6 +300,7 @@ def test_the_study_on_the_smoke_preset(smoke_store, tmp_path):
                 assert set(run["real"][weights]["thresholds"]) == {"-1", "+1"}
                 for moved in run["real"][weights]["thresholds"].values():
                     assert 0.0 <= moved["balanced_precision"] <= 1.0
+                    assert 0.0 <= moved["simulated_real"] <= 1.0  # the goal's other half
                 edges = run["boundaries"][weights]  # the learned boundaries on D_test
                 assert 0.0 <= edges["agreement"] <= 1.0
                 for edge in (edges["lower"], edges["upper"]):

@@ -295,3 +295,55 @@ def test_plot_network_inputs_pairs_each_press_with_its_state():
     with pytest.raises(ValueError, match="pair up"):
         plot_network_inputs(real, bg, sim[:1], bg[None], [1, 2], [1], 10)
     plt.close(fig)
+
+
+def _shifted_run(seed: int, real: float, sim: float, moved: dict) -> dict:
+    """A run whose final weights hold, per shift, the real and simulated-real scores there."""
+    run = _run(real, sim)
+    run["seed"] = seed
+    run["real"]["final"]["thresholds"] = {
+        s: {"precision": 0.5, "balanced_precision": r, "simulated_real": m}
+        for s, (r, m) in moved.items()
+    }
+    return run
+
+
+def test_the_verdict_at_a_moved_threshold_reads_both_halves_there():
+    from hand_results import input_result
+    from sfdqn.experiments.input_study.edges import goal_at_thresholds
+
+    moved = {"-1": (0.78, 0.80), "+1": (0.90, 0.86)}  # at -1 real 0.78 misses 0.8; at +1 met
+    study = input_result(
+        {
+            "kinds": ["disc"],
+            "runs": {"disc": [_shifted_run(i, 0.85, 0.84, moved) for i in range(5)]},
+        }
+    )
+    runs = study.runs["disc"]
+    here = transfer_verdict(runs)
+    assert here.verdict == "met"  # 0.85 real, gap -0.01
+    low = transfer_verdict(runs, shift="-1")
+    assert low.verdict == "not met"
+    assert low.real.estimate == pytest.approx(0.78)
+    assert low.gap.estimate == pytest.approx(0.02)  # simulated 0.80 minus real 0.78
+    assert "threshold filter moved by -1, 95% intervals" in low.reading
+    high = transfer_verdict(runs, shift="+1")
+    assert high.verdict == "met"  # real 0.90, gap -0.04
+    text = goal_at_thresholds(runs, "final", 0.8, TransferRules())
+    assert "its mean is 0.78 and 0.90 (0.85 at the chosen threshold), across the goal's 0.8" in text
+    assert (
+        "The whole rule, its gap to the simulated states matched at each threshold included: at "
+        "-1, not met (gap +0.02"
+    ) in text
+    assert "; at +1, met (gap -0.04" in text
+    assert "The whole rule" not in goal_at_thresholds(runs, "final", 0.8)  # no rules given
+    old = input_result({"kinds": ["disc"], "runs": {"disc": [_shifted_run(0, 0.85, 0.84, {})]}})
+    old.runs["disc"][0].real["final"].thresholds["-1"] = {
+        "precision": 0.5,
+        "balanced_precision": 0.8,
+    }
+    with pytest.raises(ValueError, match="no scores of both halves of the goal at threshold shift"):
+        transfer_verdict(old.runs["disc"], shift="-1")
+    assert "The whole rule" not in goal_at_thresholds(
+        old.runs["disc"], "final", 0.8, TransferRules()
+    )

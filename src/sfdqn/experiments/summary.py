@@ -279,7 +279,7 @@ def bottom_line(
                 f"the goal of at least {goal.real_target:g} is {verdict} (chapter 12's rule)."
             )
             runs = transfer.runs.get(default, ())
-            moved = goal_at_thresholds(runs, goal.weights, goal.real_target)
+            moved = goal_at_thresholds(runs, goal.weights, goal.real_target, goal)
             text += f" {moved}" if moved else ""
             if runs and "real" in real_frames.references:
                 plain = [float(r.scores(goal.weights).precision) for r in runs]

@@ -151,8 +151,14 @@ TRANSFER_RULE_HISTORY: tuple[RuleChange, ...] = (
 generated from the code); the newest is the rule now (a test compares them)."""
 
 
-def _scores(runs: Sequence[InputRun], weights: str) -> tuple[np.ndarray, np.ndarray]:
-    """Per seed: the real presses' and the same-ContactRate simulated states' scores."""
+def _scores(
+    runs: Sequence[InputRun], weights: str, shift: str | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per seed: the real presses' and the same-ContactRate simulated states' scores.
+
+    With ``shift`` (a key of the runs' ``thresholds``, "-1" or "+1"), both read with the
+    threshold filter so moved.
+    """
     from sfdqn.experiments.input_study.result import InputRun
 
     real, sim = [], []
@@ -167,8 +173,18 @@ def _scores(runs: Sequence[InputRun], weights: str) -> tuple[np.ndarray, np.ndar
                 f"run {i} (seed {run.seed}) holds no real-frame scores of its {weights} weights"
             )
         scores = run.real[weights]
-        real.append(float(scores.balanced_precision))
-        sim.append(float(scores.on(SIMULATED_SET)))
+        if shift is None:
+            real.append(float(scores.balanced_precision))
+            sim.append(float(scores.on(SIMULATED_SET)))
+            continue
+        moved = scores.thresholds.get(shift, {})
+        if "simulated_real" not in moved:
+            raise ValueError(
+                f"run {i} (seed {run.seed}) holds no scores of both halves of the goal at "
+                f"threshold shift {shift!r}"
+            )
+        real.append(float(moved["balanced_precision"]))
+        sim.append(float(moved["simulated_real"]))
     r, s = np.asarray(real), np.asarray(sim)
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(s))):
         raise ValueError("the real-frame scores must be finite")
@@ -215,6 +231,7 @@ def transfer_verdict(
     rules: TransferRules = TransferRules(),
     *,
     seed: int = 0,
+    shift: str | None = None,
 ) -> TransferVerdict:
     """The goal's verdict from an input study's runs of one input (``runs[kind]``).
 
@@ -224,6 +241,9 @@ def transfer_verdict(
             real presses and on the benchmark's ``simulated-real`` set.
         rules: The goal's values.
         seed: Seeds the bootstrap's generator (the same seed gives the same interval).
+        shift: A threshold shift the runs were scored at ("-1", "+1"; their ``thresholds``):
+            the same rule on both halves of the goal read with the threshold filter so moved.
+            None: at the threshold chapter 1 chose.
 
     Returns:
         The typed verdict (:class:`TransferVerdict`): ``verdict`` (one of
@@ -237,7 +257,7 @@ def transfer_verdict(
         raise TypeError("runs must be a sequence of per-seed runs (InputRun)")
     if not runs:
         raise ValueError("runs is empty: no seed to judge")
-    real, sim = _scores(runs, rules.weights)
+    real, sim = _scores(runs, rules.weights, shift)
     kw = {"n_resamples": rules.n_resamples, "confidence": rules.confidence}
     real_iv = bootstrap_interval(real, child_rng(seed, "transfer/real"), **kw)
     sim_iv = bootstrap_interval(sim, child_rng(seed, "transfer/simulated"), **kw)
@@ -259,7 +279,8 @@ def transfer_verdict(
         f"{format_value(sim_iv.estimate, 'number', 2)} on simulated states of the same "
         f"ContactRate, a gap of {format_interval(gap_iv, 'signed', 2)} (goal at most "
         f"{rules.max_gap:g}); {n} seed{'s' if n != 1 else ''}, {rules.weights} weights, "
-        f"{pct} intervals"
+        + ("" if shift is None else f"threshold filter moved by {int(shift):+d}, ")
+        + f"{pct} intervals"
     )
     return TransferVerdict(
         verdict=verdict,

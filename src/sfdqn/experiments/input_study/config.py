@@ -35,7 +35,7 @@ __all__ = [
 STUDY_FILE = "inputs.json"
 """The study's file in the store (beside the sweeps, outside ``results.json``'s key)."""
 
-INPUTS_VERSION: int = 6
+INPUTS_VERSION: int = 7
 """Part of the key of ``inputs.json``; bump it when the study's arithmetic or output changes.
 2: each kind trains a network whose config names it (``NetworkConfig.image_input``), on the
 dataset's recorded backgrounds; the real presses go through the policy's own pipeline.
@@ -46,7 +46,10 @@ evaluations), as the learning curves and the map read it; the last evaluation is
 5: each run holds its weights' learned boundaries on D_test (``boundaries``,
 :func:`sfdqn.experiments.boundaries.switch_points`).
 6: each weights' greedy action on every real press (``actions``) and its scores with the
-threshold filter moved by each of :data:`THRESHOLD_SHIFTS` (``thresholds``)."""
+threshold filter moved by each of :data:`THRESHOLD_SHIFTS` (``thresholds``).
+7: each shifted score also holds the class-balanced precision on the D_test states matched to
+the presses by their ContactRate at the moved threshold (``simulated_real``): the goal's gap
+at each threshold, not its real-press half alone."""
 
 THRESHOLD_SHIFTS: tuple[int, ...] = (-1, 1)
 """Grey levels by which the study moves the threshold filter of Sec. III-A (the whole pipeline:

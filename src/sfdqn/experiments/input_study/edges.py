@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import pairwise
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,6 +28,9 @@ from sfdqn.config import RewardConfig
 from sfdqn.experiments.input_study.result import InputRun, InputStudyResult
 from sfdqn.intervals import Interval, bootstrap_interval, format_interval, format_value
 from sfdqn.seeding import rng
+
+if TYPE_CHECKING:
+    from sfdqn.experiments.transfer import TransferRules
 
 __all__ = [
     "boundary_findings",
@@ -580,14 +584,19 @@ def press_findings(
     return text
 
 
-def goal_at_thresholds(runs: Sequence[InputRun], weights: str, target: float) -> str:
-    """The runs' mean class-balanced score on the real presses with the threshold filter moved.
+def goal_at_thresholds(
+    runs: Sequence[InputRun], weights: str, target: float, rules: TransferRules | None = None
+) -> str:
+    """The goal read with the threshold filter moved, in words.
 
     For the real-frame goal (:class:`~sfdqn.experiments.transfer.TransferRules`' ``real_target``
-    as ``target``): the mean over ``runs`` at each shift of the filter, and whether any lies on
-    the other side of ``target`` than the mean at the chosen threshold. Only that half of the
-    goal: its gap to the simulated states is not measured at the shifted levels. Empty where the
-    runs hold no shifted scores.
+    as ``target``): the mean over ``runs`` of the class-balanced score on the real presses at
+    each shift of the filter, and whether any lies on the other side of ``target`` than the
+    mean at the chosen threshold. With ``rules``, where the runs hold both halves of the goal
+    at every shift (studies since ``INPUTS_VERSION`` 7), the whole rule's verdict at each shift
+    too (:func:`~sfdqn.experiments.transfer.transfer_verdict` with ``shift``), its gap to the
+    simulated states matched at that threshold included. Empty where the runs hold no shifted
+    scores.
     """
     shifts = sorted({s for r in runs for s in r.scores(weights).thresholds}, key=int)
     if not runs or not shifts:
@@ -605,7 +614,7 @@ def goal_at_thresholds(runs: Sequence[InputRun], weights: str, target: float) ->
     crosses = [s for s, v in moved.items() if (v >= target) != (here >= target)]
     by = " and ".join(f"{int(s):+d}" for s in moved)
     means = " and ".join(f"{v:.2f}" for v in moved.values())
-    return (
+    text = (
         f"With the threshold filter moved by {by} grey level its mean is {means} ({here:.2f} "
         "at the chosen threshold), "
         + (
@@ -614,3 +623,21 @@ def goal_at_thresholds(runs: Sequence[InputRun], weights: str, target: float) ->
             else f"on the same side of the goal's {target:g}."
         )
     )
+    both = all("simulated_real" in r.scores(weights).thresholds[s] for r in runs for s in moved)
+    if rules is not None and both:
+        from dataclasses import replace
+
+        from sfdqn.experiments.transfer import transfer_verdict
+
+        judged = replace(rules, weights=weights)
+        verdicts = {s: transfer_verdict(runs, judged, shift=s) for s in moved}
+        text += (
+            " The whole rule, its gap to the simulated states matched at each threshold "
+            "included: "
+            + "; ".join(
+                f"at {int(s):+d}, {v.verdict} (gap {format_interval(v.gap, 'signed', 2)})"
+                for s, v in verdicts.items()
+            )
+            + "."
+        )
+    return text

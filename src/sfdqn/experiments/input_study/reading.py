@@ -577,9 +577,10 @@ def goal_answer(longer: InputStudyResult | None, rules: Any = None) -> str:
     """Chapter 12's short answer: the goal's verdict for each input of the ten-seed study.
 
     Each input judged by ``rules`` (:func:`sfdqn.experiments.transfer.transfer_verdict`;
-    :func:`transfer_findings` reads it in full in the chapter's section), and the real-press
-    half of the goal for the default input with the threshold filter moved, where the runs hold
-    those scores (:func:`~sfdqn.experiments.input_study.edges.goal_at_thresholds`). Where the
+    :func:`transfer_findings` reads it in full in the chapter's section), and the goal for the
+    default input with the threshold filter moved, where the runs hold those scores (both
+    halves since the study's version 7:
+    :func:`~sfdqn.experiments.input_study.edges.goal_at_thresholds`). Where the
     study has not run, one line saying that it runs in the full book.
     """
     from sfdqn.experiments.input_study.edges import goal_at_thresholds
@@ -612,7 +613,9 @@ def goal_answer(longer: InputStudyResult | None, rules: Any = None) -> str:
             + "; ".join(verdicts)
             + "."
         )
-    moved = goal_at_thresholds(longer.runs.get(default, ()), rules.weights, rules.real_target)
+    moved = goal_at_thresholds(
+        longer.runs.get(default, ()), rules.weights, rules.real_target, rules
+    )
     if moved:
         parts.append(f"- For the default input ({default}): {moved[0].lower()}{moved[1:]}")
     return "\n".join(parts)

@@ -169,7 +169,9 @@ class RealScores:
             ``precision`` and ``balanced_precision``.
         actions: The greedy action on each real press, in the presses' order.
         thresholds: Threshold shift (``"-1"``, ``"+1"`` grey levels) -> ``precision`` and
-            ``balanced_precision`` on the real presses with the threshold filter so moved.
+            ``balanced_precision`` on the real presses with the threshold filter so moved, and
+            (``simulated_real``) the class-balanced precision on the D_test states matched to
+            them by ContactRate at that threshold.
     """
 
     precision: Number
@@ -189,6 +191,10 @@ class RealScores:
             m = record(v, at)
             return {k: number(m, k, at) for k in ("precision", "balanced_precision")}
 
+        def shifted(v: object, at: str) -> dict[str, Number]:
+            extra = {"simulated_real"} & set(record(v, at))  # absent in studies before v7
+            return metrics(v, at) | {k: number(record(v, at), k, at) for k in extra}
+
         return cls(
             number(d, "precision", where),
             number(d, "balanced_precision", where),
@@ -196,7 +202,7 @@ class RealScores:
             counts(d, "action_counts", where),
             mapping(d, "sets", where, metrics),
             counts(d, "actions", where),
-            mapping(d, "thresholds", where, metrics),
+            mapping(d, "thresholds", where, shifted),
         )
 
     def to_json(self) -> dict[str, object]:

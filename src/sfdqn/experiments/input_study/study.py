@@ -75,8 +75,9 @@ class _Plan:
     num_steps: int | None
     image_only: bool
     progress: bool
-    shifted: Mapping[int, FrameSet] = field(default_factory=dict)
-    """Threshold shift -> the real presses as states at that threshold (:func:`_shifted_sets`)."""
+    shifted: Mapping[int, tuple[FrameSet, FrameSet]] = field(default_factory=dict)
+    """Threshold shift -> the real presses as states at that threshold and the D_test states
+    matched to them by their ContactRate at it (:func:`_shifted_sets`)."""
 
 
 def input_study(
@@ -157,7 +158,7 @@ def _compute(plan: _Plan, dqn: DQNConfig) -> dict[str, object]:
     check_seconds = time.perf_counter() - t0
     real_rates = plan.real.rates
     raw = get_split(cfg, ds)  # raw images and their backgrounds
-    plan = replace(plan, shifted=_shifted_sets(plan, raw[0]))
+    plan = replace(plan, shifted=_shifted_sets(plan, raw))
     runs: dict[str, list[dict[str, Any]]] = {}
     datasets: dict[str, dict[str, str]] = {}
     seconds: dict[str, list[float]] = {}
@@ -168,7 +169,7 @@ def _compute(plan: _Plan, dqn: DQNConfig) -> dict[str, object]:
     bar.close()
     counts = np.bincount(band_class(real_rates, cfg.env.reward), minlength=len(BAND_CLASSES))
     shifted = {}
-    for shift, frames in plan.shifted.items():
+    for shift, (frames, _) in plan.shifted.items():  # the real presses' classes at each level
         found = band_class(frames.contact_rates, cfg.env.reward)
         found = np.bincount(found, minlength=len(BAND_CLASSES))
         shifted[_shift_name(shift)] = dict(zip(BAND_CLASSES, found.tolist(), strict=True))
@@ -360,19 +361,26 @@ def _shift_name(shift: int) -> str:
     return f"{shift:+d}"
 
 
-def _shifted_sets(plan: _Plan, train_ds: OfflineDataset) -> dict[int, FrameSet]:
-    """The real presses as states at each threshold of :data:`THRESHOLD_SHIFTS`, made once.
+def _shifted_sets(
+    plan: _Plan, raw: tuple[OfflineDataset, OfflineDataset]
+) -> dict[int, tuple[FrameSet, FrameSet]]:
+    """The goal's two sets at each threshold of :data:`THRESHOLD_SHIFTS`, made once.
 
     Each shift's filter moves the whole pipeline: each press's ContactRate (Eq. 1), so its band
-    class; the joints are D_train's mean, as the benchmark gives them.
+    class (the joints are D_train's mean, as the benchmark gives them), and each D_test state's
+    ContactRate, so which states match the presses (the benchmark's ``simulated-real`` set read
+    at that threshold: :func:`~sfdqn.experiments.real_frames.sets.matched_set`).
     """
-    from sfdqn.experiments.real_frames import mean_joints, real_set
+    from sfdqn.experiments.real_frames import matched_set, mean_joints, real_set
 
-    contact, joints = plan.cfg.env.contact, mean_joints(train_ds)
-    return {
-        d: real_set(plan.real_frames, joints, replace(contact, threshold=contact.threshold + d))
-        for d in THRESHOLD_SHIFTS
-    }
+    contact, joints = plan.cfg.env.contact, mean_joints(raw[0])
+    out = {}
+    for d in THRESHOLD_SHIFTS:
+        moved = replace(contact, threshold=contact.threshold + d)
+        real_fs = real_set(plan.real_frames, joints, moved)
+        sim_fs = matched_set(raw[1], real_fs.contact_rates, "simulated-real", contact=moved)
+        out[d] = (real_fs, sim_fs)
+    return out
 
 
 def _shifted_scores(
@@ -382,16 +390,26 @@ def _shifted_scores(
     raw: tuple[OfflineDataset, OfflineDataset],
     shift: int,
 ) -> dict[str, float]:
-    """One weights' precision on the real presses with the threshold filter moved by ``shift``."""
+    """One weights' scores with the threshold filter moved by ``shift``: both halves of the goal.
+
+    On the real presses, the precision and the class-balanced precision; on the D_test states
+    matched to them by ContactRate at the moved threshold, the class-balanced precision
+    (``simulated_real``), so that the goal's gap can be read at that threshold too.
+    """
     from sfdqn.experiments.real_frames.sets import subsets_of
     from sfdqn.policy import SFDQNPolicy
 
     moved = replace(plan.cfg.env.contact, threshold=plan.cfg.env.contact.threshold + shift)
     policy = SFDQNPolicy.from_state_dict(state, dqn_kind.network, contact_cfg=moved)
-    found = shifted_real_scores(
-        policy, plan.shifted[shift], subsets_of(raw[1]), plan.cfg.env.reward
-    )
-    return {"precision": found.precision, "balanced_precision": found.balanced_precision}
+    real_fs, sim_fs = plan.shifted[shift]
+    subsets, reward = subsets_of(raw[1]), plan.cfg.env.reward
+    found = shifted_real_scores(policy, real_fs, subsets, reward)
+    sim = shifted_real_scores(policy, sim_fs, subsets, reward)
+    return {
+        "precision": found.precision,
+        "balanced_precision": found.balanced_precision,
+        "simulated_real": sim.balanced_precision,
+    }
 
 
 def shifted_real_scores(policy: Any, frames: FrameSet, subsets: Any, reward: Any) -> Any:

@@ -229,23 +229,60 @@ def mean_joints(train_ds: OfflineDataset) -> NDArray[np.float32]:
     return train_ds.joints.astype(np.float64).mean(axis=0).astype(np.float32)
 
 
+def pool_rates_at(test_ds: OfflineDataset, frames: ArrayLike, contact: ContactConfig) -> NDArray:
+    """ContactRate (Eq. 1) of D_test's states ``frames`` through ``contact``'s filter.
+
+    Each state's image against its own episode's background, at ``contact.threshold``: with
+    the dataset's own contact config it gives back the stored ContactRates; with the filter
+    moved it gives what the same states read at that threshold.
+
+    Raises:
+        ValueError: ``test_ds`` has no recorded backgrounds.
+    """
+    from sfdqn.contact import contact_rate
+
+    if not isinstance(contact, ContactConfig):
+        raise TypeError(f"contact must be a ContactConfig, got {type(contact).__name__}")
+    if test_ds.backgrounds is None:
+        raise ValueError("the dataset has no recorded backgrounds to threshold its images by")
+    idx = np.asarray(frames, dtype=np.int64)
+    images, backgrounds = test_ds.images[idx], test_ds.frame_backgrounds()[idx]
+    rates = np.empty(len(idx), dtype=np.float64)
+    groups: dict[bytes, list[int]] = {}
+    for i, b in enumerate(backgrounds):  # contact_rate takes one background at a time
+        groups.setdefault(b.tobytes(), []).append(i)
+    for members in groups.values():
+        at = np.asarray(members)
+        rates[at] = contact_rate(images[at], backgrounds[at[0]], contact)
+    return rates
+
+
 def matched_set(
     test_ds: OfflineDataset,
     target_rates: ArrayLike,
     name: str = "simulated",
     joints: ArrayLike | None = None,
+    contact: ContactConfig | None = None,
 ) -> FrameSet:
     """The D_test states whose ContactRate is nearest to each target (:func:`nearest_rate_indices`).
 
     The pool is D_test's distinct states (``np.unique(obs_index)``, as the training evaluator
     uses). Each state keeps its own image, ContactRate and background (where ``test_ds`` has
-    its episodes' backgrounds); its own joints, or ``joints`` for every state when given.
+    its episodes' backgrounds); its own joints, or ``joints`` for every state when given. With
+    ``contact``, every state's ContactRate is read again through that filter
+    (:func:`pool_rates_at`: the threshold moved, say) before the match, and the set carries
+    those rates.
     """
     target = _check_rates(target_rates, "target_rates")
     frames = np.unique(test_ds.obs_index)
-    pool = test_ds.contact_rates[frames].astype(np.float64)
-    picked = frames[nearest_rate_indices(target, pool)]
-    rates = test_ds.contact_rates[picked].astype(np.float64)
+    pool = (
+        test_ds.contact_rates[frames].astype(np.float64)
+        if contact is None
+        else pool_rates_at(test_ds, frames, contact)
+    )
+    at = nearest_rate_indices(target, pool)
+    picked = frames[at]
+    rates = pool[at]
     own = joints is None
     return FrameSet(
         name=name,
