@@ -30,7 +30,8 @@ from sfdqn.experiments.reading import whole_interval as _iv
 from sfdqn.experiments.reading import whole_percent as _pct
 from sfdqn.experiments.tabular import CLEAR_GAP as _CLEAR_GAP
 from sfdqn.experiments.why_reading import fitted_row
-from sfdqn.intervals import Interval
+from sfdqn.intervals import Interval, format_interval, paired_bootstrap_interval
+from sfdqn.seeding import rng
 
 if TYPE_CHECKING:
     from sfdqn.experiments.results import Results
@@ -158,6 +159,19 @@ def _unseen_shares(rows: Sequence[ClosedLoopRow]) -> dict[str, float]:
     return out
 
 
+def _unseen_gaps(rows: Sequence[ClosedLoopRow]) -> dict[str, Interval]:
+    """Each SFDQN model's share in band minus the proportional controller's, unseen surfaces.
+
+    Paired by (surface, world) run, with its 95 % bootstrap interval over the runs.
+    """
+    unseen = sorted({r.surface for r in rows} - {"flat"})
+    out = {}
+    for name in sorted({r.controller for r in rows if r.controller.startswith("SFDQN")}):
+        a, b = closed_loop_pairs(rows, name, "proportional", unseen)
+        out[name] = paired_bootstrap_interval(a, b, rng(0, f"bottom-line/{name}/proportional"))
+    return out
+
+
 def bottom_line(
     results: Results,
     table: list[dict[str, str]],
@@ -203,7 +217,13 @@ def bottom_line(
     )
     shares = _unseen_shares(results.closed_loop.rows)
     if shares:
-        kept = [f"{n} {_pct(v)}" for n, v in shares.items() if n.startswith("SFDQN")]
+        gaps = _unseen_gaps(results.closed_loop.rows)
+        kept = [
+            f"{n} {_pct(v)} ({format_interval(gaps[n], 'points', 0)} against the proportional "
+            "controller, paired on the same runs)"
+            for n, v in shares.items()
+            if n.startswith("SFDQN")
+        ]
         text += (
             f" In closed loop on unseen surfaces, the share of steps in the contact band is "
             f"{' and '.join(kept)}, against {_pct(shares['proportional'])} for a proportional "
