@@ -473,7 +473,7 @@ def test_real_against_simulated_reads_the_differences_in_points():
     text = input_findings(study)
     # real minus simulated: mask 0.65 - 0.82, disc 0.86 - 0.84
     assert "the real score minus the simulated one: mask -17, disc +2 points" in text
-    assert "within 5 points of simulated or above it: disc." in text
+    assert "within 5 points of simulated (the goal's bound) or above it: disc." in text
     assert "On the semi-real set" in text
     assert "disc leads with 76 % and mask trails with 46 %" in text
     # mask leads the plain precision, disc the class-balanced one

@@ -224,14 +224,18 @@ def input_findings(study: InputStudyResult | None, rules: ClaimRules = ClaimRule
             k: est(k, "real", "balanced_precision") - est(k, "simulated-real", "balanced_precision")
             for k in kinds
         }
-        near = [k for k in kinds if gaps[k] >= -0.05]
+        from sfdqn.experiments.transfer import TransferRules
+
+        max_gap = TransferRules().max_gap  # the goal's own bound on the gap
+        near = [k for k in kinds if gaps[k] >= -max_gap]
         semi_top, semi_low = _extremes(study, kinds, "semi-real", "balanced_precision")
         lines.append(
             "- **Real against simulated states of the same ContactRate** (the D_test state "
             "nearest each press; class-balanced, final weights), the real score minus the "
             "simulated one: "
             + ", ".join(f"{k} {_points(gaps[k])}" for k in kinds)
-            + " points; within 5 points of simulated or above it: "
+            + f" points; within {max_gap * 100:g} points of simulated (the goal's bound) or above "
+            "it: "
             + (", ".join(near) if near else "none")
             + ". On the semi-real set (each press scaled toward and away from the real "
             f"background, which adds states below and above the band) {semi_top} leads with "
