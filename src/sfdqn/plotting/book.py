@@ -26,6 +26,7 @@ if TYPE_CHECKING:
     from sfdqn.experiments.summary import AtAGlance
 
 __all__ = [
+    "BOOK_MINUTES",
     "FULL_BOOK_STUDIES",
     "FullBookBox",
     "assumption_table",
@@ -123,6 +124,11 @@ def tidy(df: pd.DataFrame, digits: int = 3, axis: str = "columns") -> pd.DataFra
     return df.map(rounded).rename(**{axis: words})
 
 
+BOOK_MINUTES = 20
+"""The time ``make book`` keeps within from a fresh clone on the 2-core machine: the studies
+that would take it past this run in ``make book-full`` instead."""
+
+
 @dataclass(frozen=True)
 class FullBookBox:
     """A study only ``make book-full`` runs, as the default book shows it.
@@ -157,8 +163,9 @@ class FullBookBox:
         """The box as one paragraph of Markdown (for readers that print text)."""
         return (
             f"**{self.title}: in the full book.** {self.adds} It takes about {self.minutes} "
-            f"minutes on a 2-core machine, so `make book` leaves it out; `make book-full` runs "
-            f"it (alone: `{self.command}`), and this place then shows its result."
+            f"minutes on a 2-core machine; `make book`, which keeps within {BOOK_MINUTES} "
+            f"minutes, leaves it out; `make book-full` runs it (alone: `{self.command}`), "
+            "and this place then shows its result."
         )
 
     def _repr_markdown_(self) -> str:
@@ -170,9 +177,10 @@ class FullBookBox:
             '<div class="admonition note sfdqn-full-book">'
             f'<p class="admonition-title">{e(self.title)}: in the full book</p>'
             f"<p>{e(self.adds)}</p>"
-            f"<p>About {self.minutes} minutes on a 2-core machine, so <code>make book</code> "
-            f"leaves it out; <code>make book-full</code> runs it (alone: "
-            f"<code>{e(self.command)}</code>), and this place then shows its result.</p></div>"
+            f"<p>About {self.minutes} minutes on a 2-core machine; <code>make book</code>, "
+            f"which keeps within {BOOK_MINUTES} minutes, leaves it out; "
+            f"<code>make book-full</code> runs it (alone: <code>{e(self.command)}</code>), "
+            "and this place then shows its result.</p></div>"
         )
 
     def __str__(self) -> str:
