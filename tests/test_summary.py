@@ -391,15 +391,12 @@ def test_the_bottom_line_reads_every_model_in_closed_loop():
          if row["controller"] == "SFDQN (shallow)" and row["surface"] == "plank"]
     )  # fmt: skip
     assert (
-        f"the share of steps in the contact band is SFDQN (shallow) {round(100 * shallow)} % ("
-        in (text)
+        f"the share of steps in the contact band is SFDQN (shallow) {round(100 * shallow)} % and "
+        "SFDQN (deep) 25 %, against 96 % for a proportional controller (the strongest simple "
+        "rule on the same ContactRate; paired on the same runs, " in text
     )
     # every deep run 25 %, every proportional run 96 %: the paired difference has no spread
-    assert (
-        "SFDQN (deep) 25 % (-71 points [-71 points, -71 points] against the proportional "
-        "controller, paired on the same runs), against 96 % for a proportional controller (the "
-        "strongest simple rule on the same ContactRate) and 50 % for the behaviour policy." in text
-    )
+    assert " and -71 [-71, -71] points) and 50 % for the behaviour policy." in text
 
 
 def test_the_introduction_figure_reads_the_bottom_line_numbers():

@@ -30,7 +30,7 @@ from sfdqn.experiments.reading import whole_interval as _iv
 from sfdqn.experiments.reading import whole_percent as _pct
 from sfdqn.experiments.tabular import CLEAR_GAP as _CLEAR_GAP
 from sfdqn.experiments.why_reading import fitted_row
-from sfdqn.intervals import Interval, format_interval, paired_bootstrap_interval
+from sfdqn.intervals import Interval, paired_bootstrap_interval
 from sfdqn.seeding import rng
 
 if TYPE_CHECKING:
@@ -218,17 +218,18 @@ def bottom_line(
     shares = _unseen_shares(results.closed_loop.rows)
     if shares:
         gaps = _unseen_gaps(results.closed_loop.rows)
-        kept = [
-            f"{n} {_pct(v)} ({format_interval(gaps[n], 'points', 0)} against the proportional "
-            "controller, paired on the same runs)"
-            for n, v in shares.items()
-            if n.startswith("SFDQN")
-        ]
+        names = [n for n in shares if n.startswith("SFDQN")]
+        kept = [f"{n} {_pct(shares[n])}" for n in names]
+        apart = " and ".join(
+            f"{100 * gaps[n].estimate:+.0f} [{100 * gaps[n].low:+.0f}, {100 * gaps[n].high:+.0f}]"
+            for n in names
+        )
         text += (
             f" In closed loop on unseen surfaces, the share of steps in the contact band is "
             f"{' and '.join(kept)}, against {_pct(shares['proportional'])} for a proportional "
-            f"controller (the strongest simple rule on the same ContactRate) and "
-            f"{_pct(shares['behaviour policy'])} for the behaviour policy."
+            f"controller (the strongest simple rule on the same ContactRate; paired on the same "
+            f"runs, {apart} points) and {_pct(shares['behaviour policy'])} for the behaviour "
+            "policy."
         )
     fitted = fitted_row(results)
     if fitted is not None:
@@ -299,7 +300,7 @@ def bottom_line(
                 f"the goal of at least {goal.real_target:g} is {verdict} (chapter 12's rule)."
             )
             runs = transfer.runs.get(default, ())
-            moved = goal_at_thresholds(runs, goal.weights, goal.real_target, goal)
+            moved = goal_at_thresholds(runs, goal.weights, goal.real_target)  # the whole: ch. 12
             text += f" {moved}" if moved else ""
             if runs and "real" in real_frames.references:
                 plain = [float(r.scores(goal.weights).precision) for r in runs]
