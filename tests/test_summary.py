@@ -415,10 +415,17 @@ def test_the_introduction_figure_reads_the_bottom_line_numbers():
         [row["share_in_band"] for row in r["closed_loop"]
          if row["controller"] == "SFDQN (shallow)" and row["surface"] == "plank"]
     )  # fmt: skip
-    assert glance.closed_loop == pytest.approx(
+    shares = {n: iv.estimate for n, iv in glance.closed_loop.items()}
+    assert shares == pytest.approx(
         {"SFDQN 2-conv": shallow, "proportional": 0.96, "behaviour policy": 0.5}
     )
+    assert all(iv.low <= iv.estimate <= iv.high for iv in glance.closed_loop.values())
+    assert glance.closed_loop["proportional"].high == pytest.approx(0.96)  # the same on every run
     fig = plot_at_a_glance(glance)
+    from matplotlib.container import ErrorbarContainer
+
+    for ax in fig.axes:  # both panels draw their intervals
+        assert any(isinstance(c, ErrorbarContainer) for c in ax.containers)
     assert [ax.get_xlabel() for ax in fig.axes] == [
         "final paper precision on D_test",
         "share of steps in the band\n(unseen surfaces)",

@@ -30,7 +30,7 @@ from sfdqn.experiments.reading import whole_interval as _iv
 from sfdqn.experiments.reading import whole_percent as _pct
 from sfdqn.experiments.tabular import CLEAR_GAP as _CLEAR_GAP
 from sfdqn.experiments.why_reading import fitted_row
-from sfdqn.intervals import Interval, paired_bootstrap_interval
+from sfdqn.intervals import Interval, bootstrap_interval, paired_bootstrap_interval
 from sfdqn.seeding import rng
 
 if TYPE_CHECKING:
@@ -103,12 +103,13 @@ class AtAGlance:
             interval over seeds (:func:`~sfdqn.experiments.reading.final_interval`).
         floors: The best constant action's and a random policy's precision on D_test.
         closed_loop: Controller -> its share of steps in the band on the unseen surfaces,
-            every controller on the same (surface, world) runs as the first SFDQN model.
+            every controller on the same (surface, world) runs as the first SFDQN model, with
+            its 95 % bootstrap interval over those runs.
     """
 
     precision: Mapping[str, Interval]
     floors: Mapping[str, float]
-    closed_loop: Mapping[str, float]
+    closed_loop: Mapping[str, Interval]
 
 
 def at_a_glance(results: Results) -> AtAGlance:
@@ -132,9 +133,31 @@ def at_a_glance(results: Results) -> AtAGlance:
             if name.startswith("SFDQN")
             else name
         ): share
-        for name, share in _unseen_shares(results.closed_loop.rows).items()
+        for name, share in _unseen_share_intervals(results.closed_loop.rows).items()
     }
     return AtAGlance(precision, floors, loop)
+
+
+def _unseen_share_intervals(rows: Sequence[ClosedLoopRow]) -> dict[str, Interval]:
+    """:func:`_unseen_shares` with each share's 95 % bootstrap interval over the paired runs."""
+    sfdqn = sorted(
+        {r.controller for r in rows if r.controller.startswith("SFDQN")},
+        key=lambda n: ("deep" in n, n),
+    )
+    unseen = sorted({r.surface for r in rows} - {"flat"})
+    if not sfdqn or not unseen:
+        return {}
+
+    def over_runs(values: np.ndarray, name: str) -> Interval:
+        return bootstrap_interval(values, rng(0, f"at-a-glance/{name}"))
+
+    out = {
+        name: over_runs(closed_loop_pairs(rows, name, "proportional", unseen)[0], name)
+        for name in sfdqn
+    }
+    for ref in ("proportional", "behaviour policy"):
+        out[ref] = over_runs(closed_loop_pairs(rows, sfdqn[0], ref, unseen)[1], ref)
+    return out
 
 
 def _unseen_shares(rows: Sequence[ClosedLoopRow]) -> dict[str, float]:

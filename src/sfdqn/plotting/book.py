@@ -313,7 +313,8 @@ def plot_at_a_glance(glance: AtAGlance, target: float = 0.8) -> Figure:
     Left, each model's final paper precision with its interval over seeds beside the best
     constant action, a random policy and the paper's ``target`` (about 80 %, Sec. V-B); right,
     the share of steps in the band on unseen surfaces, SFDQN beside the proportional controller
-    and the behaviour policy on the same runs. ``glance`` is
+    and the behaviour policy on the same runs, each with its interval over those runs.
+    ``glance`` is
     :func:`sfdqn.experiments.summary.at_a_glance`'s result.
     """
     import matplotlib.pyplot as plt
@@ -350,7 +351,12 @@ def plot_at_a_glance(glance: AtAGlance, target: float = 0.8) -> Figure:
         names = list(loop)
         colors = ["tab:blue" if n.startswith("SFDQN") else "tab:gray" for n in names]
         y = np.arange(len(names))
-        ax.barh(y, [loop[n] for n in names], color=colors)
+        shares = [loop[n].estimate for n in names]
+        spread = [
+            [max(0.0, e - iv.low), max(0.0, iv.high - e)] if iv.has_interval else [0.0, 0.0]
+            for e, iv in zip(shares, (loop[n] for n in names), strict=True)
+        ]
+        ax.barh(y, shares, xerr=np.array(spread).T, color=colors, capsize=4)
         ax.set_yticks(y, names)
         ax.invert_yaxis()
         ax.set_xlim(0, 1)
