@@ -23,6 +23,8 @@ network unused, its scripts run (MathJax included), and the rendered DOM is chec
 * figures without a takeaway: an image in a cell output must be followed, before the next
   figure or h1-h3 heading, by a paragraph or list item of at least :data:`TAKEAWAY_WORDS`
   words, from the Markdown after the cell or from the same cell's output after the image.
+* chapters longer than :data:`CHAPTER_WORDS` words as a reader first sees them
+  (:func:`visible_words`: code cells and collapsed dropdowns left out, tables counted).
 
 Exit status 0 when every page passes, 1 otherwise (each problem printed with its page). Not
 collected by pytest (its name does not start with ``test_``).
@@ -224,6 +226,27 @@ def _snippet(text: str, match: re.Match[str], width: int = 60) -> str:
     return " ".join(text[start:end].split())
 
 
+CHAPTER_WORDS = 3_000
+"""Most words a chapter's page may show a reader (tables included; code cells and collapsed
+dropdowns, which open on a click, not): a chapter over it tries to answer more than one question."""
+
+
+def visible_words(source: str) -> int:
+    """Words of a built page's article as a reader first sees it: code cells' sources (hidden
+    on a toggle) and the bodies of collapsed dropdowns left out, their titles kept."""
+    from bs4 import BeautifulSoup
+
+    soup = BeautifulSoup(source, "html.parser")
+    article = soup.find("article") or soup
+    for hidden in article.select(".cell_input, script, style"):
+        hidden.decompose()
+    for box in article.select(".dropdown"):
+        for child in list(box.find_all(recursive=False)):
+            if "admonition-title" not in (child.get("class") or []):
+                child.decompose()
+    return len(article.get_text(" ").split())
+
+
 def check_dom(page: str, dom: str, source: str = "") -> list[Problem]:
     """Every problem of one rendered page (``source``: the HTML file as built, for scripts)."""
     problems: list[Problem] = []
@@ -260,6 +283,12 @@ def check_dom(page: str, dom: str, source: str = "") -> list[Problem]:
             break
         problems += check_output(page, chunk)
     problems += check_figures(page, body)
+    if page.startswith("notebooks/") and source:
+        words = visible_words(source)
+        if words > CHAPTER_WORDS:
+            problems.append(
+                Problem(page, "chapter too long", f"{words:,} words (at most {CHAPTER_WORDS:,})")
+            )
     for m in _REMOTE_SCRIPT.finditer(source or dom):
         problems.append(Problem(page, "loaded from the network", m.group(0)))
     return problems

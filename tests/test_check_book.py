@@ -66,6 +66,24 @@ def test_a_directive_shown_as_text_fails(check):
     assert check.check_dom("ch.html", parsed) == []
 
 
+def test_a_chapter_over_its_words_fails(check):
+    """Words a reader sees count; a code cell's source and a collapsed dropdown's body do not."""
+    many = " ".join(["word"] * check.CHAPTER_WORDS)
+    hidden = (
+        f'<div class="cell_input">{many}</div>'
+        f'<div class="admonition dropdown"><p class="admonition-title">the loop</p>'
+        f"<pre>{many}</pre></div>"
+    )
+    shown = " ".join(["word"] * (check.CHAPTER_WORDS - 2))  # and the dropdown's two-word title
+    fits = f"<html><body><article><p>{shown}</p>{hidden}</article></body></html>"
+    assert check.visible_words(fits) == check.CHAPTER_WORDS
+    dom = "<html><body></body></html>"
+    assert check.check_dom("notebooks/ch.html", dom, fits) == []
+    over = fits.replace("<p>word", "<p>more word")
+    assert {p.kind for p in check.check_dom("notebooks/ch.html", dom, over)} == {"chapter too long"}
+    assert check.check_dom("book/api.html", dom, over) == []  # reference pages may be long
+
+
 def test_prose_outside_outputs_may_name_nan_and_paths(check):
     """The API page documents NaN and example paths in prose: only outputs are held to it."""
     dom = "<html><body><p>NaN for a class with no states; data in /tmp/x.</p></body></html>"
