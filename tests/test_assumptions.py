@@ -154,6 +154,33 @@ def test_the_two_parts_split_the_register():
             module_assumptions(part=bad)
 
 
+def test_long_dotted_names_get_break_opportunities():
+    from sfdqn.plotting.book import breakable
+
+    zw = "\u200b"
+    assert breakable("see sfdqn.experiments.ceiling.horizon_for_bound now") == (
+        f"see sfdqn.{zw}experiments.{zw}ceiling.{zw}horizon_{zw}for_{zw}bound now"
+    )
+    assert breakable("sfdqn.intervals and ContactConfig") == "sfdqn.intervals and ContactConfig"
+    assert breakable("config/youbot-manipulator.cfg)") == f"config/{zw}youbot-manipulator.{zw}cfg)"
+    with pytest.raises(TypeError, match="text must be a string"):
+        breakable(None)
+
+
+def test_each_appendix_table_fits_the_page_word_by_word():
+    """No cell of a register holds a run of more than 28 characters a browser cannot break."""
+    import re
+
+    from sfdqn.plotting.book import assumption_table
+
+    for part in ("world", "learning"):
+        table = assumption_table(part).reset_index()
+        words = [
+            w for v in table.astype(str).to_numpy().ravel() for w in re.split(r"[\s\u200b]", v)
+        ]
+        assert max(map(len, words)) <= 28, max(words, key=len)
+
+
 def test_each_appendix_table_holds_its_part_in_plain_words():
     from sfdqn.assumptions import all_configs, assumptions_of, module_assumptions
     from sfdqn.plotting.book import assumption_table

@@ -30,6 +30,7 @@ __all__ = [
     "FULL_BOOK_STUDIES",
     "FullBookBox",
     "assumption_table",
+    "breakable",
     "full_book_box",
     "plain",
     "plot_at_a_glance",
@@ -61,6 +62,26 @@ def plain(text: str) -> str:
     return _LITERAL.sub(r"\1", _ROLE.sub(r"\1", text))
 
 
+_LONG_TOKEN = re.compile(r"\S{21,}")  # longer than 20 characters
+_BREAK_AFTER = re.compile(r"([._/])(?=\S)")
+
+
+def breakable(text: str) -> str:
+    """``text`` with a zero-width space after each ".", "_" and "/" inside its long tokens.
+
+    A dotted name such as ``sfdqn.experiments.ceiling.study.refine_near_ties`` is one word to
+    a browser: in a table cell it sets the column's least width, and a register of such cells
+    grows wider than the page. The zero-width spaces (U+200B) let the browser break the name at
+    its dots and underscores; tokens of at most 20 characters are left as they are.
+
+    Raises:
+        TypeError: ``text`` is not a string.
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"text must be a string, got {type(text).__name__}")
+    return _LONG_TOKEN.sub(lambda m: _BREAK_AFTER.sub("\\1\u200b", m.group(0)), text)
+
+
 def _short(value: str) -> str:
     """A default as the register prints it: a float to 6 significant digits (1/255: 0.00392157)."""
     try:
@@ -75,7 +96,8 @@ def assumption_table(part: str) -> pd.DataFrame:
     One row per config field and per module constant that says "Assumption"
     (:func:`sfdqn.assumptions.all_configs`, :func:`~sfdqn.assumptions.module_assumptions`),
     indexed by config (a constant's module) and field, with its default and its reason in
-    plain words (:func:`plain`).
+    plain words (:func:`plain`), long dotted names breakable (:func:`breakable`) so that the
+    table fits the page.
 
     Raises:
         ValueError: ``part`` is not one of the parts (or is ``None``: one appendix, one part).
@@ -88,10 +110,10 @@ def assumption_table(part: str) -> pd.DataFrame:
     table = pd.DataFrame(
         [
             {
-                "config": r.config,
-                "field": r.field,
-                "value": _short(r.value),
-                "reason": plain(r.text),
+                "config": breakable(r.config),
+                "field": breakable(r.field),
+                "value": breakable(_short(r.value)),
+                "reason": breakable(plain(r.text)),
             }
             for r in rows
         ],
