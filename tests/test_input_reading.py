@@ -479,3 +479,15 @@ def test_real_against_simulated_reads_the_differences_in_points():
     # mask leads the plain precision, disc the class-balanced one
     assert "The plain precision is led by mask (90 %): the two scores weigh" in text
     assert "lie -2 to +5 points from the final ones" in text  # best - final: -0.02, +0.05
+
+
+def test_and_list_joins_names_as_a_sentence():
+    import pytest
+
+    from sfdqn.experiments.reading import and_list
+
+    assert and_list(["raw"]) == "raw"
+    assert and_list(["raw", "mask"]) == "raw and mask"
+    assert and_list(["raw", "mask", "disc"]) == "raw, mask and disc"
+    with pytest.raises(ValueError, match="names is empty"):
+        and_list([])

@@ -7,7 +7,7 @@ page. Intervals print with :func:`sfdqn.intervals.format_interval`.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -18,6 +18,7 @@ from sfdqn.seeding import rng
 
 __all__ = [
     "MODEL_LABELS",
+    "and_list",
     "compare_words",
     "final_interval",
     "model_label",
@@ -70,6 +71,13 @@ def compare_words(iv: Interval, value: float) -> str:
     if iv.high < value:
         return "below"
     return "indistinguishable from"
+
+
+def and_list(names: Sequence[str]) -> str:
+    """Names joined as a sentence lists them: "a", "a and b", "a, b and c"."""
+    if not names:
+        raise ValueError("names is empty: nothing to list")
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" and {names[-1]}"
 
 
 def whole_percent(x: float | None) -> str:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from sfdqn.claims.rules import ClaimRules
 from sfdqn.experiments.ceiling import CeilingResult, lookahead_interval, open_tie_words
@@ -138,33 +139,12 @@ def at_a_glance(results: Results) -> AtAGlance:
     return AtAGlance(precision, floors, loop)
 
 
-def _unseen_share_intervals(rows: Sequence[ClosedLoopRow]) -> dict[str, Interval]:
-    """:func:`_unseen_shares` with each share's 95 % bootstrap interval over the paired runs."""
-    sfdqn = sorted(
-        {r.controller for r in rows if r.controller.startswith("SFDQN")},
-        key=lambda n: ("deep" in n, n),
-    )
-    unseen = sorted({r.surface for r in rows} - {"flat"})
-    if not sfdqn or not unseen:
-        return {}
+def _unseen_runs(rows: Sequence[ClosedLoopRow]) -> dict[str, NDArray[np.float64]]:
+    """Each controller's share in band per (surface, world) run on the unseen surfaces.
 
-    def over_runs(values: np.ndarray, name: str) -> Interval:
-        return bootstrap_interval(values, rng(0, f"at-a-glance/{name}"))
-
-    out = {
-        name: over_runs(closed_loop_pairs(rows, name, "proportional", unseen)[0], name)
-        for name in sfdqn
-    }
-    for ref in ("proportional", "behaviour policy"):
-        out[ref] = over_runs(closed_loop_pairs(rows, sfdqn[0], ref, unseen)[1], ref)
-    return out
-
-
-def _unseen_shares(rows: Sequence[ClosedLoopRow]) -> dict[str, float]:
-    """Share in band on the unseen surfaces, paired by (surface, world) run.
-
-    Each SFDQN model (2-conv first), then the proportional controller and the behaviour policy
-    on the first model's runs; empty without SFDQN runs or unseen surfaces.
+    Each SFDQN model (2-conv first) on its runs paired with the proportional controller's, then
+    the proportional controller and the behaviour policy on the first model's runs; empty
+    without SFDQN runs or unseen surfaces.
     """
     sfdqn = sorted(
         {r.controller for r in rows if r.controller.startswith("SFDQN")},
@@ -173,13 +153,23 @@ def _unseen_shares(rows: Sequence[ClosedLoopRow]) -> dict[str, float]:
     unseen = sorted({r.surface for r in rows} - {"flat"})
     if not sfdqn or not unseen:
         return {}
-    out = {
-        name: float(np.mean(closed_loop_pairs(rows, name, "proportional", unseen)[0]))
-        for name in sfdqn
-    }
+    out = {name: closed_loop_pairs(rows, name, "proportional", unseen)[0] for name in sfdqn}
     for ref in ("proportional", "behaviour policy"):
-        out[ref] = float(np.mean(closed_loop_pairs(rows, sfdqn[0], ref, unseen)[1]))
+        out[ref] = closed_loop_pairs(rows, sfdqn[0], ref, unseen)[1]
     return out
+
+
+def _unseen_shares(rows: Sequence[ClosedLoopRow]) -> dict[str, float]:
+    """Each controller's mean share in band over its unseen-surface runs (:func:`_unseen_runs`)."""
+    return {name: float(np.mean(v)) for name, v in _unseen_runs(rows).items()}
+
+
+def _unseen_share_intervals(rows: Sequence[ClosedLoopRow]) -> dict[str, Interval]:
+    """:func:`_unseen_shares` with each share's 95 % bootstrap interval over the paired runs."""
+    return {
+        name: bootstrap_interval(v, rng(0, f"at-a-glance/{name}"))
+        for name, v in _unseen_runs(rows).items()
+    }
 
 
 def _unseen_gaps(rows: Sequence[ClosedLoopRow]) -> dict[str, Interval]:

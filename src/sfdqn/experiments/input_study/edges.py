@@ -26,6 +26,7 @@ import numpy as np
 from sfdqn.actions import ActionSubsets
 from sfdqn.config import RewardConfig
 from sfdqn.experiments.input_study.result import InputRun, InputStudyResult
+from sfdqn.experiments.reading import and_list
 from sfdqn.intervals import Interval, bootstrap_interval, format_interval, format_value
 from sfdqn.seeding import rng
 
@@ -114,11 +115,6 @@ def _boundaries(
             between = int(np.sum((rates > lo) & (rates < hi)))
         out.append(_Boundary(iv, found, missing, edge, side, between))
     return out[0], out[1]
-
-
-def _and(names: Sequence[str]) -> str:
-    """Names joined as words: "a", "a and b", "a, b and c"."""
-    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" and {names[-1]}"
 
 
 def _checked(study: InputStudyResult | None) -> InputStudyResult | None:
@@ -210,7 +206,7 @@ def boundary_findings(
             "": "nowhere (no seed's policy reaches it)",
         }
         groups = [
-            f"{where[side]} for " + ("every input" if len(ks) == len(kinds) else _and(ks))
+            f"{where[side]} for " + ("every input" if len(ks) == len(kinds) else and_list(ks))
             for side, ks in by_side.items()
         ]
         parts.append(f"the {name} boundary lies " + "; ".join(groups))
@@ -312,10 +308,8 @@ class _Shifted:
 
 
 def _shifted(study: InputStudyResult | None, threshold: int) -> _Shifted | None:
-    if study is None:
+    if _checked(study) is None:
         return None
-    if not isinstance(study, InputStudyResult):
-        raise TypeError(f"study must be an InputStudyResult, got {type(study).__name__}")
     if isinstance(threshold, bool) or not isinstance(threshold, int):
         raise TypeError(f"threshold must be an integer number of grey levels, got {threshold!r}")
     kinds = tuple(k for k in study.kinds if study.runs.get(k))
@@ -578,7 +572,7 @@ def press_findings(
     if by_miss:
         text += (
             " The most common miss: "
-            + "; ".join(f"{m} for {_and(ks)}" for m, ks in by_miss.items())
+            + "; ".join(f"{m} for {and_list(ks)}" for m, ks in by_miss.items())
             + "."
         )
     return text

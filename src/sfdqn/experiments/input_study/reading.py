@@ -15,6 +15,7 @@ import numpy as np
 
 from sfdqn.claims.rules import ClaimRules
 from sfdqn.experiments.input_study.result import InputStudyResult, InputSummary
+from sfdqn.experiments.reading import and_list
 from sfdqn.experiments.stored import StoredInterval, format_stored
 from sfdqn.intervals import format_value
 
@@ -124,7 +125,7 @@ def _apart(study: InputStudyResult, kinds: list[str], top: str, where: str, metr
     ]
     if not reach:
         return ""
-    names = reach[0] if len(reach) == 1 else ", ".join(reach[:-1]) + f" and {reach[-1]}"
+    names = and_list(reach)
     return (
         f", but its interval overlaps {'that' if len(reach) == 1 else 'those'} of {names}: a "
         "ranking of means, not a separation"

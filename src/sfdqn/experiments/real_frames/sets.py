@@ -246,14 +246,11 @@ def pool_rates_at(test_ds: OfflineDataset, frames: ArrayLike, contact: ContactCo
     if test_ds.backgrounds is None:
         raise ValueError("the dataset has no recorded backgrounds to threshold its images by")
     idx = np.asarray(frames, dtype=np.int64)
-    images, backgrounds = test_ds.images[idx], test_ds.frame_backgrounds()[idx]
+    episode_of = test_ds.frame_episodes()[idx]
     rates = np.empty(len(idx), dtype=np.float64)
-    groups: dict[bytes, list[int]] = {}
-    for i, b in enumerate(backgrounds):  # contact_rate takes one background at a time
-        groups.setdefault(b.tobytes(), []).append(i)
-    for members in groups.values():
-        at = np.asarray(members)
-        rates[at] = contact_rate(images[at], backgrounds[at[0]], contact)
+    for e in np.unique(episode_of):  # contact_rate takes one background at a time
+        at = np.flatnonzero(episode_of == e)
+        rates[at] = contact_rate(test_ds.images[idx[at]], test_ds.backgrounds[e], contact)
     return rates
 
 
