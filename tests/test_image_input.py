@@ -227,9 +227,12 @@ def test_store_trains_a_mask_network_on_the_mask(smoke):
     assert float(policy.q_net.image_mean.mean()) == pytest.approx(
         float(fit.images.mean()) / 255.0, rel=0.05
     )
-    # the same call finds it again
+    # the same call finds it again, and drops a checkpoint left by a kill after the record
+    stale = store.path("m.ckpt.pt")
+    stale.write_bytes(b"left by a killed run")
     again = get_training(SMOKE, store, train_ds, test_ds, mask, seed=0, name="m", progress=False)
     assert again.meta["fingerprint"] == mask_key
+    assert not stale.exists()
 
 
 # ------------------------------------------------------------------ the policy

@@ -308,8 +308,8 @@ def train_run(run: TrainingRun, store: Store, *, progress: bool = True) -> Train
     The run fits on ``run.fit_ds``, chooses its best weights on ``run.val_ds`` and reports
     precision on ``run.net_test_ds``. A missing or damaged run is trained (resuming from its
     checkpoint if one of the same run is there; a checkpoint of another run, or a damaged one,
-    is deleted) and saved. A damaged file is named on one line of stderr
-    (:func:`sfdqn.experiments.store.recompute_notice`).
+    is deleted) and saved. A complete run's leftover checkpoint is deleted too. A damaged file
+    is named on one line of stderr (:func:`sfdqn.experiments.store.recompute_notice`).
 
     Raises:
         NonFiniteTrainingError: The run diverged (:func:`sfdqn.dqn.train`); nothing is saved.
@@ -318,9 +318,12 @@ def train_run(run: TrainingRun, store: Store, *, progress: bool = True) -> Train
     from sfdqn.dqn import train
 
     found = load_record(store, run.name, run.key, report=True)
-    if found is not None:
-        return found
     ckpt = store.path(f"{run.name}.ckpt.pt")
+    if found is not None:
+        # a run killed between saving its record and deleting its checkpoint leaves the
+        # checkpoint behind: the complete record makes it stale
+        ckpt.unlink(missing_ok=True)
+        return found
     ckpt.parent.mkdir(parents=True, exist_ok=True)
 
     def fit(resume: bool) -> TrainHistory:
